@@ -1,0 +1,59 @@
+//! Builds the thin C++ part (CGAL exact union and exact checks) behind the cxx bridge.
+//!
+//! CGAL translation units are slow to compile (about a minute and 2 GB each), so every bridge and
+//! C++ file is listed in `rerun-if-changed`: a Rust-only edit never recompiles them. The C++ is
+//! optimized (`-O2`) in every profile, because unoptimized Nef unions are far too slow to test.
+
+use std::path::Path;
+
+const BRIDGE: &str = "src/ffi.rs";
+const CPP_FILES: &[&str] = &["cpp/union.cpp", "cpp/verify.cpp"];
+const HEADERS: &[&str] = &["cpp/bridge.h"];
+
+/// A header of each Debian package the C++ part needs.
+const REQUIRED_HEADERS: &[(&str, &str)] = &[
+    ("/usr/include/CGAL/Nef_polyhedron_3.h", "libcgal-dev"),
+    (
+        "/usr/include/OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh",
+        "libopenmesh-dev",
+    ),
+];
+
+fn main() {
+    let missing: Vec<&str> = REQUIRED_HEADERS
+        .iter()
+        .filter(|(header, _)| !Path::new(header).exists())
+        .map(|&(_, package)| package)
+        .collect();
+    if !missing.is_empty() {
+        panic!(
+            "\n\nobbcage needs C++ headers that are not installed.\n\
+             On Debian or Ubuntu run:\n\n    apt-get install -y libcgal-dev libopenmesh-dev\n\n\
+             (missing: {}; CGAL brings GMP, MPFR and Boost with it)\n",
+            missing.join(", ")
+        );
+    }
+
+    cxx_build::bridge(BRIDGE)
+        .files(CPP_FILES)
+        .std("c++17")
+        .opt_level(2)
+        .debug(false)
+        // CGAL's interval arithmetic needs the rounding mode honoured by the compiler.
+        .flag("-frounding-math")
+        // Rust validates every solid before it crosses the bridge (finite, positive sizes,
+        // right-handed frames), so CGAL's own assertions can go: Nef runs about twice as fast.
+        .define("NDEBUG", None)
+        .define("CGAL_NDEBUG", None)
+        .flag_if_supported("-Wno-unused-parameter")
+        .compile("obbcage_cpp");
+
+    for lib in ["gmp", "mpfr"] {
+        println!("cargo:rustc-link-lib={lib}");
+    }
+    println!("cargo:rerun-if-changed=build.rs");
+    println!("cargo:rerun-if-changed={BRIDGE}");
+    for file in CPP_FILES.iter().chain(HEADERS) {
+        println!("cargo:rerun-if-changed={file}");
+    }
+}

@@ -1,0 +1,26 @@
+// The C++ side of the bridge: task-level calls only, no CGAL or OpenMesh type in sight.
+// Every call may throw; cxx turns the exception into a Rust `Err` because each is declared
+// `-> Result<..>` in src/ffi.rs.
+#pragma once
+
+#include "rust/cxx.h"
+
+namespace obbcage {
+
+struct ShellMesh;
+struct CageCheck;
+
+// Exact union of boxes (15 doubles each: axes a0, a1, a2, then lo[3], then hi[3]; corner i is
+// sum_k t_k a_k with t_k = hi[k] where bit k of i is set, else lo[k], computed exactly) and of
+// hexahedra (24 doubles each: 8 corners in the same order). Returns the outer shell of every
+// solid volume, triangulated, rounded to double once at the end.
+ShellMesh union_solids(rust::Slice<const double> boxes, rust::Slice<const double> hexahedra);
+
+// Exact-predicate checks of a cage against a model; see CageCheck in src/ffi.rs.
+CageCheck check_cage(rust::Slice<const double> cage_positions,
+                     rust::Slice<const uint32_t> cage_triangles,
+                     rust::Slice<const double> model_positions,
+                     rust::Slice<const uint32_t> model_triangles,
+                     rust::Slice<const uint32_t> probe_vertices);
+
+}  // namespace obbcage

@@ -1,0 +1,208 @@
+// Exact union of hexahedra with CGAL's Nef polyhedra (paper 2.4), outer shells only.
+//
+// Every solid enters as 12 triangles, so a distorted hexahedron still has planar facets; all of
+// them go into one Nef_nary_union_3 (a balanced binary merge, much faster than sequential +=).
+// The stock Nef-to-mesh converter also emits the walls of inner voids, because it visits the
+// first shell of every bounded volume, marked or not. Here only marked (solid) volumes are
+// visited, and only their first shell, which CGAL makes the outer boundary of the volume.
+
+#include "obbcage/cpp/bridge.h"
+#include "obbcage/src/ffi.rs.h"
+
+#include <CGAL/Constrained_Delaunay_triangulation_2.h>
+#include <CGAL/Exact_predicates_exact_constructions_kernel.h>
+#include <CGAL/Nef_nary_union_3.h>
+#include <CGAL/Nef_polyhedron_3.h>
+#include <CGAL/Projection_traits_3.h>
+#include <CGAL/Surface_mesh.h>
+#include <CGAL/Triangulation_face_base_with_info_2.h>
+#include <CGAL/Triangulation_vertex_base_with_info_2.h>
+
+#include <array>
+#include <list>
+#include <stdexcept>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+namespace obbcage {
+namespace {
+
+using Kernel = CGAL::Exact_predicates_exact_constructions_kernel;
+using Point = Kernel::Point_3;
+using Vector = Kernel::Vector_3;
+using Nef = CGAL::Nef_polyhedron_3<Kernel>;
+using SolidMesh = CGAL::Surface_mesh<Point>;
+
+// Outward triangles of a hexahedron whose corner i sits at bit pattern (x, y, z) = bits 0, 1, 2.
+constexpr std::array<std::array<int, 3>, 12> kHexTriangles = {{
+    {0, 4, 6}, {0, 6, 2},  // -x
+    {1, 3, 7}, {1, 7, 5},  // +x
+    {0, 1, 5}, {0, 5, 4},  // -y
+    {2, 6, 7}, {2, 7, 3},  // +y
+    {0, 2, 3}, {0, 3, 1},  // -z
+    {4, 5, 7}, {4, 7, 6},  // +z
+}};
+
+Nef hexahedron(const std::array<Point, 8>& corners) {
+  SolidMesh mesh;
+  std::array<SolidMesh::Vertex_index, 8> v;
+  for (int i = 0; i < 8; ++i) v[i] = mesh.add_vertex(corners[i]);
+  for (const auto& t : kHexTriangles) mesh.add_face(v[t[0]], v[t[1]], v[t[2]]);
+  return Nef(mesh);
+}
+
+// Corners computed exactly from the frame and intervals, so boxes that share an axis and an
+// interval along it have exactly coplanar faces (no sliver facets between them).
+std::array<Point, 8> box_corners(const double* b) {
+  const std::array<Vector, 3> axis = {Vector(b[0], b[1], b[2]), Vector(b[3], b[4], b[5]), Vector(b[6], b[7], b[8])};
+  std::array<Point, 8> corners;
+  for (int i = 0; i < 8; ++i) {
+    Vector p = CGAL::NULL_VECTOR;
+    for (int k = 0; k < 3; ++k) p = p + axis[k] * Kernel::FT((i >> k & 1) ? b[12 + k] : b[9 + k]);
+    corners[i] = CGAL::ORIGIN + p;
+  }
+  return corners;
+}
+
+std::array<Point, 8> hexahedron_corners(const double* c) {
+  std::array<Point, 8> corners;
+  for (int i = 0; i < 8; ++i) corners[i] = Point(c[3 * i], c[3 * i + 1], c[3 * i + 2]);
+  return corners;
+}
+
+// Triangulation of one planar facet (outer cycle plus hole cycles) in its own plane.
+using Projection = CGAL::Projection_traits_3<Kernel>;
+using VertexBase = CGAL::Triangulation_vertex_base_with_info_2<std::size_t, Projection>;
+using FaceBase = CGAL::Triangulation_face_base_with_info_2<
+    int, Projection, CGAL::Constrained_triangulation_face_base_2<Projection>>;
+using Tds = CGAL::Triangulation_data_structure_2<VertexBase, FaceBase>;
+using Cdt = CGAL::Constrained_Delaunay_triangulation_2<
+    Projection, Tds, CGAL::No_constraint_intersection_requiring_constructions_tag>;
+
+// Gives each face its nesting depth: 0 outside the facet, odd inside, even in a hole.
+void mark_nesting(Cdt& cdt) {
+  for (auto f = cdt.all_faces_begin(); f != cdt.all_faces_end(); ++f) f->info() = -1;
+  std::list<Cdt::Face_handle> frontier{cdt.infinite_face()};
+  cdt.infinite_face()->info() = 0;
+  // Breadth first within a depth, then across constraints to the next depth.
+  std::list<Cdt::Face_handle> next;
+  int depth = 0;
+  while (!frontier.empty()) {
+    while (!frontier.empty()) {
+      Cdt::Face_handle f = frontier.front();
+      frontier.pop_front();
+      for (int i = 0; i < 3; ++i) {
+        Cdt::Face_handle n = f->neighbor(i);
+        if (n->info() != -1) continue;
+        if (cdt.is_constrained(Cdt::Edge(f, i))) {
+          next.push_back(n);
+        } else {
+          n->info() = depth;
+          frontier.push_back(n);
+        }
+      }
+    }
+    ++depth;
+    for (auto f : next)
+      if (f->info() == -1) {
+        f->info() = depth;
+        frontier.push_back(f);
+      }
+    next.clear();
+  }
+}
+
+class ShellCollector {
+ public:
+  ShellCollector(ShellMesh& out, std::unordered_map<Nef::Vertex_const_handle, std::uint32_t>& index,
+                 std::vector<Point>& points, std::uint32_t volume)
+      : out_(out), index_(index), points_(points), volume_(volume) {}
+
+  // The shell visit hands us the halffacets that face into the volume; their twins face out.
+  void visit(Nef::Halffacet_const_handle inward) {
+    Nef::Halffacet_const_handle facet = inward->twin();
+    const Vector normal = facet->plane().orthogonal_vector();
+    Cdt cdt{Projection(normal)};
+    for (auto cycle = facet->facet_cycles_begin(); cycle != facet->facet_cycles_end(); ++cycle) {
+      if (!cycle.is_shalfedge()) throw std::runtime_error("union: facet with an isolated loop");
+      Nef::SHalfedge_const_handle start(cycle);
+      Nef::SHalfedge_around_facet_const_circulator he(start), end(he);
+      std::vector<Cdt::Vertex_handle> ring;
+      CGAL_For_all(he, end) {
+        Nef::Vertex_const_handle v = he->source()->center_vertex();
+        Cdt::Vertex_handle cv = cdt.insert(v->point());
+        cv->info() = vertex_index(v);
+        ring.push_back(cv);
+      }
+      for (std::size_t i = 0; i < ring.size(); ++i)
+        cdt.insert_constraint(ring[i], ring[(i + 1) % ring.size()]);
+    }
+    mark_nesting(cdt);
+    for (auto f = cdt.finite_faces_begin(); f != cdt.finite_faces_end(); ++f) {
+      if (f->info() % 2 != 1) continue;
+      std::array<std::uint32_t, 3> t = {static_cast<std::uint32_t>(f->vertex(0)->info()),
+                                        static_cast<std::uint32_t>(f->vertex(1)->info()),
+                                        static_cast<std::uint32_t>(f->vertex(2)->info())};
+      const Vector n = CGAL::cross_product(points_[t[1]] - points_[t[0]], points_[t[2]] - points_[t[0]]);
+      if (CGAL::is_negative(n * normal)) std::swap(t[1], t[2]);
+      for (auto i : t) out_.triangles.push_back(i);
+      out_.triangle_volume.push_back(volume_);
+    }
+  }
+  void visit(Nef::Vertex_const_handle) {}
+  void visit(Nef::Halfedge_const_handle) {}
+  void visit(Nef::SHalfedge_const_handle) {}
+  void visit(Nef::SHalfloop_const_handle) {}
+  void visit(Nef::SFace_const_handle) {}
+
+ private:
+  std::uint32_t vertex_index(Nef::Vertex_const_handle v) {
+    auto [it, fresh] = index_.emplace(v, static_cast<std::uint32_t>(points_.size()));
+    if (fresh) points_.push_back(v->point());
+    return it->second;
+  }
+
+  ShellMesh& out_;
+  std::unordered_map<Nef::Vertex_const_handle, std::uint32_t>& index_;
+  std::vector<Point>& points_;
+  std::uint32_t volume_;
+};
+
+}  // namespace
+
+ShellMesh union_solids(rust::Slice<const double> boxes, rust::Slice<const double> hexahedra) {
+  if (boxes.size() % 15 != 0 || hexahedra.size() % 24 != 0 || boxes.size() + hexahedra.size() == 0)
+    throw std::invalid_argument("union: expected 15 numbers per box and 24 per hexahedron, and at least one solid");
+  CGAL::Nef_nary_union_3<Nef> nary;
+  for (std::size_t s = 0; s < boxes.size() / 15; ++s) nary.add_polyhedron(hexahedron(box_corners(&boxes[15 * s])));
+  for (std::size_t s = 0; s < hexahedra.size() / 24; ++s)
+    nary.add_polyhedron(hexahedron(hexahedron_corners(&hexahedra[24 * s])));
+  const Nef solid = nary.get_union();
+
+  ShellMesh out;
+  out.solid_volumes = 0;
+  out.voids_dropped = 0;
+  std::unordered_map<Nef::Vertex_const_handle, std::uint32_t> index;
+  std::vector<Point> points;
+  auto volume = solid.volumes_begin();
+  ++volume;  // the unbounded outer volume comes first
+  for (; volume != solid.volumes_end(); ++volume) {
+    if (!volume->mark()) {
+      ++out.voids_dropped;
+      continue;
+    }
+    ShellCollector collector(out, index, points, static_cast<std::uint32_t>(out.solid_volumes));
+    solid.visit_shell_objects(Nef::SFace_const_handle(volume->shells_begin()), collector);
+    ++out.solid_volumes;
+  }
+  out.positions.reserve(3 * points.size());
+  for (const Point& p : points) {
+    out.positions.push_back(CGAL::to_double(p.x()));
+    out.positions.push_back(CGAL::to_double(p.y()));
+    out.positions.push_back(CGAL::to_double(p.z()));
+  }
+  return out;
+}
+
+}  // namespace obbcage

@@ -1,0 +1,46 @@
+//! The one bridge to C++ (CGAL): flat arrays in, flat arrays out, every call fallible.
+
+#[cxx::bridge(namespace = "obbcage")]
+pub(crate) mod bridge {
+    /// A triangulated surface returned by the exact union.
+    struct ShellMesh {
+        /// `3 * n_vertices` coordinates, rounded from exact values once.
+        positions: Vec<f64>,
+        /// `3 * n_triangles` vertex indices, oriented outward.
+        triangles: Vec<u32>,
+        /// For each triangle, the index of the solid volume (connected solid part) it bounds.
+        triangle_volume: Vec<u32>,
+        /// Number of solid (marked) volumes in the union.
+        solid_volumes: usize,
+        /// Number of inner voids whose walls were dropped.
+        voids_dropped: usize,
+    }
+
+    /// What the exact-predicate checks found.
+    struct CageCheck {
+        /// Pairs of non-adjacent cage triangles that intersect.
+        self_intersecting_pairs: usize,
+        /// Pairs (cage triangle, model triangle or degenerate-triangle segment) that meet.
+        cage_model_pairs: usize,
+        /// Positions in `probe_vertices` of the probes that are not strictly inside the cage.
+        outside_probes: Vec<u32>,
+        /// For each cage vertex, its distance to the model surface.
+        vertex_distances: Vec<f64>,
+    }
+
+    unsafe extern "C++" {
+        include!("obbcage/cpp/bridge.h");
+
+        /// `boxes`: 15 numbers per box (3 axes, then lo[3], then hi[3]); `hexahedra`: 24 per
+        /// solid (8 corners in box-corner order). Unites all of them exactly.
+        fn union_solids(boxes: &[f64], hexahedra: &[f64]) -> Result<ShellMesh>;
+
+        fn check_cage(
+            cage_positions: &[f64],
+            cage_triangles: &[u32],
+            model_positions: &[f64],
+            model_triangles: &[u32],
+            probe_vertices: &[u32],
+        ) -> Result<CageCheck>;
+    }
+}

@@ -1,0 +1,418 @@
+//! `obbcage`: the command-line tool. Only this file prints, reads arguments and sets exit codes.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use obbcage::io::{self, Format};
+use obbcage::report::{obbs_json, obbs_mesh, Report};
+use obbcage::tree::{SplitRule, TreeParams};
+use obbcage::voxel::{VoxelParams, VoxelSize};
+use obbcage::{generate_cage, Cage, CageParams, Error, RepairParams};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// Exit code for bad input or parameters.
+const EXIT_INPUT: u8 = 2;
+/// Exit code for a cage that failed verification, or an internal failure.
+const EXIT_FAILED: u8 = 1;
+
+#[derive(Parser)]
+#[command(
+    name = "obbcage",
+    version,
+    about = "Automatic cage generation by improved OBBs (Xian, Lin, Gao 2012)"
+)]
+#[command(
+    long_about = "Turns a dense closed triangle mesh into a coarse closed cage for cage-based \
+deformation (Mean Value / Green coordinates, Blender's Mesh Deform). Every cage written has been \
+checked exactly: closed, oriented 2-manifold, no self-intersection, model strictly inside."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Generate a verified cage for a mesh (OBJ, OFF, PLY or STL).
+    #[command(
+        after_help = "Example:\n  obbcage generate models/homer.off -o homer.cage.obj --report homer.json --obbs homer.obbs.obj"
+    )]
+    Generate(GenerateArgs),
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum SplitRuleArg {
+    /// Split where the minimum cross-section jumps most (paper 2.2).
+    Improved,
+    /// Split the longest axis at the barycentre (Gottschalk et al. 1996).
+    Original,
+}
+
+#[derive(Args)]
+struct GenerateArgs {
+    /// The model: a closed triangle or polygon mesh (.obj, .off, .ply, .stl).
+    model: PathBuf,
+
+    /// Where to write the cage; the format follows the extension (.obj, .off, .ply, .stl).
+    /// Default: MODEL's file stem + ".cage.obj" in the current directory.
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+
+    /// Voxel grid resolution: cells along the longest edge of the initial box (paper 2.1).
+    #[arg(long, default_value_t = 64, conflicts_with = "voxel_size")]
+    resolution: u32,
+
+    /// Voxel edge length in model units, or "min-vertex-distance" for the paper's rule (2.1).
+    #[arg(long, value_name = "X|min-vertex-distance")]
+    voxel_size: Option<String>,
+
+    /// Largest number of voxel grid cells before giving up with an error.
+    #[arg(long, default_value_t = VoxelParams::default().max_cells)]
+    max_cells: u64,
+
+    /// Box splitting rule (paper 2.2, 3.2).
+    #[arg(long, value_enum, default_value = "improved")]
+    split_rule: SplitRuleArg,
+
+    /// Stop splitting when T1 = min f / max f > eta (and T2 > varsigma) (paper 2.3).
+    #[arg(long, default_value_t = TreeParams::default().eta)]
+    eta: f64,
+
+    /// Stop splitting when T2 = l_min / l_max > varsigma (and T1 > eta) (paper 2.3).
+    #[arg(long, default_value_t = TreeParams::default().varsigma)]
+    varsigma: f64,
+
+    /// Growth factor of every box about its centre (paper 2).
+    #[arg(long, default_value_t = TreeParams::default().enlarge)]
+    enlarge: f64,
+
+    /// Smallest jump of the area function (fraction of its maximum) that counts as a shape change.
+    #[arg(long, default_value_t = TreeParams::default().min_jump)]
+    min_jump: f64,
+
+    /// PCA variances closer than this fraction count as equal: the parent's axes are kept (3.1).
+    #[arg(long, default_value_t = TreeParams::default().equal_variance)]
+    equal_variance: f64,
+
+    /// Guard: nodes with fewer voxels are not split.
+    #[arg(long, default_value_t = TreeParams::default().min_voxels)]
+    min_voxels: usize,
+
+    /// Guard: nodes at this depth are not split.
+    #[arg(long, default_value_t = TreeParams::default().max_depth)]
+    max_depth: usize,
+
+    /// Guard: at most this many boxes.
+    #[arg(long, default_value_t = TreeParams::default().max_leaves)]
+    max_leaves: usize,
+
+    /// How many times a failed cage is repaired (boxes grown, union redone) before giving up.
+    #[arg(long, default_value_t = RepairParams::default().attempts)]
+    repair_attempts: usize,
+
+    /// Relative growth of the boxes per repair attempt.
+    #[arg(long, default_value_t = RepairParams::default().growth)]
+    repair_growth: f64,
+
+    /// Write the JSON report to this file.
+    #[arg(long, value_name = "FILE.json")]
+    report: Option<PathBuf>,
+
+    /// Write the boxes: FILE.json (centre, axes, half-extents, tree ids) or a mesh to look at
+    /// (.obj, .off, .ply, .stl). May be given twice.
+    #[arg(long, value_name = "FILE")]
+    obbs: Vec<PathBuf>,
+
+    /// Print the JSON report on standard output instead of the stage lines.
+    #[arg(long)]
+    json: bool,
+
+    /// If the cage fails verification, still write it, as OUTPUT with ".FAILED" before the extension.
+    #[arg(long)]
+    keep_failed: bool,
+
+    /// Print nothing but errors.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+/// A message and the exit code it goes with.
+struct Failure {
+    code: u8,
+    message: String,
+}
+
+impl Failure {
+    fn input(message: impl Into<String>) -> Failure {
+        Failure {
+            code: EXIT_INPUT,
+            message: message.into(),
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Generate(args) => generate(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => {
+            eprintln!("obbcage: error: {}", f.message);
+            ExitCode::from(f.code)
+        }
+    }
+}
+
+fn params(args: &GenerateArgs) -> Result<CageParams, Failure> {
+    let size = match args.voxel_size.as_deref() {
+        None => VoxelSize::Resolution(args.resolution),
+        Some("min-vertex-distance") => VoxelSize::MinVertexDistance,
+        Some(s) => match s.parse::<f64>() {
+            Ok(x) => VoxelSize::Absolute(x),
+            Err(_) => {
+                return Err(Failure::input(format!(
+                    "--voxel-size {s:?} is neither a number nor \"min-vertex-distance\""
+                )))
+            }
+        },
+    };
+    Ok(CageParams {
+        voxel: VoxelParams {
+            size,
+            max_cells: args.max_cells,
+        },
+        tree: TreeParams {
+            split_rule: match args.split_rule {
+                SplitRuleArg::Improved => SplitRule::Improved,
+                SplitRuleArg::Original => SplitRule::Original,
+            },
+            eta: args.eta,
+            varsigma: args.varsigma,
+            enlarge: args.enlarge,
+            min_jump: args.min_jump,
+            equal_variance: args.equal_variance,
+            min_voxels: args.min_voxels,
+            max_depth: args.max_depth,
+            max_leaves: args.max_leaves,
+        },
+        repair: RepairParams {
+            attempts: args.repair_attempts,
+            growth: args.repair_growth,
+        },
+    })
+}
+
+/// Refuses an output that would overwrite the input or that has no known format, before any work.
+fn check_output(path: &Path, model: &Path, what: &str, json_ok: bool) -> Result<(), Failure> {
+    let is_json = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("json"));
+    if !(json_ok && is_json) && Format::from_path(path).is_err() {
+        let expected = if json_ok {
+            ".json, .obj, .off, .ply or .stl"
+        } else {
+            ".obj, .off, .ply or .stl"
+        };
+        return Err(Failure::input(format!(
+            "{}: unknown {what} format (expected {expected})",
+            path.display()
+        )));
+    }
+    let same = match (path.canonicalize(), model.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    if same {
+        return Err(Failure::input(format!(
+            "{}: the {what} would overwrite the input model",
+            path.display()
+        )));
+    }
+    Ok(())
+}
+
+fn default_output(model: &Path) -> PathBuf {
+    let stem = model
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "model".into());
+    PathBuf::from(format!("{stem}.cage.obj"))
+}
+
+fn failed_name(output: &Path) -> PathBuf {
+    let stem = output
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let ext = output
+        .extension()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "obj".into());
+    output.with_file_name(format!("{stem}.FAILED.{ext}"))
+}
+
+fn generate(args: &GenerateArgs) -> Result<(), Failure> {
+    let params = params(args)?;
+    let output = args
+        .output
+        .clone()
+        .unwrap_or_else(|| default_output(&args.model));
+    check_output(&output, &args.model, "cage", false)?;
+    for o in &args.obbs {
+        check_output(o, &args.model, "OBB output", true)?;
+    }
+    if let Some(r) = &args.report {
+        if !r
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("json"))
+        {
+            return Err(Failure::input(format!(
+                "{}: the report is JSON; name it FILE.json",
+                r.display()
+            )));
+        }
+        check_output(r, &args.model, "report", true)?;
+    }
+    let say = |line: String| {
+        if !args.quiet && !args.json {
+            eprintln!("{line}");
+        }
+    };
+
+    let t = Instant::now();
+    let model = io::read_mesh(&args.model).map_err(|e| Failure::input(e.to_string()))?;
+    say(format!(
+        "load      {}: {} vertices, {} triangles  ({:.3} s)",
+        args.model.display(),
+        model.positions().len(),
+        model.triangles().len(),
+        t.elapsed().as_secs_f64()
+    ));
+
+    let cage = match generate_cage(&model, &params) {
+        Ok(cage) => cage,
+        Err(Error::Unverified {
+            attempts,
+            failures,
+            cage,
+        }) => {
+            print_stages(&cage, &say);
+            let mut message = format!(
+                "the cage failed verification after {attempts} repair attempts ({}); nothing was written",
+                failures.join(", ")
+            );
+            if args.keep_failed {
+                let path = failed_name(&output);
+                io::write_mesh(&path, &cage.mesh).map_err(|e| Failure {
+                    code: EXIT_FAILED,
+                    message: e.to_string(),
+                })?;
+                message = format!(
+                    "{message} except the failed cage, kept as {}",
+                    path.display()
+                );
+            }
+            return Err(Failure {
+                code: EXIT_FAILED,
+                message,
+            });
+        }
+        Err(e) if e.is_input_error() => {
+            return Err(Failure::input(format!("{}: {e}", args.model.display())))
+        }
+        Err(e) => {
+            return Err(Failure {
+                code: EXIT_FAILED,
+                message: format!("{}: {e}", args.model.display()),
+            })
+        }
+    };
+    print_stages(&cage, &say);
+
+    let write_err = |e: io::WriteError| Failure {
+        code: EXIT_FAILED,
+        message: e.to_string(),
+    };
+    io::write_mesh(&output, &cage.mesh).map_err(write_err)?;
+    for o in &args.obbs {
+        if o.extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("json"))
+        {
+            io::write_atomic(o, obbs_json(&cage).as_bytes()).map_err(write_err)?;
+        } else {
+            io::write_mesh(o, &obbs_mesh(&cage.boxes)).map_err(write_err)?;
+        }
+    }
+    let input = args.model.display().to_string();
+    let out_name = output.display().to_string();
+    let report =
+        serde_json::to_string_pretty(&Report::new(&cage, &params, &input, Some(&out_name)))
+            .expect("plain data serializes");
+    if let Some(r) = &args.report {
+        io::write_atomic(r, report.as_bytes()).map_err(write_err)?;
+    }
+    if args.json {
+        println!("{report}");
+    }
+    let m = &cage.metrics;
+    say(format!(
+        "wrote     {}: {} vertices, {} triangles; scaled distance max {:.4} mean {:.4}; volume ratio {}",
+        output.display(),
+        m.cage_vertices,
+        m.cage_triangles,
+        m.scaled_distance_max,
+        m.scaled_distance_mean,
+        m.volume_ratio.map_or("n/a (model not closed)".to_string(), |r| format!("{r:.3}"))
+    ));
+    Ok(())
+}
+
+fn print_stages(cage: &Cage, say: &impl Fn(String)) {
+    let (i, t, v) = (&cage.info, &cage.timings, &cage.verification);
+    say(format!(
+        "voxelize  {} x {} x {} cells of {:.4}: {} feature, {} inner  ({:.3} s)",
+        i.grid[0], i.grid[1], i.grid[2], i.voxel_size, i.feature_voxels, i.inner_voxels, t.voxelize
+    ));
+    let guards = if i.guards_fired.is_empty() {
+        "no guard fired".to_string()
+    } else {
+        let list: Vec<String> = i
+            .guards_fired
+            .iter()
+            .map(|(g, n)| format!("{g:?} x{n}"))
+            .collect();
+        format!("guards fired: {}", list.join(", "))
+    };
+    say(format!(
+        "tree      {} nodes, {} OBBs, {guards}  ({:.3} s)",
+        i.tree_nodes, cage.metrics.obbs, t.tree
+    ));
+    say(format!(
+        "union     {} solid part(s), {} void(s) dropped, {} vertices{}  ({:.3} s)",
+        i.solid_parts,
+        i.voids_dropped,
+        cage.metrics.cage_vertices,
+        if i.repairs > 0 {
+            format!(", {} repair(s)", i.repairs)
+        } else {
+            String::new()
+        },
+        t.union
+    ));
+    let verdict = if v.passed() {
+        "passed".to_string()
+    } else {
+        format!("FAILED: {}", v.failures().join(", "))
+    };
+    say(format!(
+        "verify    {verdict} (closed {}, manifold {}, {} self-intersections, {} contacts, {:.2}% inside)  ({:.3} s)",
+        v.closed,
+        v.manifold,
+        v.self_intersecting_pairs,
+        v.cage_model_pairs,
+        100.0 * v.inside_fraction,
+        t.verify
+    ));
+}

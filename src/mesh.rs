@@ -1,0 +1,86 @@
+//! The one validated triangle-mesh type shared by every stage.
+
+use thiserror::Error;
+
+/// A problem with the arrays handed to [`Mesh::new`].
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum MeshError {
+    #[error("vertex {index} has a non-finite coordinate ({value})")]
+    NonFinite { index: usize, value: f64 },
+    #[error("triangle {triangle} refers to vertex {vertex}, but there are only {count} vertices")]
+    IndexOutOfRange {
+        triangle: usize,
+        vertex: u32,
+        count: usize,
+    },
+    #[error("the mesh has no vertices")]
+    Empty,
+}
+
+/// A triangle mesh (or, with no triangles, a point cloud).
+///
+/// `positions` has one `[x, y, z]` per vertex; `triangles` has three vertex indices per face,
+/// counter-clockwise seen from outside for an oriented closed mesh. Built only through
+/// [`Mesh::new`], so every coordinate is finite and every index is in range.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mesh {
+    positions: Vec<[f64; 3]>,
+    triangles: Vec<[u32; 3]>,
+}
+
+impl Mesh {
+    /// Checks the arrays and wraps them: coordinates finite, indices in range, at least one vertex.
+    pub fn new(positions: Vec<[f64; 3]>, triangles: Vec<[u32; 3]>) -> Result<Mesh, MeshError> {
+        if positions.is_empty() {
+            return Err(MeshError::Empty);
+        }
+        for (index, p) in positions.iter().enumerate() {
+            if let Some(&value) = p.iter().find(|c| !c.is_finite()) {
+                return Err(MeshError::NonFinite { index, value });
+            }
+        }
+        let count = positions.len();
+        for (triangle, t) in triangles.iter().enumerate() {
+            if let Some(&vertex) = t.iter().find(|&&v| v as usize >= count) {
+                return Err(MeshError::IndexOutOfRange {
+                    triangle,
+                    vertex,
+                    count,
+                });
+            }
+        }
+        Ok(Mesh {
+            positions,
+            triangles,
+        })
+    }
+
+    /// Vertex positions, one `[x, y, z]` each.
+    pub fn positions(&self) -> &[[f64; 3]] {
+        &self.positions
+    }
+
+    /// Triangles, three vertex indices each.
+    pub fn triangles(&self) -> &[[u32; 3]] {
+        &self.triangles
+    }
+
+    /// True when the file had no faces: the input is a point cloud.
+    pub fn is_point_cloud(&self) -> bool {
+        self.triangles.is_empty()
+    }
+
+    /// Signed volume enclosed by the triangles (positive for a closed mesh oriented outward).
+    pub fn signed_volume(&self) -> f64 {
+        let p = &self.positions;
+        self.triangles
+            .iter()
+            .map(|t| {
+                let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
+                a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
+                    + a[2] * (b[0] * c[1] - b[1] * c[0])
+            })
+            .sum::<f64>()
+            / 6.0
+    }
+}

@@ -1,0 +1,36 @@
+//! Tiny hand-made shapes whose answers are obvious, for unit tests.
+
+use crate::mesh::Mesh;
+
+/// Closed axis-aligned box from `lo` to `hi`, 8 vertices and 12 outward triangles.
+pub fn cuboid(lo: [f64; 3], hi: [f64; 3]) -> Mesh {
+    let positions = (0..8)
+        .map(|i| std::array::from_fn(|k| if i >> k & 1 == 1 { hi[k] } else { lo[k] }))
+        .collect();
+    let quads = [
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+    ];
+    let triangles = quads
+        .iter()
+        .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+        .collect();
+    Mesh::new(positions, triangles).expect("a valid box")
+}
+
+/// Several closed boxes in one mesh (they may overlap: a solid given as a union of parts).
+pub fn boxes(parts: &[([f64; 3], [f64; 3])]) -> Mesh {
+    let mut positions = Vec::new();
+    let mut triangles = Vec::new();
+    for &(lo, hi) in parts {
+        let b = cuboid(lo, hi);
+        let base = positions.len() as u32;
+        positions.extend_from_slice(b.positions());
+        triangles.extend(b.triangles().iter().map(|t| t.map(|i| i + base)));
+    }
+    Mesh::new(positions, triangles).expect("valid boxes")
+}

@@ -1,0 +1,217 @@
+//! Exact union of the boxes and extraction of the outer shells (paper 2.4), through CGAL.
+
+use crate::ffi::bridge;
+use crate::mesh::Mesh;
+use crate::obb::Obb;
+use thiserror::Error;
+
+/// Why the union failed. A bad solid is caught here, before it reaches C++ (which runs without
+/// CGAL's own assertions); anything CGAL throws is internal.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum UnionError {
+    #[error("solid {index} is invalid: {why}")]
+    BadSolid { index: usize, why: String },
+    #[error("no solids to unite")]
+    Empty,
+    #[error("CGAL union failed: {0}")]
+    Cgal(String),
+    #[error("the union produced an invalid mesh: {0}")]
+    BadOutput(String),
+}
+
+/// The outer surface of the union.
+#[derive(Debug, Clone)]
+pub struct Shell {
+    pub mesh: Mesh,
+    /// For each triangle, which solid volume (connected part of the union) it bounds.
+    pub triangle_volume: Vec<u32>,
+    pub solid_volumes: usize,
+    pub voids_dropped: usize,
+}
+
+/// Checks that a box is safe to hand to CGAL: finite, positive sizes, orthonormal right-handed
+/// axes (a twisted or inside-out solid would break Nef without a diagnostic).
+pub fn validate_box(index: usize, b: &Obb) -> Result<(), UnionError> {
+    let bad = |why: String| Err(UnionError::BadSolid { index, why });
+    let finite =
+        b.axes.iter().all(|a| a.is_finite()) && b.lo.iter().chain(&b.hi).all(|x| x.is_finite());
+    if !finite {
+        return bad("a coordinate is NaN or infinite".into());
+    }
+    if let Some(k) = (0..3).find(|&k| !(b.hi[k] > b.lo[k])) {
+        return bad(format!(
+            "non-positive size {} along axis {k}",
+            b.hi[k] - b.lo[k]
+        ));
+    }
+    for (i, a) in b.axes.iter().enumerate() {
+        if (a.length() - 1.0).abs() > 1e-9 {
+            return bad(format!("axis {i} has length {}", a.length()));
+        }
+    }
+    let det = b.axes[0].cross(b.axes[1]).dot(b.axes[2]);
+    if (det - 1.0).abs() > 1e-9 {
+        return bad(format!(
+            "axes are not a right-handed orthonormal frame (det {det})"
+        ));
+    }
+    Ok(())
+}
+
+/// Rounds every interval outward to a multiple of a power of two `q`, about 2^-24 of the
+/// largest coordinate. Box faces that nearly coincide (they do: neighbours fitted to the same
+/// voxel layer differ by a few ulps) then coincide exactly, and CGAL merges them, instead of
+/// leaving sliver facets a few ulps wide that self-intersect once rounded to double. Faces that
+/// still differ do so by at least `q`, far above rounding. Rounding outward only grows a box.
+fn snap_outward(boxes: &[Obb]) -> Vec<Obb> {
+    let largest = boxes
+        .iter()
+        .flat_map(|b| b.lo.iter().chain(&b.hi))
+        .fold(f64::MIN_POSITIVE, |m, x| m.max(x.abs()));
+    let q = 2f64.powi(largest.log2().ceil() as i32 - 24);
+    boxes
+        .iter()
+        .map(|b| Obb {
+            axes: b.axes,
+            lo: b.lo.map(|x| (x / q).floor() * q),
+            hi: b.hi.map(|x| (x / q).ceil() * q),
+        })
+        .collect()
+}
+
+/// Unites the boxes exactly and returns the outer shell of every solid part, triangulated.
+/// Box intervals are first rounded outward slightly (see `snap_outward`).
+pub fn union_boxes(boxes: &[Obb]) -> Result<Shell, UnionError> {
+    if boxes.is_empty() {
+        return Err(UnionError::Empty);
+    }
+    for (i, b) in boxes.iter().enumerate() {
+        validate_box(i, b)?;
+    }
+    let boxes = snap_outward(boxes);
+    let mut corners = Vec::with_capacity(15 * boxes.len());
+    for b in &boxes {
+        corners.extend(
+            b.axes
+                .iter()
+                .flat_map(|a| a.to_array())
+                .chain(b.lo)
+                .chain(b.hi),
+        );
+    }
+    let out =
+        bridge::union_solids(&corners, &[]).map_err(|e| UnionError::Cgal(e.what().to_string()))?;
+    let positions = out
+        .positions
+        .chunks_exact(3)
+        .map(|c| [c[0], c[1], c[2]])
+        .collect();
+    let triangles = out
+        .triangles
+        .chunks_exact(3)
+        .map(|t| [t[0], t[1], t[2]])
+        .collect();
+    let mesh = Mesh::new(positions, triangles).map_err(|e| UnionError::BadOutput(e.to_string()))?;
+    Ok(Shell {
+        mesh,
+        triangle_volume: out.triangle_volume,
+        solid_volumes: out.solid_volumes,
+        voids_dropped: out.voids_dropped,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DVec3;
+
+    fn aabb(lo: [f64; 3], hi: [f64; 3]) -> Obb {
+        Obb {
+            axes: [DVec3::X, DVec3::Y, DVec3::Z],
+            lo,
+            hi,
+        }
+    }
+
+    #[test]
+    fn two_overlapping_boxes_unite_to_the_exact_volume() {
+        // 2x1x1 and 1x2x1 overlapping in a unit cube: volume 2 + 2 - 1 = 3.
+        let s = union_boxes(&[
+            aabb([0.0; 3], [2.0, 1.0, 1.0]),
+            aabb([0.0; 3], [1.0, 2.0, 1.0]),
+        ])
+        .unwrap();
+        assert_eq!(s.solid_volumes, 1);
+        assert!(
+            (s.mesh.signed_volume() - 3.0).abs() < 1e-12,
+            "volume {}",
+            s.mesh.signed_volume()
+        );
+    }
+
+    #[test]
+    fn a_hollow_solid_loses_its_inner_void() {
+        // Six slabs around the cube [1,2]^3 leave a closed cavity inside [0,3]^3.
+        let slabs = [
+            aabb([0.0, 0.0, 0.0], [1.0, 3.0, 3.0]),
+            aabb([2.0, 0.0, 0.0], [3.0, 3.0, 3.0]),
+            aabb([0.0, 0.0, 0.0], [3.0, 1.0, 3.0]),
+            aabb([0.0, 2.0, 0.0], [3.0, 3.0, 3.0]),
+            aabb([0.0, 0.0, 0.0], [3.0, 3.0, 1.0]),
+            aabb([0.0, 0.0, 2.0], [3.0, 3.0, 3.0]),
+        ];
+        let s = union_boxes(&slabs).unwrap();
+        assert_eq!(s.voids_dropped, 1);
+        // Only the outer walls: volume 27 (not 26, which keeping the void walls would give).
+        assert!(
+            (s.mesh.signed_volume() - 27.0).abs() < 1e-12,
+            "volume {}",
+            s.mesh.signed_volume()
+        );
+        assert_eq!(s.mesh.positions().len(), 8, "the cavity's corners are gone");
+    }
+
+    #[test]
+    fn a_face_with_a_hole_is_triangulated_around_it() {
+        // A small box standing on a big one: the big top face has a square hole.
+        let s = union_boxes(&[
+            aabb([0.0; 3], [4.0, 4.0, 1.0]),
+            aabb([1.0, 1.0, 0.5], [2.0, 2.0, 3.0]),
+        ])
+        .unwrap();
+        assert!(
+            (s.mesh.signed_volume() - (16.0 + 2.0)).abs() < 1e-12,
+            "volume {}",
+            s.mesh.signed_volume()
+        );
+    }
+
+    #[test]
+    fn disjoint_boxes_are_separate_volumes() {
+        let s = union_boxes(&[aabb([0.0; 3], [1.0; 3]), aabb([2.0; 3], [3.0; 3])]).unwrap();
+        assert_eq!(s.solid_volumes, 2);
+        assert_eq!(s.mesh.triangles().len(), 24);
+    }
+
+    #[test]
+    fn bad_solids_are_refused_before_cgal() {
+        let mut b = aabb([0.0; 3], [1.0; 3]);
+        b.hi[1] = f64::NAN;
+        assert!(matches!(
+            union_boxes(&[b]),
+            Err(UnionError::BadSolid { index: 0, .. })
+        ));
+        let mut b = aabb([0.0; 3], [1.0; 3]);
+        b.hi[2] = b.lo[2];
+        assert!(matches!(
+            union_boxes(&[b]),
+            Err(UnionError::BadSolid { .. })
+        ));
+        let mut b = aabb([0.0; 3], [1.0; 3]);
+        b.axes[2] = -b.axes[2];
+        assert!(matches!(
+            union_boxes(&[b]),
+            Err(UnionError::BadSolid { .. })
+        ));
+    }
+}

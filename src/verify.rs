@@ -1,0 +1,286 @@
+//! Verification of a cage against its model: closed, oriented 2-manifold, no self-intersection,
+//! no contact with the model, model strictly inside. Exact predicates (CGAL) decide the geometry.
+
+use crate::ffi::bridge;
+use crate::mesh::Mesh;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use thiserror::Error;
+
+/// An internal failure of the checks themselves (not a failed check).
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum VerifyError {
+    #[error("CGAL check failed: {0}")]
+    Cgal(String),
+}
+
+/// The outcome of every check.
+#[derive(Debug, Clone, Serialize)]
+pub struct Verification {
+    /// Every edge has exactly two incident triangles.
+    pub closed: bool,
+    /// Every edge is used once in each direction (consistent orientation).
+    pub oriented: bool,
+    /// Every vertex has a single disk (one fan) of triangles around it, and no triangle repeats
+    /// a vertex.
+    pub manifold: bool,
+    /// Pairs of cage triangles that intersect other than along shared edges and vertices.
+    pub self_intersecting_pairs: usize,
+    /// Pairs of (cage triangle, model triangle) that meet, touching included.
+    pub cage_model_pairs: usize,
+    /// Fraction of model vertices strictly inside the cage.
+    pub inside_fraction: f64,
+    /// Cage volume (positive when oriented outward).
+    pub cage_volume: f64,
+    /// Distance of each cage vertex to the model surface (not serialized; see metrics).
+    #[serde(skip)]
+    pub vertex_distances: Vec<f64>,
+}
+
+impl Verification {
+    /// True when the cage is good: all checks passed.
+    pub fn passed(&self) -> bool {
+        self.failures().is_empty()
+    }
+
+    /// One phrase per failed check, with the amount.
+    pub fn failures(&self) -> Vec<String> {
+        let mut f = Vec::new();
+        if !self.closed {
+            f.push("not closed".to_string());
+        }
+        if !self.oriented {
+            f.push("not consistently oriented".to_string());
+        }
+        if !self.manifold {
+            f.push("not 2-manifold".to_string());
+        }
+        if self.self_intersecting_pairs > 0 {
+            f.push(format!(
+                "{} self-intersecting triangle pairs",
+                self.self_intersecting_pairs
+            ));
+        }
+        if self.cage_model_pairs > 0 {
+            f.push(format!(
+                "{} cage triangles meet model triangles",
+                self.cage_model_pairs
+            ));
+        }
+        if self.inside_fraction < 1.0 {
+            f.push(format!(
+                "only {:.4}% of model vertices inside",
+                100.0 * self.inside_fraction
+            ));
+        }
+        if !(self.cage_volume > 0.0) {
+            f.push(format!("cage volume {} is not positive", self.cage_volume));
+        }
+        f
+    }
+}
+
+/// Topology of a triangle mesh: (closed, oriented, manifold).
+pub fn topology(mesh: &Mesh) -> (bool, bool, bool) {
+    let tris = mesh.triangles();
+    let mut directed: BTreeMap<(u32, u32), usize> = BTreeMap::new();
+    let mut degenerate = false;
+    for t in tris {
+        degenerate |= t[0] == t[1] || t[1] == t[2] || t[2] == t[0];
+        for k in 0..3 {
+            *directed.entry((t[k], t[(k + 1) % 3])).or_insert(0) += 1;
+        }
+    }
+    let oriented = directed.values().all(|&n| n == 1);
+    let closed = directed.keys().all(|&(a, b)| {
+        directed
+            .get(&(b, a))
+            .is_some_and(|&n| n == directed[&(a, b)])
+    });
+    // With an oriented closed surface, each vertex's fan is a set of cycles of "next" links;
+    // it is a disk when following the links from one corner visits every corner of the vertex.
+    let mut manifold = oriented && closed && !degenerate;
+    if manifold {
+        let mut next: BTreeMap<(u32, u32), u32> = BTreeMap::new(); // (vertex, a) -> b for corner a->b opposite
+        let mut corners: BTreeMap<u32, usize> = BTreeMap::new();
+        for t in tris {
+            for k in 0..3 {
+                let (v, a, b) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
+                next.insert((v, a), b);
+                *corners.entry(v).or_insert(0) += 1;
+            }
+        }
+        for (&v, &count) in &corners {
+            let start = *next
+                .range((v, 0)..=(v, u32::MAX))
+                .next()
+                .expect("vertex has a corner")
+                .0;
+            let mut a = start.1;
+            let mut steps = 0;
+            loop {
+                a = next[&(v, a)];
+                steps += 1;
+                if a == start.1 || steps > count {
+                    break;
+                }
+            }
+            if steps != count {
+                manifold = false;
+                break;
+            }
+        }
+    }
+    (closed, oriented, manifold)
+}
+
+/// Probes for the inside test: one vertex per connected component of the model's triangles
+/// (with no cage-model contact, a connected surface cannot cross the cage, so one probe decides
+/// the whole component), and every vertex used by no triangle. Returns (probe, weight) pairs,
+/// the weight being the number of vertices the probe speaks for.
+fn probes(model: &Mesh) -> Vec<(u32, usize)> {
+    let n = model.positions().len();
+    let mut parent: Vec<u32> = (0..n as u32).collect();
+    fn find(p: &mut [u32], mut x: u32) -> u32 {
+        while p[x as usize] != x {
+            p[x as usize] = p[p[x as usize] as usize];
+            x = p[x as usize];
+        }
+        x
+    }
+    for t in model.triangles() {
+        for k in 1..3 {
+            let (a, b) = (find(&mut parent, t[0]), find(&mut parent, t[k]));
+            if a != b {
+                parent[a.max(b) as usize] = a.min(b);
+            }
+        }
+    }
+    let mut groups: BTreeMap<u32, usize> = BTreeMap::new();
+    for v in 0..n as u32 {
+        *groups.entry(find(&mut parent, v)).or_insert(0) += 1;
+    }
+    groups.into_iter().collect()
+}
+
+/// Runs every check of `cage` against `model`.
+pub fn verify(cage: &Mesh, model: &Mesh) -> Result<Verification, VerifyError> {
+    let (closed, oriented, manifold) = topology(cage);
+    let cage_volume = cage.signed_volume();
+    if !(closed && oriented && manifold) {
+        // The geometric checks need a valid surface; the topology failure already condemns it.
+        return Ok(Verification {
+            closed,
+            oriented,
+            manifold,
+            self_intersecting_pairs: 0,
+            cage_model_pairs: 0,
+            inside_fraction: 0.0,
+            cage_volume,
+            vertex_distances: Vec::new(),
+        });
+    }
+    let flat = |m: &Mesh| -> (Vec<f64>, Vec<u32>) {
+        (
+            m.positions().iter().flatten().copied().collect(),
+            m.triangles().iter().flatten().copied().collect(),
+        )
+    };
+    let (cp, ct) = flat(cage);
+    let (mp, mt) = flat(model);
+    let probes = probes(model);
+    let probe_ids: Vec<u32> = probes.iter().map(|p| p.0).collect();
+    let check = bridge::check_cage(&cp, &ct, &mp, &mt, &probe_ids)
+        .map_err(|e| VerifyError::Cgal(e.what().to_string()))?;
+    let outside_weight: usize = check
+        .outside_probes
+        .iter()
+        .map(|&i| probes[i as usize].1)
+        .sum();
+    let total = model.positions().len();
+    Ok(Verification {
+        closed,
+        oriented,
+        manifold,
+        self_intersecting_pairs: check.self_intersecting_pairs,
+        cage_model_pairs: check.cage_model_pairs,
+        inside_fraction: (total - outside_weight) as f64 / total as f64,
+        cage_volume,
+        vertex_distances: check.vertex_distances,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testshapes::cuboid;
+
+    #[test]
+    fn a_box_around_a_box_passes() {
+        let model = cuboid([0.0; 3], [1.0; 3]);
+        let cage = cuboid([-0.1; 3], [1.1; 3]);
+        let v = verify(&cage, &model).unwrap();
+        assert!(v.passed(), "{:?}", v.failures());
+        assert!(v
+            .vertex_distances
+            .iter()
+            .all(|&d| (d - 0.1 * 3f64.sqrt()).abs() < 1e-12));
+    }
+
+    #[test]
+    fn a_cage_that_cuts_the_model_fails() {
+        let model = cuboid([0.0; 3], [1.0; 3]);
+        let cage = cuboid([-0.1; 3], [0.5, 1.1, 1.1]);
+        let v = verify(&cage, &model).unwrap();
+        assert!(v.cage_model_pairs > 0);
+        assert!(!v.passed());
+    }
+
+    #[test]
+    fn a_touching_cage_fails() {
+        let model = cuboid([0.0; 3], [1.0; 3]);
+        let cage = cuboid([0.0, -0.1, -0.1], [1.1; 3]);
+        let v = verify(&cage, &model).unwrap();
+        assert!(v.cage_model_pairs > 0, "touching counts as meeting");
+    }
+
+    #[test]
+    fn a_model_outside_the_cage_fails() {
+        let model = cuboid([5.0; 3], [6.0; 3]);
+        let cage = cuboid([0.0; 3], [1.0; 3]);
+        let v = verify(&cage, &model).unwrap();
+        assert_eq!(v.cage_model_pairs, 0);
+        assert_eq!(v.inside_fraction, 0.0);
+        assert!(!v.passed());
+    }
+
+    #[test]
+    fn two_interpenetrating_boxes_self_intersect() {
+        let a = cuboid([0.0; 3], [2.0; 3]);
+        let b = cuboid([1.0; 3], [3.0; 3]);
+        let n = a.positions().len() as u32;
+        let positions = [a.positions(), b.positions()].concat();
+        let triangles = a
+            .triangles()
+            .iter()
+            .copied()
+            .chain(b.triangles().iter().map(|t| t.map(|i| i + n)))
+            .collect();
+        let cage = Mesh::new(positions, triangles).unwrap();
+        let model = cuboid([1.4; 3], [1.6; 3]);
+        let v = verify(&cage, &model).unwrap();
+        assert!(v.self_intersecting_pairs > 0);
+    }
+
+    #[test]
+    fn an_open_or_flipped_cage_fails_topology() {
+        let model = cuboid([0.0; 3], [1.0; 3]);
+        let cage = cuboid([-0.1; 3], [1.1; 3]);
+        let open = Mesh::new(cage.positions().to_vec(), cage.triangles()[1..].to_vec()).unwrap();
+        assert!(!verify(&open, &model).unwrap().closed);
+        let mut tris = cage.triangles().to_vec();
+        tris[0].swap(1, 2);
+        let flipped = Mesh::new(cage.positions().to_vec(), tris).unwrap();
+        assert!(!verify(&flipped, &model).unwrap().oriented);
+    }
+}

@@ -1,0 +1,468 @@
+//! Voxelization of the model in its initial frame, and the point set P (paper 2.1).
+//!
+//! The grid is laid in the initial box (the smaller of the PCA box of the mesh vertices and the
+//! axis-aligned box), padded by one layer of cells so that the flood fill starts outside the model.
+//! Feature voxels are those whose closed cube meets a triangle (separating-axis test on a cube
+//! grown by a few ulps, so the test errs on the side of "meets"); outer voxels are reached from the
+//! grid border through non-feature voxels across faces; inner voxels are the rest.
+
+use crate::mesh::Mesh;
+use crate::obb::{principal_axes, AxisBounds, Obb};
+use glam::DVec3;
+use std::collections::VecDeque;
+use thiserror::Error;
+
+/// How the voxel size is chosen.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum VoxelSize {
+    /// `n` cells along the longest edge of the initial box.
+    Resolution(u32),
+    /// An absolute edge length, in model units.
+    Absolute(f64),
+    /// The paper's rule: the smallest distance between two distinct mesh vertices (2.1).
+    MinVertexDistance,
+}
+
+/// Parameters of the voxelization stage (paper 2.1).
+#[derive(Debug, Clone, PartialEq)]
+pub struct VoxelParams {
+    /// Voxel edge length rule. Default: 64 cells along the longest edge of the initial box
+    /// (the README explains the measurement behind it). The paper uses `MinVertexDistance`.
+    pub size: VoxelSize,
+    /// Largest number of grid cells allowed, padding included; beyond it the stage fails with a
+    /// clear error instead of exhausting memory. Default 64 Mi cells (about 0.4 GB of grid data).
+    pub max_cells: u64,
+}
+
+impl Default for VoxelParams {
+    fn default() -> Self {
+        VoxelParams {
+            size: VoxelSize::Resolution(64),
+            max_cells: 64 << 20,
+        }
+    }
+}
+
+/// Why the voxelization could not be done; all of these are caused by the input or parameters.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum VoxelError {
+    #[error("all points are coplanar (the model is flat: thickness {thickness:.3e} against size {size:.3e}); a cage needs a solid")]
+    Flat { thickness: f64, size: f64 },
+    #[error("the voxel grid would have {cells} cells, over the cap of {cap}; use a coarser --resolution or a larger --voxel-size")]
+    TooManyCells { cells: u64, cap: u64 },
+    #[error("invalid voxel size {0}: it must be a positive finite number")]
+    BadSize(f64),
+    #[error("invalid resolution {0}: it must be at least 2 cells")]
+    BadResolution(u32),
+    #[error("the minimum vertex distance is not defined: the model has fewer than two distinct vertices")]
+    NoVertexDistance,
+}
+
+/// Classification of one grid cell.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VoxelKind {
+    Outer,
+    Feature,
+    Inner,
+}
+
+/// The classified grid and the point set P.
+#[derive(Debug, Clone)]
+pub struct Voxels {
+    /// The initial box of the model (its axes are the grid axes).
+    pub initial_box: Obb,
+    /// World position of the minimum corner of cell (0, 0, 0).
+    pub origin: DVec3,
+    /// Grid axes (world directions of the cell index axes), right-handed orthonormal.
+    pub axes: [DVec3; 3],
+    /// Cell edge length.
+    pub size: f64,
+    /// Number of cells along each axis, padding included.
+    pub dims: [usize; 3],
+    /// One kind per cell, x fastest.
+    pub kinds: Vec<VoxelKind>,
+    /// Number of feature and inner cells.
+    pub feature_count: usize,
+    pub inner_count: usize,
+}
+
+impl Voxels {
+    /// Linear index of cell `(i, j, k)`.
+    pub fn index(&self, c: [usize; 3]) -> usize {
+        c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2])
+    }
+
+    /// Cell coordinates of a linear index.
+    pub fn cell(&self, index: usize) -> [usize; 3] {
+        [
+            index % self.dims[0],
+            (index / self.dims[0]) % self.dims[1],
+            index / (self.dims[0] * self.dims[1]),
+        ]
+    }
+
+    /// World position of a cell centre.
+    pub fn center(&self, c: [usize; 3]) -> DVec3 {
+        (0..3).fold(self.origin, |p, k| {
+            p + self.axes[k] * ((c[k] as f64 + 0.5) * self.size)
+        })
+    }
+
+    /// Half of the extent of one cell projected on the world direction `a`.
+    pub fn half_projection(&self, a: DVec3) -> f64 {
+        0.5 * self.size * (0..3).map(|k| a.dot(self.axes[k]).abs()).sum::<f64>()
+    }
+
+    /// Linear indices of the solid cells (feature and inner), in grid order.
+    pub fn solid_cells(&self) -> Vec<u32> {
+        (0..self.kinds.len())
+            .filter(|&i| self.kinds[i] != VoxelKind::Outer)
+            .map(|i| i as u32)
+            .collect()
+    }
+}
+
+/// Voxelizes `mesh` (paper 2.1). The mesh must have at least one triangle.
+pub fn voxelize(mesh: &Mesh, params: &VoxelParams) -> Result<Voxels, VoxelError> {
+    let initial_box = initial_box(mesh)?;
+    let longest = 2.0
+        * initial_box
+            .half_extents()
+            .iter()
+            .cloned()
+            .fold(0.0, f64::max);
+    let size = match params.size {
+        VoxelSize::Resolution(n) if n < 2 => return Err(VoxelError::BadResolution(n)),
+        VoxelSize::Resolution(n) => longest / n as f64,
+        VoxelSize::Absolute(s) if !(s.is_finite() && s > 0.0) => {
+            return Err(VoxelError::BadSize(s))
+        }
+        VoxelSize::Absolute(s) => s,
+        VoxelSize::MinVertexDistance => {
+            min_vertex_distance(mesh.positions()).ok_or(VoxelError::NoVertexDistance)?
+        }
+    };
+    let mut dims = [0usize; 3];
+    let mut cells: u64 = 1;
+    for k in 0..3 {
+        let n = ((initial_box.hi[k] - initial_box.lo[k]) / size)
+            .ceil()
+            .max(1.0)
+            + 2.0;
+        if n > params.max_cells as f64 {
+            return Err(VoxelError::TooManyCells {
+                cells: u64::MAX,
+                cap: params.max_cells,
+            });
+        }
+        dims[k] = n as usize;
+        cells = cells.saturating_mul(n as u64);
+    }
+    if cells > params.max_cells {
+        return Err(VoxelError::TooManyCells {
+            cells,
+            cap: params.max_cells,
+        });
+    }
+    let axes = initial_box.axes;
+    // Centre the model in the grid: the padding is at least one full cell on every side.
+    let origin = (0..3).fold(initial_box.center(), |p, k| {
+        p - axes[k] * (0.5 * dims[k] as f64 * size)
+    });
+    let mut voxels = Voxels {
+        initial_box,
+        origin,
+        axes,
+        size,
+        dims,
+        kinds: vec![VoxelKind::Inner; cells as usize],
+        feature_count: 0,
+        inner_count: 0,
+    };
+    mark_feature_cells(mesh, &mut voxels);
+    flood_outer(&mut voxels);
+    voxels.feature_count = voxels
+        .kinds
+        .iter()
+        .filter(|&&k| k == VoxelKind::Feature)
+        .count();
+    voxels.inner_count = voxels
+        .kinds
+        .iter()
+        .filter(|&&k| k == VoxelKind::Inner)
+        .count();
+    Ok(voxels)
+}
+
+/// Point set P (paper 2.1): the mesh vertices, then the centres of the inner cells.
+pub fn point_set(mesh: &Mesh, voxels: &Voxels) -> Vec<DVec3> {
+    let vertices = mesh.positions().iter().map(|&p| DVec3::from_array(p));
+    let inner = (0..voxels.kinds.len())
+        .filter(|&i| voxels.kinds[i] == VoxelKind::Inner)
+        .map(|i| voxels.center(voxels.cell(i)));
+    vertices.chain(inner).collect()
+}
+
+/// The smaller (by volume) of the PCA box of the vertices and the axis-aligned box.
+fn initial_box(mesh: &Mesh) -> Result<Obb, VoxelError> {
+    let points = mesh.positions().iter().map(|&p| DVec3::from_array(p));
+    let mut aabb = AxisBounds::new([DVec3::X, DVec3::Y, DVec3::Z]);
+    points.clone().for_each(|p| aabb.add_point(p));
+    let aabb = aabb.to_obb().expect("a mesh has at least one vertex");
+    let best = match principal_axes(points.clone()) {
+        Some(pca) => {
+            let mut bounds = AxisBounds::new(pca.axes);
+            points.for_each(|p| bounds.add_point(p));
+            let pca_box = bounds.to_obb().expect("non-empty");
+            if pca_box.volume() < aabb.volume() {
+                pca_box
+            } else {
+                aabb
+            }
+        }
+        None => aabb,
+    };
+    let size = best.half_extents().iter().cloned().fold(0.0, f64::max);
+    let thickness = best
+        .half_extents()
+        .iter()
+        .cloned()
+        .fold(f64::INFINITY, f64::min);
+    if !(size > 0.0) || thickness <= 1e-9 * size {
+        return Err(VoxelError::Flat {
+            thickness: 2.0 * thickness,
+            size: 2.0 * size,
+        });
+    }
+    Ok(best.sorted_longest_first())
+}
+
+/// Smallest distance between two distinct vertices, by a sweep along x.
+fn min_vertex_distance(positions: &[[f64; 3]]) -> Option<f64> {
+    let mut p: Vec<DVec3> = positions.iter().map(|&q| DVec3::from_array(q)).collect();
+    p.sort_by(|a, b| a.x.total_cmp(&b.x));
+    let mut best = f64::INFINITY;
+    for i in 0..p.len() {
+        for j in i + 1..p.len() {
+            if p[j].x - p[i].x >= best {
+                break;
+            }
+            let d = p[i].distance(p[j]);
+            if d > 0.0 && d < best {
+                best = d;
+            }
+        }
+    }
+    best.is_finite().then_some(best)
+}
+
+fn mark_feature_cells(mesh: &Mesh, voxels: &mut Voxels) {
+    let to_grid = |p: [f64; 3]| {
+        let d = DVec3::from_array(p) - voxels.origin;
+        DVec3::new(
+            d.dot(voxels.axes[0]),
+            d.dot(voxels.axes[1]),
+            d.dot(voxels.axes[2]),
+        ) / voxels.size
+    };
+    let grid: Vec<DVec3> = mesh.positions().iter().map(|&p| to_grid(p)).collect();
+    // In grid units a cell is the unit cube; grow it slightly so rounding in the frame change
+    // can only add feature cells, never drop one.
+    let half = 0.5 + 1e-9;
+    let mut is_feature = vec![false; voxels.kinds.len()];
+    for t in mesh.triangles() {
+        let tri = [
+            grid[t[0] as usize],
+            grid[t[1] as usize],
+            grid[t[2] as usize],
+        ];
+        let lo = tri[0].min(tri[1]).min(tri[2]);
+        let hi = tri[0].max(tri[1]).max(tri[2]);
+        let range = |k: usize| {
+            let a = ((lo[k] - half + 0.5).floor().max(0.0)) as usize;
+            let b = ((hi[k] + half - 0.5).ceil().max(0.0) as usize).min(voxels.dims[k] - 1);
+            a..=b
+        };
+        for z in range(2) {
+            for y in range(1) {
+                for x in range(0) {
+                    let i = voxels.index([x, y, z]);
+                    if is_feature[i] {
+                        continue;
+                    }
+                    let c = DVec3::new(x as f64 + 0.5, y as f64 + 0.5, z as f64 + 0.5);
+                    if triangle_meets_cube(&tri, c, half) {
+                        is_feature[i] = true;
+                    }
+                }
+            }
+        }
+    }
+    for (kind, f) in voxels.kinds.iter_mut().zip(is_feature) {
+        if f {
+            *kind = VoxelKind::Feature;
+        }
+    }
+}
+
+/// Separating-axis test of a triangle against the axis-aligned cube of centre `c` and half side
+/// `h` (the 13 axes: 3 cube normals, the triangle normal, 9 edge cross products).
+pub fn triangle_meets_cube(tri: &[DVec3; 3], c: DVec3, h: f64) -> bool {
+    let v = [tri[0] - c, tri[1] - c, tri[2] - c];
+    let e = [v[1] - v[0], v[2] - v[1], v[0] - v[2]];
+    let separated = |axis: DVec3| {
+        let r = h * (axis.x.abs() + axis.y.abs() + axis.z.abs());
+        let p = [v[0].dot(axis), v[1].dot(axis), v[2].dot(axis)];
+        let (min, max) = (p[0].min(p[1]).min(p[2]), p[0].max(p[1]).max(p[2]));
+        min > r || max < -r
+    };
+    for k in 0..3 {
+        let axis = DVec3::AXES[k];
+        if separated(axis) {
+            return false;
+        }
+    }
+    if separated(e[0].cross(e[1])) {
+        return false;
+    }
+    for edge in e {
+        for k in 0..3 {
+            let axis = DVec3::AXES[k].cross(edge);
+            if axis != DVec3::ZERO && separated(axis) {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+fn flood_outer(voxels: &mut Voxels) {
+    let [nx, ny, nz] = voxels.dims;
+    let mut queue = VecDeque::new();
+    for z in 0..nz {
+        for y in 0..ny {
+            for x in 0..nx {
+                let border =
+                    x == 0 || y == 0 || z == 0 || x == nx - 1 || y == ny - 1 || z == nz - 1;
+                let i = voxels.index([x, y, z]);
+                if border && voxels.kinds[i] == VoxelKind::Inner {
+                    voxels.kinds[i] = VoxelKind::Outer;
+                    queue.push_back([x, y, z]);
+                }
+            }
+        }
+    }
+    while let Some(c) = queue.pop_front() {
+        for k in 0..3 {
+            for up in [false, true] {
+                let mut n = c;
+                if up {
+                    if n[k] + 1 >= voxels.dims[k] {
+                        continue;
+                    }
+                    n[k] += 1;
+                } else {
+                    if n[k] == 0 {
+                        continue;
+                    }
+                    n[k] -= 1;
+                }
+                let i = voxels.index(n);
+                if voxels.kinds[i] == VoxelKind::Inner {
+                    voxels.kinds[i] = VoxelKind::Outer;
+                    queue.push_back(n);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testshapes::cuboid;
+
+    #[test]
+    fn a_cube_has_a_shell_of_feature_voxels_around_inner_ones() {
+        let mesh = cuboid([0.0; 3], [1.0, 1.0, 1.0]);
+        let v = voxelize(
+            &mesh,
+            &VoxelParams {
+                size: VoxelSize::Resolution(10),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert!(v.feature_count > 0 && v.inner_count > 0);
+        // Every inner cell lies strictly inside the unit cube.
+        for i in 0..v.kinds.len() {
+            if v.kinds[i] == VoxelKind::Inner {
+                let c = v.center(v.cell(i));
+                let inside = (0..3).all(|k| c[k] > 0.0 && c[k] < 1.0);
+                assert!(inside, "inner cell {i} at {c:?} is outside the cube");
+            }
+        }
+        // No outer cell touches the cube's surface region: outer centres are at least half a
+        // cell away from the cube.
+        for i in 0..v.kinds.len() {
+            if v.kinds[i] == VoxelKind::Outer {
+                let c = v.center(v.cell(i));
+                let inside = (0..3).all(|k| c[k] > -0.05 && c[k] < 1.05);
+                assert!(!inside, "outer cell {i} at {c:?} overlaps the cube");
+            }
+        }
+    }
+
+    #[test]
+    fn a_flat_mesh_is_refused() {
+        let mesh = Mesh::new(
+            vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            vec![[0, 1, 2]],
+        )
+        .unwrap();
+        let err = voxelize(&mesh, &VoxelParams::default()).unwrap_err();
+        assert!(matches!(err, VoxelError::Flat { .. }), "{err}");
+    }
+
+    #[test]
+    fn the_cell_cap_is_enforced() {
+        let mesh = cuboid([0.0; 3], [1.0, 1.0, 1.0]);
+        let params = VoxelParams {
+            size: VoxelSize::Resolution(1000),
+            max_cells: 1_000_000,
+        };
+        assert!(matches!(
+            voxelize(&mesh, &params),
+            Err(VoxelError::TooManyCells { .. })
+        ));
+    }
+
+    #[test]
+    fn min_vertex_distance_finds_the_closest_pair() {
+        let p = [
+            [0.0, 0.0, 0.0],
+            [5.0, 0.0, 0.0],
+            [5.0, 0.3, 0.4],
+            [9.0, 9.0, 9.0],
+        ];
+        assert_eq!(min_vertex_distance(&p), Some(0.5));
+    }
+
+    #[test]
+    fn separating_axes_tell_a_touching_triangle_from_a_missing_one() {
+        let tri = [
+            DVec3::new(0.0, 0.0, 0.6),
+            DVec3::new(1.0, 0.0, 0.6),
+            DVec3::new(0.0, 1.0, 0.6),
+        ];
+        assert!(!triangle_meets_cube(&tri, DVec3::ZERO, 0.5));
+        assert!(triangle_meets_cube(&tri, DVec3::ZERO, 0.6));
+        // A big triangle slicing through the cube with no vertex inside it.
+        let big = [
+            DVec3::new(-10.0, -10.0, 0.1),
+            DVec3::new(10.0, -10.0, 0.1),
+            DVec3::new(0.0, 10.0, 0.1),
+        ];
+        assert!(triangle_meets_cube(&big, DVec3::ZERO, 0.5));
+    }
+}
