@@ -59,7 +59,7 @@ struct GenerateArgs {
     output: Option<PathBuf>,
 
     /// Voxel grid resolution: cells along the longest edge of the initial box (paper 2.1).
-    #[arg(long, default_value_t = 64, conflicts_with = "voxel_size")]
+    #[arg(long, default_value_t = obbcage::voxel::DEFAULT_RESOLUTION, conflicts_with = "voxel_size")]
     resolution: u32,
 
     /// Voxel edge length in model units, or "min-vertex-distance" for the paper's rule (2.1).
@@ -97,6 +97,10 @@ struct GenerateArgs {
     /// Guard: nodes with fewer voxels are not split.
     #[arg(long, default_value_t = TreeParams::default().min_voxels)]
     min_voxels: usize,
+
+    /// Guard: nodes holding less than this fraction of the model's voxels are not split.
+    #[arg(long, default_value_t = TreeParams::default().min_share)]
+    min_share: f64,
 
     /// Guard: nodes at this depth are not split.
     #[arg(long, default_value_t = TreeParams::default().max_depth)]
@@ -194,6 +198,7 @@ fn params(args: &GenerateArgs) -> Result<CageParams, Failure> {
             min_jump: args.min_jump,
             equal_variance: args.equal_variance,
             min_voxels: args.min_voxels,
+            min_share: args.min_share,
             max_depth: args.max_depth,
             max_leaves: args.max_leaves,
         },

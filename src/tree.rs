@@ -41,8 +41,11 @@ pub struct TreeParams {
     /// Two PCA variances closer than this fraction of the larger are taken as equal, and the
     /// parent's axes are kept (3.1). Range [0, 1). Default 0.05.
     pub equal_variance: f64,
-    /// Guard: a node with fewer voxels than this is not split. Default 16.
+    /// Guard: a node with fewer voxels than this is not split. Default 8.
     pub min_voxels: usize,
+    /// Guard: a node holding less than this fraction of the model's solid voxels is not split,
+    /// so the guard does not depend on the resolution. Range [0, 1). Default 0.01.
+    pub min_share: f64,
     /// Guard: nodes at this depth are not split (root depth 0). Default 12.
     pub max_depth: usize,
     /// Guard: no more than this many leaves. Default 256.
@@ -58,7 +61,8 @@ impl Default for TreeParams {
             enlarge: 1.1,
             min_jump: 0.1,
             equal_variance: 0.05,
-            min_voxels: 16,
+            min_voxels: 8,
+            min_share: 0.01,
             max_depth: 12,
             max_leaves: 256,
         }
@@ -207,6 +211,9 @@ pub fn build_tree(
         return Err(TreeError::NoVoxels);
     }
     let all_vertices: Vec<u32> = (0..vertices.len() as u32).collect();
+    let min_voxels = params
+        .min_voxels
+        .max((params.min_share * all_cells.len() as f64).ceil() as usize);
     let mut nodes: Vec<TreeNode> = Vec::new();
     // Stack entries: (cells, vertices, parent id, parent axes).
     let mut stack = vec![(all_cells, all_vertices, None::<usize>, voxels.axes)];
@@ -220,7 +227,10 @@ pub fn build_tree(
             .collect();
         let smooth: Vec<Vec<f64>> = sections.iter().map(|f| bspline_smooth(f)).collect();
         let (t1, t2) = (
-            ratio_min_max(&smooth[0]),
+            smooth
+                .iter()
+                .map(|g| narrowing_ratio(g))
+                .fold(1.0, f64::min),
             (obb.hi[2] - obb.lo[2]) / (obb.hi[0] - obb.lo[0]),
         );
         let id = nodes.len();
@@ -241,7 +251,7 @@ pub fn build_tree(
         }
         let stop = if t1 > params.eta && t2 > params.varsigma {
             Some(Outcome::Terminated)
-        } else if cells.len() < params.min_voxels {
+        } else if cells.len() < min_voxels {
             Some(Outcome::Guard {
                 guard: Guard::MinVoxels,
             })
@@ -333,15 +343,22 @@ fn choose_split(
         .then_some((Outcome::SplitAtBarycentre { position: 0.0 }, 0, 0.0))
 }
 
-/// `min / max` of the samples (T1 of 2.3); 1 for a flat or empty function.
-fn ratio_min_max(g: &[f64]) -> f64 {
+/// T1 of 2.3 for one axis: `min f / max f`, where the minimum is taken over the interior local
+/// minima of `f` (the narrowings), and 1 when there is none.
+///
+/// Taken over all samples, `min f` is near zero at the rounded ends of almost every part, so
+/// T1 would never pass `eta` and every box would split until a guard stops it. The paper says
+/// T1 "will be closer to 1 if the mesh is smoother": a part without a narrowing is smooth in
+/// this sense, however it tapers at its ends; a long smooth part is still split by T2.
+pub fn narrowing_ratio(g: &[f64]) -> f64 {
     let max = g.iter().cloned().fold(0.0, f64::max);
-    let min = g.iter().cloned().fold(f64::INFINITY, f64::min);
-    if max > 0.0 {
-        min / max
-    } else {
-        1.0
+    if max <= 0.0 {
+        return 1.0;
     }
+    interior_minima(g)
+        .iter()
+        .map(|m| m.1 / max)
+        .fold(1.0, f64::min)
 }
 
 /// Smooths samples with a uniform cubic B-spline that has the samples as control points, and
@@ -367,6 +384,19 @@ pub fn bspline_smooth(f: &[f64]) -> Vec<f64> {
 /// ripple next to a minimum would hide a deep dip.) Minima at the ends of the axis are tapers,
 /// not narrowings, and are not split at. Jumps below `min_jump * max` are ignored as noise.
 pub fn biggest_jump(g: &[f64], min_jump: f64) -> Option<(usize, f64)> {
+    let max = g.iter().cloned().fold(0.0, f64::max);
+    interior_minima(g)
+        .into_iter()
+        .filter(|m| m.2 > min_jump * max)
+        .fold(None, |best: Option<(usize, f64)>, m| match best {
+            Some((_, b)) if b >= m.2 => best,
+            _ => Some((m.0, m.2)),
+        })
+}
+
+/// Interior local minima of `g` as (sample index, value, jump), in order along the axis. A
+/// plateau counts once (at its middle), so minima and maxima interlace.
+fn interior_minima(g: &[f64]) -> Vec<(usize, f64, f64)> {
     // Runs of equal values: (first index, last index, value).
     let mut runs: Vec<(usize, usize, f64)> = Vec::new();
     for (i, &v) in g.iter().enumerate() {
@@ -375,21 +405,16 @@ pub fn biggest_jump(g: &[f64], min_jump: f64) -> Option<(usize, f64)> {
             _ => runs.push((i, i, v)),
         }
     }
-    let max = g.iter().cloned().fold(0.0, f64::max);
-    let mut best: Option<(usize, f64)> = None;
+    let mut minima = Vec::new();
     for r in 1..runs.len().saturating_sub(1) {
         let v = runs[r].2;
-        if !(runs[r - 1].2 > v && runs[r + 1].2 > v) {
-            continue;
-        }
-        let left = runs[..r].iter().map(|x| x.2).fold(0.0, f64::max);
-        let right = runs[r + 1..].iter().map(|x| x.2).fold(0.0, f64::max);
-        let jump = left.min(right) - v;
-        if jump > min_jump * max && best.map_or(true, |(_, b)| jump > b) {
-            best = Some(((runs[r].0 + runs[r].1) / 2, jump));
+        if runs[r - 1].2 > v && runs[r + 1].2 > v {
+            let left = runs[..r].iter().map(|x| x.2).fold(0.0, f64::max);
+            let right = runs[r + 1..].iter().map(|x| x.2).fold(0.0, f64::max);
+            minima.push(((runs[r].0 + runs[r].1) / 2, v, left.min(right) - v));
         }
     }
-    best
+    minima
 }
 
 /// Reusable marks over the grid, so the cross-section search allocates nothing per plane.
@@ -667,6 +692,21 @@ mod tests {
             None,
             "a 1/5 dip is below 0.5 * max"
         );
+    }
+
+    #[test]
+    fn t1_sees_narrowings_not_tapers() {
+        assert_eq!(
+            narrowing_ratio(&[0.5, 2.0, 4.0, 2.0, 0.5]),
+            1.0,
+            "a blob tapering at both ends"
+        );
+        assert_eq!(
+            narrowing_ratio(&[1.0, 4.0, 1.0, 4.0, 1.0]),
+            0.25,
+            "a neck at a quarter of the max"
+        );
+        assert_eq!(narrowing_ratio(&[0.0, 0.0]), 1.0);
     }
 
     #[test]

@@ -23,11 +23,16 @@ pub enum VoxelSize {
     MinVertexDistance,
 }
 
+/// Default cells along the longest edge of the initial box: measured over the test catalogue,
+/// 48 separates limbs as well as 64 and 96 with fewer boxes, and stays well under a second.
+pub const DEFAULT_RESOLUTION: u32 = 48;
+
 /// Parameters of the voxelization stage (paper 2.1).
 #[derive(Debug, Clone, PartialEq)]
 pub struct VoxelParams {
-    /// Voxel edge length rule. Default: 64 cells along the longest edge of the initial box
-    /// (the README explains the measurement behind it). The paper uses `MinVertexDistance`.
+    /// Voxel edge length rule. Default: [`DEFAULT_RESOLUTION`] cells along the longest edge of
+    /// the initial box (the README gives the measurement behind it). The paper uses
+    /// `MinVertexDistance`.
     pub size: VoxelSize,
     /// Largest number of grid cells allowed, padding included; beyond it the stage fails with a
     /// clear error instead of exhausting memory. Default 64 Mi cells (about 0.4 GB of grid data).
