@@ -18,6 +18,7 @@
 #include <CGAL/Triangulation_face_base_with_info_2.h>
 #include <CGAL/Triangulation_vertex_base_with_info_2.h>
 
+#include <algorithm>
 #include <array>
 #include <list>
 #include <stdexcept>
@@ -123,21 +124,33 @@ class ShellCollector {
   void visit(Nef::Halffacet_const_handle inward) {
     Nef::Halffacet_const_handle facet = inward->twin();
     const Vector normal = facet->plane().orthogonal_vector();
-    Cdt cdt{Projection(normal)};
+    // Points go in sorted, not in circulator order: that order depends on memory layout, and a
+    // rectangle's four cocircular corners triangulate differently for different orders, which
+    // would make the output differ from run to run.
+    std::vector<std::vector<Nef::Vertex_const_handle>> cycles;
     for (auto cycle = facet->facet_cycles_begin(); cycle != facet->facet_cycles_end(); ++cycle) {
       if (!cycle.is_shalfedge()) throw std::runtime_error("union: facet with an isolated loop");
       Nef::SHalfedge_const_handle start(cycle);
       Nef::SHalfedge_around_facet_const_circulator he(start), end(he);
-      std::vector<Cdt::Vertex_handle> ring;
-      CGAL_For_all(he, end) {
-        Nef::Vertex_const_handle v = he->source()->center_vertex();
-        Cdt::Vertex_handle cv = cdt.insert(v->point());
-        cv->info() = vertex_index(v);
-        ring.push_back(cv);
-      }
-      for (std::size_t i = 0; i < ring.size(); ++i)
-        cdt.insert_constraint(ring[i], ring[(i + 1) % ring.size()]);
+      cycles.emplace_back();
+      CGAL_For_all(he, end) cycles.back().push_back(he->source()->center_vertex());
     }
+    std::vector<Nef::Vertex_const_handle> sorted;
+    for (const auto& ring : cycles) sorted.insert(sorted.end(), ring.begin(), ring.end());
+    std::sort(sorted.begin(), sorted.end(), [](Nef::Vertex_const_handle a, Nef::Vertex_const_handle b) {
+      return CGAL::compare_xyz(a->point(), b->point()) == CGAL::SMALLER;
+    });
+    sorted.erase(std::unique(sorted.begin(), sorted.end()), sorted.end());
+    Cdt cdt{Projection(normal)};
+    std::unordered_map<Nef::Vertex_const_handle, Cdt::Vertex_handle> in_cdt;
+    for (Nef::Vertex_const_handle v : sorted) {
+      Cdt::Vertex_handle cv = cdt.insert(v->point());
+      cv->info() = vertex_index(v);
+      in_cdt.emplace(v, cv);
+    }
+    for (const auto& ring : cycles)
+      for (std::size_t i = 0; i < ring.size(); ++i)
+        cdt.insert_constraint(in_cdt.at(ring[i]), in_cdt.at(ring[(i + 1) % ring.size()]));
     mark_nesting(cdt);
     for (auto f = cdt.finite_faces_begin(); f != cdt.finite_faces_end(); ++f) {
       if (f->info() % 2 != 1) continue;
@@ -196,11 +209,14 @@ ShellMesh union_solids(rust::Slice<const double> boxes, rust::Slice<const double
     solid.visit_shell_objects(Nef::SFace_const_handle(volume->shells_begin()), collector);
     ++out.solid_volumes;
   }
+  // Round from the exact value: to_double of a lazy number uses whatever interval the
+  // computation history left, which differs between runs.
   out.positions.reserve(3 * points.size());
   for (const Point& p : points) {
-    out.positions.push_back(CGAL::to_double(p.x()));
-    out.positions.push_back(CGAL::to_double(p.y()));
-    out.positions.push_back(CGAL::to_double(p.z()));
+    const auto exact = CGAL::exact(p);
+    out.positions.push_back(CGAL::to_double(exact.x()));
+    out.positions.push_back(CGAL::to_double(exact.y()));
+    out.positions.push_back(CGAL::to_double(exact.z()));
   }
   return out;
 }

@@ -1,0 +1,173 @@
+//! Invariants over a catalogue of real meshes, tagged by property: every cage must pass the
+//! exact verification (closed, oriented 2-manifold, no self-intersection, no contact with the
+//! model, model strictly inside) and stay within a vertex budget.
+
+use obbcage::io::read_mesh;
+use obbcage::verify::verify;
+use obbcage::{generate_cage, CageParams};
+use std::path::PathBuf;
+
+/// What is known of a model (from ../shared/models/SOURCES.md).
+struct Entry {
+    file: &'static str,
+    parts: usize,
+    /// Closed and manifold as given.
+    watertight: bool,
+}
+
+const CATALOGUE: &[Entry] = &[
+    Entry {
+        file: "homer.off",
+        parts: 1,
+        watertight: true,
+    },
+    Entry {
+        file: "horse.off",
+        parts: 1,
+        watertight: true,
+    },
+    Entry {
+        file: "fertility.off",
+        parts: 1,
+        watertight: true,
+    },
+    Entry {
+        file: "tsttorusmodel.off",
+        parts: 1,
+        watertight: true,
+    },
+    Entry {
+        file: "octopus.off",
+        parts: 4,
+        watertight: true,
+    },
+    Entry {
+        file: "cow.obj",
+        parts: 1,
+        watertight: false,
+    },
+    Entry {
+        file: "armadillo.obj",
+        parts: 1,
+        watertight: true,
+    },
+    Entry {
+        file: "spot.obj",
+        parts: 1,
+        watertight: true,
+    },
+    Entry {
+        file: "elephant.obj",
+        parts: 1,
+        watertight: true,
+    },
+    Entry {
+        file: "bunny.off",
+        parts: 1,
+        watertight: true,
+    },
+    Entry {
+        file: "dancer2_decimated.off",
+        parts: 1,
+        watertight: true,
+    },
+    Entry {
+        file: "eight.off",
+        parts: 1,
+        watertight: true,
+    },
+];
+
+/// A coarse cage: more than this many vertices is a regression.
+const VERTEX_BUDGET: usize = 2000;
+
+fn shared_models() -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/models");
+    assert!(
+        dir.is_dir(),
+        "the test catalogue needs the shared models at {}",
+        dir.display()
+    );
+    dir
+}
+
+fn check(file: &str) {
+    let entry = CATALOGUE.iter().find(|e| e.file == file).expect("listed");
+    let model = read_mesh(&shared_models().join(entry.file)).unwrap_or_else(|e| panic!("{e}"));
+    let cage =
+        generate_cage(&model, &CageParams::default()).unwrap_or_else(|e| panic!("{file}: {e}"));
+    let v = &cage.verification;
+    assert!(v.passed(), "{file}: {:?}", v.failures());
+    assert!(v.closed && v.oriented && v.manifold, "{file}: topology");
+    assert_eq!(v.self_intersecting_pairs, 0, "{file}: self-intersections");
+    assert_eq!(v.cage_model_pairs, 0, "{file}: cage meets model");
+    assert_eq!(v.inside_fraction, 1.0, "{file}: model not inside");
+    let m = &cage.metrics;
+    assert!(
+        m.cage_vertices >= 8 && m.cage_vertices <= VERTEX_BUDGET,
+        "{file}: {} cage vertices",
+        m.cage_vertices
+    );
+    assert_eq!(m.cage_vertices, cage.mesh.positions().len());
+    assert!(
+        m.obbs >= entry.parts,
+        "{file}: {} boxes for {} parts",
+        m.obbs,
+        entry.parts
+    );
+    assert!(
+        m.scaled_distance_min > 0.0,
+        "{file}: a cage vertex touches the model"
+    );
+    assert!(
+        m.scaled_distance_max < 0.5,
+        "{file}: max scaled distance {}",
+        m.scaled_distance_max
+    );
+    if entry.watertight {
+        let ratio = m
+            .volume_ratio
+            .unwrap_or_else(|| panic!("{file}: closed model without volume ratio"));
+        assert!(ratio > 1.0 && ratio < 12.0, "{file}: volume ratio {ratio}");
+    }
+    // A closed orientable surface has an even Euler characteristic (a consistency check on the
+    // shell extraction and the welding of its vertices).
+    let edges = 3 * cage.mesh.triangles().len() / 2;
+    let euler =
+        cage.mesh.positions().len() as i64 - edges as i64 + cage.mesh.triangles().len() as i64;
+    assert_eq!(euler % 2, 0, "{file}: odd Euler characteristic {euler}");
+    // Verification is independent of the pipeline: re-running it on the returned mesh agrees.
+    assert!(
+        verify(&cage.mesh, &model).unwrap().passed(),
+        "{file}: re-verification"
+    );
+}
+
+macro_rules! catalogue_tests {
+    ($($name:ident => $file:literal),* $(,)?) => {
+        $(#[test] fn $name() { check($file); })*
+    };
+}
+
+catalogue_tests! {
+    homer => "homer.off",
+    horse => "horse.off",
+    fertility_genus_4 => "fertility.off",
+    torus_genus_1 => "tsttorusmodel.off",
+    octopus_4_parts => "octopus.off",
+    cow_non_manifold_vertex => "cow.obj",
+    armadillo => "armadillo.obj",
+    spot => "spot.obj",
+    elephant => "elephant.obj",
+    bunny => "bunny.off",
+    dancer => "dancer2_decimated.off",
+    eight_genus_2 => "eight.off",
+}
+
+#[test]
+fn the_catalogue_lists_each_model_once() {
+    let mut files: Vec<&str> = CATALOGUE.iter().map(|e| e.file).collect();
+    files.sort();
+    files.dedup();
+    assert_eq!(files.len(), CATALOGUE.len());
+}

@@ -1,0 +1,326 @@
+//! The `obbcage` command as a user meets it: a good run writes a verified cage, deterministically;
+//! every kind of bad input gets one line naming the file and the problem, exit code 2, no output
+//! file, and the input untouched.
+
+use obbcage::io::read_mesh;
+use obbcage::verify::verify;
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_obbcage");
+
+fn repo_model(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("models")
+        .join(name)
+}
+
+/// A fresh empty directory for one test.
+fn scratch(test: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("obbcage-cli-{}-{test}", std::process::id()));
+    let _ = fs::remove_dir_all(&dir);
+    fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn run(dir: &Path, args: &[&str]) -> Output {
+    Command::new(BIN)
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn files_in(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
+/// Runs `generate` on `input` (a file inside `dir`) and checks the bad-input contract: exit 2,
+/// one stderr line naming the file and containing `problem`, no new file, input unchanged.
+fn assert_refused(dir: &Path, input: &str, problem: &str, extra: &[&str]) {
+    let before = files_in(dir);
+    let bytes = fs::read(dir.join(input)).ok();
+    let mut args = vec![
+        "generate",
+        input,
+        "-o",
+        "out.obj",
+        "--report",
+        "out.json",
+        "--obbs",
+        "boxes.json",
+    ];
+    args.extend_from_slice(extra);
+    let out = run(dir, &args);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{input}: exit code; stderr: {stderr}"
+    );
+    // Stage lines may precede it; the error itself is one line.
+    let lines: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("obbcage: error:"))
+        .collect();
+    assert_eq!(
+        lines.len(),
+        1,
+        "{input}: expected one error line, got: {stderr}"
+    );
+    assert!(
+        lines[0].contains(input),
+        "{input}: message does not name the file: {}",
+        lines[0]
+    );
+    assert!(
+        lines[0].contains(problem),
+        "{input}: message lacks {problem:?}: {}",
+        lines[0]
+    );
+    assert!(!stderr.contains("panicked"), "{input}: panic: {stderr}");
+    assert_eq!(
+        files_in(dir),
+        before,
+        "{input}: a file was written or removed"
+    );
+    assert_eq!(
+        fs::read(dir.join(input)).ok(),
+        bytes,
+        "{input}: the input changed"
+    );
+}
+
+#[test]
+fn a_good_run_writes_a_verified_cage_and_its_reports() {
+    let dir = scratch("good");
+    let model = repo_model("eight.off");
+    let out = run(
+        &dir,
+        &[
+            "generate",
+            model.to_str().unwrap(),
+            "-o",
+            "eight.cage.off",
+            "--report",
+            "r.json",
+            "--obbs",
+            "b.json",
+            "--obbs",
+            "b.obj",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stages = String::from_utf8_lossy(&out.stderr);
+    for stage in ["load", "voxelize", "tree", "union", "verify", "wrote"] {
+        assert!(
+            stages.lines().any(|l| l.starts_with(stage)),
+            "no {stage} line in:\n{stages}"
+        );
+    }
+    let cage = read_mesh(&dir.join("eight.cage.off")).unwrap();
+    let input = read_mesh(&model).unwrap();
+    let v = verify(&cage, &input).unwrap();
+    assert!(v.passed(), "the written cage fails: {:?}", v.failures());
+
+    let report: serde_json::Value =
+        serde_json::from_slice(&fs::read(dir.join("r.json")).unwrap()).unwrap();
+    assert_eq!(report["passed"], true);
+    assert_eq!(
+        report["metrics"]["cage_vertices"].as_u64(),
+        Some(cage.positions().len() as u64)
+    );
+    assert_eq!(report["verification"]["self_intersecting_pairs"], 0);
+    let boxes: serde_json::Value =
+        serde_json::from_slice(&fs::read(dir.join("b.json")).unwrap()).unwrap();
+    let n = report["metrics"]["obbs"].as_u64().unwrap() as usize;
+    assert_eq!(boxes["boxes"].as_array().unwrap().len(), n);
+    for key in ["center", "axes", "half_extents", "id", "parent", "depth"] {
+        assert!(
+            boxes["boxes"][0].get(key).is_some(),
+            "box entry lacks {key}"
+        );
+    }
+    assert_eq!(
+        read_mesh(&dir.join("b.obj")).unwrap().triangles().len(),
+        12 * n
+    );
+}
+
+#[test]
+fn the_same_input_gives_the_same_bytes() {
+    let dir = scratch("determinism");
+    let model = repo_model("tsttorusmodel.off");
+    let m = model.to_str().unwrap();
+    for name in ["a.obj", "b.obj"] {
+        let out = run(&dir, &["generate", m, "-o", name, "-q"]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let same = fs::read(dir.join("a.obj")).unwrap() == fs::read(dir.join("b.obj")).unwrap();
+    assert!(same, "two runs wrote different cages");
+}
+
+#[test]
+fn the_default_output_name_follows_the_model() {
+    let dir = scratch("default-name");
+    let out = run(
+        &dir,
+        &[
+            "generate",
+            repo_model("tsttorusmodel.off").to_str().unwrap(),
+            "--json",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(dir.join("tsttorusmodel.cage.obj").is_file());
+    let report: serde_json::Value =
+        serde_json::from_slice(&out.stdout).expect("--json prints the report");
+    assert_eq!(report["passed"], true);
+    assert!(out.stderr.is_empty(), "--json keeps the terminal quiet");
+}
+
+#[test]
+fn a_missing_file_is_refused() {
+    let dir = scratch("missing");
+    assert_refused(&dir, "nothere.off", "cannot read", &[]);
+}
+
+#[test]
+fn an_unknown_extension_is_refused() {
+    let dir = scratch("extension");
+    fs::write(dir.join("model.xyz"), "1 2 3\n").unwrap();
+    assert_refused(&dir, "model.xyz", "unknown mesh format", &[]);
+}
+
+#[test]
+fn a_truncated_file_is_refused() {
+    let dir = scratch("truncated");
+    let full = fs::read(repo_model("tsttorusmodel.off")).unwrap();
+    fs::write(dir.join("cut.off"), &full[..full.len() / 2]).unwrap();
+    assert_refused(&dir, "cut.off", "cut.off", &[]);
+    // A binary STL that promises more triangles than it holds.
+    let mut stl = vec![0u8; 80];
+    stl.extend_from_slice(&10u32.to_le_bytes());
+    stl.extend_from_slice(&[0u8; 50]);
+    fs::write(dir.join("cut.stl"), &stl).unwrap();
+    assert_refused(&dir, "cut.stl", "cut.stl", &[]);
+}
+
+#[test]
+fn garbage_is_refused() {
+    let dir = scratch("garbage");
+    let bytes: Vec<u8> = (0..4096u32)
+        .map(|i| (i.wrapping_mul(2654435761) >> 13) as u8)
+        .collect();
+    for name in ["junk.off", "junk.obj", "junk.ply", "junk.stl"] {
+        fs::write(dir.join(name), &bytes).unwrap();
+        assert_refused(&dir, name, name, &[]);
+    }
+}
+
+#[test]
+fn non_finite_coordinates_are_refused() {
+    let dir = scratch("nan");
+    fs::write(
+        dir.join("nan.off"),
+        "OFF\n4 1 0\n0 0 0\n1 0 0\n0 1 0\n0 0 NaN\n3 0 1 2\n",
+    )
+    .unwrap();
+    assert_refused(&dir, "nan.off", "non-finite", &[]);
+    fs::write(
+        dir.join("inf.obj"),
+        "v 0 0 0\nv 1 0 inf\nv 0 1 0\nf 1 2 3\n",
+    )
+    .unwrap();
+    assert_refused(&dir, "inf.obj", "non-finite", &[]);
+}
+
+#[test]
+fn out_of_range_indices_are_refused() {
+    let dir = scratch("index");
+    fs::write(
+        dir.join("idx.off"),
+        "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n",
+    )
+    .unwrap();
+    assert_refused(&dir, "idx.off", "refers to vertex", &[]);
+}
+
+#[test]
+fn an_empty_mesh_is_refused() {
+    let dir = scratch("empty");
+    fs::write(dir.join("empty.obj"), "# nothing here\n").unwrap();
+    assert_refused(&dir, "empty.obj", "no vertices", &[]);
+}
+
+#[test]
+fn a_point_cloud_is_refused_for_now() {
+    let dir = scratch("cloud");
+    fs::write(
+        dir.join("cloud.obj"),
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n",
+    )
+    .unwrap();
+    assert_refused(&dir, "cloud.obj", "point cloud", &[]);
+}
+
+#[test]
+fn a_flat_model_is_refused() {
+    let dir = scratch("flat");
+    fs::write(
+        dir.join("flat.obj"),
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n",
+    )
+    .unwrap();
+    assert_refused(&dir, "flat.obj", "coplanar", &[]);
+}
+
+#[test]
+fn a_grid_over_the_cap_is_refused() {
+    let dir = scratch("cap");
+    fs::copy(repo_model("tsttorusmodel.off"), dir.join("torus.off")).unwrap();
+    assert_refused(&dir, "torus.off", "over the cap", &["--resolution", "2000"]);
+    assert_refused(
+        &dir,
+        "torus.off",
+        "over the cap",
+        &["--voxel-size", "min-vertex-distance", "--max-cells", "1000"],
+    );
+}
+
+#[test]
+fn bad_parameters_are_refused() {
+    let dir = scratch("params");
+    fs::copy(repo_model("tsttorusmodel.off"), dir.join("torus.off")).unwrap();
+    assert_refused(&dir, "torus.off", "eta", &["--eta", "1.5"]);
+    assert_refused(&dir, "torus.off", "voxel size", &["--voxel-size=-1"]);
+}
+
+#[test]
+fn the_input_is_never_the_output() {
+    let dir = scratch("overwrite");
+    fs::copy(repo_model("tsttorusmodel.off"), dir.join("torus.obj")).unwrap();
+    let before = fs::read(dir.join("torus.obj")).unwrap();
+    let out = run(&dir, &["generate", "torus.obj", "-o", "torus.obj"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("overwrite the input"));
+    assert_eq!(fs::read(dir.join("torus.obj")).unwrap(), before);
+}
