@@ -42,7 +42,7 @@ pub struct VoxelParams {
 impl Default for VoxelParams {
     fn default() -> Self {
         VoxelParams {
-            size: VoxelSize::Resolution(64),
+            size: VoxelSize::Resolution(DEFAULT_RESOLUTION),
             max_cells: 64 << 20,
         }
     }

@@ -1,0 +1,117 @@
+//! Prints, for each model of the test catalogue, the cage figures and the median time of each
+//! stage over several runs (release build, this machine):
+//!
+//! ```text
+//! cargo run --release --example catalogue [-- --runs 5 --models DIR --resolution 48]
+//! ```
+//!
+//! Distances are the paper's scaled distances (cage vertex to model surface over the initial box
+//! diagonal, Table 1). Loading the file is timed apart from the pipeline.
+
+use obbcage::io::read_mesh;
+use obbcage::voxel::VoxelSize;
+use obbcage::{generate_cage, CageParams, Timings};
+use std::path::PathBuf;
+use std::time::Instant;
+
+const MODELS: &[&str] = &[
+    "homer.off",
+    "horse.off",
+    "fertility.off",
+    "tsttorusmodel.off",
+    "octopus.off",
+    "cow.obj",
+    "armadillo.obj",
+    "spot.obj",
+    "elephant.obj",
+    "bunny.off",
+    "dancer2_decimated.off",
+    "eight.off",
+];
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+fn main() {
+    let mut runs = 5usize;
+    let mut dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/models");
+    let mut params = CageParams::default();
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        let mut value = || args.next().unwrap_or_else(|| panic!("{a} needs a value"));
+        match a.as_str() {
+            "--runs" => runs = value().parse().expect("--runs N"),
+            "--models" => dir = PathBuf::from(value()),
+            "--resolution" => {
+                params.voxel.size = VoxelSize::Resolution(value().parse().expect("--resolution N"))
+            }
+            other => panic!("unknown argument {other}; use --runs N, --models DIR, --resolution N"),
+        }
+    }
+    println!("median of {runs} runs per model; times in seconds; distances scaled by the initial box diagonal");
+    println!(
+        "{:<22} {:>6} {:>6} {:>5} {:>7} {:>7} {:>7} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6}",
+        "model", "#V", "cageV", "OBBs", "d.min", "d.mean", "d.max", "vol", "load", "voxel", "tree", "union", "verify", "total", "ok"
+    );
+    let mut totals = Vec::new();
+    for name in MODELS {
+        let path = dir.join(name);
+        let t = Instant::now();
+        let model = match read_mesh(&path) {
+            Ok(m) => m,
+            Err(e) => {
+                println!("{name:<22} cannot load: {e}");
+                continue;
+            }
+        };
+        let load = t.elapsed().as_secs_f64();
+        let mut timings: Vec<Timings> = Vec::new();
+        let mut last = None;
+        for _ in 0..runs {
+            match generate_cage(&model, &params) {
+                Ok(cage) => {
+                    timings.push(cage.timings.clone());
+                    last = Some(cage);
+                }
+                Err(e) => {
+                    println!("{name:<22} failed: {e}");
+                    break;
+                }
+            }
+        }
+        let Some(cage) = last else { continue };
+        let med = |f: fn(&Timings) -> f64| median(timings.iter().map(f).collect());
+        let m = &cage.metrics;
+        let total = med(|t| t.total);
+        totals.push(total + load);
+        println!(
+            "{:<22} {:>6} {:>6} {:>5} {:>7.4} {:>7.4} {:>7.4} {:>6.2} {:>6.3} {:>6.3} {:>6.3} {:>6.3} {:>6.3} {:>6.3} {:>6}",
+            name,
+            m.model_vertices,
+            m.cage_vertices,
+            m.obbs,
+            m.scaled_distance_min,
+            m.scaled_distance_mean,
+            m.scaled_distance_max,
+            m.volume_ratio.unwrap_or(f64::NAN),
+            load,
+            med(|t| t.voxelize),
+            med(|t| t.tree),
+            med(|t| t.union),
+            med(|t| t.verify),
+            total,
+            if cage.verification.passed() { "yes" } else { "NO" }
+        );
+    }
+    if !totals.is_empty() {
+        let worst = totals.iter().cloned().fold(0.0, f64::max);
+        println!("slowest model end to end (load + median pipeline): {worst:.3} s");
+    }
+}
