@@ -12,9 +12,10 @@ struct CageCheck;
 
 // Exact union of boxes (15 doubles each: axes a0, a1, a2, then lo[3], then hi[3]; corner i is
 // sum_k t_k a_k with t_k = hi[k] where bit k of i is set, else lo[k], computed exactly) and of
-// hexahedra (24 doubles each: 8 corners in the same order). Returns the outer shell of every
-// solid volume, triangulated, rounded to double once at the end.
-ShellMesh union_solids(rust::Slice<const double> boxes, rust::Slice<const double> hexahedra);
+// closed polyhedra (see src/ffi.rs for the layout). Returns the outer shell of every solid
+// volume, triangulated, rounded to double once at the end.
+ShellMesh union_solids(rust::Slice<const double> boxes, rust::Slice<const double> points,
+                       rust::Slice<const uint32_t> triangles, rust::Slice<const uint32_t> sizes);
 
 // Exact-predicate checks of a cage against a model; see CageCheck in src/ffi.rs.
 CageCheck check_cage(rust::Slice<const double> cage_positions,

@@ -1,6 +1,6 @@
-// Exact union of hexahedra with CGAL's Nef polyhedra (paper 2.4), outer shells only.
+// Exact union of boxes and merged solids with CGAL's Nef polyhedra (paper 2.4), outer shells only.
 //
-// Every solid enters as 12 triangles, so a distorted hexahedron still has planar facets; all of
+// Every solid enters as triangles, so a distorted merged solid still has planar facets; all of
 // them go into one Nef_nary_union_3 (a balanced binary merge, much faster than sequential +=).
 // The stock Nef-to-mesh converter also emits the walls of inner voids, because it visits the
 // first shell of every bounded volume, marked or not. Here only marked (solid) volumes are
@@ -15,6 +15,7 @@
 #include <CGAL/Nef_polyhedron_3.h>
 #include <CGAL/Projection_traits_3.h>
 #include <CGAL/Surface_mesh.h>
+#include <CGAL/boost/graph/helpers.h>
 #include <CGAL/Triangulation_face_base_with_info_2.h>
 #include <CGAL/Triangulation_vertex_base_with_info_2.h>
 
@@ -66,10 +67,20 @@ std::array<Point, 8> box_corners(const double* b) {
   return corners;
 }
 
-std::array<Point, 8> hexahedron_corners(const double* c) {
-  std::array<Point, 8> corners;
-  for (int i = 0; i < 8; ++i) corners[i] = Point(c[3 * i], c[3 * i + 1], c[3 * i + 2]);
-  return corners;
+// A closed polyhedron from Rust (a merged pair of boxes): points and outward triangles.
+Nef polyhedron(const double* points, std::size_t n_points, const std::uint32_t* triangles, std::size_t n_triangles) {
+  SolidMesh mesh;
+  for (std::size_t i = 0; i < n_points; ++i) mesh.add_vertex(Point(points[3 * i], points[3 * i + 1], points[3 * i + 2]));
+  for (std::size_t t = 0; t < n_triangles; ++t) {
+    const std::uint32_t* f = &triangles[3 * t];
+    if (f[0] >= n_points || f[1] >= n_points || f[2] >= n_points)
+      throw std::invalid_argument("union: polyhedron triangle index out of range");
+    if (mesh.add_face(SolidMesh::Vertex_index(f[0]), SolidMesh::Vertex_index(f[1]), SolidMesh::Vertex_index(f[2])) ==
+        SolidMesh::null_face())
+      throw std::invalid_argument("union: polyhedron is not an oriented 2-manifold");
+  }
+  if (!CGAL::is_closed(mesh)) throw std::invalid_argument("union: polyhedron is not closed");
+  return Nef(mesh);
 }
 
 // Triangulation of one planar facet (outer cycle plus hole cycles) in its own plane.
@@ -182,17 +193,27 @@ class ShellCollector {
   std::uint32_t volume_;
 };
 
-}  // namespace
-
-ShellMesh union_solids(rust::Slice<const double> boxes, rust::Slice<const double> hexahedra) {
-  if (boxes.size() % 15 != 0 || hexahedra.size() % 24 != 0 || boxes.size() + hexahedra.size() == 0)
-    throw std::invalid_argument("union: expected 15 numbers per box and 24 per hexahedron, and at least one solid");
+// All solids in one n-ary union (a balanced binary merge, much faster than sequential +=).
+Nef unite(rust::Slice<const double> boxes, rust::Slice<const double> points, rust::Slice<const uint32_t> triangles,
+          rust::Slice<const uint32_t> sizes) {
+  if (boxes.size() % 15 != 0 || sizes.size() % 2 != 0 || boxes.size() + sizes.size() == 0)
+    throw std::invalid_argument("union: expected 15 numbers per box, a (points, triangles) pair per polyhedron, and a solid");
   CGAL::Nef_nary_union_3<Nef> nary;
   for (std::size_t s = 0; s < boxes.size() / 15; ++s) nary.add_polyhedron(hexahedron(box_corners(&boxes[15 * s])));
-  for (std::size_t s = 0; s < hexahedra.size() / 24; ++s)
-    nary.add_polyhedron(hexahedron(hexahedron_corners(&hexahedra[24 * s])));
-  const Nef solid = nary.get_union();
+  std::size_t point = 0, triangle = 0;
+  for (std::size_t k = 0; k < sizes.size(); k += 2) {
+    if (3 * (point + sizes[k]) > points.size() || 3 * (triangle + sizes[k + 1]) > triangles.size())
+      throw std::invalid_argument("union: polyhedron sizes exceed the arrays");
+    nary.add_polyhedron(polyhedron(&points[3 * point], sizes[k], &triangles[3 * triangle], sizes[k + 1]));
+    point += sizes[k];
+    triangle += sizes[k + 1];
+  }
+  return nary.get_union();
+}
 
+// The first (outer) shell of every marked volume, triangulated; unmarked bounded volumes are
+// the voids, and are skipped.
+ShellMesh outer_shells(const Nef& solid) {
   ShellMesh out;
   out.solid_volumes = 0;
   out.voids_dropped = 0;
@@ -219,6 +240,13 @@ ShellMesh union_solids(rust::Slice<const double> boxes, rust::Slice<const double
     out.positions.push_back(CGAL::to_double(exact.z()));
   }
   return out;
+}
+
+}  // namespace
+
+ShellMesh union_solids(rust::Slice<const double> boxes, rust::Slice<const double> points,
+                       rust::Slice<const uint32_t> triangles, rust::Slice<const uint32_t> sizes) {
+  return outer_shells(unite(boxes, points, triangles, sizes));
 }
 
 }  // namespace obbcage

@@ -31,9 +31,15 @@ pub(crate) mod bridge {
     unsafe extern "C++" {
         include!("obbcage/cpp/bridge.h");
 
-        /// `boxes`: 15 numbers per box (3 axes, then lo[3], then hi[3]); `hexahedra`: 24 per
-        /// solid (8 corners in box-corner order). Unites all of them exactly.
-        fn union_solids(boxes: &[f64], hexahedra: &[f64]) -> Result<ShellMesh>;
+        /// Unites boxes and closed polyhedra exactly. `boxes`: 15 numbers per box (3 axes, then
+        /// lo[3], then hi[3]). Polyhedron `k` has `sizes[2k]` points (3 numbers each, in
+        /// `points`) and `sizes[2k + 1]` outward triangles (3 local indices each, in `triangles`).
+        fn union_solids(
+            boxes: &[f64],
+            points: &[f64],
+            triangles: &[u32],
+            sizes: &[u32],
+        ) -> Result<ShellMesh>;
 
         fn check_cage(
             cage_positions: &[f64],

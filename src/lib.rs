@@ -7,18 +7,21 @@
 //!    voxels, and form the point set P (paper 2.1);
 //! 2. [`tree`]: build the OBB tree with the improved slicing rule and the termination
 //!    condition (2.2, 2.3, 3.1);
-//! 3. [`union`]: unite the enlarged leaf boxes exactly (CGAL Nef polyhedra) and keep the outer
+//! 3. [`merge`]: register and merge adjacent boxes of similar orientation and size (2.4,
+//!    Alg. 2);
+//! 4. [`union`]: unite the solids exactly (CGAL Nef polyhedra) and keep the outer
 //!    shell of each solid part (2.4);
-//! 4. [`verify`]: check the rounded cage exactly: closed, oriented 2-manifold, no
+//! 5. [`verify`]: check the rounded cage exactly: closed, oriented 2-manifold, no
 //!    self-intersection, no contact with the model, model strictly inside;
-//! 5. [`metrics`]: the paper's Table 1 figures.
+//! 6. [`metrics`]: the paper's Table 1 figures.
 //!
-//! Registration/merging (2.4, Alg. 2) and mesh improvement (2.5) are not implemented yet.
+//! Mesh improvement (2.5) is not implemented yet.
 //!
 //! Known limitations: point clouds and open models are refused; a model nested inside a cavity
 //! of another part of itself gets a cage for each.
 
 pub mod io;
+pub mod merge;
 pub mod mesh;
 pub mod metrics;
 pub mod obb;
@@ -33,9 +36,9 @@ mod ffi;
 mod testshapes;
 
 use glam::DVec3;
+use merge::{MergeParams, MergeReport, Shape, Solid};
 use mesh::Mesh;
 use metrics::Metrics;
-use obb::Obb;
 use serde::Serialize;
 use std::time::Instant;
 use thiserror::Error;
@@ -48,6 +51,7 @@ use voxel::{VoxelParams, Voxels};
 pub struct CageParams {
     pub voxel: VoxelParams,
     pub tree: TreeParams,
+    pub merge: MergeParams,
     pub repair: RepairParams,
 }
 
@@ -110,6 +114,7 @@ impl Error {
 pub struct Timings {
     pub voxelize: f64,
     pub tree: f64,
+    pub merge: f64,
     pub union: f64,
     pub verify: f64,
     pub total: f64,
@@ -125,6 +130,8 @@ pub struct RunInfo {
     pub tree_nodes: usize,
     /// Guards that stopped splitting, with how many nodes each stopped.
     pub guards_fired: Vec<(tree::Guard, usize)>,
+    /// What registration and merging tried, kept and rejected.
+    pub merge: MergeReport,
     pub solid_parts: usize,
     pub voids_dropped: usize,
     /// Union redone with grown boxes after a failed verification.
@@ -137,8 +144,9 @@ pub struct RunInfo {
 pub struct Cage {
     pub mesh: Mesh,
     pub tree: ObbTree,
-    /// The boxes that went into the union (the tree's enlarged leaves, grown by any repair).
-    pub boxes: Vec<Obb>,
+    /// The solids that went into the union: the tree's enlarged leaves, registered and merged
+    /// where that was safe, grown by any repair.
+    pub solids: Vec<Solid>,
     pub verification: Verification,
     pub metrics: Metrics,
     pub timings: Timings,
@@ -170,12 +178,19 @@ pub fn generate_cage(model: &Mesh, params: &CageParams) -> Result<Cage, Error> {
     let tree = tree::build_tree(&voxels, &vertices, &params.tree)?;
     timings.tree = t.elapsed().as_secs_f64();
 
-    // Unite the boxes exactly, keep the outer shells, verify; grow and redo on failure (2.4).
-    let mut boxes = tree.boxes.clone();
+    // Register and merge adjacent boxes of similar orientation and size (2.4, Alg. 2).
+    let t = Instant::now();
+    let (merged, merge_report) = merge::register_and_merge(&tree, &voxels, &params.merge);
+    timings.merge = t.elapsed().as_secs_f64();
+
+    // Unite the solids exactly, keep the outer shells, verify (2.4). On failure, first undo the
+    // merges, then grow every solid a little, and redo.
+    let mut solids = merged;
     let mut repairs = 0;
     loop {
         let t = Instant::now();
-        let shell = union::union_boxes(&boxes)?;
+        let shapes: Vec<Shape> = solids.iter().map(|s| s.shape.clone()).collect();
+        let shell = union::union_solids(&shapes)?;
         timings.union += t.elapsed().as_secs_f64();
 
         let t = Instant::now();
@@ -198,6 +213,7 @@ pub fn generate_cage(model: &Mesh, params: &CageParams) -> Result<Cage, Error> {
             inner_voxels: voxels.inner_count,
             tree_nodes: tree.nodes.len(),
             guards_fired: tree.guard_counts(),
+            merge: merge_report.clone(),
             solid_parts: shell.solid_volumes,
             voids_dropped: shell.voids_dropped,
             repairs,
@@ -208,7 +224,7 @@ pub fn generate_cage(model: &Mesh, params: &CageParams) -> Result<Cage, Error> {
         let cage = Cage {
             mesh: shell.mesh,
             tree: tree.clone(),
-            boxes: boxes.clone(),
+            solids: solids.clone(),
             verification,
             metrics,
             timings: timings.clone(),
@@ -225,10 +241,13 @@ pub fn generate_cage(model: &Mesh, params: &CageParams) -> Result<Cage, Error> {
             });
         }
         repairs += 1;
-        boxes = boxes
-            .iter()
-            .map(|b| b.scaled(1.0 + params.repair.growth))
-            .collect();
+        if solids.iter().any(|s| s.leaves.len() > 1) {
+            solids = merge::unmerged(&tree);
+        } else {
+            for s in &mut solids {
+                s.shape = s.shape.scaled(1.0 + params.repair.growth);
+            }
+        }
     }
 }
 

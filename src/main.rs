@@ -2,7 +2,8 @@
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use obbcage::io::{self, Format};
-use obbcage::report::{obbs_json, obbs_mesh, Report};
+use obbcage::merge::MergeParams;
+use obbcage::report::{obbs_json, solids_mesh, Report};
 use obbcage::tree::{SplitRule, TreeParams};
 use obbcage::voxel::{VoxelParams, VoxelSize};
 use obbcage::{generate_cage, Cage, CageParams, Error, RepairParams};
@@ -110,6 +111,18 @@ struct GenerateArgs {
     #[arg(long, default_value_t = TreeParams::default().max_leaves)]
     max_leaves: usize,
 
+    /// Do not register and merge adjacent boxes (paper 2.4).
+    #[arg(long)]
+    no_merge: bool,
+
+    /// Merge rule: smallest ratio of the facing faces' areas (paper 2.4).
+    #[arg(long, default_value_t = MergeParams::default().area_ratio)]
+    merge_area_ratio: f64,
+
+    /// Merge rule: smallest angle between the facing faces' normals, in degrees (paper 2.4).
+    #[arg(long, default_value_t = MergeParams::default().min_angle_deg)]
+    merge_min_angle: f64,
+
     /// How many times a failed cage is repaired (boxes grown, union redone) before giving up.
     #[arg(long, default_value_t = RepairParams::default().attempts)]
     repair_attempts: usize,
@@ -201,6 +214,11 @@ fn params(args: &GenerateArgs) -> Result<CageParams, Failure> {
             min_share: args.min_share,
             max_depth: args.max_depth,
             max_leaves: args.max_leaves,
+        },
+        merge: MergeParams {
+            enabled: !args.no_merge,
+            area_ratio: args.merge_area_ratio,
+            min_angle_deg: args.merge_min_angle,
         },
         repair: RepairParams {
             attempts: args.repair_attempts,
@@ -347,7 +365,7 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
         {
             io::write_atomic(o, obbs_json(&cage).as_bytes()).map_err(write_err)?;
         } else {
-            io::write_mesh(o, &obbs_mesh(&cage.boxes)).map_err(write_err)?;
+            io::write_mesh(o, &solids_mesh(&cage.solids)).map_err(write_err)?;
         }
     }
     let input = args.model.display().to_string();
@@ -393,6 +411,11 @@ fn print_stages(cage: &Cage, say: &impl Fn(String)) {
     say(format!(
         "tree      {} nodes, {} OBBs, {guards}  ({:.3} s)",
         i.tree_nodes, cage.metrics.obbs, t.tree
+    ));
+    let mr = &i.merge;
+    say(format!(
+        "merge     {} adjacent pairs, {} merges tried, {} kept, rejected: {} twisted, {} uncovered, {} overlap  ({:.3} s)",
+        mr.adjacent_pairs, mr.tried, mr.kept, mr.rejected_twisted, mr.rejected_uncovered, mr.rejected_overlap, t.merge
     ));
     say(format!(
         "union     {} solid part(s), {} void(s) dropped, {} vertices{}  ({:.3} s)",

@@ -1,5 +1,6 @@
 //! Machine-readable outputs: the JSON report and the boxes (JSON and OBJ).
 
+use crate::merge::Solid;
 use crate::mesh::Mesh;
 use crate::metrics::Metrics;
 use crate::obb::Obb;
@@ -110,9 +111,22 @@ struct NodeEntry<'a> {
 }
 
 #[derive(Serialize)]
+struct SolidEntry {
+    /// Tree node ids of the leaves the solid was made from (two for a merged pair, 2.4).
+    leaves: Vec<usize>,
+    /// Surface points; for a box, its 8 corners (corner `i` at the high side of axis `k` where
+    /// bit `k` of `i` is set).
+    points: Vec<[f64; 3]>,
+    /// Outward triangles indexing `points`.
+    triangles: Vec<[u32; 3]>,
+}
+
+#[derive(Serialize)]
 struct ObbFile<'a> {
-    /// The boxes that went into the union (enlarged), one per leaf.
+    /// The leaf boxes of the tree (enlarged), one per leaf.
     boxes: Vec<BoxEntry<'a>>,
+    /// The solids that went into the union: the boxes after registration and merging.
+    solids: Vec<SolidEntry>,
     /// Every node of the tree with its tight box and how it was split.
     nodes: Vec<NodeEntry<'a>>,
 }
@@ -124,12 +138,21 @@ pub fn obbs_json(cage: &Cage) -> String {
         .tree
         .leaves
         .iter()
-        .zip(&cage.boxes)
+        .zip(&cage.tree.boxes)
         .map(|(&id, obb)| BoxEntry {
             id,
             parent: node(id).parent,
             depth: node(id).depth,
             obb,
+        })
+        .collect();
+    let solids = cage
+        .solids
+        .iter()
+        .map(|s| SolidEntry {
+            leaves: s.leaves.clone(),
+            points: s.shape.points().iter().map(|p| p.to_array()).collect(),
+            triangles: s.shape.triangles(),
         })
         .collect();
     let nodes = cage
@@ -149,28 +172,22 @@ pub fn obbs_json(cage: &Cage) -> String {
             obb: &n.obb,
         })
         .collect();
-    serde_json::to_string_pretty(&ObbFile { boxes, nodes }).expect("plain data serializes")
+    serde_json::to_string_pretty(&ObbFile {
+        boxes,
+        solids,
+        nodes,
+    })
+    .expect("plain data serializes")
 }
 
-/// The boxes as one mesh (8 vertices and 12 triangles each), to look at in any viewer.
-pub fn obbs_mesh(boxes: &[Obb]) -> Mesh {
-    const QUADS: [[u32; 4]; 6] = [
-        [0, 4, 6, 2],
-        [1, 3, 7, 5],
-        [0, 1, 5, 4],
-        [2, 6, 7, 3],
-        [0, 2, 3, 1],
-        [4, 5, 7, 6],
-    ];
-    let mut positions = Vec::with_capacity(8 * boxes.len());
-    let mut triangles = Vec::with_capacity(12 * boxes.len());
-    for b in boxes {
+/// The solids as one mesh (8 vertices and 12 triangles each), to look at in any viewer.
+pub fn solids_mesh(solids: &[Solid]) -> Mesh {
+    let mut positions = Vec::with_capacity(8 * solids.len());
+    let mut triangles = Vec::with_capacity(12 * solids.len());
+    for s in solids {
         let base = positions.len() as u32;
-        positions.extend(b.corners().iter().map(|c| c.to_array()));
-        for q in QUADS {
-            triangles.push([base + q[0], base + q[1], base + q[2]]);
-            triangles.push([base + q[0], base + q[2], base + q[3]]);
-        }
+        positions.extend(s.shape.points().iter().map(|c| c.to_array()));
+        triangles.extend(s.shape.triangles().iter().map(|t| t.map(|i| base + i)));
     }
-    Mesh::new(positions, triangles).expect("finite boxes make a valid mesh")
+    Mesh::new(positions, triangles).expect("finite solids make a valid mesh")
 }

@@ -140,6 +140,9 @@ pub struct ObbTree {
     pub leaves: Vec<usize>,
     /// The enlarged leaf boxes, one per entry of `leaves`.
     pub boxes: Vec<Obb>,
+    /// The voxels (linear grid indices) each leaf owns, one list per entry of `leaves`.
+    #[serde(skip)]
+    pub leaf_cells: Vec<Vec<u32>>,
 }
 
 impl ObbTree {
@@ -219,6 +222,7 @@ pub fn build_tree(
     let mut stack = vec![(all_cells, all_vertices, None::<usize>, voxels.axes)];
     let mut open_leaves = 1usize; // nodes on the stack count as future leaves
     let mut scratch = Scratch::new(voxels.kinds.len());
+    let mut leaf_cells: Vec<(usize, Vec<u32>)> = Vec::new();
     while let Some((cells, verts, parent, parent_axes)) = stack.pop() {
         let depth = parent.map_or(0, |p| nodes[p].depth + 1);
         let obb = ctx.fit(&cells, &verts, parent_axes, params.equal_variance);
@@ -269,6 +273,7 @@ pub fn build_tree(
         if let Some(outcome) = stop {
             node.outcome = outcome;
             nodes.push(node);
+            leaf_cells.push((id, cells));
             continue;
         }
         let split = choose_split(&ctx, &cells, &verts, &obb, &smooth, params);
@@ -278,6 +283,7 @@ pub fn build_tree(
                     guard: Guard::Unsplittable,
                 };
                 nodes.push(node);
+                leaf_cells.push((id, cells));
             }
             Some((outcome, axis, position)) => {
                 node.outcome = outcome;
@@ -290,11 +296,8 @@ pub fn build_tree(
             }
         }
     }
-    let leaves: Vec<usize> = nodes
-        .iter()
-        .filter(|n| n.children.is_empty())
-        .map(|n| n.id)
-        .collect();
+    leaf_cells.sort_by_key(|(id, _)| *id);
+    let (leaves, leaf_cells): (Vec<usize>, Vec<Vec<u32>>) = leaf_cells.into_iter().unzip();
     let boxes = leaves
         .iter()
         .map(|&l| nodes[l].obb.scaled(params.enlarge))
@@ -303,6 +306,7 @@ pub fn build_tree(
         nodes,
         leaves,
         boxes,
+        leaf_cells,
     })
 }
 

@@ -1,8 +1,11 @@
 //! Exact union of the boxes and extraction of the outer shells (paper 2.4), through CGAL.
 
 use crate::ffi::bridge;
+use crate::merge::Shape;
 use crate::mesh::Mesh;
 use crate::obb::Obb;
+use crate::verify::topology;
+use glam::DVec3;
 use thiserror::Error;
 
 /// Why the union failed. A bad solid is caught here, before it reaches C++ (which runs without
@@ -58,6 +61,41 @@ pub fn validate_box(index: usize, b: &Obb) -> Result<(), UnionError> {
     Ok(())
 }
 
+/// Checks a merged solid before CGAL sees it: finite points, a closed oriented 2-manifold
+/// surface with positive volume and no degenerate triangle. (Merging builds it from two
+/// star-shaped halves separated by a plane, so it cannot self-intersect.)
+pub fn validate_polyhedron(
+    index: usize,
+    points: &[DVec3],
+    triangles: &[[u32; 3]],
+) -> Result<(), UnionError> {
+    let bad = |why: &str| {
+        Err(UnionError::BadSolid {
+            index,
+            why: why.to_string(),
+        })
+    };
+    if !points.iter().all(|p| p.is_finite()) {
+        return bad("a coordinate is NaN or infinite");
+    }
+    let positions: Vec<[f64; 3]> = points.iter().map(|p| p.to_array()).collect();
+    let Ok(mesh) = Mesh::new(positions, triangles.to_vec()) else {
+        return bad("a triangle index is out of range");
+    };
+    let (closed, oriented, manifold) = topology(&mesh);
+    if !(closed && oriented && manifold) {
+        return bad("the surface is not a closed oriented 2-manifold");
+    }
+    let degenerate = triangles.iter().any(|t| {
+        let [a, b, c] = t.map(|i| points[i as usize]);
+        (b - a).cross(c - a).length_squared() == 0.0
+    });
+    if degenerate || !(mesh.signed_volume() > 0.0) {
+        return bad("a triangle is degenerate or the solid is inside out");
+    }
+    Ok(())
+}
+
 /// Rounds every interval outward to a multiple of a power of two `q`, about 2^-24 of the
 /// largest coordinate. Box faces that nearly coincide (they do: neighbours fitted to the same
 /// voxel layer differ by a few ulps) then coincide exactly, and CGAL merges them, instead of
@@ -79,45 +117,104 @@ fn snap_outward(boxes: &[Obb]) -> Vec<Obb> {
         .collect()
 }
 
-/// Unites the boxes exactly and returns the outer shell of every solid part, triangulated.
-/// Box intervals are first rounded outward slightly (see `snap_outward`).
+/// Unites boxes exactly (see [`union_solids`]).
 pub fn union_boxes(boxes: &[Obb]) -> Result<Shell, UnionError> {
-    if boxes.is_empty() {
+    let solids: Vec<Shape> = boxes.iter().map(|&b| Shape::Box(b)).collect();
+    union_solids(&solids)
+}
+
+/// Unites the solids exactly and returns the outer shell of every solid part, triangulated.
+/// Box intervals are first rounded outward slightly (see `snap_outward`); merged solids go in
+/// as they are, after [`validate_polyhedron`].
+pub fn union_solids(solids: &[Shape]) -> Result<Shell, UnionError> {
+    if solids.is_empty() {
         return Err(UnionError::Empty);
     }
-    for (i, b) in boxes.iter().enumerate() {
-        validate_box(i, b)?;
+    let mut boxes = Vec::new();
+    let (mut points, mut triangles, mut sizes) = (Vec::new(), Vec::new(), Vec::new());
+    for (i, s) in solids.iter().enumerate() {
+        match s {
+            Shape::Box(b) => {
+                validate_box(i, b)?;
+                boxes.push(*b);
+            }
+            Shape::Merged {
+                points: p,
+                triangles: t,
+            } => {
+                validate_polyhedron(i, p, t)?;
+                points.extend(p.iter().flat_map(|q| q.to_array()));
+                triangles.extend(t.iter().flatten());
+                sizes.extend([p.len() as u32, t.len() as u32]);
+            }
+        }
     }
-    let boxes = snap_outward(boxes);
-    let mut corners = Vec::with_capacity(15 * boxes.len());
-    for b in &boxes {
-        corners.extend(
+    let boxes = snap_outward(&boxes);
+    let frames: Vec<f64> = boxes
+        .iter()
+        .flat_map(|b| {
             b.axes
                 .iter()
                 .flat_map(|a| a.to_array())
                 .chain(b.lo)
-                .chain(b.hi),
-        );
-    }
-    let out =
-        bridge::union_solids(&corners, &[]).map_err(|e| UnionError::Cgal(e.what().to_string()))?;
-    let positions = out
+                .chain(b.hi)
+        })
+        .collect();
+    let out = bridge::union_solids(&frames, &points, &triangles, &sizes)
+        .map_err(|e| UnionError::Cgal(e.what().to_string()))?;
+    let positions: Vec<[f64; 3]> = out
         .positions
         .chunks_exact(3)
         .map(|c| [c[0], c[1], c[2]])
         .collect();
-    let triangles = out
+    let triangles: Vec<[u32; 3]> = out
         .triangles
         .chunks_exact(3)
         .map(|t| [t[0], t[1], t[2]])
         .collect();
+    let (positions, triangles, triangle_volume) =
+        canonical_order(positions, triangles, out.triangle_volume);
     let mesh = Mesh::new(positions, triangles).map_err(|e| UnionError::BadOutput(e.to_string()))?;
     Ok(Shell {
         mesh,
-        triangle_volume: out.triangle_volume,
+        triangle_volume,
         solid_volumes: out.solid_volumes,
         voids_dropped: out.voids_dropped,
     })
+}
+
+/// Renumbers vertices in lexicographic order of their coordinates and sorts the triangles (each
+/// rotated to start at its smallest index, orientation kept), so that the output does not
+/// depend on the order in which CGAL walks its structures: same input, same bytes.
+fn canonical_order(
+    positions: Vec<[f64; 3]>,
+    triangles: Vec<[u32; 3]>,
+    volume: Vec<u32>,
+) -> (Vec<[f64; 3]>, Vec<[u32; 3]>, Vec<u32>) {
+    let mut order: Vec<u32> = (0..positions.len() as u32).collect();
+    order.sort_by(|&a, &b| {
+        let (p, q) = (positions[a as usize], positions[b as usize]);
+        p[0].total_cmp(&q[0])
+            .then(p[1].total_cmp(&q[1]))
+            .then(p[2].total_cmp(&q[2]))
+    });
+    let mut rank = vec![0u32; positions.len()];
+    for (new, &old) in order.iter().enumerate() {
+        rank[old as usize] = new as u32;
+    }
+    let mut faces: Vec<([u32; 3], u32)> = triangles
+        .iter()
+        .zip(&volume)
+        .map(|(t, &v)| {
+            let t = t.map(|i| rank[i as usize]);
+            let k = (0..3).min_by_key(|&k| t[k]).expect("three corners");
+            ([t[k], t[(k + 1) % 3], t[(k + 2) % 3]], v)
+        })
+        .collect();
+    faces.sort();
+    let positions = order.iter().map(|&i| positions[i as usize]).collect();
+    let (triangles, volume) = faces.into_iter().unzip();
+    (positions, triangles, volume)
 }
 
 #[cfg(test)]

@@ -91,11 +91,23 @@ fn shared_models() -> PathBuf {
     dir
 }
 
+/// The pipeline variants every model must pass: everything on, and each optional stage off.
+fn variants() -> Vec<(&'static str, CageParams)> {
+    let mut no_merge = CageParams::default();
+    no_merge.merge.enabled = false;
+    vec![("default", CageParams::default()), ("no-merge", no_merge)]
+}
+
 fn check(file: &str) {
     let entry = CATALOGUE.iter().find(|e| e.file == file).expect("listed");
     let model = read_mesh(&shared_models().join(entry.file)).unwrap_or_else(|e| panic!("{e}"));
-    let cage =
-        generate_cage(&model, &CageParams::default()).unwrap_or_else(|e| panic!("{file}: {e}"));
+    for (variant, params) in variants() {
+        check_with(&model, entry, &format!("{file} ({variant})"), &params);
+    }
+}
+
+fn check_with(model: &obbcage::mesh::Mesh, entry: &Entry, file: &str, params: &CageParams) {
+    let cage = generate_cage(&model, params).unwrap_or_else(|e| panic!("{file}: {e}"));
     let v = &cage.verification;
     assert!(v.passed(), "{file}: {:?}", v.failures());
     assert!(v.closed && v.oriented && v.manifold, "{file}: topology");

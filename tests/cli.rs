@@ -151,9 +151,16 @@ fn a_good_run_writes_a_verified_cage_and_its_reports() {
             "box entry lacks {key}"
         );
     }
+    let solid_triangles: usize = boxes["solids"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["triangles"].as_array().unwrap().len())
+        .sum();
+    assert!(solid_triangles >= 12, "no solids in the OBB file");
     assert_eq!(
         read_mesh(&dir.join("b.obj")).unwrap().triangles().len(),
-        12 * n
+        solid_triangles
     );
 }
 
