@@ -8,7 +8,7 @@ use std::path::Path;
 
 const BRIDGE: &str = "src/ffi.rs";
 const CPP_FILES: &[&str] = &["cpp/union.cpp", "cpp/verify.cpp"];
-const HEADERS: &[&str] = &["cpp/bridge.h"];
+const HEADERS: &[&str] = &["cpp/bridge.h", "cpp/model.h"];
 
 /// A header of each Debian package the C++ part needs.
 const REQUIRED_HEADERS: &[(&str, &str)] = &[

@@ -22,6 +22,7 @@
 #include <algorithm>
 #include <array>
 #include <list>
+#include <map>
 #include <stdexcept>
 #include <string>
 #include <unordered_map>
@@ -193,17 +194,31 @@ class ShellCollector {
   std::uint32_t volume_;
 };
 
+// Which input solid each corner point belongs to (the first one, by exact comparison).
+struct LessXyz {
+  bool operator()(const Point& a, const Point& b) const { return CGAL::compare_xyz(a, b) == CGAL::SMALLER; }
+};
+using CornerMap = std::map<Point, std::int32_t, LessXyz>;
+
 // All solids in one n-ary union (a balanced binary merge, much faster than sequential +=).
+// Solids are numbered boxes first, then polyhedra; `corners` learns every solid's corners.
 Nef unite(rust::Slice<const double> boxes, rust::Slice<const double> points, rust::Slice<const uint32_t> triangles,
-          rust::Slice<const uint32_t> sizes) {
+          rust::Slice<const uint32_t> sizes, CornerMap& corners) {
   if (boxes.size() % 15 != 0 || sizes.size() % 2 != 0 || boxes.size() + sizes.size() == 0)
     throw std::invalid_argument("union: expected 15 numbers per box, a (points, triangles) pair per polyhedron, and a solid");
   CGAL::Nef_nary_union_3<Nef> nary;
-  for (std::size_t s = 0; s < boxes.size() / 15; ++s) nary.add_polyhedron(hexahedron(box_corners(&boxes[15 * s])));
+  const std::int32_t n_boxes = static_cast<std::int32_t>(boxes.size() / 15);
+  for (std::int32_t s = 0; s < n_boxes; ++s) {
+    const std::array<Point, 8> c = box_corners(&boxes[15 * s]);
+    for (const Point& p : c) corners.emplace(p, s);
+    nary.add_polyhedron(hexahedron(c));
+  }
   std::size_t point = 0, triangle = 0;
   for (std::size_t k = 0; k < sizes.size(); k += 2) {
     if (3 * (point + sizes[k]) > points.size() || 3 * (triangle + sizes[k + 1]) > triangles.size())
       throw std::invalid_argument("union: polyhedron sizes exceed the arrays");
+    for (std::size_t i = point; i < point + sizes[k]; ++i)
+      corners.emplace(Point(points[3 * i], points[3 * i + 1], points[3 * i + 2]), n_boxes + static_cast<std::int32_t>(k / 2));
     nary.add_polyhedron(polyhedron(&points[3 * point], sizes[k], &triangles[3 * triangle], sizes[k + 1]));
     point += sizes[k];
     triangle += sizes[k + 1];
@@ -213,7 +228,7 @@ Nef unite(rust::Slice<const double> boxes, rust::Slice<const double> points, rus
 
 // The first (outer) shell of every marked volume, triangulated; unmarked bounded volumes are
 // the voids, and are skipped.
-ShellMesh outer_shells(const Nef& solid) {
+ShellMesh outer_shells(const Nef& solid, const CornerMap& corners) {
   ShellMesh out;
   out.solid_volumes = 0;
   out.voids_dropped = 0;
@@ -234,6 +249,8 @@ ShellMesh outer_shells(const Nef& solid) {
   // computation history left, which differs between runs.
   out.positions.reserve(3 * points.size());
   for (const Point& p : points) {
+    auto c = corners.find(p);
+    out.vertex_corner_of.push_back(c == corners.end() ? -1 : c->second);
     const auto exact = CGAL::exact(p);
     out.positions.push_back(CGAL::to_double(exact.x()));
     out.positions.push_back(CGAL::to_double(exact.y()));
@@ -246,7 +263,9 @@ ShellMesh outer_shells(const Nef& solid) {
 
 ShellMesh union_solids(rust::Slice<const double> boxes, rust::Slice<const double> points,
                        rust::Slice<const uint32_t> triangles, rust::Slice<const uint32_t> sizes) {
-  return outer_shells(unite(boxes, points, triangles, sizes));
+  CornerMap corners;
+  const Nef solid = unite(boxes, points, triangles, sizes, corners);
+  return outer_shells(solid, corners);
 }
 
 }  // namespace obbcage

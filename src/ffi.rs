@@ -10,6 +10,9 @@ pub(crate) mod bridge {
         triangles: Vec<u32>,
         /// For each triangle, the index of the solid volume (connected solid part) it bounds.
         triangle_volume: Vec<u32>,
+        /// For each vertex, the input solid (boxes first, then polyhedra) of which it is a corner,
+        /// or -1 for a vertex made by the union where faces of different solids cross.
+        vertex_corner_of: Vec<i32>,
         /// Number of solid (marked) volumes in the union.
         solid_volumes: usize,
         /// Number of inner voids whose walls were dropped.

@@ -28,6 +28,9 @@ pub struct Shell {
     pub mesh: Mesh,
     /// For each triangle, which solid volume (connected part of the union) it bounds.
     pub triangle_volume: Vec<u32>,
+    /// For each vertex, the index (in the input slice) of a solid of which it is a corner, or
+    /// `None` for a vertex where faces of different solids cross (provenance, 2.5).
+    pub vertex_corner_of: Vec<Option<usize>>,
     pub solid_volumes: usize,
     pub voids_dropped: usize,
 }
@@ -132,11 +135,14 @@ pub fn union_solids(solids: &[Shape]) -> Result<Shell, UnionError> {
     }
     let mut boxes = Vec::new();
     let (mut points, mut triangles, mut sizes) = (Vec::new(), Vec::new(), Vec::new());
+    // CGAL numbers the solids boxes first, then polyhedra.
+    let (mut box_ids, mut polyhedron_ids) = (Vec::new(), Vec::new());
     for (i, s) in solids.iter().enumerate() {
         match s {
             Shape::Box(b) => {
                 validate_box(i, b)?;
                 boxes.push(*b);
+                box_ids.push(i);
             }
             Shape::Merged {
                 points: p,
@@ -146,6 +152,7 @@ pub fn union_solids(solids: &[Shape]) -> Result<Shell, UnionError> {
                 points.extend(p.iter().flat_map(|q| q.to_array()));
                 triangles.extend(t.iter().flatten());
                 sizes.extend([p.len() as u32, t.len() as u32]);
+                polyhedron_ids.push(i);
             }
         }
     }
@@ -172,12 +179,19 @@ pub fn union_solids(solids: &[Shape]) -> Result<Shell, UnionError> {
         .chunks_exact(3)
         .map(|t| [t[0], t[1], t[2]])
         .collect();
-    let (positions, triangles, triangle_volume) =
-        canonical_order(positions, triangles, out.triangle_volume);
+    let cgal_ids: Vec<usize> = box_ids.into_iter().chain(polyhedron_ids).collect();
+    let corner_of = out
+        .vertex_corner_of
+        .iter()
+        .map(|&c| usize::try_from(c).ok().map(|c| cgal_ids[c]))
+        .collect();
+    let (positions, vertex_corner_of, triangles, triangle_volume) =
+        canonical_order(positions, corner_of, triangles, out.triangle_volume);
     let mesh = Mesh::new(positions, triangles).map_err(|e| UnionError::BadOutput(e.to_string()))?;
     Ok(Shell {
         mesh,
         triangle_volume,
+        vertex_corner_of,
         solid_volumes: out.solid_volumes,
         voids_dropped: out.voids_dropped,
     })
@@ -186,11 +200,13 @@ pub fn union_solids(solids: &[Shape]) -> Result<Shell, UnionError> {
 /// Renumbers vertices in lexicographic order of their coordinates and sorts the triangles (each
 /// rotated to start at its smallest index, orientation kept), so that the output does not
 /// depend on the order in which CGAL walks its structures: same input, same bytes.
-fn canonical_order(
+#[allow(clippy::type_complexity)]
+fn canonical_order<V: Copy>(
     positions: Vec<[f64; 3]>,
+    vertex_data: Vec<V>,
     triangles: Vec<[u32; 3]>,
     volume: Vec<u32>,
-) -> (Vec<[f64; 3]>, Vec<[u32; 3]>, Vec<u32>) {
+) -> (Vec<[f64; 3]>, Vec<V>, Vec<[u32; 3]>, Vec<u32>) {
     let mut order: Vec<u32> = (0..positions.len() as u32).collect();
     order.sort_by(|&a, &b| {
         let (p, q) = (positions[a as usize], positions[b as usize]);
@@ -213,8 +229,9 @@ fn canonical_order(
         .collect();
     faces.sort();
     let positions = order.iter().map(|&i| positions[i as usize]).collect();
+    let vertex_data = order.iter().map(|&i| vertex_data[i as usize]).collect();
     let (triangles, volume) = faces.into_iter().unzip();
-    (positions, triangles, volume)
+    (positions, vertex_data, triangles, volume)
 }
 
 #[cfg(test)]
@@ -280,6 +297,32 @@ mod tests {
             (s.mesh.signed_volume() - (16.0 + 2.0)).abs() < 1e-12,
             "volume {}",
             s.mesh.signed_volume()
+        );
+    }
+
+    #[test]
+    fn corners_know_their_solid_and_crossings_know_none() {
+        let s = union_boxes(&[
+            aabb([0.0; 3], [2.0, 1.0, 1.0]),
+            aabb([1.0, 0.5, 0.0], [3.0, 3.0, 1.0]),
+        ])
+        .unwrap();
+        let p = s.mesh.positions();
+        for (v, c) in s.vertex_corner_of.iter().enumerate() {
+            let expected = match p[v] {
+                [x, y, _]
+                    if x <= 2.0 && y <= 1.0 && (x == 0.0 || x == 2.0) && (y == 0.0 || y == 1.0) =>
+                {
+                    Some(0)
+                }
+                [x, y, _] if (x == 1.0 || x == 3.0) && (y == 0.5 || y == 3.0) => Some(1),
+                _ => None,
+            };
+            assert_eq!(*c, expected, "vertex {v} at {:?}", p[v]);
+        }
+        assert!(
+            s.vertex_corner_of.iter().any(|c| c.is_none()),
+            "the faces cross somewhere"
         );
     }
 
