@@ -7,7 +7,7 @@
 use std::path::Path;
 
 const BRIDGE: &str = "src/ffi.rs";
-const CPP_FILES: &[&str] = &["cpp/union.cpp", "cpp/verify.cpp"];
+const CPP_FILES: &[&str] = &["cpp/union.cpp", "cpp/verify.cpp", "cpp/improve.cpp"];
 const HEADERS: &[&str] = &["cpp/bridge.h", "cpp/model.h"];
 
 /// A header of each Debian package the C++ part needs.
@@ -46,9 +46,11 @@ fn main() {
         .define("NDEBUG", None)
         .define("CGAL_NDEBUG", None)
         .flag_if_supported("-Wno-unused-parameter")
+        // OpenMesh's property containers trip a false positive of GCC 12.
+        .flag_if_supported("-Wno-maybe-uninitialized")
         .compile("obbcage_cpp");
 
-    for lib in ["gmp", "mpfr"] {
+    for lib in ["gmp", "mpfr", "OpenMeshCore"] {
         println!("cargo:rustc-link-lib={lib}");
     }
     println!("cargo:rerun-if-changed=build.rs");

@@ -9,6 +9,8 @@ namespace obbcage {
 
 struct ShellMesh;
 struct CageCheck;
+struct ImproveParams;
+struct ImprovedCage;
 
 // Exact union of boxes (15 doubles each: axes a0, a1, a2, then lo[3], then hi[3]; corner i is
 // sum_k t_k a_k with t_k = hi[k] where bit k of i is set, else lo[k], computed exactly) and of
@@ -23,5 +25,12 @@ CageCheck check_cage(rust::Slice<const double> cage_positions,
                      rust::Slice<const double> model_positions,
                      rust::Slice<const uint32_t> model_triangles,
                      rust::Slice<const uint32_t> probe_vertices);
+
+// Mesh improvement (paper 2.5): cap splits, needle collapses and high-valence flips, each kept
+// only if the cage still passes the checks of check_cage (probes as there).
+ImprovedCage improve_cage(rust::Slice<const double> cage_positions, rust::Slice<const uint32_t> cage_triangles,
+                          rust::Slice<const int32_t> vertex_corner_of, rust::Slice<const double> model_positions,
+                          rust::Slice<const uint32_t> model_triangles, rust::Slice<const uint32_t> probe_vertices,
+                          const ImproveParams& params);
 
 }  // namespace obbcage

@@ -31,6 +31,35 @@ pub(crate) mod bridge {
         vertex_distances: Vec<f64>,
     }
 
+    /// Thresholds of the mesh improvement (paper 2.5); Rust holds the defaults.
+    struct ImproveParams {
+        /// A triangle with an angle above this (degrees) is a cap.
+        cap_angle_deg: f64,
+        /// A triangle whose shortest edge is below this fraction of its longest is a needle.
+        needle_ratio: f64,
+        /// Vertices with more incident edges than this get edge flips.
+        max_valence: u32,
+        /// Only angles below this (degrees) at high-valence vertices are flipped away.
+        flip_angle_deg: f64,
+        /// Sweeps over the mesh per operation.
+        passes: u32,
+    }
+
+    /// The improved cage and what was done to it.
+    struct ImprovedCage {
+        positions: Vec<f64>,
+        triangles: Vec<u32>,
+        /// Per vertex, as `ShellMesh::vertex_corner_of` (-1 for vertices the improvement made).
+        vertex_corner_of: Vec<i32>,
+        splits: usize,
+        collapses: usize,
+        flips: usize,
+        /// Operations the guard undid.
+        refused_splits: usize,
+        refused_collapses: usize,
+        refused_flips: usize,
+    }
+
     unsafe extern "C++" {
         include!("obbcage/cpp/bridge.h");
 
@@ -43,6 +72,17 @@ pub(crate) mod bridge {
             triangles: &[u32],
             sizes: &[u32],
         ) -> Result<ShellMesh>;
+
+        #[allow(clippy::too_many_arguments)]
+        fn improve_cage(
+            cage_positions: &[f64],
+            cage_triangles: &[u32],
+            vertex_corner_of: &[i32],
+            model_positions: &[f64],
+            model_triangles: &[u32],
+            probe_vertices: &[u32],
+            params: &ImproveParams,
+        ) -> Result<ImprovedCage>;
 
         fn check_cage(
             cage_positions: &[f64],

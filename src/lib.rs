@@ -11,15 +11,17 @@
 //!    Alg. 2);
 //! 4. [`union`]: unite the solids exactly (CGAL Nef polyhedra) and keep the outer
 //!    shell of each solid part (2.4);
-//! 5. [`verify`]: check the rounded cage exactly: closed, oriented 2-manifold, no
+//! 5. [`improve`]: split caps, collapse needles and flip edges at high-valence vertices, every
+//!    operation guarded by exact checks (2.5);
+//! 6. [`verify`]: check the rounded cage exactly: closed, oriented 2-manifold, no
 //!    self-intersection, no contact with the model, model strictly inside;
-//! 6. [`metrics`]: the paper's Table 1 figures.
+//! 7. [`metrics`]: the paper's Table 1 figures.
 //!
-//! Mesh improvement (2.5) is not implemented yet.
 //!
 //! Known limitations: point clouds and open models are refused; a model nested inside a cavity
 //! of another part of itself gets a cage for each.
 
+pub mod improve;
 pub mod io;
 pub mod merge;
 pub mod mesh;
@@ -36,6 +38,7 @@ mod ffi;
 mod testshapes;
 
 use glam::DVec3;
+use improve::{ImproveParams, ImproveReport};
 use merge::{MergeParams, MergeReport, Shape, Solid};
 use mesh::Mesh;
 use metrics::Metrics;
@@ -52,6 +55,7 @@ pub struct CageParams {
     pub voxel: VoxelParams,
     pub tree: TreeParams,
     pub merge: MergeParams,
+    pub improve: ImproveParams,
     pub repair: RepairParams,
 }
 
@@ -84,6 +88,8 @@ pub enum Error {
     Union(#[from] union::UnionError),
     #[error(transparent)]
     Verify(#[from] verify::VerifyError),
+    #[error(transparent)]
+    Improve(#[from] improve::ImproveError),
     #[error("point clouds are not supported yet: the file has vertices but no faces")]
     PointCloud,
     /// The cage failed verification after every repair attempt; the cage is kept for
@@ -104,6 +110,7 @@ impl Error {
             Error::Voxel(_) | Error::PointCloud => true,
             Error::Tree(e) => matches!(e, tree::TreeError::BadParam { .. }),
             Error::Union(e) => matches!(e, union::UnionError::BadSolid { .. }),
+            Error::Improve(e) => matches!(e, improve::ImproveError::BadParam { .. }),
             Error::Verify(_) | Error::Unverified { .. } => false,
         }
     }
@@ -116,6 +123,7 @@ pub struct Timings {
     pub tree: f64,
     pub merge: f64,
     pub union: f64,
+    pub improve: f64,
     pub verify: f64,
     pub total: f64,
 }
@@ -132,6 +140,8 @@ pub struct RunInfo {
     pub guards_fired: Vec<(tree::Guard, usize)>,
     /// What registration and merging tried, kept and rejected.
     pub merge: MergeReport,
+    /// What the mesh improvement did, when it ran.
+    pub improve: Option<ImproveReport>,
     pub solid_parts: usize,
     pub voids_dropped: usize,
     /// Union redone with grown boxes after a failed verification.
@@ -162,6 +172,7 @@ pub fn generate_cage(model: &Mesh, params: &CageParams) -> Result<Cage, Error> {
     let start = Instant::now();
     let mut timings = Timings::default();
     params.tree.validate()?;
+    params.improve.validate()?;
 
     // Voxelize in the initial frame and form the point set P (2.1).
     let t = Instant::now();
@@ -193,13 +204,24 @@ pub fn generate_cage(model: &Mesh, params: &CageParams) -> Result<Cage, Error> {
         let shell = union::union_solids(&shapes)?;
         timings.union += t.elapsed().as_secs_f64();
 
+        // Split caps, collapse needles, flip edges at high-valence vertices, each guarded (2.5).
         let t = Instant::now();
-        let verification = verify::verify(&shell.mesh, model)?;
+        let (mesh, improve_report) = if params.improve.enabled {
+            let improved =
+                improve::improve(&shell.mesh, &shell.vertex_corner_of, model, &params.improve)?;
+            (improved.mesh, Some(improved.report))
+        } else {
+            (shell.mesh, None)
+        };
+        timings.improve += t.elapsed().as_secs_f64();
+
+        let t = Instant::now();
+        let verification = verify::verify(&mesh, model)?;
         timings.verify += t.elapsed().as_secs_f64();
 
         let diagonal = voxels.initial_box.diagonal();
         let metrics = metrics::measure(
-            &shell.mesh,
+            &mesh,
             model,
             tree.leaves.len(),
             &verification.vertex_distances,
@@ -214,6 +236,7 @@ pub fn generate_cage(model: &Mesh, params: &CageParams) -> Result<Cage, Error> {
             tree_nodes: tree.nodes.len(),
             guards_fired: tree.guard_counts(),
             merge: merge_report.clone(),
+            improve: improve_report,
             solid_parts: shell.solid_volumes,
             voids_dropped: shell.voids_dropped,
             repairs,
@@ -222,7 +245,7 @@ pub fn generate_cage(model: &Mesh, params: &CageParams) -> Result<Cage, Error> {
         let passed = verification.passed();
         let failures = verification.failures();
         let cage = Cage {
-            mesh: shell.mesh,
+            mesh,
             tree: tree.clone(),
             solids: solids.clone(),
             verification,

@@ -1,6 +1,7 @@
 //! `obbcage`: the command-line tool. Only this file prints, reads arguments and sets exit codes.
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use obbcage::improve::ImproveParams;
 use obbcage::io::{self, Format};
 use obbcage::merge::MergeParams;
 use obbcage::report::{obbs_json, solids_mesh, Report};
@@ -123,6 +124,30 @@ struct GenerateArgs {
     #[arg(long, default_value_t = MergeParams::default().min_angle_deg)]
     merge_min_angle: f64,
 
+    /// Do not improve the mesh (cap splits, needle collapses, edge flips; paper 2.5).
+    #[arg(long)]
+    no_improve: bool,
+
+    /// Improvement: a triangle with an angle above this (degrees) is a cap (paper 2.5).
+    #[arg(long, default_value_t = ImproveParams::default().cap_angle_deg)]
+    cap_angle: f64,
+
+    /// Improvement: a triangle with shortest/longest edge below this is a needle (paper 2.5).
+    #[arg(long, default_value_t = ImproveParams::default().needle_ratio)]
+    needle_ratio: f64,
+
+    /// Improvement: vertices of higher valence get edge flips (paper 2.5).
+    #[arg(long, default_value_t = ImproveParams::default().max_valence)]
+    max_valence: u32,
+
+    /// Improvement: angles below this (degrees) at high-valence vertices are flipped (paper 2.5).
+    #[arg(long, default_value_t = ImproveParams::default().flip_angle_deg)]
+    flip_angle: f64,
+
+    /// Improvement: sweeps over the mesh per operation.
+    #[arg(long, default_value_t = ImproveParams::default().passes)]
+    improve_passes: u32,
+
     /// How many times a failed cage is repaired (boxes grown, union redone) before giving up.
     #[arg(long, default_value_t = RepairParams::default().attempts)]
     repair_attempts: usize,
@@ -219,6 +244,14 @@ fn params(args: &GenerateArgs) -> Result<CageParams, Failure> {
             enabled: !args.no_merge,
             area_ratio: args.merge_area_ratio,
             min_angle_deg: args.merge_min_angle,
+        },
+        improve: ImproveParams {
+            enabled: !args.no_improve,
+            cap_angle_deg: args.cap_angle,
+            needle_ratio: args.needle_ratio,
+            max_valence: args.max_valence,
+            flip_angle_deg: args.flip_angle,
+            passes: args.improve_passes,
         },
         repair: RepairParams {
             attempts: args.repair_attempts,
@@ -429,6 +462,15 @@ fn print_stages(cage: &Cage, say: &impl Fn(String)) {
         },
         t.union
     ));
+    if let Some(r) = &i.improve {
+        say(format!(
+            "improve   {} splits, {} collapses, {} flips ({} refused by the guards); caps {} -> {}, needles {} -> {}, valence>{} {} -> {}, min angle {:.3} -> {:.3} deg, {} -> {} vertices  ({:.3} s)",
+            r.splits, r.collapses, r.flips, r.refused_splits + r.refused_collapses + r.refused_flips,
+            r.before.caps, r.after.caps, r.before.needles, r.after.needles, 8,
+            r.before.high_valence, r.after.high_valence, r.before.min_angle_deg, r.after.min_angle_deg,
+            r.before.vertices, r.after.vertices, t.improve
+        ));
+    }
     let verdict = if v.passed() {
         "passed".to_string()
     } else {

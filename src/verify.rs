@@ -138,7 +138,7 @@ pub fn topology(mesh: &Mesh) -> (bool, bool, bool) {
 /// (with no cage-model contact, a connected surface cannot cross the cage, so one probe decides
 /// the whole component), and every vertex used by no triangle. Returns (probe, weight) pairs,
 /// the weight being the number of vertices the probe speaks for.
-fn probes(model: &Mesh) -> Vec<(u32, usize)> {
+pub(crate) fn probes(model: &Mesh) -> Vec<(u32, usize)> {
     let n = model.positions().len();
     let mut parent: Vec<u32> = (0..n as u32).collect();
     fn find(p: &mut [u32], mut x: u32) -> u32 {

@@ -95,7 +95,13 @@ fn shared_models() -> PathBuf {
 fn variants() -> Vec<(&'static str, CageParams)> {
     let mut no_merge = CageParams::default();
     no_merge.merge.enabled = false;
-    vec![("default", CageParams::default()), ("no-merge", no_merge)]
+    let mut no_improve = CageParams::default();
+    no_improve.improve.enabled = false;
+    vec![
+        ("default", CageParams::default()),
+        ("no-merge", no_merge),
+        ("no-improve", no_improve),
+    ]
 }
 
 fn check(file: &str) {

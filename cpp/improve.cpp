@@ -1,0 +1,358 @@
+// Mesh improvement of the cage (paper 2.5) with OpenMesh in double precision: split caps, collapse
+// needles, flip edges at high-valence vertices. Every operation is undone unless the cage still
+// meets no model triangle, does not intersect itself and holds every probe strictly inside;
+// those checks use CGAL's exact predicates.
+
+#include "obbcage/cpp/bridge.h"
+#include "obbcage/cpp/model.h"
+#include "obbcage/src/ffi.rs.h"
+
+#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
+
+#include <CGAL/Polygon_mesh_processing/self_intersections.h>
+#include <CGAL/Side_of_triangle_mesh.h>
+#include <CGAL/Surface_mesh.h>
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <vector>
+
+namespace obbcage {
+namespace {
+
+struct Traits : OpenMesh::DefaultTraits {
+  using Point = OpenMesh::Vec3d;
+  using Normal = OpenMesh::Vec3d;
+  VertexAttributes(OpenMesh::Attributes::Status);
+  EdgeAttributes(OpenMesh::Attributes::Status);
+  HalfedgeAttributes(OpenMesh::Attributes::Status | OpenMesh::Attributes::PrevHalfedge);
+  FaceAttributes(OpenMesh::Attributes::Status);
+};
+using TriMesh = OpenMesh::TriMesh_ArrayKernelT<Traits>;
+using VH = TriMesh::VertexHandle;
+using SurfaceMesh = CGAL::Surface_mesh<Point>;
+
+Point to_cgal(const OpenMesh::Vec3d& p) { return Point(p[0], p[1], p[2]); }
+
+// Angle at corner `a` of triangle (a, b, c), in radians.
+double corner_angle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c) {
+  const OpenMesh::Vec3d u = b - a, v = c - a;
+  return std::atan2(OpenMesh::cross(u, v).norm(), OpenMesh::dot(u, v));
+}
+
+std::array<VH, 3> corners(const TriMesh& m, TriMesh::FaceHandle f) {
+  auto h = m.halfedge_handle(f);
+  return {m.from_vertex_handle(h), m.to_vertex_handle(h), m.to_vertex_handle(m.next_halfedge_handle(h))};
+}
+
+double min_angle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c) {
+  return std::min({corner_angle(a, b, c), corner_angle(b, c, a), corner_angle(c, a, b)});
+}
+
+// Decides whether a changed cage is still good.
+class Guard {
+ public:
+  Guard(const ModelSurface& model, std::vector<Point> probes) : model_(model), probes_(std::move(probes)) {}
+
+  // `changed`: the vertices whose incident faces are new. Faces elsewhere were good before and
+  // are unchanged, so only pairs with a new face can intersect.
+  bool accepts(const TriMesh& m, const std::vector<VH>& changed) const {
+    std::vector<TriMesh::FaceHandle> fresh;
+    CGAL::Bbox_3 region;
+    for (VH v : changed) {
+      for (auto f : m.vf_range(v)) {
+        const auto c = corners(m, f);
+        const Triangle t(to_cgal(m.point(c[0])), to_cgal(m.point(c[1])), to_cgal(m.point(c[2])));
+        if (t.is_degenerate() || model_.meets(t)) return false;
+        fresh.push_back(f);
+        region += t.bbox();
+      }
+    }
+    // The cage as a CGAL mesh: it must still be an oriented 2-manifold.
+    SurfaceMesh sm;
+    std::vector<SurfaceMesh::Vertex_index> index(m.n_vertices());
+    std::vector<SurfaceMesh::Face_index> face(m.n_faces());
+    for (auto v : m.vertices()) index[v.idx()] = sm.add_vertex(to_cgal(m.point(v)));
+    for (auto f : m.faces()) {
+      const auto c = corners(m, f);
+      face[f.idx()] = sm.add_face(index[c[0].idx()], index[c[1].idx()], index[c[2].idx()]);
+      if (face[f.idx()] == SurfaceMesh::null_face()) return false;
+    }
+    // Self-intersection among the new faces and every face near them.
+    std::vector<SurfaceMesh::Face_index> nearby;
+    for (auto f : m.faces()) {
+      const auto c = corners(m, f);
+      CGAL::Bbox_3 box = to_cgal(m.point(c[0])).bbox() + to_cgal(m.point(c[1])).bbox() + to_cgal(m.point(c[2])).bbox();
+      if (CGAL::do_overlap(box, region)) nearby.push_back(face[f.idx()]);
+    }
+    if (CGAL::Polygon_mesh_processing::does_self_intersect(nearby, sm)) return false;
+    CGAL::Side_of_triangle_mesh<SurfaceMesh, Kernel> inside(sm);
+    return std::all_of(probes_.begin(), probes_.end(), [&](const Point& p) { return inside(p) == CGAL::ON_BOUNDED_SIDE; });
+  }
+
+ private:
+  const ModelSurface& model_;
+  std::vector<Point> probes_;
+};
+
+class Improver {
+ public:
+  Improver(TriMesh& mesh, OpenMesh::VPropHandleT<int> corner_of, const Guard& guard, const ImproveParams& params,
+           ImprovedCage& counts)
+      : m_(mesh), corner_of_(corner_of), guard_(guard), params_(params), counts_(counts) {}
+
+  // Cap triangles (an angle above the threshold). The paper splits the opposite edge AB at its
+  // midpoint O and collapses the needles this makes; collapsing O into the apex C gives the
+  // same mesh as flipping AB, so the flip is tried first, then the split with that collapse.
+  // A split alone is not kept: with C near AB, one of its halves is a cap again. Each step is
+  // guarded.
+  void remove_caps() {
+    const double cap = params_.cap_angle_deg * M_PI / 180.0;
+    for (std::uint32_t pass = 0; pass < params_.passes; ++pass) {
+      bool any = false;
+      for (auto f : faces_snapshot()) {
+        if (m_.status(f).deleted()) continue;
+        const auto [largest, opposite] = largest_angle(f);
+        if (largest <= cap) continue;
+        const VH apex = m_.to_vertex_handle(m_.next_halfedge_handle(opposite));
+        const auto e = m_.edge_handle(opposite);
+        if (m_.is_flip_ok(e) && flip_removes_cap(e, largest)) {
+          const TriMesh backup = m_;
+          m_.flip(e);
+          if (guard_.accepts(m_, {m_.from_vertex_handle(opposite), m_.to_vertex_handle(opposite)})) {
+            ++counts_.flips;
+            any = true;
+            continue;
+          }
+          m_ = backup;
+          ++counts_.refused_flips;
+        }
+        const TriMesh backup = m_;
+        const OpenMesh::Vec3d mid = 0.5 * (m_.point(m_.from_vertex_handle(opposite)) + m_.point(m_.to_vertex_handle(opposite)));
+        const VH v = m_.add_vertex(mid);
+        m_.property(corner_of_, v) = -1;
+        m_.split_edge(e, v);
+        if (!guard_.accepts(m_, {v})) {
+          m_ = backup;
+          ++counts_.refused_splits;
+          continue;
+        }
+        const auto h = m_.find_halfedge(v, apex);
+        if (h.is_valid() && m_.is_collapse_ok(h)) {
+          m_.collapse(h);
+          if (guard_.accepts(m_, {apex}) && !has_cap_around(apex, cap)) {
+            ++counts_.splits;
+            ++counts_.collapses;
+            any = true;
+            continue;
+          }
+        }
+        m_ = backup;
+        ++counts_.refused_splits;
+      }
+      if (!any) break;
+    }
+  }
+
+  // Needle triangles (shortest over longest edge below the threshold): collapse the shortest
+  // edge, in whichever direction the guard accepts, never joining two corners of one solid.
+  void collapse_needles() {
+    for (std::uint32_t pass = 0; pass < params_.passes; ++pass) {
+      bool any = false;
+      for (auto f : faces_snapshot()) {
+        if (m_.status(f).deleted()) continue;
+        auto h = m_.halfedge_handle(f);
+        TriMesh::HalfedgeHandle shortest = h;
+        double lo = INFINITY, hi = 0.0;
+        for (int k = 0; k < 3; ++k, h = m_.next_halfedge_handle(h)) {
+          const double len = m_.calc_edge_length(h);
+          if (len < lo) lo = len, shortest = h;
+          hi = std::max(hi, len);
+        }
+        if (!(lo < params_.needle_ratio * hi)) continue;
+        const int ca = m_.property(corner_of_, m_.from_vertex_handle(shortest));
+        const int cb = m_.property(corner_of_, m_.to_vertex_handle(shortest));
+        if (ca >= 0 && ca == cb) continue;
+        for (auto candidate : {shortest, m_.opposite_halfedge_handle(shortest)}) {
+          if (!m_.is_collapse_ok(candidate)) continue;
+          const TriMesh backup = m_;
+          const VH kept = m_.to_vertex_handle(candidate);
+          m_.collapse(candidate);
+          if (!has_cap_around(kept, params_.cap_angle_deg * M_PI / 180.0) && guard_.accepts(m_, {kept})) {
+            ++counts_.collapses;
+            any = true;
+            break;
+          }
+          m_ = backup;
+          ++counts_.refused_collapses;
+        }
+      }
+      if (!any) break;
+    }
+  }
+
+  // High-valence vertices: at their smallest angles, flip one of the angle's two edges when the
+  // flip raises the minimum angle above the angle itself. Only concave edges are flipped (the
+  // flip then adds volume, so it cannot cut into the model); the guard checks the rest.
+  void flip_high_valence() {
+    const double small = params_.flip_angle_deg * M_PI / 180.0;
+    for (std::uint32_t pass = 0; pass < params_.passes; ++pass) {
+      bool any = false;
+      for (auto v : m_.vertices()) {
+        if (m_.status(v).deleted() || m_.valence(v) <= params_.max_valence) continue;
+        // (angle at v, its two outgoing halfedges), smallest first.
+        std::vector<std::tuple<double, TriMesh::HalfedgeHandle, TriMesh::HalfedgeHandle>> angles;
+        for (auto h : m_.voh_range(v)) {
+          if (m_.is_boundary(h)) continue;
+          const auto next = m_.next_halfedge_handle(h);
+          const VH a = m_.to_vertex_handle(h), b = m_.to_vertex_handle(next);
+          angles.emplace_back(corner_angle(m_.point(v), m_.point(a), m_.point(b)), h,
+                              m_.opposite_halfedge_handle(m_.next_halfedge_handle(next)));
+        }
+        std::sort(angles.begin(), angles.end(), [](const auto& x, const auto& y) { return std::get<0>(x) < std::get<0>(y); });
+        for (const auto& [angle, e1, e2] : angles) {
+          if (angle >= small || m_.valence(v) <= params_.max_valence) break;
+          if (m_.status(m_.edge_handle(e1)).deleted() || m_.status(m_.edge_handle(e2)).deleted()) continue;
+          double best = -1.0;
+          TriMesh::EdgeHandle choice;
+          for (auto h : {e1, e2}) {
+            const auto e = m_.edge_handle(h);
+            const double alpha = flipped_min_angle(e);
+            if (m_.is_flip_ok(e) && concave(e) && alpha > best) best = alpha, choice = e;
+          }
+          if (!(best > angle)) continue;
+          m_.flip(choice);
+          const auto h = m_.halfedge_handle(choice, 0);
+          if (guard_.accepts(m_, {m_.from_vertex_handle(h), m_.to_vertex_handle(h)})) {
+            ++counts_.flips;
+            any = true;
+          } else {
+            m_.flip(choice);  // the other diagonal of the same quad: back as it was
+            ++counts_.refused_flips;
+          }
+        }
+      }
+      if (!any) break;
+    }
+  }
+
+ private:
+  // The largest angle of face `f` and the halfedge opposite it.
+  std::pair<double, TriMesh::HalfedgeHandle> largest_angle(TriMesh::FaceHandle f) const {
+    auto h = m_.halfedge_handle(f);
+    std::pair<double, TriMesh::HalfedgeHandle> best{-1.0, h};
+    for (int k = 0; k < 3; ++k, h = m_.next_halfedge_handle(h)) {
+      const VH apex = m_.to_vertex_handle(m_.next_halfedge_handle(h));
+      const double angle = corner_angle(m_.point(apex), m_.point(m_.from_vertex_handle(h)), m_.point(m_.to_vertex_handle(h)));
+      if (angle > best.first) best = {angle, h};
+    }
+    return best;
+  }
+
+  bool has_cap_around(VH v, double cap) const {
+    for (auto f : m_.vf_range(v))
+      if (largest_angle(f).first > cap) return true;
+    return false;
+  }
+
+  // Flipping `e` helps a cap whose largest angle is `largest` when both new triangles have a
+  // smaller largest angle.
+  bool flip_removes_cap(TriMesh::EdgeHandle e, double largest) const {
+    const auto h = m_.halfedge_handle(e, 0), o = m_.halfedge_handle(e, 1);
+    const auto& a = m_.point(m_.from_vertex_handle(h));
+    const auto& b = m_.point(m_.to_vertex_handle(h));
+    const auto& c = m_.point(m_.to_vertex_handle(m_.next_halfedge_handle(h)));
+    const auto& d = m_.point(m_.to_vertex_handle(m_.next_halfedge_handle(o)));
+    const auto max_angle = [](const auto& x, const auto& y, const auto& z) {
+      return std::max({corner_angle(x, y, z), corner_angle(y, z, x), corner_angle(z, x, y)});
+    };
+    return std::max(max_angle(c, d, b), max_angle(d, c, a)) < largest;
+  }
+
+  std::vector<TriMesh::FaceHandle> faces_snapshot() const {
+    std::vector<TriMesh::FaceHandle> faces;
+    for (auto f : m_.faces()) faces.push_back(f);
+    return faces;
+  }
+
+  // Edge (a, b) between faces (a, b, c) and (b, a, d): concave when d lies outside the plane
+  // of (a, b, c), decided exactly.
+  bool concave(TriMesh::EdgeHandle e) const {
+    const auto h = m_.halfedge_handle(e, 0), o = m_.halfedge_handle(e, 1);
+    const Point a = to_cgal(m_.point(m_.from_vertex_handle(h))), b = to_cgal(m_.point(m_.to_vertex_handle(h)));
+    const Point c = to_cgal(m_.point(m_.to_vertex_handle(m_.next_halfedge_handle(h))));
+    const Point d = to_cgal(m_.point(m_.to_vertex_handle(m_.next_halfedge_handle(o))));
+    return CGAL::orientation(a, b, c, d) == CGAL::POSITIVE;
+  }
+
+  // The smallest angle of the two triangles that flipping `e` would make.
+  double flipped_min_angle(TriMesh::EdgeHandle e) const {
+    const auto h = m_.halfedge_handle(e, 0), o = m_.halfedge_handle(e, 1);
+    const auto& a = m_.point(m_.from_vertex_handle(h));
+    const auto& b = m_.point(m_.to_vertex_handle(h));
+    const auto& c = m_.point(m_.to_vertex_handle(m_.next_halfedge_handle(h)));
+    const auto& d = m_.point(m_.to_vertex_handle(m_.next_halfedge_handle(o)));
+    return std::min(min_angle(c, d, b), min_angle(d, c, a));
+  }
+
+  TriMesh& m_;
+  OpenMesh::VPropHandleT<int> corner_of_;
+  const Guard& guard_;
+  const ImproveParams& params_;
+  ImprovedCage& counts_;
+};
+
+}  // namespace
+
+ImprovedCage improve_cage(rust::Slice<const double> cage_positions, rust::Slice<const uint32_t> cage_triangles,
+                          rust::Slice<const int32_t> vertex_corner_of, rust::Slice<const double> model_positions,
+                          rust::Slice<const uint32_t> model_triangles, rust::Slice<const uint32_t> probe_vertices,
+                          const ImproveParams& params) {
+  const std::size_t n = cage_positions.size() / 3;
+  if (vertex_corner_of.size() != n) throw std::invalid_argument("improve: one corner id per cage vertex expected");
+  TriMesh mesh;
+  OpenMesh::VPropHandleT<int> corner_of;
+  mesh.add_property(corner_of);
+  std::vector<VH> vh;
+  for (std::size_t i = 0; i < n; ++i) {
+    vh.push_back(mesh.add_vertex(OpenMesh::Vec3d(cage_positions[3 * i], cage_positions[3 * i + 1], cage_positions[3 * i + 2])));
+    mesh.property(corner_of, vh.back()) = vertex_corner_of[i];
+  }
+  for (std::size_t t = 0; t + 2 < cage_triangles.size(); t += 3) {
+    for (int k = 0; k < 3; ++k)
+      if (cage_triangles[t + k] >= n) throw std::invalid_argument("improve: cage index out of range");
+    if (!mesh.add_face(vh[cage_triangles[t]], vh[cage_triangles[t + 1]], vh[cage_triangles[t + 2]]).is_valid())
+      throw std::invalid_argument("improve: the cage is not an oriented 2-manifold");
+  }
+
+  const ModelSurface model(model_positions, model_triangles);
+  std::vector<Point> probes;
+  for (std::uint32_t v : probe_vertices) {
+    if (v >= model_positions.size() / 3) throw std::invalid_argument("improve: probe index out of range");
+    probes.push_back(point_at(model_positions, v));
+  }
+  const Guard guard(model, probes);
+
+  ImprovedCage out;
+  out.splits = out.collapses = out.flips = 0;
+  out.refused_splits = out.refused_collapses = out.refused_flips = 0;
+  Improver improver(mesh, corner_of, guard, params, out);
+  improver.remove_caps();
+  improver.collapse_needles();
+  improver.flip_high_valence();
+  // Collapses and flips can make new caps; a last sweep removes them.
+  improver.remove_caps();
+
+  mesh.garbage_collection();
+  for (auto v : mesh.vertices()) {
+    const auto& p = mesh.point(v);
+    for (int k = 0; k < 3; ++k) out.positions.push_back(p[k]);
+    out.vertex_corner_of.push_back(mesh.property(corner_of, v));
+  }
+  for (auto f : mesh.faces())
+    for (VH v : corners(mesh, f)) out.triangles.push_back(static_cast<std::uint32_t>(v.idx()));
+  return out;
+}
+
+}  // namespace obbcage

@@ -1,0 +1,228 @@
+//! Mesh improvement of the cage (paper 2.5): cap splits, needle collapses and edge flips at
+//! high-valence vertices, in C++ with OpenMesh, each operation guarded by the exact checks of
+//! [`crate::verify`] and undone when they fail.
+
+use crate::ffi::bridge;
+use crate::mesh::Mesh;
+use crate::verify::probes;
+use serde::Serialize;
+use thiserror::Error;
+
+/// Parameters of the mesh improvement (paper 2.5). Defaults are the paper's.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ImproveParams {
+    /// Improve at all. Default true; `--no-improve` turns it off.
+    pub enabled: bool,
+    /// A triangle with an angle above this is a cap, in degrees. Range (90, 180). Default 160
+    /// (8/9 pi).
+    pub cap_angle_deg: f64,
+    /// A triangle whose shortest edge is below this fraction of its longest is a needle.
+    /// Range (0, 1). Default 0.2.
+    pub needle_ratio: f64,
+    /// Vertices of higher valence get edge flips. Default 8.
+    pub max_valence: u32,
+    /// Angles below this at high-valence vertices are flipped away, in degrees. Range (0, 60].
+    /// Default 20.
+    pub flip_angle_deg: f64,
+    /// Sweeps over the mesh per operation. Default 3.
+    pub passes: u32,
+}
+
+impl Default for ImproveParams {
+    fn default() -> Self {
+        ImproveParams {
+            enabled: true,
+            cap_angle_deg: 160.0,
+            needle_ratio: 0.2,
+            max_valence: 8,
+            flip_angle_deg: 20.0,
+            passes: 3,
+        }
+    }
+}
+
+/// Bad improvement parameters, or a failure in C++.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ImproveError {
+    #[error("invalid {name} {value}: expected a value in {range}")]
+    BadParam {
+        name: &'static str,
+        value: f64,
+        range: &'static str,
+    },
+    #[error("mesh improvement failed: {0}")]
+    Internal(String),
+}
+
+impl ImproveParams {
+    /// Checks every field against its documented range.
+    pub fn validate(&self) -> Result<(), ImproveError> {
+        let check = |name, value: f64, ok: bool, range| {
+            if ok && value.is_finite() {
+                Ok(())
+            } else {
+                Err(ImproveError::BadParam { name, value, range })
+            }
+        };
+        check(
+            "cap angle",
+            self.cap_angle_deg,
+            self.cap_angle_deg > 90.0 && self.cap_angle_deg < 180.0,
+            "(90, 180)",
+        )?;
+        check(
+            "needle ratio",
+            self.needle_ratio,
+            self.needle_ratio > 0.0 && self.needle_ratio < 1.0,
+            "(0, 1)",
+        )?;
+        check(
+            "flip angle",
+            self.flip_angle_deg,
+            self.flip_angle_deg > 0.0 && self.flip_angle_deg <= 60.0,
+            "(0, 60]",
+        )?;
+        Ok(())
+    }
+}
+
+/// Triangle quality of a mesh, as the paper counts it (2.5).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Quality {
+    pub vertices: usize,
+    /// Triangles with an angle above the cap angle.
+    pub caps: usize,
+    /// Triangles whose shortest/longest edge ratio is below the needle ratio.
+    pub needles: usize,
+    /// Vertices of valence above the maximum.
+    pub high_valence: usize,
+    pub max_valence: usize,
+    /// Smallest angle of any triangle, in degrees.
+    pub min_angle_deg: f64,
+}
+
+/// Measures `mesh` against the thresholds of `params`.
+pub fn quality(mesh: &Mesh, params: &ImproveParams) -> Quality {
+    let p = mesh.positions();
+    let mut valence = vec![0usize; p.len()];
+    let (mut caps, mut needles, mut min_angle) = (0, 0, 180.0f64);
+    for t in mesh.triangles() {
+        let [a, b, c] = t.map(|i| glam::DVec3::from_array(p[i as usize]));
+        let angle = |x: glam::DVec3, y: glam::DVec3, z: glam::DVec3| {
+            (y - x).angle_between(z - x).to_degrees()
+        };
+        let angles = [angle(a, b, c), angle(b, c, a), angle(c, a, b)];
+        let edges = [a.distance(b), b.distance(c), c.distance(a)];
+        if angles.iter().any(|&x| x > params.cap_angle_deg) {
+            caps += 1;
+        }
+        let longest = edges.iter().cloned().fold(0.0, f64::max);
+        if edges.iter().cloned().fold(f64::INFINITY, f64::min) < params.needle_ratio * longest {
+            needles += 1;
+        }
+        min_angle = angles.iter().cloned().fold(min_angle, f64::min);
+        // In a closed triangle mesh each edge has two triangles: counting each corner's two
+        // edges halves out, so a vertex's valence is its number of corners.
+        for &v in t {
+            valence[v as usize] += 1;
+        }
+    }
+    let limit = params.max_valence as usize;
+    Quality {
+        vertices: p.len(),
+        caps,
+        needles,
+        high_valence: valence.iter().filter(|&&v| v > limit).count(),
+        max_valence: valence.iter().cloned().max().unwrap_or(0),
+        min_angle_deg: min_angle,
+    }
+}
+
+/// What the improvement did.
+#[derive(Debug, Clone, Serialize)]
+pub struct ImproveReport {
+    pub before: Quality,
+    pub after: Quality,
+    pub splits: usize,
+    pub collapses: usize,
+    pub flips: usize,
+    /// Operations undone because the cage would have failed a check.
+    pub refused_splits: usize,
+    pub refused_collapses: usize,
+    pub refused_flips: usize,
+}
+
+/// The improved cage, with the corner provenance carried along (`None` where the union or the
+/// improvement made the vertex).
+#[derive(Debug, Clone)]
+pub struct Improved {
+    pub mesh: Mesh,
+    pub vertex_corner_of: Vec<Option<usize>>,
+    pub report: ImproveReport,
+}
+
+/// Improves `cage` (paper 2.5) without letting it meet `model`, intersect itself or lose a part
+/// of `model` from its inside. `vertex_corner_of` gives, per cage vertex, the solid it is a
+/// corner of; two corners of one solid are never merged.
+pub fn improve(
+    cage: &Mesh,
+    vertex_corner_of: &[Option<usize>],
+    model: &Mesh,
+    params: &ImproveParams,
+) -> Result<Improved, ImproveError> {
+    params.validate()?;
+    let before = quality(cage, params);
+    let flat = |m: &Mesh| -> (Vec<f64>, Vec<u32>) {
+        (
+            m.positions().iter().flatten().copied().collect(),
+            m.triangles().iter().flatten().copied().collect(),
+        )
+    };
+    let (cp, ct) = flat(cage);
+    let (mp, mt) = flat(model);
+    let corner: Vec<i32> = vertex_corner_of
+        .iter()
+        .map(|c| c.map_or(-1, |c| c as i32))
+        .collect();
+    let probe_ids: Vec<u32> = probes(model).iter().map(|p| p.0).collect();
+    let bp = bridge::ImproveParams {
+        cap_angle_deg: params.cap_angle_deg,
+        needle_ratio: params.needle_ratio,
+        max_valence: params.max_valence,
+        flip_angle_deg: params.flip_angle_deg,
+        passes: params.passes,
+    };
+    let out = bridge::improve_cage(&cp, &ct, &corner, &mp, &mt, &probe_ids, &bp)
+        .map_err(|e| ImproveError::Internal(e.what().to_string()))?;
+    let positions = out
+        .positions
+        .chunks_exact(3)
+        .map(|c| [c[0], c[1], c[2]])
+        .collect();
+    let triangles = out
+        .triangles
+        .chunks_exact(3)
+        .map(|t| [t[0], t[1], t[2]])
+        .collect();
+    let mesh =
+        Mesh::new(positions, triangles).map_err(|e| ImproveError::Internal(e.to_string()))?;
+    let after = quality(&mesh, params);
+    Ok(Improved {
+        vertex_corner_of: out
+            .vertex_corner_of
+            .iter()
+            .map(|&c| usize::try_from(c).ok())
+            .collect(),
+        report: ImproveReport {
+            before,
+            after,
+            splits: out.splits,
+            collapses: out.collapses,
+            flips: out.flips,
+            refused_splits: out.refused_splits,
+            refused_collapses: out.refused_collapses,
+            refused_flips: out.refused_flips,
+        },
+        mesh,
+    })
+}
