@@ -226,3 +226,107 @@ pub fn improve(
         mesh,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testshapes::{boxes, cuboid};
+    use crate::verify::verify;
+
+    /// The cube [-1, 1]^3 with its top face (z = 1) replaced: `top` adds vertices (indices 8
+    /// on) and `top_triangles` covers the top, using corners 4 (-1,-1), 5 (1,-1), 6 (-1,1) and
+    /// 7 (1,1). Every cube corner is a corner of solid 0; the added vertices are of none.
+    fn cube_with_top(top: &[[f64; 3]], top_triangles: &[[u32; 3]]) -> (Mesh, Vec<Option<usize>>) {
+        let cube = cuboid([-1.0; 3], [1.0; 3]);
+        let mut positions = cube.positions().to_vec();
+        positions.extend_from_slice(top);
+        let is_top = |t: &[u32; 3]| t.iter().all(|&i| cube.positions()[i as usize][2] == 1.0);
+        let mut triangles: Vec<[u32; 3]> = cube
+            .triangles()
+            .iter()
+            .filter(|t| !is_top(t))
+            .copied()
+            .collect();
+        triangles.extend_from_slice(top_triangles);
+        let corner_of = (0..positions.len()).map(|i| (i < 8).then_some(0)).collect();
+        (Mesh::new(positions, triangles).unwrap(), corner_of)
+    }
+
+    fn improved(cage: &Mesh, corner_of: &[Option<usize>], model: &Mesh) -> Improved {
+        let before = verify(cage, model).unwrap();
+        assert!(before.passed(), "bad fixture: {:?}", before.failures());
+        let out = improve(cage, corner_of, model, &ImproveParams::default()).unwrap();
+        let after = verify(&out.mesh, model).unwrap();
+        assert!(
+            after.passed(),
+            "improvement broke the cage: {:?}",
+            after.failures()
+        );
+        out
+    }
+
+    #[test]
+    fn a_cap_is_removed() {
+        // C sits just off the top diagonal 4-7: the triangle (7, 4, C) has a 174 degree angle.
+        let (cage, corner_of) = cube_with_top(
+            &[[0.05, -0.05, 1.0]],
+            &[[4, 5, 8], [5, 7, 8], [7, 4, 8], [4, 7, 6]],
+        );
+        let out = improved(&cage, &corner_of, &cuboid([-0.5; 3], [0.5; 3]));
+        assert_eq!(out.report.before.caps, 1);
+        assert_eq!(out.report.after.caps, 0, "{:?}", out.report);
+        assert!(out.report.after.min_angle_deg > out.report.before.min_angle_deg);
+    }
+
+    #[test]
+    fn a_needle_is_collapsed() {
+        // C next to corner 5: the triangle (4, 5, C) has edges 2, 0.07 and 1.95.
+        let (cage, corner_of) = cube_with_top(
+            &[[0.95, -0.95, 1.0]],
+            &[[4, 5, 8], [5, 7, 8], [7, 6, 8], [6, 4, 8]],
+        );
+        let out = improved(&cage, &corner_of, &cuboid([-0.5; 3], [0.5; 3]));
+        assert!(out.report.before.needles >= 1);
+        assert_eq!(out.report.after.needles, 0, "{:?}", out.report);
+        assert_eq!(
+            out.mesh.positions().len(),
+            8,
+            "C was merged into the corner"
+        );
+        assert!(out.report.collapses >= 1);
+    }
+
+    #[test]
+    fn two_corners_of_one_box_are_never_merged() {
+        // A thin slab: every side triangle is a needle, but each short edge joins two corners
+        // of the same box, so nothing is collapsed.
+        let slab = cuboid([-1.0, -1.0, -0.05], [1.0, 1.0, 0.05]);
+        let corner_of = vec![Some(0); 8];
+        let out = improved(
+            &slab,
+            &corner_of,
+            &cuboid([-0.5, -0.5, -0.01], [0.5, 0.5, 0.01]),
+        );
+        assert!(out.report.before.needles > 0);
+        assert_eq!(out.report.collapses, 0);
+        assert_eq!(out.mesh.positions().len(), 8);
+    }
+
+    #[test]
+    fn a_collapse_that_would_cut_into_the_model_is_refused() {
+        // A low tent over corner 5 makes needles; the model rises into the tent, and a small
+        // part of it sits in the cube's corner below, so neither collapse direction of the
+        // short edge is safe.
+        let (cage, corner_of) = cube_with_top(
+            &[[0.99, -0.99, 1.15]],
+            &[[4, 5, 8], [5, 7, 8], [7, 6, 8], [6, 4, 8]],
+        );
+        let model = boxes(&[
+            ([0.5, -0.95, 0.5], [0.95, -0.5, 1.03]),
+            ([0.99, -0.998, 0.98], [0.998, -0.99, 0.99]),
+        ]);
+        let out = improved(&cage, &corner_of, &model);
+        assert!(out.report.refused_collapses >= 1, "{:?}", out.report);
+        assert_eq!(out.mesh.positions().len(), 9, "the tent's apex stays");
+    }
+}
