@@ -230,13 +230,13 @@ pub fn build_tree(
             .map(|axis| ctx.sections(&cells, &obb, axis, &mut scratch))
             .collect();
         let smooth: Vec<Vec<f64>> = sections.iter().map(|f| bspline_smooth(f)).collect();
-        let (t1, t2) = (
-            smooth
-                .iter()
-                .map(|g| narrowing_ratio(g))
-                .fold(1.0, f64::min),
-            (obb.hi[2] - obb.lo[2]) / (obb.hi[0] - obb.lo[0]),
-        );
+        // T1 looks along all three axes: the gap between two legs shows only across them, not
+        // along the legs (where the smallest part is one leg all the way).
+        let t1 = smooth
+            .iter()
+            .map(|g| narrowing_ratio(g))
+            .fold(1.0, f64::min);
+        let t2 = (obb.hi[2] - obb.lo[2]) / (obb.hi[0] - obb.lo[0]);
         let id = nodes.len();
         let mut node = TreeNode {
             id,
@@ -276,7 +276,7 @@ pub fn build_tree(
             leaf_cells.push((id, cells));
             continue;
         }
-        let split = choose_split(&ctx, &cells, &verts, &obb, &smooth, params);
+        let split = choose_split(&ctx, &cells, &verts, &obb, &smooth, params, min_voxels);
         match split {
             None => {
                 node.outcome = Outcome::Guard {
@@ -311,6 +311,8 @@ pub fn build_tree(
 }
 
 /// Picks the split of a node: (outcome, local axis, position along it relative to the centre).
+/// A split at a jump must leave `min_voxels` on each side: a jump next to the end of the box
+/// would cut off a sliver that the guards then stop, which only adds a box.
 fn choose_split(
     ctx: &Context,
     cells: &[u32],
@@ -318,12 +320,14 @@ fn choose_split(
     obb: &Obb,
     smooth: &[Vec<f64>],
     params: &TreeParams,
+    min_voxels: usize,
 ) -> Option<(Outcome, usize, f64)> {
     if params.split_rule == SplitRule::Improved {
         for (axis, g) in smooth.iter().enumerate() {
             if let Some((sample, jump)) = biggest_jump(g, params.min_jump) {
                 let position = ctx.sample_position(obb, axis, sample);
-                if ctx.splits(cells, obb, axis, position) {
+                let upper = ctx.upper_count(cells, obb, axis, position);
+                if upper.min(cells.len() - upper) >= min_voxels.max(1) {
                     return Some((
                         Outcome::SplitAtJump {
                             axis,
@@ -609,11 +613,17 @@ impl<'a> Context<'a> {
     }
 
     /// True when the plane leaves voxels on both sides.
-    fn splits(&self, cells: &[u32], obb: &Obb, axis: usize, position: f64) -> bool {
-        let upper = cells
+    /// Number of cells on the upper side of the plane.
+    fn upper_count(&self, cells: &[u32], obb: &Obb, axis: usize, position: f64) -> usize {
+        cells
             .iter()
             .filter(|&&c| self.side(self.center(c), obb, axis, position))
-            .count();
+            .count()
+    }
+
+    /// True when the plane leaves cells on both sides.
+    fn splits(&self, cells: &[u32], obb: &Obb, axis: usize, position: f64) -> bool {
+        let upper = self.upper_count(cells, obb, axis, position);
         upper > 0 && upper < cells.len()
     }
 
