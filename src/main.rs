@@ -104,6 +104,15 @@ struct GenerateArgs {
     #[arg(long, default_value_t = TreeParams::default().min_share)]
     min_share: f64,
 
+    /// Guard: nodes under --min-share are still split while their voxels fill less than this
+    /// fraction of their box.
+    #[arg(long, default_value_t = TreeParams::default().min_fill)]
+    min_fill: f64,
+
+    /// Guard: nodes whose longest edge is below this fraction of the root box's are not split.
+    #[arg(long, default_value_t = TreeParams::default().min_length)]
+    min_length: f64,
+
     /// Guard: nodes at this depth are not split.
     #[arg(long, default_value_t = TreeParams::default().max_depth)]
     max_depth: usize,
@@ -237,6 +246,8 @@ fn params(args: &GenerateArgs) -> Result<CageParams, Failure> {
             equal_variance: args.equal_variance,
             min_voxels: args.min_voxels,
             min_share: args.min_share,
+            min_length: args.min_length,
+            min_fill: args.min_fill,
             max_depth: args.max_depth,
             max_leaves: args.max_leaves,
         },

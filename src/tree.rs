@@ -44,8 +44,17 @@ pub struct TreeParams {
     /// Guard: a node with fewer voxels than this is not split. Default 8.
     pub min_voxels: usize,
     /// Guard: a node holding less than this fraction of the model's solid voxels is not split,
-    /// so the guard does not depend on the resolution. Range [0, 1). Default 0.01.
+    /// so the guard does not depend on the resolution. Range [0, 1). Default 0.03 (measured:
+    /// against 0.01, a third fewer boxes and cage vertices for a 3% looser volume ratio).
     pub min_share: f64,
+    /// Guard: a node under `min_share` is still split while its voxels fill less than this
+    /// fraction of its box (a thin curled part in a large box), down to `min_voxels`.
+    /// Range [0, 1]. Default 0.2 (measured over the catalogue: the octopus volume ratio halves,
+    /// 13.9 to 6.9, for a tenth more boxes overall).
+    pub min_fill: f64,
+    /// Guard: a node whose longest edge is below this fraction of the root box's longest edge
+    /// is not split. Range [0, 1). Default 0.
+    pub min_length: f64,
     /// Guard: nodes at this depth are not split (root depth 0). Default 12.
     pub max_depth: usize,
     /// Guard: no more than this many leaves. Default 256.
@@ -62,7 +71,9 @@ impl Default for TreeParams {
             min_jump: 0.1,
             equal_variance: 0.05,
             min_voxels: 8,
-            min_share: 0.01,
+            min_share: 0.03,
+            min_length: 0.0,
+            min_fill: 0.2,
             max_depth: 12,
             max_leaves: 256,
         }
@@ -126,6 +137,7 @@ pub enum Outcome {
 #[serde(rename_all = "snake_case")]
 pub enum Guard {
     MinVoxels,
+    MinLength,
     MaxDepth,
     MaxLeaves,
     /// No plane splits the node into two non-empty parts.
@@ -192,6 +204,24 @@ impl TreeParams {
             "[0, 1)",
         )?;
         check(
+            "min_share",
+            self.min_share,
+            (0.0..1.0).contains(&self.min_share),
+            "[0, 1)",
+        )?;
+        check(
+            "min_fill",
+            self.min_fill,
+            (0.0..=1.0).contains(&self.min_fill),
+            "[0, 1]",
+        )?;
+        check(
+            "min_length",
+            self.min_length,
+            (0.0..1.0).contains(&self.min_length),
+            "[0, 1)",
+        )?;
+        check(
             "equal_variance",
             self.equal_variance,
             (0.0..1.0).contains(&self.equal_variance),
@@ -214,10 +244,14 @@ pub fn build_tree(
         return Err(TreeError::NoVoxels);
     }
     let all_vertices: Vec<u32> = (0..vertices.len() as u32).collect();
+    let cell_volume = voxels.size.powi(3);
+    let fill = |obb: &Obb, cells: usize| cells as f64 * cell_volume / obb.volume();
     let min_voxels = params
         .min_voxels
         .max((params.min_share * all_cells.len() as f64).ceil() as usize);
     let mut nodes: Vec<TreeNode> = Vec::new();
+    // Longest edge of the root box, the scale of `min_length` (set when the root is fitted).
+    let mut root_length = 0.0;
     // Stack entries: (cells, vertices, parent id, parent axes).
     let mut stack = vec![(all_cells, all_vertices, None::<usize>, voxels.axes)];
     let mut open_leaves = 1usize; // nodes on the stack count as future leaves
@@ -226,6 +260,9 @@ pub fn build_tree(
     while let Some((cells, verts, parent, parent_axes)) = stack.pop() {
         let depth = parent.map_or(0, |p| nodes[p].depth + 1);
         let obb = ctx.fit(&cells, &verts, parent_axes, params.equal_variance);
+        if parent.is_none() {
+            root_length = obb.hi[0] - obb.lo[0];
+        }
         let sections: Vec<Vec<f64>> = (0..3)
             .map(|axis| ctx.sections(&cells, &obb, axis, &mut scratch))
             .collect();
@@ -255,9 +292,15 @@ pub fn build_tree(
         }
         let stop = if t1 > params.eta && t2 > params.varsigma {
             Some(Outcome::Terminated)
-        } else if cells.len() < min_voxels {
+        } else if cells.len() < params.min_voxels
+            || (cells.len() < min_voxels && fill(&obb, cells.len()) > params.min_fill)
+        {
             Some(Outcome::Guard {
                 guard: Guard::MinVoxels,
+            })
+        } else if obb.hi[0] - obb.lo[0] < params.min_length * root_length {
+            Some(Outcome::Guard {
+                guard: Guard::MinLength,
             })
         } else if depth >= params.max_depth {
             Some(Outcome::Guard {
