@@ -150,9 +150,33 @@ class Improver {
         }
         m_ = backup;
         ++counts_.refused_splits;
+        // Last resort: merge the apex into an end of the opposite edge.
+        if (try_collapse(m_.find_halfedge(apex, m_.from_vertex_handle(opposite))) ||
+            try_collapse(m_.find_halfedge(apex, m_.to_vertex_handle(opposite))))
+          any = true;
       }
       if (!any) break;
     }
+  }
+
+  // Collapses the from-vertex of `h` into its to-vertex if that is allowed (never two corners
+  // of one solid), makes no cap and no new high-valence vertex, and the guard accepts it.
+  bool try_collapse(TriMesh::HalfedgeHandle h) {
+    if (!h.is_valid() || !m_.is_collapse_ok(h)) return false;
+    const VH from = m_.from_vertex_handle(h), kept = m_.to_vertex_handle(h);
+    const int ca = m_.property(corner_of_, from), cb = m_.property(corner_of_, kept);
+    if (ca >= 0 && ca == cb) return false;
+    const std::size_t valence_limit = std::max<std::size_t>({params_.max_valence, m_.valence(from), m_.valence(kept)});
+    const TriMesh backup = m_;
+    m_.collapse(h);
+    if (m_.valence(kept) <= valence_limit && !has_cap_around(kept, params_.cap_angle_deg * M_PI / 180.0) &&
+        guard_.accepts(m_, {kept})) {
+      ++counts_.collapses;
+      return true;
+    }
+    m_ = backup;
+    ++counts_.refused_collapses;
+    return false;
   }
 
   // Needle triangles (shortest over longest edge below the threshold): collapse the shortest
@@ -171,22 +195,7 @@ class Improver {
           hi = std::max(hi, len);
         }
         if (!(lo < params_.needle_ratio * hi)) continue;
-        const int ca = m_.property(corner_of_, m_.from_vertex_handle(shortest));
-        const int cb = m_.property(corner_of_, m_.to_vertex_handle(shortest));
-        if (ca >= 0 && ca == cb) continue;
-        for (auto candidate : {shortest, m_.opposite_halfedge_handle(shortest)}) {
-          if (!m_.is_collapse_ok(candidate)) continue;
-          const TriMesh backup = m_;
-          const VH kept = m_.to_vertex_handle(candidate);
-          m_.collapse(candidate);
-          if (!has_cap_around(kept, params_.cap_angle_deg * M_PI / 180.0) && guard_.accepts(m_, {kept})) {
-            ++counts_.collapses;
-            any = true;
-            break;
-          }
-          m_ = backup;
-          ++counts_.refused_collapses;
-        }
+        if (try_collapse(shortest) || try_collapse(m_.opposite_halfedge_handle(shortest))) any = true;
       }
       if (!any) break;
     }
