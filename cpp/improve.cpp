@@ -150,10 +150,29 @@ class Improver {
         }
         m_ = backup;
         ++counts_.refused_splits;
-        // Last resort: merge the apex into an end of the opposite edge.
+        // Last resorts: merge the apex into an end of the opposite edge; or split that edge at
+        // the foot of the apex's perpendicular, which leaves right angles there and no cap,
+        // and merge the apex into the foot (a move by the cap's small height) if allowed.
         if (try_collapse(m_.find_halfedge(apex, m_.from_vertex_handle(opposite))) ||
-            try_collapse(m_.find_halfedge(apex, m_.to_vertex_handle(opposite))))
+            try_collapse(m_.find_halfedge(apex, m_.to_vertex_handle(opposite)))) {
           any = true;
+          continue;
+        }
+        const OpenMesh::Vec3d a = m_.point(m_.from_vertex_handle(opposite)), b = m_.point(m_.to_vertex_handle(opposite));
+        const double t = OpenMesh::dot(m_.point(apex) - a, b - a) / OpenMesh::dot(b - a, b - a);
+        if (!(t > 0.001 && t < 0.999)) continue;
+        const std::size_t caps_before = caps_beside(opposite, cap);
+        const VH foot = m_.add_vertex(a + t * (b - a));
+        m_.property(corner_of_, foot) = -1;
+        m_.split_edge(m_.edge_handle(opposite), foot);
+        if (caps_around(foot, cap) < caps_before && guard_.accepts(m_, {foot})) {
+          ++counts_.splits;
+          any = true;
+          try_collapse(m_.find_halfedge(apex, foot));
+        } else {
+          m_ = backup;
+          ++counts_.refused_splits;
+        }
       }
       if (!any) break;
     }
@@ -257,6 +276,20 @@ class Improver {
       if (angle > best.first) best = {angle, h};
     }
     return best;
+  }
+
+  std::size_t caps_around(VH v, double cap) const {
+    std::size_t n = 0;
+    for (auto f : m_.vf_range(v)) n += largest_angle(f).first > cap;
+    return n;
+  }
+
+  // Caps among the (one or two) faces on either side of halfedge `h`.
+  std::size_t caps_beside(TriMesh::HalfedgeHandle h, double cap) const {
+    std::size_t n = 0;
+    for (auto g : {h, m_.opposite_halfedge_handle(h)})
+      if (!m_.is_boundary(g)) n += largest_angle(m_.face_handle(g)).first > cap;
+    return n;
   }
 
   bool has_cap_around(VH v, double cap) const {

@@ -159,6 +159,36 @@ fn check_with(model: &obbcage::mesh::Mesh, entry: &Entry, file: &str, params: &C
         verify(&cage.mesh, &model).unwrap().passed(),
         "{file}: re-verification"
     );
+    // The improvement (2.5) never makes the triangles worse by the paper's measures.
+    if let Some(r) = &cage.info.improve {
+        let (b, a) = (&r.before, &r.after);
+        assert!(a.caps <= b.caps, "{file}: caps {} -> {}", b.caps, a.caps);
+        assert!(a.caps <= 1, "{file}: {} caps left", a.caps);
+        assert!(
+            a.needles < b.needles,
+            "{file}: needles {} -> {}",
+            b.needles,
+            a.needles
+        );
+        assert!(
+            a.high_valence <= b.high_valence,
+            "{file}: valence>8 {} -> {}",
+            b.high_valence,
+            a.high_valence
+        );
+        assert!(
+            a.min_angle_deg >= b.min_angle_deg,
+            "{file}: min angle {} -> {}",
+            b.min_angle_deg,
+            a.min_angle_deg
+        );
+        assert!(
+            a.vertices < b.vertices,
+            "{file}: vertices {} -> {}",
+            b.vertices,
+            a.vertices
+        );
+    }
 }
 
 macro_rules! catalogue_tests {
