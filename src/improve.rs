@@ -252,6 +252,15 @@ mod tests {
         (Mesh::new(positions, triangles).unwrap(), corner_of)
     }
 
+    fn valence_at(mesh: &Mesh, p: [f64; 3]) -> usize {
+        let v = mesh
+            .positions()
+            .iter()
+            .position(|&q| q == p)
+            .expect("the vertex is there") as u32;
+        mesh.triangles().iter().filter(|t| t.contains(&v)).count()
+    }
+
     fn improved(cage: &Mesh, corner_of: &[Option<usize>], model: &Mesh) -> Improved {
         let before = verify(cage, model).unwrap();
         assert!(before.passed(), "bad fixture: {:?}", before.failures());
@@ -263,6 +272,87 @@ mod tests {
             after.failures()
         );
         out
+    }
+
+    /// A double cone over a 20-point star (radii alternating 1 and 0.6) at z = 0, apexes at
+    /// z = 3 and z = -1: both apexes have valence 20 and 11 degree angles, and the edges to
+    /// the inner star points are concave. Every vertex counts as a corner of one solid, so no
+    /// needle is collapsed. `extra` adds separate closed components to the cage.
+    fn star_bipyramid(extra: &[Mesh]) -> (Mesh, Vec<Option<usize>>) {
+        let n = 20u32;
+        let mut positions = vec![[0.0, 0.0, 3.0], [0.0, 0.0, -1.0]];
+        for k in 0..n {
+            let angle = std::f64::consts::TAU * k as f64 / n as f64;
+            let r = if k % 2 == 0 { 1.0 } else { 0.6 };
+            positions.push([r * angle.cos(), r * angle.sin(), 0.0]);
+        }
+        let ring = |k: u32| 2 + k % n;
+        let mut triangles: Vec<[u32; 3]> = (0..n)
+            .flat_map(|k| [[0, ring(k), ring(k + 1)], [1, ring(k + 1), ring(k)]])
+            .collect();
+        for part in extra {
+            let base = positions.len() as u32;
+            positions.extend_from_slice(part.positions());
+            triangles.extend(part.triangles().iter().map(|t| t.map(|i| i + base)));
+        }
+        let corner_of = vec![Some(0); positions.len()];
+        (Mesh::new(positions, triangles).unwrap(), corner_of)
+    }
+
+    #[test]
+    fn a_high_valence_fan_is_flipped() {
+        let (cage, corner_of) = star_bipyramid(&[]);
+        let out = improved(&cage, &corner_of, &cuboid([-0.2; 3], [0.2; 3]));
+        assert_eq!(out.report.before.max_valence, 20);
+        // The ten concave edges at the top apex go (20 -> 10); the bottom apex's twins then
+        // cannot, as each flip there would make an edge that already exists.
+        assert_eq!(out.report.flips, 10, "{:?}", out.report);
+        assert_eq!(valence_at(&out.mesh, [0.0, 0.0, 3.0]), 10);
+        assert!(out.report.after.min_angle_deg > out.report.before.min_angle_deg);
+    }
+
+    #[test]
+    fn a_flip_that_would_cut_the_cage_itself_is_refused() {
+        // A small separate box stands in the notch at inner star point 1 (18 degrees), through
+        // the face that flipping the top edge there would make.
+        let (c, s) = (
+            0.9 * 18f64.to_radians().cos(),
+            0.9 * 18f64.to_radians().sin(),
+        );
+        let obstacle = cuboid([c - 0.03, s - 0.03, 0.05], [c + 0.03, s + 0.03, 0.3]);
+        let (cage, corner_of) = star_bipyramid(&[obstacle]);
+        let out = improved(&cage, &corner_of, &cuboid([-0.2; 3], [0.2; 3]));
+        assert!(out.report.refused_flips >= 1, "{:?}", out.report);
+        // The top apex keeps the blocked edge (valence 11, not 10); the bottom apex may then
+        // flip its own edge to that star point instead.
+        assert_eq!(
+            valence_at(&out.mesh, [0.0, 0.0, 3.0]),
+            11,
+            "{:?}",
+            out.report
+        );
+    }
+
+    #[test]
+    fn a_cap_flip_that_would_cut_into_the_model_is_refused() {
+        // The cap fixture again, but C is sunk a little (z = 0.95), so the diagonal 4-7 is a
+        // ridge; a thin pillar of the model rises just under the flat half of the top, where
+        // the flipped edge C-6 would pass 4 hundredths lower.
+        let (cage, corner_of) = cube_with_top(
+            &[[0.05, -0.05, 0.95]],
+            &[[4, 5, 8], [5, 7, 8], [7, 4, 8], [4, 7, 6]],
+        );
+        let model = boxes(&[
+            ([-0.5; 3], [0.5; 3]),
+            ([-0.07, 0.03, 0.9], [-0.03, 0.07, 0.99]),
+        ]);
+        let out = improved(&cage, &corner_of, &model);
+        assert!(out.report.refused_flips >= 1, "{:?}", out.report);
+        assert_eq!(
+            out.report.after.caps, 0,
+            "the cap went another way: {:?}",
+            out.report
+        );
     }
 
     #[test]
