@@ -27,6 +27,7 @@ pub mod merge;
 pub mod mesh;
 pub mod metrics;
 pub mod obb;
+pub mod provenance;
 pub mod report;
 pub mod tree;
 pub mod union;
@@ -42,6 +43,7 @@ use improve::{ImproveParams, ImproveReport};
 use merge::{MergeParams, MergeReport, Shape, Solid};
 use mesh::Mesh;
 use metrics::Metrics;
+use provenance::Provenance;
 use serde::Serialize;
 use std::time::Instant;
 use thiserror::Error;
@@ -158,6 +160,8 @@ pub struct Cage {
     /// where that was safe, grown by any repair.
     pub solids: Vec<Solid>,
     pub verification: Verification,
+    /// Which solids each cage vertex lies on and which solid's face carries each triangle.
+    pub provenance: Provenance,
     pub metrics: Metrics,
     pub timings: Timings,
     pub info: RunInfo,
@@ -227,6 +231,9 @@ pub fn generate_cage(model: &Mesh, params: &CageParams) -> Result<Cage, Error> {
             &verification.vertex_distances,
             diagonal,
         );
+        // Within a millionth of the diagonal: far above the outward snapping of the union (2^-24
+        // of the coordinates), far below any feature of the cage.
+        let provenance = provenance::provenance(&mesh, &solids, 1e-6 * diagonal);
         timings.total = start.elapsed().as_secs_f64();
         let info = RunInfo {
             voxel_size: voxels.size,
@@ -245,6 +252,7 @@ pub fn generate_cage(model: &Mesh, params: &CageParams) -> Result<Cage, Error> {
         let passed = verification.passed();
         let failures = verification.failures();
         let cage = Cage {
+            provenance,
             mesh,
             tree: tree.clone(),
             solids: solids.clone(),

@@ -133,6 +133,9 @@ struct ObbFile<'a> {
     solids: Vec<SolidEntry>,
     /// Every node of the tree with its tight box and how it was split.
     nodes: Vec<NodeEntry<'a>>,
+    /// For each cage vertex the solids (indices into `solids`) it lies on, and for each cage
+    /// triangle the solid whose face carries it.
+    cage: &'a crate::provenance::Provenance,
 }
 
 /// The boxes and the tree as pretty JSON.
@@ -180,6 +183,7 @@ pub fn obbs_json(cage: &Cage) -> String {
         boxes,
         solids,
         nodes,
+        cage: &cage.provenance,
     })
     .expect("plain data serializes")
 }

@@ -159,6 +159,20 @@ fn check_with(model: &obbcage::mesh::Mesh, entry: &Entry, file: &str, params: &C
         verify(&cage.mesh, &model).unwrap().passed(),
         "{file}: re-verification"
     );
+    // Provenance: every cage vertex lies on some solid; without improvement every triangle
+    // lies in some solid's face too (the improvement may tilt a triangle off them).
+    let p = &cage.provenance;
+    assert_eq!(p.vertex_solids.len(), cage.mesh.positions().len());
+    assert!(
+        p.vertex_solids.iter().all(|s| !s.is_empty()),
+        "{file}: a vertex on no solid"
+    );
+    if cage.info.improve.is_none() {
+        assert!(
+            p.face_solid.iter().all(|s| s.is_some()),
+            "{file}: a face on no solid"
+        );
+    }
     // The improvement (2.5) never makes the triangles worse by the paper's measures.
     if let Some(r) = &cage.info.improve {
         let (b, a) = (&r.before, &r.after);
