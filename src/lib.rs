@@ -92,6 +92,8 @@ pub enum Error {
     Verify(#[from] verify::VerifyError),
     #[error(transparent)]
     Improve(#[from] improve::ImproveError),
+    #[error(transparent)]
+    Merge(#[from] merge::MergeError),
     #[error("point clouds are not supported yet: the file has vertices but no faces")]
     PointCloud,
     /// The cage failed verification after every repair attempt; the cage is kept for
@@ -113,6 +115,7 @@ impl Error {
             Error::Tree(e) => matches!(e, tree::TreeError::BadParam { .. }),
             Error::Union(e) => matches!(e, union::UnionError::BadSolid { .. }),
             Error::Improve(e) => matches!(e, improve::ImproveError::BadParam { .. }),
+            Error::Merge(_) => true,
             Error::Verify(_) | Error::Unverified { .. } => false,
         }
     }
@@ -177,6 +180,7 @@ pub fn generate_cage(model: &Mesh, params: &CageParams) -> Result<Cage, Error> {
     let mut timings = Timings::default();
     params.tree.validate()?;
     params.improve.validate()?;
+    params.merge.validate()?;
 
     // Voxelize in the initial frame and form the point set P (2.1).
     let t = Instant::now();

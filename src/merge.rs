@@ -48,6 +48,39 @@ impl Default for MergeParams {
     }
 }
 
+/// Bad merge parameters.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum MergeError {
+    #[error("invalid {name} {value}: expected a value in {range}")]
+    BadParam {
+        name: &'static str,
+        value: f64,
+        range: &'static str,
+    },
+}
+
+impl MergeParams {
+    /// Checks every field against its documented range.
+    pub fn validate(&self) -> Result<(), MergeError> {
+        let (r, a) = (self.area_ratio, self.min_angle_deg);
+        if !(r > 0.0 && r <= 1.0) {
+            return Err(MergeError::BadParam {
+                name: "merge area ratio",
+                value: r,
+                range: "(0, 1]",
+            });
+        }
+        if !(a > 90.0 && a <= 180.0) {
+            return Err(MergeError::BadParam {
+                name: "merge angle",
+                value: a,
+                range: "(90, 180]",
+            });
+        }
+        Ok(())
+    }
+}
+
 /// The shape of a solid that goes into the union.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Shape {

@@ -318,6 +318,13 @@ fn bad_parameters_are_refused() {
     let dir = scratch("params");
     fs::copy(repo_model("tsttorusmodel.off"), dir.join("torus.off")).unwrap();
     assert_refused(&dir, "torus.off", "eta", &["--eta", "1.5"]);
+    assert_refused(
+        &dir,
+        "torus.off",
+        "merge area ratio",
+        &["--merge-area-ratio", "0"],
+    );
+    assert_refused(&dir, "torus.off", "needle ratio", &["--needle-ratio", "2"]);
     assert_refused(&dir, "torus.off", "voxel size", &["--voxel-size=-1"]);
 }
 
