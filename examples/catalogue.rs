@@ -285,7 +285,7 @@ const PAPER: &[PaperRow] = &[
 fn paper_table(dir: &std::path::Path, params: &CageParams) {
     println!("beside the paper's Table 1 (paper: Xian, Lin, Gao 2012; max = its \"Ave.\" column, see DESIGN.md)");
     println!(
-        "{:<12} {:<22} {:<24} {:>11} {:>11} {:>13} {:>15} {:>8}",
+        "{:<12} {:<22} {:<24} {:>11} {:>11} {:>13} {:>15} {:>15} {:>8}",
         "paper model",
         "our file",
         "note",
@@ -293,6 +293,7 @@ fn paper_table(dir: &std::path::Path, params: &CageParams) {
         "OBBs o/p",
         "cageV o/p",
         "d.max o/p",
+        "d.mean o/p",
         "cageV±35%"
     );
     for row in PAPER {
@@ -311,9 +312,9 @@ fn paper_table(dir: &std::path::Path, params: &CageParams) {
                 let m = &cage.metrics;
                 let off = (m.cage_vertices as f64 / row.cage_vertices as f64 - 1.0) * 100.0;
                 println!(
-                    "{:<12} {:<22} {:<24} {:>5}/{:<5} {:>5}/{:<5} {:>6}/{:<6} {:>7.3}/{:<7.3} {:>+7.0}%",
+                    "{:<12} {:<22} {:<24} {:>5}/{:<5} {:>5}/{:<5} {:>6}/{:<6} {:>7.3}/{:<7.3} {:>7.3}/{:<7.3} {:>+7.0}%",
                     row.paper_model, row.file, row.note, v, row.vertices, m.obbs, row.obbs, m.cage_vertices,
-                    row.cage_vertices, m.scaled_distance_max, row.max, off
+                    row.cage_vertices, m.scaled_distance_max, row.max, m.scaled_distance_mean, row.mean, off
                 );
             }
             Err(e) => println!(

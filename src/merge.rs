@@ -616,17 +616,8 @@ pub fn hulls_disjoint(a: &Shape, b: &Shape) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testshapes::boxes;
-    use crate::tree::{build_tree, TreeParams};
+    use crate::testshapes::{aabb, boxes};
     use crate::voxel::{voxelize, VoxelParams, VoxelSize};
-
-    fn aabb(lo: [f64; 3], hi: [f64; 3]) -> Obb {
-        Obb {
-            axes: [DVec3::X, DVec3::Y, DVec3::Z],
-            lo,
-            hi,
-        }
-    }
 
     #[test]
     fn face_cycles_run_counter_clockwise_seen_from_outside() {

@@ -1,6 +1,17 @@
 //! Tiny hand-made shapes whose answers are obvious, for unit tests.
 
 use crate::mesh::Mesh;
+use crate::obb::Obb;
+use glam::DVec3;
+
+/// The axis-aligned box from `lo` to `hi` as an [`Obb`].
+pub fn aabb(lo: [f64; 3], hi: [f64; 3]) -> Obb {
+    Obb {
+        axes: [DVec3::X, DVec3::Y, DVec3::Z],
+        lo,
+        hi,
+    }
+}
 
 /// Closed axis-aligned box from `lo` to `hi`, 8 vertices and 12 outward triangles.
 pub fn cuboid(lo: [f64; 3], hi: [f64; 3]) -> Mesh {

@@ -237,15 +237,7 @@ fn canonical_order<V: Copy>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use glam::DVec3;
-
-    fn aabb(lo: [f64; 3], hi: [f64; 3]) -> Obb {
-        Obb {
-            axes: [DVec3::X, DVec3::Y, DVec3::Z],
-            lo,
-            hi,
-        }
-    }
+    use crate::testshapes::aabb;
 
     #[test]
     fn two_overlapping_boxes_unite_to_the_exact_volume() {
