@@ -18,8 +18,9 @@
 //! 7. [`metrics`]: the paper's Table 1 figures.
 //!
 //!
-//! Known limitations: point clouds and open models are refused; a model nested inside a cavity
-//! of another part of itself gets a cage for each.
+//! Known limitations: point clouds are refused; an open model gets a cage, but its inner voxels
+//! leak out, so the boxes follow its surface only; a model nested inside a cavity of another
+//! part of itself gets a cage for each; cages have more boxes than the paper's (README).
 
 pub mod improve;
 pub mod io;
