@@ -271,7 +271,7 @@ pub fn build_tree(
         // along the legs (where the smallest part is one leg all the way).
         let t1 = smooth
             .iter()
-            .map(|g| narrowing_ratio(g))
+            .map(|g| narrowing_ratio(g, 0.0))
             .fold(1.0, f64::min);
         let t2 = (obb.hi[2] - obb.lo[2]) / (obb.hi[0] - obb.lo[0]);
         let id = nodes.len();
@@ -370,7 +370,14 @@ fn choose_split(
             if let Some((sample, jump)) = biggest_jump(g, params.min_jump) {
                 let position = ctx.sample_position(obb, axis, sample);
                 let upper = ctx.upper_count(cells, obb, axis, position);
-                if upper.min(cells.len() - upper) >= min_voxels.max(1) {
+                // Small nodes split only because they fill their box poorly (see `min_fill`)
+                // may cut off small parts, down to the absolute minimum.
+                let side_min = if cells.len() >= 2 * min_voxels {
+                    min_voxels
+                } else {
+                    params.min_voxels
+                };
+                if upper.min(cells.len() - upper) >= side_min.max(1) {
                     return Some((
                         Outcome::SplitAtJump {
                             axis,
@@ -395,19 +402,24 @@ fn choose_split(
 }
 
 /// T1 of 2.3 for one axis: `min f / max f`, where the minimum is taken over the interior local
-/// minima of `f` (the narrowings), and 1 when there is none.
+/// minima of `f` whose jump passes `min_jump` (the narrowings), and 1 when there is none.
+///
+/// The tree passes `min_jump = 0`: every dip counts. Counting only the dips the slicing rule
+/// splits at (`min_jump = 0.1`) was measured: homer drops from 21 boxes to 10, but its arms and
+/// head then share one box and the volume ratio goes from 2.9 to 4.1.
 ///
 /// Taken over all samples, `min f` is near zero at the rounded ends of almost every part, so
 /// T1 would never pass `eta` and every box would split until a guard stops it. The paper says
 /// T1 "will be closer to 1 if the mesh is smoother": a part without a narrowing is smooth in
 /// this sense, however it tapers at its ends; a long smooth part is still split by T2.
-pub fn narrowing_ratio(g: &[f64]) -> f64 {
+pub fn narrowing_ratio(g: &[f64], min_jump: f64) -> f64 {
     let max = g.iter().cloned().fold(0.0, f64::max);
     if max <= 0.0 {
         return 1.0;
     }
     interior_minima(g)
         .iter()
+        .filter(|m| m.2 > min_jump * max)
         .map(|m| m.1 / max)
         .fold(1.0, f64::min)
 }
@@ -754,16 +766,21 @@ mod tests {
     #[test]
     fn t1_sees_narrowings_not_tapers() {
         assert_eq!(
-            narrowing_ratio(&[0.5, 2.0, 4.0, 2.0, 0.5]),
+            narrowing_ratio(&[0.5, 2.0, 4.0, 2.0, 0.5], 0.1),
             1.0,
             "a blob tapering at both ends"
         );
         assert_eq!(
-            narrowing_ratio(&[1.0, 4.0, 1.0, 4.0, 1.0]),
+            narrowing_ratio(&[1.0, 4.0, 1.0, 4.0, 1.0], 0.1),
             0.25,
             "a neck at a quarter of the max"
         );
-        assert_eq!(narrowing_ratio(&[0.0, 0.0]), 1.0);
+        assert_eq!(narrowing_ratio(&[0.0, 0.0], 0.1), 1.0);
+        assert_eq!(
+            narrowing_ratio(&[1.0, 4.0, 3.9, 4.0, 1.0], 0.1),
+            1.0,
+            "a 2.5% ripple is no narrowing"
+        );
     }
 
     #[test]
