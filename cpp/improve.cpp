@@ -165,7 +165,11 @@ class Improver {
         const VH foot = m_.add_vertex(a + t * (b - a));
         m_.property(corner_of_, foot) = -1;
         m_.split_edge(m_.edge_handle(opposite), foot);
-        if (caps_around(foot, cap) < caps_before && guard_.accepts(m_, {foot})) {
+        // Kept when it removes a cap, or at least moves the worst angle down (the cap left on
+        // the far side is then taken in the next pass).
+        const std::size_t caps_after = caps_around(foot, cap);
+        if ((caps_after < caps_before || (caps_after == caps_before && largest_around(foot) < largest)) &&
+            guard_.accepts(m_, {foot})) {
           ++counts_.splits;
           any = true;
           try_collapse(m_.find_halfedge(apex, foot));
@@ -276,6 +280,12 @@ class Improver {
       if (angle > best.first) best = {angle, h};
     }
     return best;
+  }
+
+  double largest_around(VH v) const {
+    double worst = 0.0;
+    for (auto f : m_.vf_range(v)) worst = std::max(worst, largest_angle(f).first);
+    return worst;
   }
 
   std::size_t caps_around(VH v, double cap) const {

@@ -1,7 +1,7 @@
 //! Provenance of the cage: which solids (and so which OBBs of the tree) each cage vertex lies
 //! on, and which solid's face carries each cage triangle. Measured geometrically on the final
-//! cage, so it holds after the mesh improvement too (a triangle the improvement tilted off every
-//! solid face has none).
+//! cage, so it holds after the mesh improvement too: a triangle the improvement tilted off every
+//! solid face has none, and so has a vertex it put on an edge it had flipped.
 
 use crate::merge::Solid;
 use crate::mesh::Mesh;

@@ -267,11 +267,30 @@ pub fn build_tree(
             .map(|axis| ctx.sections(&cells, &obb, axis, &mut scratch))
             .collect();
         let smooth: Vec<Vec<f64>> = sections.iter().map(|f| bspline_smooth(f)).collect();
+        // A narrowing counts, for T1 and for the split, only where a cut would leave enough
+        // voxels on both sides; small nodes, split only because they fill their box poorly
+        // (see `min_fill`), may cut off small parts, down to the absolute minimum.
+        let side_min = if cells.len() >= 2 * min_voxels {
+            min_voxels
+        } else {
+            params.min_voxels
+        }
+        .max(1);
+        let cuttable: Vec<Vec<bool>> = (0..3)
+            .map(|axis| {
+                let below = ctx.below_counts(&cells, &obb, axis);
+                below
+                    .iter()
+                    .map(|&n| n >= side_min && cells.len() - n >= side_min)
+                    .collect()
+            })
+            .collect();
         // T1 looks along all three axes: the gap between two legs shows only across them, not
         // along the legs (where the smallest part is one leg all the way).
         let t1 = smooth
             .iter()
-            .map(|g| narrowing_ratio(g, 0.0))
+            .zip(&cuttable)
+            .map(|(g, ok)| narrowing_ratio(g, 0.0, ok))
             .fold(1.0, f64::min);
         let t2 = (obb.hi[2] - obb.lo[2]) / (obb.hi[0] - obb.lo[0]);
         let id = nodes.len();
@@ -319,7 +338,7 @@ pub fn build_tree(
             leaf_cells.push((id, cells));
             continue;
         }
-        let split = choose_split(&ctx, &cells, &verts, &obb, &smooth, params, min_voxels);
+        let split = choose_split(&ctx, &cells, &verts, &obb, &smooth, &cuttable, params);
         match split {
             None => {
                 node.outcome = Outcome::Guard {
@@ -354,30 +373,22 @@ pub fn build_tree(
 }
 
 /// Picks the split of a node: (outcome, local axis, position along it relative to the centre).
-/// A split at a jump must leave `min_voxels` on each side: a jump next to the end of the box
-/// would cut off a sliver that the guards then stop, which only adds a box.
+/// A split at a jump is taken only at samples marked `cuttable` (enough voxels on each side): a
+/// jump next to the end of the box would cut off a sliver that the guards then stop.
 fn choose_split(
     ctx: &Context,
     cells: &[u32],
     verts: &[u32],
     obb: &Obb,
     smooth: &[Vec<f64>],
+    cuttable: &[Vec<bool>],
     params: &TreeParams,
-    min_voxels: usize,
 ) -> Option<(Outcome, usize, f64)> {
     if params.split_rule == SplitRule::Improved {
         for (axis, g) in smooth.iter().enumerate() {
-            if let Some((sample, jump)) = biggest_jump(g, params.min_jump) {
+            if let Some((sample, jump)) = biggest_jump(g, params.min_jump, &cuttable[axis]) {
                 let position = ctx.sample_position(obb, axis, sample);
-                let upper = ctx.upper_count(cells, obb, axis, position);
-                // Small nodes split only because they fill their box poorly (see `min_fill`)
-                // may cut off small parts, down to the absolute minimum.
-                let side_min = if cells.len() >= 2 * min_voxels {
-                    min_voxels
-                } else {
-                    params.min_voxels
-                };
-                if upper.min(cells.len() - upper) >= side_min.max(1) {
+                if ctx.splits(cells, obb, axis, position) {
                     return Some((
                         Outcome::SplitAtJump {
                             axis,
@@ -412,14 +423,14 @@ fn choose_split(
 /// T1 would never pass `eta` and every box would split until a guard stops it. The paper says
 /// T1 "will be closer to 1 if the mesh is smoother": a part without a narrowing is smooth in
 /// this sense, however it tapers at its ends; a long smooth part is still split by T2.
-pub fn narrowing_ratio(g: &[f64], min_jump: f64) -> f64 {
+pub fn narrowing_ratio(g: &[f64], min_jump: f64, cuttable: &[bool]) -> f64 {
     let max = g.iter().cloned().fold(0.0, f64::max);
     if max <= 0.0 {
         return 1.0;
     }
     interior_minima(g)
         .iter()
-        .filter(|m| m.2 > min_jump * max)
+        .filter(|m| m.2 > min_jump * max && cuttable[m.0])
         .map(|m| m.1 / max)
         .fold(1.0, f64::min)
 }
@@ -446,11 +457,11 @@ pub fn bspline_smooth(f: &[f64]) -> Vec<f64> {
 /// lower side bounds how deep the narrowing really is. (With the nearer maximum only, a small
 /// ripple next to a minimum would hide a deep dip.) Minima at the ends of the axis are tapers,
 /// not narrowings, and are not split at. Jumps below `min_jump * max` are ignored as noise.
-pub fn biggest_jump(g: &[f64], min_jump: f64) -> Option<(usize, f64)> {
+pub fn biggest_jump(g: &[f64], min_jump: f64, cuttable: &[bool]) -> Option<(usize, f64)> {
     let max = g.iter().cloned().fold(0.0, f64::max);
     interior_minima(g)
         .into_iter()
-        .filter(|m| m.2 > min_jump * max)
+        .filter(|m| m.2 > min_jump * max && cuttable[m.0])
         .fold(None, |best: Option<(usize, f64)>, m| match best {
             Some((_, b)) if b >= m.2 => best,
             _ => Some((m.0, m.2)),
@@ -668,17 +679,33 @@ impl<'a> Context<'a> {
     }
 
     /// True when the plane leaves voxels on both sides.
-    /// Number of cells on the upper side of the plane.
-    fn upper_count(&self, cells: &[u32], obb: &Obb, axis: usize, position: f64) -> usize {
-        cells
+    /// For each sample plane `k` along `axis`, the number of cells whose centre lies below it
+    /// (the lower side of a split there, as `partition` makes it).
+    fn below_counts(&self, cells: &[u32], obb: &Obb, axis: usize) -> Vec<usize> {
+        let n = self.sample_count(obb, axis);
+        let s = self.voxels.size;
+        let mut first_plane_above = vec![0usize; n + 1];
+        for &c in cells {
+            // Plane k at (k + 0.5) s is above the centre t when k > t / s - 0.5.
+            let t = self.center(c).dot(obb.axes[axis]) - obb.lo[axis];
+            let k = ((t / s - 0.5).floor() + 1.0).clamp(0.0, n as f64) as usize;
+            first_plane_above[k] += 1;
+        }
+        first_plane_above[..n]
             .iter()
-            .filter(|&&c| self.side(self.center(c), obb, axis, position))
-            .count()
+            .scan(0, |sum, &x| {
+                *sum += x;
+                Some(*sum)
+            })
+            .collect()
     }
 
     /// True when the plane leaves cells on both sides.
     fn splits(&self, cells: &[u32], obb: &Obb, axis: usize, position: f64) -> bool {
-        let upper = self.upper_count(cells, obb, axis, position);
+        let upper = cells
+            .iter()
+            .filter(|&&c| self.side(self.center(c), obb, axis, position))
+            .count();
         upper > 0 && upper < cells.len()
     }
 
@@ -750,14 +777,14 @@ mod tests {
     #[test]
     fn a_dip_between_two_humps_is_the_biggest_jump() {
         let g = [1.0, 5.0, 5.0, 2.0, 4.0, 4.0, 1.0];
-        assert_eq!(biggest_jump(&g, 0.1), Some((3, 2.0)));
+        assert_eq!(biggest_jump(&g, 0.1, &[true; 7]), Some((3, 2.0)));
     }
 
     #[test]
     fn monotone_and_end_minima_give_no_jump() {
-        assert_eq!(biggest_jump(&[1.0, 2.0, 3.0, 4.0], 0.0), None);
+        assert_eq!(biggest_jump(&[1.0, 2.0, 3.0, 4.0], 0.0, &[true; 4]), None);
         assert_eq!(
-            biggest_jump(&[4.0, 3.0, 5.0, 5.0, 5.0], 0.5),
+            biggest_jump(&[4.0, 3.0, 5.0, 5.0, 5.0], 0.5, &[true; 5]),
             None,
             "a 1/5 dip is below 0.5 * max"
         );
@@ -766,18 +793,18 @@ mod tests {
     #[test]
     fn t1_sees_narrowings_not_tapers() {
         assert_eq!(
-            narrowing_ratio(&[0.5, 2.0, 4.0, 2.0, 0.5], 0.1),
+            narrowing_ratio(&[0.5, 2.0, 4.0, 2.0, 0.5], 0.1, &[true; 5]),
             1.0,
             "a blob tapering at both ends"
         );
         assert_eq!(
-            narrowing_ratio(&[1.0, 4.0, 1.0, 4.0, 1.0], 0.1),
+            narrowing_ratio(&[1.0, 4.0, 1.0, 4.0, 1.0], 0.1, &[true; 5]),
             0.25,
             "a neck at a quarter of the max"
         );
-        assert_eq!(narrowing_ratio(&[0.0, 0.0], 0.1), 1.0);
+        assert_eq!(narrowing_ratio(&[0.0, 0.0], 0.1, &[true; 2]), 1.0);
         assert_eq!(
-            narrowing_ratio(&[1.0, 4.0, 3.9, 4.0, 1.0], 0.1),
+            narrowing_ratio(&[1.0, 4.0, 3.9, 4.0, 1.0], 0.1, &[true; 5]),
             1.0,
             "a 2.5% ripple is no narrowing"
         );
