@@ -1,5 +1,6 @@
 //! Tiny hand-made shapes whose answers are obvious, for unit tests.
 
+use crate::merge::HEX_TRIANGLES;
 use crate::mesh::Mesh;
 use crate::obb::Obb;
 use glam::DVec3;
@@ -18,18 +19,7 @@ pub fn cuboid(lo: [f64; 3], hi: [f64; 3]) -> Mesh {
     let positions = (0..8)
         .map(|i| std::array::from_fn(|k| if i >> k & 1 == 1 { hi[k] } else { lo[k] }))
         .collect();
-    let quads = [
-        [0, 4, 6, 2],
-        [1, 3, 7, 5],
-        [0, 1, 5, 4],
-        [2, 6, 7, 3],
-        [0, 2, 3, 1],
-        [4, 5, 7, 6],
-    ];
-    let triangles = quads
-        .iter()
-        .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
-        .collect();
+    let triangles = HEX_TRIANGLES.iter().map(|t| t.map(|i| i as u32)).collect();
     Mesh::new(positions, triangles).expect("a valid box")
 }
 
