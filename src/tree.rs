@@ -387,7 +387,17 @@ fn choose_split(
     if params.split_rule == SplitRule::Improved {
         for (axis, g) in smooth.iter().enumerate() {
             if let Some((sample, jump)) = biggest_jump(g, params.min_jump, &cuttable[axis]) {
-                let position = ctx.sample_position(obb, axis, sample);
+                // The sample plane runs through a layer of voxel centres, so which side each
+                // cell of the layer falls on would be decided by rounding, differently for a
+                // rotated copy of the model. Cut half a voxel over, on the side of the smaller
+                // neighbouring sample: a voxel face, and the same one in any pose.
+                let (before, after) = (
+                    g[sample.saturating_sub(1)],
+                    g[(sample + 1).min(g.len() - 1)],
+                );
+                let half = 0.5 * ctx.voxels.size;
+                let position = ctx.sample_position(obb, axis, sample)
+                    + if after < before { half } else { -half };
                 if ctx.splits(cells, obb, axis, position) {
                     return Some((
                         Outcome::SplitAtJump {

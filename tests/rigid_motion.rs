@@ -1,0 +1,102 @@
+//! Robustness to rigid motion (paper 3.4, Fig. 11): a rotated and moved model gets nearly the
+//! same boxes (count within 15%) and cage (volume ratio and max distance within 5%, vertex
+//! count within 25%), moved with it.
+
+use glam::{DMat3, DVec3};
+use obbcage::io::read_mesh;
+use obbcage::mesh::Mesh;
+use obbcage::{generate_cage, Cage, CageParams};
+use std::path::PathBuf;
+
+fn homer() -> Mesh {
+    read_mesh(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/homer.off")).unwrap()
+}
+
+fn moved(model: &Mesh, rotation: DMat3, shift: DVec3) -> Mesh {
+    let positions = model
+        .positions()
+        .iter()
+        .map(|&p| (rotation * DVec3::from_array(p) + shift).to_array())
+        .collect();
+    Mesh::new(positions, model.triangles().to_vec()).unwrap()
+}
+
+/// Volume-weighted centroid of a closed surface.
+fn centroid(mesh: &Mesh) -> DVec3 {
+    let p = mesh.positions();
+    let (mut sum, mut volume) = (DVec3::ZERO, 0.0);
+    for t in mesh.triangles() {
+        let [a, b, c] = t.map(|i| DVec3::from_array(p[i as usize]));
+        let v = a.dot(b.cross(c)) / 6.0;
+        sum += (a + b + c) / 4.0 * v;
+        volume += v;
+    }
+    sum / volume
+}
+
+fn close(a: f64, b: f64, tolerance: f64) -> bool {
+    (a - b).abs() <= tolerance * a.abs().max(b.abs())
+}
+
+#[test]
+fn the_cage_moves_with_the_model() {
+    let model = homer();
+    let base: Cage = generate_cage(&model, &CageParams::default()).unwrap();
+    let diagonal = base.info.initial_box_diagonal;
+    let motions = [
+        (
+            DMat3::from_axis_angle(DVec3::new(1.0, 2.0, 3.0).normalize(), 1.1),
+            DVec3::new(3.0, -2.0, 0.5),
+        ),
+        (
+            DMat3::from_axis_angle(DVec3::new(-0.3, 0.2, 1.0).normalize(), 2.7),
+            DVec3::new(-10.0, 4.0, 7.0),
+        ),
+        (
+            DMat3::from_axis_angle(DVec3::Y, std::f64::consts::FRAC_PI_2),
+            DVec3::ZERO,
+        ),
+    ];
+    for (k, (rotation, shift)) in motions.into_iter().enumerate() {
+        let cage = generate_cage(&moved(&model, rotation, shift), &CageParams::default()).unwrap();
+        assert!(
+            cage.verification.passed(),
+            "motion {k}: {:?}",
+            cage.verification.failures()
+        );
+        // Voxels that a triangle only grazes may classify differently once the coordinates
+        // are rotated and rounded, so the tree may differ by a box or two.
+        let (n, n0) = (cage.metrics.obbs as f64, base.metrics.obbs as f64);
+        assert!(close(n, n0, 0.15), "motion {k}: {n} boxes against {n0}");
+        let (r, r0) = (
+            cage.metrics.volume_ratio.unwrap(),
+            base.metrics.volume_ratio.unwrap(),
+        );
+        assert!(
+            close(r, r0, 0.05),
+            "motion {k}: volume ratio {r} against {r0}"
+        );
+        let (d, d0) = (
+            cage.metrics.scaled_distance_max,
+            base.metrics.scaled_distance_max,
+        );
+        assert!(
+            close(d, d0, 0.05),
+            "motion {k}: max distance {d} against {d0}"
+        );
+        // The clean-up works in vertex order, which follows the coordinates, so the vertex
+        // counts differ somewhat from pose to pose.
+        let v = cage.metrics.cage_vertices as f64;
+        assert!(
+            close(v, base.metrics.cage_vertices as f64, 0.25),
+            "motion {k}: {v} cage vertices"
+        );
+        // The cage went where the model went.
+        let expected = rotation * centroid(&base.mesh) + shift;
+        let off = centroid(&cage.mesh).distance(expected) / diagonal;
+        assert!(
+            off < 0.01,
+            "motion {k}: the cage's centroid is {off} diagonals off"
+        );
+    }
+}
