@@ -172,14 +172,8 @@ pub fn improve(
 ) -> Result<Improved, ImproveError> {
     params.validate()?;
     let before = quality(cage, params);
-    let flat = |m: &Mesh| -> (Vec<f64>, Vec<u32>) {
-        (
-            m.positions().iter().flatten().copied().collect(),
-            m.triangles().iter().flatten().copied().collect(),
-        )
-    };
-    let (cp, ct) = flat(cage);
-    let (mp, mt) = flat(model);
+    let (cp, ct) = (cage.flat_positions(), cage.flat_triangles());
+    let (mp, mt) = (model.flat_positions(), model.flat_triangles());
     let corner: Vec<i32> = vertex_corner_of
         .iter()
         .map(|c| c.map_or(-1, |c| c as i32))
@@ -194,18 +188,8 @@ pub fn improve(
     };
     let out = bridge::improve_cage(&cp, &ct, &corner, &mp, &mt, &probe_ids, &bp)
         .map_err(|e| ImproveError::Internal(e.what().to_string()))?;
-    let positions = out
-        .positions
-        .chunks_exact(3)
-        .map(|c| [c[0], c[1], c[2]])
-        .collect();
-    let triangles = out
-        .triangles
-        .chunks_exact(3)
-        .map(|t| [t[0], t[1], t[2]])
-        .collect();
-    let mesh =
-        Mesh::new(positions, triangles).map_err(|e| ImproveError::Internal(e.to_string()))?;
+    let mesh = Mesh::from_flat(&out.positions, &out.triangles)
+        .map_err(|e| ImproveError::Internal(e.to_string()))?;
     let after = quality(&mesh, params);
     Ok(Improved {
         vertex_corner_of: out

@@ -55,6 +55,31 @@ impl Mesh {
         })
     }
 
+    /// Builds a mesh from flat arrays (3 coordinates per vertex, 3 indices per triangle), as
+    /// the C++ bridge returns them; trailing partial entries are dropped.
+    pub fn from_flat(positions: &[f64], triangles: &[u32]) -> Result<Mesh, MeshError> {
+        Mesh::new(
+            positions
+                .chunks_exact(3)
+                .map(|c| [c[0], c[1], c[2]])
+                .collect(),
+            triangles
+                .chunks_exact(3)
+                .map(|t| [t[0], t[1], t[2]])
+                .collect(),
+        )
+    }
+
+    /// The positions as one flat array, 3 coordinates per vertex, for the C++ bridge.
+    pub fn flat_positions(&self) -> Vec<f64> {
+        self.positions.iter().flatten().copied().collect()
+    }
+
+    /// The triangles as one flat array, 3 indices per triangle, for the C++ bridge.
+    pub fn flat_triangles(&self) -> Vec<u32> {
+        self.triangles.iter().flatten().copied().collect()
+    }
+
     /// Vertex positions, one `[x, y, z]` each.
     pub fn positions(&self) -> &[[f64; 3]] {
         &self.positions

@@ -169,25 +169,16 @@ pub fn union_solids(solids: &[Shape]) -> Result<Shell, UnionError> {
         .collect();
     let out = bridge::union_solids(&frames, &points, &triangles, &sizes)
         .map_err(|e| UnionError::Cgal(e.what().to_string()))?;
-    let positions: Vec<[f64; 3]> = out
-        .positions
-        .chunks_exact(3)
-        .map(|c| [c[0], c[1], c[2]])
-        .collect();
-    let triangles: Vec<[u32; 3]> = out
-        .triangles
-        .chunks_exact(3)
-        .map(|t| [t[0], t[1], t[2]])
-        .collect();
+    let raw = Mesh::from_flat(&out.positions, &out.triangles)
+        .map_err(|e| UnionError::BadOutput(e.to_string()))?;
     let cgal_ids: Vec<usize> = box_ids.into_iter().chain(polyhedron_ids).collect();
     let corner_of = out
         .vertex_corner_of
         .iter()
         .map(|&c| usize::try_from(c).ok().map(|c| cgal_ids[c]))
         .collect();
-    let (positions, vertex_corner_of, triangles, triangle_volume) =
-        canonical_order(positions, corner_of, triangles, out.triangle_volume);
-    let mesh = Mesh::new(positions, triangles).map_err(|e| UnionError::BadOutput(e.to_string()))?;
+    let (mesh, vertex_corner_of, triangle_volume) =
+        canonical_order(&raw, corner_of, out.triangle_volume);
     Ok(Shell {
         mesh,
         triangle_volume,
@@ -200,13 +191,13 @@ pub fn union_solids(solids: &[Shape]) -> Result<Shell, UnionError> {
 /// Renumbers vertices in lexicographic order of their coordinates and sorts the triangles (each
 /// rotated to start at its smallest index, orientation kept), so that the output does not
 /// depend on the order in which CGAL walks its structures: same input, same bytes.
-#[allow(clippy::type_complexity)]
+/// `vertex_data` and `volume` (per vertex, per triangle) are permuted along.
 fn canonical_order<V: Copy>(
-    positions: Vec<[f64; 3]>,
+    mesh: &Mesh,
     vertex_data: Vec<V>,
-    triangles: Vec<[u32; 3]>,
     volume: Vec<u32>,
-) -> (Vec<[f64; 3]>, Vec<V>, Vec<[u32; 3]>, Vec<u32>) {
+) -> (Mesh, Vec<V>, Vec<u32>) {
+    let (positions, triangles) = (mesh.positions(), mesh.triangles());
     let mut order: Vec<u32> = (0..positions.len() as u32).collect();
     order.sort_by(|&a, &b| {
         let (p, q) = (positions[a as usize], positions[b as usize]);
@@ -231,7 +222,8 @@ fn canonical_order<V: Copy>(
     let positions = order.iter().map(|&i| positions[i as usize]).collect();
     let vertex_data = order.iter().map(|&i| vertex_data[i as usize]).collect();
     let (triangles, volume) = faces.into_iter().unzip();
-    (positions, vertex_data, triangles, volume)
+    let mesh = Mesh::new(positions, triangles).expect("a permutation of a valid mesh is valid");
+    (mesh, vertex_data, volume)
 }
 
 #[cfg(test)]

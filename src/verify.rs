@@ -180,14 +180,8 @@ pub fn verify(cage: &Mesh, model: &Mesh) -> Result<Verification, VerifyError> {
             vertex_distances: Vec::new(),
         });
     }
-    let flat = |m: &Mesh| -> (Vec<f64>, Vec<u32>) {
-        (
-            m.positions().iter().flatten().copied().collect(),
-            m.triangles().iter().flatten().copied().collect(),
-        )
-    };
-    let (cp, ct) = flat(cage);
-    let (mp, mt) = flat(model);
+    let (cp, ct) = (cage.flat_positions(), cage.flat_triangles());
+    let (mp, mt) = (model.flat_positions(), model.flat_triangles());
     let probes = probes(model);
     let probe_ids: Vec<u32> = probes.iter().map(|p| p.0).collect();
     let check = bridge::check_cage(&cp, &ct, &mp, &mt, &probe_ids)
