@@ -228,6 +228,20 @@ pub fn generate_cage(model: &Mesh, params: &CageParams) -> Result<Cage, Error> {
         let verification = verify::verify(&mesh, model)?;
         timings.verify += t.elapsed().as_secs_f64();
 
+        let passed = verification.passed();
+        if !passed && repairs < params.repair.attempts {
+            repairs += 1;
+            if solids.iter().any(|s| s.leaves.len() > 1) {
+                solids = merge::unmerged(&tree);
+            } else {
+                for s in &mut solids {
+                    s.shape = s.shape.scaled(1.0 + params.repair.growth);
+                }
+            }
+            continue;
+        }
+
+        // The final attempt: measure it and hand it out, as good or as failed.
         let diagonal = voxels.initial_box.diagonal();
         let metrics = metrics::measure(
             &mesh,
@@ -247,43 +261,33 @@ pub fn generate_cage(model: &Mesh, params: &CageParams) -> Result<Cage, Error> {
             inner_voxels: voxels.inner_count,
             tree_nodes: tree.nodes.len(),
             guards_fired: tree.guard_counts(),
-            merge: merge_report.clone(),
+            merge: merge_report,
             improve: improve_report,
             solid_parts: shell.solid_volumes,
             voids_dropped: shell.voids_dropped,
             repairs,
             initial_box_diagonal: diagonal,
         };
-        let passed = verification.passed();
         let failures = verification.failures();
         let cage = Cage {
             provenance,
             mesh,
-            tree: tree.clone(),
-            solids: solids.clone(),
+            tree,
+            solids,
             verification,
             metrics,
-            timings: timings.clone(),
+            timings,
             info,
         };
-        if passed {
-            return Ok(cage);
-        }
-        if repairs >= params.repair.attempts {
-            return Err(Error::Unverified {
+        return if passed {
+            Ok(cage)
+        } else {
+            Err(Error::Unverified {
                 attempts: repairs,
                 failures,
                 cage: Box::new(cage),
-            });
-        }
-        repairs += 1;
-        if solids.iter().any(|s| s.leaves.len() > 1) {
-            solids = merge::unmerged(&tree);
-        } else {
-            for s in &mut solids {
-                s.shape = s.shape.scaled(1.0 + params.repair.growth);
-            }
-        }
+            })
+        };
     }
 }
 
