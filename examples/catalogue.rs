@@ -107,7 +107,7 @@ fn main() {
                 r.after.min_angle_deg,
                 r.before.vertices,
                 r.after.vertices,
-                cage.info.merge.kept,
+                cage.info.merged_solids,
                 cage.info.merge.tried,
                 cage.info.merge.adjacent_pairs,
             ));
@@ -143,7 +143,7 @@ fn main() {
     }
     println!();
     println!(
-        "mesh improvement (paper 2.5), before -> after; merges kept / tried / adjacent pairs (2.4)"
+        "mesh improvement (paper 2.5), before -> after; merges in the cage / tried / adjacent pairs (2.4)"
     );
     println!(
         "{:<22} {:>13} {:>13} {:>13} {:>19} {:>13} {:>14}",

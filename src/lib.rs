@@ -150,8 +150,11 @@ pub struct RunInfo {
     pub improve: Option<ImproveReport>,
     pub solid_parts: usize,
     pub voids_dropped: usize,
-    /// Union redone with grown boxes after a failed verification.
+    /// Union redone after a failed verification: first without the merges, then with every
+    /// solid grown a little.
     pub repairs: usize,
+    /// Merged pairs in the cage as written: `merge.kept`, or 0 when a repair undid them.
+    pub merged_solids: usize,
     pub initial_box_diagonal: f64,
 }
 
@@ -266,6 +269,7 @@ pub fn generate_cage(model: &Mesh, params: &CageParams) -> Result<Cage, Error> {
             solid_parts: shell.solid_volumes,
             voids_dropped: shell.voids_dropped,
             repairs,
+            merged_solids: solids.iter().filter(|s| s.leaves.len() > 1).count(),
             initial_box_diagonal: diagonal,
         };
         let failures = verification.failures();

@@ -467,7 +467,10 @@ fn print_stages(cage: &Cage, say: &impl Fn(String)) {
         i.voids_dropped,
         cage.metrics.cage_vertices,
         if i.repairs > 0 {
-            format!(", {} repair(s)", i.repairs)
+            format!(
+                ", {} repair(s), {} merged solid(s) left",
+                i.repairs, i.merged_solids
+            )
         } else {
             String::new()
         },
