@@ -15,7 +15,8 @@ struct ImprovedCage;
 // Exact union of boxes (15 doubles each: axes a0, a1, a2, then lo[3], then hi[3]; corner i is
 // sum_k t_k a_k with t_k = hi[k] where bit k of i is set, else lo[k], computed exactly) and of
 // closed polyhedra (see src/ffi.rs for the layout). Returns the outer shell of every solid
-// volume, triangulated, rounded to double once at the end.
+// volume, triangulated, rounded to double once at the end. Polyhedron points come as 3 axes
+// and 3 coordinates along them (12 doubles), evaluated exactly.
 ShellMesh union_solids(rust::Slice<const double> boxes, rust::Slice<const double> points,
                        rust::Slice<const uint32_t> triangles, rust::Slice<const uint32_t> sizes);
 

@@ -55,23 +55,28 @@ Nef hexahedron(const std::array<Point, 8>& corners) {
   return Nef(mesh);
 }
 
+// The point t0 a0 + t1 a1 + t2 a2 of a frame `a` (9 doubles), exactly.
+Point framed(const double* a, double t0, double t1, double t2) {
+  Vector p = CGAL::NULL_VECTOR;
+  const double t[3] = {t0, t1, t2};
+  for (int k = 0; k < 3; ++k) p = p + Vector(a[3 * k], a[3 * k + 1], a[3 * k + 2]) * Kernel::FT(t[k]);
+  return CGAL::ORIGIN + p;
+}
+
 // Corners computed exactly from the frame and intervals, so boxes that share an axis and an
 // interval along it have exactly coplanar faces (no sliver facets between them).
 std::array<Point, 8> box_corners(const double* b) {
-  const std::array<Vector, 3> axis = {Vector(b[0], b[1], b[2]), Vector(b[3], b[4], b[5]), Vector(b[6], b[7], b[8])};
   std::array<Point, 8> corners;
-  for (int i = 0; i < 8; ++i) {
-    Vector p = CGAL::NULL_VECTOR;
-    for (int k = 0; k < 3; ++k) p = p + axis[k] * Kernel::FT((i >> k & 1) ? b[12 + k] : b[9 + k]);
-    corners[i] = CGAL::ORIGIN + p;
-  }
+  for (int i = 0; i < 8; ++i)
+    corners[i] = framed(b, (i & 1) ? b[12] : b[9], (i & 2) ? b[13] : b[10], (i & 4) ? b[14] : b[11]);
   return corners;
 }
 
 // A closed polyhedron from Rust (a merged pair of boxes): points and outward triangles.
-Nef polyhedron(const double* points, std::size_t n_points, const std::uint32_t* triangles, std::size_t n_triangles) {
+Nef polyhedron(const std::vector<Point>& points, const std::uint32_t* triangles, std::size_t n_triangles) {
   SolidMesh mesh;
-  for (std::size_t i = 0; i < n_points; ++i) mesh.add_vertex(Point(points[3 * i], points[3 * i + 1], points[3 * i + 2]));
+  const std::size_t n_points = points.size();
+  for (const Point& p : points) mesh.add_vertex(p);
   for (std::size_t t = 0; t < n_triangles; ++t) {
     const std::uint32_t* f = &triangles[3 * t];
     if (f[0] >= n_points || f[1] >= n_points || f[2] >= n_points)
@@ -206,6 +211,11 @@ Nef unite(rust::Slice<const double> boxes, rust::Slice<const double> points, rus
           rust::Slice<const uint32_t> sizes, CornerMap& corners) {
   if (boxes.size() % 15 != 0 || sizes.size() % 2 != 0 || boxes.size() + sizes.size() == 0)
     throw std::invalid_argument("union: expected 15 numbers per box, a (points, triangles) pair per polyhedron, and a solid");
+  if (points.size() % 12 != 0) throw std::invalid_argument("union: expected 12 numbers per polyhedron point");
+  std::vector<Point> exact_points;
+  exact_points.reserve(points.size() / 12);
+  for (std::size_t i = 0; i < points.size(); i += 12)
+    exact_points.push_back(framed(&points[i], points[i + 9], points[i + 10], points[i + 11]));
   CGAL::Nef_nary_union_3<Nef> nary;
   const std::int32_t n_boxes = static_cast<std::int32_t>(boxes.size() / 15);
   for (std::int32_t s = 0; s < n_boxes; ++s) {
@@ -215,11 +225,11 @@ Nef unite(rust::Slice<const double> boxes, rust::Slice<const double> points, rus
   }
   std::size_t point = 0, triangle = 0;
   for (std::size_t k = 0; k < sizes.size(); k += 2) {
-    if (3 * (point + sizes[k]) > points.size() || 3 * (triangle + sizes[k + 1]) > triangles.size())
+    if (point + sizes[k] > exact_points.size() || 3 * (triangle + sizes[k + 1]) > triangles.size())
       throw std::invalid_argument("union: polyhedron sizes exceed the arrays");
-    for (std::size_t i = point; i < point + sizes[k]; ++i)
-      corners.emplace(Point(points[3 * i], points[3 * i + 1], points[3 * i + 2]), n_boxes + static_cast<std::int32_t>(k / 2));
-    nary.add_polyhedron(polyhedron(&points[3 * point], sizes[k], &triangles[3 * triangle], sizes[k + 1]));
+    const std::vector<Point> solid(exact_points.begin() + point, exact_points.begin() + point + sizes[k]);
+    for (const Point& p : solid) corners.emplace(p, n_boxes + static_cast<std::int32_t>(k / 2));
+    nary.add_polyhedron(polyhedron(solid, &triangles[3 * triangle], sizes[k + 1]));
     point += sizes[k];
     triangle += sizes[k + 1];
   }

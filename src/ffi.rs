@@ -64,8 +64,10 @@ pub(crate) mod bridge {
         include!("obbcage/cpp/bridge.h");
 
         /// Unites boxes and closed polyhedra exactly. `boxes`: 15 numbers per box (3 axes, then
-        /// lo[3], then hi[3]). Polyhedron `k` has `sizes[2k]` points (3 numbers each, in
-        /// `points`) and `sizes[2k + 1]` outward triangles (3 local indices each, in `triangles`).
+        /// lo[3], then hi[3]). Polyhedron `k` has `sizes[2k]` points (in `points`, 12 numbers
+        /// each: 3 axes a0, a1, a2 and coordinates t0, t1, t2, the point being sum t_i a_i,
+        /// evaluated exactly) and `sizes[2k + 1]` outward triangles (3 local indices each, in
+        /// `triangles`).
         fn union_solids(
             boxes: &[f64],
             points: &[f64],

@@ -91,6 +91,15 @@ pub enum Shape {
     Merged {
         points: Vec<DVec3>,
         triangles: Vec<[u32; 3]>,
+        /// The two boxes, and for each point the one in whose frame the union rebuilds it
+        /// exactly (0 for the first box's far corners and for `Fb`, 1 for the second's far
+        /// corners). There a coordinate that matches a face of the box (or of the other box, if
+        /// the frames are the same) becomes exactly that face's: a far face then lies exactly
+        /// in the plane of a neighbour's face that shares it, and a side face that runs along a
+        /// box face exactly in its plane, instead of a few ulps off, which leaves sliver facets
+        /// that self-intersect once rounded.
+        frames: [Obb; 2],
+        point_frame: Vec<u8>,
     },
 }
 
@@ -99,15 +108,22 @@ impl Shape {
     pub fn scaled(&self, factor: f64) -> Shape {
         match self {
             Shape::Box(b) => Shape::Box(b.scaled(factor)),
-            Shape::Merged { points, triangles } => {
+            Shape::Merged {
+                points,
+                triangles,
+                frames,
+                point_frame,
+            } => {
                 let centroid = points.iter().fold(DVec3::ZERO, |s, &p| s + p) / points.len() as f64;
-                let points = points
+                let points: Vec<DVec3> = points
                     .iter()
                     .map(|&p| centroid + (p - centroid) * factor)
                     .collect();
                 Shape::Merged {
                     points,
                     triangles: triangles.clone(),
+                    frames: *frames,
+                    point_frame: point_frame.clone(),
                 }
             }
         }
@@ -257,7 +273,7 @@ pub fn register_and_merge(
             continue;
         }
         report.tried += 1;
-        let Some(merged) = register(&corners[i], &corners[j], f, g) else {
+        let Some(merged) = register((&tree.boxes[i], &tree.boxes[j]), f, g) else {
             report.rejected_twisted += 1;
             continue;
         };
@@ -355,12 +371,8 @@ fn facing_faces(
 
 /// Builds the merged solid of two registered boxes (Alg. 2, steps 1-5), or `None` if either
 /// half would be invalid.
-fn register(
-    a: &[DVec3; 8],
-    b: &[DVec3; 8],
-    fa: (usize, usize),
-    fb: (usize, usize),
-) -> Option<Shape> {
+fn register(boxes: (&Obb, &Obb), fa: (usize, usize), fb: (usize, usize)) -> Option<Shape> {
+    let (a, b) = (&boxes.0.corners(), &boxes.1.corners());
     let cycle_a = face_cycle(fa.0, fa.1);
     let cycle_b = face_cycle(fb.0, fb.1);
     let (c0, n0, _) = face_frame(a, cycle_a);
@@ -407,12 +419,15 @@ fn register(
     {
         return None;
     }
-    Some(glue(&ha, cycle_a, &hb, cycle_b))
+    Some(glue((boxes.0, &ha, cycle_a), (boxes.1, &hb, cycle_b)))
 }
 
 /// One polyhedron from two hexahedra that share face `shared_a` of `ha` and face `shared_b` of
 /// `hb` (the same four points): the shared face's triangles are dropped.
-fn glue(ha: &[DVec3; 8], shared_a: [usize; 4], hb: &[DVec3; 8], shared_b: [usize; 4]) -> Shape {
+fn glue(
+    (box_a, ha, shared_a): (&Obb, &[DVec3; 8], [usize; 4]),
+    (box_b, hb, shared_b): (&Obb, &[DVec3; 8], [usize; 4]),
+) -> Shape {
     let mut points: Vec<DVec3> = ha.to_vec();
     let mut index_b = [0u32; 8];
     for k in 0..8 {
@@ -440,7 +455,14 @@ fn glue(ha: &[DVec3; 8], shared_a: [usize; 4], hb: &[DVec3; 8], shared_b: [usize
                 .map(|t| t.map(|i| index_b[i])),
         )
         .collect();
-    Shape::Merged { points, triangles }
+    // The first 8 points are a's (with Fb), the rest b's far corners.
+    let point_frame = (0..points.len()).map(|k| u8::from(k >= 8)).collect();
+    Shape::Merged {
+        points,
+        triangles,
+        frames: [*box_a, *box_b],
+        point_frame,
+    }
 }
 
 /// Moves the corners of face `cycle` of solid `c` onto the rectangle `fb` by the rotation that

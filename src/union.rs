@@ -104,18 +104,59 @@ pub fn validate_polyhedron(
 /// voxel layer differ by a few ulps) then coincide exactly, and CGAL merges them, instead of
 /// leaving sliver facets a few ulps wide that self-intersect once rounded to double. Faces that
 /// still differ do so by at least `q`, far above rounding. Rounding outward only grows a box.
-fn snap_outward(boxes: &[Obb]) -> Vec<Obb> {
-    let largest = boxes
-        .iter()
-        .flat_map(|b| b.lo.iter().chain(&b.hi))
-        .fold(f64::MIN_POSITIVE, |m, x| m.max(x.abs()));
-    let q = 2f64.powi(largest.log2().ceil() as i32 - 24);
+fn snap_outward(boxes: &[Obb], q: f64) -> Vec<Obb> {
     boxes
         .iter()
         .map(|b| Obb {
             axes: b.axes,
             lo: b.lo.map(|x| (x / q).floor() * q),
             hi: b.hi.map(|x| (x / q).ceil() * q),
+        })
+        .collect()
+}
+
+/// The quantum of [`snap_outward`] for a set of boxes: the power of two about 2^-24 of their
+/// largest interval end.
+fn snap_quantum<'a>(boxes: impl Iterator<Item = &'a Obb>) -> f64 {
+    let largest = boxes
+        .flat_map(|b| b.lo.iter().chain(&b.hi))
+        .fold(f64::MIN_POSITIVE, |m, x| m.max(x.abs()));
+    2f64.powi(largest.log2().ceil() as i32 - 24)
+}
+
+/// A point of a merged solid as the bridge takes it: the axes of `own` (9 numbers) and the
+/// point's coordinates along them (3), which CGAL evaluates exactly. A coordinate within `tol`
+/// of a face of `own` (or of `other`, when the two share their axes) is set to that face's, so
+/// that the point lies exactly in the face's plane, as the corners of unmerged boxes do.
+fn framed_point(p: DVec3, own: &Obb, other: &Obb, tol: f64) -> [f64; 12] {
+    let same_axes = own.axes == other.axes;
+    let mut out = [0.0; 12];
+    for k in 0..3 {
+        out[3 * k..3 * k + 3].copy_from_slice(&own.axes[k].to_array());
+        let mut planes = vec![own.lo[k], own.hi[k]];
+        if same_axes {
+            planes.extend([other.lo[k], other.hi[k]]);
+        }
+        let t = p.dot(own.axes[k]);
+        out[9 + k] = planes
+            .into_iter()
+            .filter(|x| (x - t).abs() <= tol)
+            .min_by(|x, y| (x - t).abs().total_cmp(&(y - t).abs()))
+            .unwrap_or(t);
+    }
+    out
+}
+
+/// 15 numbers per box, as the bridge takes them: 3 axes, then lo[3], then hi[3].
+fn frames(boxes: &[Obb]) -> Vec<f64> {
+    boxes
+        .iter()
+        .flat_map(|b| {
+            b.axes
+                .iter()
+                .flat_map(|a| a.to_array())
+                .chain(b.lo)
+                .chain(b.hi)
         })
         .collect()
 }
@@ -127,14 +168,14 @@ pub fn union_boxes(boxes: &[Obb]) -> Result<Shell, UnionError> {
 }
 
 /// Unites the solids exactly and returns the outer shell of every solid part, triangulated.
-/// Box intervals are first rounded outward slightly (see `snap_outward`); merged solids go in
-/// as they are, after [`validate_polyhedron`].
+/// Box intervals are first rounded outward slightly (see `snap_outward`); the points of merged
+/// solids, after [`validate_polyhedron`], go in the frames of their boxes (see `framed_point`).
 pub fn union_solids(solids: &[Shape]) -> Result<Shell, UnionError> {
     if solids.is_empty() {
         return Err(UnionError::Empty);
     }
     let mut boxes = Vec::new();
-    let (mut points, mut triangles, mut sizes) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut triangles, mut sizes, mut merged) = (Vec::new(), Vec::new(), Vec::new());
     // CGAL numbers the solids boxes first, then polyhedra.
     let (mut box_ids, mut polyhedron_ids) = (Vec::new(), Vec::new());
     for (i, s) in solids.iter().enumerate() {
@@ -147,28 +188,44 @@ pub fn union_solids(solids: &[Shape]) -> Result<Shell, UnionError> {
             Shape::Merged {
                 points: p,
                 triangles: t,
+                frames,
+                point_frame,
             } => {
                 validate_polyhedron(i, p, t)?;
-                points.extend(p.iter().flat_map(|q| q.to_array()));
+                for b in frames {
+                    validate_box(i, b)?;
+                }
+                if point_frame.len() != p.len() || point_frame.iter().any(|&f| f > 1) {
+                    return Err(UnionError::BadSolid {
+                        index: i,
+                        why: "each point needs the frame (0 or 1) it is given in".into(),
+                    });
+                }
+                merged.push((i, p, frames, point_frame));
                 triangles.extend(t.iter().flatten());
                 sizes.extend([p.len() as u32, t.len() as u32]);
                 polyhedron_ids.push(i);
             }
         }
     }
-    let boxes = snap_outward(&boxes);
-    let frames: Vec<f64> = boxes
-        .iter()
-        .flat_map(|b| {
-            b.axes
-                .iter()
-                .flat_map(|a| a.to_array())
-                .chain(b.lo)
-                .chain(b.hi)
-        })
-        .collect();
-    let out = bridge::union_solids(&frames, &points, &triangles, &sizes)
-        .map_err(|e| UnionError::Cgal(e.what().to_string()))?;
+    // One quantum for all boxes, so that a merged solid's far face snaps into the same plane
+    // as a neighbouring box's face.
+    let q = snap_quantum(boxes.iter().chain(merged.iter().flat_map(|m| m.2)));
+    let mut points = Vec::new();
+    for (_, p, frames, point_frame) in &merged {
+        let snapped = snap_outward(&frames[..], q);
+        for (&point, &f) in p.iter().zip(point_frame.iter()) {
+            let (own, other) = (&snapped[f as usize], &snapped[1 - f as usize]);
+            points.extend(framed_point(point, own, other, 2.0 * q));
+        }
+    }
+    let out = bridge::union_solids(
+        &frames(&snap_outward(&boxes, q)),
+        &points,
+        &triangles,
+        &sizes,
+    )
+    .map_err(|e| UnionError::Cgal(e.what().to_string()))?;
     let raw = Mesh::from_flat(&out.positions, &out.triangles)
         .map_err(|e| UnionError::BadOutput(e.to_string()))?;
     let cgal_ids: Vec<usize> = box_ids.into_iter().chain(polyhedron_ids).collect();
@@ -230,6 +287,28 @@ fn canonical_order<V: Copy>(
 mod tests {
     use super::*;
     use crate::testshapes::aabb;
+
+    #[test]
+    fn a_merged_point_near_a_box_face_goes_exactly_into_its_plane() {
+        let own = aabb([0.0; 3], [1.0, 2.0, 3.0]);
+        let other = aabb([1.0, -0.5, 0.0], [4.0, 2.5, 3.0]);
+        let tol = 1e-9;
+        // Within tol of own.hi[1] and of other.lo[0]; z far from every face.
+        let p = DVec3::new(1.0 + 4e-10, 2.0 - 3e-10, 1.25);
+        let t = framed_point(p, &own, &other, tol);
+        assert_eq!(&t[9..], &[1.0, 2.0, 1.25]);
+        // Frames that differ: only own's faces count.
+        let turned = Obb {
+            axes: [DVec3::Y, -DVec3::X, DVec3::Z],
+            ..other
+        };
+        let t = framed_point(DVec3::new(0.5, 2.5 + 1e-10, 1.0), &own, &turned, tol);
+        assert_eq!(t[9], 0.5);
+        assert_eq!(t[10], 2.5 + 1e-10);
+        // Beyond tol nothing moves.
+        let far = DVec3::new(1.0 + 1e-8, 0.5, 0.5);
+        assert_eq!(framed_point(far, &own, &other, tol)[9], 1.0 + 1e-8);
+    }
 
     #[test]
     fn two_overlapping_boxes_unite_to_the_exact_volume() {

@@ -120,6 +120,13 @@ fn check_with(model: &obbcage::mesh::Mesh, entry: &Entry, file: &str, params: &C
     assert_eq!(v.self_intersecting_pairs, 0, "{file}: self-intersections");
     assert_eq!(v.cage_model_pairs, 0, "{file}: cage meets model");
     assert_eq!(v.inside_fraction, 1.0, "{file}: model not inside");
+    // Merged solids go into the union with their far faces exactly in their boxes' planes, so
+    // the first attempt passes: no repair has to undo the merges.
+    assert_eq!(cage.info.repairs, 0, "{file}: repaired");
+    assert_eq!(
+        cage.info.merged_solids, cage.info.merge.kept,
+        "{file}: merges undone"
+    );
     let m = &cage.metrics;
     assert!(
         m.cage_vertices >= 8 && m.cage_vertices <= VERTEX_BUDGET,
