@@ -154,7 +154,7 @@ class Improver {
         // the foot of the apex's perpendicular, which leaves right angles there and no cap,
         // and merge the apex into the foot (a move by the cap's small height) if allowed.
         if (try_collapse(m_.find_halfedge(apex, m_.from_vertex_handle(opposite))) ||
-            try_collapse(m_.find_halfedge(apex, m_.to_vertex_handle(opposite)))) {
+            try_collapse(m_.find_halfedge(apex, m_.to_vertex_handle(opposite))) || collapse_into_any(apex)) {
           any = true;
           continue;
         }
@@ -199,6 +199,16 @@ class Improver {
     }
     m_ = backup;
     ++counts_.refused_collapses;
+    return false;
+  }
+
+  // Collapses `v` into whichever neighbour the rules and the guard accept, nearest first.
+  bool collapse_into_any(VH v) {
+    std::vector<std::pair<double, VH>> neighbours;
+    for (VH n : m_.vv_range(v)) neighbours.emplace_back((m_.point(n) - m_.point(v)).sqrnorm(), n);
+    std::sort(neighbours.begin(), neighbours.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    for (const auto& [_, n] : neighbours)
+      if (try_collapse(m_.find_halfedge(v, n))) return true;
     return false;
   }
 

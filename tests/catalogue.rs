@@ -193,8 +193,8 @@ fn check_with(model: &obbcage::mesh::Mesh, entry: &Entry, file: &str, params: &C
     if let Some(r) = &cage.info.improve {
         let (b, a) = (&r.before, &r.after);
         assert!(a.caps <= b.caps, "{file}: caps {} -> {}", b.caps, a.caps);
-        // The paper asks for none; two stuck caps remain on the octopus (see the README).
-        assert!(a.caps <= 2, "{file}: {} caps left", a.caps);
+        // The paper asks for none.
+        assert_eq!(a.caps, 0, "{file}: {} caps left", a.caps);
         assert!(
             a.needles < b.needles,
             "{file}: needles {} -> {}",
