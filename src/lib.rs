@@ -28,6 +28,7 @@ pub mod merge;
 pub mod mesh;
 pub mod metrics;
 pub mod obb;
+pub mod paper;
 pub mod provenance;
 pub mod report;
 pub mod tree;

@@ -1,0 +1,145 @@
+//! The paper's Table 1 (Xian, Lin, Gao 2012, section 4), as data, and the models of
+//! `../shared/models` that stand for its models.
+//!
+//! The table's "Ave." and "Max" headings are swapped (in every row the column headed "Ave." is
+//! the larger), so [`PaperRow::max`] holds its middle distance column and [`PaperRow::mean`]
+//! its last. Its times were measured on a 2.6 GHz Core 2 in one thread, with VC++ 2008.
+
+/// One row of Table 1 and the file that stands for its model here.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PaperRow {
+    /// The model as the paper names it, with its figure.
+    pub model: &'static str,
+    /// Our stand-in, a file of `../shared/models`.
+    pub file: &'static str,
+    /// How the stand-in differs (from `../shared/models/SOURCES.md`).
+    pub note: &'static str,
+    pub vertices: usize,
+    pub cage_vertices: usize,
+    pub obbs: usize,
+    /// Scaled distances (over the diagonal of the initial box).
+    pub min: f64,
+    pub mean: f64,
+    pub max: f64,
+    pub seconds: f64,
+    /// The termination thresholds the paper used for this row (3.5, Fig. 12).
+    pub eta: f64,
+    pub varsigma: f64,
+}
+
+const fn row(
+    model: &'static str,
+    file: &'static str,
+    note: &'static str,
+    counts: [usize; 3],
+    [min, mean, max, seconds]: [f64; 4],
+    [eta, varsigma]: [f64; 2],
+) -> PaperRow {
+    PaperRow {
+        model,
+        file,
+        note,
+        vertices: counts[0],
+        cage_vertices: counts[1],
+        obbs: counts[2],
+        min,
+        mean,
+        max,
+        seconds,
+        eta,
+        varsigma,
+    }
+}
+
+const DEFAULT: [f64; 2] = [0.75, 0.5];
+
+/// Table 1, in the paper's order, without the 149 671-point octopus of Fig. 10 (a point cloud
+/// that no public source has; point clouds are refused for now).
+pub const TABLE_1: &[PaperRow] = &[
+    row(
+        "Octopus (Fig. 1)",
+        "octopus.off",
+        "other resolution",
+        [5059, 204, 48],
+        [0.0008, 0.043, 0.120, 1040.1],
+        DEFAULT,
+    ),
+    row(
+        "Woman (Fig. 11)",
+        "polygirl.off",
+        "substitute figure",
+        [25172, 78, 15],
+        [0.007, 0.059, 0.130, 332.5],
+        DEFAULT,
+    ),
+    row(
+        "Horse (Fig. 12b)",
+        "horse.off",
+        "other resolution",
+        [5560, 53, 7],
+        [0.004, 0.070, 0.144, 45.7],
+        [0.75, 0.3],
+    ),
+    row(
+        "Horse (Fig. 12d)",
+        "horse.off",
+        "other resolution",
+        [5560, 111, 11],
+        [0.002, 0.053, 0.140, 69.1],
+        [0.8, 0.6],
+    ),
+    row(
+        "Dino (Fig. 13)",
+        "dino.off",
+        "other resolution, 2 non-manifold edges",
+        [5903, 74, 10],
+        [0.003, 0.028, 0.058, 76.4],
+        DEFAULT,
+    ),
+    row(
+        "Homer (Fig. 14)",
+        "homer.off",
+        "same model",
+        [5103, 64, 12],
+        [0.008, 0.069, 0.132, 44.7],
+        DEFAULT,
+    ),
+    row(
+        "Shark (Fig. 15)",
+        "shark_b.off",
+        "other resolution, open",
+        [4820, 80, 13],
+        [0.004, 0.045, 0.106, 43.8],
+        DEFAULT,
+    ),
+    row(
+        "Dancer (Fig. 16)",
+        "dancer2_decimated.off",
+        "other resolution",
+        [2396, 43, 8],
+        [0.001, 0.019, 0.047, 20.0],
+        DEFAULT,
+    ),
+    row(
+        "Torus (Fig. 17)",
+        "torus.stl",
+        "substitute torus",
+        [5566, 32, 8],
+        [0.052, 0.057, 0.063, 21.5],
+        DEFAULT,
+    ),
+];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_swapped_headings_are_undone() {
+        // In every row of the printed table the "Ave." column exceeds the "Max" column; here
+        // max >= mean >= min must hold.
+        for r in TABLE_1 {
+            assert!(r.min <= r.mean && r.mean <= r.max, "{}", r.model);
+        }
+    }
+}
