@@ -212,6 +212,27 @@ class Improver {
     return false;
   }
 
+  // Edges shorter than the limit, shortest first: collapsed in whichever direction the rules
+  // and the guard accept (our addition to 2.5, which coarsens the cage where boxes crowd).
+  void collapse_short_edges() {
+    const double limit = params_.short_edge_length;
+    if (!(limit > 0.0)) return;
+    for (std::uint32_t pass = 0; pass < params_.passes; ++pass) {
+      bool any = false;
+      std::vector<std::pair<double, TriMesh::HalfedgeHandle>> edges;
+      for (auto e : m_.edges()) {
+        const double len = m_.calc_edge_length(e);
+        if (len < limit) edges.emplace_back(len, m_.halfedge_handle(e, 0));
+      }
+      std::sort(edges.begin(), edges.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+      for (const auto& [_, h] : edges) {
+        if (m_.status(m_.edge_handle(h)).deleted()) continue;
+        if (try_collapse(h) || try_collapse(m_.opposite_halfedge_handle(h))) any = true;
+      }
+      if (!any) break;
+    }
+  }
+
   // Needle triangles (shortest over longest edge below the threshold): collapse the shortest
   // edge, in whichever direction the guard accepts, never joining two corners of one solid.
   void collapse_needles() {
@@ -402,6 +423,7 @@ ImprovedCage improve_cage(rust::Slice<const double> cage_positions, rust::Slice<
   Improver improver(mesh, corner_of, guard, params, out);
   improver.remove_caps();
   improver.collapse_needles();
+  improver.collapse_short_edges();
   improver.flip_high_valence();
   // Collapses and flips can make new caps; a last sweep removes them.
   improver.remove_caps();

@@ -28,8 +28,14 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// The cage of one row and the median time, or why there is none.
-fn run(model: &Mesh, row: &PaperRow, rule: SplitRule, runs: usize) -> Result<(Cage, f64), String> {
-    let mut params = CageParams::default();
+fn run(
+    model: &Mesh,
+    row: &PaperRow,
+    base: &CageParams,
+    rule: SplitRule,
+    runs: usize,
+) -> Result<(Cage, f64), String> {
+    let mut params = base.clone();
     params.tree.split_rule = rule;
     params.tree.eta = row.eta;
     params.tree.varsigma = row.varsigma;
@@ -44,6 +50,7 @@ fn run(model: &Mesh, row: &PaperRow, rule: SplitRule, runs: usize) -> Result<(Ca
 }
 
 fn table(
+    base: &CageParams,
     rule: SplitRule,
     models: &BTreeMap<&str, Result<Mesh, String>>,
     runs: usize,
@@ -74,7 +81,7 @@ fn table(
         let result = models[row.file]
             .as_ref()
             .map_err(|e| e.clone())
-            .and_then(|m| run(m, row, rule, runs).map(|c| (m.positions().len(), c)));
+            .and_then(|m| run(m, row, base, rule, runs).map(|c| (m.positions().len(), c)));
         match result {
             Ok((v, (cage, time))) => {
                 let m = &cage.metrics;
@@ -117,12 +124,14 @@ fn main() {
     let mut runs = 3usize;
     let mut rules = vec![SplitRule::Improved, SplitRule::Original];
     let mut dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/models");
+    let mut base = CageParams::default();
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         let mut value = || args.next().unwrap_or_else(|| panic!("{a} needs a value"));
         match a.as_str() {
             "--runs" => runs = value().parse().expect("--runs N"),
             "--models" => dir = PathBuf::from(value()),
+            "--short-edge" => base.improve.short_edge = value().parse().expect("--short-edge X"),
             "--rule" => {
                 rules = match value().as_str() {
                     "both" => vec![SplitRule::Improved, SplitRule::Original],
@@ -131,7 +140,9 @@ fn main() {
                     other => panic!("--rule {other}: use both, improved or original"),
                 }
             }
-            other => panic!("unknown argument {other}; use --runs N, --rule R, --models DIR"),
+            other => panic!(
+                "unknown argument {other}; use --runs N, --rule R, --models DIR, --short-edge X"
+            ),
         }
     }
     let models: BTreeMap<&str, Result<Mesh, String>> = TABLE_1
@@ -140,7 +151,7 @@ fn main() {
         .collect();
     let tables: Vec<(SplitRule, Vec<Option<Cage>>)> = rules
         .iter()
-        .map(|&rule| (rule, table(rule, &models, runs)))
+        .map(|&rule| (rule, table(&base, rule, &models, runs)))
         .collect();
     if let [(_, improved), (_, original)] = &tables[..] {
         fig9(improved, original);

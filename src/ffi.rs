@@ -43,6 +43,8 @@ pub(crate) mod bridge {
         flip_angle_deg: f64,
         /// Sweeps over the mesh per operation.
         passes: u32,
+        /// Edges shorter than this (model units) are collapsed, shortest first; 0: none.
+        short_edge_length: f64,
     }
 
     /// The improved cage and what was done to it.

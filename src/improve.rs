@@ -26,6 +26,11 @@ pub struct ImproveParams {
     pub flip_angle_deg: f64,
     /// Sweeps over the mesh per operation. Default 3.
     pub passes: u32,
+    /// Edges shorter than this fraction of the model's initial box diagonal are collapsed,
+    /// shortest first, under the same rules and guards as the needle collapses. Range [0, 1);
+    /// 0 turns it off. Default 0.06 (our addition, see the README: the paper's three
+    /// operations leave our cages with about twice its vertex counts).
+    pub short_edge: f64,
 }
 
 impl Default for ImproveParams {
@@ -37,6 +42,7 @@ impl Default for ImproveParams {
             max_valence: 8,
             flip_angle_deg: 20.0,
             passes: 3,
+            short_edge: 0.06,
         }
     }
 }
@@ -81,6 +87,12 @@ impl ImproveParams {
             self.flip_angle_deg,
             self.flip_angle_deg > 0.0 && self.flip_angle_deg <= 60.0,
             "(0, 60]",
+        )?;
+        check(
+            "short edge",
+            self.short_edge,
+            self.short_edge >= 0.0 && self.short_edge < 1.0,
+            "[0, 1)",
         )?;
         Ok(())
     }
@@ -163,14 +175,23 @@ pub struct Improved {
 
 /// Improves `cage` (paper 2.5) without letting it meet `model`, intersect itself or lose a part
 /// of `model` from its inside. `vertex_corner_of` gives, per cage vertex, the solid it is a
-/// corner of; two corners of one solid are never merged.
+/// corner of; two corners of one solid are never merged. `diagonal` is the length that
+/// [`ImproveParams::short_edge`] is a fraction of (the diagonal of the model's initial box).
 pub fn improve(
     cage: &Mesh,
     vertex_corner_of: &[Option<usize>],
     model: &Mesh,
     params: &ImproveParams,
+    diagonal: f64,
 ) -> Result<Improved, ImproveError> {
     params.validate()?;
+    if !(diagonal.is_finite() && diagonal > 0.0) {
+        return Err(ImproveError::BadParam {
+            name: "diagonal",
+            value: diagonal,
+            range: "(0, inf)",
+        });
+    }
     let before = quality(cage, params);
     let (cp, ct) = (cage.flat_positions(), cage.flat_triangles());
     let (mp, mt) = (model.flat_positions(), model.flat_triangles());
@@ -185,6 +206,7 @@ pub fn improve(
         max_valence: params.max_valence,
         flip_angle_deg: params.flip_angle_deg,
         passes: params.passes,
+        short_edge_length: params.short_edge * diagonal,
     };
     let out = bridge::improve_cage(&cp, &ct, &corner, &mp, &mt, &probe_ids, &bp)
         .map_err(|e| ImproveError::Internal(e.what().to_string()))?;
@@ -245,10 +267,27 @@ mod tests {
         mesh.triangles().iter().filter(|t| t.contains(&v)).count()
     }
 
+    /// The paper's three operations only (no short-edge collapses).
+    fn paper_only() -> ImproveParams {
+        ImproveParams {
+            short_edge: 0.0,
+            ..Default::default()
+        }
+    }
+
     fn improved(cage: &Mesh, corner_of: &[Option<usize>], model: &Mesh) -> Improved {
+        improved_with(cage, corner_of, model, &paper_only())
+    }
+
+    fn improved_with(
+        cage: &Mesh,
+        corner_of: &[Option<usize>],
+        model: &Mesh,
+        params: &ImproveParams,
+    ) -> Improved {
         let before = verify(cage, model).unwrap();
         assert!(before.passed(), "bad fixture: {:?}", before.failures());
-        let out = improve(cage, corner_of, model, &ImproveParams::default()).unwrap();
+        let out = improve(cage, corner_of, model, params, 1.0).unwrap();
         let after = verify(&out.mesh, model).unwrap();
         assert!(
             after.passed(),
@@ -281,6 +320,82 @@ mod tests {
         }
         let corner_of = vec![Some(0); positions.len()];
         (Mesh::new(positions, triangles).unwrap(), corner_of)
+    }
+
+    /// The cube with its top divided around a 3 x 3 grid of inner points (spacing 0.5, the
+    /// middle one raised by `lift`), joined to the four corners by a band of triangles: no cap,
+    /// no needle, valence at most 8, so only short-edge collapses change it.
+    fn cube_with_grid_top(lift: f64) -> (Mesh, Vec<Option<usize>>) {
+        let mut top = Vec::new();
+        for j in 0..3 {
+            for i in 0..3 {
+                let z = if (i, j) == (1, 1) { 1.0 + lift } else { 1.0 };
+                top.push([-0.5 + 0.5 * i as f64, -0.5 + 0.5 * j as f64, z]);
+            }
+        }
+        let p = |i: u32, j: u32| 8 + 3 * j + i;
+        let mut triangles = Vec::new();
+        for j in 0..2 {
+            for i in 0..2 {
+                let (a, b, c, d) = (p(i, j), p(i + 1, j), p(i + 1, j + 1), p(i, j + 1));
+                triangles.extend([[a, b, c], [a, c, d]]);
+            }
+        }
+        // Counter-clockwise seen from above: the corners, and the inner points along each side.
+        let corners = [4, 5, 7, 6];
+        let sides = [
+            [p(0, 0), p(1, 0), p(2, 0)],
+            [p(2, 0), p(2, 1), p(2, 2)],
+            [p(2, 2), p(1, 2), p(0, 2)],
+            [p(0, 2), p(0, 1), p(0, 0)],
+        ];
+        for (s, [first, mid, last]) in sides.into_iter().enumerate() {
+            let (a, b) = (corners[s], corners[(s + 1) % 4]);
+            triangles.extend([[a, b, mid], [a, mid, first], [b, last, mid]]);
+        }
+        cube_with_top(&top, &triangles)
+    }
+
+    #[test]
+    fn short_edges_are_collapsed_only_when_asked() {
+        let (cage, corner_of) = cube_with_grid_top(0.0);
+        let model = cuboid([-0.5; 3], [0.5; 3]);
+        let paper = improved(&cage, &corner_of, &model);
+        assert_eq!(paper.mesh.positions().len(), 8 + 9, "{:?}", paper.report);
+        let params = ImproveParams {
+            short_edge: 0.6,
+            ..Default::default()
+        };
+        let out = improved_with(&cage, &corner_of, &model, &params);
+        assert!(
+            out.mesh.positions().len() <= 8 + 4,
+            "{} vertices: {:?}",
+            out.mesh.positions().len(),
+            out.report
+        );
+        assert_eq!(out.report.after.caps, 0);
+    }
+
+    #[test]
+    fn a_short_edge_collapse_into_the_model_is_refused() {
+        // The middle point is raised into a peak over a thin spike of the model: merging it
+        // into any neighbour would bring the top down through the spike.
+        let (cage, corner_of) = cube_with_grid_top(0.3);
+        let model = boxes(&[
+            ([-0.5; 3], [0.5; 3]),
+            ([-0.02, -0.02, 0.4], [0.02, 0.02, 1.2]),
+        ]);
+        let params = ImproveParams {
+            short_edge: 0.6,
+            ..Default::default()
+        };
+        let out = improved_with(&cage, &corner_of, &model, &params);
+        assert!(out.report.refused_collapses > 0, "{:?}", out.report);
+        assert!(
+            out.mesh.positions().contains(&[0.0, 0.0, 1.3]),
+            "the peak moved: {:?}",
+            out.report
+        );
     }
 
     #[test]

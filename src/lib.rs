@@ -220,8 +220,13 @@ pub fn generate_cage(model: &Mesh, params: &CageParams) -> Result<Cage, Error> {
         // Split caps, collapse needles, flip edges at high-valence vertices, each guarded (2.5).
         let t = Instant::now();
         let (mesh, improve_report) = if params.improve.enabled {
-            let improved =
-                improve::improve(&shell.mesh, &shell.vertex_corner_of, model, &params.improve)?;
+            let improved = improve::improve(
+                &shell.mesh,
+                &shell.vertex_corner_of,
+                model,
+                &params.improve,
+                voxels.initial_box.diagonal(),
+            )?;
             (improved.mesh, Some(improved.report))
         } else {
             (shell.mesh, None)

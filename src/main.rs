@@ -153,6 +153,12 @@ struct GenerateArgs {
     #[arg(long, default_value_t = ImproveParams::default().flip_angle_deg)]
     flip_angle: f64,
 
+    /// Improvement: collapse edges shorter than this fraction of the model's initial box
+    /// diagonal, shortest first, each guarded like the needle collapses; 0 turns it off
+    /// (our addition to paper 2.5: fewer cage vertices at the same distances)
+    #[arg(long, default_value_t = ImproveParams::default().short_edge)]
+    short_edge: f64,
+
     /// Improvement: sweeps over the mesh per operation.
     #[arg(long, default_value_t = ImproveParams::default().passes)]
     improve_passes: u32,
@@ -263,6 +269,7 @@ fn params(args: &GenerateArgs) -> Result<CageParams, Failure> {
             max_valence: args.max_valence,
             flip_angle_deg: args.flip_angle,
             passes: args.improve_passes,
+            short_edge: args.short_edge,
         },
         repair: RepairParams {
             attempts: args.repair_attempts,
