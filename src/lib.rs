@@ -17,6 +17,8 @@
 //!    self-intersection, no contact with the model, model strictly inside;
 //! 7. [`metrics`]: the paper's Table 1 figures.
 //!
+//! Beside the pipeline, [`preview`] draws a finished cage, its solids and the model into one
+//! PNG, on the CPU.
 //!
 //! Known limitations: point clouds are refused; an open model gets a cage, but its inner voxels
 //! leak out, so the boxes follow its surface only; a model nested inside a cavity of another
@@ -28,6 +30,7 @@ pub mod merge;
 pub mod mesh;
 pub mod metrics;
 pub mod obb;
+pub mod preview;
 pub mod provenance;
 pub mod report;
 pub mod tree;

@@ -4,6 +4,8 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use obbcage::improve::ImproveParams;
 use obbcage::io::{self, Format};
 use obbcage::merge::MergeParams;
+use obbcage::mesh::Mesh;
+use obbcage::preview::{self, PreviewParams};
 use obbcage::report::{obbs_json, solids_mesh, Report};
 use obbcage::tree::{SplitRule, TreeParams};
 use obbcage::voxel::{VoxelParams, VoxelSize};
@@ -185,6 +187,18 @@ struct GenerateArgs {
     /// Print nothing but errors.
     #[arg(short, long)]
     quiet: bool,
+
+    /// Draw the model, the solids (one colour each) and the cage in three views into this PNG.
+    #[arg(long, value_name = "FILE.png")]
+    preview: Option<PathBuf>,
+
+    /// Width of the preview in pixels (split between the views).
+    #[arg(long, default_value_t = PreviewParams::default().width)]
+    preview_width: u32,
+
+    /// Height of the preview in pixels.
+    #[arg(long, default_value_t = PreviewParams::default().height)]
+    preview_height: u32,
 }
 
 /// A message and the exit code it goes with.
@@ -287,6 +301,11 @@ fn check_output(path: &Path, model: &Path, what: &str, json_ok: bool) -> Result<
             path.display()
         )));
     }
+    check_output_path(path, model, what)
+}
+
+/// Refuses an output path that names the input model.
+fn check_output_path(path: &Path, model: &Path, what: &str) -> Result<(), Failure> {
     let same = match (path.canonicalize(), model.canonicalize()) {
         (Ok(a), Ok(b)) => a == b,
         _ => false,
@@ -342,6 +361,18 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
         }
         check_output(r, &args.model, "report", true)?;
     }
+    let preview_params = PreviewParams {
+        width: args.preview_width,
+        height: args.preview_height,
+        ..Default::default()
+    };
+    if let Some(p) = &args.preview {
+        preview::check_png_path(p).map_err(|e| Failure::input(e.to_string()))?;
+        preview_params
+            .validate()
+            .map_err(|e| Failure::input(format!("{}: {e}", p.display())))?;
+        check_output_path(p, &args.model, "preview")?;
+    }
     let say = |line: String| {
         if !args.quiet && !args.json {
             eprintln!("{line}");
@@ -372,6 +403,10 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
             );
             if args.keep_failed {
                 let path = failed_name(&output);
+                let picture = match &args.preview {
+                    Some(p) => Some((failed_name(p), draw(&model, &cage, &preview_params)?)),
+                    None => None,
+                };
                 io::write_mesh(&path, &cage.mesh).map_err(|e| Failure {
                     code: EXIT_FAILED,
                     message: e.to_string(),
@@ -380,6 +415,13 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
                     "{message} except the failed cage, kept as {}",
                     path.display()
                 );
+                if let Some((p, png)) = picture {
+                    io::write_atomic(&p, &png).map_err(|e| Failure {
+                        code: EXIT_FAILED,
+                        message: e.to_string(),
+                    })?;
+                    message = format!("{message}, and its preview, as {}", p.display());
+                }
             }
             return Err(Failure {
                 code: EXIT_FAILED,
@@ -398,6 +440,14 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
     };
     print_stages(&cage, &say);
 
+    // Drawn before anything is written, so that no step can fail between two outputs.
+    let t = Instant::now();
+    let picture = match &args.preview {
+        Some(p) => Some((p, draw(&model, &cage, &preview_params)?)),
+        None => None,
+    };
+    let draw_time = t.elapsed().as_secs_f64();
+
     let write_err = |e: io::WriteError| Failure {
         code: EXIT_FAILED,
         message: e.to_string(),
@@ -411,6 +461,18 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
         } else {
             io::write_mesh(o, &solids_mesh(&cage.solids)).map_err(write_err)?;
         }
+    }
+    if let Some((p, png)) = &picture {
+        io::write_atomic(p, png).map_err(write_err)?;
+        say(format!(
+            "preview   {}: {} x {} pixels, {} views, {} KB  ({:.3} s)",
+            p.display(),
+            preview_params.width,
+            preview_params.height,
+            preview_params.views.len(),
+            png.len().div_ceil(1024),
+            draw_time
+        ));
     }
     let input = args.model.display().to_string();
     let out_name = output.display().to_string();
@@ -434,6 +496,15 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
         m.volume_ratio.map_or("n/a (model not closed)".to_string(), |r| format!("{r:.3}"))
     ));
     Ok(())
+}
+
+/// The preview of `cage` as the bytes of a PNG file.
+fn draw(model: &Mesh, cage: &Cage, params: &PreviewParams) -> Result<Vec<u8>, Failure> {
+    let image = preview::render_cage(model, cage, params).map_err(|e| Failure {
+        code: EXIT_FAILED,
+        message: format!("preview: {e}"),
+    })?;
+    Ok(image.encode_png())
 }
 
 fn print_stages(cage: &Cage, say: &impl Fn(String)) {

@@ -338,3 +338,159 @@ fn the_input_is_never_the_output() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("overwrite the input"));
     assert_eq!(fs::read(dir.join("torus.obj")).unwrap(), before);
 }
+
+/// The PNG signature, and the width and height from the IHDR chunk that must follow it.
+fn png_size(bytes: &[u8]) -> (u32, u32) {
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "not a PNG signature");
+    assert_eq!(&bytes[12..16], b"IHDR", "the first chunk is not IHDR");
+    let word = |at: usize| u32::from_be_bytes(bytes[at..at + 4].try_into().unwrap());
+    (word(16), word(20))
+}
+
+#[test]
+fn a_preview_is_written_beside_the_cage() {
+    let dir = scratch("preview");
+    let model = repo_model("eight.off");
+    let m = model.to_str().unwrap();
+    let out = run(
+        &dir,
+        &["generate", m, "-o", "eight.obj", "--preview", "eight.png"],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stages = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stages.lines().any(|l| l.starts_with("preview")),
+        "no preview line in:\n{stages}"
+    );
+    let png = fs::read(dir.join("eight.png")).unwrap();
+    assert_eq!(png_size(&png), (1200, 450));
+    assert_eq!(files_in(&dir), ["eight.obj", "eight.png"], "stray files");
+
+    // Deterministic, and the size flags reach the picture.
+    let out = run(
+        &dir,
+        &[
+            "generate",
+            m,
+            "-o",
+            "again.obj",
+            "-q",
+            "--preview",
+            "again.png",
+        ],
+    );
+    assert!(out.status.success());
+    assert_eq!(
+        fs::read(dir.join("again.png")).unwrap(),
+        png,
+        "two runs drew differently"
+    );
+    let out = run(
+        &dir,
+        &[
+            "generate",
+            m,
+            "-o",
+            "small.obj",
+            "-q",
+            "--preview",
+            "small.png",
+            "--preview-width",
+            "600",
+            "--preview-height",
+            "200",
+        ],
+    );
+    assert!(out.status.success());
+    assert_eq!(
+        png_size(&fs::read(dir.join("small.png")).unwrap()),
+        (600, 200)
+    );
+}
+
+#[test]
+fn a_bad_preview_is_refused_before_any_work() {
+    let dir = scratch("preview-bad");
+    fs::copy(repo_model("eight.off"), dir.join("eight.off")).unwrap();
+    for (extra, problem) in [
+        (
+            &["--preview", "eight.jpg"][..],
+            "eight.jpg: the preview is a PNG image",
+        ),
+        (&["--preview", "eight"][..], "name it FILE.png"),
+        (
+            &["--preview", "p.png", "--preview-width", "0"][..],
+            "preview width = 0",
+        ),
+    ] {
+        let out = run(
+            &dir,
+            &[&["generate", "eight.off", "-o", "c.obj"][..], extra].concat(),
+        );
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{extra:?}: {stderr}");
+        assert_eq!(
+            stderr.lines().count(),
+            1,
+            "{extra:?}: not one line: {stderr}"
+        );
+        assert!(stderr.contains(problem), "{extra:?}: {stderr}");
+        assert_eq!(
+            files_in(&dir),
+            ["eight.off"],
+            "{extra:?}: a file was written"
+        );
+    }
+    // The preview may not overwrite the input, even an input named .png.
+    fs::copy(repo_model("eight.off"), dir.join("model.png")).unwrap();
+    let before = fs::read(dir.join("model.png")).unwrap();
+    let out = run(
+        &dir,
+        &[
+            "generate",
+            "model.png",
+            "-o",
+            "c.obj",
+            "--preview",
+            "model.png",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("overwrite the input"));
+    assert_eq!(fs::read(dir.join("model.png")).unwrap(), before);
+    assert_eq!(files_in(&dir), ["eight.off", "model.png"]);
+}
+
+#[test]
+fn a_failed_cage_gets_no_preview_unless_it_is_kept() {
+    // Homer's merged cage intersects itself; without a repair attempt it fails.
+    let dir = scratch("preview-failed");
+    let model = repo_model("homer.off");
+    let args = [
+        "generate",
+        model.to_str().unwrap(),
+        "-o",
+        "h.obj",
+        "--preview",
+        "h.png",
+        "--repair-attempts",
+        "0",
+        "-q",
+    ];
+    let out = run(&dir, &args);
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(files_in(&dir).is_empty(), "written: {:?}", files_in(&dir));
+    let out = run(&dir, &[&args[..], &["--keep-failed"]].concat());
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(files_in(&dir), ["h.FAILED.obj", "h.FAILED.png"]);
+    png_size(&fs::read(dir.join("h.FAILED.png")).unwrap());
+}
