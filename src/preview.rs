@@ -240,6 +240,8 @@ const MODEL_GREY: f64 = 215.0;
 const AMBIENT: f64 = 0.28;
 const CAGE_FILL: [f64; 3] = [70.0, 110.0, 190.0];
 const CAGE_WIRE: [f64; 3] = [25.0, 30.0, 45.0];
+/// Opacity of a solid's edge behind another solid's surface (or its own).
+const HIDDEN_EDGE: f64 = 0.3;
 /// Toward the light, in the view's frame (right, up, toward the viewer): upper left, in front.
 const LIGHT: [f64; 3] = [-0.35, 0.55, 0.76];
 
@@ -431,8 +433,17 @@ impl<'a> Layers<'a> {
         }
 
         // Each solid: its nearest surface, blended where the model does not hide it, then its
-        // creases. One scratch buffer for all, reset on the pixels each solid touched.
+        // creases: faint where another solid (or its own front) is in front of them, so that
+        // the outermost boxes read first. One scratch buffer for all, reset on the pixels each
+        // solid touched.
         let model_front = dilate_max(&model_depth, panel.width, panel.height);
+        let mut nearest_solid = model_depth.clone();
+        for solid in &self.solids {
+            for_each_fragment(solid.mesh, camera, |i, _, z| {
+                nearest_solid[i] = nearest_solid[i].min(z);
+            });
+        }
+        let solid_front = dilate_max(&nearest_solid, panel.width, panel.height);
         let mut depth = vec![f64::INFINITY; model_depth.len()];
         let mut touched = Vec::new();
         for (id, solid) in self.solids.iter().enumerate() {
@@ -450,7 +461,15 @@ impl<'a> Layers<'a> {
                 depth[i] = f64::INFINITY;
             }
             touched.clear();
-            panel.lines(solid, camera, 2, colour, |i, z| z <= model_front[i] + bias);
+            panel.lines(solid, camera, 2, colour, |i, z| {
+                if z <= solid_front[i] + bias {
+                    1.0
+                } else if z <= model_front[i] + bias {
+                    HIDDEN_EDGE
+                } else {
+                    0.0
+                }
+            });
         }
 
         // The cage: its nearest surface, then the edges of that surface.
@@ -467,7 +486,11 @@ impl<'a> Layers<'a> {
             .collect();
         let front = dilate_max(&nearest, panel.width, panel.height);
         panel.lines(&self.cage, camera, 1, CAGE_WIRE, |i, z| {
-            z <= front[i] + bias
+            if z <= front[i] + bias {
+                1.0
+            } else {
+                0.0
+            }
         });
         panel
     }
@@ -510,8 +533,8 @@ impl Panel {
         (depth, face)
     }
 
-    /// Draws the edges of `layer` as lines `thickness` pixels wide, where `visible(pixel,
-    /// depth)` says so.
+    /// Draws the edges of `layer` as lines `thickness` pixels wide, blended with the opacity
+    /// `opacity(pixel, depth)` (0: hidden).
     ///
     /// A line is sampled once per pixel column (or row, when steeper) at the pixel centre, so
     /// it has no gaps however its ends fall between pixels.
@@ -521,7 +544,7 @@ impl Panel {
         camera: &Camera,
         thickness: usize,
         colour: [f64; 3],
-        visible: impl Fn(usize, f64) -> bool,
+        opacity: impl Fn(usize, f64) -> f64,
     ) {
         let p = layer.mesh.positions();
         let (w, h) = (self.width as f64, self.height as f64);
@@ -556,8 +579,9 @@ impl Panel {
                     }
                     let (x, y) = if m == 0 { (cell, other) } else { (other, cell) };
                     let i = y as usize * self.width + x as usize;
-                    if visible(i, z) {
-                        self.colour[i] = colour;
+                    let alpha = opacity(i, z);
+                    if alpha > 0.0 {
+                        self.blend(i, colour, alpha);
                     }
                 }
                 cell += 1.0;
