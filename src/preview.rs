@@ -164,7 +164,7 @@ impl Image {
         let mut encoder = png::Encoder::new(&mut bytes, self.width, self.height);
         encoder.set_color(png::ColorType::Rgb);
         encoder.set_depth(png::BitDepth::Eight);
-        encoder.set_compression(png::Compression::High);
+        encoder.set_compression(png::Compression::Balanced);
         encoder.set_filter(png::Filter::Adaptive);
         let data: Vec<u8> = self.pixels.iter().flatten().copied().collect();
         // Writing into memory cannot fail, and the header matches the data by construction.
@@ -389,6 +389,7 @@ struct Layer<'a> {
     mesh: &'a Mesh,
     /// Vertex index pairs, sorted.
     edges: Vec<[u32; 2]>,
+    cull: Cull,
 }
 
 /// The three kinds of layer, in drawing order.
@@ -407,11 +408,13 @@ impl<'a> Layers<'a> {
                 .map(|mesh| Layer {
                     mesh,
                     edges: crease_edges(mesh),
+                    cull: Cull::for_closed(mesh),
                 })
                 .collect(),
             cage: Layer {
                 mesh: cage,
                 edges: all_edges(cage),
+                cull: Cull::for_closed(cage),
             },
         }
     }
@@ -422,9 +425,10 @@ impl<'a> Layers<'a> {
         // An edge lies on its own surface: let it through the depth test by a pixel's worth of
         // depth plus a little, never by as much as a thin part of the model.
         let bias = 0.004 * diagonal + 2.0 / camera.scale;
+        let (w, h) = (panel.width, panel.height);
 
         // The model, opaque and shaded.
-        let (model_depth, face) = panel.nearest(self.model, camera);
+        let (model_depth, face) = panel.nearest(self.model, camera, Cull::Nothing);
         let shade = shades(self.model, camera);
         for (i, &t) in face.iter().enumerate() {
             if t != usize::MAX {
@@ -436,19 +440,17 @@ impl<'a> Layers<'a> {
         // creases: faint where another solid (or its own front) is in front of them, so that
         // the outermost boxes read first. One scratch buffer for all, reset on the pixels each
         // solid touched.
-        let model_front = dilate_max(&model_depth, panel.width, panel.height);
         let mut nearest_solid = model_depth.clone();
         for solid in &self.solids {
-            for_each_fragment(solid.mesh, camera, |i, _, z| {
+            for_each_fragment(solid.mesh, camera, solid.cull, |i, _, z| {
                 nearest_solid[i] = nearest_solid[i].min(z);
             });
         }
-        let solid_front = dilate_max(&nearest_solid, panel.width, panel.height);
         let mut depth = vec![f64::INFINITY; model_depth.len()];
         let mut touched = Vec::new();
         for (id, solid) in self.solids.iter().enumerate() {
             let colour = palette(id).map(f64::from);
-            for_each_fragment(solid.mesh, camera, |i, _, z| {
+            for_each_fragment(solid.mesh, camera, solid.cull, |i, _, z| {
                 if depth[i] == f64::INFINITY {
                     touched.push(i);
                 }
@@ -462,9 +464,9 @@ impl<'a> Layers<'a> {
             }
             touched.clear();
             panel.lines(solid, camera, 2, colour, |i, z| {
-                if z <= solid_front[i] + bias {
+                if z <= deepest_around(&nearest_solid, w, h, i) + bias {
                     1.0
-                } else if z <= model_front[i] + bias {
+                } else if z <= deepest_around(&model_depth, w, h, i) + bias {
                     HIDDEN_EDGE
                 } else {
                     0.0
@@ -473,7 +475,7 @@ impl<'a> Layers<'a> {
         }
 
         // The cage: its nearest surface, then the edges of that surface.
-        let (cage_depth, _) = panel.nearest(self.cage.mesh, camera);
+        let (cage_depth, _) = panel.nearest(self.cage.mesh, camera, self.cage.cull);
         for (i, &z) in cage_depth.iter().enumerate() {
             if z < model_depth[i] {
                 panel.blend(i, CAGE_FILL, params.cage_alpha);
@@ -484,9 +486,8 @@ impl<'a> Layers<'a> {
             .zip(&cage_depth)
             .map(|(a, b)| a.min(*b))
             .collect();
-        let front = dilate_max(&nearest, panel.width, panel.height);
         panel.lines(&self.cage, camera, 1, CAGE_WIRE, |i, z| {
-            if z <= front[i] + bias {
+            if z <= deepest_around(&nearest, w, h, i) + bias {
                 1.0
             } else {
                 0.0
@@ -521,10 +522,10 @@ impl Panel {
 
     /// The depth of the nearest triangle of `mesh` at each pixel (infinite where none), and
     /// that triangle's index (`usize::MAX` where none).
-    fn nearest(&self, mesh: &Mesh, camera: &Camera) -> (Vec<f64>, Vec<usize>) {
+    fn nearest(&self, mesh: &Mesh, camera: &Camera, cull: Cull) -> (Vec<f64>, Vec<usize>) {
         let mut depth = vec![f64::INFINITY; self.width * self.height];
         let mut face = vec![usize::MAX; self.width * self.height];
-        for_each_fragment(mesh, camera, |i, t, z| {
+        for_each_fragment(mesh, camera, cull, |i, t, z| {
             if z < depth[i] {
                 depth[i] = z;
                 face[i] = t;
@@ -590,9 +591,39 @@ impl Panel {
     }
 }
 
+/// Which triangles a closed mesh can skip when only its nearest surface matters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Cull {
+    /// Keep all: the mesh may be open (the model).
+    Nothing,
+    /// Skip triangles turned away from the viewer: a closed mesh oriented outward.
+    Back,
+    /// Skip triangles turned toward the viewer: a closed mesh oriented inward.
+    Front,
+}
+
+impl Cull {
+    /// For a closed mesh, from the sign of its volume, so that an inside-out one still draws.
+    fn for_closed(mesh: &Mesh) -> Cull {
+        let volume = mesh.signed_volume();
+        if volume > 0.0 {
+            Cull::Back
+        } else if volume < 0.0 {
+            Cull::Front
+        } else {
+            Cull::Nothing
+        }
+    }
+}
+
 /// Calls `f(pixel, triangle, depth)` for every pixel centre inside every triangle of `mesh`
 /// (both orientations; a centre on an edge counts for both triangles, harmless for depth).
-fn for_each_fragment(mesh: &Mesh, camera: &Camera, mut f: impl FnMut(usize, usize, f64)) {
+fn for_each_fragment(
+    mesh: &Mesh,
+    camera: &Camera,
+    cull: Cull,
+    mut f: impl FnMut(usize, usize, f64),
+) {
     let (w, h) = (camera.width, camera.height);
     let projected: Vec<[f64; 3]> = mesh
         .positions()
@@ -601,8 +632,15 @@ fn for_each_fragment(mesh: &Mesh, camera: &Camera, mut f: impl FnMut(usize, usiz
         .collect();
     for (t, tri) in mesh.triangles().iter().enumerate() {
         let [a, b, c] = tri.map(|v| projected[v as usize]);
+        // The screen's y points down: a triangle counter-clockwise seen from the viewer has a
+        // negative area here.
         let area = edge(a, b, c);
-        if area.abs() < 1e-12 {
+        let skip = match cull {
+            Cull::Nothing => false,
+            Cull::Back => area > 0.0,
+            Cull::Front => area < 0.0,
+        };
+        if skip || area.abs() < 1e-12 {
             continue;
         }
         let x_lo = a[0].min(b[0]).min(c[0]).floor().max(0.0) as usize;
@@ -625,28 +663,18 @@ fn for_each_fragment(mesh: &Mesh, camera: &Camera, mut f: impl FnMut(usize, usiz
     }
 }
 
-/// The deepest value of `depth` over each pixel and its 8 neighbours. An edge is hidden only
+/// The deepest value of `depth` over pixel `i` and its 8 neighbours. An edge is hidden only
 /// where a surface is in front of it over the whole neighbourhood: a face seen nearly edge-on,
 /// thinner than a pixel, then neither hides its own edges nor breaks them into dashes.
-fn dilate_max(depth: &[f64], width: usize, height: usize) -> Vec<f64> {
-    let mut rows = vec![f64::NEG_INFINITY; depth.len()];
-    for y in 0..height {
-        for x in 0..width {
-            let (lo, hi) = (x.saturating_sub(1), (x + 1).min(width - 1));
-            rows[y * width + x] = depth[y * width + lo..=y * width + hi]
-                .iter()
-                .fold(f64::NEG_INFINITY, |m, &z| m.max(z));
+fn deepest_around(depth: &[f64], width: usize, height: usize, i: usize) -> f64 {
+    let (x, y) = (i % width, i / width);
+    let mut deepest = f64::NEG_INFINITY;
+    for row in y.saturating_sub(1)..=(y + 1).min(height - 1) {
+        for column in x.saturating_sub(1)..=(x + 1).min(width - 1) {
+            deepest = deepest.max(depth[row * width + column]);
         }
     }
-    let mut out = vec![f64::NEG_INFINITY; depth.len()];
-    for y in 0..height {
-        for x in 0..width {
-            let (lo, hi) = (y.saturating_sub(1), (y + 1).min(height - 1));
-            out[y * width + x] =
-                (lo..=hi).fold(f64::NEG_INFINITY, |m, r| m.max(rows[r * width + x]));
-        }
-    }
-    out
+    deepest
 }
 
 /// Twice the signed area of the screen triangle `a, b, p`.
@@ -815,6 +843,32 @@ mod tests {
         assert!(near_centre > 0, "no wire near the centre");
         // A face's back edges are hidden behind the model... but not behind nothing: the
         // cube's edge straight behind its front edge coincides with it in this view.
+    }
+
+    #[test]
+    fn culling_keeps_the_nearest_surface_of_a_closed_mesh_either_way_round() {
+        let outward = cube();
+        let inward = Mesh::new(
+            outward.positions().to_vec(),
+            outward
+                .triangles()
+                .iter()
+                .map(|t| [t[0], t[2], t[1]])
+                .collect(),
+        )
+        .unwrap();
+        assert_eq!(Cull::for_closed(&outward), Cull::Back);
+        assert_eq!(Cull::for_closed(&inward), Cull::Front);
+        for view in [View::Front, View::Side, View::Top] {
+            let camera = Camera::new(view, DVec3::ZERO, 10.0, 40, 40);
+            let panel = Panel::new(40, 40);
+            for mesh in [&outward, &inward] {
+                let (depth, _) = panel.nearest(mesh, &camera, Cull::for_closed(mesh));
+                let (all, _) = panel.nearest(mesh, &camera, Cull::Nothing);
+                assert_eq!(depth, all, "{view:?}: culling changed the nearest surface");
+                assert_eq!(depth[20 * 40 + 20], -1.0, "{view:?}: centre depth");
+            }
+        }
     }
 
     #[test]
