@@ -9,7 +9,8 @@
 //! 1. the model, opaque, flat Lambert shading in grey with a fixed light (two-sided, so an open
 //!    or inside-out model still shades);
 //! 2. each solid, its nearest surface blended translucently in its own colour, then its edges
-//!    (edges between non-coplanar faces) in that colour where the model does not hide them;
+//!    (edges between non-coplanar faces) in that colour: solid where nothing is in front of
+//!    them, faint behind a solid's surface, hidden behind the model;
 //! 3. the cage, its nearest surface blended translucently, then its triangle edges in a dark
 //!    colour where neither the model nor the cage's own front surface hides them.
 //!
@@ -18,8 +19,9 @@
 //! only plain `f64` arithmetic in a fixed order and PNG encoding with fixed settings, so the
 //! same input always gives the same bytes.
 //!
-//! Known limitations: no text (no title, no legend); no anti-aliasing; solids sharing an id
-//! modulo the palette's period look alike only by hue, never by position in the palette.
+//! Known limitations: no text (no title, no legend); no anti-aliasing; fixed axis-aligned
+//! views, so a model lying askew is seen askew; with a hundred solids or more, some colours
+//! are close (the octopus is readable, but crowded at the default size).
 
 use crate::io::{self, WriteError};
 use crate::mesh::Mesh;
@@ -266,6 +268,10 @@ pub fn render_cage(
 /// Renders `model` (opaque, grey), `solids[i]` (translucent, [`palette`]`(i)`) and `cage`
 /// (translucent fill, dark wireframe) in `params.views`, side by side, all at one scale fitted
 /// to the bounding box of everything.
+///
+/// The solids and the cage are taken as closed meshes: their far side is skipped (which side
+/// is far follows the sign of their volume, so an inward-oriented mesh draws too). The model
+/// may be open.
 pub fn render(
     model: &Mesh,
     solids: &[Mesh],
