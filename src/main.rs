@@ -5,7 +5,7 @@ use obbcage::improve::ImproveParams;
 use obbcage::io::{self, Format};
 use obbcage::merge::MergeParams;
 use obbcage::mesh::Mesh;
-use obbcage::preview::{self, PreviewParams};
+use obbcage::preview::{self, PreviewParams, View};
 use obbcage::report::{obbs_json, solids_mesh, Report};
 use obbcage::tree::{SplitRule, TreeParams};
 use obbcage::voxel::{VoxelParams, VoxelSize};
@@ -50,6 +50,16 @@ enum SplitRuleArg {
     Improved,
     /// Split the longest axis at the barycentre (Gottschalk et al. 1996).
     Original,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ViewArg {
+    /// From +z: x to the right, y up.
+    Front,
+    /// From +x: -z to the right, y up.
+    Side,
+    /// From +y, looking down: x to the right, -z up.
+    Top,
 }
 
 #[derive(Args)]
@@ -188,7 +198,8 @@ struct GenerateArgs {
     #[arg(short, long)]
     quiet: bool,
 
-    /// Draw the model, the solids (one colour each) and the cage in three views into this PNG.
+    /// Draw the model, the solids (one colour each) and the cage, seen from the front, the side
+    /// and the top, into this PNG.
     #[arg(long, value_name = "FILE.png")]
     preview: Option<PathBuf>,
 
@@ -199,6 +210,15 @@ struct GenerateArgs {
     /// Height of the preview in pixels.
     #[arg(long, default_value_t = PreviewParams::default().height)]
     preview_height: u32,
+
+    /// The preview's views, left to right, comma-separated (one to four).
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "front,side,top"
+    )]
+    preview_views: Vec<ViewArg>,
 }
 
 /// A message and the exit code it goes with.
@@ -364,6 +384,15 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
     let preview_params = PreviewParams {
         width: args.preview_width,
         height: args.preview_height,
+        views: args
+            .preview_views
+            .iter()
+            .map(|v| match v {
+                ViewArg::Front => View::Front,
+                ViewArg::Side => View::Side,
+                ViewArg::Top => View::Top,
+            })
+            .collect(),
         ..Default::default()
     };
     if let Some(p) = &args.preview {

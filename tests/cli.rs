@@ -403,13 +403,13 @@ fn a_preview_is_written_beside_the_cage() {
             "600",
             "--preview-height",
             "200",
+            "--preview-views",
+            "front,top",
         ],
     );
     assert!(out.status.success());
-    assert_eq!(
-        png_size(&fs::read(dir.join("small.png")).unwrap()),
-        (600, 200)
-    );
+    let small = fs::read(dir.join("small.png")).unwrap();
+    assert_eq!(png_size(&small), (600, 200));
 }
 
 #[test]
