@@ -494,7 +494,7 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
     if let Some((p, png)) = &picture {
         io::write_atomic(p, png).map_err(write_err)?;
         say(format!(
-            "preview   {}: {} x {} pixels, {} views, {} KB  ({:.3} s)",
+            "preview   {}: {} x {} pixels, {} view(s), {} KB  ({:.3} s)",
             p.display(),
             preview_params.width,
             preview_params.height,

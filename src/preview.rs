@@ -56,9 +56,9 @@ impl View {
 #[derive(Debug, Clone, PartialEq)]
 pub struct PreviewParams {
     /// Width of the whole image in pixels, split evenly between the views. Default 1200;
-    /// 16 to 8192, and at least 16 per view.
+    /// 16 per view to 4096 (a 4096 x 4096 picture needs about 1.2 GB of memory while drawn).
     pub width: u32,
-    /// Height of the image in pixels. Default 450; 16 to 8192.
+    /// Height of the image in pixels. Default 450; 16 to 4096.
     pub height: u32,
     /// The views, left to right. Default front, side, top; one to four.
     pub views: Vec<View>,
@@ -110,15 +110,15 @@ impl PreviewParams {
         if !(1..=4).contains(&self.views.len()) {
             return bad("views", self.views.len().to_string(), "1 to 4 views");
         }
-        if !(16..=8192).contains(&self.height) {
-            return bad("height", self.height.to_string(), "16 to 8192 pixels");
+        if !(16..=4096).contains(&self.height) {
+            return bad("height", self.height.to_string(), "16 to 4096 pixels");
         }
         let per_view = 16 * self.views.len() as u32;
-        if !(per_view..=8192).contains(&self.width) {
+        if !(per_view..=4096).contains(&self.width) {
             return bad(
                 "width",
                 self.width.to_string(),
-                "16 pixels per view to 8192 pixels",
+                "16 pixels per view to 4096 pixels",
             );
         }
         for (name, a) in [
