@@ -154,6 +154,11 @@ impl Image {
         self.height
     }
 
+    /// All pixels, `width * height` of them, row by row from the top.
+    pub fn pixels(&self) -> &[[u8; 3]] {
+        &self.pixels
+    }
+
     /// The pixel in column `x`, row `y` (row 0 at the top).
     pub fn pixel(&self, x: u32, y: u32) -> [u8; 3] {
         self.pixels[(y * self.width + x) as usize]
