@@ -4,6 +4,8 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use obbcage::improve::ImproveParams;
 use obbcage::io::{self, Format};
 use obbcage::merge::MergeParams;
+use obbcage::mesh::Mesh;
+use obbcage::preview::{self, PreviewParams, View};
 use obbcage::report::{obbs_json, solids_mesh, Report};
 use obbcage::tree::{SplitRule, TreeParams};
 use obbcage::voxel::{VoxelParams, VoxelSize};
@@ -48,6 +50,16 @@ enum SplitRuleArg {
     Improved,
     /// Split the longest axis at the barycentre (Gottschalk et al. 1996).
     Original,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ViewArg {
+    /// From +z: x to the right, y up.
+    Front,
+    /// From +x: -z to the right, y up.
+    Side,
+    /// From +y, looking down: x to the right, -z up.
+    Top,
 }
 
 #[derive(Args)]
@@ -191,6 +203,28 @@ struct GenerateArgs {
     /// Print nothing but errors.
     #[arg(short, long)]
     quiet: bool,
+
+    /// Draw the model, the solids (one colour each) and the cage, seen from the front, the side
+    /// and the top, into this PNG.
+    #[arg(long, value_name = "FILE.png")]
+    preview: Option<PathBuf>,
+
+    /// Width of the preview in pixels (split between the views).
+    #[arg(long, default_value_t = PreviewParams::default().width)]
+    preview_width: u32,
+
+    /// Height of the preview in pixels.
+    #[arg(long, default_value_t = PreviewParams::default().height)]
+    preview_height: u32,
+
+    /// The preview's views, left to right, comma-separated (one to four).
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "front,side,top"
+    )]
+    preview_views: Vec<ViewArg>,
 }
 
 /// A message and the exit code it goes with.
@@ -294,6 +328,11 @@ fn check_output(path: &Path, model: &Path, what: &str, json_ok: bool) -> Result<
             path.display()
         )));
     }
+    check_output_path(path, model, what)
+}
+
+/// Refuses an output path that names the input model.
+fn check_output_path(path: &Path, model: &Path, what: &str) -> Result<(), Failure> {
     let same = match (path.canonicalize(), model.canonicalize()) {
         (Ok(a), Ok(b)) => a == b,
         _ => false,
@@ -349,6 +388,27 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
         }
         check_output(r, &args.model, "report", true)?;
     }
+    let preview_params = PreviewParams {
+        width: args.preview_width,
+        height: args.preview_height,
+        views: args
+            .preview_views
+            .iter()
+            .map(|v| match v {
+                ViewArg::Front => View::Front,
+                ViewArg::Side => View::Side,
+                ViewArg::Top => View::Top,
+            })
+            .collect(),
+        ..Default::default()
+    };
+    if let Some(p) = &args.preview {
+        preview::check_png_path(p).map_err(|e| Failure::input(e.to_string()))?;
+        preview_params
+            .validate()
+            .map_err(|e| Failure::input(format!("{}: {e}", p.display())))?;
+        check_output_path(p, &args.model, "preview")?;
+    }
     let say = |line: String| {
         if !args.quiet && !args.json {
             eprintln!("{line}");
@@ -379,6 +439,10 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
             );
             if args.keep_failed {
                 let path = failed_name(&output);
+                let picture = match &args.preview {
+                    Some(p) => Some((failed_name(p), draw(&model, &cage, &preview_params)?)),
+                    None => None,
+                };
                 io::write_mesh(&path, &cage.mesh).map_err(|e| Failure {
                     code: EXIT_FAILED,
                     message: e.to_string(),
@@ -387,6 +451,13 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
                     "{message} except the failed cage, kept as {}",
                     path.display()
                 );
+                if let Some((p, png)) = picture {
+                    io::write_atomic(&p, &png).map_err(|e| Failure {
+                        code: EXIT_FAILED,
+                        message: e.to_string(),
+                    })?;
+                    message = format!("{message}, and its preview, as {}", p.display());
+                }
             }
             return Err(Failure {
                 code: EXIT_FAILED,
@@ -405,6 +476,14 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
     };
     print_stages(&cage, &say);
 
+    // Drawn before anything is written, so that no step can fail between two outputs.
+    let t = Instant::now();
+    let picture = match &args.preview {
+        Some(p) => Some((p, draw(&model, &cage, &preview_params)?)),
+        None => None,
+    };
+    let draw_time = t.elapsed().as_secs_f64();
+
     let write_err = |e: io::WriteError| Failure {
         code: EXIT_FAILED,
         message: e.to_string(),
@@ -418,6 +497,18 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
         } else {
             io::write_mesh(o, &solids_mesh(&cage.solids)).map_err(write_err)?;
         }
+    }
+    if let Some((p, png)) = &picture {
+        io::write_atomic(p, png).map_err(write_err)?;
+        say(format!(
+            "preview   {}: {} x {} pixels, {} view(s), {} KB  ({:.3} s)",
+            p.display(),
+            preview_params.width,
+            preview_params.height,
+            preview_params.views.len(),
+            png.len().div_ceil(1024),
+            draw_time
+        ));
     }
     let input = args.model.display().to_string();
     let out_name = output.display().to_string();
@@ -441,6 +532,15 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
         m.volume_ratio.map_or("n/a (model not closed)".to_string(), |r| format!("{r:.3}"))
     ));
     Ok(())
+}
+
+/// The preview of `cage` as the bytes of a PNG file.
+fn draw(model: &Mesh, cage: &Cage, params: &PreviewParams) -> Result<Vec<u8>, Failure> {
+    let image = preview::render_cage(model, cage, params).map_err(|e| Failure {
+        code: EXIT_FAILED,
+        message: format!("preview: {e}"),
+    })?;
+    Ok(image.encode_png())
 }
 
 fn print_stages(cage: &Cage, say: &impl Fn(String)) {
