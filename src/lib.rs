@@ -17,6 +17,8 @@
 //!    self-intersection, no contact with the model, model strictly inside;
 //! 7. [`metrics`]: the paper's Table 1 figures.
 //!
+//! [`generate_cage`] runs it all; [`Voxelized`] keeps stage 1 to make several cages from one
+//! voxelization, and [`generate_levels`] uses it for hierarchical cages (3.5, Fig. 12).
 //!
 //! Known limitations: point clouds are refused; an open model gets a cage, but its inner voxels
 //! leak out, so the boxes follow its surface only; a model nested inside a cavity of another
@@ -97,6 +99,9 @@ pub enum Error {
     Merge(#[from] merge::MergeError),
     #[error("point clouds are not supported yet: the file has vertices but no faces")]
     PointCloud,
+    /// [`Voxelized::cage`] was given other voxel parameters than the voxelization's.
+    #[error("the voxel parameters differ from those the model was voxelized with; voxelize it again with them")]
+    VoxelParamsMismatch,
     /// The cage failed verification after every repair attempt; the cage is kept for
     /// `--keep-failed`, never written as good.
     #[error("the cage failed verification after {attempts} repair attempts: {}", .failures.join(", "))]
@@ -112,7 +117,7 @@ impl Error {
     /// failure of the tool.
     pub fn is_input_error(&self) -> bool {
         match self {
-            Error::Voxel(_) | Error::PointCloud => true,
+            Error::Voxel(_) | Error::PointCloud | Error::VoxelParamsMismatch => true,
             Error::Tree(e) => matches!(e, tree::TreeError::BadParam { .. }),
             Error::Union(e) => matches!(e, union::UnionError::BadSolid { .. }),
             Error::Improve(e) => matches!(e, improve::ImproveError::BadParam { .. }),
@@ -125,6 +130,9 @@ impl Error {
 /// Wall-clock time of each stage, in seconds.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct Timings {
+    /// The voxelization this cage was made from. Cages made from one [`Voxelized`] (the levels
+    /// of [`generate_levels`]) all report the same shared time, and each `total` includes it:
+    /// count it once when summing over levels.
     pub voxelize: f64,
     pub tree: f64,
     pub merge: f64,
@@ -174,125 +182,227 @@ pub struct Cage {
     pub info: RunInfo,
 }
 
-/// Generates a verified cage for `model` (Alg. 1). A cage that fails verification is returned
-/// only inside [`Error::Unverified`].
+impl CageParams {
+    /// Checks every stage's parameters, before any work is done.
+    pub fn validate(&self) -> Result<(), Error> {
+        self.tree.validate()?;
+        self.improve.validate()?;
+        self.merge.validate()?;
+        Ok(())
+    }
+
+    /// These parameters with the termination thresholds of one level of a hierarchy (3.5).
+    pub fn with_level(&self, (eta, varsigma): (f64, f64)) -> CageParams {
+        let mut params = self.clone();
+        params.tree.eta = eta;
+        params.tree.varsigma = varsigma;
+        params
+    }
+}
+
+/// A model voxelized once, with its point set P (2.1), ready to give any number of cages
+/// (hierarchical cages, 3.5, Fig. 12): each [`Voxelized::cage`] builds its own tree, merges,
+/// unites, improves and verifies, and none voxelizes again. [`generate_cage`] is the one-call
+/// shortcut.
+#[derive(Debug, Clone)]
+pub struct Voxelized<'m> {
+    model: &'m Mesh,
+    params: VoxelParams,
+    voxels: Voxels,
+    /// The mesh vertices, the part of P the tree takes apart from the inner voxels.
+    vertices: Vec<DVec3>,
+    seconds: f64,
+}
+
+impl<'m> Voxelized<'m> {
+    /// Voxelizes `model` in its initial frame and forms the point set P (2.1).
+    pub fn new(model: &'m Mesh, params: &VoxelParams) -> Result<Voxelized<'m>, Error> {
+        if model.is_point_cloud() {
+            return Err(Error::PointCloud);
+        }
+        let t = Instant::now();
+        let voxels = voxel::voxelize(model, params)?;
+        let vertices = model
+            .positions()
+            .iter()
+            .map(|&p| DVec3::from_array(p))
+            .collect();
+        Ok(Voxelized {
+            model,
+            params: params.clone(),
+            voxels,
+            vertices,
+            seconds: t.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// The voxel grid.
+    pub fn voxels(&self) -> &Voxels {
+        &self.voxels
+    }
+
+    /// Wall-clock time of the voxelization, in seconds: the `voxelize` time of every cage made
+    /// from it.
+    pub fn seconds(&self) -> f64 {
+        self.seconds
+    }
+
+    /// Generates a verified cage from this voxelization (Alg. 1 from 2.2 on). `params.voxel`
+    /// must be the voxel parameters this was made with ([`Error::VoxelParamsMismatch`]
+    /// otherwise). A cage that fails verification is returned only inside
+    /// [`Error::Unverified`].
+    pub fn cage(&self, params: &CageParams) -> Result<Cage, Error> {
+        let start = Instant::now();
+        if params.voxel != self.params {
+            return Err(Error::VoxelParamsMismatch);
+        }
+        params.validate()?;
+        let (model, voxels) = (self.model, &self.voxels);
+        let mut timings = Timings {
+            voxelize: self.seconds,
+            ..Timings::default()
+        };
+
+        // Split boxes by the improved slicing rule until the termination condition holds (2.2, 2.3).
+        let t = Instant::now();
+        let tree = tree::build_tree(voxels, &self.vertices, &params.tree)?;
+        timings.tree = t.elapsed().as_secs_f64();
+
+        // Register and merge adjacent boxes of similar orientation and size (2.4, Alg. 2).
+        let t = Instant::now();
+        let (merged, merge_report) = merge::register_and_merge(&tree, voxels, &params.merge);
+        timings.merge = t.elapsed().as_secs_f64();
+
+        // Unite the solids exactly, keep the outer shells, verify (2.4). On failure, first undo the
+        // merges, then grow every solid a little, and redo.
+        let mut solids = merged;
+        let mut repairs = 0;
+        loop {
+            let t = Instant::now();
+            let shapes: Vec<Shape> = solids.iter().map(|s| s.shape.clone()).collect();
+            let shell = union::union_solids(&shapes)?;
+            timings.union += t.elapsed().as_secs_f64();
+
+            // Split caps, collapse needles, flip edges at high-valence vertices, each guarded (2.5).
+            let t = Instant::now();
+            let (mesh, improve_report) = if params.improve.enabled {
+                let improved =
+                    improve::improve(&shell.mesh, &shell.vertex_corner_of, model, &params.improve)?;
+                (improved.mesh, Some(improved.report))
+            } else {
+                (shell.mesh, None)
+            };
+            timings.improve += t.elapsed().as_secs_f64();
+
+            let t = Instant::now();
+            let verification = verify::verify(&mesh, model)?;
+            timings.verify += t.elapsed().as_secs_f64();
+
+            let passed = verification.passed();
+            if !passed && repairs < params.repair.attempts {
+                repairs += 1;
+                if solids.iter().any(|s| s.leaves.len() > 1) {
+                    solids = merge::unmerged(&tree);
+                } else {
+                    for s in &mut solids {
+                        s.shape = s.shape.scaled(1.0 + params.repair.growth);
+                    }
+                }
+                continue;
+            }
+
+            // The final attempt: measure it and hand it out, as good or as failed.
+            let diagonal = voxels.initial_box.diagonal();
+            let metrics = metrics::measure(
+                &mesh,
+                model,
+                tree.leaves.len(),
+                &verification.vertex_distances,
+                diagonal,
+            );
+            // Within a millionth of the diagonal: far above the outward snapping of the union (2^-24
+            // of the coordinates), far below any feature of the cage.
+            let provenance = provenance::provenance(&mesh, &solids, 1e-6 * diagonal);
+            timings.total = self.seconds + start.elapsed().as_secs_f64();
+            let info = RunInfo {
+                voxel_size: voxels.size,
+                grid: voxels.dims,
+                feature_voxels: voxels.feature_count,
+                inner_voxels: voxels.inner_count,
+                tree_nodes: tree.nodes.len(),
+                guards_fired: tree.guard_counts(),
+                merge: merge_report,
+                improve: improve_report,
+                solid_parts: shell.solid_volumes,
+                voids_dropped: shell.voids_dropped,
+                repairs,
+                merged_solids: solids.iter().filter(|s| s.leaves.len() > 1).count(),
+                initial_box_diagonal: diagonal,
+            };
+            let failures = verification.failures();
+            let cage = Cage {
+                provenance,
+                mesh,
+                tree,
+                solids,
+                verification,
+                metrics,
+                timings,
+                info,
+            };
+            return if passed {
+                Ok(cage)
+            } else {
+                Err(Error::Unverified {
+                    attempts: repairs,
+                    failures,
+                    cage: Box::new(cage),
+                })
+            };
+        }
+    }
+}
+
+/// Generates a verified cage for `model` (Alg. 1): voxelizes, then [`Voxelized::cage`]. A cage
+/// that fails verification is returned only inside [`Error::Unverified`].
 pub fn generate_cage(model: &Mesh, params: &CageParams) -> Result<Cage, Error> {
     if model.is_point_cloud() {
         return Err(Error::PointCloud);
     }
-    let start = Instant::now();
-    let mut timings = Timings::default();
-    params.tree.validate()?;
-    params.improve.validate()?;
-    params.merge.validate()?;
+    params.validate()?;
+    // Voxelize in the initial frame and form the point set P (2.1), then the rest of Alg. 1.
+    Voxelized::new(model, &params.voxel)?.cage(params)
+}
 
-    // Voxelize in the initial frame and form the point set P (2.1).
-    let t = Instant::now();
-    let voxels: Voxels = voxel::voxelize(model, &params.voxel)?;
-    let vertices: Vec<DVec3> = model
-        .positions()
-        .iter()
-        .map(|&p| DVec3::from_array(p))
-        .collect();
-    timings.voxelize = t.elapsed().as_secs_f64();
+/// Hierarchical cages (3.5, Fig. 12): one cage per level, all from one voxelization.
+#[derive(Debug)]
+pub struct Levels<'m> {
+    /// The one voxelization every level was made from.
+    pub voxelized: Voxelized<'m>,
+    /// One result per level, in the order given: a verified cage, or why the level has none.
+    pub cages: Vec<Result<Cage, Error>>,
+}
 
-    // Split boxes by the improved slicing rule until the termination condition holds (2.2, 2.3).
-    let t = Instant::now();
-    let tree = tree::build_tree(&voxels, &vertices, &params.tree)?;
-    timings.tree = t.elapsed().as_secs_f64();
-
-    // Register and merge adjacent boxes of similar orientation and size (2.4, Alg. 2).
-    let t = Instant::now();
-    let (merged, merge_report) = merge::register_and_merge(&tree, &voxels, &params.merge);
-    timings.merge = t.elapsed().as_secs_f64();
-
-    // Unite the solids exactly, keep the outer shells, verify (2.4). On failure, first undo the
-    // merges, then grow every solid a little, and redo.
-    let mut solids = merged;
-    let mut repairs = 0;
-    loop {
-        let t = Instant::now();
-        let shapes: Vec<Shape> = solids.iter().map(|s| s.shape.clone()).collect();
-        let shell = union::union_solids(&shapes)?;
-        timings.union += t.elapsed().as_secs_f64();
-
-        // Split caps, collapse needles, flip edges at high-valence vertices, each guarded (2.5).
-        let t = Instant::now();
-        let (mesh, improve_report) = if params.improve.enabled {
-            let improved =
-                improve::improve(&shell.mesh, &shell.vertex_corner_of, model, &params.improve)?;
-            (improved.mesh, Some(improved.report))
-        } else {
-            (shell.mesh, None)
-        };
-        timings.improve += t.elapsed().as_secs_f64();
-
-        let t = Instant::now();
-        let verification = verify::verify(&mesh, model)?;
-        timings.verify += t.elapsed().as_secs_f64();
-
-        let passed = verification.passed();
-        if !passed && repairs < params.repair.attempts {
-            repairs += 1;
-            if solids.iter().any(|s| s.leaves.len() > 1) {
-                solids = merge::unmerged(&tree);
-            } else {
-                for s in &mut solids {
-                    s.shape = s.shape.scaled(1.0 + params.repair.growth);
-                }
-            }
-            continue;
-        }
-
-        // The final attempt: measure it and hand it out, as good or as failed.
-        let diagonal = voxels.initial_box.diagonal();
-        let metrics = metrics::measure(
-            &mesh,
-            model,
-            tree.leaves.len(),
-            &verification.vertex_distances,
-            diagonal,
-        );
-        // Within a millionth of the diagonal: far above the outward snapping of the union (2^-24
-        // of the coordinates), far below any feature of the cage.
-        let provenance = provenance::provenance(&mesh, &solids, 1e-6 * diagonal);
-        timings.total = start.elapsed().as_secs_f64();
-        let info = RunInfo {
-            voxel_size: voxels.size,
-            grid: voxels.dims,
-            feature_voxels: voxels.feature_count,
-            inner_voxels: voxels.inner_count,
-            tree_nodes: tree.nodes.len(),
-            guards_fired: tree.guard_counts(),
-            merge: merge_report,
-            improve: improve_report,
-            solid_parts: shell.solid_volumes,
-            voids_dropped: shell.voids_dropped,
-            repairs,
-            merged_solids: solids.iter().filter(|s| s.leaves.len() > 1).count(),
-            initial_box_diagonal: diagonal,
-        };
-        let failures = verification.failures();
-        let cage = Cage {
-            provenance,
-            mesh,
-            tree,
-            solids,
-            verification,
-            metrics,
-            timings,
-            info,
-        };
-        return if passed {
-            Ok(cage)
-        } else {
-            Err(Error::Unverified {
-                attempts: repairs,
-                failures,
-                cage: Box::new(cage),
-            })
-        };
+/// Generates one cage per `(eta, varsigma)` level (3.5, Fig. 12), voxelizing once; every other
+/// parameter comes from `params`. Every level's parameters are checked before any work, so a
+/// bad level fails the whole call. Each level's cage is the one [`generate_cage`] gives with
+/// that level's thresholds, and its `timings.voxelize` is the shared voxelization's time (in
+/// every level, so count it once when summing over levels).
+pub fn generate_levels<'m>(
+    model: &'m Mesh,
+    params: &CageParams,
+    levels: &[(f64, f64)],
+) -> Result<Levels<'m>, Error> {
+    if model.is_point_cloud() {
+        return Err(Error::PointCloud);
     }
+    let per_level: Vec<CageParams> = levels.iter().map(|&l| params.with_level(l)).collect();
+    for p in &per_level {
+        p.validate()?;
+    }
+    let voxelized = Voxelized::new(model, &params.voxel)?;
+    let cages = per_level.iter().map(|p| voxelized.cage(p)).collect();
+    Ok(Levels { voxelized, cages })
 }
 
 #[cfg(test)]
@@ -389,5 +499,54 @@ mod tests {
         let a = generate_cage(&model, &params(32)).unwrap();
         let b = generate_cage(&model, &params(32)).unwrap();
         assert_eq!(a.mesh, b.mesh);
+    }
+
+    #[test]
+    fn levels_share_one_voxelization_and_match_single_runs() {
+        let model = boxes(&[
+            ([0.0, 0.0, 0.0], [6.0, 1.0, 1.0]),
+            ([0.0, 0.0, 0.0], [1.0, 5.0, 1.0]),
+        ]);
+        let levels = [(0.75, 0.3), (0.8, 0.6)];
+        let run = generate_levels(&model, &params(32), &levels).unwrap();
+        assert_eq!(run.cages.len(), 2);
+        for (level, result) in levels.iter().zip(&run.cages) {
+            let cage = result.as_ref().unwrap();
+            // Every level reports the one voxelization: its very time and grid.
+            assert_eq!(
+                cage.timings.voxelize.to_bits(),
+                run.voxelized.seconds().to_bits(),
+                "level {level:?}: voxelize time"
+            );
+            assert_eq!(cage.info.grid, run.voxelized.voxels().dims);
+            assert_eq!(cage.info.inner_voxels, run.voxelized.voxels().inner_count);
+            let single = generate_cage(&model, &params(32).with_level(*level)).unwrap();
+            assert_eq!(
+                io::encode_mesh(&cage.mesh, io::Format::Obj),
+                io::encode_mesh(&single.mesh, io::Format::Obj),
+                "level {level:?}: the cage differs from generate_cage's"
+            );
+        }
+    }
+
+    #[test]
+    fn a_bad_level_fails_the_whole_call() {
+        let model = cuboid([0.0; 3], [1.0; 3]);
+        for level in [(1.5, 0.3), (0.75, 0.0), (f64::NAN, 0.5)] {
+            match generate_levels(&model, &params(16), &[(0.75, 0.5), level]) {
+                Err(e) => assert!(e.is_input_error(), "{level:?}: {e}"),
+                Ok(_) => panic!("{level:?} was accepted"),
+            }
+        }
+    }
+
+    #[test]
+    fn other_voxel_params_are_refused() {
+        let model = cuboid([0.0; 3], [1.0; 3]);
+        let voxelized = Voxelized::new(&model, &params(16).voxel).unwrap();
+        assert!(matches!(
+            voxelized.cage(&params(24)),
+            Err(Error::VoxelParamsMismatch)
+        ));
     }
 }
