@@ -4,10 +4,10 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use obbcage::improve::ImproveParams;
 use obbcage::io::{self, Format};
 use obbcage::merge::MergeParams;
-use obbcage::report::{obbs_json, solids_mesh, Report};
+use obbcage::report::{obbs_json, solids_mesh, LevelEntry, LevelsReport, Report};
 use obbcage::tree::{SplitRule, TreeParams};
 use obbcage::voxel::{VoxelParams, VoxelSize};
-use obbcage::{generate_cage, Cage, CageParams, Error, RepairParams};
+use obbcage::{generate_cage, generate_levels, Cage, CageParams, Error, RepairParams};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -76,13 +76,28 @@ struct GenerateArgs {
     #[arg(long, value_enum, default_value = "improved")]
     split_rule: SplitRuleArg,
 
-    /// Stop splitting when T1 = min f / max f > eta (and T2 > varsigma) (paper 2.3).
+    /// Stop splitting when T1 = min f / max f > eta (and T2 > varsigma) (paper 2.3). Larger:
+    /// more boxes, a finer cage.
     #[arg(long, default_value_t = TreeParams::default().eta)]
     eta: f64,
 
-    /// Stop splitting when T2 = l_min / l_max > varsigma (and T1 > eta) (paper 2.3).
+    /// Stop splitting when T2 = l_min / l_max > varsigma (and T1 > eta) (paper 2.3). Larger:
+    /// more boxes, a finer cage.
     #[arg(long, default_value_t = TreeParams::default().varsigma)]
     varsigma: f64,
+
+    /// Hierarchical cages (paper 3.5, Fig. 12): ETA,VARSIGMA levels separated by ':', one cage
+    /// file per level, OUTPUT with ".levelK" before the extension.
+    ///
+    /// E.g. 0.75,0.3:0.8,0.6 (the paper's horse, 7 and 11 OBBs there). Larger eta and varsigma
+    /// split more: finer cages with more OBBs. The model is voxelized once; each level gets its own
+    /// tree, merge, union, improvement and verification, and its own file: OUTPUT with
+    /// ".levelK" before the extension, K = 0, 1, ... in the order given (-o horse.obj writes
+    /// horse.level0.obj, horse.level1.obj). --obbs and --keep-failed files get the same
+    /// ".levelK"; --report and --json hold one entry per level. A level that fails
+    /// verification gets no file (the verified levels are still written) and the exit code is 1.
+    #[arg(long, value_name = "ETA,VS:ETA,VS:...", conflicts_with_all = ["eta", "varsigma"])]
+    levels: Option<String>,
 
     /// Growth factor of every box about its centre (paper 2).
     #[arg(long, default_value_t = TreeParams::default().enlarge)]
@@ -320,15 +335,132 @@ fn failed_name(output: &Path) -> PathBuf {
     output.with_file_name(format!("{stem}.FAILED.{ext}"))
 }
 
+/// Parses `--levels` (ETA,VARSIGMA pairs separated by ':') and checks each level's thresholds
+/// as the tree will, before any work.
+fn parse_levels(spec: &str, params: &CageParams) -> Result<Vec<(f64, f64)>, Failure> {
+    let bad = |why: String| {
+        Failure::input(format!(
+            "--levels {spec:?}: {why}; expected ETA,VARSIGMA pairs separated by ':', e.g. 0.75,0.3:0.8,0.6"
+        ))
+    };
+    let out_of_range = |why: String| Failure::input(format!("--levels {spec:?}: {why}"));
+    if spec.trim().is_empty() {
+        return Err(bad("no level given".into()));
+    }
+    spec.split(':')
+        .enumerate()
+        .map(|(k, level)| {
+            let numbers: Vec<&str> = level.split(',').map(str::trim).collect();
+            let &[eta, varsigma] = &numbers[..] else {
+                return Err(bad(format!(
+                    "level {k} {level:?} is not one ETA,VARSIGMA pair"
+                )));
+            };
+            let number = |s: &str| {
+                s.parse::<f64>()
+                    .map_err(|_| bad(format!("level {k}: {s:?} is not a number")))
+            };
+            let pair = (number(eta)?, number(varsigma)?);
+            // Other tree parameters out of range are the library's to report, not the level's.
+            if params.tree.validate().is_ok() {
+                params
+                    .with_level(pair)
+                    .tree
+                    .validate()
+                    .map_err(|e| out_of_range(format!("level {k}: {e}")))?;
+            }
+            Ok(pair)
+        })
+        .collect()
+}
+
+/// `path` with ".levelK" before its extension: the file of level `k` of `--levels`.
+fn level_path(path: &Path, k: usize) -> PathBuf {
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    match path.extension() {
+        Some(ext) => path.with_file_name(format!("{stem}.level{k}.{}", ext.to_string_lossy())),
+        None => path.with_file_name(format!("{stem}.level{k}")),
+    }
+}
+
+/// The files one cage goes to.
+struct Targets {
+    cage: PathBuf,
+    obbs: Vec<PathBuf>,
+}
+
+fn library_failure(model: &Path, e: Error) -> Failure {
+    Failure {
+        code: if e.is_input_error() {
+            EXIT_INPUT
+        } else {
+            EXIT_FAILED
+        },
+        message: format!("{}: {e}", model.display()),
+    }
+}
+
+fn write_failure(e: io::WriteError) -> Failure {
+    Failure {
+        code: EXIT_FAILED,
+        message: e.to_string(),
+    }
+}
+
+/// Writes a verified cage and its boxes, each file atomically.
+fn write_cage(cage: &Cage, targets: &Targets) -> Result<(), Failure> {
+    io::write_mesh(&targets.cage, &cage.mesh).map_err(write_failure)?;
+    for o in &targets.obbs {
+        if o.extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("json"))
+        {
+            io::write_atomic(o, obbs_json(cage).as_bytes()).map_err(write_failure)?;
+        } else {
+            io::write_mesh(o, &solids_mesh(&cage.solids)).map_err(write_failure)?;
+        }
+    }
+    Ok(())
+}
+
+/// Writes a failed cage under a name that says so (`--keep-failed`), and returns the name.
+fn keep_failed(cage: &Cage, targets: &Targets) -> Result<PathBuf, Failure> {
+    let path = failed_name(&targets.cage);
+    io::write_mesh(&path, &cage.mesh).map_err(write_failure)?;
+    Ok(path)
+}
+
 fn generate(args: &GenerateArgs) -> Result<(), Failure> {
     let params = params(args)?;
+    let levels = args
+        .levels
+        .as_deref()
+        .map(|spec| parse_levels(spec, &params))
+        .transpose()?;
     let output = args
         .output
         .clone()
         .unwrap_or_else(|| default_output(&args.model));
-    check_output(&output, &args.model, "cage", false)?;
-    for o in &args.obbs {
-        check_output(o, &args.model, "OBB output", true)?;
+    // One set of files per cage: the names as given, or with ".levelK" for each level.
+    let targets: Vec<Targets> = match &levels {
+        None => vec![Targets {
+            cage: output,
+            obbs: args.obbs.clone(),
+        }],
+        Some(levels) => (0..levels.len())
+            .map(|k| Targets {
+                cage: level_path(&output, k),
+                obbs: args.obbs.iter().map(|o| level_path(o, k)).collect(),
+            })
+            .collect(),
+    };
+    for t in &targets {
+        check_output(&t.cage, &args.model, "cage", false)?;
+        for o in &t.obbs {
+            check_output(o, &args.model, "OBB output", true)?;
+        }
     }
     if let Some(r) = &args.report {
         if !r
@@ -358,24 +490,35 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
         t.elapsed().as_secs_f64()
     ));
 
-    let cage = match generate_cage(&model, &params) {
+    match levels {
+        None => generate_one(args, &model, &params, &targets[0], &say),
+        Some(levels) => generate_hierarchy(args, &model, &params, &levels, &targets, &say),
+    }
+}
+
+/// One cage: written when verified, else exit 1 (and the failed cage kept on request).
+fn generate_one(
+    args: &GenerateArgs,
+    model: &obbcage::mesh::Mesh,
+    params: &CageParams,
+    targets: &Targets,
+    say: &impl Fn(String),
+) -> Result<(), Failure> {
+    let cage = match generate_cage(model, params) {
         Ok(cage) => cage,
         Err(Error::Unverified {
             attempts,
             failures,
             cage,
         }) => {
-            print_stages(&cage, &say);
+            print_voxelize(&cage, say);
+            print_stages(&cage, say);
             let mut message = format!(
                 "the cage failed verification after {attempts} repair attempts ({}); nothing was written",
                 failures.join(", ")
             );
             if args.keep_failed {
-                let path = failed_name(&output);
-                io::write_mesh(&path, &cage.mesh).map_err(|e| Failure {
-                    code: EXIT_FAILED,
-                    message: e.to_string(),
-                })?;
+                let path = keep_failed(&cage, targets)?;
                 message = format!(
                     "{message} except the failed cage, kept as {}",
                     path.display()
@@ -386,62 +529,156 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
                 message,
             });
         }
-        Err(e) if e.is_input_error() => {
-            return Err(Failure::input(format!("{}: {e}", args.model.display())))
-        }
-        Err(e) => {
-            return Err(Failure {
-                code: EXIT_FAILED,
-                message: format!("{}: {e}", args.model.display()),
-            })
-        }
+        Err(e) => return Err(library_failure(&args.model, e)),
     };
-    print_stages(&cage, &say);
-
-    let write_err = |e: io::WriteError| Failure {
-        code: EXIT_FAILED,
-        message: e.to_string(),
-    };
-    io::write_mesh(&output, &cage.mesh).map_err(write_err)?;
-    for o in &args.obbs {
-        if o.extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("json"))
-        {
-            io::write_atomic(o, obbs_json(&cage).as_bytes()).map_err(write_err)?;
-        } else {
-            io::write_mesh(o, &solids_mesh(&cage.solids)).map_err(write_err)?;
-        }
-    }
+    print_voxelize(&cage, say);
+    print_stages(&cage, say);
+    write_cage(&cage, targets)?;
     let input = args.model.display().to_string();
-    let out_name = output.display().to_string();
-    let report =
-        serde_json::to_string_pretty(&Report::new(&cage, &params, &input, Some(&out_name)))
-            .expect("plain data serializes");
+    let out_name = targets.cage.display().to_string();
+    let report = serde_json::to_string_pretty(&Report::new(&cage, params, &input, Some(&out_name)))
+        .expect("plain data serializes");
     if let Some(r) = &args.report {
-        io::write_atomic(r, report.as_bytes()).map_err(write_err)?;
+        io::write_atomic(r, report.as_bytes()).map_err(write_failure)?;
     }
     if args.json {
         println!("{report}");
     }
+    print_wrote(&cage, &targets.cage, say);
+    Ok(())
+}
+
+/// Hierarchical cages (`--levels`): one voxelization, one cage per level. Each verified level
+/// is written; a failed level gets no file (but its `.FAILED` one with --keep-failed), and
+/// makes the exit code 1 once the others are written.
+fn generate_hierarchy(
+    args: &GenerateArgs,
+    model: &obbcage::mesh::Mesh,
+    params: &CageParams,
+    levels: &[(f64, f64)],
+    targets: &[Targets],
+    say: &impl Fn(String),
+) -> Result<(), Failure> {
+    let start = Instant::now();
+    let run =
+        generate_levels(model, params, levels).map_err(|e| library_failure(&args.model, e))?;
+    let v = run.voxelized.voxels();
+    say(format!(
+        "voxelize  {} x {} x {} cells of {:.4}: {} feature, {} inner, shared by {} levels  ({:.3} s)",
+        v.dims[0],
+        v.dims[1],
+        v.dims[2],
+        v.size,
+        v.feature_count,
+        v.inner_count,
+        levels.len(),
+        run.voxelized.seconds()
+    ));
+    let input = args.model.display().to_string();
+    let names: Vec<String> = targets
+        .iter()
+        .map(|t| t.cage.display().to_string())
+        .collect();
+    let mut entries = Vec::new();
+    let mut failed = Vec::new();
+    for (k, (result, &(eta, varsigma))) in run.cages.iter().zip(levels).enumerate() {
+        say(format!(
+            "level {k}   eta {eta}, varsigma {varsigma} -> {}",
+            names[k]
+        ));
+        let level_params = params.with_level((eta, varsigma));
+        let mut entry = LevelEntry {
+            level: k,
+            eta,
+            varsigma,
+            error: None,
+            report: None,
+        };
+        match result {
+            Ok(cage) => {
+                print_stages(cage, say);
+                write_cage(cage, &targets[k])?;
+                print_wrote(cage, &targets[k].cage, say);
+                entry.report = Some(Report::new(cage, &level_params, &input, Some(&names[k])));
+            }
+            Err(Error::Unverified {
+                attempts,
+                failures,
+                cage,
+            }) => {
+                print_stages(cage, say);
+                let mut message = format!(
+                    "level {k} (eta {eta}, varsigma {varsigma}) failed verification after {attempts} repair attempts ({}), not written",
+                    failures.join(", ")
+                );
+                if args.keep_failed {
+                    let path = keep_failed(cage, &targets[k])?;
+                    message = format!("{message} but kept as {}", path.display());
+                }
+                entry.error = Some(message.clone());
+                entry.report = Some(Report::new(cage, &level_params, &input, None));
+                failed.push(message);
+            }
+            Err(e) => {
+                let message = format!("level {k} (eta {eta}, varsigma {varsigma}): {e}");
+                entry.error = Some(message.clone());
+                failed.push(message);
+            }
+        }
+        entries.push(entry);
+    }
+    let report = serde_json::to_string_pretty(&LevelsReport {
+        input: &input,
+        voxelize_seconds: run.voxelized.seconds(),
+        total_seconds: start.elapsed().as_secs_f64(),
+        levels: entries,
+    })
+    .expect("plain data serializes");
+    if let Some(r) = &args.report {
+        io::write_atomic(r, report.as_bytes()).map_err(write_failure)?;
+    }
+    if args.json {
+        println!("{report}");
+    }
+    say(format!(
+        "levels    {} of {} cages verified and written  ({:.3} s)",
+        levels.len() - failed.len(),
+        levels.len(),
+        start.elapsed().as_secs_f64()
+    ));
+    if failed.is_empty() {
+        Ok(())
+    } else {
+        Err(Failure {
+            code: EXIT_FAILED,
+            message: format!("{}: {}", args.model.display(), failed.join("; ")),
+        })
+    }
+}
+
+fn print_wrote(cage: &Cage, path: &Path, say: &impl Fn(String)) {
     let m = &cage.metrics;
     say(format!(
         "wrote     {}: {} vertices, {} triangles; scaled distance max {:.4} mean {:.4}; volume ratio {}",
-        output.display(),
+        path.display(),
         m.cage_vertices,
         m.cage_triangles,
         m.scaled_distance_max,
         m.scaled_distance_mean,
         m.volume_ratio.map_or("n/a (model not closed)".to_string(), |r| format!("{r:.3}"))
     ));
-    Ok(())
 }
 
-fn print_stages(cage: &Cage, say: &impl Fn(String)) {
-    let (i, t, v) = (&cage.info, &cage.timings, &cage.verification);
+fn print_voxelize(cage: &Cage, say: &impl Fn(String)) {
+    let (i, t) = (&cage.info, &cage.timings);
     say(format!(
         "voxelize  {} x {} x {} cells of {:.4}: {} feature, {} inner  ({:.3} s)",
         i.grid[0], i.grid[1], i.grid[2], i.voxel_size, i.feature_voxels, i.inner_voxels, t.voxelize
     ));
+}
+
+fn print_stages(cage: &Cage, say: &impl Fn(String)) {
+    let (i, t, v) = (&cage.info, &cage.timings, &cage.verification);
     let guards = if i.guards_fired.is_empty() {
         "no guard fired".to_string()
     } else {

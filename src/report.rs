@@ -199,3 +199,26 @@ pub fn solids_mesh(solids: &[Solid]) -> Mesh {
     }
     Mesh::new(positions, triangles).expect("finite solids make a valid mesh")
 }
+
+/// One level of a hierarchical run (`--levels`): its thresholds, and its report when a cage was
+/// made (verified or not), or the error that stopped it.
+#[derive(Debug, Serialize)]
+pub struct LevelEntry<'a> {
+    pub level: usize,
+    pub eta: f64,
+    pub varsigma: f64,
+    pub error: Option<String>,
+    #[serde(flatten)]
+    pub report: Option<Report<'a>>,
+}
+
+/// The report of a hierarchical run (`--levels`, paper 3.5): one voxelization, one entry per
+/// level. Each level's `timings.voxelize` is the shared `voxelize_seconds`;
+/// `total_seconds` counts it once.
+#[derive(Debug, Serialize)]
+pub struct LevelsReport<'a> {
+    pub input: &'a str,
+    pub voxelize_seconds: f64,
+    pub total_seconds: f64,
+    pub levels: Vec<LevelEntry<'a>>,
+}

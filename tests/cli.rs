@@ -338,3 +338,140 @@ fn the_input_is_never_the_output() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("overwrite the input"));
     assert_eq!(fs::read(dir.join("torus.obj")).unwrap(), before);
 }
+
+#[test]
+fn levels_write_one_verified_cage_per_level() {
+    let dir = scratch("levels");
+    let model = repo_model("eight.off");
+    let out = run(
+        &dir,
+        &[
+            "generate",
+            model.to_str().unwrap(),
+            "-o",
+            "eight.off",
+            "--levels",
+            "0.75,0.3:0.8,0.6",
+            "--report",
+            "r.json",
+            "--obbs",
+            "b.json",
+        ],
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert_eq!(
+        files_in(&dir),
+        [
+            "b.level0.json",
+            "b.level1.json",
+            "eight.level0.off",
+            "eight.level1.off",
+            "r.json"
+        ]
+    );
+    let input = read_mesh(&model).unwrap();
+    let report: serde_json::Value =
+        serde_json::from_slice(&fs::read(dir.join("r.json")).unwrap()).unwrap();
+    let levels = report["levels"].as_array().unwrap();
+    assert_eq!(levels.len(), 2);
+    for (k, (eta, varsigma)) in [(0.75, 0.3), (0.8, 0.6)].into_iter().enumerate() {
+        let name = format!("eight.level{k}.off");
+        assert!(
+            stderr
+                .lines()
+                .any(|l| l.starts_with("wrote") && l.contains(&name)),
+            "no wrote line for {name}:\n{stderr}"
+        );
+        let cage = read_mesh(&dir.join(&name)).unwrap();
+        let v = verify(&cage, &input).unwrap();
+        assert!(v.passed(), "{name} fails: {:?}", v.failures());
+        let entry = &levels[k];
+        assert_eq!(entry["output"], name.as_str());
+        assert_eq!(entry["passed"], true);
+        assert_eq!(entry["params"]["eta"], eta);
+        assert_eq!(entry["params"]["varsigma"], varsigma);
+        assert_eq!(
+            entry["metrics"]["cage_vertices"].as_u64(),
+            Some(cage.positions().len() as u64)
+        );
+        assert_eq!(
+            entry["timings"]["voxelize"], report["voxelize_seconds"],
+            "level {k} reports another voxelization"
+        );
+        let boxes: serde_json::Value =
+            serde_json::from_slice(&fs::read(dir.join(format!("b.level{k}.json"))).unwrap())
+                .unwrap();
+        assert_eq!(
+            boxes["boxes"].as_array().unwrap().len() as u64,
+            entry["metrics"]["obbs"].as_u64().unwrap()
+        );
+    }
+    assert_eq!(
+        stderr.lines().filter(|l| l.starts_with("voxelize")).count(),
+        1,
+        "one voxelization:\n{stderr}"
+    );
+}
+
+#[test]
+fn bad_levels_are_refused() {
+    let dir = scratch("bad-levels");
+    fs::copy(repo_model("tsttorusmodel.off"), dir.join("torus.off")).unwrap();
+    for spec in [
+        "",
+        "0.75",
+        "0.75,0.3:",
+        "0.75,0.3,0.2",
+        "a,0.3",
+        "0.75,0.3:0.8,x",
+        "1.5,0.3",
+        "0.75,0",
+        "0.75,0.3:0.8,-1",
+        "nan,0.5",
+    ] {
+        let before = files_in(&dir);
+        let out = run(
+            &dir,
+            &[
+                "generate",
+                "torus.off",
+                "-o",
+                "out.obj",
+                "--report",
+                "r.json",
+                "--levels",
+                spec,
+            ],
+        );
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{spec:?}: {stderr}");
+        let lines: Vec<&str> = stderr.lines().collect();
+        assert_eq!(lines.len(), 1, "{spec:?}: not one line: {stderr}");
+        assert!(
+            lines[0].starts_with("obbcage: error: --levels"),
+            "{spec:?}: {}",
+            lines[0]
+        );
+        assert_eq!(files_in(&dir), before, "{spec:?}: a file was written");
+    }
+    for flag in ["--eta", "--varsigma"] {
+        let out = run(
+            &dir,
+            &[
+                "generate",
+                "torus.off",
+                "-o",
+                "out.obj",
+                "--levels",
+                "0.75,0.3:0.8,0.6",
+                flag,
+                "0.5",
+            ],
+        );
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{flag}: {stderr}");
+        assert!(stderr.contains("cannot be used with"), "{flag}: {stderr}");
+        assert_eq!(files_in(&dir), ["torus.off"], "{flag}: a file was written");
+    }
+}
