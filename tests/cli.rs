@@ -475,3 +475,32 @@ fn bad_levels_are_refused() {
         assert_eq!(files_in(&dir), ["torus.off"], "{flag}: a file was written");
     }
 }
+
+#[test]
+fn levels_follow_the_default_name_and_print_one_json_document() {
+    let dir = scratch("levels-json");
+    let out = run(
+        &dir,
+        &[
+            "generate",
+            repo_model("eight.off").to_str().unwrap(),
+            "--levels",
+            "0.75,0.3:0.8,0.6",
+            "--json",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        files_in(&dir),
+        ["eight.cage.level0.obj", "eight.cage.level1.obj"]
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&out.stdout).expect("--json prints one report");
+    assert_eq!(report["levels"].as_array().unwrap().len(), 2);
+    assert_eq!(report["levels"][1]["output"], "eight.cage.level1.obj");
+    assert!(out.stderr.is_empty(), "--json keeps the terminal quiet");
+}
