@@ -6,10 +6,11 @@ use obbcage::io::{self, Format};
 use obbcage::merge::MergeParams;
 use obbcage::mesh::Mesh;
 use obbcage::preview::{self, PreviewParams, View};
-use obbcage::report::{obbs_json, solids_mesh, Report};
+use obbcage::report::{obbs_json, solids_mesh, LevelEntry, LevelsReport, Report};
 use obbcage::tree::{SplitRule, TreeParams};
+use obbcage::verify::VerifyParams;
 use obbcage::voxel::{VoxelParams, VoxelSize};
-use obbcage::{generate_cage, Cage, CageParams, Error, RepairParams};
+use obbcage::{generate_cage, generate_levels, Cage, CageParams, Error, RepairParams};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -88,13 +89,28 @@ struct GenerateArgs {
     #[arg(long, value_enum, default_value = "improved")]
     split_rule: SplitRuleArg,
 
-    /// Stop splitting when T1 = min f / max f > eta (and T2 > varsigma) (paper 2.3).
+    /// Stop splitting when T1 = min f / max f > eta (and T2 > varsigma) (paper 2.3). Larger:
+    /// more boxes, a finer cage.
     #[arg(long, default_value_t = TreeParams::default().eta)]
     eta: f64,
 
-    /// Stop splitting when T2 = l_min / l_max > varsigma (and T1 > eta) (paper 2.3).
+    /// Stop splitting when T2 = l_min / l_max > varsigma (and T1 > eta) (paper 2.3). Larger:
+    /// more boxes, a finer cage.
     #[arg(long, default_value_t = TreeParams::default().varsigma)]
     varsigma: f64,
+
+    /// Hierarchical cages (paper 3.5, Fig. 12): ETA,VARSIGMA levels separated by ':', one cage
+    /// file per level, OUTPUT with ".levelK" before the extension.
+    ///
+    /// E.g. 0.75,0.3:0.8,0.6 (the paper's horse, 7 and 11 OBBs there). Larger eta and varsigma
+    /// split more: finer cages with more OBBs. The model is voxelized once; each level gets its own
+    /// tree, merge, union, improvement and verification, and its own file: OUTPUT with
+    /// ".levelK" before the extension, K = 0, 1, ... in the order given (-o horse.obj writes
+    /// horse.level0.obj, horse.level1.obj). --obbs and --keep-failed files get the same
+    /// ".levelK"; --report and --json hold one entry per level. A level that fails
+    /// verification gets no file (the verified levels are still written) and the exit code is 1.
+    #[arg(long, value_name = "ETA,VS:ETA,VS:...", conflicts_with_all = ["eta", "varsigma"])]
+    levels: Option<String>,
 
     /// Growth factor of every box about its centre (paper 2).
     #[arg(long, default_value_t = TreeParams::default().enlarge)]
@@ -171,6 +187,11 @@ struct GenerateArgs {
     #[arg(long, default_value_t = ImproveParams::default().short_edge)]
     short_edge: f64,
 
+    /// Verification: every cage vertex must be at least this far from the model, in model
+    /// units (a cage closer than this fails, after the repairs); default 0
+    #[arg(long, default_value_t = 0.0)]
+    min_clearance: f64,
+
     /// Improvement: sweeps over the mesh per operation.
     #[arg(long, default_value_t = ImproveParams::default().passes)]
     improve_passes: u32,
@@ -205,7 +226,7 @@ struct GenerateArgs {
     quiet: bool,
 
     /// Draw the model, the solids (one colour each) and the cage, seen from the front, the side
-    /// and the top, into this PNG.
+    /// and the top, into this PNG (with --levels, ".levelK" goes before the extension).
     #[arg(long, value_name = "FILE.png")]
     preview: Option<PathBuf>,
 
@@ -309,6 +330,9 @@ fn params(args: &GenerateArgs) -> Result<CageParams, Failure> {
             attempts: args.repair_attempts,
             growth: args.repair_growth,
         },
+        verify: VerifyParams {
+            min_clearance: args.min_clearance,
+        },
     })
 }
 
@@ -366,27 +390,185 @@ fn failed_name(output: &Path) -> PathBuf {
     output.with_file_name(format!("{stem}.FAILED.{ext}"))
 }
 
+/// Parses `--levels` (ETA,VARSIGMA pairs separated by ':') and checks each level's thresholds
+/// as the tree will, before any work.
+fn parse_levels(spec: &str, params: &CageParams) -> Result<Vec<(f64, f64)>, Failure> {
+    let bad = |why: String| {
+        Failure::input(format!(
+            "--levels {spec:?}: {why}; expected ETA,VARSIGMA pairs separated by ':', e.g. 0.75,0.3:0.8,0.6"
+        ))
+    };
+    let out_of_range = |why: String| Failure::input(format!("--levels {spec:?}: {why}"));
+    if spec.trim().is_empty() {
+        return Err(bad("no level given".into()));
+    }
+    spec.split(':')
+        .enumerate()
+        .map(|(k, level)| {
+            let numbers: Vec<&str> = level.split(',').map(str::trim).collect();
+            let &[eta, varsigma] = &numbers[..] else {
+                return Err(bad(format!(
+                    "level {k} {level:?} is not one ETA,VARSIGMA pair"
+                )));
+            };
+            let number = |s: &str| {
+                s.parse::<f64>()
+                    .map_err(|_| bad(format!("level {k}: {s:?} is not a number")))
+            };
+            let pair = (number(eta)?, number(varsigma)?);
+            // Other tree parameters out of range are the library's to report, not the level's.
+            if params.tree.validate().is_ok() {
+                params
+                    .with_level(pair)
+                    .tree
+                    .validate()
+                    .map_err(|e| out_of_range(format!("level {k}: {e}")))?;
+            }
+            Ok(pair)
+        })
+        .collect()
+}
+
+/// `path` with ".levelK" before its extension: the file of level `k` of `--levels`.
+fn level_path(path: &Path, k: usize) -> PathBuf {
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    match path.extension() {
+        Some(ext) => path.with_file_name(format!("{stem}.level{k}.{}", ext.to_string_lossy())),
+        None => path.with_file_name(format!("{stem}.level{k}")),
+    }
+}
+
+/// The files one cage goes to.
+struct Targets {
+    cage: PathBuf,
+    obbs: Vec<PathBuf>,
+    preview: Option<PathBuf>,
+}
+
+/// What the files are made from, beside the cage: the model and how to draw the preview.
+struct Sources<'a> {
+    model: &'a Mesh,
+    preview: &'a PreviewParams,
+}
+
+fn library_failure(model: &Path, e: Error) -> Failure {
+    Failure {
+        code: if e.is_input_error() {
+            EXIT_INPUT
+        } else {
+            EXIT_FAILED
+        },
+        message: format!("{}: {e}", model.display()),
+    }
+}
+
+fn write_failure(e: io::WriteError) -> Failure {
+    Failure {
+        code: EXIT_FAILED,
+        message: e.to_string(),
+    }
+}
+
+/// Writes a verified cage, its boxes and its preview, each file atomically. The preview is
+/// drawn before anything is written, so that no step can fail between two outputs.
+fn write_cage(
+    cage: &Cage,
+    targets: &Targets,
+    sources: &Sources,
+    say: &impl Fn(String),
+) -> Result<(), Failure> {
+    let t = Instant::now();
+    let picture = match &targets.preview {
+        Some(p) => Some((p, draw(sources.model, cage, sources.preview)?)),
+        None => None,
+    };
+    let draw_time = t.elapsed().as_secs_f64();
+    io::write_mesh(&targets.cage, &cage.mesh).map_err(write_failure)?;
+    for o in &targets.obbs {
+        if o.extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("json"))
+        {
+            io::write_atomic(o, obbs_json(cage).as_bytes()).map_err(write_failure)?;
+        } else {
+            io::write_mesh(o, &solids_mesh(&cage.solids)).map_err(write_failure)?;
+        }
+    }
+    if let Some((p, png)) = &picture {
+        io::write_atomic(p, png).map_err(write_failure)?;
+        let params = sources.preview;
+        say(format!(
+            "preview   {}: {} x {} pixels, {} view(s), {} KB  ({:.3} s)",
+            p.display(),
+            params.width,
+            params.height,
+            params.views.len(),
+            png.len().div_ceil(1024),
+            draw_time
+        ));
+    }
+    Ok(())
+}
+
+/// Writes a failed cage, and its preview if one was asked for, under names that say so
+/// (`--keep-failed`); returns the phrase naming them.
+fn keep_failed(cage: &Cage, targets: &Targets, sources: &Sources) -> Result<String, Failure> {
+    let path = failed_name(&targets.cage);
+    let picture = match &targets.preview {
+        Some(p) => Some((failed_name(p), draw(sources.model, cage, sources.preview)?)),
+        None => None,
+    };
+    io::write_mesh(&path, &cage.mesh).map_err(write_failure)?;
+    let mut kept = path.display().to_string();
+    if let Some((p, png)) = picture {
+        io::write_atomic(&p, &png).map_err(write_failure)?;
+        kept = format!("{kept}, and its preview, as {}", p.display());
+    }
+    Ok(kept)
+}
+
+/// The preview of `cage` as the bytes of a PNG file.
+fn draw(model: &Mesh, cage: &Cage, params: &PreviewParams) -> Result<Vec<u8>, Failure> {
+    let image = preview::render_cage(model, cage, params).map_err(|e| Failure {
+        code: EXIT_FAILED,
+        message: format!("preview: {e}"),
+    })?;
+    Ok(image.encode_png())
+}
+
 fn generate(args: &GenerateArgs) -> Result<(), Failure> {
     let params = params(args)?;
+    let levels = args
+        .levels
+        .as_deref()
+        .map(|spec| parse_levels(spec, &params))
+        .transpose()?;
     let output = args
         .output
         .clone()
         .unwrap_or_else(|| default_output(&args.model));
-    check_output(&output, &args.model, "cage", false)?;
-    for o in &args.obbs {
-        check_output(o, &args.model, "OBB output", true)?;
-    }
-    if let Some(r) = &args.report {
-        if !r
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("json"))
-        {
-            return Err(Failure::input(format!(
-                "{}: the report is JSON; name it FILE.json",
-                r.display()
-            )));
+    // One set of files per cage: the names as given, or with ".levelK" for each level.
+    let targets: Vec<Targets> = match &levels {
+        None => vec![Targets {
+            cage: output,
+            obbs: args.obbs.clone(),
+            preview: args.preview.clone(),
+        }],
+        Some(levels) => (0..levels.len())
+            .map(|k| Targets {
+                cage: level_path(&output, k),
+                obbs: args.obbs.iter().map(|o| level_path(o, k)).collect(),
+                preview: args.preview.as_ref().map(|p| level_path(p, k)),
+            })
+            .collect(),
+    };
+    for t in &targets {
+        check_output(&t.cage, &args.model, "cage", false)?;
+        for o in &t.obbs {
+            check_output(o, &args.model, "OBB output", true)?;
         }
-        check_output(r, &args.model, "report", true)?;
     }
     let preview_params = PreviewParams {
         width: args.preview_width,
@@ -407,7 +589,21 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
         preview_params
             .validate()
             .map_err(|e| Failure::input(format!("{}: {e}", p.display())))?;
-        check_output_path(p, &args.model, "preview")?;
+        for t in &targets {
+            check_output_path(t.preview.as_ref().unwrap_or(p), &args.model, "preview")?;
+        }
+    }
+    if let Some(r) = &args.report {
+        if !r
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("json"))
+        {
+            return Err(Failure::input(format!(
+                "{}: the report is JSON; name it FILE.json",
+                r.display()
+            )));
+        }
+        check_output(r, &args.model, "report", true)?;
     }
     let say = |line: String| {
         if !args.quiet && !args.json {
@@ -425,130 +621,196 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
         t.elapsed().as_secs_f64()
     ));
 
-    let cage = match generate_cage(&model, &params) {
+    let sources = Sources {
+        model: &model,
+        preview: &preview_params,
+    };
+    match levels {
+        None => generate_one(args, &sources, &params, &targets[0], &say),
+        Some(levels) => generate_hierarchy(args, &sources, &params, &levels, &targets, &say),
+    }
+}
+
+/// One cage: written when verified, else exit 1 (and the failed cage kept on request).
+fn generate_one(
+    args: &GenerateArgs,
+    sources: &Sources,
+    params: &CageParams,
+    targets: &Targets,
+    say: &impl Fn(String),
+) -> Result<(), Failure> {
+    let cage = match generate_cage(sources.model, params) {
         Ok(cage) => cage,
         Err(Error::Unverified {
             attempts,
             failures,
             cage,
         }) => {
-            print_stages(&cage, &say);
+            print_voxelize(&cage, say);
+            print_stages(&cage, say);
             let mut message = format!(
                 "the cage failed verification after {attempts} repair attempts ({}); nothing was written",
                 failures.join(", ")
             );
             if args.keep_failed {
-                let path = failed_name(&output);
-                let picture = match &args.preview {
-                    Some(p) => Some((failed_name(p), draw(&model, &cage, &preview_params)?)),
-                    None => None,
-                };
-                io::write_mesh(&path, &cage.mesh).map_err(|e| Failure {
-                    code: EXIT_FAILED,
-                    message: e.to_string(),
-                })?;
-                message = format!(
-                    "{message} except the failed cage, kept as {}",
-                    path.display()
-                );
-                if let Some((p, png)) = picture {
-                    io::write_atomic(&p, &png).map_err(|e| Failure {
-                        code: EXIT_FAILED,
-                        message: e.to_string(),
-                    })?;
-                    message = format!("{message}, and its preview, as {}", p.display());
-                }
+                let kept = keep_failed(&cage, targets, sources)?;
+                message = format!("{message} except the failed cage, kept as {kept}");
             }
             return Err(Failure {
                 code: EXIT_FAILED,
                 message,
             });
         }
-        Err(e) if e.is_input_error() => {
-            return Err(Failure::input(format!("{}: {e}", args.model.display())))
-        }
-        Err(e) => {
-            return Err(Failure {
-                code: EXIT_FAILED,
-                message: format!("{}: {e}", args.model.display()),
-            })
-        }
+        Err(e) => return Err(library_failure(&args.model, e)),
     };
-    print_stages(&cage, &say);
-
-    // Drawn before anything is written, so that no step can fail between two outputs.
-    let t = Instant::now();
-    let picture = match &args.preview {
-        Some(p) => Some((p, draw(&model, &cage, &preview_params)?)),
-        None => None,
-    };
-    let draw_time = t.elapsed().as_secs_f64();
-
-    let write_err = |e: io::WriteError| Failure {
-        code: EXIT_FAILED,
-        message: e.to_string(),
-    };
-    io::write_mesh(&output, &cage.mesh).map_err(write_err)?;
-    for o in &args.obbs {
-        if o.extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("json"))
-        {
-            io::write_atomic(o, obbs_json(&cage).as_bytes()).map_err(write_err)?;
-        } else {
-            io::write_mesh(o, &solids_mesh(&cage.solids)).map_err(write_err)?;
-        }
-    }
-    if let Some((p, png)) = &picture {
-        io::write_atomic(p, png).map_err(write_err)?;
-        say(format!(
-            "preview   {}: {} x {} pixels, {} view(s), {} KB  ({:.3} s)",
-            p.display(),
-            preview_params.width,
-            preview_params.height,
-            preview_params.views.len(),
-            png.len().div_ceil(1024),
-            draw_time
-        ));
-    }
+    print_voxelize(&cage, say);
+    print_stages(&cage, say);
+    write_cage(&cage, targets, sources, say)?;
     let input = args.model.display().to_string();
-    let out_name = output.display().to_string();
-    let report =
-        serde_json::to_string_pretty(&Report::new(&cage, &params, &input, Some(&out_name)))
-            .expect("plain data serializes");
+    let out_name = targets.cage.display().to_string();
+    let report = serde_json::to_string_pretty(&Report::new(&cage, params, &input, Some(&out_name)))
+        .expect("plain data serializes");
     if let Some(r) = &args.report {
-        io::write_atomic(r, report.as_bytes()).map_err(write_err)?;
+        io::write_atomic(r, report.as_bytes()).map_err(write_failure)?;
     }
     if args.json {
         println!("{report}");
     }
+    print_wrote(&cage, &targets.cage, say);
+    Ok(())
+}
+
+/// Hierarchical cages (`--levels`): one voxelization, one cage per level. Each verified level
+/// is written; a failed level gets no file (but its `.FAILED` one with --keep-failed), and
+/// makes the exit code 1 once the others are written.
+fn generate_hierarchy(
+    args: &GenerateArgs,
+    sources: &Sources,
+    params: &CageParams,
+    levels: &[(f64, f64)],
+    targets: &[Targets],
+    say: &impl Fn(String),
+) -> Result<(), Failure> {
+    let start = Instant::now();
+    let run = generate_levels(sources.model, params, levels)
+        .map_err(|e| library_failure(&args.model, e))?;
+    let v = run.voxelized.voxels();
+    say(format!(
+        "voxelize  {} x {} x {} cells of {:.4}: {} feature, {} inner, shared by {} levels  ({:.3} s)",
+        v.dims[0],
+        v.dims[1],
+        v.dims[2],
+        v.size,
+        v.feature_count,
+        v.inner_count,
+        levels.len(),
+        run.voxelized.seconds()
+    ));
+    let input = args.model.display().to_string();
+    let names: Vec<String> = targets
+        .iter()
+        .map(|t| t.cage.display().to_string())
+        .collect();
+    let mut entries = Vec::new();
+    let mut failed = Vec::new();
+    for (k, (result, &(eta, varsigma))) in run.cages.iter().zip(levels).enumerate() {
+        say(format!(
+            "level {k}   eta {eta}, varsigma {varsigma} -> {}",
+            names[k]
+        ));
+        let level_params = params.with_level((eta, varsigma));
+        let mut entry = LevelEntry {
+            level: k,
+            eta,
+            varsigma,
+            error: None,
+            report: None,
+        };
+        match result {
+            Ok(cage) => {
+                print_stages(cage, say);
+                write_cage(cage, &targets[k], sources, say)?;
+                print_wrote(cage, &targets[k].cage, say);
+                entry.report = Some(Report::new(cage, &level_params, &input, Some(&names[k])));
+            }
+            Err(Error::Unverified {
+                attempts,
+                failures,
+                cage,
+            }) => {
+                print_stages(cage, say);
+                let mut message = format!(
+                    "level {k} (eta {eta}, varsigma {varsigma}) failed verification after {attempts} repair attempts ({}), not written",
+                    failures.join(", ")
+                );
+                if args.keep_failed {
+                    let kept = keep_failed(cage, &targets[k], sources)?;
+                    message = format!("{message} but kept as {kept}");
+                }
+                entry.error = Some(message.clone());
+                entry.report = Some(Report::new(cage, &level_params, &input, None));
+                failed.push(message);
+            }
+            Err(e) => {
+                let message = format!("level {k} (eta {eta}, varsigma {varsigma}): {e}");
+                entry.error = Some(message.clone());
+                failed.push(message);
+            }
+        }
+        entries.push(entry);
+    }
+    let report = serde_json::to_string_pretty(&LevelsReport {
+        input: &input,
+        voxelize_seconds: run.voxelized.seconds(),
+        total_seconds: start.elapsed().as_secs_f64(),
+        levels: entries,
+    })
+    .expect("plain data serializes");
+    if let Some(r) = &args.report {
+        io::write_atomic(r, report.as_bytes()).map_err(write_failure)?;
+    }
+    if args.json {
+        println!("{report}");
+    }
+    say(format!(
+        "levels    {} of {} cages verified and written  ({:.3} s)",
+        levels.len() - failed.len(),
+        levels.len(),
+        start.elapsed().as_secs_f64()
+    ));
+    if failed.is_empty() {
+        Ok(())
+    } else {
+        Err(Failure {
+            code: EXIT_FAILED,
+            message: format!("{}: {}", args.model.display(), failed.join("; ")),
+        })
+    }
+}
+
+fn print_wrote(cage: &Cage, path: &Path, say: &impl Fn(String)) {
     let m = &cage.metrics;
     say(format!(
         "wrote     {}: {} vertices, {} triangles; scaled distance max {:.4} mean {:.4}; volume ratio {}",
-        output.display(),
+        path.display(),
         m.cage_vertices,
         m.cage_triangles,
         m.scaled_distance_max,
         m.scaled_distance_mean,
         m.volume_ratio.map_or("n/a (model not closed)".to_string(), |r| format!("{r:.3}"))
     ));
-    Ok(())
 }
 
-/// The preview of `cage` as the bytes of a PNG file.
-fn draw(model: &Mesh, cage: &Cage, params: &PreviewParams) -> Result<Vec<u8>, Failure> {
-    let image = preview::render_cage(model, cage, params).map_err(|e| Failure {
-        code: EXIT_FAILED,
-        message: format!("preview: {e}"),
-    })?;
-    Ok(image.encode_png())
-}
-
-fn print_stages(cage: &Cage, say: &impl Fn(String)) {
-    let (i, t, v) = (&cage.info, &cage.timings, &cage.verification);
+fn print_voxelize(cage: &Cage, say: &impl Fn(String)) {
+    let (i, t) = (&cage.info, &cage.timings);
     say(format!(
         "voxelize  {} x {} x {} cells of {:.4}: {} feature, {} inner  ({:.3} s)",
         i.grid[0], i.grid[1], i.grid[2], i.voxel_size, i.feature_voxels, i.inner_voxels, t.voxelize
     ));
+}
+
+fn print_stages(cage: &Cage, say: &impl Fn(String)) {
+    let (i, t, v) = (&cage.info, &cage.timings, &cage.verification);
     let guards = if i.guards_fired.is_empty() {
         "no guard fired".to_string()
     } else {

@@ -7,11 +7,32 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use thiserror::Error;
 
-/// An internal failure of the checks themselves (not a failed check).
+/// An internal failure of the checks themselves (not a failed check), or a bad requirement.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum VerifyError {
     #[error("CGAL check failed: {0}")]
     Cgal(String),
+    #[error("invalid minimum clearance {0}: expected a finite length >= 0")]
+    BadClearance(f64),
+}
+
+/// What a cage must meet beyond the fixed checks.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct VerifyParams {
+    /// Every cage vertex must be at least this far from the model surface, in model units
+    /// (for deformation methods that need room between cage and model). Default 0: strictly
+    /// inside is enough.
+    pub min_clearance: f64,
+}
+
+impl VerifyParams {
+    pub fn validate(&self) -> Result<(), VerifyError> {
+        if self.min_clearance.is_finite() && self.min_clearance >= 0.0 {
+            Ok(())
+        } else {
+            Err(VerifyError::BadClearance(self.min_clearance))
+        }
+    }
 }
 
 /// The outcome of every check.
@@ -35,6 +56,8 @@ pub struct Verification {
     /// Distance of each cage vertex to the model surface (not serialized; see metrics).
     #[serde(skip)]
     pub vertex_distances: Vec<f64>,
+    /// The clearance every cage vertex had to keep ([`VerifyParams::min_clearance`]).
+    pub min_clearance: f64,
 }
 
 impl Verification {
@@ -75,6 +98,17 @@ impl Verification {
         }
         if !(self.cage_volume > 0.0) {
             f.push(format!("cage volume {} is not positive", self.cage_volume));
+        }
+        let nearest = self
+            .vertex_distances
+            .iter()
+            .cloned()
+            .fold(f64::INFINITY, f64::min);
+        if nearest < self.min_clearance {
+            f.push(format!(
+                "a cage vertex is {nearest} from the model, closer than the required clearance {}",
+                self.min_clearance
+            ));
         }
         f
     }
@@ -163,8 +197,18 @@ pub(crate) fn probes(model: &Mesh) -> Vec<(u32, usize)> {
     groups.into_iter().collect()
 }
 
-/// Runs every check of `cage` against `model`.
+/// Runs every check of `cage` against `model`, with the default requirements.
 pub fn verify(cage: &Mesh, model: &Mesh) -> Result<Verification, VerifyError> {
+    verify_with(cage, model, &VerifyParams::default())
+}
+
+/// Runs every check of `cage` against `model`, with the requirements of `params`.
+pub fn verify_with(
+    cage: &Mesh,
+    model: &Mesh,
+    params: &VerifyParams,
+) -> Result<Verification, VerifyError> {
+    params.validate()?;
     let (closed, oriented, manifold) = topology(cage);
     let cage_volume = cage.signed_volume();
     if !(closed && oriented && manifold) {
@@ -178,6 +222,7 @@ pub fn verify(cage: &Mesh, model: &Mesh) -> Result<Verification, VerifyError> {
             inside_fraction: 0.0,
             cage_volume,
             vertex_distances: Vec::new(),
+            min_clearance: params.min_clearance,
         });
     }
     let (cp, ct) = (cage.flat_positions(), cage.flat_triangles());
@@ -201,6 +246,7 @@ pub fn verify(cage: &Mesh, model: &Mesh) -> Result<Verification, VerifyError> {
         inside_fraction: (total - outside_weight) as f64 / total as f64,
         cage_volume,
         vertex_distances: check.vertex_distances,
+        min_clearance: params.min_clearance,
     })
 }
 
@@ -208,6 +254,28 @@ pub fn verify(cage: &Mesh, model: &Mesh) -> Result<Verification, VerifyError> {
 mod tests {
     use super::*;
     use crate::testshapes::cuboid;
+
+    #[test]
+    fn a_cage_too_close_to_the_model_fails_a_clearance() {
+        let model = cuboid([0.0; 3], [1.0; 3]);
+        let cage = cuboid([-0.1; 3], [1.1; 3]);
+        // Every cage corner is sqrt(3) * 0.1 from the model's nearest corner.
+        let gap = 3f64.sqrt() * 0.1;
+        let loose = VerifyParams {
+            min_clearance: 0.9 * gap,
+        };
+        assert!(verify_with(&cage, &model, &loose).unwrap().passed());
+        let strict = VerifyParams {
+            min_clearance: 1.1 * gap,
+        };
+        let v = verify_with(&cage, &model, &strict).unwrap();
+        assert!(!v.passed());
+        assert!(v.failures()[0].contains("clearance"), "{:?}", v.failures());
+        let bad = VerifyParams {
+            min_clearance: f64::NAN,
+        };
+        assert!(verify_with(&cage, &model, &bad).is_err());
+    }
 
     #[test]
     fn a_box_around_a_box_passes() {
