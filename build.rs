@@ -7,12 +7,22 @@
 use std::path::Path;
 
 const BRIDGE: &str = "src/ffi.rs";
-const CPP_FILES: &[&str] = &["cpp/union.cpp", "cpp/verify.cpp", "cpp/improve.cpp"];
+const CPP_FILES: &[&str] = &[
+    "cpp/union.cpp",
+    "cpp/verify.cpp",
+    "cpp/improve.cpp",
+    "cpp/wrap.cpp",
+];
 const HEADERS: &[&str] = &["cpp/bridge.h", "cpp/model.h"];
 
 /// A header of each Debian package the C++ part needs.
 const REQUIRED_HEADERS: &[(&str, &str)] = &[
     ("/usr/include/CGAL/Nef_polyhedron_3.h", "libcgal-dev"),
+    // 3D Alpha Wrapping arrived in CGAL 5.5.
+    (
+        "/usr/include/CGAL/alpha_wrap_3.h",
+        "libcgal-dev (5.5 or newer)",
+    ),
     (
         "/usr/include/OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh",
         "libopenmesh-dev",

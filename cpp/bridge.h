@@ -11,6 +11,7 @@ struct ShellMesh;
 struct CageCheck;
 struct ImproveParams;
 struct ImprovedCage;
+struct WrapMesh;
 
 // Exact union of boxes (15 doubles each: axes a0, a1, a2, then lo[3], then hi[3]; corner i is
 // sum_k t_k a_k with t_k = hi[k] where bit k of i is set, else lo[k], computed exactly) and of
@@ -32,5 +33,15 @@ ImprovedCage improve_cage(rust::Slice<const double> cage_positions, rust::Slice<
                           rust::Slice<const int32_t> vertex_corner_of, rust::Slice<const double> model_positions,
                           rust::Slice<const uint32_t> model_triangles, rust::Slice<const uint32_t> probe_vertices,
                           const ImproveParams& params);
+
+// CGAL's alpha wrap of the triangle soup (alpha and offset are absolute lengths, checked by Rust):
+// a closed, 2-manifold, self-intersection-free surface around the input, oriented outward.
+WrapMesh alpha_wrap(rust::Slice<const double> positions, rust::Slice<const uint32_t> triangles, double alpha,
+                    double offset);
+
+// Distance from each point (3 doubles each) to the surface (degenerate triangles as segments).
+rust::Vec<double> distances_to_surface(rust::Slice<const double> surface_positions,
+                                       rust::Slice<const uint32_t> surface_triangles,
+                                       rust::Slice<const double> points);
 
 }  // namespace obbcage

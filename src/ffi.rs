@@ -60,6 +60,14 @@ pub(crate) mod bridge {
         refused_flips: usize,
     }
 
+    /// The alpha wrap of a model, as flat arrays.
+    struct WrapMesh {
+        /// `3 * n_vertices` coordinates.
+        positions: Vec<f64>,
+        /// `3 * n_triangles` vertex indices, oriented outward.
+        triangles: Vec<u32>,
+    }
+
     unsafe extern "C++" {
         include!("obbcage/cpp/bridge.h");
 
@@ -91,5 +99,21 @@ pub(crate) mod bridge {
             model_triangles: &[u32],
             probe_vertices: &[u32],
         ) -> Result<CageCheck>;
+
+        /// CGAL's `alpha_wrap_3` of the triangle soup; `alpha` and `offset` are absolute lengths,
+        /// finite and positive (checked in Rust: CGAL's own checks are compiled out).
+        fn alpha_wrap(
+            positions: &[f64],
+            triangles: &[u32],
+            alpha: f64,
+            offset: f64,
+        ) -> Result<WrapMesh>;
+
+        /// Distance from each point (3 numbers each) to the surface's triangles.
+        fn distances_to_surface(
+            surface_positions: &[f64],
+            surface_triangles: &[u32],
+            points: &[f64],
+        ) -> Result<Vec<f64>>;
     }
 }

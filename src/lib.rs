@@ -17,11 +17,15 @@
 //!    self-intersection, no contact with the model, model strictly inside;
 //! 7. [`metrics`]: the paper's Table 1 figures.
 //!
+//! Beside the pipeline: [`distance`], the sampled two-sided Hausdorff distance between two
+//! surfaces, and [`wrap`], CGAL's alpha wrap of the model as a baseline to compare cages with
+//! (`examples/compare.rs`).
 //!
 //! Known limitations: point clouds are refused; an open model gets a cage, but its inner voxels
 //! leak out, so the boxes follow its surface only; a model nested inside a cavity of another
 //! part of itself gets a cage for each; cages have more boxes than the paper's (README).
 
+pub mod distance;
 pub mod improve;
 pub mod io;
 pub mod merge;
@@ -34,6 +38,7 @@ pub mod tree;
 pub mod union;
 pub mod verify;
 pub mod voxel;
+pub mod wrap;
 
 mod ffi;
 #[cfg(test)]
