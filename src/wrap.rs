@@ -93,7 +93,9 @@ pub struct MatchParams {
     /// Wraps computed at most. Default 12.
     pub tries: usize,
     /// Range of alpha searched, as fractions of the model's bounding-box diagonal. Default
-    /// `[0.003, 0.5]`: from a dense wrap to a blob of a few dozen vertices.
+    /// `[0.003, 4]`: from a dense wrap to a blob of a dozen vertices (with offset alpha/30,
+    /// homer's wrap has 58 vertices at 0.5 and 13 at 4; holes and concavities narrower than
+    /// alpha get filled on the way).
     pub alpha_range: [f64; 2],
     /// `offset = alpha * offset_ratio`. Default 1/30, the ratio CGAL uses when no offset is given.
     pub offset_ratio: f64,
@@ -104,7 +106,7 @@ impl Default for MatchParams {
         MatchParams {
             tolerance: 0.1,
             tries: 12,
-            alpha_range: [0.003, 0.5],
+            alpha_range: [0.003, 4.0],
             offset_ratio: 1.0 / 30.0,
         }
     }

@@ -1,0 +1,228 @@
+//! Our cages beside CGAL's alpha wrap at the same vertex count (release build, this machine).
+//!
+//! ```text
+//! cargo run --release --example compare [-- --runs 3 --models DIR --only NAME]
+//! ```
+//!
+//! For each model: our cage with the default parameters, then the alpha wrap whose vertex count
+//! is within 10% of the cage's (alpha searched by `wrap::wrap_to_vertex_count`, offset =
+//! alpha / 30); a `*` marks a model where no alpha in the searched range got within 10%.
+//! Volume ratio = vol(cage) / vol(model) (closed models only). Distances are scaled by the
+//! diagonal of our initial box (as in the catalogue): H = two-sided Hausdorff distance, c->m =
+//! largest distance from the cage surface to the model, both sampled (`distance::hausdorff`,
+//! at most 0.002 below the true value). Times are medians over the runs; the wrap's time is one
+//! wrap at the matched alpha, without the search. Both results go through `verify::verify`.
+//! `genus` is the surface's genus (`-` when it has several parts): a large alpha closes holes.
+
+use obbcage::distance::hausdorff;
+use obbcage::io::read_mesh;
+use obbcage::mesh::Mesh;
+use obbcage::verify::{topology, verify, Verification};
+use obbcage::wrap::{alpha_wrap, wrap_to_vertex_count, MatchParams};
+use obbcage::{generate_cage, CageParams, Error};
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// The catalogue's models (examples/catalogue.rs), with the paper's dino first among the rest.
+const MODELS: &[&str] = &[
+    "homer.off",
+    "dino_decimated.off",
+    "tsttorusmodel.off",
+    "octopus.off",
+    "horse.off",
+    "armadillo.obj",
+    "fertility.off",
+    "cow.obj",
+    "spot.obj",
+    "elephant.obj",
+    "bunny.off",
+    "dancer2_decimated.off",
+    "eight.off",
+];
+
+/// Sample spacing of the Hausdorff distance, as a fraction of the diagonal: error <= 0.0019.
+const SPACING: f64 = 1.0 / 300.0;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// "yes", or the failed checks in a few characters each.
+fn verdict(v: &Verification) -> String {
+    if v.passed() {
+        return "yes".into();
+    }
+    let mut f = Vec::new();
+    if !(v.closed && v.oriented && v.manifold) {
+        f.push("topology".to_string());
+    }
+    if v.self_intersecting_pairs > 0 {
+        f.push(format!("self {}", v.self_intersecting_pairs));
+    }
+    if v.cage_model_pairs > 0 {
+        f.push(format!("touch {}", v.cage_model_pairs));
+    }
+    if v.inside_fraction < 1.0 {
+        f.push(format!("in {:.1}%", 100.0 * v.inside_fraction));
+    }
+    format!("NO: {}", f.join(", "))
+}
+
+/// Genus of a closed surface from its Euler characteristic, or `None` when it has several
+/// connected parts (then V - E + F mixes them).
+fn genus(mesh: &Mesh) -> Option<i64> {
+    let n = mesh.positions().len();
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn find(p: &mut [usize], mut x: usize) -> usize {
+        while p[x] != x {
+            p[x] = p[p[x]];
+            x = p[x];
+        }
+        x
+    }
+    for t in mesh.triangles() {
+        for k in 1..3 {
+            let (a, b) = (
+                find(&mut parent, t[0] as usize),
+                find(&mut parent, t[k] as usize),
+            );
+            parent[a.max(b)] = a.min(b);
+        }
+    }
+    let parts = (0..n).filter(|&v| find(&mut parent, v) == v).count();
+    let (v, f) = (n as i64, mesh.triangles().len() as i64);
+    let euler = v - 3 * f / 2 + f;
+    (parts == 1).then_some((2 - euler) / 2)
+}
+
+fn volume_ratio(cage: &Mesh, model: &Mesh) -> Option<f64> {
+    let (closed, oriented, _) = topology(model);
+    let volume = model.signed_volume().abs();
+    (closed && oriented && volume > 0.0).then(|| cage.signed_volume() / volume)
+}
+
+fn main() {
+    let mut runs = 3usize;
+    let mut dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/models");
+    let mut only: Option<String> = None;
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        let mut value = || args.next().unwrap_or_else(|| panic!("{a} needs a value"));
+        match a.as_str() {
+            "--runs" => runs = value().parse().expect("--runs N"),
+            "--models" => dir = PathBuf::from(value()),
+            "--only" => only = Some(value()),
+            other => panic!("unknown argument {other}; use --runs N, --models DIR, --only NAME"),
+        }
+    }
+    let params = CageParams::default();
+    let search = MatchParams::default();
+    println!(
+        "ours = obbcage defaults, wrap = CGAL alpha wrap at the matched vertex count (offset = alpha/30); \
+         median of {runs} runs; distances scaled by the initial box diagonal"
+    );
+    println!(
+        "{:<22} {:>11} {:>5} {:>7} {:>7} {:>13} {:>13} {:>13} {:>13}  {:<5} {}",
+        "model",
+        "#V ours/wr",
+        "tries",
+        "alpha/d",
+        "genus",
+        "vol ours/wr",
+        "H ours/wr",
+        "c->m ours/wr",
+        "t(s) ours/wr",
+        "ours",
+        "wrap verified"
+    );
+    let (mut tighter, mut with_volume, mut closer, mut compared) = (0, 0, 0, 0);
+    for name in MODELS {
+        if only.as_deref().is_some_and(|o| !name.starts_with(o)) {
+            continue;
+        }
+        let model = match read_mesh(&dir.join(name)) {
+            Ok(m) => m,
+            Err(e) => {
+                println!("{name:<22} cannot load: {e}");
+                continue;
+            }
+        };
+        let mut ours_times = Vec::new();
+        let mut cage = None;
+        for _ in 0..runs.max(1) {
+            let t = Instant::now();
+            let result = generate_cage(&model, &params);
+            ours_times.push(t.elapsed().as_secs_f64());
+            match result {
+                Ok(c) => cage = Some(c),
+                Err(Error::Unverified { cage: c, .. }) => cage = Some(*c),
+                Err(e) => {
+                    println!("{name:<22} no cage: {e}");
+                    break;
+                }
+            }
+        }
+        let Some(cage) = cage else { continue };
+        let target = cage.mesh.positions().len();
+        let matched = match wrap_to_vertex_count(&model, target, &search) {
+            Ok(m) => m,
+            Err(e) => {
+                println!("{name:<22} no alpha wrap: {e}");
+                continue;
+            }
+        };
+        let mut wrap_times = Vec::new();
+        for _ in 0..runs.max(1) {
+            let t = Instant::now();
+            let w = alpha_wrap(&model, matched.alpha, matched.offset).expect("wrapped before");
+            wrap_times.push(t.elapsed().as_secs_f64());
+            assert_eq!(w, matched.mesh, "the alpha wrap is deterministic");
+        }
+        let wrap = &matched.mesh;
+        let wrap_check = verify(wrap, &model).expect("checks run");
+        let diagonal = cage.info.initial_box_diagonal;
+        let spacing = SPACING * diagonal;
+        let h_ours = hausdorff(&cage.mesh, &model, spacing).expect("sampled");
+        let h_wrap = hausdorff(wrap, &model, spacing).expect("sampled");
+        let (v_ours, v_wrap) = (volume_ratio(&cage.mesh, &model), volume_ratio(wrap, &model));
+        if let (Some(a), Some(b)) = (v_ours, v_wrap) {
+            with_volume += 1;
+            tighter += usize::from(a < b);
+        }
+        compared += 1;
+        closer += usize::from(h_ours.distance() < h_wrap.distance());
+        let fmt_genus = |g: Option<i64>| g.map_or("-".to_string(), |g| g.to_string());
+        let fmt_vol = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2}"));
+        println!(
+            "{:<22} {:>5}/{:<5} {:>4}{} {:>7.4} {:>3}/{:<3} {:>6}/{:<6} {:>6.3}/{:<6.3} {:>6.3}/{:<6.3} {:>6.3}/{:<6.3}  {:<5} {}",
+            name,
+            target,
+            wrap.positions().len(),
+            matched.tries,
+            if matched.within_tolerance { " " } else { "*" },
+            matched.alpha / diagonal,
+            fmt_genus(genus(&cage.mesh)),
+            fmt_genus(genus(wrap)),
+            fmt_vol(v_ours),
+            fmt_vol(v_wrap),
+            h_ours.distance() / diagonal,
+            h_wrap.distance() / diagonal,
+            h_ours.a_to_b / diagonal,
+            h_wrap.a_to_b / diagonal,
+            median(ours_times),
+            median(wrap_times),
+            verdict(&cage.verification),
+            verdict(&wrap_check),
+        );
+    }
+    println!(
+        "our volume ratio is lower (tighter) on {tighter} of {with_volume} closed models; \
+         our Hausdorff distance is lower on {closer} of {compared} models"
+    );
+}
