@@ -128,7 +128,7 @@ fn main() {
          median of {runs} runs; distances scaled by the initial box diagonal"
     );
     println!(
-        "{:<22} {:>11} {:>5} {:>7} {:>7} {:>13} {:>13} {:>13} {:>13}  {:<5} {}",
+        "{:<22} {:>11} {:>5} {:>7} {:>7} {:>13} {:>13} {:>13} {:>13}  {:<5} {:<13}",
         "model",
         "#V ours/wr",
         "tries",
