@@ -11,10 +11,19 @@
 //! /proc/self/status), reset (`5` written to /proc/self/clear_refs) before our runs and again
 //! before the wrap's, so each figure is the peak of that side alone, including the loaded model
 //! (the baseline after the reset is printed too). On a system without that file the peaks read 0.
+//!
+//! A second table runs the stages one by one, once (the first attempt of `generate_cage`, with
+//! no repair), resetting the peak before each, and prints how far each stage's peak rose above
+//! the memory resident when it began. Free heap pages are handed back to the system
+//! (`malloc_trim`, glibc) before every reset, so a stage cannot hide its peak in pages freed
+//! by the stage before.
 
+use glam::DVec3;
 use obbcage::io::read_mesh;
+use obbcage::merge::{register_and_merge, Shape};
+use obbcage::mesh::Mesh;
 use obbcage::wrap::{alpha_wrap, wrap_to_vertex_count, MatchParams};
-use obbcage::{generate_cage, CageParams, Error, Timings};
+use obbcage::{generate_cage, improve, tree, union, verify, voxel, CageParams, Error, Timings};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -56,11 +65,63 @@ fn status_mib(field: &str) -> f64 {
         .map_or(0.0, |kib| kib / 1024.0)
 }
 
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+extern "C" {
+    /// glibc: hands free heap pages back to the system.
+    fn malloc_trim(pad: usize) -> i32;
+}
+
 /// Resets the peak resident set to the current one; returns the current one (MiB).
 fn reset_peak() -> f64 {
+    // Without this, a stage reuses pages freed by the one before, still resident, and its
+    // peak would not show.
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: malloc_trim only releases free memory; it is safe to call at any time.
+    unsafe {
+        malloc_trim(0);
+    }
     // Writing "5" resets VmHWM (Linux >= 4.0); ignore failure, the peak then only grows.
     let _ = std::fs::write("/proc/self/clear_refs", "5");
     status_mib("VmRSS:")
+}
+
+/// Runs `f` with the peak reset before it; returns its result and how far (MiB) the peak rose
+/// above the memory resident at the start.
+fn peak_of<T>(f: impl FnOnce() -> T) -> (T, f64) {
+    let start = reset_peak();
+    let out = f();
+    (out, status_mib("VmHWM:") - start)
+}
+
+/// The stages of `generate_cage`'s first attempt, one by one; the peak rise of each (MiB).
+fn stage_peaks(model: &Mesh, params: &CageParams) -> Result<[f64; 6], String> {
+    let e = |e: &dyn std::fmt::Display| e.to_string();
+    let (voxels, voxel_mib) = peak_of(|| voxel::voxelize(model, &params.voxel));
+    let voxels = voxels.map_err(|x| e(&x))?;
+    let vertices: Vec<DVec3> = model
+        .positions()
+        .iter()
+        .map(|&p| DVec3::from_array(p))
+        .collect();
+    let (tree, tree_mib) = peak_of(|| tree::build_tree(&voxels, &vertices, &params.tree));
+    let tree = tree.map_err(|x| e(&x))?;
+    let ((solids, _), merge_mib) = peak_of(|| register_and_merge(&tree, &voxels, &params.merge));
+    let shapes: Vec<Shape> = solids.iter().map(|s| s.shape.clone()).collect();
+    let (shell, union_mib) = peak_of(|| union::union_solids(&shapes));
+    let shell = shell.map_err(|x| e(&x))?;
+    let (improved, improve_mib) =
+        peak_of(|| improve::improve(&shell.mesh, &shell.vertex_corner_of, model, &params.improve));
+    let cage = improved.map_err(|x| e(&x))?.mesh;
+    let (check, verify_mib) = peak_of(|| verify::verify(&cage, model));
+    check.map_err(|x| e(&x))?;
+    Ok([
+        voxel_mib,
+        tree_mib,
+        merge_mib,
+        union_mib,
+        improve_mib,
+        verify_mib,
+    ])
 }
 
 fn main() {
@@ -79,6 +140,7 @@ fn main() {
     }
     let runs = runs.max(1);
     let params = CageParams::default();
+    let mut stage_rows = Vec::new();
     println!(
         "median of {runs} runs, seconds; peak resident memory in MiB (base = after the reset)"
     );
@@ -140,6 +202,13 @@ fn main() {
             drop(w);
         }
         let wrap_peak = status_mib("VmHWM:");
+        stage_rows.push(match stage_peaks(&model, &params) {
+            Ok(p) => format!(
+                "{name:<22} {:>6.1} {:>6.1} {:>6.1} {:>6.1} {:>6.1} {:>6.1}",
+                p[0], p[1], p[2], p[3], p[4], p[5]
+            ),
+            Err(e) => format!("{name:<22} {e}"),
+        });
         let med = |f: fn(&Timings) -> f64| median(timings.iter().map(f).collect());
         let (total, wrap) = (median(totals), median(wrap_times));
         println!(
@@ -160,5 +229,16 @@ fn main() {
             wrap_peak,
             total / wrap,
         );
+    }
+    println!();
+    println!(
+        "peak rise per stage above the memory resident when it began, MiB (one run, first attempt)"
+    );
+    println!(
+        "{:<22} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6}",
+        "model", "voxel", "tree", "merge", "union", "improv", "verify"
+    );
+    for row in stage_rows {
+        println!("{row}");
     }
 }
