@@ -233,6 +233,38 @@ class Improver {
     }
   }
 
+  // Far vertices, farthest first, move toward their nearest model point: to half their
+  // distance, else three quarters, else nine tenths, whichever the guard accepts first and
+  // makes no cap, never nearer than `floor` (our addition to 2.5: a tighter cage).
+  void tighten(const ModelSurface& model) {
+    if (!params_.tighten) return;
+    const double floor = params_.tighten_gap_length;
+    for (std::uint32_t pass = 0; pass < params_.passes; ++pass) {
+      std::vector<std::pair<double, VH>> far;
+      for (auto v : m_.vertices()) {
+        const double d = model.distance(to_cgal(m_.point(v)));
+        if (d > 2.0 * floor) far.emplace_back(d, v);
+      }
+      std::stable_sort(far.begin(), far.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+      bool any = false;
+      for (const auto& [d, v] : far) {
+        const OpenMesh::Vec3d p = m_.point(v);
+        const Point c = model.closest(to_cgal(p));
+        const OpenMesh::Vec3d q(c.x(), c.y(), c.z());
+        for (double keep : {0.5, 0.75, 0.9}) {
+          if (keep * d < floor) continue;
+          m_.set_point(v, q + keep * (p - q));
+          if (!has_cap_around(v, params_.cap_angle_deg * M_PI / 180.0) && guard_.accepts(m_, {v})) {
+            any = true;
+            break;
+          }
+          m_.set_point(v, p);
+        }
+      }
+      if (!any) break;
+    }
+  }
+
   // Needle triangles (shortest over longest edge below the threshold): collapse the shortest
   // edge, in whichever direction the guard accepts, never joining two corners of one solid.
   void collapse_needles() {
@@ -424,6 +456,7 @@ ImprovedCage improve_cage(rust::Slice<const double> cage_positions, rust::Slice<
   improver.remove_caps();
   improver.collapse_needles();
   improver.collapse_short_edges();
+  improver.tighten(model);
   improver.flip_high_valence();
   // Collapses and flips can make new caps; a last sweep removes them.
   improver.remove_caps();

@@ -60,6 +60,9 @@ class ModelSurface {
     return false;
   }
 
+  // The nearest point of the model's (non-degenerate) triangles; `p` itself if there are none.
+  Point closest(const Point& p) const { return triangles_.empty() ? p : tree_.closest_point(p); }
+
   double distance(const Point& p) const {
     double d2 = triangles_.empty() ? INFINITY : tree_.squared_distance(p);
     for (const Segment& s : slivers_) d2 = std::min(d2, CGAL::squared_distance(p, s));

@@ -45,6 +45,9 @@ pub(crate) mod bridge {
         passes: u32,
         /// Edges shorter than this (model units) are collapsed, shortest first; 0: none.
         short_edge_length: f64,
+        /// Move far vertices toward the model, never nearer than `tighten_gap_length`.
+        tighten: bool,
+        tighten_gap_length: f64,
     }
 
     /// The improved cage and what was done to it.

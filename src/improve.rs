@@ -31,6 +31,12 @@ pub struct ImproveParams {
     /// 0 turns it off. Default 0.06 (our addition, see the README: the paper's three
     /// operations leave our cages with about twice its vertex counts).
     pub short_edge: f64,
+    /// Move cage vertices toward the model, farthest first, each move guarded (our addition:
+    /// a tighter cage at the same vertex count). Default true; `--no-tighten` turns it off.
+    pub tighten: bool,
+    /// No vertex is moved nearer to the model than this fraction of the initial box diagonal.
+    /// Range [0, 1). Default 0.01.
+    pub tighten_gap: f64,
 }
 
 impl Default for ImproveParams {
@@ -43,6 +49,8 @@ impl Default for ImproveParams {
             flip_angle_deg: 20.0,
             passes: 3,
             short_edge: 0.06,
+            tighten: true,
+            tighten_gap: 0.01,
         }
     }
 }
@@ -92,6 +100,12 @@ impl ImproveParams {
             "short edge",
             self.short_edge,
             self.short_edge >= 0.0 && self.short_edge < 1.0,
+            "[0, 1)",
+        )?;
+        check(
+            "tighten gap",
+            self.tighten_gap,
+            self.tighten_gap >= 0.0 && self.tighten_gap < 1.0,
             "[0, 1)",
         )?;
         Ok(())
@@ -207,6 +221,8 @@ pub fn improve(
         flip_angle_deg: params.flip_angle_deg,
         passes: params.passes,
         short_edge_length: params.short_edge * diagonal,
+        tighten: params.tighten,
+        tighten_gap_length: params.tighten_gap * diagonal,
     };
     let out = bridge::improve_cage(&cp, &ct, &corner, &mp, &mt, &probe_ids, &bp)
         .map_err(|e| ImproveError::Internal(e.what().to_string()))?;
@@ -267,10 +283,11 @@ mod tests {
         mesh.triangles().iter().filter(|t| t.contains(&v)).count()
     }
 
-    /// The paper's three operations only (no short-edge collapses).
+    /// The paper's three operations only (no short-edge collapses, no tightening).
     fn paper_only() -> ImproveParams {
         ImproveParams {
             short_edge: 0.0,
+            tighten: false,
             ..Default::default()
         }
     }
@@ -364,6 +381,7 @@ mod tests {
         assert_eq!(paper.mesh.positions().len(), 8 + 9, "{:?}", paper.report);
         let params = ImproveParams {
             short_edge: 0.6,
+            tighten: false,
             ..Default::default()
         };
         let out = improved_with(&cage, &corner_of, &model, &params);
@@ -387,6 +405,7 @@ mod tests {
         ]);
         let params = ImproveParams {
             short_edge: 0.6,
+            tighten: false,
             ..Default::default()
         };
         let out = improved_with(&cage, &corner_of, &model, &params);
@@ -396,6 +415,31 @@ mod tests {
             "the peak moved: {:?}",
             out.report
         );
+    }
+
+    #[test]
+    fn tightening_pulls_the_corners_in_but_keeps_the_gap() {
+        // A 2-cube around a 1-cube: each cage corner is 0.87 from the model's nearest corner.
+        let cage = cuboid([-1.0; 3], [1.0; 3]);
+        let model = cuboid([-0.5; 3], [0.5; 3]);
+        let params = ImproveParams {
+            tighten: true,
+            tighten_gap: 0.2,
+            ..paper_only()
+        };
+        let out = improved_with(&cage, &[Some(0); 8], &model, &params);
+        let volume = out.mesh.signed_volume();
+        assert!(volume < 0.9 * 8.0, "volume {volume}: nothing moved");
+        let check = verify(&out.mesh, &model).unwrap();
+        let nearest = check
+            .vertex_distances
+            .iter()
+            .cloned()
+            .fold(f64::INFINITY, f64::min);
+        assert!(nearest >= 0.2 - 1e-12, "a vertex came {nearest} near");
+        // Off, nothing moves.
+        let still = improved_with(&cage, &[Some(0); 8], &model, &paper_only());
+        assert_eq!(still.mesh.signed_volume(), 8.0);
     }
 
     #[test]

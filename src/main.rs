@@ -187,6 +187,15 @@ struct GenerateArgs {
     #[arg(long, default_value_t = ImproveParams::default().short_edge)]
     short_edge: f64,
 
+    /// Improvement: do not move cage vertices toward the model (our addition to paper 2.5)
+    #[arg(long)]
+    no_tighten: bool,
+
+    /// Improvement: vertices moved toward the model stay at least this fraction of the initial
+    /// box diagonal away from it
+    #[arg(long, default_value_t = ImproveParams::default().tighten_gap)]
+    tighten_gap: f64,
+
     /// Verification: every cage vertex must be at least this far from the model, in model
     /// units (a cage closer than this fails, after the repairs); default 0
     #[arg(long, default_value_t = 0.0)]
@@ -325,6 +334,8 @@ fn params(args: &GenerateArgs) -> Result<CageParams, Failure> {
             flip_angle_deg: args.flip_angle,
             passes: args.improve_passes,
             short_edge: args.short_edge,
+            tighten: !args.no_tighten,
+            tighten_gap: args.tighten_gap,
         },
         repair: RepairParams {
             attempts: args.repair_attempts,

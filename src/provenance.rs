@@ -1,7 +1,8 @@
 //! Provenance of the cage: which solids (and so which OBBs of the tree) each cage vertex lies
 //! on, and which solid's face carries each cage triangle. Measured geometrically on the final
 //! cage, so it holds after the mesh improvement too: a triangle the improvement tilted off every
-//! solid face has none, and so has a vertex it put on an edge it had flipped.
+//! solid face has none, and so has a vertex it put on an edge it had flipped or moved toward
+//! the model (tightening); every vertex still has a nearest solid.
 
 use crate::merge::Solid;
 use crate::mesh::Mesh;
@@ -13,6 +14,9 @@ use serde::Serialize;
 pub struct Provenance {
     /// For each cage vertex, the solids on whose surface it lies.
     pub vertex_solids: Vec<Vec<u32>>,
+    /// For each cage vertex, the solid whose surface is nearest to it (the first of
+    /// `vertex_solids` when there are any).
+    pub nearest_solid: Vec<u32>,
     /// For each cage triangle, the solid whose surface triangle it lies in, if any.
     pub face_solid: Vec<Option<u32>>,
 }
@@ -67,12 +71,31 @@ pub fn provenance(cage: &Mesh, solids: &[Solid], tolerance: f64) -> Provenance {
         .collect();
     let point = |i: u32| DVec3::from_array(cage.positions()[i as usize]);
     let on = |p: DVec3, tri: &[DVec3; 3]| distance_to_triangle(p, tri) <= tolerance;
-    let vertex_solids = (0..cage.positions().len() as u32)
+    let vertex_solids: Vec<Vec<u32>> = (0..cage.positions().len() as u32)
         .map(|v| {
             let p = point(v);
             (0..surfaces.len() as u32)
                 .filter(|&s| surfaces[s as usize].iter().any(|t| on(p, t)))
                 .collect()
+        })
+        .collect();
+    let nearest_solid = vertex_solids
+        .iter()
+        .enumerate()
+        .map(|(v, on)| {
+            on.first().copied().unwrap_or_else(|| {
+                let p = point(v as u32);
+                let gap = |s: &Vec<[DVec3; 3]>| {
+                    s.iter()
+                        .map(|t| distance_to_triangle(p, t))
+                        .fold(f64::INFINITY, f64::min)
+                };
+                (0..surfaces.len() as u32)
+                    .min_by(|&a, &b| {
+                        gap(&surfaces[a as usize]).total_cmp(&gap(&surfaces[b as usize]))
+                    })
+                    .unwrap_or(0)
+            })
         })
         .collect();
     let face_solid = cage
@@ -96,6 +119,7 @@ pub fn provenance(cage: &Mesh, solids: &[Solid], tolerance: f64) -> Provenance {
         .collect();
     Provenance {
         vertex_solids,
+        nearest_solid,
         face_solid,
     }
 }

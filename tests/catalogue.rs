@@ -97,22 +97,38 @@ fn variants() -> Vec<(&'static str, CageParams)> {
     no_merge.merge.enabled = false;
     let mut no_improve = CageParams::default();
     no_improve.improve.enabled = false;
+    let mut no_tighten = CageParams::default();
+    no_tighten.improve.tighten = false;
     vec![
         ("default", CageParams::default()),
         ("no-merge", no_merge),
         ("no-improve", no_improve),
+        ("no-tighten", no_tighten),
     ]
 }
 
 fn check(file: &str) {
     let entry = CATALOGUE.iter().find(|e| e.file == file).expect("listed");
     let model = read_mesh(&shared_models().join(entry.file)).unwrap_or_else(|e| panic!("{e}"));
+    let mut volumes = Vec::new();
     for (variant, params) in variants() {
-        check_with(&model, entry, &format!("{file} ({variant})"), &params);
+        let cage = check_with(&model, entry, &format!("{file} ({variant})"), &params);
+        volumes.push((variant, cage.mesh.signed_volume()));
     }
+    // Tightening only ever moves vertices inward: the default cage is smaller.
+    let volume = |name: &str| volumes.iter().find(|v| v.0 == name).expect("variant").1;
+    assert!(
+        volume("default") < volume("no-tighten"),
+        "{file}: tightening did not shrink the cage: {volumes:?}"
+    );
 }
 
-fn check_with(model: &obbcage::mesh::Mesh, entry: &Entry, file: &str, params: &CageParams) {
+fn check_with(
+    model: &obbcage::mesh::Mesh,
+    entry: &Entry,
+    file: &str,
+    params: &CageParams,
+) -> obbcage::Cage {
     let cage = generate_cage(&model, params).unwrap_or_else(|e| panic!("{file}: {e}"));
     let v = &cage.verification;
     assert!(v.passed(), "{file}: {:?}", v.failures());
@@ -168,9 +184,15 @@ fn check_with(model: &obbcage::mesh::Mesh, entry: &Entry, file: &str, params: &C
     );
     // Provenance: without improvement every vertex lies on some solid and every triangle in
     // some solid's face. The improvement may tilt triangles off the solids and split edges it
-    // flipped earlier, so then most, not all, vertices have a solid.
+    // flipped earlier, so then most, not all, vertices lie on a solid; the tightening moves
+    // vertices off them, but each still has a nearest solid.
     let p = &cage.provenance;
     assert_eq!(p.vertex_solids.len(), cage.mesh.positions().len());
+    assert_eq!(p.nearest_solid.len(), cage.mesh.positions().len());
+    assert!(p
+        .nearest_solid
+        .iter()
+        .all(|&s| (s as usize) < cage.solids.len()));
     let on_solid = p.vertex_solids.iter().filter(|s| !s.is_empty()).count();
     if cage.info.improve.is_none() {
         assert_eq!(
@@ -182,7 +204,7 @@ fn check_with(model: &obbcage::mesh::Mesh, entry: &Entry, file: &str, params: &C
             p.face_solid.iter().all(|s| s.is_some()),
             "{file}: a face on no solid"
         );
-    } else {
+    } else if !params.improve.tighten {
         assert!(
             10 * on_solid >= 9 * p.vertex_solids.len(),
             "{file}: {on_solid} of {} vertices on a solid",
@@ -220,6 +242,7 @@ fn check_with(model: &obbcage::mesh::Mesh, entry: &Entry, file: &str, params: &C
             a.vertices
         );
     }
+    cage
 }
 
 macro_rules! catalogue_tests {
