@@ -14,7 +14,9 @@
 #include <CGAL/Surface_mesh.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <unordered_map>
 #include <stdexcept>
 #include <vector>
 
@@ -56,10 +58,13 @@ class Guard {
   Guard(const ModelSurface& model, std::vector<Point> probes) : model_(model), probes_(std::move(probes)) {}
 
   // `changed`: the vertices whose incident faces are new. Faces elsewhere were good before and
-  // are unchanged, so only pairs with a new face can intersect.
-  bool accepts(const TriMesh& m, const std::vector<VH>& changed) const {
+  // are unchanged, so only pairs with a new face can intersect. `gone`: where vertices were
+  // that the change moved or removed, so that the region the change swept is the box around
+  // the new faces and these points.
+  bool accepts(const TriMesh& m, const std::vector<VH>& changed, const std::vector<OpenMesh::Vec3d>& gone = {}) const {
     std::vector<TriMesh::FaceHandle> fresh;
     CGAL::Bbox_3 region;
+    for (const auto& p : gone) region += to_cgal(p).bbox();
     for (VH v : changed) {
       for (auto f : m.vf_range(v)) {
         const auto c = corners(m, f);
@@ -69,29 +74,70 @@ class Guard {
         region += t.bbox();
       }
     }
-    // The cage as a CGAL mesh: it must still be an oriented 2-manifold.
-    SurfaceMesh sm;
-    std::vector<SurfaceMesh::Vertex_index> index(m.n_vertices());
-    std::vector<SurfaceMesh::Face_index> face(m.n_faces());
-    for (auto v : m.vertices()) index[v.idx()] = sm.add_vertex(to_cgal(m.point(v)));
-    for (auto f : m.faces()) {
-      const auto c = corners(m, f);
-      face[f.idx()] = sm.add_face(index[c[0].idx()], index[c[1].idx()], index[c[2].idx()]);
-      if (face[f.idx()] == SurfaceMesh::null_face()) return false;
-    }
-    // Self-intersection among the new faces and every face near them.
-    std::vector<SurfaceMesh::Face_index> nearby;
+    // Self-intersection among the new faces and every face near them (a face beyond the
+    // region cannot meet a new face). OpenMesh's own checks before each operation keep the cage
+    // an oriented 2-manifold, and the final verification checks that again.
+    std::vector<TriMesh::FaceHandle> nearby;
     for (auto f : m.faces()) {
       const auto c = corners(m, f);
       CGAL::Bbox_3 box = to_cgal(m.point(c[0])).bbox() + to_cgal(m.point(c[1])).bbox() + to_cgal(m.point(c[2])).bbox();
-      if (CGAL::do_overlap(box, region)) nearby.push_back(face[f.idx()]);
+      if (CGAL::do_overlap(box, region)) nearby.push_back(f);
     }
-    if (CGAL::Polygon_mesh_processing::does_self_intersect(nearby, sm)) return false;
+    // Those faces alone as a CGAL mesh; the whole cage if they do not make one (two fans at a
+    // vertex, say).
+    SurfaceMesh local;
+    std::unordered_map<int, SurfaceMesh::Vertex_index> index;
+    bool ok = true;
+    for (auto f : nearby) {
+      std::array<SurfaceMesh::Vertex_index, 3> v;
+      const auto c = corners(m, f);
+      for (int k = 0; k < 3; ++k) {
+        auto [it, fresh_vertex] = index.emplace(c[k].idx(), SurfaceMesh::Vertex_index());
+        if (fresh_vertex) it->second = local.add_vertex(to_cgal(m.point(c[k])));
+        v[k] = it->second;
+      }
+      if (local.add_face(v[0], v[1], v[2]) == SurfaceMesh::null_face()) ok = false;
+    }
+    if (ok ? CGAL::Polygon_mesh_processing::does_self_intersect(local) : !whole_passes(m, region)) return false;
+    // The surface moved only within the region; the model meets no face, so a model part can
+    // have left the inside only if the region swept all of it, its probe included.
+    std::vector<Point> swept;
+    for (const Point& p : probes_)
+      if (CGAL::do_overlap(p.bbox(), region)) swept.push_back(p);
+    if (swept.empty()) return true;
+    SurfaceMesh sm;
+    if (!whole(m, sm)) return false;
     CGAL::Side_of_triangle_mesh<SurfaceMesh, Kernel> inside(sm);
-    return std::all_of(probes_.begin(), probes_.end(), [&](const Point& p) { return inside(p) == CGAL::ON_BOUNDED_SIDE; });
+    return std::all_of(swept.begin(), swept.end(), [&](const Point& p) { return inside(p) == CGAL::ON_BOUNDED_SIDE; });
   }
 
  private:
+  // The whole cage as a CGAL mesh; false if it is not an oriented 2-manifold.
+  static bool whole(const TriMesh& m, SurfaceMesh& sm) {
+    std::vector<SurfaceMesh::Vertex_index> index(m.n_vertices());
+    for (auto v : m.vertices()) index[v.idx()] = sm.add_vertex(to_cgal(m.point(v)));
+    for (auto f : m.faces()) {
+      const auto c = corners(m, f);
+      if (sm.add_face(index[c[0].idx()], index[c[1].idx()], index[c[2].idx()]) == SurfaceMesh::null_face())
+        return false;
+    }
+    return true;
+  }
+
+  // No self-intersection among the faces of the whole cage that meet the region.
+  static bool whole_passes(const TriMesh& m, const CGAL::Bbox_3& region) {
+    SurfaceMesh sm;
+    if (!whole(m, sm)) return false;
+    std::vector<SurfaceMesh::Face_index> nearby;
+    for (auto f : sm.faces()) {
+      CGAL::Bbox_3 box;
+      for (auto v : vertices_around_face(sm.halfedge(f), sm)) box += sm.point(v).bbox();
+      if (CGAL::do_overlap(box, region)) nearby.push_back(f);
+    }
+    return !CGAL::Polygon_mesh_processing::does_self_intersect(nearby, sm);
+  }
+
+
   const ModelSurface& model_;
   std::vector<Point> probes_;
 };
@@ -191,9 +237,10 @@ class Improver {
     if (ca >= 0 && ca == cb) return false;
     const std::size_t valence_limit = std::max<std::size_t>({params_.max_valence, m_.valence(from), m_.valence(kept)});
     const TriMesh backup = m_;
+    const OpenMesh::Vec3d was = m_.point(from);
     m_.collapse(h);
     if (m_.valence(kept) <= valence_limit && !has_cap_around(kept, params_.cap_angle_deg * M_PI / 180.0) &&
-        guard_.accepts(m_, {kept})) {
+        guard_.accepts(m_, {kept}, {was})) {
       ++counts_.collapses;
       return true;
     }
@@ -254,7 +301,7 @@ class Improver {
         for (double keep : {0.5, 0.75, 0.9}) {
           if (keep * d < floor) continue;
           m_.set_point(v, q + keep * (p - q));
-          if (!has_cap_around(v, params_.cap_angle_deg * M_PI / 180.0) && guard_.accepts(m_, {v})) {
+          if (!has_cap_around(v, params_.cap_angle_deg * M_PI / 180.0) && guard_.accepts(m_, {v}, {p})) {
             any = true;
             break;
           }
