@@ -443,6 +443,30 @@ mod tests {
     }
 
     #[test]
+    fn a_collapse_that_would_leave_a_model_part_outside_is_refused() {
+        // A tent over corner 5, its apex C 0.38 from the corner; a small separate part of the
+        // model floats in the tent, above the cube's top. Merging C into corner 5 would flatten
+        // the tent without touching that part, leaving it outside: the probe check refuses it.
+        let (cage, corner_of) = cube_with_top(
+            &[[0.8, -0.8, 1.25]],
+            &[[4, 5, 8], [5, 7, 8], [7, 6, 8], [6, 4, 8]],
+        );
+        let model = boxes(&[
+            ([-0.5; 3], [0.5; 3]),
+            ([0.76, -0.84, 1.05], [0.84, -0.76, 1.1]),
+        ]);
+        let params = ImproveParams {
+            short_edge: 0.5,
+            tighten: false,
+            ..Default::default()
+        };
+        // `improved_with` asserts that the result still passes verification, the floating
+        // part inside included.
+        let out = improved_with(&cage, &corner_of, &model, &params);
+        assert!(out.report.refused_collapses > 0, "{:?}", out.report);
+    }
+
+    #[test]
     fn a_high_valence_fan_is_flipped() {
         let (cage, corner_of) = star_bipyramid(&[]);
         let out = improved(&cage, &corner_of, &cuboid([-0.2; 3], [0.2; 3]));
