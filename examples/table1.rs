@@ -2,13 +2,17 @@
 //! beside ours, for the improved slicing rule and for the original one (Fig. 9).
 //!
 //! ```text
-//! cargo run --release --example table1 [-- --runs 3 --rule both|improved|original --models DIR]
+//! cargo run --release --example table1 [-- --runs 3 --rule both|improved|original --models DIR
+//!                                            --short-edge X --motions 6]
 //! ```
+//!
+//! Then Fig. 9 (the two rules side by side) and Fig. 11 (Homer under random rigid motions).
 //!
 //! Each row runs the pipeline with the row's (eta, varsigma) and the default parameters
 //! otherwise; the time is the median of `--runs` runs of the whole pipeline (loading apart).
 //! A row whose model fails says why instead of giving figures.
 
+use glam::{DMat3, DVec3};
 use obbcage::io::read_mesh;
 use obbcage::mesh::Mesh;
 use obbcage::paper::{PaperRow, TABLE_1};
@@ -122,6 +126,7 @@ fn table(
 
 fn main() {
     let mut runs = 3usize;
+    let mut motions = 6usize;
     let mut rules = vec![SplitRule::Improved, SplitRule::Original];
     let mut dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/models");
     let mut base = CageParams::default();
@@ -132,6 +137,7 @@ fn main() {
             "--runs" => runs = value().parse().expect("--runs N"),
             "--models" => dir = PathBuf::from(value()),
             "--short-edge" => base.improve.short_edge = value().parse().expect("--short-edge X"),
+            "--motions" => motions = value().parse().expect("--motions N"),
             "--rule" => {
                 rules = match value().as_str() {
                     "both" => vec![SplitRule::Improved, SplitRule::Original],
@@ -141,7 +147,7 @@ fn main() {
                 }
             }
             other => panic!(
-                "unknown argument {other}; use --runs N, --rule R, --models DIR, --short-edge X"
+                "unknown argument {other}; use --runs N, --rule R, --models DIR, --short-edge X, --motions N"
             ),
         }
     }
@@ -156,6 +162,105 @@ fn main() {
     if let [(_, improved), (_, original)] = &tables[..] {
         fig9(improved, original);
     }
+    println!();
+    fig11(motions);
+}
+
+/// A small deterministic generator (xorshift64*), so the motions are the same on every run.
+struct Random(u64);
+
+impl Random {
+    /// Uniform in [lo, hi).
+    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        let bits = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11;
+        lo + (hi - lo) * (bits as f64 / (1u64 << 53) as f64)
+    }
+}
+
+/// Volume-weighted centroid of a closed surface.
+fn centroid(mesh: &Mesh) -> DVec3 {
+    let p = mesh.positions();
+    let (mut sum, mut volume) = (DVec3::ZERO, 0.0);
+    for t in mesh.triangles() {
+        let [a, b, c] = t.map(|i| DVec3::from_array(p[i as usize]));
+        let v = a.dot(b.cross(c)) / 6.0;
+        sum += (a + b + c) / 4.0 * v;
+        volume += v;
+    }
+    sum / volume
+}
+
+/// Fig. 11 (3.4): Homer under random rotations and translations; the boxes and the cage should
+/// stay the same and move with the model.
+fn fig11(motions: usize) {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/homer.off");
+    let model = read_mesh(&path).expect("models/homer.off ships with the repository");
+    let params = CageParams::default();
+    let base = generate_cage(&model, &params).expect("homer gets a cage");
+    let diagonal = base.info.initial_box_diagonal;
+    println!("Fig. 11, Homer under {motions} random rigid motions (axis, angle, shift; seed 11)");
+    println!(
+        "{:<8} {:>6} {:>6} {:>6} {:>7} {:>14}",
+        "motion", "OBBs", "cageV", "vol", "max", "centroid off"
+    );
+    let row = |name: &str, c: &Cage, off: f64| {
+        let m = &c.metrics;
+        println!(
+            "{:<8} {:>6} {:>6} {:>6.3} {:>7.4} {:>14.5}",
+            name,
+            m.obbs,
+            m.cage_vertices,
+            m.volume_ratio.unwrap_or(f64::NAN),
+            m.scaled_distance_max,
+            off
+        );
+    };
+    row("none", &base, 0.0);
+    let mut random = Random(11);
+    let (mut obbs, mut vol, mut off_max) = (0.0f64, 0.0f64, 0.0f64);
+    for k in 0..motions {
+        let axis = DVec3::new(
+            random.uniform(-1.0, 1.0),
+            random.uniform(-1.0, 1.0),
+            random.uniform(-1.0, 1.0),
+        )
+        .normalize();
+        let rotation = DMat3::from_axis_angle(axis, random.uniform(0.0, std::f64::consts::TAU));
+        let shift = DVec3::new(
+            random.uniform(-5.0, 5.0),
+            random.uniform(-5.0, 5.0),
+            random.uniform(-5.0, 5.0),
+        );
+        let positions = model
+            .positions()
+            .iter()
+            .map(|&p| (rotation * DVec3::from_array(p) + shift).to_array())
+            .collect();
+        let moved = Mesh::new(positions, model.triangles().to_vec()).expect("same topology");
+        match generate_cage(&moved, &params) {
+            Ok(cage) => {
+                let expected = rotation * centroid(&base.mesh) + shift;
+                let off = centroid(&cage.mesh).distance(expected) / diagonal;
+                row(&format!("{k}"), &cage, off);
+                let rel = |a: f64, b: f64| (a - b).abs() / b;
+                obbs = obbs.max(rel(cage.metrics.obbs as f64, base.metrics.obbs as f64));
+                vol = vol.max(rel(
+                    cage.metrics.volume_ratio.unwrap_or(f64::NAN),
+                    base.metrics.volume_ratio.unwrap_or(f64::NAN),
+                ));
+                off_max = off_max.max(off);
+            }
+            Err(e) => println!("{k:<8} no cage: {e}"),
+        }
+    }
+    println!(
+        "largest change against no motion: OBB count {:.0}%, volume ratio {:.1}%; centroid off by at most {off_max:.4} diagonals",
+        100.0 * obbs,
+        100.0 * vol
+    );
 }
 
 fn load(dir: &Path, file: &str) -> Result<Mesh, String> {
