@@ -302,10 +302,12 @@ class Improver {
           if (keep * d < floor) continue;
           m_.set_point(v, q + keep * (p - q));
           if (!has_cap_around(v, params_.cap_angle_deg * M_PI / 180.0) && guard_.accepts(m_, {v}, {p})) {
+            ++counts_.moves;
             any = true;
             break;
           }
           m_.set_point(v, p);
+          ++counts_.refused_moves;
         }
       }
       if (!any) break;
@@ -497,8 +499,8 @@ ImprovedCage improve_cage(rust::Slice<const double> cage_positions, rust::Slice<
   const Guard guard(model, probes);
 
   ImprovedCage out;
-  out.splits = out.collapses = out.flips = 0;
-  out.refused_splits = out.refused_collapses = out.refused_flips = 0;
+  out.splits = out.collapses = out.flips = out.moves = 0;
+  out.refused_splits = out.refused_collapses = out.refused_flips = out.refused_moves = 0;
   Improver improver(mesh, corner_of, guard, params, out);
   improver.remove_caps();
   improver.collapse_needles();

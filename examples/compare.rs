@@ -1,8 +1,11 @@
 //! Our cages beside CGAL's alpha wrap at the same vertex count (release build, this machine).
 //!
 //! ```text
-//! cargo run --release --example compare [-- --runs 3 --models DIR --only NAME]
+//! cargo run --release --example compare [-- --runs 3 --models DIR --only NAME --pictures DIR]
 //! ```
+//!
+//! With `--pictures DIR`, each model also gets `NAME.ours.png` and `NAME.wrap.png` there (the
+//! preview of `--preview`, 900 x 340, without the solids: each cage over the model).
 //!
 //! For each model: our cage with the default parameters, then the alpha wrap whose vertex count
 //! is within 10% of the cage's (alpha searched by `wrap::wrap_to_vertex_count`, offset =
@@ -17,6 +20,7 @@
 use obbcage::distance::hausdorff;
 use obbcage::io::read_mesh;
 use obbcage::mesh::Mesh;
+use obbcage::preview::{self, PreviewParams};
 use obbcage::verify::{topology, verify, Verification};
 use obbcage::wrap::{alpha_wrap, wrap_to_vertex_count, MatchParams};
 use obbcage::{generate_cage, CageParams, Error};
@@ -111,6 +115,7 @@ fn main() {
     let mut runs = 3usize;
     let mut dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/models");
     let mut only: Option<String> = None;
+    let mut pictures: Option<PathBuf> = None;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         let mut value = || args.next().unwrap_or_else(|| panic!("{a} needs a value"));
@@ -118,7 +123,10 @@ fn main() {
             "--runs" => runs = value().parse().expect("--runs N"),
             "--models" => dir = PathBuf::from(value()),
             "--only" => only = Some(value()),
-            other => panic!("unknown argument {other}; use --runs N, --models DIR, --only NAME"),
+            "--pictures" => pictures = Some(PathBuf::from(value())),
+            other => panic!(
+                "unknown argument {other}; use --runs N, --models DIR, --only NAME, --pictures DIR"
+            ),
         }
     }
     let params = CageParams::default();
@@ -197,6 +205,22 @@ fn main() {
         }
         compared += 1;
         closer += usize::from(h_ours.distance() < h_wrap.distance());
+        if let Some(dir) = &pictures {
+            // Each cage over the model alone, at the same size and views.
+            let look = PreviewParams {
+                width: 900,
+                height: 340,
+                ..Default::default()
+            };
+            let stem = name.split('.').next().unwrap_or(name);
+            let ours = preview::render(&model, &[], &cage.mesh, &look).expect("drawn");
+            ours.write_png(&dir.join(format!("{stem}.ours.png")))
+                .expect("picture written");
+            let theirs = preview::render(&model, &[], wrap, &look).expect("drawn");
+            theirs
+                .write_png(&dir.join(format!("{stem}.wrap.png")))
+                .expect("picture written");
+        }
         let fmt_genus = |g: Option<i64>| g.map_or("-".to_string(), |g| g.to_string());
         let fmt_vol = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2}"));
         println!(

@@ -59,10 +59,13 @@ pub(crate) mod bridge {
         splits: usize,
         collapses: usize,
         flips: usize,
+        /// Vertices moved toward the model (tightening).
+        moves: usize,
         /// Operations the guard undid.
         refused_splits: usize,
         refused_collapses: usize,
         refused_flips: usize,
+        refused_moves: usize,
     }
 
     /// The alpha wrap of a model, as flat arrays.

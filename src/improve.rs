@@ -172,10 +172,13 @@ pub struct ImproveReport {
     pub splits: usize,
     pub collapses: usize,
     pub flips: usize,
+    /// Vertices moved toward the model (tightening).
+    pub moves: usize,
     /// Operations undone because the cage would have failed a check.
     pub refused_splits: usize,
     pub refused_collapses: usize,
     pub refused_flips: usize,
+    pub refused_moves: usize,
 }
 
 /// The improved cage, with the corner provenance carried along (`None` where the union or the
@@ -241,9 +244,11 @@ pub fn improve(
             splits: out.splits,
             collapses: out.collapses,
             flips: out.flips,
+            moves: out.moves,
             refused_splits: out.refused_splits,
             refused_collapses: out.refused_collapses,
             refused_flips: out.refused_flips,
+            refused_moves: out.refused_moves,
         },
         mesh,
     })
@@ -437,9 +442,11 @@ mod tests {
             .cloned()
             .fold(f64::INFINITY, f64::min);
         assert!(nearest >= 0.2 - 1e-12, "a vertex came {nearest} near");
+        assert!(out.report.moves > 0, "{:?}", out.report);
         // Off, nothing moves.
         let still = improved_with(&cage, &[Some(0); 8], &model, &paper_only());
         assert_eq!(still.mesh.signed_volume(), 8.0);
+        assert_eq!(still.report.moves, 0);
     }
 
     #[test]

@@ -845,7 +845,9 @@ fn print_stages(cage: &Cage, say: &impl Fn(String)) {
         "union     {} solid part(s), {} void(s) dropped, {} vertices{}  ({:.3} s)",
         i.solid_parts,
         i.voids_dropped,
-        cage.metrics.cage_vertices,
+        i.improve
+            .as_ref()
+            .map_or(cage.metrics.cage_vertices, |r| r.before.vertices),
         if i.repairs > 0 {
             format!(
                 ", {} repair(s), {} merged solid(s) left",
@@ -858,8 +860,9 @@ fn print_stages(cage: &Cage, say: &impl Fn(String)) {
     ));
     if let Some(r) = &i.improve {
         say(format!(
-            "improve   {} splits, {} collapses, {} flips ({} refused by the guards); caps {} -> {}, needles {} -> {}, valence>{} {} -> {}, min angle {:.3} -> {:.3} deg, {} -> {} vertices  ({:.3} s)",
-            r.splits, r.collapses, r.flips, r.refused_splits + r.refused_collapses + r.refused_flips,
+            "improve   {} splits, {} collapses, {} flips, {} moves ({} refused by the guards); caps {} -> {}, needles {} -> {}, valence>{} {} -> {}, min angle {:.3} -> {:.3} deg, {} -> {} vertices  ({:.3} s)",
+            r.splits, r.collapses, r.flips, r.moves,
+            r.refused_splits + r.refused_collapses + r.refused_flips + r.refused_moves,
             r.before.caps, r.after.caps, r.before.needles, r.after.needles, 8,
             r.before.high_valence, r.after.high_valence, r.before.min_angle_deg, r.after.min_angle_deg,
             r.before.vertices, r.after.vertices, t.improve
