@@ -282,7 +282,8 @@ class Improver {
 
   // Far vertices, farthest first, move toward their nearest model point: to half their
   // distance, else three quarters, else nine tenths, whichever the guard accepts first and
-  // makes no cap, never nearer than `floor` (our addition to 2.5: a tighter cage).
+  // makes no cap, never nearer than `floor`; failing all three, the same toward the centre of
+  // their neighbours (our addition to 2.5: a tighter cage).
   void tighten(const ModelSurface& model) {
     if (!params_.tighten) return;
     const double floor = params_.tighten_gap_length;
@@ -298,9 +299,30 @@ class Improver {
         const OpenMesh::Vec3d p = m_.point(v);
         const Point c = model.closest(to_cgal(p));
         const OpenMesh::Vec3d q(c.x(), c.y(), c.z());
+        bool moved = false;
         for (double keep : {0.5, 0.75, 0.9}) {
           if (keep * d < floor) continue;
           m_.set_point(v, q + keep * (p - q));
+          if (!has_cap_around(v, params_.cap_angle_deg * M_PI / 180.0) && guard_.accepts(m_, {v}, {p})) {
+            ++counts_.moves;
+            any = moved = true;
+            break;
+          }
+          m_.set_point(v, p);
+          ++counts_.refused_moves;
+        }
+        if (moved) continue;
+        // Else toward the centre of its neighbours, where that brings it nearer to the model:
+        // a corner whose faces would touch the model on the way to it can often still be cut.
+        OpenMesh::Vec3d r(0, 0, 0);
+        int n = 0;
+        for (VH w : m_.vv_range(v)) r += m_.point(w), ++n;
+        r /= n;
+        for (double keep : {0.5, 0.75, 0.9}) {
+          const OpenMesh::Vec3d x = r + keep * (p - r);
+          const double dx = model.distance(to_cgal(x));
+          if (!(dx < d) || dx < floor) continue;
+          m_.set_point(v, x);
           if (!has_cap_around(v, params_.cap_angle_deg * M_PI / 180.0) && guard_.accepts(m_, {v}, {p})) {
             ++counts_.moves;
             any = true;
