@@ -27,31 +27,9 @@ use obbcage::{generate_cage, improve, tree, union, verify, voxel, CageParams, Er
 use std::path::PathBuf;
 use std::time::Instant;
 
-const MODELS: &[&str] = &[
-    "homer.off",
-    "dino_decimated.off",
-    "tsttorusmodel.off",
-    "octopus.off",
-    "horse.off",
-    "armadillo.obj",
-    "fertility.off",
-    "cow.obj",
-    "spot.obj",
-    "elephant.obj",
-    "bunny.off",
-    "dancer2_decimated.off",
-    "eight.off",
-];
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
+#[path = "common/mod.rs"]
+mod common;
+use common::{median, MODELS};
 
 /// A field of /proc/self/status in MiB, 0 when unavailable.
 fn status_mib(field: &str) -> f64 {
@@ -134,7 +112,7 @@ fn stage_peaks(model: &Mesh, params: &CageParams) -> Result<[f64; 6], String> {
 
 fn main() {
     let mut runs = 5usize;
-    let mut dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/models");
+    let mut dir = common::shared_models();
     let mut only: Option<String> = None;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {

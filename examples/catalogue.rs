@@ -20,34 +20,13 @@ use obbcage::{generate_cage, CageParams, Timings};
 use std::path::PathBuf;
 use std::time::Instant;
 
-const MODELS: &[&str] = &[
-    "homer.off",
-    "horse.off",
-    "fertility.off",
-    "tsttorusmodel.off",
-    "octopus.off",
-    "cow.obj",
-    "armadillo.obj",
-    "spot.obj",
-    "elephant.obj",
-    "bunny.off",
-    "dancer2_decimated.off",
-    "eight.off",
-];
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
+#[path = "common/mod.rs"]
+mod common;
+use common::{median, MODELS};
 
 fn main() {
     let mut runs = 5usize;
-    let mut dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/models");
+    let mut dir = common::shared_models();
     let mut params = CageParams::default();
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {

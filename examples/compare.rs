@@ -27,35 +27,12 @@ use obbcage::{generate_cage, CageParams, Error};
 use std::path::PathBuf;
 use std::time::Instant;
 
-/// The catalogue's models (examples/catalogue.rs), with the paper's dino first among the rest.
-const MODELS: &[&str] = &[
-    "homer.off",
-    "dino_decimated.off",
-    "tsttorusmodel.off",
-    "octopus.off",
-    "horse.off",
-    "armadillo.obj",
-    "fertility.off",
-    "cow.obj",
-    "spot.obj",
-    "elephant.obj",
-    "bunny.off",
-    "dancer2_decimated.off",
-    "eight.off",
-];
+#[path = "common/mod.rs"]
+mod common;
+use common::{median, MODELS};
 
 /// Sample spacing of the Hausdorff distance, as a fraction of the diagonal: error <= 0.0019.
 const SPACING: f64 = 1.0 / 300.0;
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
 
 /// "yes", or the failed checks in a few characters each.
 fn verdict(v: &Verification) -> String {
@@ -113,7 +90,7 @@ fn volume_ratio(cage: &Mesh, model: &Mesh) -> Option<f64> {
 
 fn main() {
     let mut runs = 3usize;
-    let mut dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/models");
+    let mut dir = common::shared_models();
     let mut only: Option<String> = None;
     let mut pictures: Option<PathBuf> = None;
     let mut args = std::env::args().skip(1);

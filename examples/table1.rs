@@ -21,15 +21,9 @@ use obbcage::{generate_cage, Cage, CageParams};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
+#[path = "common/mod.rs"]
+mod common;
+use common::median;
 
 /// The cage of one row and the median time, or why there is none.
 fn run(
@@ -128,7 +122,7 @@ fn main() {
     let mut runs = 3usize;
     let mut motions = 6usize;
     let mut rules = vec![SplitRule::Improved, SplitRule::Original];
-    let mut dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/models");
+    let mut dir = common::shared_models();
     let mut base = CageParams::default();
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -180,19 +174,6 @@ impl Random {
     }
 }
 
-/// Volume-weighted centroid of a closed surface.
-fn centroid(mesh: &Mesh) -> DVec3 {
-    let p = mesh.positions();
-    let (mut sum, mut volume) = (DVec3::ZERO, 0.0);
-    for t in mesh.triangles() {
-        let [a, b, c] = t.map(|i| DVec3::from_array(p[i as usize]));
-        let v = a.dot(b.cross(c)) / 6.0;
-        sum += (a + b + c) / 4.0 * v;
-        volume += v;
-    }
-    sum / volume
-}
-
 /// Fig. 11 (3.4): Homer under random rotations and translations; the boxes and the cage should
 /// stay the same and move with the model.
 fn fig11(motions: usize) {
@@ -242,8 +223,12 @@ fn fig11(motions: usize) {
         let moved = Mesh::new(positions, model.triangles().to_vec()).expect("same topology");
         match generate_cage(&moved, &params) {
             Ok(cage) => {
-                let expected = rotation * centroid(&base.mesh) + shift;
-                let off = centroid(&cage.mesh).distance(expected) / diagonal;
+                let expected = rotation
+                    * DVec3::from_array(base.mesh.volume_centroid().expect("closed"))
+                    + shift;
+                let off = DVec3::from_array(cage.mesh.volume_centroid().expect("closed"))
+                    .distance(expected)
+                    / diagonal;
                 row(&format!("{k}"), &cage, off);
                 let rel = |a: f64, b: f64| (a - b).abs() / b;
                 obbs = obbs.max(rel(cage.metrics.obbs as f64, base.metrics.obbs as f64));

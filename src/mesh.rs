@@ -108,4 +108,43 @@ impl Mesh {
             .sum::<f64>()
             / 6.0
     }
+
+    /// The centroid of the solid a closed outward surface bounds (each triangle's tetrahedron
+    /// with the origin, weighted by its signed volume); `None` when that volume is zero.
+    pub fn volume_centroid(&self) -> Option<[f64; 3]> {
+        let p = &self.positions;
+        let (mut sum, mut volume) = ([0.0; 3], 0.0);
+        for t in &self.triangles {
+            let [a, b, c] = t.map(|i| p[i as usize]);
+            let v = (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
+                + a[2] * (b[0] * c[1] - b[1] * c[0]))
+                / 6.0;
+            for k in 0..3 {
+                sum[k] += (a[k] + b[k] + c[k]) / 4.0 * v;
+            }
+            volume += v;
+        }
+        (volume != 0.0).then(|| sum.map(|s| s / volume))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testshapes::cuboid;
+
+    #[test]
+    fn a_box_has_its_centre_as_centroid() {
+        let c = cuboid([1.0, 0.0, 0.0], [2.0, 4.0, 2.0])
+            .volume_centroid()
+            .unwrap();
+        for (got, want) in c.iter().zip([1.5, 2.0, 1.0]) {
+            assert!((got - want).abs() < 1e-12, "{c:?}");
+        }
+        let flat = Mesh::new(
+            vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            vec![[0, 1, 2]],
+        );
+        assert_eq!(flat.unwrap().volume_centroid(), None);
+    }
 }

@@ -129,7 +129,7 @@ fn check_with(
     file: &str,
     params: &CageParams,
 ) -> obbcage::Cage {
-    let cage = generate_cage(&model, params).unwrap_or_else(|e| panic!("{file}: {e}"));
+    let cage = generate_cage(model, params).unwrap_or_else(|e| panic!("{file}: {e}"));
     let v = &cage.verification;
     assert!(v.passed(), "{file}: {:?}", v.failures());
     assert!(v.closed && v.oriented && v.manifold, "{file}: topology");
@@ -179,7 +179,7 @@ fn check_with(
     assert_eq!(euler % 2, 0, "{file}: odd Euler characteristic {euler}");
     // Verification is independent of the pipeline: re-running it on the returned mesh agrees.
     assert!(
-        verify(&cage.mesh, &model).unwrap().passed(),
+        verify(&cage.mesh, model).unwrap().passed(),
         "{file}: re-verification"
     );
     // Provenance: without improvement every vertex lies on some solid and every triangle in

@@ -21,19 +21,6 @@ fn moved(model: &Mesh, rotation: DMat3, shift: DVec3) -> Mesh {
     Mesh::new(positions, model.triangles().to_vec()).unwrap()
 }
 
-/// Volume-weighted centroid of a closed surface.
-fn centroid(mesh: &Mesh) -> DVec3 {
-    let p = mesh.positions();
-    let (mut sum, mut volume) = (DVec3::ZERO, 0.0);
-    for t in mesh.triangles() {
-        let [a, b, c] = t.map(|i| DVec3::from_array(p[i as usize]));
-        let v = a.dot(b.cross(c)) / 6.0;
-        sum += (a + b + c) / 4.0 * v;
-        volume += v;
-    }
-    sum / volume
-}
-
 fn close(a: f64, b: f64, tolerance: f64) -> bool {
     (a - b).abs() <= tolerance * a.abs().max(b.abs())
 }
@@ -95,8 +82,11 @@ fn the_cage_moves_with_the_model() {
         );
         // The cage went where the model went. Which short edges the clean-up collapses differs
         // a little between poses (measured: up to 0.0103 diagonals on these three motions).
-        let expected = rotation * centroid(&base.mesh) + shift;
-        let off = centroid(&cage.mesh).distance(expected) / diagonal;
+        let expected =
+            rotation * DVec3::from_array(base.mesh.volume_centroid().expect("closed")) + shift;
+        let off = DVec3::from_array(cage.mesh.volume_centroid().expect("closed"))
+            .distance(expected)
+            / diagonal;
         assert!(
             off < 0.02,
             "motion {k}: the cage's centroid is {off} diagonals off"
