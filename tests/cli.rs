@@ -660,3 +660,35 @@ fn levels_follow_the_default_name_and_print_one_json_document() {
     assert_eq!(report["levels"][1]["output"], "eight.cage.level1.obj");
     assert!(out.stderr.is_empty(), "--json keeps the terminal quiet");
 }
+
+#[test]
+fn a_failed_level_gets_no_file_but_the_others_do() {
+    // The eight's coarse level keeps 0.037 from the model, its fine level only 0.012: with a
+    // clearance of 0.02 and no repair, level 1 fails and level 0 is still written.
+    let dir = scratch("levels-failed");
+    let model = repo_model("eight.off");
+    let args = [
+        "generate",
+        model.to_str().unwrap(),
+        "-o",
+        "e.obj",
+        "--levels",
+        "0.5,0.2:0.8,0.6",
+        "--min-clearance",
+        "0.02",
+        "--repair-attempts",
+        "0",
+        "-q",
+    ];
+    let out = run(&dir, &args);
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("level 1") && stderr.contains("clearance"),
+        "{stderr}"
+    );
+    assert_eq!(files_in(&dir), ["e.level0.obj"]);
+    let out = run(&dir, &[&args[..], &["--keep-failed"]].concat());
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(files_in(&dir), ["e.level0.obj", "e.level1.FAILED.obj"]);
+}
