@@ -137,6 +137,11 @@ struct GenerateArgs {
     #[arg(long, default_value_t = TreeParams::default().min_fill)]
     min_fill: f64,
 
+    /// Termination: a box whose voxels fill less than this fraction of it is split even when
+    /// T1 and T2 pass (our addition to paper 2.3)
+    #[arg(long, default_value_t = TreeParams::default().min_stop_fill)]
+    min_stop_fill: f64,
+
     /// Guard: nodes whose longest edge is below this fraction of the root box's are not split.
     #[arg(long, default_value_t = TreeParams::default().min_length)]
     min_length: f64,
@@ -318,6 +323,7 @@ fn params(args: &GenerateArgs) -> Result<CageParams, Failure> {
             min_share: args.min_share,
             min_length: args.min_length,
             min_fill: args.min_fill,
+            min_stop_fill: args.min_stop_fill,
             max_depth: args.max_depth,
             max_leaves: args.max_leaves,
         },

@@ -38,10 +38,15 @@ pub struct ParamsReport {
     pub min_share: f64,
     pub min_length: f64,
     pub min_fill: f64,
+    pub min_stop_fill: f64,
     pub max_depth: usize,
     pub max_leaves: usize,
     pub repair_attempts: usize,
     pub repair_growth: f64,
+    pub short_edge: f64,
+    pub tighten: bool,
+    pub tighten_gap: f64,
+    pub min_clearance: f64,
 }
 
 impl ParamsReport {
@@ -59,10 +64,15 @@ impl ParamsReport {
             min_share: p.tree.min_share,
             min_length: p.tree.min_length,
             min_fill: p.tree.min_fill,
+            min_stop_fill: p.tree.min_stop_fill,
             max_depth: p.tree.max_depth,
             max_leaves: p.tree.max_leaves,
             repair_attempts: p.repair.attempts,
             repair_growth: p.repair.growth,
+            short_edge: p.improve.short_edge,
+            tighten: p.improve.tighten,
+            tighten_gap: p.improve.tighten_gap,
+            min_clearance: p.verify.min_clearance,
         }
     }
 }

@@ -273,3 +273,37 @@ fn the_catalogue_lists_each_model_once() {
     files.dedup();
     assert_eq!(files.len(), CATALOGUE.len());
 }
+
+/// The smallest fill (voxel volume over box volume) of the boxes that T1 and T2 ended.
+fn least_terminated_fill(cage: &obbcage::Cage) -> f64 {
+    let cell = cage.info.voxel_size.powi(3);
+    cage.tree
+        .nodes
+        .iter()
+        .filter(|n| matches!(n.outcome, obbcage::tree::Outcome::Terminated))
+        .map(|n| n.voxels as f64 * cell / n.obb.volume())
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn no_box_ends_mostly_empty() {
+    // The horse at the paper's (0.75, 0.3): without the fill rule, one box that T1 and T2 end
+    // holds the chest and both front legs and is under a tenth full.
+    let model = read_mesh(&shared_models().join("horse.off")).unwrap();
+    let mut params = CageParams::default();
+    params.tree.eta = 0.75;
+    params.tree.varsigma = 0.3;
+    let filled = generate_cage(&model, &params).unwrap();
+    let least = least_terminated_fill(&filled);
+    assert!(
+        least >= params.tree.min_stop_fill,
+        "a box ended {least} full"
+    );
+    params.tree.min_stop_fill = 0.0;
+    let loose = generate_cage(&model, &params).unwrap();
+    assert!(least_terminated_fill(&loose) < 0.15);
+    assert!(
+        filled.metrics.volume_ratio.unwrap() < loose.metrics.volume_ratio.unwrap(),
+        "the fill rule did not tighten the cage"
+    );
+}
