@@ -62,7 +62,6 @@ class Guard {
   // that the change moved or removed, so that the region the change swept is the box around
   // the new faces and these points.
   bool accepts(const TriMesh& m, const std::vector<VH>& changed, const std::vector<OpenMesh::Vec3d>& gone = {}) const {
-    std::vector<TriMesh::FaceHandle> fresh;
     CGAL::Bbox_3 region;
     for (const auto& p : gone) region += to_cgal(p).bbox();
     for (VH v : changed) {
@@ -70,7 +69,6 @@ class Guard {
         const auto c = corners(m, f);
         const Triangle t(to_cgal(m.point(c[0])), to_cgal(m.point(c[1])), to_cgal(m.point(c[2])));
         if (t.is_degenerate() || model_.meets(t)) return false;
-        fresh.push_back(f);
         region += t.bbox();
       }
     }
@@ -136,7 +134,6 @@ class Guard {
     }
     return !CGAL::Polygon_mesh_processing::does_self_intersect(nearby, sm);
   }
-
 
   const ModelSurface& model_;
   std::vector<Point> probes_;
