@@ -20,8 +20,9 @@
 use obbcage::distance::hausdorff;
 use obbcage::io::read_mesh;
 use obbcage::mesh::Mesh;
+use obbcage::metrics::volume_ratio;
 use obbcage::preview::{self, PreviewParams};
-use obbcage::verify::{topology, verify, Verification};
+use obbcage::verify::{verify, Verification};
 use obbcage::wrap::{alpha_wrap, wrap_to_vertex_count, MatchParams};
 use obbcage::{generate_cage, CageParams, Error};
 use std::path::PathBuf;
@@ -80,12 +81,6 @@ fn genus(mesh: &Mesh) -> Option<i64> {
     let (v, f) = (n as i64, mesh.triangles().len() as i64);
     let euler = v - 3 * f / 2 + f;
     (parts == 1).then_some((2 - euler) / 2)
-}
-
-fn volume_ratio(cage: &Mesh, model: &Mesh) -> Option<f64> {
-    let (closed, oriented, _) = topology(model);
-    let volume = model.signed_volume().abs();
-    (closed && oriented && volume > 0.0).then(|| cage.signed_volume() / volume)
 }
 
 fn main() {

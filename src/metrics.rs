@@ -23,6 +23,14 @@ pub struct Metrics {
     pub volume_ratio: Option<f64>,
 }
 
+/// `vol(cage) / vol(model)`, or `None` when the model is not a closed oriented surface with
+/// volume.
+pub fn volume_ratio(cage: &Mesh, model: &Mesh) -> Option<f64> {
+    let (closed, oriented, _) = topology(model);
+    let model_volume = model.signed_volume().abs();
+    (closed && oriented && model_volume > 0.0).then(|| cage.signed_volume() / model_volume)
+}
+
 /// Computes the metrics from the cage, the model, the cage-vertex distances and the diagonal.
 pub fn measure(
     cage: &Mesh,
@@ -32,10 +40,6 @@ pub fn measure(
     diagonal: f64,
 ) -> Metrics {
     let scaled: Vec<f64> = distances.iter().map(|d| d / diagonal).collect();
-    let (closed, oriented, _) = topology(model);
-    let model_volume = model.signed_volume().abs();
-    let volume_ratio =
-        (closed && oriented && model_volume > 0.0).then(|| cage.signed_volume() / model_volume);
     Metrics {
         model_vertices: model.positions().len(),
         model_triangles: model.triangles().len(),
@@ -45,6 +49,6 @@ pub fn measure(
         scaled_distance_min: scaled.iter().cloned().fold(f64::INFINITY, f64::min),
         scaled_distance_mean: scaled.iter().sum::<f64>() / scaled.len().max(1) as f64,
         scaled_distance_max: scaled.iter().cloned().fold(0.0, f64::max),
-        volume_ratio,
+        volume_ratio: volume_ratio(cage, model),
     }
 }
