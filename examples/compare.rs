@@ -59,26 +59,13 @@ fn verdict(v: &Verification) -> String {
 /// Genus of a closed surface from its Euler characteristic, or `None` when it has several
 /// connected parts (then V - E + F mixes them).
 fn genus(mesh: &Mesh) -> Option<i64> {
-    let n = mesh.positions().len();
-    let mut parent: Vec<usize> = (0..n).collect();
-    fn find(p: &mut [usize], mut x: usize) -> usize {
-        while p[x] != x {
-            p[x] = p[p[x]];
-            x = p[x];
-        }
-        x
-    }
-    for t in mesh.triangles() {
-        for k in 1..3 {
-            let (a, b) = (
-                find(&mut parent, t[0] as usize),
-                find(&mut parent, t[k] as usize),
-            );
-            parent[a.max(b)] = a.min(b);
-        }
-    }
-    let parts = (0..n).filter(|&v| find(&mut parent, v) == v).count();
-    let (v, f) = (n as i64, mesh.triangles().len() as i64);
+    let roots = mesh.vertex_components();
+    let parts = roots
+        .iter()
+        .enumerate()
+        .filter(|&(v, &r)| r as usize == v)
+        .count();
+    let (v, f) = (roots.len() as i64, mesh.triangles().len() as i64);
     let euler = v - 3 * f / 2 + f;
     (parts == 1).then_some((2 - euler) / 2)
 }

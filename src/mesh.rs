@@ -109,6 +109,30 @@ impl Mesh {
             / 6.0
     }
 
+    /// For each vertex, the smallest vertex index of its connected component (vertices joined
+    /// by triangles; a vertex no triangle uses is its own component).
+    pub fn vertex_components(&self) -> Vec<u32> {
+        let mut parent: Vec<u32> = (0..self.positions.len() as u32).collect();
+        fn find(p: &mut [u32], mut x: u32) -> u32 {
+            while p[x as usize] != x {
+                p[x as usize] = p[p[x as usize] as usize];
+                x = p[x as usize];
+            }
+            x
+        }
+        for t in &self.triangles {
+            for k in 1..3 {
+                let (a, b) = (find(&mut parent, t[0]), find(&mut parent, t[k]));
+                if a != b {
+                    parent[a.max(b) as usize] = a.min(b);
+                }
+            }
+        }
+        (0..parent.len() as u32)
+            .map(|v| find(&mut parent, v))
+            .collect()
+    }
+
     /// The centroid of the solid a closed outward surface bounds (each triangle's tetrahedron
     /// with the origin, weighted by its signed volume); `None` when that volume is zero.
     pub fn volume_centroid(&self) -> Option<[f64; 3]> {
@@ -132,6 +156,13 @@ impl Mesh {
 mod tests {
     use super::*;
     use crate::testshapes::cuboid;
+
+    #[test]
+    fn components_are_named_by_their_smallest_vertex() {
+        // Triangles (3, 1, 4) and (0, 2, 5); vertex 6 is used by none.
+        let mesh = Mesh::new(vec![[0.0; 3]; 7], vec![[3, 1, 4], [0, 2, 5]]).unwrap();
+        assert_eq!(mesh.vertex_components(), [0, 1, 0, 1, 1, 0, 6]);
+    }
 
     #[test]
     fn a_box_has_its_centre_as_centroid() {

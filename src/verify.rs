@@ -173,26 +173,9 @@ pub fn topology(mesh: &Mesh) -> (bool, bool, bool) {
 /// the whole component), and every vertex used by no triangle. Returns (probe, weight) pairs,
 /// the weight being the number of vertices the probe speaks for.
 pub(crate) fn probes(model: &Mesh) -> Vec<(u32, usize)> {
-    let n = model.positions().len();
-    let mut parent: Vec<u32> = (0..n as u32).collect();
-    fn find(p: &mut [u32], mut x: u32) -> u32 {
-        while p[x as usize] != x {
-            p[x as usize] = p[p[x as usize] as usize];
-            x = p[x as usize];
-        }
-        x
-    }
-    for t in model.triangles() {
-        for k in 1..3 {
-            let (a, b) = (find(&mut parent, t[0]), find(&mut parent, t[k]));
-            if a != b {
-                parent[a.max(b) as usize] = a.min(b);
-            }
-        }
-    }
     let mut groups: BTreeMap<u32, usize> = BTreeMap::new();
-    for v in 0..n as u32 {
-        *groups.entry(find(&mut parent, v)).or_insert(0) += 1;
+    for root in model.vertex_components() {
+        *groups.entry(root).or_insert(0) += 1;
     }
     groups.into_iter().collect()
 }
