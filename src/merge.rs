@@ -273,7 +273,12 @@ pub fn register_and_merge(
             continue;
         }
         report.tried += 1;
-        let Some(merged) = register((&tree.boxes[i], &tree.boxes[j]), f, g) else {
+        let Some(merged) = register(
+            (&tree.boxes[i], &corners[i]),
+            (&tree.boxes[j], &corners[j]),
+            f,
+            g,
+        ) else {
             report.rejected_twisted += 1;
             continue;
         };
@@ -369,10 +374,14 @@ fn facing_faces(
         .then_some((-cos, fa, fb))
 }
 
-/// Builds the merged solid of two registered boxes (Alg. 2, steps 1-5), or `None` if either
-/// half would be invalid.
-fn register(boxes: (&Obb, &Obb), fa: (usize, usize), fb: (usize, usize)) -> Option<Shape> {
-    let (a, b) = (&boxes.0.corners(), &boxes.1.corners());
+/// Builds the merged solid of two registered boxes, each given with its corners (Alg. 2,
+/// steps 1-5), or `None` if either half would be invalid.
+fn register(
+    (box_a, a): (&Obb, &[DVec3; 8]),
+    (box_b, b): (&Obb, &[DVec3; 8]),
+    fa: (usize, usize),
+    fb: (usize, usize),
+) -> Option<Shape> {
     let cycle_a = face_cycle(fa.0, fa.1);
     let cycle_b = face_cycle(fb.0, fb.1);
     let (c0, n0, _) = face_frame(a, cycle_a);
@@ -419,7 +428,7 @@ fn register(boxes: (&Obb, &Obb), fa: (usize, usize), fb: (usize, usize)) -> Opti
     {
         return None;
     }
-    Some(glue((boxes.0, &ha, cycle_a), (boxes.1, &hb, cycle_b)))
+    Some(glue((box_a, &ha, cycle_a), (box_b, &hb, cycle_b)))
 }
 
 /// One polyhedron from two hexahedra that share face `shared_a` of `ha` and face `shared_b` of

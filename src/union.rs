@@ -201,7 +201,7 @@ pub fn union_solids(solids: &[Shape]) -> Result<Shell, UnionError> {
                         why: "each point needs the frame (0 or 1) it is given in".into(),
                     });
                 }
-                merged.push((i, p, frames, point_frame));
+                merged.push((p, frames, point_frame));
                 triangles.extend(t.iter().flatten());
                 sizes.extend([p.len() as u32, t.len() as u32]);
                 polyhedron_ids.push(i);
@@ -210,9 +210,9 @@ pub fn union_solids(solids: &[Shape]) -> Result<Shell, UnionError> {
     }
     // One quantum for all boxes, so that a merged solid's far face snaps into the same plane
     // as a neighbouring box's face.
-    let q = snap_quantum(boxes.iter().chain(merged.iter().flat_map(|m| m.2)));
+    let q = snap_quantum(boxes.iter().chain(merged.iter().flat_map(|m| m.1)));
     let mut points = Vec::new();
-    for (_, p, frames, point_frame) in &merged {
+    for (p, frames, point_frame) in &merged {
         let snapped = snap_outward(&frames[..], q);
         for (&point, &f) in p.iter().zip(point_frame.iter()) {
             let (own, other) = (&snapped[f as usize], &snapped[1 - f as usize]);
