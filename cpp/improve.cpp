@@ -293,44 +293,46 @@ class Improver {
       std::stable_sort(far.begin(), far.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
       bool any = false;
       for (const auto& [d, v] : far) {
-        const OpenMesh::Vec3d p = m_.point(v);
-        const Point c = model.closest(to_cgal(p));
-        const OpenMesh::Vec3d q(c.x(), c.y(), c.z());
-        bool moved = false;
-        for (double keep : {0.5, 0.75, 0.9}) {
-          if (keep * d < floor) continue;
-          m_.set_point(v, q + keep * (p - q));
-          if (!has_cap_around(v, params_.cap_angle_deg * M_PI / 180.0) && guard_.accepts(m_, {v}, {p})) {
-            ++counts_.moves;
-            any = moved = true;
-            break;
-          }
-          m_.set_point(v, p);
-          ++counts_.refused_moves;
+        const Point c = model.closest(to_cgal(m_.point(v)));
+        const OpenMesh::Vec3d nearest(c.x(), c.y(), c.z());
+        // Toward the nearest model point the distance left is `keep * d`.
+        if (move_toward(v, nearest, [&](double keep, const OpenMesh::Vec3d&) { return keep * d >= floor; })) {
+          any = true;
+          continue;
         }
-        if (moved) continue;
         // Else toward the centre of its neighbours, where that brings it nearer to the model:
         // a corner whose faces would touch the model on the way to it can often still be cut.
-        OpenMesh::Vec3d r(0, 0, 0);
+        OpenMesh::Vec3d centre(0, 0, 0);
         int n = 0;
-        for (VH w : m_.vv_range(v)) r += m_.point(w), ++n;
-        r /= n;
-        for (double keep : {0.5, 0.75, 0.9}) {
-          const OpenMesh::Vec3d x = r + keep * (p - r);
+        for (VH w : m_.vv_range(v)) centre += m_.point(w), ++n;
+        centre /= n;
+        any |= move_toward(v, centre, [&](double, const OpenMesh::Vec3d& x) {
           const double dx = model.distance(to_cgal(x));
-          if (!(dx < d) || dx < floor) continue;
-          m_.set_point(v, x);
-          if (!has_cap_around(v, params_.cap_angle_deg * M_PI / 180.0) && guard_.accepts(m_, {v}, {p})) {
-            ++counts_.moves;
-            any = true;
-            break;
-          }
-          m_.set_point(v, p);
-          ++counts_.refused_moves;
-        }
+          return dx < d && dx >= floor;
+        });
       }
       if (!any) break;
     }
+  }
+
+  // Moves `v` from `p` to `target + keep (p - target)` for keep = 1/2, 3/4, 9/10 in turn, among
+  // the steps `allowed(keep, new point)` admits, and keeps the first that makes no cap and that
+  // the guard accepts.
+  template <typename Allowed>
+  bool move_toward(VH v, const OpenMesh::Vec3d& target, Allowed allowed) {
+    const OpenMesh::Vec3d p = m_.point(v);
+    for (double keep : {0.5, 0.75, 0.9}) {
+      const OpenMesh::Vec3d x = target + keep * (p - target);
+      if (!allowed(keep, x)) continue;
+      m_.set_point(v, x);
+      if (!has_cap_around(v, params_.cap_angle_deg * M_PI / 180.0) && guard_.accepts(m_, {v}, {p})) {
+        ++counts_.moves;
+        return true;
+      }
+      m_.set_point(v, p);
+      ++counts_.refused_moves;
+    }
+    return false;
   }
 
   // Needle triangles (shortest over longest edge below the threshold): collapse the shortest
