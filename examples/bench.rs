@@ -19,17 +19,15 @@
 //! by the stage before.
 
 use glam::DVec3;
-use obbcage::io::read_mesh;
 use obbcage::merge::{register_and_merge, Shape};
 use obbcage::mesh::Mesh;
 use obbcage::wrap::{alpha_wrap, wrap_to_vertex_count, MatchParams};
 use obbcage::{generate_cage, improve, tree, union, verify, voxel, CageParams, Error, Timings};
-use std::path::PathBuf;
 use std::time::Instant;
 
 #[path = "common/mod.rs"]
 mod common;
-use common::{median, MODELS};
+use common::{median, Options, MODELS};
 
 /// A field of /proc/self/status in MiB, 0 when unavailable.
 fn status_mib(field: &str) -> f64 {
@@ -111,20 +109,8 @@ fn stage_peaks(model: &Mesh, params: &CageParams) -> Result<[f64; 6], String> {
 }
 
 fn main() {
-    let mut runs = 5usize;
-    let mut dir = common::shared_models();
-    let mut only: Option<String> = None;
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        let mut value = || args.next().unwrap_or_else(|| panic!("{a} needs a value"));
-        match a.as_str() {
-            "--runs" => runs = value().parse().expect("--runs N"),
-            "--models" => dir = PathBuf::from(value()),
-            "--only" => only = Some(value()),
-            other => panic!("unknown argument {other}; use --runs N, --models DIR, --only NAME"),
-        }
-    }
-    let runs = runs.max(1);
+    let options = Options::parse(5, "--runs N, --models DIR, --only NAME", |_, _| false);
+    let runs = options.runs;
     let params = CageParams::default();
     let mut stage_rows = Vec::new();
     println!(
@@ -135,16 +121,9 @@ fn main() {
         "model", "voxel", "tree", "merge", "union", "improv", "verify", "total", "cageV", "wrapV",
         "base", "peak", "wrap", "peak", "ours/wr"
     );
-    for name in MODELS {
-        if only.as_deref().is_some_and(|o| !name.starts_with(o)) {
+    for name in MODELS.iter().filter(|n| options.selected(n)) {
+        let Some(model) = options.load(name) else {
             continue;
-        }
-        let model = match read_mesh(&dir.join(name)) {
-            Ok(m) => m,
-            Err(e) => {
-                println!("{name:<22} cannot load: {e}");
-                continue;
-            }
         };
         let base = reset_peak();
         let mut timings: Vec<Timings> = Vec::new();

@@ -8,38 +8,34 @@
 //! Our cages beside the paper's Table 1 are in `examples/table1.rs`.
 //!
 //! ```text
-//! cargo run --release --example catalogue [-- --runs 5 --models DIR --resolution 48]
+//! cargo run --release --example catalogue [-- --runs 5 --models DIR --only NAME --resolution 48]
 //! ```
 //!
 //! Distances are the paper's scaled distances (cage vertex to model surface over the initial box
 //! diagonal, Table 1). Loading the file is timed apart from the pipeline.
 
-use obbcage::io::read_mesh;
 use obbcage::voxel::VoxelSize;
 use obbcage::{generate_cage, CageParams, Timings};
-use std::path::PathBuf;
 use std::time::Instant;
 
 #[path = "common/mod.rs"]
 mod common;
-use common::{median, MODELS};
+use common::{median, Options, MODELS};
 
 fn main() {
-    let mut runs = 5usize;
-    let mut dir = common::shared_models();
     let mut params = CageParams::default();
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        let mut value = || args.next().unwrap_or_else(|| panic!("{a} needs a value"));
-        match a.as_str() {
-            "--runs" => runs = value().parse().expect("--runs N"),
-            "--models" => dir = PathBuf::from(value()),
-            "--resolution" => {
-                params.voxel.size = VoxelSize::Resolution(value().parse().expect("--resolution N"))
+    let options = Options::parse(
+        5,
+        "--runs N, --models DIR, --only NAME, --resolution N",
+        |flag, value| {
+            let known = flag == "--resolution";
+            if known {
+                params.voxel.size = VoxelSize::Resolution(value.parse().expect("--resolution N"));
             }
-            other => panic!("unknown argument {other}; use --runs N, --models DIR, --resolution N"),
-        }
-    }
+            known
+        },
+    );
+    let runs = options.runs;
     println!("median of {runs} runs per model; times in seconds; distances scaled by the initial box diagonal");
     println!(
         "{:<22} {:>6} {:>6} {:>5} {:>7} {:>7} {:>7} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6}",
@@ -47,15 +43,10 @@ fn main() {
     );
     let mut totals = Vec::new();
     let mut quality_rows = Vec::new();
-    for name in MODELS {
-        let path = dir.join(name);
+    for name in MODELS.iter().filter(|n| options.selected(n)) {
         let t = Instant::now();
-        let model = match read_mesh(&path) {
-            Ok(m) => m,
-            Err(e) => {
-                println!("{name:<22} cannot load: {e}");
-                continue;
-            }
+        let Some(model) = options.load(name) else {
+            continue;
         };
         let load = t.elapsed().as_secs_f64();
         let mut timings: Vec<Timings> = Vec::new();

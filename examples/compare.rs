@@ -18,7 +18,6 @@
 //! `genus` is the surface's genus (`-` when it has several parts): a large alpha closes holes.
 
 use obbcage::distance::hausdorff;
-use obbcage::io::read_mesh;
 use obbcage::mesh::Mesh;
 use obbcage::metrics::volume_ratio;
 use obbcage::preview::{self, PreviewParams};
@@ -30,7 +29,7 @@ use std::time::Instant;
 
 #[path = "common/mod.rs"]
 mod common;
-use common::{median, MODELS};
+use common::{median, Options, MODELS};
 
 /// Sample spacing of the Hausdorff distance, as a fraction of the diagonal: error <= 0.0019.
 const SPACING: f64 = 1.0 / 300.0;
@@ -71,23 +70,19 @@ fn genus(mesh: &Mesh) -> Option<i64> {
 }
 
 fn main() {
-    let mut runs = 3usize;
-    let mut dir = common::shared_models();
-    let mut only: Option<String> = None;
     let mut pictures: Option<PathBuf> = None;
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        let mut value = || args.next().unwrap_or_else(|| panic!("{a} needs a value"));
-        match a.as_str() {
-            "--runs" => runs = value().parse().expect("--runs N"),
-            "--models" => dir = PathBuf::from(value()),
-            "--only" => only = Some(value()),
-            "--pictures" => pictures = Some(PathBuf::from(value())),
-            other => panic!(
-                "unknown argument {other}; use --runs N, --models DIR, --only NAME, --pictures DIR"
-            ),
-        }
-    }
+    let options = Options::parse(
+        3,
+        "--runs N, --models DIR, --only NAME, --pictures DIR",
+        |flag, value| {
+            let known = flag == "--pictures";
+            if known {
+                pictures = Some(PathBuf::from(value));
+            }
+            known
+        },
+    );
+    let runs = options.runs;
     let params = CageParams::default();
     let search = MatchParams::default();
     println!(
@@ -109,16 +104,9 @@ fn main() {
         "wrap verified"
     );
     let (mut tighter, mut with_volume, mut closer, mut compared) = (0, 0, 0, 0);
-    for name in MODELS {
-        if only.as_deref().is_some_and(|o| !name.starts_with(o)) {
+    for name in MODELS.iter().filter(|n| options.selected(n)) {
+        let Some(model) = options.load(name) else {
             continue;
-        }
-        let model = match read_mesh(&dir.join(name)) {
-            Ok(m) => m,
-            Err(e) => {
-                println!("{name:<22} cannot load: {e}");
-                continue;
-            }
         };
         let mut ours_times = Vec::new();
         let mut cage = None;
