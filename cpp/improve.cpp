@@ -277,6 +277,34 @@ class Improver {
     }
   }
 
+  // While the cage has more vertices than the budget: its shortest edges, shortest first, are
+  // collapsed under the same rules and guards (our addition: a cage of a chosen size). Stops
+  // short of the budget where the guards refuse every collapse left.
+  void collapse_to_budget() {
+    const std::size_t budget = params_.max_vertices;
+    if (budget == 0) return;
+    while (live_vertices() > budget) {
+      std::vector<std::pair<double, TriMesh::HalfedgeHandle>> edges;
+      for (auto e : m_.edges())
+        if (!m_.status(e).deleted()) edges.emplace_back(m_.calc_edge_length(e), m_.halfedge_handle(e, 0));
+      std::sort(edges.begin(), edges.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+      // One sweep in the order of the lengths at its start, then sort again.
+      bool any = false;
+      for (const auto& [_, h] : edges) {
+        if (live_vertices() <= budget) return;
+        if (m_.status(m_.edge_handle(h)).deleted()) continue;
+        if (try_collapse(h) || try_collapse(m_.opposite_halfedge_handle(h))) any = true;
+      }
+      if (!any) break;
+    }
+  }
+
+  std::size_t live_vertices() const {
+    std::size_t n = 0;
+    for (auto v : m_.vertices()) n += !m_.status(v).deleted();
+    return n;
+  }
+
   // Far vertices, farthest first, move toward their nearest model point: to half their
   // distance, else three quarters, else nine tenths, whichever the guard accepts first and
   // makes no cap, never nearer than `floor`; failing all three, the same toward the centre of
@@ -526,10 +554,13 @@ ImprovedCage improve_cage(rust::Slice<const double> cage_positions, rust::Slice<
   improver.remove_caps();
   improver.collapse_needles();
   improver.collapse_short_edges();
+  improver.collapse_to_budget();
   improver.tighten(model);
   improver.flip_high_valence();
   // Collapses and flips can make new caps; a last sweep removes them.
   improver.remove_caps();
+  // Splitting a cap adds a vertex; collapses make no cap, so this keeps the mesh free of them.
+  improver.collapse_to_budget();
 
   mesh.garbage_collection();
   for (auto v : mesh.vertices()) {

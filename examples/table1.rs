@@ -3,10 +3,12 @@
 //!
 //! ```text
 //! cargo run --release --example table1 [-- --runs 3 --rule both|improved|original --models DIR
-//!                                            --short-edge X --motions 6]
+//!                                            --short-edge X --motions 6 --no-budget]
 //! ```
 //!
-//! Then Fig. 9 (the two rules side by side) and Fig. 11 (Homer under random rigid motions).
+//! Then the first rule's table again with the paper's cage vertex count as the vertex budget
+//! (`--max-vertices`): our distances at the paper's cage size. Then Fig. 9 (the two rules side
+//! by side) and Fig. 11 (Homer under random rigid motions).
 //!
 //! Each row runs the pipeline with the row's (eta, varsigma) and the default parameters
 //! otherwise; the time is the median of `--runs` runs of the whole pipeline (loading apart).
@@ -32,11 +34,15 @@ fn run(
     base: &CageParams,
     rule: SplitRule,
     runs: usize,
+    budget: bool,
 ) -> Result<(Cage, f64), String> {
     let mut params = base.clone();
     params.tree.split_rule = rule;
     params.tree.eta = row.eta;
     params.tree.varsigma = row.varsigma;
+    if budget {
+        params.improve.max_vertices = Some(row.cage_vertices as u32);
+    }
     let mut times = Vec::new();
     let mut last = None;
     for _ in 0..runs.max(1) {
@@ -52,12 +58,18 @@ fn table(
     rule: SplitRule,
     models: &BTreeMap<&str, Result<Mesh, String>>,
     runs: usize,
+    budget: bool,
 ) -> Vec<Option<Cage>> {
     println!(
-        "{} slicing rule; ours / paper; distances scaled by the initial box diagonal; time: median of {runs}, ours on this machine, the paper's on a 2.6 GHz Core 2",
+        "{} slicing rule{}; ours / paper; distances scaled by the initial box diagonal; time: median of {runs}, ours on this machine, the paper's on a 2.6 GHz Core 2",
         match rule {
             SplitRule::Improved => "improved (2.2)",
             SplitRule::Original => "original (Gottschalk et al. 1996, Fig. 9a)",
+        },
+        if budget {
+            ", vertex budget (--max-vertices) = the paper's cage V"
+        } else {
+            ""
         }
     );
     println!(
@@ -79,7 +91,7 @@ fn table(
         let result = models[row.file]
             .as_ref()
             .map_err(|e| e.clone())
-            .and_then(|m| run(m, row, base, rule, runs).map(|c| (m.positions().len(), c)));
+            .and_then(|m| run(m, row, base, rule, runs, budget).map(|c| (m.positions().len(), c)));
         match result {
             Ok((v, (cage, time))) => {
                 let m = &cage.metrics;
@@ -114,13 +126,34 @@ fn table(
             }
         }
     }
+    let met: Vec<&str> = TABLE_1
+        .iter()
+        .zip(&cages)
+        .filter(|(row, cage)| cage.as_ref().is_some_and(|c| meets_aim(c, row)))
+        .map(|(row, _)| row.model)
+        .collect();
+    println!(
+        "aim (cage V within 35% of the paper's, max distance no larger): met on {} of {} rows{}{}",
+        met.len(),
+        TABLE_1.len(),
+        if met.is_empty() { "" } else { ": " },
+        met.join(", ")
+    );
     println!();
     cages
+}
+
+/// The aim of the merging-and-improvement issue for one row: a cage vertex count within 35% of
+/// the paper's, with a max distance no larger than the paper's.
+fn meets_aim(cage: &Cage, row: &PaperRow) -> bool {
+    let (ours, paper) = (cage.metrics.cage_vertices as f64, row.cage_vertices as f64);
+    (ours - paper).abs() <= 0.35 * paper && cage.metrics.scaled_distance_max <= row.max
 }
 
 fn main() {
     let mut runs = 3usize;
     let mut motions = 6usize;
+    let mut budget = true;
     let mut rules = vec![SplitRule::Improved, SplitRule::Original];
     let mut dir = common::shared_models();
     let mut base = CageParams::default();
@@ -132,6 +165,7 @@ fn main() {
             "--models" => dir = PathBuf::from(value()),
             "--short-edge" => base.improve.short_edge = value().parse().expect("--short-edge X"),
             "--motions" => motions = value().parse().expect("--motions N"),
+            "--no-budget" => budget = false,
             "--rule" => {
                 rules = match value().as_str() {
                     "both" => vec![SplitRule::Improved, SplitRule::Original],
@@ -141,7 +175,7 @@ fn main() {
                 }
             }
             other => panic!(
-                "unknown argument {other}; use --runs N, --rule R, --models DIR, --short-edge X, --motions N"
+                "unknown argument {other}; use --runs N, --rule R, --models DIR, --short-edge X, --motions N, --no-budget"
             ),
         }
     }
@@ -151,8 +185,11 @@ fn main() {
         .collect();
     let tables: Vec<(SplitRule, Vec<Option<Cage>>)> = rules
         .iter()
-        .map(|&rule| (rule, table(&base, rule, &models, runs)))
+        .map(|&rule| (rule, table(&base, rule, &models, runs, false)))
         .collect();
+    if budget {
+        table(&base, rules[0], &models, runs, true);
+    }
     if let [(_, improved), (_, original)] = &tables[..] {
         fig9(improved, original);
     }

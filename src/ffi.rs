@@ -45,6 +45,8 @@ pub(crate) mod bridge {
         passes: u32,
         /// Edges shorter than this (model units) are collapsed, shortest first; 0: none.
         short_edge_length: f64,
+        /// Collapse the shortest edges, guarded, until at most this many vertices; 0: no budget.
+        max_vertices: u32,
         /// Move far vertices toward the model, never nearer than `tighten_gap_length`.
         tighten: bool,
         tighten_gap_length: f64,

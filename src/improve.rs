@@ -31,6 +31,11 @@ pub struct ImproveParams {
     /// 0 turns it off. Default 0.06 (our addition, see the README: the paper's three
     /// operations leave our cages with about twice its vertex counts).
     pub short_edge: f64,
+    /// A vertex budget: after the short edges, the shortest edges left are collapsed under the
+    /// same rules and guards until the cage has at most this many vertices, or the guards refuse
+    /// every collapse left (then the cage keeps more). At least 4. Default none (our addition:
+    /// a cage of the size an artist or a deformation method asks for).
+    pub max_vertices: Option<u32>,
     /// Move cage vertices toward the model, farthest first, each move guarded (our addition:
     /// a tighter cage at the same vertex count). Default true; `--no-tighten` turns it off.
     pub tighten: bool,
@@ -49,6 +54,7 @@ impl Default for ImproveParams {
             flip_angle_deg: 20.0,
             passes: 3,
             short_edge: 0.06,
+            max_vertices: None,
             tighten: true,
             tighten_gap: 0.01,
         }
@@ -102,6 +108,9 @@ impl ImproveParams {
             self.short_edge >= 0.0 && self.short_edge < 1.0,
             "[0, 1)",
         )?;
+        if let Some(n) = self.max_vertices {
+            check("vertex budget", n as f64, n >= 4, "[4, inf)")?;
+        }
         check(
             "tighten gap",
             self.tighten_gap,
@@ -224,6 +233,7 @@ pub fn improve(
         flip_angle_deg: params.flip_angle_deg,
         passes: params.passes,
         short_edge_length: params.short_edge * diagonal,
+        max_vertices: params.max_vertices.unwrap_or(0),
         tighten: params.tighten,
         tighten_gap_length: params.tighten_gap * diagonal,
     };
@@ -397,6 +407,59 @@ mod tests {
             out.report
         );
         assert_eq!(out.report.after.caps, 0);
+    }
+
+    #[test]
+    fn a_vertex_budget_is_met_by_guarded_collapses() {
+        // The grid top has 9 extra vertices and no short edge below 0.01: only the budget
+        // removes them, and it stops at the budget.
+        let (cage, corner_of) = cube_with_grid_top(0.0);
+        let model = cuboid([-0.5; 3], [0.5; 3]);
+        let params = ImproveParams {
+            short_edge: 0.01,
+            max_vertices: Some(12),
+            tighten: false,
+            ..Default::default()
+        };
+        let out = improved_with(&cage, &corner_of, &model, &params);
+        assert_eq!(out.mesh.positions().len(), 12, "{:?}", out.report);
+        assert_eq!(out.report.after.caps, 0);
+    }
+
+    #[test]
+    fn a_vertex_budget_stops_where_the_guard_refuses() {
+        // The peak over the model's spike cannot go (see the test below) and the eight cube
+        // corners belong to one solid: a budget of 4 cannot be met, and the cage stays good.
+        let (cage, corner_of) = cube_with_grid_top(0.3);
+        let model = boxes(&[
+            ([-0.5; 3], [0.5; 3]),
+            ([-0.02, -0.02, 0.4], [0.02, 0.02, 1.2]),
+        ]);
+        let params = ImproveParams {
+            short_edge: 0.0,
+            max_vertices: Some(4),
+            tighten: false,
+            ..Default::default()
+        };
+        let out = improved_with(&cage, &corner_of, &model, &params);
+        assert!(out.mesh.positions().len() > 4, "{:?}", out.report);
+        assert!(out.report.refused_collapses > 0, "{:?}", out.report);
+        assert!(out.mesh.positions().contains(&[0.0, 0.0, 1.3]));
+    }
+
+    #[test]
+    fn a_vertex_budget_below_four_is_rejected() {
+        let params = ImproveParams {
+            max_vertices: Some(3),
+            ..Default::default()
+        };
+        assert!(matches!(
+            params.validate(),
+            Err(ImproveError::BadParam {
+                name: "vertex budget",
+                ..
+            })
+        ));
     }
 
     #[test]

@@ -192,6 +192,12 @@ struct GenerateArgs {
     #[arg(long, default_value_t = ImproveParams::default().short_edge)]
     short_edge: f64,
 
+    /// Improvement: a vertex budget; after the short edges, collapse the shortest edges left,
+    /// each guarded, until the cage has at most N vertices (fewer collapses where the guards
+    /// refuse; the report says how many were reached)
+    #[arg(long, value_name = "N")]
+    max_vertices: Option<u32>,
+
     /// Improvement: do not move cage vertices toward the model (our addition to paper 2.5)
     #[arg(long)]
     no_tighten: bool,
@@ -340,6 +346,7 @@ fn params(args: &GenerateArgs) -> Result<CageParams, Failure> {
             flip_angle_deg: args.flip_angle,
             passes: args.improve_passes,
             short_edge: args.short_edge,
+            max_vertices: args.max_vertices,
             tighten: !args.no_tighten,
             tighten_gap: args.tighten_gap,
         },

@@ -326,6 +326,40 @@ fn bad_parameters_are_refused() {
     );
     assert_refused(&dir, "torus.off", "needle ratio", &["--needle-ratio", "2"]);
     assert_refused(&dir, "torus.off", "voxel size", &["--voxel-size=-1"]);
+    assert_refused(&dir, "torus.off", "vertex budget", &["--max-vertices", "3"]);
+}
+
+#[test]
+fn a_vertex_budget_gives_a_smaller_verified_cage() {
+    let dir = scratch("budget");
+    let model = repo_model("homer.off");
+    let count = |args: &[&str]| {
+        let mut all = vec![
+            "generate",
+            model.to_str().unwrap(),
+            "-o",
+            "c.obj",
+            "--json",
+            "-q",
+        ];
+        all.extend_from_slice(args);
+        let out = run(&dir, &all);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let cage = read_mesh(&dir.join("c.obj")).unwrap();
+        let homer = read_mesh(&model).unwrap();
+        assert!(verify(&cage, &homer).unwrap().passed());
+        let json = String::from_utf8_lossy(&out.stdout).into_owned();
+        (cage.positions().len(), json)
+    };
+    let (free, _) = count(&[]);
+    let (budget, json) = count(&["--max-vertices", "30"]);
+    assert!(free > 30, "the default Homer cage has only {free} vertices");
+    assert_eq!(budget, 30, "{json}");
+    assert!(json.contains("\"max_vertices\": 30"), "{json}");
 }
 
 #[test]
