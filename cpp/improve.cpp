@@ -320,26 +320,129 @@ class Improver {
       }
       std::stable_sort(far.begin(), far.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
       bool any = false;
-      for (const auto& [d, v] : far) {
-        const Point c = model.closest(to_cgal(m_.point(v)));
-        const OpenMesh::Vec3d nearest(c.x(), c.y(), c.z());
-        // Toward the nearest model point the distance left is `keep * d`.
-        if (move_toward(v, nearest, [&](double keep, const OpenMesh::Vec3d&) { return keep * d >= floor; })) {
-          any = true;
-          continue;
-        }
-        // Else toward the centre of its neighbours, where that brings it nearer to the model:
-        // a corner whose faces would touch the model on the way to it can often still be cut.
-        OpenMesh::Vec3d centre(0, 0, 0);
-        int n = 0;
-        for (VH w : m_.vv_range(v)) centre += m_.point(w), ++n;
-        centre /= n;
-        any |= move_toward(v, centre, [&](double, const OpenMesh::Vec3d& x) {
-          const double dx = model.distance(to_cgal(x));
-          return dx < d && dx >= floor;
-        });
-      }
+      for (const auto& [d, v] : far) any |= tighten_vertex(v, model, floor);
       if (!any) break;
+    }
+  }
+
+  // One step of `tighten` for `v`: toward its nearest model point, else toward the centre of
+  // its neighbours where that brings it nearer to the model (a corner whose faces would touch
+  // the model on the way to it can often still be cut). False if neither move was accepted.
+  bool tighten_vertex(VH v, const ModelSurface& model, double floor) {
+    const Point c = model.closest(to_cgal(m_.point(v)));
+    const OpenMesh::Vec3d nearest(c.x(), c.y(), c.z());
+    const double d = (m_.point(v) - nearest).norm();
+    // Toward the nearest model point the distance left is `keep * d`.
+    if (move_toward(v, nearest, [&](double keep, const OpenMesh::Vec3d&) { return keep * d >= floor; })) return true;
+    OpenMesh::Vec3d centre(0, 0, 0);
+    int n = 0;
+    for (VH w : m_.vv_range(v)) centre += m_.point(w), ++n;
+    centre /= n;
+    return move_toward(v, centre, [&](double, const OpenMesh::Vec3d& x) {
+      const double dx = model.distance(to_cgal(x));
+      return dx < d && dx >= floor;
+    });
+  }
+
+  // One edge of `v` (longest first) split at its midpoint, which leaves the surface as it was,
+  // then the new vertex and `v` tightened. Kept when `v` moved (or, unless `v_must_move`, the
+  // new vertex did) and no cap is left; else undone. Returns the new vertex, or an invalid
+  // handle.
+  VH split_and_tighten(VH v, const ModelSurface& model, bool v_must_move) {
+    const double floor = params_.tighten_gap_length;
+    const double cap = params_.cap_angle_deg * M_PI / 180.0;
+    std::vector<std::pair<double, TriMesh::EdgeHandle>> edges;
+    for (auto h : m_.voh_range(v)) edges.emplace_back(m_.calc_edge_length(h), m_.edge_handle(h));
+    std::sort(edges.begin(), edges.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+    for (const auto& [_, e] : edges) {
+      auto h = m_.halfedge_handle(e, 0);
+      // The split adds an edge at the two vertices opposite the edge: never above the limit.
+      const VH c = m_.to_vertex_handle(m_.next_halfedge_handle(h));
+      const VH d = m_.to_vertex_handle(m_.next_halfedge_handle(m_.opposite_halfedge_handle(h)));
+      if (m_.valence(c) >= params_.max_valence || m_.valence(d) >= params_.max_valence) continue;
+      const TriMesh backup = m_;
+      const ImprovedCage counted = counts_;
+      const VH w = m_.add_vertex(0.5 * (m_.point(m_.from_vertex_handle(h)) + m_.point(m_.to_vertex_handle(h))));
+      m_.property(corner_of_, w) = -1;
+      m_.split_edge(e, w);
+      const bool moved_w = tighten_vertex(w, model, floor);
+      const bool moved_v = tighten_vertex(v, model, floor);
+      if ((moved_v || (moved_w && !v_must_move)) && !has_cap_around(w, cap)) {
+        ++counts_.splits;
+        return w;
+      }
+      m_ = backup;
+      counts_ = counted;
+      ++counts_.refused_splits;
+    }
+    return VH();
+  }
+
+  // Vertices farther from the model than twice the floor, farthest first.
+  std::vector<std::pair<double, VH>> far_vertices(const ModelSurface& model) const {
+    std::vector<std::pair<double, VH>> far;
+    for (auto v : m_.vertices()) {
+      const double d = model.distance(to_cgal(m_.point(v)));
+      if (d > 2.0 * params_.tighten_gap_length) far.emplace_back(d, v);
+    }
+    std::stable_sort(far.begin(), far.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+    return far;
+  }
+
+  // While the cage has fewer vertices than asked, the farthest vertex from the model that a
+  // split helps is split and tightened (`split_and_tighten`); a vertex no split helps is passed
+  // over (our addition: a cage of a chosen size, refined where it is loosest).
+  void refine_to_minimum(const ModelSurface& model) {
+    const std::size_t target = params_.min_vertices;
+    if (target == 0 || !params_.tighten) return;
+    std::vector<bool> passed_over(m_.n_vertices(), false);
+    while (live_vertices() < target) {
+      bool refined = false;
+      for (const auto& [_, v] : far_vertices(model)) {
+        if (static_cast<std::size_t>(v.idx()) < passed_over.size() && passed_over[v.idx()]) continue;
+        if (split_and_tighten(v, model, false).is_valid()) {
+          refined = true;
+          break;
+        }
+        if (passed_over.size() <= static_cast<std::size_t>(v.idx())) passed_over.resize(v.idx() + 1, false);
+        passed_over[v.idx()] = true;
+      }
+      if (!refined) break;
+    }
+  }
+
+  // At the vertex budget, or at the count reached when there is none: while a split brings the
+  // farthest vertex nearer to the model, it is kept, paid for by collapsing the shortest edge
+  // elsewhere (away from the two vertices), so the vertices go where the cage is loosest. Stops
+  // at the first farthest vertex that no split helps or no collapse pays for (our addition).
+  void spend_budget_where_loosest(const ModelSurface& model) {
+    if (!params_.rebalance || !params_.tighten) return;
+    const std::size_t budget = params_.max_vertices ? params_.max_vertices : live_vertices();
+    if (live_vertices() < budget) return;
+    for (std::size_t round = 0, rounds = live_vertices(); round < rounds; ++round) {
+      const auto far = far_vertices(model);
+      if (far.empty()) return;
+      const VH v = far.front().second;
+      const TriMesh backup = m_;
+      const ImprovedCage counted = counts_;
+      const VH w = split_and_tighten(v, model, true);
+      if (!w.is_valid()) return;
+      std::vector<std::pair<double, TriMesh::HalfedgeHandle>> edges;
+      for (auto e : m_.edges()) {
+        const auto h = m_.halfedge_handle(e, 0);
+        const VH a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
+        if (a == v || a == w || b == v || b == w) continue;
+        edges.emplace_back(m_.calc_edge_length(e), h);
+      }
+      std::sort(edges.begin(), edges.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+      bool paid = false;
+      for (const auto& [_, h] : edges)
+        if ((paid = try_collapse(h) || try_collapse(m_.opposite_halfedge_handle(h)))) break;
+      if (!paid) {
+        m_ = backup;
+        counts_ = counted;
+        return;
+      }
     }
   }
 
@@ -556,6 +659,8 @@ ImprovedCage improve_cage(rust::Slice<const double> cage_positions, rust::Slice<
   improver.collapse_short_edges();
   improver.collapse_to_budget();
   improver.tighten(model);
+  improver.refine_to_minimum(model);
+  improver.spend_budget_where_loosest(model);
   improver.flip_high_valence();
   // Collapses and flips can make new caps; a last sweep removes them.
   improver.remove_caps();

@@ -42,6 +42,7 @@ fn run(
     params.tree.varsigma = row.varsigma;
     if budget {
         params.improve.max_vertices = Some(row.cage_vertices as u32);
+        params.improve.min_vertices = Some(row.cage_vertices as u32);
     }
     let mut times = Vec::new();
     let mut last = None;
@@ -67,7 +68,7 @@ fn table(
             SplitRule::Original => "original (Gottschalk et al. 1996, Fig. 9a)",
         },
         if budget {
-            ", vertex budget (--max-vertices) = the paper's cage V"
+            ", at the paper's cage V (--min-vertices and --max-vertices)"
         } else {
             ""
         }

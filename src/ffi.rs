@@ -47,6 +47,11 @@ pub(crate) mod bridge {
         short_edge_length: f64,
         /// Collapse the shortest edges, guarded, until at most this many vertices; 0: no budget.
         max_vertices: u32,
+        /// Refine where the cage is farthest from the model until at least this many vertices;
+        /// 0: none.
+        min_vertices: u32,
+        /// Move vertices to where the cage is loosest: split there, collapse elsewhere.
+        rebalance: bool,
         /// Move far vertices toward the model, never nearer than `tighten_gap_length`.
         tighten: bool,
         tighten_gap_length: f64,

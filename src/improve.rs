@@ -36,6 +36,16 @@ pub struct ImproveParams {
     /// every collapse left (then the cage keeps more). At least 4. Default none (our addition:
     /// a cage of the size an artist or a deformation method asks for).
     pub max_vertices: Option<u32>,
+    /// Refinement to a size: while the cage has fewer vertices than this, the vertex farthest
+    /// from the model has an edge split at its midpoint and both are moved toward the model,
+    /// each move guarded; splits that let neither move are undone (then the cage keeps fewer).
+    /// Needs the tightening. At least 4 and at most `max_vertices`. Default none.
+    pub min_vertices: Option<u32>,
+    /// At the vertex count reached (or the budget): while splitting an edge at the vertex
+    /// farthest from the model lets it move nearer, do so and collapse the shortest edge
+    /// elsewhere, each step guarded; the count stays, the vertices go where the cage is
+    /// loosest. Needs the tightening. Default true; `--no-rebalance` turns it off.
+    pub rebalance: bool,
     /// Move cage vertices toward the model, farthest first, each move guarded (our addition:
     /// a tighter cage at the same vertex count). Default true; `--no-tighten` turns it off.
     pub tighten: bool,
@@ -55,6 +65,8 @@ impl Default for ImproveParams {
             passes: 3,
             short_edge: 0.06,
             max_vertices: None,
+            min_vertices: None,
+            rebalance: true,
             tighten: true,
             tighten_gap: 0.01,
         }
@@ -70,6 +82,8 @@ pub enum ImproveError {
         value: f64,
         range: &'static str,
     },
+    #[error("{0}")]
+    Conflict(&'static str),
     #[error("mesh improvement failed: {0}")]
     Internal(String),
 }
@@ -110,6 +124,22 @@ impl ImproveParams {
         )?;
         if let Some(n) = self.max_vertices {
             check("vertex budget", n as f64, n >= 4, "[4, inf)")?;
+        }
+        if let Some(n) = self.min_vertices {
+            check("minimum vertex count", n as f64, n >= 4, "[4, inf)")?;
+            if !self.tighten {
+                return Err(ImproveError::Conflict(
+                    "a minimum vertex count refines by tightening: drop --no-tighten",
+                ));
+            }
+            if let Some(max) = self.max_vertices {
+                check(
+                    "minimum vertex count",
+                    n as f64,
+                    n <= max,
+                    "[4, max vertices]",
+                )?;
+            }
         }
         check(
             "tighten gap",
@@ -234,6 +264,8 @@ pub fn improve(
         passes: params.passes,
         short_edge_length: params.short_edge * diagonal,
         max_vertices: params.max_vertices.unwrap_or(0),
+        min_vertices: params.min_vertices.unwrap_or(0),
+        rebalance: params.rebalance,
         tighten: params.tighten,
         tighten_gap_length: params.tighten_gap * diagonal,
     };
@@ -269,6 +301,7 @@ mod tests {
     use super::*;
     use crate::testshapes::{boxes, cuboid};
     use crate::verify::verify;
+    use glam::DVec3;
 
     /// The cube [-1, 1]^3 with its top face (z = 1) replaced: `top` adds vertices (indices 8
     /// on) and `top_triangles` covers the top, using corners 4 (-1,-1), 5 (1,-1), 6 (-1,1) and
@@ -445,6 +478,49 @@ mod tests {
         assert!(out.mesh.positions().len() > 4, "{:?}", out.report);
         assert!(out.report.refused_collapses > 0, "{:?}", out.report);
         assert!(out.mesh.positions().contains(&[0.0, 0.0, 1.3]));
+    }
+
+    #[test]
+    fn a_minimum_count_refines_a_loose_cage_where_it_is_loosest() {
+        // A 2-cube around a 1-cube: the tightening alone pulls the corners in part of the way;
+        // splits at the corners let them and the new vertices go further.
+        let cage = cuboid([-1.0; 3], [1.0; 3]);
+        let model = cuboid([-0.5; 3], [0.5; 3]);
+        let corner_of = vec![None; 8];
+        let far = |out: &Improved| {
+            out.mesh
+                .positions()
+                .iter()
+                .map(|p| {
+                    let d = DVec3::from(*p).abs() - DVec3::splat(0.5);
+                    d.max(DVec3::ZERO).length()
+                })
+                .fold(0.0, f64::max)
+        };
+        let tightened = improved_with(&cage, &corner_of, &model, &ImproveParams::default());
+        let params = ImproveParams {
+            min_vertices: Some(14),
+            ..Default::default()
+        };
+        let refined = improved_with(&cage, &corner_of, &model, &params);
+        assert_eq!(refined.mesh.positions().len(), 14, "{:?}", refined.report);
+        assert!(refined.report.splits >= 6, "{:?}", refined.report);
+        assert!(
+            far(&refined) < far(&tightened),
+            "{} vs {}",
+            far(&refined),
+            far(&tightened)
+        );
+    }
+
+    #[test]
+    fn a_minimum_count_without_tightening_is_refused() {
+        let params = ImproveParams {
+            min_vertices: Some(10),
+            tighten: false,
+            ..Default::default()
+        };
+        assert!(matches!(params.validate(), Err(ImproveError::Conflict(_))));
     }
 
     #[test]

@@ -130,7 +130,10 @@ impl Error {
             Error::Voxel(_) | Error::PointCloud | Error::VoxelParamsMismatch => true,
             Error::Tree(e) => matches!(e, tree::TreeError::BadParam { .. }),
             Error::Union(e) => matches!(e, union::UnionError::BadSolid { .. }),
-            Error::Improve(e) => matches!(e, improve::ImproveError::BadParam { .. }),
+            Error::Improve(e) => matches!(
+                e,
+                improve::ImproveError::BadParam { .. } | improve::ImproveError::Conflict(_)
+            ),
             Error::Merge(_) => true,
             Error::Verify(e) => matches!(e, verify::VerifyError::BadClearance(_)),
             Error::Unverified { .. } => false,

@@ -198,6 +198,18 @@ struct GenerateArgs {
     #[arg(long, value_name = "N")]
     max_vertices: Option<u32>,
 
+    /// Improvement: refine to a size; while the cage has fewer than N vertices, split an edge
+    /// at the vertex farthest from the model and move both toward it, each move guarded (fewer
+    /// where no split helps; needs the tightening)
+    #[arg(long, value_name = "N")]
+    min_vertices: Option<u32>,
+
+    /// Improvement: do not move vertices to where the cage is loosest (by default, while
+    /// splitting an edge at the vertex farthest from the model lets it move nearer, that is
+    /// done and the shortest edge elsewhere collapsed: same count, tighter cage)
+    #[arg(long)]
+    no_rebalance: bool,
+
     /// Improvement: do not move cage vertices toward the model (our addition to paper 2.5)
     #[arg(long)]
     no_tighten: bool,
@@ -347,6 +359,8 @@ fn params(args: &GenerateArgs) -> Result<CageParams, Failure> {
             passes: args.improve_passes,
             short_edge: args.short_edge,
             max_vertices: args.max_vertices,
+            min_vertices: args.min_vertices,
+            rebalance: !args.no_rebalance,
             tighten: !args.no_tighten,
             tighten_gap: args.tighten_gap,
         },

@@ -327,6 +327,52 @@ fn bad_parameters_are_refused() {
     assert_refused(&dir, "torus.off", "needle ratio", &["--needle-ratio", "2"]);
     assert_refused(&dir, "torus.off", "voxel size", &["--voxel-size=-1"]);
     assert_refused(&dir, "torus.off", "vertex budget", &["--max-vertices", "3"]);
+    assert_refused(
+        &dir,
+        "torus.off",
+        "drop --no-tighten",
+        &["--min-vertices", "10", "--no-tighten"],
+    );
+}
+
+/// The number after `"key": ` in a JSON report.
+fn json_number(json: &str, key: &str) -> f64 {
+    let at = json.find(&format!("\"{key}\": ")).expect(key) + key.len() + 4;
+    let end = json[at..].find([',', '\n']).unwrap() + at;
+    json[at..end].trim().parse().unwrap()
+}
+
+#[test]
+fn rebalancing_keeps_the_count_and_brings_the_farthest_vertex_nearer() {
+    let dir = scratch("rebalance");
+    let model = repo_model("eight.off");
+    let metrics = |extra: &[&str]| {
+        let mut args = vec![
+            "generate",
+            model.to_str().unwrap(),
+            "-o",
+            "c.obj",
+            "--json",
+            "-q",
+        ];
+        args.extend_from_slice(extra);
+        let out = run(&dir, &args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let json = String::from_utf8_lossy(&out.stdout).into_owned();
+        assert!(json.contains("\"passed\": true"), "{json}");
+        (
+            json_number(&json, "cage_vertices"),
+            json_number(&json, "scaled_distance_max"),
+        )
+    };
+    let (v_off, max_off) = metrics(&["--no-rebalance"]);
+    let (v_on, max_on) = metrics(&[]);
+    assert_eq!(v_on, v_off);
+    assert!(max_on < 0.9 * max_off, "max distance {max_off} -> {max_on}");
 }
 
 #[test]
