@@ -356,10 +356,10 @@ class Improver {
     std::sort(edges.begin(), edges.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
     for (const auto& [_, e] : edges) {
       auto h = m_.halfedge_handle(e, 0);
-      // The split adds an edge at the two vertices opposite the edge: never above the limit.
+      // The split adds an edge at the two vertices opposite the edge: one that goes above the
+      // valence limit must come back under it by a flip.
       const VH c = m_.to_vertex_handle(m_.next_halfedge_handle(h));
       const VH d = m_.to_vertex_handle(m_.next_halfedge_handle(m_.opposite_halfedge_handle(h)));
-      if (m_.valence(c) >= params_.max_valence || m_.valence(d) >= params_.max_valence) continue;
       const TriMesh backup = m_;
       const ImprovedCage counted = counts_;
       const VH w = m_.add_vertex(0.5 * (m_.point(m_.from_vertex_handle(h)) + m_.point(m_.to_vertex_handle(h))));
@@ -367,7 +367,8 @@ class Improver {
       m_.split_edge(e, w);
       const bool moved_w = tighten_vertex(w, model, floor);
       const bool moved_v = tighten_vertex(v, model, floor);
-      if ((moved_v || (moved_w && !v_must_move)) && !has_cap_around(w, cap)) {
+      const auto valence_ok = [&](VH x) { return m_.valence(x) <= params_.max_valence || lower_valence(x, cap); };
+      if ((moved_v || (moved_w && !v_must_move)) && !has_cap_around(w, cap) && valence_ok(c) && valence_ok(d)) {
         ++counts_.splits;
         return w;
       }
@@ -376,6 +377,34 @@ class Improver {
       ++counts_.refused_splits;
     }
     return VH();
+  }
+
+  // Flips one edge at `x` (the one whose flip leaves the largest smallest angle) so that its
+  // valence drops by one, where the flip raises no other vertex above the limit, makes no cap
+  // and the guard accepts it.
+  bool lower_valence(VH x, double cap) {
+    std::vector<std::pair<double, TriMesh::EdgeHandle>> options;
+    for (auto h : m_.voh_range(x)) {
+      const auto e = m_.edge_handle(h);
+      if (!m_.is_flip_ok(e)) continue;
+      const VH a = m_.to_vertex_handle(m_.next_halfedge_handle(h));
+      const VH b = m_.to_vertex_handle(m_.next_halfedge_handle(m_.opposite_halfedge_handle(h)));
+      if (m_.valence(a) >= params_.max_valence || m_.valence(b) >= params_.max_valence) continue;
+      options.emplace_back(flipped_min_angle(e), e);
+    }
+    std::sort(options.begin(), options.end(), [](const auto& p, const auto& q) { return p.first > q.first; });
+    for (const auto& [_, e] : options) {
+      m_.flip(e);
+      const auto h = m_.halfedge_handle(e, 0);
+      const VH a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
+      if (!has_cap_around(a, cap) && !has_cap_around(b, cap) && guard_.accepts(m_, {a, b})) {
+        ++counts_.flips;
+        return true;
+      }
+      m_.flip(e);
+      ++counts_.refused_flips;
+    }
+    return false;
   }
 
   // Vertices farther from the model than twice the floor, farthest first.
