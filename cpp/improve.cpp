@@ -346,7 +346,8 @@ class Improver {
 
   // One edge of `v` (longest first) split at its midpoint, which leaves the surface as it was,
   // then the new vertex and `v` tightened. Kept when `v` moved (or, unless `v_must_move`, the
-  // new vertex did) and no cap is left; else undone. Returns the new vertex, or an invalid
+  // new vertex did), the new vertex could be kept at the floor or farther, no cap is left
+  // and no vertex is left above the valence limit; else undone. Returns the new vertex, or an invalid
   // handle.
   VH split_and_tighten(VH v, const ModelSurface& model, bool v_must_move) {
     const double floor = params_.tighten_gap_length;
@@ -365,6 +366,22 @@ class Improver {
       const VH w = m_.add_vertex(0.5 * (m_.point(m_.from_vertex_handle(h)) + m_.point(m_.to_vertex_handle(h))));
       m_.property(corner_of_, w) = -1;
       m_.split_edge(e, w);
+      // The midpoint of an edge that runs near the model starts near it: it goes out to the
+      // tightening's floor first.
+      const Point near = model.closest(to_cgal(m_.point(w)));
+      const OpenMesh::Vec3d out = m_.point(w) - OpenMesh::Vec3d(near.x(), near.y(), near.z());
+      bool clear = out.norm() >= floor;
+      if (!clear && out.norm() > 0.0) {
+        const OpenMesh::Vec3d mid = m_.point(w);
+        m_.set_point(w, mid + (floor / out.norm() - 1.0) * out);
+        clear = !has_cap_around(w, cap) && guard_.accepts(m_, {w}, {mid});
+      }
+      if (!clear) {
+        m_ = backup;
+        counts_ = counted;
+        ++counts_.refused_splits;
+        continue;
+      }
       const bool moved_w = tighten_vertex(w, model, floor);
       const bool moved_v = tighten_vertex(v, model, floor);
       const auto valence_ok = [&](VH x) { return m_.valence(x) <= params_.max_valence || lower_valence(x, cap); };
