@@ -342,28 +342,35 @@ fn json_number(json: &str, key: &str) -> f64 {
     json[at..end].trim().parse().unwrap()
 }
 
+/// Runs `generate model -o c.obj --json -q extra...` in `dir`, which must succeed with a
+/// verified cage, and returns the JSON report.
+fn generate_json(dir: &Path, model: &Path, extra: &[&str]) -> String {
+    let mut args = vec![
+        "generate",
+        model.to_str().unwrap(),
+        "-o",
+        "c.obj",
+        "--json",
+        "-q",
+    ];
+    args.extend_from_slice(extra);
+    let out = run(dir, &args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(json.contains("\"passed\": true"), "{json}");
+    json
+}
+
 #[test]
 fn rebalancing_keeps_the_count_and_brings_the_farthest_vertex_nearer() {
     let dir = scratch("rebalance");
     let model = repo_model("eight.off");
     let metrics = |extra: &[&str]| {
-        let mut args = vec![
-            "generate",
-            model.to_str().unwrap(),
-            "-o",
-            "c.obj",
-            "--json",
-            "-q",
-        ];
-        args.extend_from_slice(extra);
-        let out = run(&dir, &args);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let json = String::from_utf8_lossy(&out.stdout).into_owned();
-        assert!(json.contains("\"passed\": true"), "{json}");
+        let json = generate_json(&dir, &model, extra);
         (
             json_number(&json, "cage_vertices"),
             json_number(&json, "scaled_distance_max"),
@@ -379,26 +386,11 @@ fn rebalancing_keeps_the_count_and_brings_the_farthest_vertex_nearer() {
 fn a_vertex_budget_gives_a_smaller_verified_cage() {
     let dir = scratch("budget");
     let model = repo_model("homer.off");
+    let homer = read_mesh(&model).unwrap();
     let count = |args: &[&str]| {
-        let mut all = vec![
-            "generate",
-            model.to_str().unwrap(),
-            "-o",
-            "c.obj",
-            "--json",
-            "-q",
-        ];
-        all.extend_from_slice(args);
-        let out = run(&dir, &all);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        let json = generate_json(&dir, &model, args);
         let cage = read_mesh(&dir.join("c.obj")).unwrap();
-        let homer = read_mesh(&model).unwrap();
         assert!(verify(&cage, &homer).unwrap().passed());
-        let json = String::from_utf8_lossy(&out.stdout).into_owned();
         (cage.positions().len(), json)
     };
     let (free, _) = count(&[]);
