@@ -301,12 +301,21 @@ impl<'m> Voxelized<'m> {
             // Split caps, collapse needles, flip edges at high-valence vertices, each guarded (2.5).
             let t = Instant::now();
             let (mesh, improve_report) = if params.improve.enabled {
+                // The tightening never takes a vertex nearer than the clearance the
+                // verification asks for (a hair farther, so that rounding in the distances
+                // cannot put a vertex moved to the floor under it).
+                let diagonal = voxels.initial_box.diagonal();
+                let clearance = params.verify.min_clearance * (1.0 + 1e-9) / diagonal;
+                let mut improve_params = params.improve.clone();
+                if clearance < 1.0 {
+                    improve_params.tighten_gap = improve_params.tighten_gap.max(clearance);
+                }
                 let improved = improve::improve(
                     &shell.mesh,
                     &shell.vertex_corner_of,
                     model,
-                    &params.improve,
-                    voxels.initial_box.diagonal(),
+                    &improve_params,
+                    diagonal,
                 )?;
                 (improved.mesh, Some(improved.report))
             } else {

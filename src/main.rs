@@ -687,12 +687,18 @@ fn generate_one(
             print_voxelize(&cage, say);
             print_stages(&cage, say);
             let mut message = format!(
-                "the cage failed verification after {attempts} repair attempts ({}); nothing was written",
+                "the cage failed verification after {attempts} repair attempts ({}); no cage was written",
                 failures.join(", ")
             );
             if args.keep_failed {
                 let kept = keep_failed(&cage, targets, sources)?;
                 message = format!("{message} except the failed cage, kept as {kept}");
+            }
+            // The report says why, for scripts: `passed` false, the failures, no output.
+            let input = args.model.display().to_string();
+            emit_report(args, &Report::new(&cage, params, &input, None))?;
+            if args.report.is_some() {
+                message = format!("{message}; the report says why");
             }
             return Err(Failure {
                 code: EXIT_FAILED,
@@ -706,15 +712,20 @@ fn generate_one(
     write_cage(&cage, targets, sources, say)?;
     let input = args.model.display().to_string();
     let out_name = targets.cage.display().to_string();
-    let report = serde_json::to_string_pretty(&Report::new(&cage, params, &input, Some(&out_name)))
-        .expect("plain data serializes");
+    emit_report(args, &Report::new(&cage, params, &input, Some(&out_name)))?;
+    print_wrote(&cage, &targets.cage, say);
+    Ok(())
+}
+
+/// Writes `report` to `--report FILE.json` and prints it with `--json`.
+fn emit_report(args: &GenerateArgs, report: &impl serde::Serialize) -> Result<(), Failure> {
+    let text = serde_json::to_string_pretty(report).expect("plain data serializes");
     if let Some(r) = &args.report {
-        io::write_atomic(r, report.as_bytes()).map_err(write_failure)?;
+        io::write_atomic(r, text.as_bytes()).map_err(write_failure)?;
     }
     if args.json {
-        println!("{report}");
+        println!("{text}");
     }
-    print_wrote(&cage, &targets.cage, say);
     Ok(())
 }
 
@@ -797,19 +808,15 @@ fn generate_hierarchy(
         }
         entries.push(entry);
     }
-    let report = serde_json::to_string_pretty(&LevelsReport {
-        input: &input,
-        voxelize_seconds: run.voxelized.seconds(),
-        total_seconds: start.elapsed().as_secs_f64(),
-        levels: entries,
-    })
-    .expect("plain data serializes");
-    if let Some(r) = &args.report {
-        io::write_atomic(r, report.as_bytes()).map_err(write_failure)?;
-    }
-    if args.json {
-        println!("{report}");
-    }
+    emit_report(
+        args,
+        &LevelsReport {
+            input: &input,
+            voxelize_seconds: run.voxelized.seconds(),
+            total_seconds: start.elapsed().as_secs_f64(),
+            levels: entries,
+        },
+    )?;
     say(format!(
         "levels    {} of {} cages verified and written  ({:.3} s)",
         levels.len() - failed.len(),

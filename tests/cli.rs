@@ -383,6 +383,32 @@ fn rebalancing_keeps_the_count_and_brings_the_farthest_vertex_nearer() {
 }
 
 #[test]
+fn the_tightening_keeps_the_clearance_asked_for() {
+    // By default the tightening takes a vertex of this eight to 0.037 from the model (its
+    // floor is 1% of the diagonal); asked for a clearance of 0.05, it stops there and the cage
+    // passes without a repair.
+    let dir = scratch("clearance");
+    let args = [
+        "--eta",
+        "0.5",
+        "--varsigma",
+        "0.2",
+        "--repair-attempts",
+        "0",
+    ];
+    let json = generate_json(&dir, &repo_model("eight.off"), &args);
+    let nearest =
+        json_number(&json, "scaled_distance_min") * json_number(&json, "initial_box_diagonal");
+    assert!(nearest < 0.045, "{json}");
+    let json = generate_json(
+        &dir,
+        &repo_model("eight.off"),
+        &[&args[..], &["--min-clearance", "0.05"]].concat(),
+    );
+    assert_eq!(json_number(&json, "repairs"), 0.0, "{json}");
+}
+
+#[test]
 fn a_vertex_budget_gives_a_smaller_verified_cage() {
     let dir = scratch("budget");
     let model = repo_model("homer.off");
@@ -565,6 +591,23 @@ fn a_failed_cage_gets_no_preview_unless_it_is_kept() {
     assert_eq!(out.status.code(), Some(1));
     assert_eq!(files_in(&dir), ["h.FAILED.obj", "h.FAILED.png"]);
     png_size(&fs::read(dir.join("h.FAILED.png")).unwrap());
+    // The report of a failed cage says why, on stdout and in the file.
+    fs::remove_dir_all(&dir).unwrap();
+    fs::create_dir_all(&dir).unwrap();
+    let out = run(
+        &dir,
+        &[&args[..], &["--json", "--report", "r.json"]].concat(),
+    );
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(files_in(&dir), ["r.json"]);
+    let json = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert_eq!(
+        fs::read_to_string(dir.join("r.json")).unwrap(),
+        json.trim_end()
+    );
+    assert!(json.contains("\"passed\": false"), "{json}");
+    assert!(json.contains("\"output\": null"), "{json}");
+    assert!(json.contains("clearance"), "{json}");
 }
 
 #[test]
