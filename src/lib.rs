@@ -152,6 +152,7 @@ pub struct Timings {
     pub merge: f64,
     pub union: f64,
     pub improve: f64,
+    /// The exact checks, and the measuring of the cage that is handed out.
     pub verify: f64,
     pub total: f64,
 }
@@ -341,6 +342,7 @@ impl<'m> Voxelized<'m> {
             }
 
             // The final attempt: measure it and hand it out, as good or as failed.
+            let t = Instant::now();
             let diagonal = voxels.initial_box.diagonal();
             let metrics = metrics::measure(
                 &mesh,
@@ -348,7 +350,9 @@ impl<'m> Voxelized<'m> {
                 tree.leaves.len(),
                 &verification.vertex_distances,
                 diagonal,
+                params.verify.hausdorff,
             );
+            timings.verify += t.elapsed().as_secs_f64();
             // Within a millionth of the diagonal: far above the outward snapping of the union (2^-24
             // of the coordinates), far below any feature of the cage.
             let provenance = provenance::provenance(&mesh, &solids, 1e-6 * diagonal);

@@ -224,6 +224,12 @@ struct GenerateArgs {
     #[arg(long, default_value_t = 0.0)]
     min_clearance: f64,
 
+    /// Report the sampled two-sided Hausdorff distance too (cage surface to model and model to
+    /// cage, over the initial box diagonal, within 0.006 of it); adds about 0.2-0.5 s on dense
+    /// models
+    #[arg(long)]
+    hausdorff: bool,
+
     /// Improvement: sweeps over the mesh per operation.
     #[arg(long, default_value_t = ImproveParams::default().passes)]
     improve_passes: u32,
@@ -370,6 +376,7 @@ fn params(args: &GenerateArgs) -> Result<CageParams, Failure> {
         },
         verify: VerifyParams {
             min_clearance: args.min_clearance,
+            hausdorff: args.hausdorff,
         },
     })
 }

@@ -1,5 +1,7 @@
-//! Cage metrics (paper 4, Table 1): counts, scaled distances, volume ratio.
+//! Cage metrics (paper 4, Table 1): counts, scaled distances, sampled Hausdorff distances,
+//! volume ratio.
 
+use crate::distance::hausdorff;
 use crate::mesh::Mesh;
 use crate::verify::topology;
 use serde::Serialize;
@@ -19,6 +21,15 @@ pub struct Metrics {
     pub scaled_distance_min: f64,
     pub scaled_distance_mean: f64,
     pub scaled_distance_max: f64,
+    /// Sampled Hausdorff distances (DESIGN "Metrics"), over the same diagonal: the farthest
+    /// point of the cage surface from the model (faces, not only vertices), the farthest point
+    /// of the model from the cage, and the larger of the two. Each is at most
+    /// `hausdorff_error` below the true value. `None` unless asked for (`--hausdorff`,
+    /// `VerifyParams::hausdorff`), or where the surfaces could not be sampled.
+    pub cage_to_model: Option<f64>,
+    pub model_to_cage: Option<f64>,
+    pub hausdorff: Option<f64>,
+    pub hausdorff_error: f64,
     /// `vol(cage) / vol(model)`, or `None` when the model is not a closed oriented surface.
     pub volume_ratio: Option<f64>,
 }
@@ -31,6 +42,10 @@ pub fn volume_ratio(cage: &Mesh, model: &Mesh) -> Option<f64> {
     (closed && oriented && model_volume > 0.0).then(|| cage.signed_volume() / model_volume)
 }
 
+/// Sample spacing of the Hausdorff distances, as a fraction of the diagonal: every surface point
+/// is within 0.0058 diagonals of a sample.
+pub const HAUSDORFF_SPACING: f64 = 0.01;
+
 /// Computes the metrics from the cage, the model, the cage-vertex distances and the diagonal.
 pub fn measure(
     cage: &Mesh,
@@ -38,8 +53,14 @@ pub fn measure(
     obbs: usize,
     distances: &[f64],
     diagonal: f64,
+    with_hausdorff: bool,
 ) -> Metrics {
     let scaled: Vec<f64> = distances.iter().map(|d| d / diagonal).collect();
+    let sampled = if with_hausdorff {
+        hausdorff(cage, model, HAUSDORFF_SPACING * diagonal).ok()
+    } else {
+        None
+    };
     Metrics {
         model_vertices: model.positions().len(),
         model_triangles: model.triangles().len(),
@@ -49,6 +70,10 @@ pub fn measure(
         scaled_distance_min: scaled.iter().cloned().fold(f64::INFINITY, f64::min),
         scaled_distance_mean: scaled.iter().sum::<f64>() / scaled.len().max(1) as f64,
         scaled_distance_max: scaled.iter().cloned().fold(0.0, f64::max),
+        cage_to_model: sampled.map(|h| h.a_to_b / diagonal),
+        model_to_cage: sampled.map(|h| h.b_to_a / diagonal),
+        hausdorff: sampled.map(|h| h.distance() / diagonal),
+        hausdorff_error: HAUSDORFF_SPACING / 3f64.sqrt(),
         volume_ratio: volume_ratio(cage, model),
     }
 }

@@ -50,6 +50,7 @@ pub struct ParamsReport {
     pub tighten: bool,
     pub tighten_gap: f64,
     pub min_clearance: f64,
+    pub hausdorff: bool,
 }
 
 impl ParamsReport {
@@ -79,6 +80,7 @@ impl ParamsReport {
             tighten: p.improve.tighten,
             tighten_gap: p.improve.tighten_gap,
             min_clearance: p.verify.min_clearance,
+            hausdorff: p.verify.hausdorff,
         }
     }
 }

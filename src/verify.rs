@@ -23,6 +23,9 @@ pub struct VerifyParams {
     /// (for deformation methods that need room between cage and model). Default 0: strictly
     /// inside is enough.
     pub min_clearance: f64,
+    /// Also measure the sampled Hausdorff distances of the cage handed out (`Metrics`): about
+    /// 0.2 s on Homer (5k vertices) and 0.5 s on a 43k-vertex model, so off by default.
+    pub hausdorff: bool,
 }
 
 impl VerifyParams {
@@ -246,16 +249,19 @@ mod tests {
         let gap = 3f64.sqrt() * 0.1;
         let loose = VerifyParams {
             min_clearance: 0.9 * gap,
+            ..Default::default()
         };
         assert!(verify_with(&cage, &model, &loose).unwrap().passed());
         let strict = VerifyParams {
             min_clearance: 1.1 * gap,
+            ..Default::default()
         };
         let v = verify_with(&cage, &model, &strict).unwrap();
         assert!(!v.passed());
         assert!(v.failures()[0].contains("clearance"), "{:?}", v.failures());
         let bad = VerifyParams {
             min_clearance: f64::NAN,
+            ..Default::default()
         };
         assert!(verify_with(&cage, &model, &bad).is_err());
     }

@@ -409,6 +409,25 @@ fn the_tightening_keeps_the_clearance_asked_for() {
 }
 
 #[test]
+fn the_hausdorff_distance_is_reported_when_asked_for() {
+    let dir = scratch("hausdorff");
+    let model = repo_model("eight.off");
+    let json = generate_json(&dir, &model, &[]);
+    assert!(json.contains("\"cage_to_model\": null"), "{json}");
+    let json = generate_json(&dir, &model, &["--hausdorff"]);
+    let (vertices, faces) = (
+        json_number(&json, "scaled_distance_max"),
+        json_number(&json, "cage_to_model"),
+    );
+    // The cage vertices are among the samples of the cage surface.
+    assert!(faces >= vertices - 1e-12, "{faces} < {vertices}");
+    let back = json_number(&json, "model_to_cage");
+    assert!(back > 0.0 && back < 0.5, "{json}");
+    let metrics = &json[json.find("\"metrics\"").unwrap()..];
+    assert_eq!(json_number(metrics, "hausdorff"), faces.max(back));
+}
+
+#[test]
 fn a_vertex_budget_gives_a_smaller_verified_cage() {
     let dir = scratch("budget");
     let model = repo_model("homer.off");
