@@ -16,7 +16,9 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <unordered_map>
+#include <unordered_set>
 #include <stdexcept>
 #include <vector>
 
@@ -259,39 +261,33 @@ class Improver {
   // Edges shorter than the limit, shortest first: collapsed in whichever direction the rules
   // and the guard accept (our addition to 2.5, which coarsens the cage where boxes crowd).
   void collapse_short_edges() {
-    const double limit = params_.short_edge_length;
-    if (!(limit > 0.0)) return;
-    for (std::uint32_t pass = 0; pass < params_.passes; ++pass) {
-      bool any = false;
-      std::vector<std::pair<double, TriMesh::HalfedgeHandle>> edges;
-      for (auto e : m_.edges()) {
-        const double len = m_.calc_edge_length(e);
-        if (len < limit) edges.emplace_back(len, m_.halfedge_handle(e, 0));
-      }
-      std::sort(edges.begin(), edges.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
-      for (const auto& [_, h] : edges) {
-        if (m_.status(m_.edge_handle(h)).deleted()) continue;
-        if (try_collapse(h) || try_collapse(m_.opposite_halfedge_handle(h))) any = true;
-      }
-      if (!any) break;
-    }
+    if (params_.short_edge_length > 0.0) collapse_shortest(params_.short_edge_length, 0, params_.passes);
   }
 
   // While the cage has more vertices than the budget: its shortest edges, shortest first, are
   // collapsed under the same rules and guards (our addition: a cage of a chosen size). Stops
   // short of the budget where the guards refuse every collapse left.
   void collapse_to_budget() {
-    const std::size_t budget = params_.max_vertices;
-    if (budget == 0) return;
-    while (live_vertices() > budget) {
+    if (params_.max_vertices > 0)
+      collapse_shortest(std::numeric_limits<double>::infinity(), params_.max_vertices,
+                        std::numeric_limits<std::uint32_t>::max());
+  }
+
+  // Sweeps over the edges shorter than `limit`, shortest first (in the order of the lengths at
+  // the start of each sweep), each collapsed in whichever direction the rules and the guard
+  // accept; until a sweep collapses nothing, `passes` sweeps are done, or the cage is down to
+  // `budget` vertices (0: no budget).
+  void collapse_shortest(double limit, std::size_t budget, std::uint32_t passes) {
+    for (std::uint32_t pass = 0; pass < passes; ++pass) {
       std::vector<std::pair<double, TriMesh::HalfedgeHandle>> edges;
-      for (auto e : m_.edges())
-        if (!m_.status(e).deleted()) edges.emplace_back(m_.calc_edge_length(e), m_.halfedge_handle(e, 0));
+      for (auto e : m_.edges()) {
+        const double len = m_.calc_edge_length(e);
+        if (len < limit) edges.emplace_back(len, m_.halfedge_handle(e, 0));
+      }
       std::sort(edges.begin(), edges.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
-      // One sweep in the order of the lengths at its start, then sort again.
       bool any = false;
       for (const auto& [_, h] : edges) {
-        if (live_vertices() <= budget) return;
+        if (budget > 0 && live_vertices() <= budget) return;
         if (m_.status(m_.edge_handle(h)).deleted()) continue;
         if (try_collapse(h) || try_collapse(m_.opposite_halfedge_handle(h))) any = true;
       }
@@ -313,14 +309,8 @@ class Improver {
     if (!params_.tighten) return;
     const double floor = params_.tighten_gap_length;
     for (std::uint32_t pass = 0; pass < params_.passes; ++pass) {
-      std::vector<std::pair<double, VH>> far;
-      for (auto v : m_.vertices()) {
-        const double d = model.distance(to_cgal(m_.point(v)));
-        if (d > 2.0 * floor) far.emplace_back(d, v);
-      }
-      std::stable_sort(far.begin(), far.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
       bool any = false;
-      for (const auto& [d, v] : far) any |= tighten_vertex(v, model, floor);
+      for (const auto& [_, v] : far_vertices(model)) any |= tighten_vertex(v, model, floor);
       if (!any) break;
     }
   }
@@ -441,17 +431,16 @@ class Improver {
   void refine_to_minimum(const ModelSurface& model) {
     const std::size_t target = params_.min_vertices;
     if (target == 0 || !params_.tighten) return;
-    std::vector<bool> passed_over(m_.n_vertices(), false);
+    std::unordered_set<int> passed_over;
     while (live_vertices() < target) {
       bool refined = false;
       for (const auto& [_, v] : far_vertices(model)) {
-        if (static_cast<std::size_t>(v.idx()) < passed_over.size() && passed_over[v.idx()]) continue;
+        if (passed_over.count(v.idx())) continue;
         if (split_and_tighten(v, model, false).is_valid()) {
           refined = true;
           break;
         }
-        if (passed_over.size() <= static_cast<std::size_t>(v.idx())) passed_over.resize(v.idx() + 1, false);
-        passed_over[v.idx()] = true;
+        passed_over.insert(v.idx());
       }
       if (!refined) break;
     }
