@@ -6,8 +6,8 @@
 //!                                            --short-edge X --motions 6 --no-budget]
 //! ```
 //!
-//! Then the first rule's table again with the paper's cage vertex count as the vertex budget
-//! (`--max-vertices`): our distances at the paper's cage size. Then Fig. 9 (the two rules side
+//! Then the first rule's table again at the paper's cage vertex count (`--min-vertices` and
+//! `--max-vertices` both set to it): our distances at the paper's cage size. Then Fig. 9 (the two rules side
 //! by side) and Fig. 11 (Homer under random rigid motions).
 //!
 //! Each row runs the pipeline with the row's (eta, varsigma) and the default parameters

@@ -48,8 +48,14 @@ impl Hausdorff {
     /// `spacing / sqrt(3)` of a sample (the farthest point of a triangle from its corners is
     /// at most its longest edge over sqrt(3) away), and distance to a set is 1-Lipschitz.
     pub fn error_bound(&self) -> f64 {
-        self.spacing / 3f64.sqrt()
+        error_bound(self.spacing)
     }
+}
+
+/// How far below the true value a one-sided distance sampled `spacing` apart can be (see
+/// [`Hausdorff::error_bound`]).
+pub fn error_bound(spacing: f64) -> f64 {
+    spacing / 3f64.sqrt()
 }
 
 /// Samples on `mesh`'s triangles, 3 coordinates each: the vertices used by a triangle, then

@@ -292,6 +292,7 @@ impl<'m> Voxelized<'m> {
         // Unite the solids exactly, keep the outer shells, verify (2.4). On failure, first undo the
         // merges, then grow every solid a little, and redo.
         let mut solids = merged;
+        let diagonal = voxels.initial_box.diagonal();
         let mut repairs = 0;
         loop {
             let t = Instant::now();
@@ -305,7 +306,6 @@ impl<'m> Voxelized<'m> {
                 // The tightening never takes a vertex nearer than the clearance the
                 // verification asks for (a hair farther, so that rounding in the distances
                 // cannot put a vertex moved to the floor under it).
-                let diagonal = voxels.initial_box.diagonal();
                 let clearance = params.verify.min_clearance * (1.0 + 1e-9) / diagonal;
                 let mut improve_params = params.improve.clone();
                 if clearance < 1.0 {
@@ -343,7 +343,6 @@ impl<'m> Voxelized<'m> {
 
             // The final attempt: measure it and hand it out, as good or as failed.
             let t = Instant::now();
-            let diagonal = voxels.initial_box.diagonal();
             let metrics = metrics::measure(
                 &mesh,
                 model,

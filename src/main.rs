@@ -684,6 +684,7 @@ fn generate_one(
     targets: &Targets,
     say: &impl Fn(String),
 ) -> Result<(), Failure> {
+    let input = args.model.display().to_string();
     let cage = match generate_cage(sources.model, params) {
         Ok(cage) => cage,
         Err(Error::Unverified {
@@ -702,7 +703,6 @@ fn generate_one(
                 message = format!("{message} except the failed cage, kept as {kept}");
             }
             // The report says why, for scripts: `passed` false, the failures, no output.
-            let input = args.model.display().to_string();
             emit_report(args, &Report::new(&cage, params, &input, None))?;
             if args.report.is_some() {
                 message = format!("{message}; the report says why");
@@ -717,7 +717,6 @@ fn generate_one(
     print_voxelize(&cage, say);
     print_stages(&cage, say);
     write_cage(&cage, targets, sources, say)?;
-    let input = args.model.display().to_string();
     let out_name = targets.cage.display().to_string();
     emit_report(args, &Report::new(&cage, params, &input, Some(&out_name)))?;
     print_wrote(&cage, &targets.cage, say);

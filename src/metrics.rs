@@ -1,7 +1,7 @@
 //! Cage metrics (paper 4, Table 1): counts, scaled distances, sampled Hausdorff distances,
 //! volume ratio.
 
-use crate::distance::hausdorff;
+use crate::distance::{error_bound, hausdorff};
 use crate::mesh::Mesh;
 use crate::verify::topology;
 use serde::Serialize;
@@ -73,7 +73,7 @@ pub fn measure(
         cage_to_model: sampled.map(|h| h.a_to_b / diagonal),
         model_to_cage: sampled.map(|h| h.b_to_a / diagonal),
         hausdorff: sampled.map(|h| h.distance() / diagonal),
-        hausdorff_error: HAUSDORFF_SPACING / 3f64.sqrt(),
+        hausdorff_error: error_bound(HAUSDORFF_SPACING),
         volume_ratio: volume_ratio(cage, model),
     }
 }
