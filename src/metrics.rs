@@ -3,7 +3,7 @@
 
 use crate::distance::{error_bound, hausdorff};
 use crate::mesh::Mesh;
-use crate::verify::topology;
+use crate::verify::edge_topology;
 use serde::Serialize;
 
 /// Figures measured on a verified cage.
@@ -37,7 +37,9 @@ pub struct Metrics {
 /// `vol(cage) / vol(model)`, or `None` when the model is not a closed oriented surface with
 /// volume.
 pub fn volume_ratio(cage: &Mesh, model: &Mesh) -> Option<f64> {
-    let (closed, oriented, _) = topology(model);
+    // Only the edges matter here: the manifold walk of `topology` would be wasted on a dense
+    // model.
+    let (closed, oriented, _) = edge_topology(model);
     let model_volume = model.signed_volume().abs();
     (closed && oriented && model_volume > 0.0).then(|| cage.signed_volume() / model_volume)
 }

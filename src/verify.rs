@@ -117,23 +117,34 @@ impl Verification {
     }
 }
 
+/// Edge topology of a triangle mesh: (closed, oriented, some triangle repeats a vertex). Closed:
+/// every directed edge has its reverse as often; oriented: every directed edge appears once.
+pub fn edge_topology(mesh: &Mesh) -> (bool, bool, bool) {
+    let tris = mesh.triangles();
+    let degenerate = tris
+        .iter()
+        .any(|t| t[0] == t[1] || t[1] == t[2] || t[2] == t[0]);
+    // The directed edges, sorted: equal edges are neighbours, and each edge's count is the
+    // length of its run (a sorted list is several times faster than a map on dense models).
+    let mut directed: Vec<(u32, u32)> = tris
+        .iter()
+        .flat_map(|t| (0..3).map(move |k| (t[k], t[(k + 1) % 3])))
+        .collect();
+    directed.sort_unstable();
+    let count = |e: (u32, u32)| {
+        directed.partition_point(|&x| x <= e) - directed.partition_point(|&x| x < e)
+    };
+    let oriented = directed.windows(2).all(|w| w[0] != w[1]);
+    let closed = directed
+        .chunk_by(|a, b| a == b)
+        .all(|run| count((run[0].1, run[0].0)) == run.len());
+    (closed, oriented, degenerate)
+}
+
 /// Topology of a triangle mesh: (closed, oriented, manifold).
 pub fn topology(mesh: &Mesh) -> (bool, bool, bool) {
     let tris = mesh.triangles();
-    let mut directed: BTreeMap<(u32, u32), usize> = BTreeMap::new();
-    let mut degenerate = false;
-    for t in tris {
-        degenerate |= t[0] == t[1] || t[1] == t[2] || t[2] == t[0];
-        for k in 0..3 {
-            *directed.entry((t[k], t[(k + 1) % 3])).or_insert(0) += 1;
-        }
-    }
-    let oriented = directed.values().all(|&n| n == 1);
-    let closed = directed.keys().all(|&(a, b)| {
-        directed
-            .get(&(b, a))
-            .is_some_and(|&n| n == directed[&(a, b)])
-    });
+    let (closed, oriented, degenerate) = edge_topology(mesh);
     // With an oriented closed surface, each vertex's fan is a set of cycles of "next" links;
     // it is a disk when following the links from one corner visits every corner of the vertex.
     let mut manifold = oriented && closed && !degenerate;
