@@ -156,7 +156,7 @@ fn main() {
     let mut motions = 6usize;
     let mut budget = true;
     let mut rules = vec![SplitRule::Improved, SplitRule::Original];
-    let mut dir = common::shared_models();
+    let mut dir = common::models();
     let mut base = CageParams::default();
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {

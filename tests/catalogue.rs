@@ -7,7 +7,7 @@ use obbcage::verify::verify;
 use obbcage::{generate_cage, CageParams};
 use std::path::PathBuf;
 
-/// What is known of a model (from ../shared/models/SOURCES.md).
+/// What is known of a model (from models/SOURCES.md).
 struct Entry {
     file: &'static str,
     parts: usize,
@@ -81,14 +81,9 @@ const CATALOGUE: &[Entry] = &[
 /// A coarse cage: more than this many vertices is a regression.
 const VERTEX_BUDGET: usize = 2000;
 
-fn shared_models() -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/models");
-    assert!(
-        dir.is_dir(),
-        "the test catalogue needs the shared models at {}",
-        dir.display()
-    );
-    dir
+/// The models shipped in the repository (`models/`, provenance in `models/SOURCES.md`).
+fn models() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models")
 }
 
 /// The pipeline variants every model must pass: everything on, and each optional stage off.
@@ -109,7 +104,7 @@ fn variants() -> Vec<(&'static str, CageParams)> {
 
 fn check(file: &str) {
     let entry = CATALOGUE.iter().find(|e| e.file == file).expect("listed");
-    let model = read_mesh(&shared_models().join(entry.file)).unwrap_or_else(|e| panic!("{e}"));
+    let model = read_mesh(&models().join(entry.file)).unwrap_or_else(|e| panic!("{e}"));
     let mut volumes = Vec::new();
     for (variant, params) in variants() {
         let cage = check_with(&model, entry, &format!("{file} ({variant})"), &params);
@@ -289,7 +284,7 @@ fn least_terminated_fill(cage: &obbcage::Cage) -> f64 {
 fn no_box_ends_mostly_empty() {
     // The horse at the paper's (0.75, 0.3): without the fill rule, one box that T1 and T2 end
     // holds the chest and both front legs and is under a tenth full.
-    let model = read_mesh(&shared_models().join("horse.off")).unwrap();
+    let model = read_mesh(&models().join("horse.off")).unwrap();
     let mut params = CageParams::default();
     params.tree.eta = 0.75;
     params.tree.varsigma = 0.3;

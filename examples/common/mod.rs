@@ -3,7 +3,7 @@
 #![allow(dead_code)]
 
 /// The test catalogue's models (`tests/catalogue.rs`), with the paper's dino after Homer.
-/// They are read from `../shared/models` unless an example is given `--models DIR`.
+/// They are read from the repository's `models/` unless an example is given `--models DIR`.
 pub const MODELS: &[&str] = &[
     "homer.off",
     "dino_decimated.off",
@@ -20,9 +20,9 @@ pub const MODELS: &[&str] = &[
     "eight.off",
 ];
 
-/// The shared models folder beside this checkout.
-pub fn shared_models() -> std::path::PathBuf {
-    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/models")
+/// The models shipped in the repository (`models/`, provenance in `models/SOURCES.md`).
+pub fn models() -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models")
 }
 
 /// The median (the mean of the middle two for an even count); NaN for none.
@@ -40,7 +40,7 @@ pub fn median(mut v: Vec<f64>) -> f64 {
 pub struct Options {
     /// `--runs N`: runs per model, at least 1.
     pub runs: usize,
-    /// `--models DIR`: where the models are (default [`shared_models`]).
+    /// `--models DIR`: where the models are (default [`models`]).
     pub dir: std::path::PathBuf,
     /// `--only NAME`: only the models whose file name starts with NAME.
     pub only: Option<String>,
@@ -53,7 +53,7 @@ impl Options {
     pub fn parse(runs: usize, usage: &str, mut other: impl FnMut(&str, String) -> bool) -> Options {
         let mut options = Options {
             runs,
-            dir: shared_models(),
+            dir: models(),
             only: None,
         };
         let mut args = std::env::args().skip(1);
