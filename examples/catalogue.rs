@@ -14,7 +14,7 @@
 //! Distances are the paper's scaled distances (cage vertex to model surface over the initial box
 //! diagonal, Table 1). Loading the file is timed apart from the pipeline.
 
-use obbcage::voxel::VoxelSize;
+use obbcage::stages::voxel::VoxelSize;
 use obbcage::{generate_cage, CageParams, Timings};
 use std::time::Instant;
 

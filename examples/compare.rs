@@ -19,9 +19,9 @@
 
 use obbcage::distance::hausdorff;
 use obbcage::mesh::Mesh;
-use obbcage::metrics::volume_ratio;
+use obbcage::stages::metrics::volume_ratio;
 use obbcage::preview::{self, PreviewParams};
-use obbcage::verify::{verify, Verification};
+use obbcage::stages::verify::{verify, Verification};
 use obbcage::wrap::{alpha_wrap, wrap_to_vertex_count, MatchParams};
 use obbcage::{generate_cage, CageParams, Error};
 use std::path::PathBuf;

@@ -1,6 +1,6 @@
 //! Tiny hand-made shapes whose answers are obvious, for unit tests.
 
-use crate::merge::HEX_TRIANGLES;
+use crate::stages::merge::HEX_TRIANGLES;
 use crate::mesh::Mesh;
 use crate::obb::Obb;
 use glam::DVec3;

@@ -5,7 +5,7 @@
 //! The wrap is a closed, 2-manifold, self-intersection-free surface that strictly contains the
 //! input, at about `offset` from it; `alpha` bounds the size of the cavities it can enter, so a
 //! larger alpha gives a coarser wrap. Unlike our cages it is not checked against the model by
-//! exact predicates on the rounded output, and it has no parts structure: [`crate::verify`]
+//! exact predicates on the rounded output, and it has no parts structure: [`crate::stages::verify`]
 //! tells how it fares.
 
 use crate::ffi::bridge;
@@ -197,7 +197,7 @@ pub fn wrap_to_vertex_count(
 mod tests {
     use super::*;
     use crate::testshapes::{boxes, cuboid};
-    use crate::verify::{topology, verify};
+    use crate::stages::verify::{topology, verify};
 
     #[test]
     fn a_cube_is_wrapped_closed_and_around_it() {

@@ -3,7 +3,7 @@
 //! model, model strictly inside) and stay within a vertex budget.
 
 use obbcage::io::read_mesh;
-use obbcage::verify::verify;
+use obbcage::stages::verify::verify;
 use obbcage::{generate_cage, CageParams};
 use std::path::PathBuf;
 
@@ -275,7 +275,7 @@ fn least_terminated_fill(cage: &obbcage::Cage) -> f64 {
     cage.tree
         .nodes
         .iter()
-        .filter(|n| matches!(n.outcome, obbcage::tree::Outcome::Terminated))
+        .filter(|n| matches!(n.outcome, obbcage::stages::tree::Outcome::Terminated))
         .map(|n| n.voxels as f64 * cell / n.obb.volume())
         .fold(f64::INFINITY, f64::min)
 }

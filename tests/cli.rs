@@ -3,7 +3,7 @@
 //! file, and the input untouched.
 
 use obbcage::io::read_mesh;
-use obbcage::verify::verify;
+use obbcage::stages::verify::verify;
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -679,8 +679,8 @@ fn levels_write_one_verified_cage_per_level() {
         let entry = &levels[k];
         assert_eq!(entry["output"], name.as_str());
         assert_eq!(entry["passed"], true);
-        assert_eq!(entry["params"]["eta"], eta);
-        assert_eq!(entry["params"]["varsigma"], varsigma);
+        assert_eq!(entry["params"]["tree"]["eta"], eta);
+        assert_eq!(entry["params"]["tree"]["varsigma"], varsigma);
         assert_eq!(
             entry["metrics"]["cage_vertices"].as_u64(),
             Some(cage.positions().len() as u64)

@@ -17,7 +17,7 @@ pub enum VerifyError {
 }
 
 /// What a cage must meet beyond the fixed checks.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
 pub struct VerifyParams {
     /// Every cage vertex must be at least this far from the model surface, in model units
     /// (for deformation methods that need room between cage and model). Default 0: strictly

@@ -17,14 +17,15 @@
 use glam::{DMat3, DVec3};
 use obbcage::io::read_mesh;
 use obbcage::mesh::Mesh;
-use obbcage::paper::{PaperRow, TABLE_1};
-use obbcage::tree::SplitRule;
+use paper::{PaperRow, TABLE_1};
+use obbcage::stages::tree::SplitRule;
 use obbcage::{generate_cage, Cage, CageParams};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-#[path = "common/mod.rs"]
+#[path = "../common/mod.rs"]
 mod common;
+mod paper;
 use common::median;
 
 /// The cage of one row and the median time, or why there is none.
@@ -304,7 +305,7 @@ fn fig9(improved: &[Option<Cage>], original: &[Option<Cage>]) {
             continue;
         };
         let (ma, mb) = (&a.metrics, &b.metrics);
-        let vol = |m: &obbcage::metrics::Metrics| {
+        let vol = |m: &obbcage::stages::metrics::Metrics| {
             m.volume_ratio.map_or("open".into(), |r| format!("{r:.2}"))
         };
         println!(

@@ -20,14 +20,14 @@
 //! tests above keep its purpose. The final exact verification still checks the cage.
 
 use crate::obb::Obb;
-use crate::tree::ObbTree;
-use crate::voxel::triangle_meets_cube;
-use crate::voxel::Voxels;
+use crate::stages::tree::ObbTree;
+use crate::stages::voxel::triangle_meets_cube;
+use crate::stages::voxel::Voxels;
 use glam::{DVec2, DVec3};
 use serde::Serialize;
 
 /// Parameters of registration and merging (paper 2.4).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct MergeParams {
     /// Merge at all. Default true; `--no-merge` turns it off.
     pub enabled: bool,
@@ -152,6 +152,11 @@ pub struct Solid {
     pub shape: Shape,
     /// Tree node ids of the leaf boxes it was made from: one, or two for a merged pair.
     pub leaves: Vec<usize>,
+}
+
+/// The shapes of `solids`, in order: what the union takes.
+pub(crate) fn shapes(solids: &[Solid]) -> Vec<Shape> {
+    solids.iter().map(|s| s.shape.clone()).collect()
 }
 
 /// What registration and merging did.
@@ -648,7 +653,7 @@ pub fn hulls_disjoint(a: &Shape, b: &Shape) -> bool {
 mod tests {
     use super::*;
     use crate::testshapes::{aabb, boxes};
-    use crate::voxel::{voxelize, VoxelParams, VoxelSize};
+    use crate::stages::voxel::{voxelize, VoxelParams, VoxelSize};
 
     #[test]
     fn face_cycles_run_counter_clockwise_seen_from_outside() {
@@ -776,8 +781,8 @@ mod tests {
         assert!(matches!(solids[0].shape, Shape::Merged { .. }));
         assert_eq!(solids[0].leaves, tree.leaves);
         // The merged solid unites to a valid closed shell that still holds the bar.
-        let shell = crate::union::union_solids(&[solids[0].shape.clone()]).unwrap();
-        let v = crate::verify::verify(&shell.mesh, &model).unwrap();
+        let shell = crate::stages::union::union_solids(&[solids[0].shape.clone()]).unwrap();
+        let v = crate::stages::verify::verify(&shell.mesh, &model).unwrap();
         assert!(v.passed(), "{:?}", v.failures());
     }
 

@@ -3,7 +3,7 @@
 
 use crate::distance::{error_bound, hausdorff};
 use crate::mesh::Mesh;
-use crate::verify::edge_topology;
+use crate::stages::verify::edge_topology;
 use serde::Serialize;
 
 /// Figures measured on a verified cage.

@@ -1,12 +1,10 @@
 //! Machine-readable outputs: the JSON report and the boxes (JSON and OBJ).
 
-use crate::merge::Solid;
-use crate::mesh::Mesh;
-use crate::metrics::Metrics;
-use crate::obb::Obb;
-use crate::tree::{Outcome, TreeNode};
-use crate::verify::Verification;
-use crate::{Cage, CageParams, RunInfo, Timings};
+use obbcage::obb::Obb;
+use obbcage::stages::merge::Solid;
+use obbcage::stages::metrics::Metrics;
+use obbcage::stages::tree::{Outcome, TreeNode};
+use obbcage::{Cage, CageParams, Mesh, RunInfo, Timings, Verification};
 use serde::Serialize;
 
 /// The run report (`--report FILE.json`, `--json`).
@@ -16,79 +14,18 @@ pub struct Report<'a> {
     pub output: Option<&'a str>,
     pub passed: bool,
     pub failures: Vec<String>,
-    pub params: ParamsReport,
+    /// Every parameter in force, as the library holds them: one object per stage.
+    pub params: &'a CageParams,
     pub metrics: &'a Metrics,
     pub verification: &'a Verification,
     pub timings: &'a Timings,
     pub info: &'a RunInfo,
 }
 
-/// The parameters in force, flat, named as the CLI flags.
-#[derive(Debug, Serialize)]
-pub struct ParamsReport {
-    pub voxel_size_rule: String,
-    pub max_cells: u64,
-    pub split_rule: crate::tree::SplitRule,
-    pub eta: f64,
-    pub varsigma: f64,
-    pub enlarge: f64,
-    pub min_jump: f64,
-    pub equal_variance: f64,
-    pub min_voxels: usize,
-    pub min_share: f64,
-    pub min_length: f64,
-    pub min_fill: f64,
-    pub min_stop_fill: f64,
-    pub max_depth: usize,
-    pub max_leaves: usize,
-    pub repair_attempts: usize,
-    pub repair_growth: f64,
-    pub short_edge: f64,
-    pub max_vertices: Option<u32>,
-    pub min_vertices: Option<u32>,
-    pub rebalance: bool,
-    pub tighten: bool,
-    pub tighten_gap: f64,
-    pub min_clearance: f64,
-    pub hausdorff: bool,
-}
-
-impl ParamsReport {
-    pub fn new(p: &CageParams) -> ParamsReport {
-        ParamsReport {
-            voxel_size_rule: format!("{:?}", p.voxel.size),
-            max_cells: p.voxel.max_cells,
-            split_rule: p.tree.split_rule,
-            eta: p.tree.eta,
-            varsigma: p.tree.varsigma,
-            enlarge: p.tree.enlarge,
-            min_jump: p.tree.min_jump,
-            equal_variance: p.tree.equal_variance,
-            min_voxels: p.tree.min_voxels,
-            min_share: p.tree.min_share,
-            min_length: p.tree.min_length,
-            min_fill: p.tree.min_fill,
-            min_stop_fill: p.tree.min_stop_fill,
-            max_depth: p.tree.max_depth,
-            max_leaves: p.tree.max_leaves,
-            repair_attempts: p.repair.attempts,
-            repair_growth: p.repair.growth,
-            short_edge: p.improve.short_edge,
-            max_vertices: p.improve.max_vertices,
-            min_vertices: p.improve.min_vertices,
-            rebalance: p.improve.rebalance,
-            tighten: p.improve.tighten,
-            tighten_gap: p.improve.tighten_gap,
-            min_clearance: p.verify.min_clearance,
-            hausdorff: p.verify.hausdorff,
-        }
-    }
-}
-
 impl<'a> Report<'a> {
     pub fn new(
         cage: &'a Cage,
-        params: &CageParams,
+        params: &'a CageParams,
         input: &'a str,
         output: Option<&'a str>,
     ) -> Report<'a> {
@@ -97,7 +34,7 @@ impl<'a> Report<'a> {
             output,
             passed: cage.verification.passed(),
             failures: cage.verification.failures(),
-            params: ParamsReport::new(params),
+            params,
             metrics: &cage.metrics,
             verification: &cage.verification,
             timings: &cage.timings,
@@ -153,7 +90,7 @@ struct ObbFile<'a> {
     nodes: Vec<NodeEntry<'a>>,
     /// For each cage vertex the solids (indices into `solids`) it lies on, and for each cage
     /// triangle the solid whose face carries it.
-    cage: &'a crate::provenance::Provenance,
+    cage: &'a obbcage::stages::provenance::Provenance,
 }
 
 /// The boxes and the tree as pretty JSON.

@@ -1,5 +1,5 @@
-//! The paper's Table 1 (Xian, Lin, Gao 2012, section 4), as data, and the models of
-//! `../shared/models` that stand for its models.
+//! The paper's Table 1 (Xian, Lin, Gao 2012, section 4), as data, and the models of the
+//! repository's `models/` that stand for its models.
 //!
 //! The table's "Ave." and "Max" headings are swapped (in every row the column headed "Ave." is
 //! the larger), so [`PaperRow::max`] holds its middle distance column and [`PaperRow::mean`]
@@ -10,9 +10,9 @@
 pub struct PaperRow {
     /// The model as the paper names it, with its figure.
     pub model: &'static str,
-    /// Our stand-in, a file of `../shared/models`.
+    /// Our stand-in, a file of `models/`.
     pub file: &'static str,
-    /// How the stand-in differs (from `../shared/models/SOURCES.md`).
+    /// How the stand-in differs (from `models/SOURCES.md`).
     pub note: &'static str,
     pub vertices: usize,
     pub cage_vertices: usize,

@@ -4,7 +4,7 @@
 //! solid face has none, and so has a vertex it put on an edge it had flipped or moved toward
 //! the model (tightening); every vertex still has a nearest solid.
 
-use crate::merge::Solid;
+use crate::stages::merge::Solid;
 use crate::mesh::Mesh;
 use glam::DVec3;
 use serde::Serialize;
@@ -127,9 +127,9 @@ pub fn provenance(cage: &Mesh, solids: &[Solid], tolerance: f64) -> Provenance {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::merge::Shape;
+    use crate::stages::merge::Shape;
     use crate::obb::Obb;
-    use crate::union::union_solids;
+    use crate::stages::union::union_solids;
 
     #[test]
     fn the_faces_of_two_unit_boxes_know_their_box() {

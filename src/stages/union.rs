@@ -1,10 +1,10 @@
 //! Exact union of the boxes and extraction of the outer shells (paper 2.4), through CGAL.
 
 use crate::ffi::bridge;
-use crate::merge::Shape;
+use crate::stages::merge::Shape;
 use crate::mesh::Mesh;
 use crate::obb::Obb;
-use crate::verify::topology;
+use crate::stages::verify::topology;
 use glam::DVec3;
 use thiserror::Error;
 

@@ -7,13 +7,15 @@
 //! grid border through non-feature voxels across faces; inner voxels are the rest.
 
 use crate::mesh::Mesh;
+use serde::Serialize;
 use crate::obb::{principal_axes, AxisBounds, Obb};
 use glam::DVec3;
 use std::collections::VecDeque;
 use thiserror::Error;
 
 /// How the voxel size is chosen.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum VoxelSize {
     /// `n` cells along the longest edge of the initial box.
     Resolution(u32),
@@ -28,7 +30,7 @@ pub enum VoxelSize {
 pub const DEFAULT_RESOLUTION: u32 = 48;
 
 /// Parameters of the voxelization stage (paper 2.1).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct VoxelParams {
     /// Voxel edge length rule. Default: [`DEFAULT_RESOLUTION`] cells along the longest edge of
     /// the initial box (the README gives the measurement behind it). The paper uses

@@ -1,15 +1,15 @@
 //! Mesh improvement of the cage (paper 2.5): cap splits, needle collapses and edge flips at
 //! high-valence vertices, in C++ with OpenMesh, each operation guarded by the exact checks of
-//! [`crate::verify`] and undone when they fail.
+//! [`crate::stages::verify`] and undone when they fail.
 
 use crate::ffi::bridge;
 use crate::mesh::Mesh;
-use crate::verify::probes;
+use crate::stages::verify::probes;
 use serde::Serialize;
 use thiserror::Error;
 
 /// Parameters of the mesh improvement (paper 2.5). Defaults are the paper's.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ImproveParams {
     /// Improve at all. Default true; `--no-improve` turns it off.
     pub enabled: bool,
@@ -70,6 +70,22 @@ impl Default for ImproveParams {
             tighten: true,
             tighten_gap: 0.01,
         }
+    }
+}
+
+impl ImproveParams {
+    /// These parameters with the tightening's floor raised to `min_clearance` (model units)
+    /// where that is farther than `tighten_gap`: the tightening then never takes a vertex nearer
+    /// than the verification allows. A hair farther (a relative 1e-9), so that rounding in the
+    /// distances cannot put a vertex moved to the floor under it. `diagonal` is the length the
+    /// gap is a fraction of.
+    pub fn kept_clear(&self, min_clearance: f64, diagonal: f64) -> ImproveParams {
+        let clearance = min_clearance * (1.0 + 1e-9) / diagonal;
+        let mut params = self.clone();
+        if clearance < 1.0 {
+            params.tighten_gap = params.tighten_gap.max(clearance);
+        }
+        params
     }
 }
 
@@ -300,7 +316,7 @@ pub fn improve(
 mod tests {
     use super::*;
     use crate::testshapes::{boxes, cuboid};
-    use crate::verify::verify;
+    use crate::stages::verify::verify;
     use glam::DVec3;
 
     /// The cube [-1, 1]^3 with its top face (z = 1) replaced: `top` adds vertices (indices 8

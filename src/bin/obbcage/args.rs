@@ -1,0 +1,384 @@
+//! The command line: every flag, with its default from the library's parameter structs, and
+//! the mapping of the flags onto [`CageParams`] (one flag, one field).
+
+use crate::Failure;
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use obbcage::preview::PreviewParams;
+use obbcage::{
+    CageParams, ImproveParams, MergeParams, RepairParams, SplitRule, TreeParams, VerifyParams,
+    VoxelParams, VoxelSize,
+};
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(
+    name = "obbcage",
+    version,
+    about = "Automatic cage generation by improved OBBs (Xian, Lin, Gao 2012)"
+)]
+#[command(
+    long_about = "Turns a dense closed triangle mesh into a coarse closed cage for cage-based \
+deformation (Mean Value / Green coordinates, Blender's Mesh Deform). Every cage written has been \
+checked exactly: closed, oriented 2-manifold, no self-intersection, model strictly inside."
+)]
+pub(crate) struct Cli {
+    #[command(subcommand)]
+    pub(crate) command: Command,
+}
+
+#[derive(Subcommand)]
+pub(crate) enum Command {
+    /// Generate a verified cage for a mesh (OBJ, OFF, PLY or STL).
+    #[command(
+        after_help = "Example:\n  obbcage generate models/homer.off -o homer.cage.obj --report homer.json --obbs homer.obbs.obj"
+    )]
+    Generate(GenerateArgs),
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub(crate) enum SplitRuleArg {
+    /// Split where the minimum cross-section jumps most (paper 2.2).
+    Improved,
+    /// Split the longest axis at the barycentre (Gottschalk et al. 1996).
+    Original,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub(crate) enum ViewArg {
+    /// From +z: x to the right, y up.
+    Front,
+    /// From +x: -z to the right, y up.
+    Side,
+    /// From +y, looking down: x to the right, -z up.
+    Top,
+}
+
+#[derive(Args)]
+pub(crate) struct GenerateArgs {
+    /// The model: a closed triangle or polygon mesh (.obj, .off, .ply, .stl).
+    pub(crate) model: PathBuf,
+
+    /// Where to write the cage; the format follows the extension (.obj, .off, .ply, .stl).
+    /// Default: MODEL's file stem + ".cage.obj" in the current directory.
+    #[arg(short, long)]
+    pub(crate) output: Option<PathBuf>,
+
+    /// Voxel grid resolution: cells along the longest edge of the initial box (paper 2.1).
+    #[arg(long, default_value_t = obbcage::stages::voxel::DEFAULT_RESOLUTION, conflicts_with = "voxel_size")]
+    pub(crate) resolution: u32,
+
+    /// Voxel edge length in model units, or "min-vertex-distance" for the paper's rule (2.1).
+    #[arg(long, value_name = "X|min-vertex-distance")]
+    pub(crate) voxel_size: Option<String>,
+
+    /// Largest number of voxel grid cells before giving up with an error.
+    #[arg(long, default_value_t = VoxelParams::default().max_cells)]
+    pub(crate) max_cells: u64,
+
+    /// Box splitting rule (paper 2.2, 3.2).
+    #[arg(long, value_enum, default_value = "improved")]
+    pub(crate) split_rule: SplitRuleArg,
+
+    /// Stop splitting when T1 = min f / max f > eta (and T2 > varsigma) (paper 2.3). Larger:
+    /// more boxes, a finer cage.
+    #[arg(long, default_value_t = TreeParams::default().eta)]
+    pub(crate) eta: f64,
+
+    /// Stop splitting when T2 = l_min / l_max > varsigma (and T1 > eta) (paper 2.3). Larger:
+    /// more boxes, a finer cage.
+    #[arg(long, default_value_t = TreeParams::default().varsigma)]
+    pub(crate) varsigma: f64,
+
+    /// Hierarchical cages (paper 3.5, Fig. 12): ETA,VARSIGMA levels separated by ':', one cage
+    /// file per level, OUTPUT with ".levelK" before the extension.
+    ///
+    /// E.g. 0.75,0.3:0.8,0.6 (the paper's horse, 7 and 11 OBBs there). Larger eta and varsigma
+    /// split more: finer cages with more OBBs. The model is voxelized once; each level gets its own
+    /// tree, merge, union, improvement and verification, and its own file: OUTPUT with
+    /// ".levelK" before the extension, K = 0, 1, ... in the order given (-o horse.obj writes
+    /// horse.level0.obj, horse.level1.obj). --obbs and --keep-failed files get the same
+    /// ".levelK"; --report and --json hold one entry per level. A level that fails
+    /// verification gets no file (the verified levels are still written) and the exit code is 1.
+    #[arg(long, value_name = "ETA,VS:ETA,VS:...", conflicts_with_all = ["eta", "varsigma"])]
+    pub(crate) levels: Option<String>,
+
+    /// Growth factor of every box about its centre (paper 2).
+    #[arg(long, default_value_t = TreeParams::default().enlarge)]
+    pub(crate) enlarge: f64,
+
+    /// Smallest jump of the area function (fraction of its maximum) that counts as a shape change.
+    #[arg(long, default_value_t = TreeParams::default().min_jump)]
+    pub(crate) min_jump: f64,
+
+    /// PCA variances closer than this fraction count as equal: the parent's axes are kept (3.1).
+    #[arg(long, default_value_t = TreeParams::default().equal_variance)]
+    pub(crate) equal_variance: f64,
+
+    /// Guard: nodes with fewer voxels are not split.
+    #[arg(long, default_value_t = TreeParams::default().min_voxels)]
+    pub(crate) min_voxels: usize,
+
+    /// Guard: nodes holding less than this fraction of the model's voxels are not split.
+    #[arg(long, default_value_t = TreeParams::default().min_share)]
+    pub(crate) min_share: f64,
+
+    /// Guard: nodes under --min-share are still split while their voxels fill less than this
+    /// fraction of their box.
+    #[arg(long, default_value_t = TreeParams::default().min_fill)]
+    pub(crate) min_fill: f64,
+
+    /// Termination: a box whose voxels fill less than this fraction of it is split even when
+    /// T1 and T2 pass (our addition to paper 2.3)
+    #[arg(long, default_value_t = TreeParams::default().min_stop_fill)]
+    pub(crate) min_stop_fill: f64,
+
+    /// Guard: nodes whose longest edge is below this fraction of the root box's are not split.
+    #[arg(long, default_value_t = TreeParams::default().min_length)]
+    pub(crate) min_length: f64,
+
+    /// Guard: nodes at this depth are not split.
+    #[arg(long, default_value_t = TreeParams::default().max_depth)]
+    pub(crate) max_depth: usize,
+
+    /// Guard: at most this many boxes.
+    #[arg(long, default_value_t = TreeParams::default().max_leaves)]
+    pub(crate) max_leaves: usize,
+
+    /// Do not register and merge adjacent boxes (paper 2.4).
+    #[arg(long)]
+    pub(crate) no_merge: bool,
+
+    /// Merge rule: smallest ratio of the facing faces' areas (paper 2.4).
+    #[arg(long, default_value_t = MergeParams::default().area_ratio)]
+    pub(crate) merge_area_ratio: f64,
+
+    /// Merge rule: smallest angle between the facing faces' normals, in degrees (paper 2.4).
+    #[arg(long, default_value_t = MergeParams::default().min_angle_deg)]
+    pub(crate) merge_min_angle: f64,
+
+    /// Do not improve the mesh (cap splits, needle collapses, edge flips; paper 2.5).
+    #[arg(long)]
+    pub(crate) no_improve: bool,
+
+    /// Improvement: a triangle with an angle above this (degrees) is a cap (paper 2.5).
+    #[arg(long, default_value_t = ImproveParams::default().cap_angle_deg)]
+    pub(crate) cap_angle: f64,
+
+    /// Improvement: a triangle with shortest/longest edge below this is a needle (paper 2.5).
+    #[arg(long, default_value_t = ImproveParams::default().needle_ratio)]
+    pub(crate) needle_ratio: f64,
+
+    /// Improvement: vertices of higher valence get edge flips (paper 2.5).
+    #[arg(long, default_value_t = ImproveParams::default().max_valence)]
+    pub(crate) max_valence: u32,
+
+    /// Improvement: angles below this (degrees) at high-valence vertices are flipped (paper 2.5).
+    #[arg(long, default_value_t = ImproveParams::default().flip_angle_deg)]
+    pub(crate) flip_angle: f64,
+
+    /// Improvement: collapse edges shorter than this fraction of the model's initial box
+    /// diagonal, shortest first, each guarded like the needle collapses; 0 turns it off
+    /// (our addition to paper 2.5: fewer cage vertices at the same distances)
+    #[arg(long, default_value_t = ImproveParams::default().short_edge)]
+    pub(crate) short_edge: f64,
+
+    /// Improvement: a vertex budget; after the short edges, collapse the shortest edges left,
+    /// each guarded, until the cage has at most N vertices (fewer collapses where the guards
+    /// refuse; the report says how many were reached)
+    #[arg(long, value_name = "N")]
+    pub(crate) max_vertices: Option<u32>,
+
+    /// Improvement: refine to a size; while the cage has fewer than N vertices, split an edge
+    /// at the vertex farthest from the model and move both toward it, each move guarded (fewer
+    /// where no split helps; needs the tightening)
+    #[arg(long, value_name = "N")]
+    pub(crate) min_vertices: Option<u32>,
+
+    /// Improvement: do not move vertices to where the cage is loosest (by default, while
+    /// splitting an edge at the vertex farthest from the model lets it move nearer, that is
+    /// done and the shortest edge elsewhere collapsed: same count, tighter cage)
+    #[arg(long)]
+    pub(crate) no_rebalance: bool,
+
+    /// Improvement: do not move cage vertices toward the model (our addition to paper 2.5)
+    #[arg(long)]
+    pub(crate) no_tighten: bool,
+
+    /// Improvement: vertices moved toward the model stay at least this fraction of the initial
+    /// box diagonal away from it
+    #[arg(long, default_value_t = ImproveParams::default().tighten_gap)]
+    pub(crate) tighten_gap: f64,
+
+    /// Verification: every cage vertex must be at least this far from the model, in model
+    /// units (a cage closer than this fails, after the repairs); default 0
+    #[arg(long, default_value_t = 0.0)]
+    pub(crate) min_clearance: f64,
+
+    /// Report the sampled two-sided Hausdorff distance too (cage surface to model and model to
+    /// cage, over the initial box diagonal, within 0.006 of it); adds about 0.2-0.5 s on dense
+    /// models
+    #[arg(long)]
+    pub(crate) hausdorff: bool,
+
+    /// Improvement: sweeps over the mesh per operation.
+    #[arg(long, default_value_t = ImproveParams::default().passes)]
+    pub(crate) improve_passes: u32,
+
+    /// How many times a failed cage is repaired (boxes grown, union redone) before giving up.
+    #[arg(long, default_value_t = RepairParams::default().attempts)]
+    pub(crate) repair_attempts: usize,
+
+    /// Relative growth of the boxes per repair attempt.
+    #[arg(long, default_value_t = RepairParams::default().growth)]
+    pub(crate) repair_growth: f64,
+
+    /// Write the JSON report to this file.
+    #[arg(long, value_name = "FILE.json")]
+    pub(crate) report: Option<PathBuf>,
+
+    /// Write the boxes: FILE.json (centre, axes, half-extents, tree ids) or a mesh to look at
+    /// (.obj, .off, .ply, .stl). May be given twice.
+    #[arg(long, value_name = "FILE")]
+    pub(crate) obbs: Vec<PathBuf>,
+
+    /// Print the JSON report on standard output instead of the stage lines.
+    #[arg(long)]
+    pub(crate) json: bool,
+
+    /// If the cage fails verification, still write it, as OUTPUT with ".FAILED" before the extension.
+    #[arg(long)]
+    pub(crate) keep_failed: bool,
+
+    /// Print nothing but errors.
+    #[arg(short, long)]
+    pub(crate) quiet: bool,
+
+    /// Draw the model, the solids (one colour each) and the cage, seen from the front, the side
+    /// and the top, into this PNG (with --levels, ".levelK" goes before the extension).
+    #[arg(long, value_name = "FILE.png")]
+    pub(crate) preview: Option<PathBuf>,
+
+    /// Width of the preview in pixels (split between the views).
+    #[arg(long, default_value_t = PreviewParams::default().width)]
+    pub(crate) preview_width: u32,
+
+    /// Height of the preview in pixels.
+    #[arg(long, default_value_t = PreviewParams::default().height)]
+    pub(crate) preview_height: u32,
+
+    /// The preview's views, left to right, comma-separated (one to four).
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "front,side,top"
+    )]
+    pub(crate) preview_views: Vec<ViewArg>,
+}
+
+
+pub(crate) fn params(args: &GenerateArgs) -> Result<CageParams, Failure> {
+    let size = match args.voxel_size.as_deref() {
+        None => VoxelSize::Resolution(args.resolution),
+        Some("min-vertex-distance") => VoxelSize::MinVertexDistance,
+        Some(s) => match s.parse::<f64>() {
+            Ok(x) => VoxelSize::Absolute(x),
+            Err(_) => {
+                return Err(Failure::input(format!(
+                    "--voxel-size {s:?} is neither a number nor \"min-vertex-distance\""
+                )))
+            }
+        },
+    };
+    Ok(CageParams {
+        voxel: VoxelParams {
+            size,
+            max_cells: args.max_cells,
+        },
+        tree: TreeParams {
+            split_rule: match args.split_rule {
+                SplitRuleArg::Improved => SplitRule::Improved,
+                SplitRuleArg::Original => SplitRule::Original,
+            },
+            eta: args.eta,
+            varsigma: args.varsigma,
+            enlarge: args.enlarge,
+            min_jump: args.min_jump,
+            equal_variance: args.equal_variance,
+            min_voxels: args.min_voxels,
+            min_share: args.min_share,
+            min_length: args.min_length,
+            min_fill: args.min_fill,
+            min_stop_fill: args.min_stop_fill,
+            max_depth: args.max_depth,
+            max_leaves: args.max_leaves,
+        },
+        merge: MergeParams {
+            enabled: !args.no_merge,
+            area_ratio: args.merge_area_ratio,
+            min_angle_deg: args.merge_min_angle,
+        },
+        improve: ImproveParams {
+            enabled: !args.no_improve,
+            cap_angle_deg: args.cap_angle,
+            needle_ratio: args.needle_ratio,
+            max_valence: args.max_valence,
+            flip_angle_deg: args.flip_angle,
+            passes: args.improve_passes,
+            short_edge: args.short_edge,
+            max_vertices: args.max_vertices,
+            min_vertices: args.min_vertices,
+            rebalance: !args.no_rebalance,
+            tighten: !args.no_tighten,
+            tighten_gap: args.tighten_gap,
+        },
+        repair: RepairParams {
+            attempts: args.repair_attempts,
+            growth: args.repair_growth,
+        },
+        verify: VerifyParams {
+            min_clearance: args.min_clearance,
+            hausdorff: args.hausdorff,
+        },
+    })
+}
+
+
+/// Parses `--levels` (ETA,VARSIGMA pairs separated by ':') and checks each level's thresholds
+/// as the tree will, before any work.
+pub(crate) fn parse_levels(spec: &str, params: &CageParams) -> Result<Vec<(f64, f64)>, Failure> {
+    let bad = |why: String| {
+        Failure::input(format!(
+            "--levels {spec:?}: {why}; expected ETA,VARSIGMA pairs separated by ':', e.g. 0.75,0.3:0.8,0.6"
+        ))
+    };
+    let out_of_range = |why: String| Failure::input(format!("--levels {spec:?}: {why}"));
+    if spec.trim().is_empty() {
+        return Err(bad("no level given".into()));
+    }
+    spec.split(':')
+        .enumerate()
+        .map(|(k, level)| {
+            let numbers: Vec<&str> = level.split(',').map(str::trim).collect();
+            let &[eta, varsigma] = &numbers[..] else {
+                return Err(bad(format!(
+                    "level {k} {level:?} is not one ETA,VARSIGMA pair"
+                )));
+            };
+            let number = |s: &str| {
+                s.parse::<f64>()
+                    .map_err(|_| bad(format!("level {k}: {s:?} is not a number")))
+            };
+            let pair = (number(eta)?, number(varsigma)?);
+            // Other tree parameters out of range are the library's to report, not the level's.
+            if params.tree.validate().is_ok() {
+                params
+                    .with_level(pair)
+                    .tree
+                    .validate()
+                    .map_err(|e| out_of_range(format!("level {k}: {e}")))?;
+            }
+            Ok(pair)
+        })
+        .collect()
+}

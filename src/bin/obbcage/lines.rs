@@ -1,0 +1,90 @@
+//! The lines printed for people, one per stage, on standard error (`--quiet` and `--json`
+//! silence them).
+
+use obbcage::Cage;
+use std::path::Path;
+
+pub(crate) fn print_wrote(cage: &Cage, path: &Path, say: &impl Fn(String)) {
+    let m = &cage.metrics;
+    say(format!(
+        "wrote     {}: {} vertices, {} triangles; scaled distance max {:.4} mean {:.4}; volume ratio {}",
+        path.display(),
+        m.cage_vertices,
+        m.cage_triangles,
+        m.scaled_distance_max,
+        m.scaled_distance_mean,
+        m.volume_ratio.map_or("n/a (model not closed)".to_string(), |r| format!("{r:.3}"))
+    ));
+}
+
+pub(crate) fn print_voxelize(cage: &Cage, say: &impl Fn(String)) {
+    let (i, t) = (&cage.info, &cage.timings);
+    say(format!(
+        "voxelize  {} x {} x {} cells of {:.4}: {} feature, {} inner  ({:.3} s)",
+        i.grid[0], i.grid[1], i.grid[2], i.voxel_size, i.feature_voxels, i.inner_voxels, t.voxelize
+    ));
+}
+
+pub(crate) fn print_stages(cage: &Cage, say: &impl Fn(String)) {
+    let (i, t, v) = (&cage.info, &cage.timings, &cage.verification);
+    let guards = if i.guards_fired.is_empty() {
+        "no guard fired".to_string()
+    } else {
+        let list: Vec<String> = i
+            .guards_fired
+            .iter()
+            .map(|(g, n)| format!("{g:?} x{n}"))
+            .collect();
+        format!("guards fired: {}", list.join(", "))
+    };
+    say(format!(
+        "tree      {} nodes, {} OBBs, {guards}  ({:.3} s)",
+        i.tree_nodes, cage.metrics.obbs, t.tree
+    ));
+    let mr = &i.merge;
+    say(format!(
+        "merge     {} adjacent pairs, {} merges tried, {} kept, rejected: {} twisted, {} uncovered, {} overlap  ({:.3} s)",
+        mr.adjacent_pairs, mr.tried, mr.kept, mr.rejected_twisted, mr.rejected_uncovered, mr.rejected_overlap, t.merge
+    ));
+    say(format!(
+        "union     {} solid part(s), {} void(s) dropped, {} vertices{}  ({:.3} s)",
+        i.solid_parts,
+        i.voids_dropped,
+        i.improve
+            .as_ref()
+            .map_or(cage.metrics.cage_vertices, |r| r.before.vertices),
+        if i.repairs > 0 {
+            format!(
+                ", {} repair(s), {} merged solid(s) left",
+                i.repairs, i.merged_solids
+            )
+        } else {
+            String::new()
+        },
+        t.union
+    ));
+    if let Some(r) = &i.improve {
+        say(format!(
+            "improve   {} splits, {} collapses, {} flips, {} moves ({} refused by the guards); caps {} -> {}, needles {} -> {}, valence>{} {} -> {}, min angle {:.3} -> {:.3} deg, {} -> {} vertices  ({:.3} s)",
+            r.splits, r.collapses, r.flips, r.moves,
+            r.refused_splits + r.refused_collapses + r.refused_flips + r.refused_moves,
+            r.before.caps, r.after.caps, r.before.needles, r.after.needles, 8,
+            r.before.high_valence, r.after.high_valence, r.before.min_angle_deg, r.after.min_angle_deg,
+            r.before.vertices, r.after.vertices, t.improve
+        ));
+    }
+    let verdict = if v.passed() {
+        "passed".to_string()
+    } else {
+        format!("FAILED: {}", v.failures().join(", "))
+    };
+    say(format!(
+        "verify    {verdict} (closed {}, manifold {}, {} self-intersections, {} contacts, {:.2}% inside)  ({:.3} s)",
+        v.closed,
+        v.manifold,
+        v.self_intersecting_pairs,
+        v.cage_model_pairs,
+        100.0 * v.inside_fraction,
+        t.verify
+    ));
+}

@@ -1,0 +1,328 @@
+//! `obbcage`, the command-line tool: the only part of the project that prints, reads arguments
+//! and sets exit codes.
+//!
+//! - [`args`]: the flags, and how they map onto [`CageParams`];
+//! - [`outputs`]: where each file goes, checked before any work, and writing them;
+//! - [`lines`]: the one line per stage printed for people;
+//! - [`report`]: the JSON report (`--report`, `--json`) and the boxes file (`--obbs`).
+
+mod args;
+mod lines;
+mod outputs;
+mod report;
+
+use args::{params, parse_levels, Cli, Command, GenerateArgs, ViewArg};
+use clap::Parser;
+use lines::{print_stages, print_voxelize, print_wrote};
+use obbcage::io;
+use obbcage::preview::{self, PreviewParams, View};
+use obbcage::{generate_cage, generate_levels, CageParams, Error};
+use outputs::{
+    check_output, check_output_path, default_output, keep_failed, level_path, write_cage,
+    write_failure, Sources, Targets,
+};
+use report::{LevelEntry, LevelsReport, Report};
+use std::path::Path;
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// Exit code for bad input or parameters.
+pub(crate) const EXIT_INPUT: u8 = 2;
+/// Exit code for a cage that failed verification, or an internal failure.
+pub(crate) const EXIT_FAILED: u8 = 1;
+
+/// A message and the exit code it goes with.
+pub(crate) struct Failure {
+    pub(crate) code: u8,
+    pub(crate) message: String,
+}
+
+impl Failure {
+    pub(crate) fn input(message: impl Into<String>) -> Failure {
+        Failure {
+            code: EXIT_INPUT,
+            message: message.into(),
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Generate(args) => generate(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => {
+            eprintln!("obbcage: error: {}", f.message);
+            ExitCode::from(f.code)
+        }
+    }
+}
+
+fn library_failure(model: &Path, e: Error) -> Failure {
+    Failure {
+        code: if e.is_input_error() {
+            EXIT_INPUT
+        } else {
+            EXIT_FAILED
+        },
+        message: format!("{}: {e}", model.display()),
+    }
+}
+
+fn generate(args: &GenerateArgs) -> Result<(), Failure> {
+    let params = params(args)?;
+    let levels = args
+        .levels
+        .as_deref()
+        .map(|spec| parse_levels(spec, &params))
+        .transpose()?;
+    let output = args
+        .output
+        .clone()
+        .unwrap_or_else(|| default_output(&args.model));
+    // One set of files per cage: the names as given, or with ".levelK" for each level.
+    let targets: Vec<Targets> = match &levels {
+        None => vec![Targets {
+            cage: output,
+            obbs: args.obbs.clone(),
+            preview: args.preview.clone(),
+        }],
+        Some(levels) => (0..levels.len())
+            .map(|k| Targets {
+                cage: level_path(&output, k),
+                obbs: args.obbs.iter().map(|o| level_path(o, k)).collect(),
+                preview: args.preview.as_ref().map(|p| level_path(p, k)),
+            })
+            .collect(),
+    };
+    for t in &targets {
+        check_output(&t.cage, &args.model, "cage", false)?;
+        for o in &t.obbs {
+            check_output(o, &args.model, "OBB output", true)?;
+        }
+    }
+    let preview_params = PreviewParams {
+        width: args.preview_width,
+        height: args.preview_height,
+        views: args
+            .preview_views
+            .iter()
+            .map(|v| match v {
+                ViewArg::Front => View::Front,
+                ViewArg::Side => View::Side,
+                ViewArg::Top => View::Top,
+            })
+            .collect(),
+        ..Default::default()
+    };
+    if let Some(p) = &args.preview {
+        preview::check_png_path(p).map_err(|e| Failure::input(e.to_string()))?;
+        preview_params
+            .validate()
+            .map_err(|e| Failure::input(format!("{}: {e}", p.display())))?;
+        for t in &targets {
+            check_output_path(t.preview.as_ref().unwrap_or(p), &args.model, "preview")?;
+        }
+    }
+    if let Some(r) = &args.report {
+        if !r
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("json"))
+        {
+            return Err(Failure::input(format!(
+                "{}: the report is JSON; name it FILE.json",
+                r.display()
+            )));
+        }
+        check_output(r, &args.model, "report", true)?;
+    }
+    let say = |line: String| {
+        if !args.quiet && !args.json {
+            eprintln!("{line}");
+        }
+    };
+
+    let t = Instant::now();
+    let model = io::read_mesh(&args.model).map_err(|e| Failure::input(e.to_string()))?;
+    say(format!(
+        "load      {}: {} vertices, {} triangles  ({:.3} s)",
+        args.model.display(),
+        model.positions().len(),
+        model.triangles().len(),
+        t.elapsed().as_secs_f64()
+    ));
+
+    let sources = Sources {
+        model: &model,
+        preview: &preview_params,
+    };
+    match levels {
+        None => generate_one(args, &sources, &params, &targets[0], &say),
+        Some(levels) => generate_hierarchy(args, &sources, &params, &levels, &targets, &say),
+    }
+}
+
+/// One cage: written when verified, else exit 1 (and the failed cage kept on request).
+fn generate_one(
+    args: &GenerateArgs,
+    sources: &Sources,
+    params: &CageParams,
+    targets: &Targets,
+    say: &impl Fn(String),
+) -> Result<(), Failure> {
+    let input = args.model.display().to_string();
+    let cage = match generate_cage(sources.model, params) {
+        Ok(cage) => cage,
+        Err(Error::Unverified {
+            attempts,
+            failures,
+            cage,
+        }) => {
+            print_voxelize(&cage, say);
+            print_stages(&cage, say);
+            let mut message = format!(
+                "the cage failed verification after {attempts} repair attempts ({}); no cage was written",
+                failures.join(", ")
+            );
+            if args.keep_failed {
+                let kept = keep_failed(&cage, targets, sources)?;
+                message = format!("{message} except the failed cage, kept as {kept}");
+            }
+            // The report says why, for scripts: `passed` false, the failures, no output.
+            emit_report(args, &Report::new(&cage, params, &input, None))?;
+            if args.report.is_some() {
+                message = format!("{message}; the report says why");
+            }
+            return Err(Failure {
+                code: EXIT_FAILED,
+                message,
+            });
+        }
+        Err(e) => return Err(library_failure(&args.model, e)),
+    };
+    print_voxelize(&cage, say);
+    print_stages(&cage, say);
+    write_cage(&cage, targets, sources, say)?;
+    let out_name = targets.cage.display().to_string();
+    emit_report(args, &Report::new(&cage, params, &input, Some(&out_name)))?;
+    print_wrote(&cage, &targets.cage, say);
+    Ok(())
+}
+
+/// Writes `report` to `--report FILE.json` and prints it with `--json`.
+fn emit_report(args: &GenerateArgs, report: &impl serde::Serialize) -> Result<(), Failure> {
+    let text = serde_json::to_string_pretty(report).expect("plain data serializes");
+    if let Some(r) = &args.report {
+        io::write_atomic(r, text.as_bytes()).map_err(write_failure)?;
+    }
+    if args.json {
+        println!("{text}");
+    }
+    Ok(())
+}
+
+/// Hierarchical cages (`--levels`): one voxelization, one cage per level. Each verified level
+/// is written; a failed level gets no file (but its `.FAILED` one with --keep-failed), and
+/// makes the exit code 1 once the others are written.
+fn generate_hierarchy(
+    args: &GenerateArgs,
+    sources: &Sources,
+    params: &CageParams,
+    levels: &[(f64, f64)],
+    targets: &[Targets],
+    say: &impl Fn(String),
+) -> Result<(), Failure> {
+    let start = Instant::now();
+    let run = generate_levels(sources.model, params, levels)
+        .map_err(|e| library_failure(&args.model, e))?;
+    let v = run.voxelized.voxels();
+    say(format!(
+        "voxelize  {} x {} x {} cells of {:.4}: {} feature, {} inner, shared by {} levels  ({:.3} s)",
+        v.dims[0],
+        v.dims[1],
+        v.dims[2],
+        v.size,
+        v.feature_count,
+        v.inner_count,
+        levels.len(),
+        run.voxelized.seconds()
+    ));
+    let input = args.model.display().to_string();
+    let names: Vec<String> = targets
+        .iter()
+        .map(|t| t.cage.display().to_string())
+        .collect();
+    let level_params: Vec<CageParams> = levels.iter().map(|&l| params.with_level(l)).collect();
+    let mut entries = Vec::new();
+    let mut failed = Vec::new();
+    for (k, (result, &(eta, varsigma))) in run.cages.iter().zip(levels).enumerate() {
+        say(format!(
+            "level {k}   eta {eta}, varsigma {varsigma} -> {}",
+            names[k]
+        ));
+        let mut entry = LevelEntry {
+            level: k,
+            eta,
+            varsigma,
+            error: None,
+            report: None,
+        };
+        match result {
+            Ok(cage) => {
+                print_stages(cage, say);
+                write_cage(cage, &targets[k], sources, say)?;
+                print_wrote(cage, &targets[k].cage, say);
+                entry.report = Some(Report::new(cage, &level_params[k], &input, Some(&names[k])));
+            }
+            Err(Error::Unverified {
+                attempts,
+                failures,
+                cage,
+            }) => {
+                print_stages(cage, say);
+                let mut message = format!(
+                    "level {k} (eta {eta}, varsigma {varsigma}) failed verification after {attempts} repair attempts ({}), not written",
+                    failures.join(", ")
+                );
+                if args.keep_failed {
+                    let kept = keep_failed(cage, &targets[k], sources)?;
+                    message = format!("{message} but kept as {kept}");
+                }
+                entry.error = Some(message.clone());
+                entry.report = Some(Report::new(cage, &level_params[k], &input, None));
+                failed.push(message);
+            }
+            Err(e) => {
+                let message = format!("level {k} (eta {eta}, varsigma {varsigma}): {e}");
+                entry.error = Some(message.clone());
+                failed.push(message);
+            }
+        }
+        entries.push(entry);
+    }
+    emit_report(
+        args,
+        &LevelsReport {
+            input: &input,
+            voxelize_seconds: run.voxelized.seconds(),
+            total_seconds: start.elapsed().as_secs_f64(),
+            levels: entries,
+        },
+    )?;
+    say(format!(
+        "levels    {} of {} cages verified and written  ({:.3} s)",
+        levels.len() - failed.len(),
+        levels.len(),
+        start.elapsed().as_secs_f64()
+    ));
+    if failed.is_empty() {
+        Ok(())
+    } else {
+        Err(Failure {
+            code: EXIT_FAILED,
+            message: format!("{}: {}", args.model.display(), failed.join("; ")),
+        })
+    }
+}

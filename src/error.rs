@@ -1,0 +1,65 @@
+//! The crate's error: one variant per stage's own error, and the pipeline's.
+
+use crate::pipeline::Cage;
+use crate::stages::{improve, merge, tree, union, verify, voxel};
+use thiserror::Error;
+
+/// Everything that can go wrong. [`Error::is_input_error`] tells the input's and the
+/// parameters' faults (exit code 2 in the CLI) from the tool's (exit code 1).
+#[derive(Debug, Error)]
+pub enum Error {
+    /// The model cannot be voxelized (no volume, or a grid over the cell cap).
+    #[error(transparent)]
+    Voxel(#[from] voxel::VoxelError),
+    /// Bad tree parameters, or nothing to build a tree from.
+    #[error(transparent)]
+    Tree(#[from] tree::TreeError),
+    /// A solid CGAL must not see, or a failure of the exact union.
+    #[error(transparent)]
+    Union(#[from] union::UnionError),
+    /// A bad requirement, or a failure of the exact checks themselves.
+    #[error(transparent)]
+    Verify(#[from] verify::VerifyError),
+    /// Bad improvement parameters, or a failure in C++.
+    #[error(transparent)]
+    Improve(#[from] improve::ImproveError),
+    /// Bad merge parameters.
+    #[error(transparent)]
+    Merge(#[from] merge::MergeError),
+    /// The file has vertices but no faces.
+    #[error("point clouds are not supported yet: the file has vertices but no faces")]
+    PointCloud,
+    /// [`crate::Voxelized::cage`] was given other voxel parameters than the voxelization's.
+    #[error("the voxel parameters differ from those the model was voxelized with; voxelize it again with them")]
+    VoxelParamsMismatch,
+    /// The cage failed verification after every repair attempt; the cage is kept for
+    /// `--keep-failed`, never written as good.
+    #[error("the cage failed verification after {attempts} repair attempts: {}", .failures.join(", "))]
+    Unverified {
+        /// Repair attempts made.
+        attempts: usize,
+        /// One phrase per failed check.
+        failures: Vec<String>,
+        /// The failed cage, with its report.
+        cage: Box<Cage>,
+    },
+}
+
+impl Error {
+    /// True when the error comes from the input or the parameters (exit code 2), not from a
+    /// failure of the tool.
+    pub fn is_input_error(&self) -> bool {
+        match self {
+            Error::Voxel(_) | Error::PointCloud | Error::VoxelParamsMismatch => true,
+            Error::Tree(e) => matches!(e, tree::TreeError::BadParam { .. }),
+            Error::Union(e) => matches!(e, union::UnionError::BadSolid { .. }),
+            Error::Improve(e) => matches!(
+                e,
+                improve::ImproveError::BadParam { .. } | improve::ImproveError::Conflict(_)
+            ),
+            Error::Merge(_) => true,
+            Error::Verify(e) => matches!(e, verify::VerifyError::BadClearance(_)),
+            Error::Unverified { .. } => false,
+        }
+    }
+}

@@ -1,0 +1,527 @@
+//! The pipeline of Alg. 1, stage by stage: [`generate_cage`] (one cage), [`Voxelized`] (a model
+//! voxelized once, for several cages) and [`generate_levels`] (hierarchical cages, 3.5).
+//!
+//! [`Voxelized::cage`] is the recipe: one stage call per line, each timed. The stages are in
+//! [`crate::stages`]; this file only orders them, keeps their reports and repairs a cage that
+//! fails verification.
+
+use crate::error::Error;
+use crate::mesh::Mesh;
+use crate::stages::improve::{self, ImproveParams, ImproveReport};
+use crate::stages::merge::{self, MergeParams, MergeReport, Solid};
+use crate::stages::metrics::{self, Metrics};
+use crate::stages::provenance::{self, Provenance};
+use crate::stages::tree::{self, ObbTree, TreeParams};
+use crate::stages::union::{self, Shell};
+use crate::stages::verify::{self, Verification, VerifyParams};
+use crate::stages::voxel::{self, VoxelParams, Voxels};
+use glam::DVec3;
+use serde::Serialize;
+use std::time::Instant;
+
+/// Parameters of the cage generator, one struct per stage. `Default` is this project's best
+/// pipeline: the paper's stages and thresholds, plus the additions each field marks as ours.
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+pub struct CageParams {
+    /// Voxelization (2.1).
+    pub voxel: VoxelParams,
+    /// The OBB tree: slicing rule, termination and guards (2.2, 2.3, 3.1).
+    pub tree: TreeParams,
+    /// Registration and merging (2.4, Alg. 2).
+    pub merge: MergeParams,
+    /// Mesh improvement (2.5) and our additions to it.
+    pub improve: ImproveParams,
+    /// What to do when a cage fails verification (ours).
+    pub repair: RepairParams,
+    /// What the verification requires beyond the fixed checks (ours).
+    pub verify: VerifyParams,
+}
+
+/// What to do when a cage fails verification (ours: the paper has no verification step).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RepairParams {
+    /// How many times to redo the union after a failed verification, first without the
+    /// merges, then with every solid grown by `growth`, before giving up. Default 3.
+    pub attempts: usize,
+    /// Relative growth of every solid per attempt (a factor of its enlarged size, no unit).
+    /// Default 0.01.
+    pub growth: f64,
+}
+
+impl Default for RepairParams {
+    fn default() -> Self {
+        RepairParams {
+            attempts: 3,
+            growth: 0.01,
+        }
+    }
+}
+
+/// Wall-clock time of each stage, in seconds.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Timings {
+    /// The voxelization this cage was made from. Cages made from one [`Voxelized`] (the levels
+    /// of [`generate_levels`]) all report the same shared time, and each `total` includes it:
+    /// count it once when summing over levels.
+    pub voxelize: f64,
+    /// Building the OBB tree.
+    pub tree: f64,
+    /// Registration and merging.
+    pub merge: f64,
+    /// The exact union, over every repair attempt.
+    pub union: f64,
+    /// The mesh improvement, over every repair attempt.
+    pub improve: f64,
+    /// The exact checks, and the measuring of the cage that is handed out.
+    pub verify: f64,
+    /// Everything, the voxelization included.
+    pub total: f64,
+}
+
+/// Facts about the run that a user may want to know.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunInfo {
+    /// Edge of a voxel, in model units.
+    pub voxel_size: f64,
+    /// Cells of the grid along each axis of the initial frame.
+    pub grid: [usize; 3],
+    /// Voxels the surface touches.
+    pub feature_voxels: usize,
+    /// Voxels inside the surface.
+    pub inner_voxels: usize,
+    /// Nodes of the OBB tree, leaves included.
+    pub tree_nodes: usize,
+    /// Guards that stopped splitting, with how many nodes each stopped.
+    pub guards_fired: Vec<(tree::Guard, usize)>,
+    /// What registration and merging tried, kept and rejected.
+    pub merge: MergeReport,
+    /// What the mesh improvement did, when it ran.
+    pub improve: Option<ImproveReport>,
+    /// Connected solid parts of the union.
+    pub solid_parts: usize,
+    /// Inner voids of the union whose walls were dropped.
+    pub voids_dropped: usize,
+    /// Union redone after a failed verification: first without the merges, then with every
+    /// solid grown a little.
+    pub repairs: usize,
+    /// Merged pairs in the cage as written: `merge.kept`, or 0 when a repair undid them.
+    pub merged_solids: usize,
+    /// Diagonal of the initial box, in model units: the scale of the scaled distances and of
+    /// every parameter given as a fraction of the diagonal.
+    pub initial_box_diagonal: f64,
+}
+
+/// A generated cage with its boxes and figures.
+#[derive(Debug, Clone)]
+pub struct Cage {
+    /// The cage: closed, oriented outward, verified unless handed out in [`Error::Unverified`].
+    pub mesh: Mesh,
+    /// The OBB tree, every node with its box and how it was split.
+    pub tree: ObbTree,
+    /// The solids that went into the union: the tree's enlarged leaves, registered and merged
+    /// where that was safe, grown by any repair.
+    pub solids: Vec<Solid>,
+    /// The outcome of every exact check.
+    pub verification: Verification,
+    /// Which solids each cage vertex lies on and which solid's face carries each triangle.
+    pub provenance: Provenance,
+    /// The paper's Table 1 figures and ours.
+    pub metrics: Metrics,
+    /// Time per stage.
+    pub timings: Timings,
+    /// Facts about the run.
+    pub info: RunInfo,
+}
+
+impl CageParams {
+    /// Checks every stage's parameters, before any work is done.
+    pub fn validate(&self) -> Result<(), Error> {
+        self.tree.validate()?;
+        self.improve.validate()?;
+        self.merge.validate()?;
+        self.verify.validate()?;
+        Ok(())
+    }
+
+    /// These parameters with the termination thresholds of one level of a hierarchy (3.5).
+    pub fn with_level(&self, (eta, varsigma): (f64, f64)) -> CageParams {
+        let mut params = self.clone();
+        params.tree.eta = eta;
+        params.tree.varsigma = varsigma;
+        params
+    }
+}
+
+/// A model voxelized once, with its point set P (2.1), ready to give any number of cages
+/// (hierarchical cages, 3.5, Fig. 12): each [`Voxelized::cage`] builds its own tree, merges,
+/// unites, improves and verifies, and none voxelizes again. [`generate_cage`] is the one-call
+/// shortcut.
+#[derive(Debug, Clone)]
+pub struct Voxelized<'m> {
+    model: &'m Mesh,
+    params: VoxelParams,
+    voxels: Voxels,
+    /// The mesh vertices, the part of P the tree takes apart from the inner voxels.
+    vertices: Vec<DVec3>,
+    seconds: f64,
+}
+
+impl<'m> Voxelized<'m> {
+    /// Voxelizes `model` in its initial frame and forms the point set P (2.1).
+    pub fn new(model: &'m Mesh, params: &VoxelParams) -> Result<Voxelized<'m>, Error> {
+        if model.is_point_cloud() {
+            return Err(Error::PointCloud);
+        }
+        let t = Instant::now();
+        let voxels = voxel::voxelize(model, params)?;
+        let vertices = model
+            .positions()
+            .iter()
+            .map(|&p| DVec3::from_array(p))
+            .collect();
+        Ok(Voxelized {
+            model,
+            params: params.clone(),
+            voxels,
+            vertices,
+            seconds: t.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// The voxel grid.
+    pub fn voxels(&self) -> &Voxels {
+        &self.voxels
+    }
+
+    /// Wall-clock time of the voxelization, in seconds: the `voxelize` time of every cage made
+    /// from it.
+    pub fn seconds(&self) -> f64 {
+        self.seconds
+    }
+
+    /// Generates a verified cage from this voxelization (Alg. 1 from 2.2 on). `params.voxel`
+    /// must be the voxel parameters this was made with ([`Error::VoxelParamsMismatch`]
+    /// otherwise). A cage that fails verification is returned only inside
+    /// [`Error::Unverified`].
+    pub fn cage(&self, params: &CageParams) -> Result<Cage, Error> {
+        let start = Instant::now();
+        if params.voxel != self.params {
+            return Err(Error::VoxelParamsMismatch);
+        }
+        params.validate()?;
+        let (model, voxels) = (self.model, &self.voxels);
+        let diagonal = voxels.initial_box.diagonal();
+        let mut timings = Timings {
+            voxelize: self.seconds,
+            ..Timings::default()
+        };
+        let t = &mut timings;
+
+        // 2.2, 2.3: split boxes by the slicing rule until the termination condition holds.
+        let tree = timed(&mut t.tree, || tree::build_tree(voxels, &self.vertices, &params.tree))?;
+        // 2.4, Alg. 2: register and merge adjacent boxes of similar orientation and size.
+        let (mut solids, merge_report) =
+            timed(&mut t.merge, || merge::register_and_merge(&tree, voxels, &params.merge));
+        let mut repairs = 0;
+        let (shell, mesh, improve_report, verification) = loop {
+            // 2.4: unite the solids exactly and keep the outer shell of each solid part.
+            let shell = timed(&mut t.union, || union::union_solids(&merge::shapes(&solids)))?;
+            // 2.5: split caps, collapse needles, flip at high valence, and our additions.
+            let (mesh, improve_report) =
+                timed(&mut t.improve, || improve_shell(&shell, model, params, diagonal))?;
+            // Ours: check the rounded cage exactly; on failure undo the merges, then grow.
+            let verification =
+                timed(&mut t.verify, || verify::verify_with(&mesh, model, &params.verify))?;
+            if verification.passed() || repairs == params.repair.attempts {
+                break (shell, mesh, improve_report, verification);
+            }
+            repairs += 1;
+            solids = repaired(solids, &tree, &params.repair);
+        };
+        // Table 1's figures (4) and ours, on the cage handed out.
+        let metrics = timed(&mut t.verify, || {
+            metrics::measure(
+                &mesh,
+                model,
+                tree.leaves.len(),
+                &verification.vertex_distances,
+                diagonal,
+                params.verify.hausdorff,
+            )
+        });
+        // Which solid made each vertex and face, within a millionth of the diagonal: far above
+        // the outward snapping of the union (2^-24 of the coordinates), far below any feature.
+        let provenance = provenance::provenance(&mesh, &solids, 1e-6 * diagonal);
+        timings.total = self.seconds + start.elapsed().as_secs_f64();
+
+        let info = RunInfo {
+            voxel_size: voxels.size,
+            grid: voxels.dims,
+            feature_voxels: voxels.feature_count,
+            inner_voxels: voxels.inner_count,
+            tree_nodes: tree.nodes.len(),
+            guards_fired: tree.guard_counts(),
+            merge: merge_report,
+            improve: improve_report,
+            solid_parts: shell.solid_volumes,
+            voids_dropped: shell.voids_dropped,
+            repairs,
+            merged_solids: solids.iter().filter(|s| s.leaves.len() > 1).count(),
+            initial_box_diagonal: diagonal,
+        };
+        let passed = verification.passed();
+        let failures = verification.failures();
+        let cage = Cage {
+            provenance,
+            mesh,
+            tree,
+            solids,
+            verification,
+            metrics,
+            timings,
+            info,
+        };
+        if passed {
+            Ok(cage)
+        } else {
+            Err(Error::Unverified {
+                attempts: repairs,
+                failures,
+                cage: Box::new(cage),
+            })
+        }
+    }
+}
+
+/// Runs `stage` and adds its wall-clock time to `slot`.
+fn timed<T>(slot: &mut f64, stage: impl FnOnce() -> T) -> T {
+    let t = Instant::now();
+    let out = stage();
+    *slot += t.elapsed().as_secs_f64();
+    out
+}
+
+/// The improvement of the union's shell (2.5), or the shell as it is when it is off. The
+/// tightening never takes a vertex nearer than the clearance the verification asks for.
+fn improve_shell(
+    shell: &Shell,
+    model: &Mesh,
+    params: &CageParams,
+    diagonal: f64,
+) -> Result<(Mesh, Option<ImproveReport>), Error> {
+    if !params.improve.enabled {
+        return Ok((shell.mesh.clone(), None));
+    }
+    let improve_params: ImproveParams = params
+        .improve
+        .kept_clear(params.verify.min_clearance, diagonal);
+    let improved = improve::improve(
+        &shell.mesh,
+        &shell.vertex_corner_of,
+        model,
+        &improve_params,
+        diagonal,
+    )?;
+    Ok((improved.mesh, Some(improved.report)))
+}
+
+/// The solids of the next attempt after a failed verification: without the merges if there
+/// were any, else every solid grown by `params.growth`.
+fn repaired(mut solids: Vec<Solid>, tree: &ObbTree, params: &RepairParams) -> Vec<Solid> {
+    if solids.iter().any(|s| s.leaves.len() > 1) {
+        return merge::unmerged(tree);
+    }
+    for s in &mut solids {
+        s.shape = s.shape.scaled(1.0 + params.growth);
+    }
+    solids
+}
+
+/// Generates a verified cage for `model` (Alg. 1): voxelizes, then [`Voxelized::cage`]. A cage
+/// that fails verification is returned only inside [`Error::Unverified`].
+pub fn generate_cage(model: &Mesh, params: &CageParams) -> Result<Cage, Error> {
+    if model.is_point_cloud() {
+        return Err(Error::PointCloud);
+    }
+    params.validate()?;
+    // 2.1: voxelize in the initial frame and form the point set P; then the rest of Alg. 1.
+    Voxelized::new(model, &params.voxel)?.cage(params)
+}
+
+/// Hierarchical cages (3.5, Fig. 12): one cage per level, all from one voxelization.
+#[derive(Debug)]
+pub struct Levels<'m> {
+    /// The one voxelization every level was made from.
+    pub voxelized: Voxelized<'m>,
+    /// One result per level, in the order given: a verified cage, or why the level has none.
+    pub cages: Vec<Result<Cage, Error>>,
+}
+
+/// Generates one cage per `(eta, varsigma)` level (3.5, Fig. 12), voxelizing once; every other
+/// parameter comes from `params`. Every level's parameters are checked before any work, so a
+/// bad level fails the whole call. Each level's cage is the one [`generate_cage`] gives with
+/// that level's thresholds, and its `timings.voxelize` is the shared voxelization's time (in
+/// every level, so count it once when summing over levels).
+pub fn generate_levels<'m>(
+    model: &'m Mesh,
+    params: &CageParams,
+    levels: &[(f64, f64)],
+) -> Result<Levels<'m>, Error> {
+    if model.is_point_cloud() {
+        return Err(Error::PointCloud);
+    }
+    let per_level: Vec<CageParams> = levels.iter().map(|&l| params.with_level(l)).collect();
+    for p in &per_level {
+        p.validate()?;
+    }
+    let voxelized = Voxelized::new(model, &params.voxel)?;
+    let cages = per_level.iter().map(|p| voxelized.cage(p)).collect();
+    Ok(Levels { voxelized, cages })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io;
+    use crate::testshapes::{boxes, cuboid};
+    use tree::Outcome;
+
+    fn params(resolution: u32) -> CageParams {
+        CageParams {
+            voxel: VoxelParams {
+                size: voxel::VoxelSize::Resolution(resolution),
+                ..Default::default()
+            },
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn a_cube_gives_one_obb() {
+        let cage = generate_cage(&cuboid([0.0; 3], [1.0; 3]), &params(16)).unwrap();
+        assert_eq!(
+            cage.tree.leaves.len(),
+            1,
+            "outcomes: {:?}",
+            cage.tree
+                .nodes
+                .iter()
+                .map(|n| n.outcome)
+                .collect::<Vec<_>>()
+        );
+        assert_eq!(cage.mesh.positions().len(), 8);
+        assert!(cage.verification.passed());
+    }
+
+    #[test]
+    fn a_dumbbell_splits_at_its_neck() {
+        // Two 2x2x2 blocks joined by a thin 2-long bar along x, neck centred at x = 3.
+        let model = boxes(&[
+            ([0.0, 0.0, 0.0], [2.0, 2.0, 2.0]),
+            ([1.9, 0.8, 0.8], [4.1, 1.2, 1.2]),
+            ([4.0, 0.0, 0.0], [6.0, 2.0, 2.0]),
+        ]);
+        let cage = generate_cage(&model, &params(48)).unwrap();
+        let root = &cage.tree.nodes[0];
+        match root.outcome {
+            Outcome::SplitAtJump {
+                axis: 0, position, ..
+            } => {
+                // The root box is centred at x = 3; the neck spans x in [2, 4].
+                assert!(
+                    position.abs() < 1.0,
+                    "split at {position} from the centre, outside the neck"
+                );
+            }
+            other => panic!("root was not split at a jump along its long axis: {other:?}"),
+        }
+        assert!(
+            cage.verification.passed(),
+            "{:?}",
+            cage.verification.failures()
+        );
+    }
+
+    #[test]
+    fn an_l_splits_at_its_corner() {
+        // A 6x1x1 bar along x with a 1x4x1 bar standing on its end at x in [0, 1].
+        let model = boxes(&[
+            ([0.0, 0.0, 0.0], [6.0, 1.0, 1.0]),
+            ([0.0, 0.0, 0.0], [1.0, 5.0, 1.0]),
+        ]);
+        let cage = generate_cage(&model, &params(48)).unwrap();
+        assert!(cage.tree.leaves.len() >= 2);
+        // Some split separates the two arms: a leaf holds the foot's far end and no point of
+        // the upright's top, and the boxes are tight: the cage is far smaller than the L's box.
+        let ratio = cage.metrics.volume_ratio.unwrap();
+        assert!(
+            ratio < 2.5,
+            "volume ratio {ratio}: the arms were not separated"
+        );
+        assert!(
+            cage.verification.passed(),
+            "{:?}",
+            cage.verification.failures()
+        );
+    }
+
+    #[test]
+    fn the_same_input_gives_the_same_cage() {
+        let model = boxes(&[
+            ([0.0, 0.0, 0.0], [6.0, 1.0, 1.0]),
+            ([0.0, 0.0, 0.0], [1.0, 5.0, 1.0]),
+        ]);
+        let a = generate_cage(&model, &params(32)).unwrap();
+        let b = generate_cage(&model, &params(32)).unwrap();
+        assert_eq!(a.mesh, b.mesh);
+    }
+
+    #[test]
+    fn levels_share_one_voxelization_and_match_single_runs() {
+        let model = boxes(&[
+            ([0.0, 0.0, 0.0], [6.0, 1.0, 1.0]),
+            ([0.0, 0.0, 0.0], [1.0, 5.0, 1.0]),
+        ]);
+        let levels = [(0.75, 0.3), (0.8, 0.6)];
+        let run = generate_levels(&model, &params(32), &levels).unwrap();
+        assert_eq!(run.cages.len(), 2);
+        for (level, result) in levels.iter().zip(&run.cages) {
+            let cage = result.as_ref().unwrap();
+            // Every level reports the one voxelization: its very time and grid.
+            assert_eq!(
+                cage.timings.voxelize.to_bits(),
+                run.voxelized.seconds().to_bits(),
+                "level {level:?}: voxelize time"
+            );
+            assert_eq!(cage.info.grid, run.voxelized.voxels().dims);
+            assert_eq!(cage.info.inner_voxels, run.voxelized.voxels().inner_count);
+            let single = generate_cage(&model, &params(32).with_level(*level)).unwrap();
+            assert_eq!(
+                io::encode_mesh(&cage.mesh, io::Format::Obj),
+                io::encode_mesh(&single.mesh, io::Format::Obj),
+                "level {level:?}: the cage differs from generate_cage's"
+            );
+        }
+    }
+
+    #[test]
+    fn a_bad_level_fails_the_whole_call() {
+        let model = cuboid([0.0; 3], [1.0; 3]);
+        for level in [(1.5, 0.3), (0.75, 0.0), (f64::NAN, 0.5)] {
+            match generate_levels(&model, &params(16), &[(0.75, 0.5), level]) {
+                Err(e) => assert!(e.is_input_error(), "{level:?}: {e}"),
+                Ok(_) => panic!("{level:?} was accepted"),
+            }
+        }
+    }
+
+    #[test]
+    fn other_voxel_params_are_refused() {
+        let model = cuboid([0.0; 3], [1.0; 3]);
+        let voxelized = Voxelized::new(&model, &params(16).voxel).unwrap();
+        assert!(matches!(
+            voxelized.cage(&params(24)),
+            Err(Error::VoxelParamsMismatch)
+        ));
+    }
+}
