@@ -41,6 +41,8 @@
 //! leak out, so the boxes follow its surface only; a model nested inside a cavity of another
 //! part of itself gets a cage for each; cages have more boxes than the paper's (README).
 
+#![warn(missing_docs)]
+
 pub mod distance;
 pub mod io;
 pub mod mesh;

@@ -314,7 +314,7 @@ fn improve_shell(
     }
     let improve_params: ImproveParams = params
         .improve
-        .kept_clear(params.verify.min_clearance, diagonal);
+        .kept_clear(params.verify.min_clearance_model_units, diagonal);
     let improved = improve::improve(
         &shell.mesh,
         &shell.vertex_corner_of,

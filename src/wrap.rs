@@ -96,7 +96,7 @@ pub struct MatchParams {
     /// `[0.003, 4]`: from a dense wrap to a blob of a dozen vertices (with offset alpha/30,
     /// homer's wrap has 58 vertices at 0.5 and 13 at 4; holes and concavities narrower than
     /// alpha get filled on the way).
-    pub alpha_range: [f64; 2],
+    pub alpha_range_of_diagonal: [f64; 2],
     /// `offset = alpha * offset_ratio`. Default 1/30, the ratio CGAL uses when no offset is given.
     pub offset_ratio: f64,
 }
@@ -106,7 +106,7 @@ impl Default for MatchParams {
         MatchParams {
             tolerance: 0.1,
             tries: 12,
-            alpha_range: [0.003, 4.0],
+            alpha_range_of_diagonal: [0.003, 4.0],
             offset_ratio: 1.0 / 30.0,
         }
     }
@@ -125,7 +125,7 @@ pub struct Matched {
 }
 
 /// Searches alpha so that the wrap has about `target` vertices: bisection on alpha in log space
-/// within `alpha_range` (a larger alpha gives fewer vertices). While the bracket allows, the next
+/// within `alpha_range_of_diagonal` (a larger alpha gives fewer vertices). While the bracket allows, the next
 /// alpha is guessed from the wrap's vertex count scaling as `alpha^-2` (surface area over the
 /// area per vertex), which usually lands within the tolerance in two to four wraps.
 pub fn wrap_to_vertex_count(
@@ -137,9 +137,9 @@ pub fn wrap_to_vertex_count(
     if !(params.tolerance.is_finite() && params.tolerance > 0.0) {
         return bad("tolerance", params.tolerance);
     }
-    let [lo_fraction, hi_fraction] = params.alpha_range;
+    let [lo_fraction, hi_fraction] = params.alpha_range_of_diagonal;
     if !(lo_fraction.is_finite() && lo_fraction > 0.0 && hi_fraction > lo_fraction) {
-        return bad("alpha_range", lo_fraction);
+        return bad("alpha_range_of_diagonal", lo_fraction);
     }
     if !(params.offset_ratio.is_finite() && params.offset_ratio > 0.0) {
         return bad("offset_ratio", params.offset_ratio);
@@ -203,7 +203,7 @@ mod tests {
     fn a_cube_is_wrapped_closed_and_around_it() {
         let model = cuboid([0.0; 3], [1.0; 3]);
         let wrap = alpha_wrap(&model, 0.2, 0.02).unwrap();
-        assert_eq!(topology(&wrap), (true, true, true));
+        assert!(topology(&wrap).is_closed_manifold());
         let v = verify(&wrap, &model).unwrap();
         assert_eq!(v.inside_fraction, 1.0, "{:?}", v.failures());
         assert_eq!(v.cage_model_pairs, 0, "{:?}", v.failures());
@@ -226,7 +226,7 @@ mod tests {
             fine.positions().len()
         );
         for wrap in [&fine, &coarse] {
-            assert_eq!(topology(wrap), (true, true, true));
+            assert!(topology(wrap).is_closed_manifold());
             assert_eq!(verify(wrap, &model).unwrap().inside_fraction, 1.0);
         }
     }

@@ -826,3 +826,77 @@ fn a_failed_level_gets_no_file_but_the_others_do() {
     assert_eq!(out.status.code(), Some(1));
     assert_eq!(files_in(&dir), ["e.level0.obj", "e.level1.FAILED.obj"]);
 }
+
+#[test]
+fn every_flag_reaches_the_reports_params() {
+    // The report holds the library's parameter structs as they are: a flag of each stage,
+    // changed from its default, shows there under its stage, nothing copied by hand.
+    let dir = scratch("params-report");
+    let model = repo_model("eight.off");
+    let json = generate_json(
+        &dir,
+        &model,
+        &[
+            "--resolution",
+            "40",
+            "--min-stop-fill",
+            "0.1",
+            "--merge-area-ratio",
+            "0.7",
+            "--merge-min-angle",
+            "130",
+            "--cap-angle",
+            "150",
+            "--needle-ratio",
+            "0.25",
+            "--max-valence",
+            "9",
+            "--flip-angle",
+            "25",
+            "--short-edge",
+            "0.05",
+            "--tighten-gap",
+            "0.02",
+            "--repair-growth",
+            "0.02",
+        ],
+    );
+    let report: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let p = &report["params"];
+    for (stage, key, value) in [
+        ("tree", "min_stop_fill", 0.1),
+        ("merge", "area_ratio", 0.7),
+        ("merge", "min_angle_deg", 130.0),
+        ("improve", "cap_angle_deg", 150.0),
+        ("improve", "needle_ratio", 0.25),
+        ("improve", "max_valence", 9.0),
+        ("improve", "flip_angle_deg", 25.0),
+        ("improve", "short_edge_of_diagonal", 0.05),
+        ("improve", "tighten_gap_of_diagonal", 0.02),
+        ("repair", "growth", 0.02),
+    ] {
+        assert_eq!(p[stage][key].as_f64(), Some(value), "params.{stage}.{key}");
+    }
+    assert_eq!(p["voxel"]["size"]["resolution"].as_u64(), Some(40));
+    // The keys scripts read stay where they were.
+    for key in ["metrics", "verification", "passed", "failures"] {
+        assert!(!report[key].is_null(), "{key} missing");
+    }
+}
+
+#[test]
+fn the_valence_stage_line_follows_max_valence() {
+    let dir = scratch("valence-line");
+    let model = repo_model("eight.off");
+    let out = run(
+        &dir,
+        &["generate", model.to_str().unwrap(), "-o", "c.obj", "--max-valence", "7"],
+    );
+    assert!(out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let line = stderr
+        .lines()
+        .find(|l| l.starts_with("improve"))
+        .expect("an improve line");
+    assert!(line.contains("valence>7 "), "{line}");
+}

@@ -165,7 +165,7 @@ fn main() {
         match a.as_str() {
             "--runs" => runs = value().parse().expect("--runs N"),
             "--models" => dir = PathBuf::from(value()),
-            "--short-edge" => base.improve.short_edge = value().parse().expect("--short-edge X"),
+            "--short-edge" => base.improve.short_edge_of_diagonal = value().parse().expect("--short-edge X"),
             "--motions" => motions = value().parse().expect("--motions N"),
             "--no-budget" => budget = false,
             "--rule" => {

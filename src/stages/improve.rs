@@ -30,7 +30,7 @@ pub struct ImproveParams {
     /// shortest first, under the same rules and guards as the needle collapses. Range [0, 1);
     /// 0 turns it off. Default 0.06 (our addition, see the README: the paper's three
     /// operations leave our cages with about twice its vertex counts).
-    pub short_edge: f64,
+    pub short_edge_of_diagonal: f64,
     /// A vertex budget: after the short edges, the shortest edges left are collapsed under the
     /// same rules and guards until the cage has at most this many vertices, or the guards refuse
     /// every collapse left (then the cage keeps more). At least 4. Default none (our addition:
@@ -51,7 +51,7 @@ pub struct ImproveParams {
     pub tighten: bool,
     /// No vertex is moved nearer to the model than this fraction of the initial box diagonal.
     /// Range [0, 1). Default 0.01.
-    pub tighten_gap: f64,
+    pub tighten_gap_of_diagonal: f64,
 }
 
 impl Default for ImproveParams {
@@ -63,19 +63,19 @@ impl Default for ImproveParams {
             max_valence: 8,
             flip_angle_deg: 20.0,
             passes: 3,
-            short_edge: 0.06,
+            short_edge_of_diagonal: 0.06,
             max_vertices: None,
             min_vertices: None,
             rebalance: true,
             tighten: true,
-            tighten_gap: 0.01,
+            tighten_gap_of_diagonal: 0.01,
         }
     }
 }
 
 impl ImproveParams {
     /// These parameters with the tightening's floor raised to `min_clearance` (model units)
-    /// where that is farther than `tighten_gap`: the tightening then never takes a vertex nearer
+    /// where that is farther than `tighten_gap_of_diagonal`: the tightening then never takes a vertex nearer
     /// than the verification allows. A hair farther (a relative 1e-9), so that rounding in the
     /// distances cannot put a vertex moved to the floor under it. `diagonal` is the length the
     /// gap is a fraction of.
@@ -83,7 +83,7 @@ impl ImproveParams {
         let clearance = min_clearance * (1.0 + 1e-9) / diagonal;
         let mut params = self.clone();
         if clearance < 1.0 {
-            params.tighten_gap = params.tighten_gap.max(clearance);
+            params.tighten_gap_of_diagonal = params.tighten_gap_of_diagonal.max(clearance);
         }
         params
     }
@@ -134,8 +134,8 @@ impl ImproveParams {
         )?;
         check(
             "short edge",
-            self.short_edge,
-            self.short_edge >= 0.0 && self.short_edge < 1.0,
+            self.short_edge_of_diagonal,
+            self.short_edge_of_diagonal >= 0.0 && self.short_edge_of_diagonal < 1.0,
             "[0, 1)",
         )?;
         if let Some(n) = self.max_vertices {
@@ -159,8 +159,8 @@ impl ImproveParams {
         }
         check(
             "tighten gap",
-            self.tighten_gap,
-            self.tighten_gap >= 0.0 && self.tighten_gap < 1.0,
+            self.tighten_gap_of_diagonal,
+            self.tighten_gap_of_diagonal >= 0.0 && self.tighten_gap_of_diagonal < 1.0,
             "[0, 1)",
         )?;
         Ok(())
@@ -278,12 +278,12 @@ pub fn improve(
         max_valence: params.max_valence,
         flip_angle_deg: params.flip_angle_deg,
         passes: params.passes,
-        short_edge_length: params.short_edge * diagonal,
+        short_edge_length: params.short_edge_of_diagonal * diagonal,
         max_vertices: params.max_vertices.unwrap_or(0),
         min_vertices: params.min_vertices.unwrap_or(0),
         rebalance: params.rebalance,
         tighten: params.tighten,
-        tighten_gap_length: params.tighten_gap * diagonal,
+        tighten_gap_length: params.tighten_gap_of_diagonal * diagonal,
     };
     let out = bridge::improve_cage(&cp, &ct, &corner, &mp, &mt, &probe_ids, &bp)
         .map_err(|e| ImproveError::Internal(e.what().to_string()))?;
@@ -350,7 +350,7 @@ mod tests {
     /// The paper's three operations only (no short-edge collapses, no tightening).
     fn paper_only() -> ImproveParams {
         ImproveParams {
-            short_edge: 0.0,
+            short_edge_of_diagonal: 0.0,
             tighten: false,
             ..Default::default()
         }
@@ -444,7 +444,7 @@ mod tests {
         let paper = improved(&cage, &corner_of, &model);
         assert_eq!(paper.mesh.positions().len(), 8 + 9, "{:?}", paper.report);
         let params = ImproveParams {
-            short_edge: 0.6,
+            short_edge_of_diagonal: 0.6,
             tighten: false,
             ..Default::default()
         };
@@ -465,7 +465,7 @@ mod tests {
         let (cage, corner_of) = cube_with_grid_top(0.0);
         let model = cuboid([-0.5; 3], [0.5; 3]);
         let params = ImproveParams {
-            short_edge: 0.01,
+            short_edge_of_diagonal: 0.01,
             max_vertices: Some(12),
             tighten: false,
             ..Default::default()
@@ -485,7 +485,7 @@ mod tests {
             ([-0.02, -0.02, 0.4], [0.02, 0.02, 1.2]),
         ]);
         let params = ImproveParams {
-            short_edge: 0.0,
+            short_edge_of_diagonal: 0.0,
             max_vertices: Some(4),
             tighten: false,
             ..Default::default()
@@ -564,7 +564,7 @@ mod tests {
             ([-0.02, -0.02, 0.4], [0.02, 0.02, 1.2]),
         ]);
         let params = ImproveParams {
-            short_edge: 0.6,
+            short_edge_of_diagonal: 0.6,
             tighten: false,
             ..Default::default()
         };
@@ -584,7 +584,7 @@ mod tests {
         let model = cuboid([-0.5; 3], [0.5; 3]);
         let params = ImproveParams {
             tighten: true,
-            tighten_gap: 0.2,
+            tighten_gap_of_diagonal: 0.2,
             ..paper_only()
         };
         let out = improved_with(&cage, &[Some(0); 8], &model, &params);
@@ -618,7 +618,7 @@ mod tests {
             ([0.76, -0.84, 1.05], [0.84, -0.76, 1.1]),
         ]);
         let params = ImproveParams {
-            short_edge: 0.5,
+            short_edge_of_diagonal: 0.5,
             tighten: false,
             ..Default::default()
         };

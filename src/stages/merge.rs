@@ -261,18 +261,23 @@ pub fn register_and_merge(
         return (boxes, report);
     }
     let corners: Vec<[DVec3; 8]> = tree.boxes.iter().map(|b| b.corners()).collect();
-    // Candidates: (score, i, j, face of i, face of j), best first.
-    let mut candidates: Vec<(f64, usize, usize, (usize, usize), (usize, usize))> = pairs
+    // Best first: the most opposite facing normals, then the lowest leaf indices.
+    let mut candidates: Vec<Candidate> = pairs
         .iter()
-        .filter_map(|&(i, j)| {
-            facing_faces(&corners[i], &corners[j], params).map(|(s, f, g)| (s, i, j, f, g))
-        })
+        .filter_map(|&(i, j)| facing_faces(i, j, &corners, params))
         .collect();
-    candidates.sort_by(|a, b| b.0.total_cmp(&a.0).then((a.1, a.2).cmp(&(b.1, b.2))));
+    candidates.sort_by(|a, b| {
+        b.score
+            .total_cmp(&a.score)
+            .then((a.i, a.j).cmp(&(b.i, b.j)))
+    });
     // The current shape standing for each leaf (a merged pair stands for both of its leaves).
     let mut current: Vec<Shape> = boxes.iter().map(|s| s.shape.clone()).collect();
     let mut partner: Vec<Option<usize>> = vec![None; boxes.len()];
-    for (_, i, j, f, g) in candidates {
+    for Candidate {
+        i, j, face_i, face_j, ..
+    } in candidates
+    {
         if partner[i].is_some() || partner[j].is_some() {
             report.skipped_taken += 1;
             continue;
@@ -281,8 +286,8 @@ pub fn register_and_merge(
         let Some(merged) = register(
             (&tree.boxes[i], &corners[i]),
             (&tree.boxes[j], &corners[j]),
-            f,
-            g,
+            face_i,
+            face_j,
         ) else {
             report.rejected_twisted += 1;
             continue;
@@ -354,20 +359,42 @@ fn adjacent_leaves(tree: &ObbTree, voxels: &Voxels) -> Vec<(usize, usize)> {
     pairs.into_iter().collect()
 }
 
-/// The facing faces of two solids: of each, the face whose outward normal points most
-/// directly at the other solid's centre. Returns (score, (axis, side) of a, (axis, side) of b)
-/// when the pair passes the area and angle rules; the score prefers the most opposite normals.
+/// A face of a box: its local axis and side (0 low, 1 high).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Face {
+    axis: usize,
+    side: usize,
+}
+
+/// Two adjacent leaves whose facing faces pass the area and angle rules: a merge to try.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    /// How opposite the facing normals are (minus their cosine): higher is tried first.
+    score: f64,
+    /// The two leaves, by index into the tree's leaves, `i < j`.
+    i: usize,
+    j: usize,
+    /// The face of each that faces the other.
+    face_i: Face,
+    face_j: Face,
+}
+
+/// The facing faces of leaves `i` and `j` (by their box corners): of each, the face whose
+/// outward normal points most directly at the other box's centre. A candidate when the pair
+/// passes the area and angle rules.
 fn facing_faces(
-    a: &[DVec3; 8],
-    b: &[DVec3; 8],
+    i: usize,
+    j: usize,
+    corners: &[[DVec3; 8]],
     params: &MergeParams,
-) -> Option<(f64, (usize, usize), (usize, usize))> {
+) -> Option<Candidate> {
+    let (a, b) = (&corners[i], &corners[j]);
     let centre = |c: &[DVec3; 8]| c.iter().fold(DVec3::ZERO, |s, &p| s + p) / 8.0;
     let towards = (centre(b) - centre(a)).normalize_or_zero();
-    let faces = || (0..3).flat_map(|k| [(k, 0), (k, 1)]);
+    let faces = || (0..3).flat_map(|axis| [0, 1].map(|side| Face { axis, side }));
     let facing = |c: &[DVec3; 8], dir: DVec3| {
         faces()
-            .map(|f| (f, face_frame(c, face_cycle(f.0, f.1))))
+            .map(|f| (f, face_frame(c, face_cycle(f.axis, f.side))))
             .max_by(|x, y| x.1 .1.dot(dir).total_cmp(&y.1 .1.dot(dir)))
             .expect("six faces")
     };
@@ -375,8 +402,15 @@ fn facing_faces(
     let (fb, (_, nb, sb)) = facing(b, -towards);
     let cos = na.dot(nb);
     let ratio = sa.min(sb) / sa.max(sb);
-    (cos < params.min_angle_deg.to_radians().cos() && ratio > params.area_ratio)
-        .then_some((-cos, fa, fb))
+    (cos < params.min_angle_deg.to_radians().cos() && ratio > params.area_ratio).then_some(
+        Candidate {
+            score: -cos,
+            i,
+            j,
+            face_i: fa,
+            face_j: fb,
+        },
+    )
 }
 
 /// Builds the merged solid of two registered boxes, each given with its corners (Alg. 2,
@@ -384,11 +418,11 @@ fn facing_faces(
 fn register(
     (box_a, a): (&Obb, &[DVec3; 8]),
     (box_b, b): (&Obb, &[DVec3; 8]),
-    fa: (usize, usize),
-    fb: (usize, usize),
+    fa: Face,
+    fb: Face,
 ) -> Option<Shape> {
-    let cycle_a = face_cycle(fa.0, fa.1);
-    let cycle_b = face_cycle(fb.0, fb.1);
+    let cycle_a = face_cycle(fa.axis, fa.side);
+    let cycle_b = face_cycle(fb.axis, fb.side);
     let (c0, n0, _) = face_frame(a, cycle_a);
     let (c1, _, _) = face_frame(b, cycle_b);
     // The mid-plane P: through the midpoint, perpendicular to C0C1, oriented from a to b.
@@ -485,7 +519,7 @@ fn glue(
 fn attach(
     c: &[DVec3; 8],
     cycle: [usize; 4],
-    face: (usize, usize),
+    face: Face,
     fb: &[DVec3; 4],
     d: DVec3,
 ) -> Option<[DVec3; 8]> {
@@ -493,7 +527,7 @@ fn attach(
     let side_normal = |k: usize| {
         let (p, q) = (cycle[k], cycle[(k + 1) % 4]);
         let differing = (p ^ q).trailing_zeros() as usize;
-        let axis = 3 - face.0 - differing;
+        let axis = 3 - face.axis - differing;
         let side = p >> axis & 1;
         face_frame(c, face_cycle(axis, side)).1
     };

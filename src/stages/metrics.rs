@@ -39,9 +39,9 @@ pub struct Metrics {
 pub fn volume_ratio(cage: &Mesh, model: &Mesh) -> Option<f64> {
     // Only the edges matter here: the manifold walk of `topology` would be wasted on a dense
     // model.
-    let (closed, oriented, _) = edge_topology(model);
+    let edges = edge_topology(model);
     let model_volume = model.signed_volume().abs();
-    (closed && oriented && model_volume > 0.0).then(|| cage.signed_volume() / model_volume)
+    (edges.closed && edges.oriented && model_volume > 0.0).then(|| cage.signed_volume() / model_volume)
 }
 
 /// Sample spacing of the Hausdorff distances, as a fraction of the diagonal: every surface point

@@ -85,8 +85,7 @@ pub fn validate_polyhedron(
     let Ok(mesh) = Mesh::new(positions, triangles.to_vec()) else {
         return bad("a triangle index is out of range");
     };
-    let (closed, oriented, manifold) = topology(&mesh);
-    if !(closed && oriented && manifold) {
+    if !topology(&mesh).is_closed_manifold() {
         return bad("the surface is not a closed oriented 2-manifold");
     }
     let degenerate = triangles.iter().any(|t| {

@@ -22,7 +22,7 @@ pub struct VerifyParams {
     /// Every cage vertex must be at least this far from the model surface, in model units
     /// (for deformation methods that need room between cage and model). Default 0: strictly
     /// inside is enough.
-    pub min_clearance: f64,
+    pub min_clearance_model_units: f64,
     /// Also measure the sampled Hausdorff distances of the cage handed out (`Metrics`): about
     /// 0.2 s on Homer (5k vertices) and 0.5 s on a 43k-vertex model, so off by default.
     pub hausdorff: bool,
@@ -30,10 +30,10 @@ pub struct VerifyParams {
 
 impl VerifyParams {
     pub fn validate(&self) -> Result<(), VerifyError> {
-        if self.min_clearance.is_finite() && self.min_clearance >= 0.0 {
+        if self.min_clearance_model_units.is_finite() && self.min_clearance_model_units >= 0.0 {
             Ok(())
         } else {
-            Err(VerifyError::BadClearance(self.min_clearance))
+            Err(VerifyError::BadClearance(self.min_clearance_model_units))
         }
     }
 }
@@ -117,9 +117,38 @@ impl Verification {
     }
 }
 
-/// Edge topology of a triangle mesh: (closed, oriented, some triangle repeats a vertex). Closed:
-/// every directed edge has its reverse as often; oriented: every directed edge appears once.
-pub fn edge_topology(mesh: &Mesh) -> (bool, bool, bool) {
+/// What the edges alone tell of a triangle mesh: the first half of [`topology`], and all that
+/// a volume needs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EdgeTopology {
+    /// Every directed edge has its reverse as often.
+    pub closed: bool,
+    /// Every directed edge appears once.
+    pub oriented: bool,
+    /// Some triangle uses one vertex twice.
+    pub repeats_vertex: bool,
+}
+
+/// The topology of a triangle mesh, as the verification checks it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Topology {
+    /// Every edge has exactly two incident triangles.
+    pub closed: bool,
+    /// Every edge is used once in each direction.
+    pub oriented: bool,
+    /// Every vertex has a single disk of triangles around it, and no triangle repeats a vertex.
+    pub manifold: bool,
+}
+
+impl Topology {
+    /// Closed, oriented and manifold: a surface that bounds a solid.
+    pub fn is_closed_manifold(&self) -> bool {
+        self.closed && self.oriented && self.manifold
+    }
+}
+
+/// The edge topology of a triangle mesh (see [`EdgeTopology`]).
+pub fn edge_topology(mesh: &Mesh) -> EdgeTopology {
     let tris = mesh.triangles();
     let degenerate = tris
         .iter()
@@ -138,13 +167,21 @@ pub fn edge_topology(mesh: &Mesh) -> (bool, bool, bool) {
     let closed = directed
         .chunk_by(|a, b| a == b)
         .all(|run| count((run[0].1, run[0].0)) == run.len());
-    (closed, oriented, degenerate)
+    EdgeTopology {
+        closed,
+        oriented,
+        repeats_vertex: degenerate,
+    }
 }
 
-/// Topology of a triangle mesh: (closed, oriented, manifold).
-pub fn topology(mesh: &Mesh) -> (bool, bool, bool) {
+/// The topology of a triangle mesh (see [`Topology`]).
+pub fn topology(mesh: &Mesh) -> Topology {
     let tris = mesh.triangles();
-    let (closed, oriented, degenerate) = edge_topology(mesh);
+    let EdgeTopology {
+        closed,
+        oriented,
+        repeats_vertex: degenerate,
+    } = edge_topology(mesh);
     // With an oriented closed surface, each vertex's fan is a set of cycles of "next" links;
     // it is a disk when following the links from one corner visits every corner of the vertex.
     let mut manifold = oriented && closed && !degenerate;
@@ -179,7 +216,11 @@ pub fn topology(mesh: &Mesh) -> (bool, bool, bool) {
             }
         }
     }
-    (closed, oriented, manifold)
+    Topology {
+        closed,
+        oriented,
+        manifold,
+    }
 }
 
 /// Probes for the inside test: one vertex per connected component of the model's triangles
@@ -206,7 +247,11 @@ pub fn verify_with(
     params: &VerifyParams,
 ) -> Result<Verification, VerifyError> {
     params.validate()?;
-    let (closed, oriented, manifold) = topology(cage);
+    let Topology {
+        closed,
+        oriented,
+        manifold,
+    } = topology(cage);
     let cage_volume = cage.signed_volume();
     if !(closed && oriented && manifold) {
         // The geometric checks need a valid surface; the topology failure already condemns it.
@@ -219,7 +264,7 @@ pub fn verify_with(
             inside_fraction: 0.0,
             cage_volume,
             vertex_distances: Vec::new(),
-            min_clearance: params.min_clearance,
+            min_clearance: params.min_clearance_model_units,
         });
     }
     let (cp, ct) = (cage.flat_positions(), cage.flat_triangles());
@@ -243,7 +288,7 @@ pub fn verify_with(
         inside_fraction: (total - outside_weight) as f64 / total as f64,
         cage_volume,
         vertex_distances: check.vertex_distances,
-        min_clearance: params.min_clearance,
+        min_clearance: params.min_clearance_model_units,
     })
 }
 
@@ -259,19 +304,19 @@ mod tests {
         // Every cage corner is sqrt(3) * 0.1 from the model's nearest corner.
         let gap = 3f64.sqrt() * 0.1;
         let loose = VerifyParams {
-            min_clearance: 0.9 * gap,
+            min_clearance_model_units: 0.9 * gap,
             ..Default::default()
         };
         assert!(verify_with(&cage, &model, &loose).unwrap().passed());
         let strict = VerifyParams {
-            min_clearance: 1.1 * gap,
+            min_clearance_model_units: 1.1 * gap,
             ..Default::default()
         };
         let v = verify_with(&cage, &model, &strict).unwrap();
         assert!(!v.passed());
         assert!(v.failures()[0].contains("clearance"), "{:?}", v.failures());
         let bad = VerifyParams {
-            min_clearance: f64::NAN,
+            min_clearance_model_units: f64::NAN,
             ..Default::default()
         };
         assert!(verify_with(&cage, &model, &bad).is_err());

@@ -20,7 +20,7 @@ pub enum VoxelSize {
     /// `n` cells along the longest edge of the initial box.
     Resolution(u32),
     /// An absolute edge length, in model units.
-    Absolute(f64),
+    ModelUnits(f64),
     /// The paper's rule: the smallest distance between two distinct mesh vertices (2.1).
     MinVertexDistance,
 }
@@ -141,10 +141,10 @@ pub fn voxelize(mesh: &Mesh, params: &VoxelParams) -> Result<Voxels, VoxelError>
     let size = match params.size {
         VoxelSize::Resolution(n) if n < 2 => return Err(VoxelError::BadResolution(n)),
         VoxelSize::Resolution(n) => longest / n as f64,
-        VoxelSize::Absolute(s) if !(s.is_finite() && s > 0.0) => {
+        VoxelSize::ModelUnits(s) if !(s.is_finite() && s > 0.0) => {
             return Err(VoxelError::BadSize(s))
         }
-        VoxelSize::Absolute(s) => s,
+        VoxelSize::ModelUnits(s) => s,
         VoxelSize::MinVertexDistance => {
             min_vertex_distance(mesh.positions()).ok_or(VoxelError::NoVertexDistance)?
         }

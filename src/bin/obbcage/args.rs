@@ -133,7 +133,7 @@ pub(crate) struct GenerateArgs {
     pub(crate) min_stop_fill: f64,
 
     /// Guard: nodes whose longest edge is below this fraction of the root box's are not split.
-    #[arg(long, default_value_t = TreeParams::default().min_length)]
+    #[arg(long, default_value_t = TreeParams::default().min_length_of_root)]
     pub(crate) min_length: f64,
 
     /// Guard: nodes at this depth are not split.
@@ -179,7 +179,7 @@ pub(crate) struct GenerateArgs {
     /// Improvement: collapse edges shorter than this fraction of the model's initial box
     /// diagonal, shortest first, each guarded like the needle collapses; 0 turns it off
     /// (our addition to paper 2.5: fewer cage vertices at the same distances)
-    #[arg(long, default_value_t = ImproveParams::default().short_edge)]
+    #[arg(long, default_value_t = ImproveParams::default().short_edge_of_diagonal)]
     pub(crate) short_edge: f64,
 
     /// Improvement: a vertex budget; after the short edges, collapse the shortest edges left,
@@ -206,7 +206,7 @@ pub(crate) struct GenerateArgs {
 
     /// Improvement: vertices moved toward the model stay at least this fraction of the initial
     /// box diagonal away from it
-    #[arg(long, default_value_t = ImproveParams::default().tighten_gap)]
+    #[arg(long, default_value_t = ImproveParams::default().tighten_gap_of_diagonal)]
     pub(crate) tighten_gap: f64,
 
     /// Verification: every cage vertex must be at least this far from the model, in model
@@ -282,7 +282,7 @@ pub(crate) fn params(args: &GenerateArgs) -> Result<CageParams, Failure> {
         None => VoxelSize::Resolution(args.resolution),
         Some("min-vertex-distance") => VoxelSize::MinVertexDistance,
         Some(s) => match s.parse::<f64>() {
-            Ok(x) => VoxelSize::Absolute(x),
+            Ok(x) => VoxelSize::ModelUnits(x),
             Err(_) => {
                 return Err(Failure::input(format!(
                     "--voxel-size {s:?} is neither a number nor \"min-vertex-distance\""
@@ -307,7 +307,7 @@ pub(crate) fn params(args: &GenerateArgs) -> Result<CageParams, Failure> {
             equal_variance: args.equal_variance,
             min_voxels: args.min_voxels,
             min_share: args.min_share,
-            min_length: args.min_length,
+            min_length_of_root: args.min_length,
             min_fill: args.min_fill,
             min_stop_fill: args.min_stop_fill,
             max_depth: args.max_depth,
@@ -325,19 +325,19 @@ pub(crate) fn params(args: &GenerateArgs) -> Result<CageParams, Failure> {
             max_valence: args.max_valence,
             flip_angle_deg: args.flip_angle,
             passes: args.improve_passes,
-            short_edge: args.short_edge,
+            short_edge_of_diagonal: args.short_edge,
             max_vertices: args.max_vertices,
             min_vertices: args.min_vertices,
             rebalance: !args.no_rebalance,
             tighten: !args.no_tighten,
-            tighten_gap: args.tighten_gap,
+            tighten_gap_of_diagonal: args.tighten_gap,
         },
         repair: RepairParams {
             attempts: args.repair_attempts,
             growth: args.repair_growth,
         },
         verify: VerifyParams {
-            min_clearance: args.min_clearance,
+            min_clearance_model_units: args.min_clearance,
             hausdorff: args.hausdorff,
         },
     })

@@ -1,7 +1,7 @@
 //! The lines printed for people, one per stage, on standard error (`--quiet` and `--json`
 //! silence them).
 
-use obbcage::Cage;
+use obbcage::{Cage, CageParams};
 use std::path::Path;
 
 pub(crate) fn print_wrote(cage: &Cage, path: &Path, say: &impl Fn(String)) {
@@ -25,7 +25,7 @@ pub(crate) fn print_voxelize(cage: &Cage, say: &impl Fn(String)) {
     ));
 }
 
-pub(crate) fn print_stages(cage: &Cage, say: &impl Fn(String)) {
+pub(crate) fn print_stages(cage: &Cage, params: &CageParams, say: &impl Fn(String)) {
     let (i, t, v) = (&cage.info, &cage.timings, &cage.verification);
     let guards = if i.guards_fired.is_empty() {
         "no guard fired".to_string()
@@ -68,7 +68,7 @@ pub(crate) fn print_stages(cage: &Cage, say: &impl Fn(String)) {
             "improve   {} splits, {} collapses, {} flips, {} moves ({} refused by the guards); caps {} -> {}, needles {} -> {}, valence>{} {} -> {}, min angle {:.3} -> {:.3} deg, {} -> {} vertices  ({:.3} s)",
             r.splits, r.collapses, r.flips, r.moves,
             r.refused_splits + r.refused_collapses + r.refused_flips + r.refused_moves,
-            r.before.caps, r.after.caps, r.before.needles, r.after.needles, 8,
+            r.before.caps, r.after.caps, r.before.needles, r.after.needles, params.improve.max_valence,
             r.before.high_valence, r.after.high_valence, r.before.min_angle_deg, r.after.min_angle_deg,
             r.before.vertices, r.after.vertices, t.improve
         ));

@@ -181,7 +181,7 @@ fn generate_one(
             cage,
         }) => {
             print_voxelize(&cage, say);
-            print_stages(&cage, say);
+            print_stages(&cage, params, say);
             let mut message = format!(
                 "the cage failed verification after {attempts} repair attempts ({}); no cage was written",
                 failures.join(", ")
@@ -203,7 +203,7 @@ fn generate_one(
         Err(e) => return Err(library_failure(&args.model, e)),
     };
     print_voxelize(&cage, say);
-    print_stages(&cage, say);
+    print_stages(&cage, params, say);
     write_cage(&cage, targets, sources, say)?;
     let out_name = targets.cage.display().to_string();
     emit_report(args, &Report::new(&cage, params, &input, Some(&out_name)))?;
@@ -271,7 +271,7 @@ fn generate_hierarchy(
         };
         match result {
             Ok(cage) => {
-                print_stages(cage, say);
+                print_stages(cage, &level_params[k], say);
                 write_cage(cage, &targets[k], sources, say)?;
                 print_wrote(cage, &targets[k].cage, say);
                 entry.report = Some(Report::new(cage, &level_params[k], &input, Some(&names[k])));
@@ -281,7 +281,7 @@ fn generate_hierarchy(
                 failures,
                 cage,
             }) => {
-                print_stages(cage, say);
+                print_stages(cage, &level_params[k], say);
                 let mut message = format!(
                     "level {k} (eta {eta}, varsigma {varsigma}) failed verification after {attempts} repair attempts ({}), not written",
                     failures.join(", ")

@@ -64,7 +64,7 @@ pub struct TreeParams {
     pub min_stop_fill: f64,
     /// Guard: a node whose longest edge is below this fraction of the root box's longest edge
     /// is not split. Range [0, 1). Default 0.
-    pub min_length: f64,
+    pub min_length_of_root: f64,
     /// Guard: nodes at this depth are not split (root depth 0). Default 12.
     pub max_depth: usize,
     /// Guard: no more than this many leaves. Default 256.
@@ -82,7 +82,7 @@ impl Default for TreeParams {
             equal_variance: 0.05,
             min_voxels: 8,
             min_share: 0.03,
-            min_length: 0.0,
+            min_length_of_root: 0.0,
             min_fill: 0.2,
             min_stop_fill: 0.15,
             max_depth: 12,
@@ -234,8 +234,8 @@ impl TreeParams {
         )?;
         check(
             "min_length",
-            self.min_length,
-            (0.0..1.0).contains(&self.min_length),
+            self.min_length_of_root,
+            (0.0..1.0).contains(&self.min_length_of_root),
             "[0, 1)",
         )?;
         check(
@@ -267,7 +267,7 @@ pub fn build_tree(
         .min_voxels
         .max((params.min_share * all_cells.len() as f64).ceil() as usize);
     let mut nodes: Vec<TreeNode> = Vec::new();
-    // Longest edge of the root box, the scale of `min_length` (set when the root is fitted).
+    // Longest edge of the root box, the scale of `min_length_of_root` (set when the root is fitted).
     let mut root_length = 0.0;
     // Stack entries: (cells, vertices, parent id, parent axes).
     let mut stack = vec![(all_cells, all_vertices, None::<usize>, voxels.axes)];
@@ -337,7 +337,7 @@ pub fn build_tree(
             Some(Outcome::Guard {
                 guard: Guard::MinVoxels,
             })
-        } else if obb.hi[0] - obb.lo[0] < params.min_length * root_length {
+        } else if obb.hi[0] - obb.lo[0] < params.min_length_of_root * root_length {
             Some(Outcome::Guard {
                 guard: Guard::MinLength,
             })
