@@ -14,12 +14,14 @@ struct ImprovedCage;
 struct WrapMesh;
 
 // Exact union of boxes (15 doubles each: axes a0, a1, a2, then lo[3], then hi[3]; corner i is
-// sum_k t_k a_k with t_k = hi[k] where bit k of i is set, else lo[k], computed exactly) and of
-// closed polyhedra (see src/ffi.rs for the layout). Returns the outer shell of every solid
-// volume, triangulated, rounded to double once at the end. Polyhedron points come as 3 axes
-// and 3 coordinates along them (12 doubles), evaluated exactly.
-ShellMesh union_solids(rust::Slice<const double> boxes, rust::Slice<const double> points,
-                       rust::Slice<const uint32_t> triangles, rust::Slice<const uint32_t> sizes);
+// sum_k t_k a_k with t_k = hi[k] where bit k of i is set, else lo[k], computed exactly; each
+// box's faces are the 12 triangles of `hex_triangles`) and of closed polyhedra (see src/ffi.rs
+// for the layout). Returns the outer shell of every solid volume, triangulated, rounded to
+// double once at the end. Polyhedron points come as 3 axes and 3 coordinates along them (12
+// doubles), evaluated exactly.
+ShellMesh union_solids(rust::Slice<const double> boxes, rust::Slice<const uint32_t> hex_triangles,
+                       rust::Slice<const double> points, rust::Slice<const uint32_t> triangles,
+                       rust::Slice<const uint32_t> sizes);
 
 // Exact-predicate checks of a cage against a model; see CageCheck in src/ffi.rs.
 CageCheck check_cage(rust::Slice<const double> cage_positions,
@@ -28,8 +30,9 @@ CageCheck check_cage(rust::Slice<const double> cage_positions,
                      rust::Slice<const uint32_t> model_triangles,
                      rust::Slice<const uint32_t> probe_vertices);
 
-// Mesh improvement (paper 2.5): cap splits, needle collapses and high-valence flips, each kept
-// only if the cage still passes the checks of check_cage (probes as there).
+// Mesh improvement: the operations of params.schedule in order (the paper's cap splits, needle
+// collapses and high-valence flips of 2.5, and this project's additions), each kept only if the
+// cage still passes the checks of check_cage (probes as there).
 ImprovedCage improve_cage(rust::Slice<const double> cage_positions, rust::Slice<const uint32_t> cage_triangles,
                           rust::Slice<const int32_t> vertex_corner_of, rust::Slice<const double> model_positions,
                           rust::Slice<const uint32_t> model_triangles, rust::Slice<const uint32_t> probe_vertices,

@@ -1,7 +1,9 @@
-// Mesh improvement of the cage (paper 2.5) with OpenMesh in double precision: split caps, collapse
-// needles, flip edges at high-valence vertices. Every operation is undone unless the cage still
-// meets no model triangle, does not intersect itself and holds every probe strictly inside;
-// those checks use CGAL's exact predicates.
+// Mesh improvement of the cage with OpenMesh in double precision: the paper's three operations
+// of 2.5 (split caps, collapse needles, flip edges at high-valence vertices) and this project's
+// additions (short-edge collapses, a vertex budget, tightening, refinement, rebalancing), run in
+// the order of the schedule Rust sends, with every threshold and step size from Rust. Every
+// operation is undone unless the cage still meets no model triangle, does not intersect itself
+// and holds every probe strictly inside; those checks use CGAL's exact predicates.
 
 #include "obbcage/cpp/bridge.h"
 #include "obbcage/cpp/model.h"
@@ -52,6 +54,39 @@ std::array<VH, 3> corners(const TriMesh& m, TriMesh::FaceHandle f) {
 
 double min_angle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c) {
   return std::min({corner_angle(a, b, c), corner_angle(b, c, a), corner_angle(c, a, b)});
+}
+
+// The classification of 2.5, the one place it is made: the operations act on it, and the
+// quality Rust reports (`measure`) counts it.
+
+// A triangle whose largest angle (radians) is above the cap angle is a cap.
+bool is_cap(double largest_angle, double cap_angle) { return largest_angle > cap_angle; }
+
+// A triangle whose shortest edge is below `ratio` times its longest is a needle.
+bool is_needle(double shortest, double longest, double ratio) { return shortest < ratio * longest; }
+
+// Triangle quality of `m` by the thresholds of `params`.
+MeshQuality measure(const TriMesh& m, const ImproveParams& params) {
+  MeshQuality q{};
+  const double cap = params.cap_angle_deg * M_PI / 180.0;
+  double smallest = M_PI;
+  for (auto f : m.faces()) {
+    const auto c = corners(m, f);
+    const auto &a = m.point(c[0]), &b = m.point(c[1]), &d = m.point(c[2]);
+    const double angles[3] = {corner_angle(a, b, d), corner_angle(b, d, a), corner_angle(d, a, b)};
+    const double lengths[3] = {(b - a).norm(), (d - b).norm(), (a - d).norm()};
+    q.caps += is_cap(std::max({angles[0], angles[1], angles[2]}), cap);
+    q.needles += is_needle(std::min({lengths[0], lengths[1], lengths[2]}),
+                           std::max({lengths[0], lengths[1], lengths[2]}), params.needle_ratio);
+    smallest = std::min({smallest, angles[0], angles[1], angles[2]});
+  }
+  for (auto v : m.vertices()) {
+    ++q.vertices;
+    q.high_valence += m.valence(v) > params.max_valence;
+    q.max_valence = std::max<std::size_t>(q.max_valence, m.valence(v));
+  }
+  q.min_angle_deg = smallest * 180.0 / M_PI;
+  return q;
 }
 
 // Decides whether a changed cage is still good.
@@ -147,6 +182,24 @@ class Improver {
            ImprovedCage& counts)
       : m_(mesh), corner_of_(corner_of), guard_(guard), params_(params), counts_(counts) {}
 
+  // Runs one operation of the schedule.
+  void run(ImproveStep step, const ModelSurface& model) {
+    switch (step) {
+      case ImproveStep::RemoveCaps: return remove_caps();
+      case ImproveStep::CollapseNeedles: return collapse_needles();
+      case ImproveStep::FlipHighValence: return flip_high_valence();
+      case ImproveStep::CollapseShortEdges: return collapse_short_edges();
+      case ImproveStep::CollapseToBudget: return collapse_to_budget();
+      case ImproveStep::Tighten: return tighten(model);
+      case ImproveStep::Refine: return refine_to_minimum(model);
+      case ImproveStep::Rebalance: return spend_budget_where_loosest(model);
+    }
+    throw std::invalid_argument("improve: unknown step");
+  }
+
+ private:
+  // ---- The paper's three operations (2.5) ------------------------------------------------
+
   // Cap triangles (an angle above the threshold). The paper splits the opposite edge AB at its
   // midpoint O and collapses the needles this makes; collapsing O into the apex C gives the
   // same mesh as flipping AB, so the flip is tried first, then the split with that collapse.
@@ -159,7 +212,7 @@ class Improver {
       for (auto f : faces_snapshot()) {
         if (m_.status(f).deleted()) continue;
         const auto [largest, opposite] = largest_angle(f);
-        if (largest <= cap) continue;
+        if (!is_cap(largest, cap)) continue;
         const VH apex = m_.to_vertex_handle(m_.next_halfedge_handle(opposite));
         const auto e = m_.edge_handle(opposite);
         if (m_.is_flip_ok(e) && flip_removes_cap(e, largest)) {
@@ -205,7 +258,7 @@ class Improver {
         }
         const OpenMesh::Vec3d a = m_.point(m_.from_vertex_handle(opposite)), b = m_.point(m_.to_vertex_handle(opposite));
         const double t = OpenMesh::dot(m_.point(apex) - a, b - a) / OpenMesh::dot(b - a, b - a);
-        if (!(t > 0.001 && t < 0.999)) continue;
+        if (!(t > params_.foot_margin && t < 1.0 - params_.foot_margin)) continue;
         const std::size_t caps_before = caps_beside(opposite, cap);
         const VH foot = m_.add_vertex(a + t * (b - a));
         m_.property(corner_of_, foot) = -1;
@@ -227,49 +280,86 @@ class Improver {
     }
   }
 
-  // Collapses the from-vertex of `h` into its to-vertex if that is allowed (never two corners
-  // of one solid), makes no cap and no new high-valence vertex, and the guard accepts it.
-  bool try_collapse(TriMesh::HalfedgeHandle h) {
-    if (!h.is_valid() || !m_.is_collapse_ok(h)) return false;
-    const VH from = m_.from_vertex_handle(h), kept = m_.to_vertex_handle(h);
-    const int ca = m_.property(corner_of_, from), cb = m_.property(corner_of_, kept);
-    if (ca >= 0 && ca == cb) return false;
-    const std::size_t valence_limit = std::max<std::size_t>({params_.max_valence, m_.valence(from), m_.valence(kept)});
-    const TriMesh backup = m_;
-    const OpenMesh::Vec3d was = m_.point(from);
-    m_.collapse(h);
-    if (m_.valence(kept) <= valence_limit && !has_cap_around(kept, params_.cap_angle_deg * M_PI / 180.0) &&
-        guard_.accepts(m_, {kept}, {was})) {
-      ++counts_.collapses;
-      return true;
+  // Needle triangles (shortest over longest edge below the threshold): collapse the shortest
+  // edge, in whichever direction the guard accepts, never joining two corners of one solid.
+  void collapse_needles() {
+    for (std::uint32_t pass = 0; pass < params_.passes; ++pass) {
+      bool any = false;
+      for (auto f : faces_snapshot()) {
+        if (m_.status(f).deleted()) continue;
+        auto h = m_.halfedge_handle(f);
+        TriMesh::HalfedgeHandle shortest = h;
+        double lo = INFINITY, hi = 0.0;
+        for (int k = 0; k < 3; ++k, h = m_.next_halfedge_handle(h)) {
+          const double len = m_.calc_edge_length(h);
+          if (len < lo) lo = len, shortest = h;
+          hi = std::max(hi, len);
+        }
+        if (!is_needle(lo, hi, params_.needle_ratio)) continue;
+        if (try_collapse(shortest) || try_collapse(m_.opposite_halfedge_handle(shortest))) any = true;
+      }
+      if (!any) break;
     }
-    m_ = backup;
-    ++counts_.refused_collapses;
-    return false;
   }
 
-  // Collapses `v` into whichever neighbour the rules and the guard accept, nearest first.
-  bool collapse_into_any(VH v) {
-    std::vector<std::pair<double, VH>> neighbours;
-    for (VH n : m_.vv_range(v)) neighbours.emplace_back((m_.point(n) - m_.point(v)).sqrnorm(), n);
-    std::sort(neighbours.begin(), neighbours.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
-    for (const auto& [_, n] : neighbours)
-      if (try_collapse(m_.find_halfedge(v, n))) return true;
-    return false;
+  // High-valence vertices: at their smallest angles, flip one of the angle's two edges when the
+  // flip raises the minimum angle above the angle itself. Only concave edges are flipped (the
+  // flip then adds volume, so it cannot cut into the model); the guard checks the rest.
+  void flip_high_valence() {
+    const double small = params_.flip_angle_deg * M_PI / 180.0;
+    for (std::uint32_t pass = 0; pass < params_.passes; ++pass) {
+      bool any = false;
+      for (auto v : m_.vertices()) {
+        if (m_.status(v).deleted() || m_.valence(v) <= params_.max_valence) continue;
+        // (angle at v, its two outgoing halfedges), smallest first.
+        std::vector<std::tuple<double, TriMesh::HalfedgeHandle, TriMesh::HalfedgeHandle>> angles;
+        for (auto h : m_.voh_range(v)) {
+          if (m_.is_boundary(h)) continue;
+          const auto next = m_.next_halfedge_handle(h);
+          const VH a = m_.to_vertex_handle(h), b = m_.to_vertex_handle(next);
+          angles.emplace_back(corner_angle(m_.point(v), m_.point(a), m_.point(b)), h,
+                              m_.opposite_halfedge_handle(m_.next_halfedge_handle(next)));
+        }
+        std::sort(angles.begin(), angles.end(), [](const auto& x, const auto& y) { return std::get<0>(x) < std::get<0>(y); });
+        for (const auto& [angle, e1, e2] : angles) {
+          if (angle >= small || m_.valence(v) <= params_.max_valence) break;
+          if (m_.status(m_.edge_handle(e1)).deleted() || m_.status(m_.edge_handle(e2)).deleted()) continue;
+          double best = -1.0;
+          TriMesh::EdgeHandle choice;
+          for (auto h : {e1, e2}) {
+            const auto e = m_.edge_handle(h);
+            const double alpha = flipped_min_angle(e);
+            if (m_.is_flip_ok(e) && concave(e) && alpha > best) best = alpha, choice = e;
+          }
+          if (!(best > angle)) continue;
+          m_.flip(choice);
+          const auto h = m_.halfedge_handle(choice, 0);
+          if (guard_.accepts(m_, {m_.from_vertex_handle(h), m_.to_vertex_handle(h)})) {
+            ++counts_.flips;
+            any = true;
+          } else {
+            m_.flip(choice);  // the other diagonal of the same quad: back as it was
+            ++counts_.refused_flips;
+          }
+        }
+      }
+      if (!any) break;
+    }
   }
+
+  // ---- This project's additions, under the same rules and guards -------------------------
 
   // Edges shorter than the limit, shortest first: collapsed in whichever direction the rules
-  // and the guard accept (our addition to 2.5, which coarsens the cage where boxes crowd).
+  // and the guard accept (fewer vertices where boxes crowd).
   void collapse_short_edges() {
-    if (params_.short_edge_length > 0.0) collapse_shortest(params_.short_edge_length, 0, params_.passes);
+    collapse_shortest(params_.short_edge_length, 0, params_.passes);
   }
 
   // While the cage has more vertices than the budget: its shortest edges, shortest first, are
-  // collapsed under the same rules and guards (our addition: a cage of a chosen size). Stops
+  // collapsed under the same rules and guards (a cage of a chosen size). Stops
   // short of the budget where the guards refuse every collapse left.
   void collapse_to_budget() {
-    if (params_.max_vertices > 0)
-      collapse_shortest(std::numeric_limits<double>::infinity(), params_.max_vertices,
+    collapse_shortest(std::numeric_limits<double>::infinity(), params_.max_vertices,
                         std::numeric_limits<std::uint32_t>::max());
   }
 
@@ -295,18 +385,10 @@ class Improver {
     }
   }
 
-  std::size_t live_vertices() const {
-    std::size_t n = 0;
-    for (auto v : m_.vertices()) n += !m_.status(v).deleted();
-    return n;
-  }
-
-  // Far vertices, farthest first, move toward their nearest model point: to half their
-  // distance, else three quarters, else nine tenths, whichever the guard accepts first and
-  // makes no cap, never nearer than `floor`; failing all three, the same toward the centre of
-  // their neighbours (our addition to 2.5: a tighter cage).
+  // Far vertices, farthest first, move toward their nearest model point, by the steps of
+  // `move_toward`, whichever the guard accepts first and makes no cap, never nearer than the
+  // floor; failing those, the same toward the centre of their neighbours (a tighter cage).
   void tighten(const ModelSurface& model) {
-    if (!params_.tighten) return;
     const double floor = params_.tighten_gap_length;
     for (std::uint32_t pass = 0; pass < params_.passes; ++pass) {
       bool any = false;
@@ -332,6 +414,26 @@ class Improver {
       const double dx = model.distance(to_cgal(x));
       return dx < d && dx >= floor;
     });
+  }
+
+  // Moves `v` from `p` to `target + keep (p - target)` for each keep of `move_keeps` in turn, among
+  // the steps `allowed(keep, new point)` admits, and keeps the first that makes no cap and that
+  // the guard accepts.
+  template <typename Allowed>
+  bool move_toward(VH v, const OpenMesh::Vec3d& target, Allowed allowed) {
+    const OpenMesh::Vec3d p = m_.point(v);
+    for (double keep : params_.move_keeps) {
+      const OpenMesh::Vec3d x = target + keep * (p - target);
+      if (!allowed(keep, x)) continue;
+      m_.set_point(v, x);
+      if (!has_cap_around(v, params_.cap_angle_deg * M_PI / 180.0) && guard_.accepts(m_, {v}, {p})) {
+        ++counts_.moves;
+        return true;
+      }
+      m_.set_point(v, p);
+      ++counts_.refused_moves;
+    }
+    return false;
   }
 
   // One edge of `v` (longest first) split at its midpoint, which leaves the surface as it was,
@@ -414,12 +516,12 @@ class Improver {
     return false;
   }
 
-  // Vertices farther from the model than twice the floor, farthest first.
+  // Vertices farther from the model than `far_gaps` floors, farthest first.
   std::vector<std::pair<double, VH>> far_vertices(const ModelSurface& model) const {
     std::vector<std::pair<double, VH>> far;
     for (auto v : m_.vertices()) {
       const double d = model.distance(to_cgal(m_.point(v)));
-      if (d > 2.0 * params_.tighten_gap_length) far.emplace_back(d, v);
+      if (d > params_.far_gaps * params_.tighten_gap_length) far.emplace_back(d, v);
     }
     std::stable_sort(far.begin(), far.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
     return far;
@@ -427,10 +529,9 @@ class Improver {
 
   // While the cage has fewer vertices than asked, the farthest vertex from the model that a
   // split helps is split and tightened (`split_and_tighten`); a vertex no split helps is passed
-  // over (our addition: a cage of a chosen size, refined where it is loosest).
+  // over (a cage of a chosen size, refined where it is loosest).
   void refine_to_minimum(const ModelSurface& model) {
     const std::size_t target = params_.min_vertices;
-    if (target == 0 || !params_.tighten) return;
     std::unordered_set<int> passed_over;
     while (live_vertices() < target) {
       bool refined = false;
@@ -449,9 +550,8 @@ class Improver {
   // At the vertex budget, or at the count reached when there is none: while a split brings the
   // farthest vertex nearer to the model, it is kept, paid for by collapsing the shortest edge
   // elsewhere (away from the two vertices), so the vertices go where the cage is loosest. Stops
-  // at the first farthest vertex that no split helps or no collapse pays for (our addition).
+  // at the first farthest vertex that no split helps or no collapse pays for.
   void spend_budget_where_loosest(const ModelSurface& model) {
-    if (!params_.rebalance || !params_.tighten) return;
     const std::size_t budget = params_.max_vertices ? params_.max_vertices : live_vertices();
     if (live_vertices() < budget) return;
     for (std::size_t round = 0, rounds = live_vertices(); round < rounds; ++round) {
@@ -481,94 +581,47 @@ class Improver {
     }
   }
 
-  // Moves `v` from `p` to `target + keep (p - target)` for keep = 1/2, 3/4, 9/10 in turn, among
-  // the steps `allowed(keep, new point)` admits, and keeps the first that makes no cap and that
-  // the guard accepts.
-  template <typename Allowed>
-  bool move_toward(VH v, const OpenMesh::Vec3d& target, Allowed allowed) {
-    const OpenMesh::Vec3d p = m_.point(v);
-    for (double keep : {0.5, 0.75, 0.9}) {
-      const OpenMesh::Vec3d x = target + keep * (p - target);
-      if (!allowed(keep, x)) continue;
-      m_.set_point(v, x);
-      if (!has_cap_around(v, params_.cap_angle_deg * M_PI / 180.0) && guard_.accepts(m_, {v}, {p})) {
-        ++counts_.moves;
-        return true;
-      }
-      m_.set_point(v, p);
-      ++counts_.refused_moves;
+  // ---- Guarded steps both use -------------------------------------------------------------
+
+  // Collapses the from-vertex of `h` into its to-vertex if that is allowed (never two corners
+  // of one solid), makes no cap and no new high-valence vertex, and the guard accepts it.
+  bool try_collapse(TriMesh::HalfedgeHandle h) {
+    if (!h.is_valid() || !m_.is_collapse_ok(h)) return false;
+    const VH from = m_.from_vertex_handle(h), kept = m_.to_vertex_handle(h);
+    const int ca = m_.property(corner_of_, from), cb = m_.property(corner_of_, kept);
+    if (ca >= 0 && ca == cb) return false;
+    const std::size_t valence_limit = std::max<std::size_t>({params_.max_valence, m_.valence(from), m_.valence(kept)});
+    const TriMesh backup = m_;
+    const OpenMesh::Vec3d was = m_.point(from);
+    m_.collapse(h);
+    if (m_.valence(kept) <= valence_limit && !has_cap_around(kept, params_.cap_angle_deg * M_PI / 180.0) &&
+        guard_.accepts(m_, {kept}, {was})) {
+      ++counts_.collapses;
+      return true;
     }
+    m_ = backup;
+    ++counts_.refused_collapses;
     return false;
   }
 
-  // Needle triangles (shortest over longest edge below the threshold): collapse the shortest
-  // edge, in whichever direction the guard accepts, never joining two corners of one solid.
-  void collapse_needles() {
-    for (std::uint32_t pass = 0; pass < params_.passes; ++pass) {
-      bool any = false;
-      for (auto f : faces_snapshot()) {
-        if (m_.status(f).deleted()) continue;
-        auto h = m_.halfedge_handle(f);
-        TriMesh::HalfedgeHandle shortest = h;
-        double lo = INFINITY, hi = 0.0;
-        for (int k = 0; k < 3; ++k, h = m_.next_halfedge_handle(h)) {
-          const double len = m_.calc_edge_length(h);
-          if (len < lo) lo = len, shortest = h;
-          hi = std::max(hi, len);
-        }
-        if (!(lo < params_.needle_ratio * hi)) continue;
-        if (try_collapse(shortest) || try_collapse(m_.opposite_halfedge_handle(shortest))) any = true;
-      }
-      if (!any) break;
-    }
+  // Collapses `v` into whichever neighbour the rules and the guard accept, nearest first.
+  bool collapse_into_any(VH v) {
+    std::vector<std::pair<double, VH>> neighbours;
+    for (VH n : m_.vv_range(v)) neighbours.emplace_back((m_.point(n) - m_.point(v)).sqrnorm(), n);
+    std::sort(neighbours.begin(), neighbours.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    for (const auto& [_, n] : neighbours)
+      if (try_collapse(m_.find_halfedge(v, n))) return true;
+    return false;
   }
 
-  // High-valence vertices: at their smallest angles, flip one of the angle's two edges when the
-  // flip raises the minimum angle above the angle itself. Only concave edges are flipped (the
-  // flip then adds volume, so it cannot cut into the model); the guard checks the rest.
-  void flip_high_valence() {
-    const double small = params_.flip_angle_deg * M_PI / 180.0;
-    for (std::uint32_t pass = 0; pass < params_.passes; ++pass) {
-      bool any = false;
-      for (auto v : m_.vertices()) {
-        if (m_.status(v).deleted() || m_.valence(v) <= params_.max_valence) continue;
-        // (angle at v, its two outgoing halfedges), smallest first.
-        std::vector<std::tuple<double, TriMesh::HalfedgeHandle, TriMesh::HalfedgeHandle>> angles;
-        for (auto h : m_.voh_range(v)) {
-          if (m_.is_boundary(h)) continue;
-          const auto next = m_.next_halfedge_handle(h);
-          const VH a = m_.to_vertex_handle(h), b = m_.to_vertex_handle(next);
-          angles.emplace_back(corner_angle(m_.point(v), m_.point(a), m_.point(b)), h,
-                              m_.opposite_halfedge_handle(m_.next_halfedge_handle(next)));
-        }
-        std::sort(angles.begin(), angles.end(), [](const auto& x, const auto& y) { return std::get<0>(x) < std::get<0>(y); });
-        for (const auto& [angle, e1, e2] : angles) {
-          if (angle >= small || m_.valence(v) <= params_.max_valence) break;
-          if (m_.status(m_.edge_handle(e1)).deleted() || m_.status(m_.edge_handle(e2)).deleted()) continue;
-          double best = -1.0;
-          TriMesh::EdgeHandle choice;
-          for (auto h : {e1, e2}) {
-            const auto e = m_.edge_handle(h);
-            const double alpha = flipped_min_angle(e);
-            if (m_.is_flip_ok(e) && concave(e) && alpha > best) best = alpha, choice = e;
-          }
-          if (!(best > angle)) continue;
-          m_.flip(choice);
-          const auto h = m_.halfedge_handle(choice, 0);
-          if (guard_.accepts(m_, {m_.from_vertex_handle(h), m_.to_vertex_handle(h)})) {
-            ++counts_.flips;
-            any = true;
-          } else {
-            m_.flip(choice);  // the other diagonal of the same quad: back as it was
-            ++counts_.refused_flips;
-          }
-        }
-      }
-      if (!any) break;
-    }
+  std::size_t live_vertices() const {
+    std::size_t n = 0;
+    for (auto v : m_.vertices()) n += !m_.status(v).deleted();
+    return n;
   }
 
- private:
+  // ---- Measures of the mesh ---------------------------------------------------------------
+
   // The largest angle of face `f` and the halfedge opposite it.
   std::pair<double, TriMesh::HalfedgeHandle> largest_angle(TriMesh::FaceHandle f) const {
     auto h = m_.halfedge_handle(f);
@@ -589,7 +642,7 @@ class Improver {
 
   std::size_t caps_around(VH v, double cap) const {
     std::size_t n = 0;
-    for (auto f : m_.vf_range(v)) n += largest_angle(f).first > cap;
+    for (auto f : m_.vf_range(v)) n += is_cap(largest_angle(f).first, cap);
     return n;
   }
 
@@ -597,13 +650,13 @@ class Improver {
   std::size_t caps_beside(TriMesh::HalfedgeHandle h, double cap) const {
     std::size_t n = 0;
     for (auto g : {h, m_.opposite_halfedge_handle(h)})
-      if (!m_.is_boundary(g)) n += largest_angle(m_.face_handle(g)).first > cap;
+      if (!m_.is_boundary(g)) n += is_cap(largest_angle(m_.face_handle(g)).first, cap);
     return n;
   }
 
   bool has_cap_around(VH v, double cap) const {
     for (auto f : m_.vf_range(v))
-      if (largest_angle(f).first > cap) return true;
+      if (is_cap(largest_angle(f).first, cap)) return true;
     return false;
   }
 
@@ -660,22 +713,25 @@ ImprovedCage improve_cage(rust::Slice<const double> cage_positions, rust::Slice<
                           rust::Slice<const int32_t> vertex_corner_of, rust::Slice<const double> model_positions,
                           rust::Slice<const uint32_t> model_triangles, rust::Slice<const uint32_t> probe_vertices,
                           const ImproveParams& params) {
-  const std::size_t n = cage_positions.size() / 3;
-  if (vertex_corner_of.size() != n) throw std::invalid_argument("improve: one corner id per cage vertex expected");
+  if (vertex_corner_of.size() != cage_positions.size() / 3)
+    throw std::invalid_argument("improve: one corner id per cage vertex expected");
+  for (ImproveStep step : params.schedule) {
+    if (step == ImproveStep::CollapseToBudget && params.max_vertices == 0)
+      throw std::invalid_argument("improve: a budget step without a budget");
+    if (step == ImproveStep::Refine && params.min_vertices == 0)
+      throw std::invalid_argument("improve: a refinement step without a vertex count");
+  }
   TriMesh mesh;
   OpenMesh::VPropHandleT<int> corner_of;
   mesh.add_property(corner_of);
   std::vector<VH> vh;
-  for (std::size_t i = 0; i < n; ++i) {
-    vh.push_back(mesh.add_vertex(OpenMesh::Vec3d(cage_positions[3 * i], cage_positions[3 * i + 1], cage_positions[3 * i + 2])));
-    mesh.property(corner_of, vh.back()) = vertex_corner_of[i];
-  }
-  for (std::size_t t = 0; t + 2 < cage_triangles.size(); t += 3) {
-    for (int k = 0; k < 3; ++k)
-      if (cage_triangles[t + k] >= n) throw std::invalid_argument("improve: cage index out of range");
-    if (!mesh.add_face(vh[cage_triangles[t]], vh[cage_triangles[t + 1]], vh[cage_triangles[t + 2]]).is_valid())
-      throw std::invalid_argument("improve: the cage is not an oriented 2-manifold");
-  }
+  read_flat_mesh(
+      cage_positions, cage_triangles, "improve: cage",
+      [&](const Point& p) {
+        vh.push_back(mesh.add_vertex(OpenMesh::Vec3d(p.x(), p.y(), p.z())));
+        mesh.property(corner_of, vh.back()) = vertex_corner_of[vh.size() - 1];
+      },
+      [&](std::uint32_t a, std::uint32_t b, std::uint32_t c) { return mesh.add_face(vh[a], vh[b], vh[c]).is_valid(); });
 
   const ModelSurface model(model_positions, model_triangles);
   std::vector<Point> probes;
@@ -688,19 +744,9 @@ ImprovedCage improve_cage(rust::Slice<const double> cage_positions, rust::Slice<
   ImprovedCage out;
   out.splits = out.collapses = out.flips = out.moves = 0;
   out.refused_splits = out.refused_collapses = out.refused_flips = out.refused_moves = 0;
+  out.before = measure(mesh, params);
   Improver improver(mesh, corner_of, guard, params, out);
-  improver.remove_caps();
-  improver.collapse_needles();
-  improver.collapse_short_edges();
-  improver.collapse_to_budget();
-  improver.tighten(model);
-  improver.refine_to_minimum(model);
-  improver.spend_budget_where_loosest(model);
-  improver.flip_high_valence();
-  // Collapses and flips can make new caps; a last sweep removes them.
-  improver.remove_caps();
-  // Splitting a cap adds a vertex; collapses make no cap, so this keeps the mesh free of them.
-  improver.collapse_to_budget();
+  for (ImproveStep step : params.schedule) improver.run(step, model);
 
   mesh.garbage_collection();
   for (auto v : mesh.vertices()) {
@@ -710,6 +756,7 @@ ImprovedCage improve_cage(rust::Slice<const double> cage_positions, rust::Slice<
   }
   for (auto f : mesh.faces())
     for (VH v : corners(mesh, f)) out.triangles.push_back(static_cast<std::uint32_t>(v.idx()));
+  out.after = measure(mesh, params);
   return out;
 }
 

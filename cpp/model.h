@@ -1,6 +1,7 @@
-// The model surface as the checks see it: its triangles in an AABB tree, with degenerate
-// triangles kept apart as segments, all under exact predicates (Epick: filtered, exact on
-// doubles). Shared by the verification and the guards of the mesh improvement.
+// What the checks share: the one reader of the bridge's flat mesh arrays, and the model surface
+// as the checks see it: its triangles in an AABB tree, with degenerate triangles kept apart as
+// segments, all under exact predicates (Epick: filtered, exact on doubles). Used by the
+// verification, the guards of the mesh improvement and the alpha wrap.
 #pragma once
 
 #include "rust/cxx.h"
@@ -12,6 +13,7 @@
 
 #include <cmath>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 namespace obbcage {
@@ -25,21 +27,38 @@ inline Point point_at(rust::Slice<const double> xyz, std::uint32_t i) {
   return Point(xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]);
 }
 
+// The one reader of the bridge's flat arrays (3 coordinates per vertex, 3 vertex indices per
+// triangle) into any mesh: `add_vertex(point)` for each vertex in order, then `add_face(a, b, c)`
+// for each triangle, its indices checked first. Throws std::invalid_argument, naming `what`, for
+// an index out of range or a face that `add_face` refuses (returns false).
+template <class AddVertex, class AddFace>
+void read_flat_mesh(rust::Slice<const double> positions, rust::Slice<const uint32_t> triangles, const char* what,
+                    AddVertex&& add_vertex, AddFace&& add_face) {
+  const std::size_t n = positions.size() / 3;
+  for (std::size_t i = 0; i < n; ++i) add_vertex(point_at(positions, static_cast<std::uint32_t>(i)));
+  for (std::size_t t = 0; t + 2 < triangles.size(); t += 3) {
+    for (int k = 0; k < 3; ++k)
+      if (triangles[t + k] >= n) throw std::invalid_argument(std::string(what) + ": index out of range");
+    if (!add_face(triangles[t], triangles[t + 1], triangles[t + 2]))
+      throw std::invalid_argument(std::string(what) + ": not an oriented 2-manifold");
+  }
+}
+
 class ModelSurface {
  public:
   ModelSurface(rust::Slice<const double> positions, rust::Slice<const uint32_t> triangles) {
-    const std::size_t n = positions.size() / 3;
-    for (std::size_t t = 0; t + 2 < triangles.size(); t += 3) {
-      for (int k = 0; k < 3; ++k)
-        if (triangles[t + k] >= n) throw std::invalid_argument("model index out of range");
-      const Point a = point_at(positions, triangles[t]), b = point_at(positions, triangles[t + 1]),
-                  c = point_at(positions, triangles[t + 2]);
-      if (CGAL::collinear(a, b, c)) {
-        slivers_.push_back(farthest_pair(a, b, c));
-      } else {
-        triangles_.emplace_back(a, b, c);
-      }
-    }
+    std::vector<Point> points;
+    read_flat_mesh(
+        positions, triangles, "model", [&](const Point& p) { points.push_back(p); },
+        [&](std::uint32_t i, std::uint32_t j, std::uint32_t k) {
+          const Point &a = points[i], &b = points[j], &c = points[k];
+          if (CGAL::collinear(a, b, c)) {
+            slivers_.push_back(farthest_pair(a, b, c));
+          } else {
+            triangles_.emplace_back(a, b, c);
+          }
+          return true;
+        });
     tree_.insert(triangles_.begin(), triangles_.end());
     tree_.build();
     if (!triangles_.empty()) tree_.accelerate_distance_queries();

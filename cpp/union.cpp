@@ -37,21 +37,14 @@ using Vector = Kernel::Vector_3;
 using Nef = CGAL::Nef_polyhedron_3<Kernel>;
 using SolidMesh = CGAL::Surface_mesh<Point>;
 
-// Outward triangles of a hexahedron whose corner i sits at bit pattern (x, y, z) = bits 0, 1, 2.
-constexpr std::array<std::array<int, 3>, 12> kHexTriangles = {{
-    {0, 4, 6}, {0, 6, 2},  // -x
-    {1, 3, 7}, {1, 7, 5},  // +x
-    {0, 1, 5}, {0, 5, 4},  // -y
-    {2, 6, 7}, {2, 7, 3},  // +y
-    {0, 2, 3}, {0, 3, 1},  // -z
-    {4, 5, 7}, {4, 7, 6},  // +z
-}};
-
-Nef hexahedron(const std::array<Point, 8>& corners) {
+// A box as a Nef polyhedron: its 8 corners and the outward triangles of `hex_triangles` (36
+// corner indices, from Rust, which owns the table).
+Nef hexahedron(const std::array<Point, 8>& corners, rust::Slice<const uint32_t> hex_triangles) {
   SolidMesh mesh;
   std::array<SolidMesh::Vertex_index, 8> v;
   for (int i = 0; i < 8; ++i) v[i] = mesh.add_vertex(corners[i]);
-  for (const auto& t : kHexTriangles) mesh.add_face(v[t[0]], v[t[1]], v[t[2]]);
+  for (std::size_t t = 0; t < hex_triangles.size(); t += 3)
+    mesh.add_face(v[hex_triangles[t]], v[hex_triangles[t + 1]], v[hex_triangles[t + 2]]);
   return Nef(mesh);
 }
 
@@ -207,8 +200,11 @@ using CornerMap = std::map<Point, std::int32_t, LessXyz>;
 
 // All solids in one n-ary union (a balanced binary merge, much faster than sequential +=).
 // Solids are numbered boxes first, then polyhedra; `corners` learns every solid's corners.
-Nef unite(rust::Slice<const double> boxes, rust::Slice<const double> points, rust::Slice<const uint32_t> triangles,
-          rust::Slice<const uint32_t> sizes, CornerMap& corners) {
+Nef unite(rust::Slice<const double> boxes, rust::Slice<const uint32_t> hex_triangles, rust::Slice<const double> points,
+          rust::Slice<const uint32_t> triangles, rust::Slice<const uint32_t> sizes, CornerMap& corners) {
+  if (hex_triangles.size() != 36 ||
+      std::any_of(hex_triangles.begin(), hex_triangles.end(), [](std::uint32_t i) { return i >= 8; }))
+    throw std::invalid_argument("union: expected 12 box triangles of corner indices below 8");
   if (boxes.size() % 15 != 0 || sizes.size() % 2 != 0 || boxes.size() + sizes.size() == 0)
     throw std::invalid_argument("union: expected 15 numbers per box, a (points, triangles) pair per polyhedron, and a solid");
   if (points.size() % 12 != 0) throw std::invalid_argument("union: expected 12 numbers per polyhedron point");
@@ -221,7 +217,7 @@ Nef unite(rust::Slice<const double> boxes, rust::Slice<const double> points, rus
   for (std::int32_t s = 0; s < n_boxes; ++s) {
     const std::array<Point, 8> c = box_corners(&boxes[15 * s]);
     for (const Point& p : c) corners.emplace(p, s);
-    nary.add_polyhedron(hexahedron(c));
+    nary.add_polyhedron(hexahedron(c, hex_triangles));
   }
   std::size_t point = 0, triangle = 0;
   for (std::size_t k = 0; k < sizes.size(); k += 2) {
@@ -271,10 +267,11 @@ ShellMesh outer_shells(const Nef& solid, const CornerMap& corners) {
 
 }  // namespace
 
-ShellMesh union_solids(rust::Slice<const double> boxes, rust::Slice<const double> points,
-                       rust::Slice<const uint32_t> triangles, rust::Slice<const uint32_t> sizes) {
+ShellMesh union_solids(rust::Slice<const double> boxes, rust::Slice<const uint32_t> hex_triangles,
+                       rust::Slice<const double> points, rust::Slice<const uint32_t> triangles,
+                       rust::Slice<const uint32_t> sizes) {
   CornerMap corners;
-  const Nef solid = unite(boxes, points, triangles, sizes, corners);
+  const Nef solid = unite(boxes, hex_triangles, points, triangles, sizes, corners);
   return outer_shells(solid, corners);
 }
 

@@ -21,14 +21,12 @@ CageCheck check_cage(rust::Slice<const double> cage_positions, rust::Slice<const
                      rust::Slice<const uint32_t> probe_vertices) {
   const std::size_t n_cage = cage_positions.size() / 3, n_model = model_positions.size() / 3;
   SurfaceMesh cage;
-  for (std::size_t i = 0; i < n_cage; ++i) cage.add_vertex(point_at(cage_positions, i));
-  for (std::size_t t = 0; t + 2 < cage_triangles.size(); t += 3) {
-    for (int k = 0; k < 3; ++k)
-      if (cage_triangles[t + k] >= n_cage) throw std::invalid_argument("check: cage index out of range");
-    auto f = cage.add_face(SurfaceMesh::Vertex_index(cage_triangles[t]), SurfaceMesh::Vertex_index(cage_triangles[t + 1]),
-                           SurfaceMesh::Vertex_index(cage_triangles[t + 2]));
-    if (f == SurfaceMesh::null_face()) throw std::invalid_argument("check: cage is not an oriented 2-manifold");
-  }
+  read_flat_mesh(
+      cage_positions, cage_triangles, "check: cage", [&](const Point& p) { cage.add_vertex(p); },
+      [&](std::uint32_t a, std::uint32_t b, std::uint32_t c) {
+        return cage.add_face(SurfaceMesh::Vertex_index(a), SurfaceMesh::Vertex_index(b), SurfaceMesh::Vertex_index(c)) !=
+               SurfaceMesh::null_face();
+      });
 
   CageCheck out;
   std::vector<std::pair<SurfaceMesh::Face_index, SurfaceMesh::Face_index>> pairs;

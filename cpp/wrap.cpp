@@ -18,17 +18,16 @@ namespace obbcage {
 
 WrapMesh alpha_wrap(rust::Slice<const double> positions, rust::Slice<const uint32_t> triangles, double alpha,
                     double offset) {
-  const std::size_t n = positions.size() / 3;
   std::vector<Point> points;
-  points.reserve(n);
-  for (std::size_t i = 0; i < n; ++i) points.push_back(point_at(positions, i));
   std::vector<std::array<std::size_t, 3>> faces;
+  points.reserve(positions.size() / 3);
   faces.reserve(triangles.size() / 3);
-  for (std::size_t t = 0; t + 2 < triangles.size(); t += 3) {
-    for (int k = 0; k < 3; ++k)
-      if (triangles[t + k] >= n) throw std::invalid_argument("alpha wrap: model index out of range");
-    faces.push_back({triangles[t], triangles[t + 1], triangles[t + 2]});
-  }
+  read_flat_mesh(
+      positions, triangles, "alpha wrap: model", [&](const Point& p) { points.push_back(p); },
+      [&](std::uint32_t a, std::uint32_t b, std::uint32_t c) {
+        faces.push_back({a, b, c});
+        return true;
+      });
 
   CGAL::Surface_mesh<Point> wrap;
   CGAL::alpha_wrap_3(points, faces, alpha, offset, wrap);

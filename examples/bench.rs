@@ -19,10 +19,10 @@
 //! by the stage before.
 
 use glam::DVec3;
-use obbcage::stages::merge::{register_and_merge, Shape};
 use obbcage::mesh::Mesh;
-use obbcage::wrap::{alpha_wrap, wrap_to_vertex_count, MatchParams};
+use obbcage::stages::merge::{register_and_merge, Shape};
 use obbcage::stages::{improve, tree, union, verify, voxel};
+use obbcage::wrap::{alpha_wrap, wrap_to_vertex_count, MatchParams};
 use obbcage::{generate_cage, CageParams, Error, Timings};
 use std::time::Instant;
 

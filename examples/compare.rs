@@ -19,8 +19,8 @@
 
 use obbcage::distance::hausdorff;
 use obbcage::mesh::Mesh;
-use obbcage::stages::metrics::volume_ratio;
 use obbcage::preview::{self, PreviewParams};
+use obbcage::stages::metrics::volume_ratio;
 use obbcage::stages::verify::{verify, Verification};
 use obbcage::wrap::{alpha_wrap, wrap_to_vertex_count, MatchParams};
 use obbcage::{generate_cage, CageParams, Error};

@@ -31,8 +31,33 @@ pub(crate) mod bridge {
         vertex_distances: Vec<f64>,
     }
 
-    /// Thresholds of the mesh improvement (paper 2.5); Rust holds the defaults.
+    /// One operation of the mesh improvement; Rust decides which run, in which order
+    /// (`stages::improve::schedule`). The first three are the paper's (2.5), the rest ours.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    enum ImproveStep {
+        /// Paper 2.5: remove caps (flip, or split the opposite edge and collapse).
+        RemoveCaps,
+        /// Paper 2.5: collapse the shortest edge of each needle.
+        CollapseNeedles,
+        /// Paper 2.5: flip edges at the small angles of high-valence vertices.
+        FlipHighValence,
+        /// Ours: collapse edges shorter than `short_edge_length`, shortest first.
+        CollapseShortEdges,
+        /// Ours: collapse the shortest edges until at most `max_vertices` vertices.
+        CollapseToBudget,
+        /// Ours: move far vertices toward the model.
+        Tighten,
+        /// Ours: split at the farthest vertices until at least `min_vertices` vertices.
+        Refine,
+        /// Ours: split where the cage is loosest, collapse elsewhere, at the same count.
+        Rebalance,
+    }
+
+    /// Everything the improvement needs to know, all from Rust: C++ holds no threshold, no
+    /// step size and no schedule of its own.
     struct ImproveParams {
+        /// The operations to run, in order.
+        schedule: Vec<ImproveStep>,
         /// A triangle with an angle above this (degrees) is a cap.
         cap_angle_deg: f64,
         /// A triangle whose shortest edge is below this fraction of its longest is a needle.
@@ -43,18 +68,36 @@ pub(crate) mod bridge {
         flip_angle_deg: f64,
         /// Sweeps over the mesh per operation.
         passes: u32,
-        /// Edges shorter than this (model units) are collapsed, shortest first; 0: none.
+        /// A cap's last resort splits its opposite edge at the foot of the apex only where the
+        /// foot is farther than this fraction of the edge from both ends.
+        foot_margin: f64,
+        /// Edges shorter than this (model units) are collapsed by `CollapseShortEdges`.
         short_edge_length: f64,
-        /// Collapse the shortest edges, guarded, until at most this many vertices; 0: no budget.
+        /// The vertex budget of `CollapseToBudget` and `Rebalance`; 0: the count reached.
         max_vertices: u32,
-        /// Refine where the cage is farthest from the model until at least this many vertices;
-        /// 0: none.
+        /// The vertex count `Refine` refines to.
         min_vertices: u32,
-        /// Move vertices to where the cage is loosest: split there, collapse elsewhere.
-        rebalance: bool,
-        /// Move far vertices toward the model, never nearer than `tighten_gap_length`.
-        tighten: bool,
+        /// No vertex is moved nearer to the model than this (model units).
         tighten_gap_length: f64,
+        /// Only vertices farther from the model than this many gaps are moved or refined.
+        far_gaps: f64,
+        /// A move toward a target keeps these fractions of the distance to it, tried in turn.
+        move_keeps: Vec<f64>,
+    }
+
+    /// Triangle quality as the paper counts it (2.5), measured by the same classification
+    /// the operations use.
+    struct MeshQuality {
+        vertices: usize,
+        /// Triangles with an angle above the cap angle.
+        caps: usize,
+        /// Triangles whose shortest/longest edge ratio is below the needle ratio.
+        needles: usize,
+        /// Vertices of valence above the maximum.
+        high_valence: usize,
+        max_valence: usize,
+        /// Smallest angle of any triangle, in degrees.
+        min_angle_deg: f64,
     }
 
     /// The improved cage and what was done to it.
@@ -73,6 +116,9 @@ pub(crate) mod bridge {
         refused_collapses: usize,
         refused_flips: usize,
         refused_moves: usize,
+        /// The cage as it came in, and as it goes out.
+        before: MeshQuality,
+        after: MeshQuality,
     }
 
     /// The alpha wrap of a model, as flat arrays.
@@ -87,12 +133,15 @@ pub(crate) mod bridge {
         include!("obbcage/cpp/bridge.h");
 
         /// Unites boxes and closed polyhedra exactly. `boxes`: 15 numbers per box (3 axes, then
-        /// lo[3], then hi[3]). Polyhedron `k` has `sizes[2k]` points (in `points`, 12 numbers
+        /// lo[3], then hi[3]); `hex_triangles`: the 12 outward triangles of a box (36 corner
+        /// indices, corner `i` at the high side of axis `k` where bit `k` of `i` is set).
+        /// Polyhedron `k` has `sizes[2k]` points (in `points`, 12 numbers
         /// each: 3 axes a0, a1, a2 and coordinates t0, t1, t2, the point being sum t_i a_i,
         /// evaluated exactly) and `sizes[2k + 1]` outward triangles (3 local indices each, in
         /// `triangles`).
         fn union_solids(
             boxes: &[f64],
+            hex_triangles: &[u32],
             points: &[f64],
             triangles: &[u32],
             sizes: &[u32],

@@ -218,20 +218,27 @@ impl<'m> Voxelized<'m> {
         let t = &mut timings;
 
         // 2.2, 2.3: split boxes by the slicing rule until the termination condition holds.
-        let tree = timed(&mut t.tree, || tree::build_tree(voxels, &self.vertices, &params.tree))?;
+        let tree = timed(&mut t.tree, || {
+            tree::build_tree(voxels, &self.vertices, &params.tree)
+        })?;
         // 2.4, Alg. 2: register and merge adjacent boxes of similar orientation and size.
-        let (mut solids, merge_report) =
-            timed(&mut t.merge, || merge::register_and_merge(&tree, voxels, &params.merge));
+        let (mut solids, merge_report) = timed(&mut t.merge, || {
+            merge::register_and_merge(&tree, voxels, &params.merge)
+        });
         let mut repairs = 0;
         let (shell, mesh, improve_report, verification) = loop {
             // 2.4: unite the solids exactly and keep the outer shell of each solid part.
-            let shell = timed(&mut t.union, || union::union_solids(&merge::shapes(&solids)))?;
+            let shell = timed(&mut t.union, || {
+                union::union_solids(&merge::shapes(&solids))
+            })?;
             // 2.5: split caps, collapse needles, flip at high valence, and our additions.
-            let (mesh, improve_report) =
-                timed(&mut t.improve, || improve_shell(&shell, model, params, diagonal))?;
+            let (mesh, improve_report) = timed(&mut t.improve, || {
+                improve_shell(&shell, model, params, diagonal)
+            })?;
             // Ours: check the rounded cage exactly; on failure undo the merges, then grow.
-            let verification =
-                timed(&mut t.verify, || verify::verify_with(&mesh, model, &params.verify))?;
+            let verification = timed(&mut t.verify, || {
+                verify::verify_with(&mesh, model, &params.verify)
+            })?;
             if verification.passed() || repairs == params.repair.attempts {
                 break (shell, mesh, improve_report, verification);
             }

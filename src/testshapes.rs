@@ -1,8 +1,8 @@
 //! Tiny hand-made shapes whose answers are obvious, for unit tests.
 
-use crate::stages::merge::HEX_TRIANGLES;
 use crate::mesh::Mesh;
 use crate::obb::Obb;
+use crate::stages::merge::HEX_TRIANGLES;
 use glam::DVec3;
 
 /// The axis-aligned box from `lo` to `hi` as an [`Obb`].

@@ -196,8 +196,8 @@ pub fn wrap_to_vertex_count(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testshapes::{boxes, cuboid};
     use crate::stages::verify::{topology, verify};
+    use crate::testshapes::{boxes, cuboid};
 
     #[test]
     fn a_cube_is_wrapped_closed_and_around_it() {

@@ -890,7 +890,14 @@ fn the_valence_stage_line_follows_max_valence() {
     let model = repo_model("eight.off");
     let out = run(
         &dir,
-        &["generate", model.to_str().unwrap(), "-o", "c.obj", "--max-valence", "7"],
+        &[
+            "generate",
+            model.to_str().unwrap(),
+            "-o",
+            "c.obj",
+            "--max-valence",
+            "7",
+        ],
     );
     assert!(out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);

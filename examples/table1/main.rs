@@ -17,9 +17,9 @@
 use glam::{DMat3, DVec3};
 use obbcage::io::read_mesh;
 use obbcage::mesh::Mesh;
-use paper::{PaperRow, TABLE_1};
 use obbcage::stages::tree::SplitRule;
 use obbcage::{generate_cage, Cage, CageParams};
+use paper::{PaperRow, TABLE_1};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 

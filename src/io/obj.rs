@@ -87,8 +87,7 @@ fn resolve(index: i64, defined: usize, line: usize, face: usize) -> Result<usize
 }
 
 pub(super) fn encode(mesh: &Mesh) -> Vec<u8> {
-    let mut out =
-        String::with_capacity(mesh.positions().len() * 40 + mesh.triangles().len() * 24);
+    let mut out = String::with_capacity(mesh.positions().len() * 40 + mesh.triangles().len() * 24);
     for p in mesh.positions() {
         out.push_str("v ");
         push_point(&mut out, p);

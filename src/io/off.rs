@@ -71,9 +71,7 @@ pub(super) fn parse(bytes: &[u8]) -> Result<Raw, ParseError> {
         let Some((n, line)) = lines.next() else {
             return Err(syntax(
                 None,
-                format!(
-                    "the header promises {face_count} faces but the file ends after {face}"
-                ),
+                format!("the header promises {face_count} faces but the file ends after {face}"),
             ));
         };
         let mut words = tokens(line);

@@ -254,8 +254,7 @@ fn layout(elements: &[Element]) -> Result<Layout, ParseError> {
     let mut vertex = None;
     if let Some(e) = elements.iter().position(|e| e.name == b"vertex") {
         let properties = &elements[e].properties;
-        let find = |axis: &str| match properties.iter().position(|p| p.name == axis.as_bytes())
-        {
+        let find = |axis: &str| match properties.iter().position(|p| p.name == axis.as_bytes()) {
             Some(p) if matches!(properties[p].kind, Kind::Scalar(_)) => Ok(p),
             Some(_) => Err(syntax(
                 None,
@@ -300,12 +299,7 @@ impl Sink {
         Ok(())
     }
 
-    fn index(
-        &mut self,
-        face: usize,
-        value: f64,
-        line: Option<usize>,
-    ) -> Result<(), ParseError> {
+    fn index(&mut self, face: usize, value: f64, line: Option<usize>) -> Result<(), ParseError> {
         if value.fract() != 0.0 {
             return Err(syntax(
                 line,

@@ -9,8 +9,8 @@ impl TempDir {
     fn new(tag: &str) -> TempDir {
         static NEXT: AtomicU64 = AtomicU64::new(0);
         let n = NEXT.fetch_add(1, Ordering::Relaxed);
-        let dir = std::env::temp_dir()
-            .join(format!("obbcage-io-test-{tag}-{}-{n}", std::process::id()));
+        let dir =
+            std::env::temp_dir().join(format!("obbcage-io-test-{tag}-{}-{n}", std::process::id()));
         fs::create_dir_all(&dir).expect("create test directory");
         TempDir(dir)
     }

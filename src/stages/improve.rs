@@ -182,41 +182,67 @@ pub struct Quality {
     pub min_angle_deg: f64,
 }
 
-/// Measures `mesh` against the thresholds of `params`.
-pub fn quality(mesh: &Mesh, params: &ImproveParams) -> Quality {
-    let p = mesh.positions();
-    let mut valence = vec![0usize; p.len()];
-    let (mut caps, mut needles, mut min_angle) = (0, 0, 180.0f64);
-    for t in mesh.triangles() {
-        let [a, b, c] = t.map(|i| glam::DVec3::from_array(p[i as usize]));
-        let angle = |x: glam::DVec3, y: glam::DVec3, z: glam::DVec3| {
-            (y - x).angle_between(z - x).to_degrees()
-        };
-        let angles = [angle(a, b, c), angle(b, c, a), angle(c, a, b)];
-        let edges = [a.distance(b), b.distance(c), c.distance(a)];
-        if angles.iter().any(|&x| x > params.cap_angle_deg) {
-            caps += 1;
-        }
-        let longest = edges.iter().cloned().fold(0.0, f64::max);
-        if edges.iter().cloned().fold(f64::INFINITY, f64::min) < params.needle_ratio * longest {
-            needles += 1;
-        }
-        min_angle = angles.iter().cloned().fold(min_angle, f64::min);
-        // In a closed triangle mesh each edge has two triangles: counting each corner's two
-        // edges halves out, so a vertex's valence is its number of corners.
-        for &v in t {
-            valence[v as usize] += 1;
+impl From<&bridge::MeshQuality> for Quality {
+    fn from(q: &bridge::MeshQuality) -> Quality {
+        Quality {
+            vertices: q.vertices,
+            caps: q.caps,
+            needles: q.needles,
+            high_valence: q.high_valence,
+            max_valence: q.max_valence,
+            min_angle_deg: q.min_angle_deg,
         }
     }
-    let limit = params.max_valence as usize;
-    Quality {
-        vertices: p.len(),
-        caps,
-        needles,
-        high_valence: valence.iter().filter(|&&v| v > limit).count(),
-        max_valence: valence.iter().cloned().max().unwrap_or(0),
-        min_angle_deg: min_angle,
+}
+
+/// The steps of a move toward a target (tightening, refinement): the fractions of the distance
+/// to the target that the vertex keeps, tried in turn until the guard accepts one (ours: half
+/// the way first, then smaller steps where the guard refuses a large one).
+const MOVE_KEEPS: [f64; 3] = [0.5, 0.75, 0.9];
+
+/// The tightening and the refinement work on vertices farther from the model than this many
+/// floors (`tighten_gap_of_diagonal`): nearer ones have little to gain (ours).
+const FAR_GAPS: f64 = 2.0;
+
+/// A cap's last resort splits the opposite edge at the foot of the apex only where the foot is
+/// farther than this fraction of the edge from both ends: nearer, the split leaves a needle
+/// (ours).
+const FOOT_MARGIN: f64 = 0.001;
+
+/// The operations the improvement runs, in order. The paper's three of 2.5 (caps, needles,
+/// high-valence flips) come first and last; this project's additions run between them, each
+/// only when its parameters ask for it:
+///
+/// 1. paper: remove caps, collapse needles;
+/// 2. ours: collapse short edges, collapse to the vertex budget, tighten, refine to the
+///    minimum count, rebalance;
+/// 3. paper: flip edges at high-valence vertices, then remove the caps the collapses and flips
+///    made;
+/// 4. ours: back to the budget (a cap split adds a vertex; collapses make no cap).
+pub(crate) fn schedule(params: &ImproveParams) -> Vec<bridge::ImproveStep> {
+    use bridge::ImproveStep as Step;
+    let budget = params.max_vertices.is_some();
+    let mut steps = vec![Step::RemoveCaps, Step::CollapseNeedles];
+    if params.short_edge_of_diagonal > 0.0 {
+        steps.push(Step::CollapseShortEdges);
     }
+    if budget {
+        steps.push(Step::CollapseToBudget);
+    }
+    if params.tighten {
+        steps.push(Step::Tighten);
+        if params.min_vertices.is_some() {
+            steps.push(Step::Refine);
+        }
+        if params.rebalance {
+            steps.push(Step::Rebalance);
+        }
+    }
+    steps.extend([Step::FlipHighValence, Step::RemoveCaps]);
+    if budget {
+        steps.push(Step::CollapseToBudget);
+    }
+    steps
 }
 
 /// What the improvement did.
@@ -264,7 +290,6 @@ pub fn improve(
             range: "(0, inf)",
         });
     }
-    let before = quality(cage, params);
     let (cp, ct) = (cage.flat_positions(), cage.flat_triangles());
     let (mp, mt) = (model.flat_positions(), model.flat_triangles());
     let corner: Vec<i32> = vertex_corner_of
@@ -273,23 +298,24 @@ pub fn improve(
         .collect();
     let probe_ids: Vec<u32> = probes(model).iter().map(|p| p.0).collect();
     let bp = bridge::ImproveParams {
+        schedule: schedule(params),
         cap_angle_deg: params.cap_angle_deg,
         needle_ratio: params.needle_ratio,
         max_valence: params.max_valence,
         flip_angle_deg: params.flip_angle_deg,
         passes: params.passes,
+        foot_margin: FOOT_MARGIN,
         short_edge_length: params.short_edge_of_diagonal * diagonal,
         max_vertices: params.max_vertices.unwrap_or(0),
         min_vertices: params.min_vertices.unwrap_or(0),
-        rebalance: params.rebalance,
-        tighten: params.tighten,
         tighten_gap_length: params.tighten_gap_of_diagonal * diagonal,
+        far_gaps: FAR_GAPS,
+        move_keeps: MOVE_KEEPS.to_vec(),
     };
     let out = bridge::improve_cage(&cp, &ct, &corner, &mp, &mt, &probe_ids, &bp)
         .map_err(|e| ImproveError::Internal(e.what().to_string()))?;
     let mesh = Mesh::from_flat(&out.positions, &out.triangles)
         .map_err(|e| ImproveError::Internal(e.to_string()))?;
-    let after = quality(&mesh, params);
     Ok(Improved {
         vertex_corner_of: out
             .vertex_corner_of
@@ -297,8 +323,8 @@ pub fn improve(
             .map(|&c| usize::try_from(c).ok())
             .collect(),
         report: ImproveReport {
-            before,
-            after,
+            before: Quality::from(&out.before),
+            after: Quality::from(&out.after),
             splits: out.splits,
             collapses: out.collapses,
             flips: out.flips,
@@ -315,8 +341,8 @@ pub fn improve(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testshapes::{boxes, cuboid};
     use crate::stages::verify::verify;
+    use crate::testshapes::{boxes, cuboid};
     use glam::DVec3;
 
     /// The cube [-1, 1]^3 with its top face (z = 1) replaced: `top` adds vertices (indices 8
@@ -336,6 +362,50 @@ mod tests {
         triangles.extend_from_slice(top_triangles);
         let corner_of = (0..positions.len()).map(|i| (i < 8).then_some(0)).collect();
         (Mesh::new(positions, triangles).unwrap(), corner_of)
+    }
+
+    #[test]
+    fn the_schedule_runs_only_the_papers_steps_when_ours_are_off() {
+        use bridge::ImproveStep as S;
+        let paper_only = ImproveParams {
+            short_edge_of_diagonal: 0.0,
+            tighten: false,
+            ..ImproveParams::default()
+        };
+        assert_eq!(
+            schedule(&paper_only),
+            [
+                S::RemoveCaps,
+                S::CollapseNeedles,
+                S::FlipHighValence,
+                S::RemoveCaps
+            ]
+        );
+        assert_eq!(
+            schedule(&ImproveParams::default()),
+            [
+                S::RemoveCaps,
+                S::CollapseNeedles,
+                S::CollapseShortEdges,
+                S::Tighten,
+                S::Rebalance,
+                S::FlipHighValence,
+                S::RemoveCaps
+            ]
+        );
+        let sized = ImproveParams {
+            max_vertices: Some(40),
+            min_vertices: Some(40),
+            rebalance: false,
+            ..ImproveParams::default()
+        };
+        let steps = schedule(&sized);
+        assert_eq!(
+            steps.iter().filter(|&&s| s == S::CollapseToBudget).count(),
+            2
+        );
+        assert_eq!(steps.last(), Some(&S::CollapseToBudget), "{steps:?}");
+        assert!(steps.contains(&S::Refine) && !steps.contains(&S::Rebalance));
     }
 
     fn valence_at(mesh: &Mesh, p: [f64; 3]) -> usize {

@@ -177,7 +177,9 @@ pub struct MergeReport {
     pub skipped_taken: usize,
 }
 
-/// Outward triangles of a hexahedron in box-corner order (the same list as the C++ side).
+/// Outward triangles of a hexahedron in box-corner order (corner `i` at the high side of axis
+/// `k` where bit `k` of `i` is set), two per face: -x, +x, -y, +y, -z, +z. The one copy: the
+/// union hands it to CGAL with the boxes.
 pub const HEX_TRIANGLES: [[usize; 3]; 12] = [
     [0, 4, 6],
     [0, 6, 2],
@@ -275,7 +277,11 @@ pub fn register_and_merge(
     let mut current: Vec<Shape> = boxes.iter().map(|s| s.shape.clone()).collect();
     let mut partner: Vec<Option<usize>> = vec![None; boxes.len()];
     for Candidate {
-        i, j, face_i, face_j, ..
+        i,
+        j,
+        face_i,
+        face_j,
+        ..
     } in candidates
     {
         if partner[i].is_some() || partner[j].is_some() {
@@ -686,8 +692,8 @@ pub fn hulls_disjoint(a: &Shape, b: &Shape) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testshapes::{aabb, boxes};
     use crate::stages::voxel::{voxelize, VoxelParams, VoxelSize};
+    use crate::testshapes::{aabb, boxes};
 
     #[test]
     fn face_cycles_run_counter_clockwise_seen_from_outside() {

@@ -41,7 +41,8 @@ pub fn volume_ratio(cage: &Mesh, model: &Mesh) -> Option<f64> {
     // model.
     let edges = edge_topology(model);
     let model_volume = model.signed_volume().abs();
-    (edges.closed && edges.oriented && model_volume > 0.0).then(|| cage.signed_volume() / model_volume)
+    (edges.closed && edges.oriented && model_volume > 0.0)
+        .then(|| cage.signed_volume() / model_volume)
 }
 
 /// Sample spacing of the Hausdorff distances, as a fraction of the diagonal: every surface point

@@ -4,8 +4,8 @@
 //! solid face has none, and so has a vertex it put on an edge it had flipped or moved toward
 //! the model (tightening); every vertex still has a nearest solid.
 
-use crate::stages::merge::Solid;
 use crate::mesh::Mesh;
+use crate::stages::merge::Solid;
 use glam::DVec3;
 use serde::Serialize;
 
@@ -127,8 +127,8 @@ pub fn provenance(cage: &Mesh, solids: &[Solid], tolerance: f64) -> Provenance {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::stages::merge::Shape;
     use crate::obb::Obb;
+    use crate::stages::merge::Shape;
     use crate::stages::union::union_solids;
 
     #[test]

@@ -1,9 +1,9 @@
 //! Exact union of the boxes and extraction of the outer shells (paper 2.4), through CGAL.
 
 use crate::ffi::bridge;
-use crate::stages::merge::Shape;
 use crate::mesh::Mesh;
 use crate::obb::Obb;
+use crate::stages::merge::{Shape, HEX_TRIANGLES};
 use crate::stages::verify::topology;
 use glam::DVec3;
 use thiserror::Error;
@@ -218,8 +218,10 @@ pub fn union_solids(solids: &[Shape]) -> Result<Shell, UnionError> {
             points.extend(framed_point(point, own, other, 2.0 * q));
         }
     }
+    let hex_triangles: Vec<u32> = HEX_TRIANGLES.iter().flatten().map(|&i| i as u32).collect();
     let out = bridge::union_solids(
         &frames(&snap_outward(&boxes, q)),
+        &hex_triangles,
         &points,
         &triangles,
         &sizes,

@@ -7,9 +7,9 @@
 //! grid border through non-feature voxels across faces; inner voxels are the rest.
 
 use crate::mesh::Mesh;
-use serde::Serialize;
 use crate::obb::{principal_axes, AxisBounds, Obb};
 use glam::DVec3;
+use serde::Serialize;
 use std::collections::VecDeque;
 use thiserror::Error;
 

@@ -276,7 +276,6 @@ pub(crate) struct GenerateArgs {
     pub(crate) preview_views: Vec<ViewArg>,
 }
 
-
 pub(crate) fn params(args: &GenerateArgs) -> Result<CageParams, Failure> {
     let size = match args.voxel_size.as_deref() {
         None => VoxelSize::Resolution(args.resolution),
@@ -342,7 +341,6 @@ pub(crate) fn params(args: &GenerateArgs) -> Result<CageParams, Failure> {
         },
     })
 }
-
 
 /// Parses `--levels` (ETA,VARSIGMA pairs separated by ':') and checks each level's thresholds
 /// as the tree will, before any work.

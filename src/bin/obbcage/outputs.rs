@@ -10,7 +10,12 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Refuses an output that would overwrite the input or that has no known format, before any work.
-pub(crate) fn check_output(path: &Path, model: &Path, what: &str, json_ok: bool) -> Result<(), Failure> {
+pub(crate) fn check_output(
+    path: &Path,
+    model: &Path,
+    what: &str,
+    json_ok: bool,
+) -> Result<(), Failure> {
     let is_json = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("json"));
@@ -137,7 +142,11 @@ pub(crate) fn write_cage(
 
 /// Writes a failed cage, and its preview if one was asked for, under names that say so
 /// (`--keep-failed`); returns the phrase naming them.
-pub(crate) fn keep_failed(cage: &Cage, targets: &Targets, sources: &Sources) -> Result<String, Failure> {
+pub(crate) fn keep_failed(
+    cage: &Cage,
+    targets: &Targets,
+    sources: &Sources,
+) -> Result<String, Failure> {
     let path = failed_name(&targets.cage);
     let picture = match &targets.preview {
         Some(p) => Some((failed_name(p), draw(sources.model, cage, sources.preview)?)),

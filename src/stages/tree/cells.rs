@@ -103,7 +103,13 @@ impl<'a> Context<'a> {
 
     /// The minimum cross-section function f along `axis` (2.2): for each plane at voxel spacing,
     /// the voxel count of the smallest face-connected part of the owned voxels it crosses.
-    pub(super) fn sections(&self, cells: &[u32], obb: &Obb, axis: usize, scratch: &mut Scratch) -> Vec<f64> {
+    pub(super) fn sections(
+        &self,
+        cells: &[u32],
+        obb: &Obb,
+        axis: usize,
+        scratch: &mut Scratch,
+    ) -> Vec<f64> {
         let a = obb.axes[axis];
         let n = self.sample_count(obb, axis);
         let r = self.voxels.half_projection(a);

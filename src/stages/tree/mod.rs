@@ -12,8 +12,8 @@ use crate::obb::Obb;
 use crate::stages::voxel::Voxels;
 use cells::{Context, Scratch};
 use glam::DVec3;
-use slicing::{bspline_smooth, choose_split, narrowing_ratio};
 use serde::Serialize;
+use slicing::{bspline_smooth, choose_split, narrowing_ratio};
 use thiserror::Error;
 
 /// Which rule splits a box (paper 2.2 and 3.2, Fig. 9).
