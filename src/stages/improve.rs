@@ -1,6 +1,8 @@
-//! Mesh improvement of the cage (paper 2.5): cap splits, needle collapses and edge flips at
-//! high-valence vertices, in C++ with OpenMesh, each operation guarded by the exact checks of
-//! [`crate::stages::verify`] and undone when they fail.
+//! Mesh improvement of the cage: the paper's three operations of 2.5 (cap splits, needle
+//! collapses, edge flips at high-valence vertices) and this project's additions (short-edge
+//! collapses, a vertex budget, tightening toward the model, refinement, rebalancing). The
+//! operations run in C++ with OpenMesh, in the order of [`schedule`], each guarded by the exact
+//! checks of [`crate::stages::verify`] and undone when they fail.
 
 use crate::ffi::bridge;
 use crate::mesh::Mesh;
@@ -8,49 +10,61 @@ use crate::stages::verify::probes;
 use serde::Serialize;
 use thiserror::Error;
 
-/// Parameters of the mesh improvement (paper 2.5). Defaults are the paper's.
+/// Parameters of the mesh improvement. The first group is the paper's (2.5), with its values;
+/// the second is this project's, each with why it was added (figures measured on Homer and the
+/// dino, README).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ImproveParams {
     /// Improve at all. Default true; `--no-improve` turns it off.
     pub enabled: bool,
-    /// A triangle with an angle above this is a cap, in degrees. Range (90, 180). Default 160
-    /// (8/9 pi).
+
+    // The paper's operations (2.5).
+    /// A triangle with an angle above this is a cap, in degrees. Range (90, 180). Default 160,
+    /// the paper's 8/9 pi.
     pub cap_angle_deg: f64,
     /// A triangle whose shortest edge is below this fraction of its longest is a needle.
-    /// Range (0, 1). Default 0.2.
+    /// Range (0, 1). Default 0.2, the paper's.
     pub needle_ratio: f64,
-    /// Vertices of higher valence get edge flips. Default 8.
+    /// Vertices of higher valence get edge flips. Default 8, the paper's.
     pub max_valence: u32,
     /// Angles below this at high-valence vertices are flipped away, in degrees. Range (0, 60].
-    /// Default 20.
+    /// Default 20, the paper's.
     pub flip_angle_deg: f64,
-    /// Sweeps over the mesh per operation. Default 3.
+    /// Sweeps over the mesh per operation, each until one changes nothing. Default 3 (ours: the
+    /// paper does not say how often; on Homer one sweep leaves 63 vertices and a volume ratio
+    /// of 2.47, three leave 55 and 2.19).
     pub passes: u32,
+
+    // Ours: each goes through the same rules and guards as the paper's operations.
     /// Edges shorter than this fraction of the model's initial box diagonal are collapsed,
-    /// shortest first, under the same rules and guards as the needle collapses. Range [0, 1);
-    /// 0 turns it off. Default 0.06 (our addition, see the README: the paper's three
-    /// operations leave our cages with about twice its vertex counts).
+    /// shortest first. Range [0, 1); 0 turns it off. Default 0.06 (ours: the paper's three
+    /// operations leave Homer with 105 vertices, this takes it to 55 at the same max scaled
+    /// distance, 0.1295).
     pub short_edge_of_diagonal: f64,
-    /// A vertex budget: after the short edges, the shortest edges left are collapsed under the
-    /// same rules and guards until the cage has at most this many vertices, or the guards refuse
-    /// every collapse left (then the cage keeps more). At least 4. Default none (our addition:
-    /// a cage of the size an artist or a deformation method asks for).
+    /// A vertex budget: after the short edges, the shortest edges left are collapsed until the
+    /// cage has at most this many vertices, or the guards refuse every collapse left (then the
+    /// cage keeps more). At least 4. Default none (ours: a cage of the size an artist or a
+    /// deformation method asks for).
     pub max_vertices: Option<u32>,
     /// Refinement to a size: while the cage has fewer vertices than this, the vertex farthest
-    /// from the model has an edge split at its midpoint and both are moved toward the model,
-    /// each move guarded; splits that let neither move are undone (then the cage keeps fewer).
-    /// Needs the tightening. At least 4 and at most `max_vertices`. Default none.
+    /// from the model has an edge split at its midpoint and both are moved toward the model;
+    /// splits that let neither move are undone (then the cage keeps fewer). Needs the
+    /// tightening. At least 4 and at most `max_vertices`. Default none (ours).
     pub min_vertices: Option<u32>,
     /// At the vertex count reached (or the budget): while splitting an edge at the vertex
     /// farthest from the model lets it move nearer, do so and collapse the shortest edge
-    /// elsewhere, each step guarded; the count stays, the vertices go where the cage is
-    /// loosest. Needs the tightening. Default true; `--no-rebalance` turns it off.
+    /// elsewhere; the count stays, the vertices go where the cage is loosest. Needs the
+    /// tightening. Default true; `--no-rebalance` turns it off (ours: the dino's max scaled
+    /// distance goes from 0.124 to 0.050 at the same 91 vertices).
     pub rebalance: bool,
-    /// Move cage vertices toward the model, farthest first, each move guarded (our addition:
-    /// a tighter cage at the same vertex count). Default true; `--no-tighten` turns it off.
+    /// Move cage vertices toward the model, farthest first. Default true; `--no-tighten` turns
+    /// it off (ours: Homer's volume ratio goes from 3.45 to 2.19 and its max scaled distance
+    /// from 0.158 to 0.130 at the same 55 vertices).
     pub tighten: bool,
-    /// No vertex is moved nearer to the model than this fraction of the initial box diagonal.
-    /// Range [0, 1). Default 0.01.
+    /// No vertex is moved nearer to the model than this fraction of the initial box diagonal,
+    /// nor nearer than `VerifyParams::min_clearance_model_units`. Range [0, 1). Default 0.01
+    /// (ours: room between cage and model for deformation methods; 0.02 gives Homer a volume
+    /// ratio of 2.27 instead of 2.19).
     pub tighten_gap_of_diagonal: f64,
 }
 

@@ -26,15 +26,17 @@ use crate::stages::voxel::Voxels;
 use glam::{DVec2, DVec3};
 use serde::Serialize;
 
-/// Parameters of registration and merging (paper 2.4).
+/// Parameters of registration and merging (paper 2.4). Both thresholds are the paper's; the
+/// tests that decide whether a merge is kept are ours (see the module documentation).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct MergeParams {
     /// Merge at all. Default true; `--no-merge` turns it off.
     pub enabled: bool,
-    /// Smallest ratio of the smaller facing face area to the larger. Range (0, 1]. Default 0.6.
+    /// Smallest ratio of the smaller facing face area to the larger (no unit). Range (0, 1].
+    /// Default 0.6, the paper's.
     pub area_ratio: f64,
     /// Smallest angle between the facing faces' outward normals, in degrees. Range (90, 180].
-    /// Default 120 (the paper's 2/3 pi).
+    /// Default 120, the paper's 2/3 pi.
     pub min_angle_deg: f64,
 }
 

@@ -16,7 +16,9 @@ pub enum VerifyError {
     BadClearance(f64),
 }
 
-/// What a cage must meet beyond the fixed checks.
+/// What a cage must meet beyond the fixed checks (ours: the paper has no verification step;
+/// the fixed checks, closed, oriented 2-manifold, no self-intersection, no contact, model
+/// strictly inside, are what every cage this tool writes has passed).
 #[derive(Debug, Clone, PartialEq, Default, Serialize)]
 pub struct VerifyParams {
     /// Every cage vertex must be at least this far from the model surface, in model units

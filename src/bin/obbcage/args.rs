@@ -19,7 +19,10 @@ use std::path::PathBuf;
 #[command(
     long_about = "Turns a dense closed triangle mesh into a coarse closed cage for cage-based \
 deformation (Mean Value / Green coordinates, Blender's Mesh Deform). Every cage written has been \
-checked exactly: closed, oriented 2-manifold, no self-intersection, model strictly inside."
+checked exactly: closed, oriented 2-manifold, no self-intersection, model strictly inside.\n\n\
+The defaults are this project's best pipeline: the paper's stages with the paper's thresholds \
+(each flag marked [paper]) and this project's additions (marked [ours]; the README says why each \
+was chosen)."
 )]
 pub(crate) struct Cli {
     #[command(subcommand)]
@@ -29,6 +32,9 @@ pub(crate) struct Cli {
 #[derive(Subcommand)]
 pub(crate) enum Command {
     /// Generate a verified cage for a mesh (OBJ, OFF, PLY or STL).
+    ///
+    /// Flags marked [paper] default to the paper's values (Xian, Lin, Gao 2012, section given);
+    /// flags marked [ours] are this project's additions or choices.
     #[command(
         after_help = "Example:\n  obbcage generate models/homer.off -o homer.cage.obj --report homer.json --obbs homer.obbs.obj"
     )]
@@ -63,29 +69,31 @@ pub(crate) struct GenerateArgs {
     #[arg(short, long)]
     pub(crate) output: Option<PathBuf>,
 
-    /// Voxel grid resolution: cells along the longest edge of the initial box (paper 2.1).
+    /// Voxel grid resolution: cells along the longest edge of the initial box [ours; the
+    /// paper sizes voxels by --voxel-size min-vertex-distance, 2.1]
     #[arg(long, default_value_t = obbcage::stages::voxel::DEFAULT_RESOLUTION, conflicts_with = "voxel_size")]
     pub(crate) resolution: u32,
 
-    /// Voxel edge length in model units, or "min-vertex-distance" for the paper's rule (2.1).
+    /// Voxel edge length in model units, or "min-vertex-distance" for the paper's rule [paper
+    /// 2.1]
     #[arg(long, value_name = "X|min-vertex-distance")]
     pub(crate) voxel_size: Option<String>,
 
-    /// Largest number of voxel grid cells before giving up with an error.
+    /// Largest number of voxel grid cells before giving up with an error [ours]
     #[arg(long, default_value_t = VoxelParams::default().max_cells)]
     pub(crate) max_cells: u64,
 
-    /// Box splitting rule (paper 2.2, 3.2).
+    /// Box splitting rule [paper 2.2, 3.2]
     #[arg(long, value_enum, default_value = "improved")]
     pub(crate) split_rule: SplitRuleArg,
 
-    /// Stop splitting when T1 = min f / max f > eta (and T2 > varsigma) (paper 2.3). Larger:
-    /// more boxes, a finer cage.
+    /// Stop splitting when T1 > eta (and T2 > varsigma). Larger: more boxes, a finer cage
+    /// [paper 2.3, 3.5; T1 read our way, see README]
     #[arg(long, default_value_t = TreeParams::default().eta)]
     pub(crate) eta: f64,
 
-    /// Stop splitting when T2 = l_min / l_max > varsigma (and T1 > eta) (paper 2.3). Larger:
-    /// more boxes, a finer cage.
+    /// Stop splitting when T2 = l_min / l_max > varsigma (and T1 > eta). Larger: more boxes, a
+    /// finer cage [paper 2.3, 3.5]
     #[arg(long, default_value_t = TreeParams::default().varsigma)]
     pub(crate) varsigma: f64,
 
@@ -102,115 +110,120 @@ pub(crate) struct GenerateArgs {
     #[arg(long, value_name = "ETA,VS:ETA,VS:...", conflicts_with_all = ["eta", "varsigma"])]
     pub(crate) levels: Option<String>,
 
-    /// Growth factor of every box about its centre (paper 2).
+    /// Growth factor of every box about its centre [paper 2]
     #[arg(long, default_value_t = TreeParams::default().enlarge)]
     pub(crate) enlarge: f64,
 
-    /// Smallest jump of the area function (fraction of its maximum) that counts as a shape change.
+    /// Smallest jump of the area function (fraction of its maximum) that counts as a shape
+    /// change [ours: the paper gives no threshold]
     #[arg(long, default_value_t = TreeParams::default().min_jump)]
     pub(crate) min_jump: f64,
 
-    /// PCA variances closer than this fraction count as equal: the parent's axes are kept (3.1).
+    /// PCA variances closer than this fraction count as equal: the parent's axes are kept
+    /// [paper 3.1; the value is ours]
     #[arg(long, default_value_t = TreeParams::default().equal_variance)]
     pub(crate) equal_variance: f64,
 
-    /// Guard: nodes with fewer voxels are not split.
+    /// Guard: nodes with fewer voxels are not split [ours]
     #[arg(long, default_value_t = TreeParams::default().min_voxels)]
     pub(crate) min_voxels: usize,
 
-    /// Guard: nodes holding less than this fraction of the model's voxels are not split.
+    /// Guard: nodes holding less than this fraction of the model's voxels are not split [ours]
     #[arg(long, default_value_t = TreeParams::default().min_share)]
     pub(crate) min_share: f64,
 
     /// Guard: nodes under --min-share are still split while their voxels fill less than this
-    /// fraction of their box.
+    /// fraction of their box [ours]
     #[arg(long, default_value_t = TreeParams::default().min_fill)]
     pub(crate) min_fill: f64,
 
     /// Termination: a box whose voxels fill less than this fraction of it is split even when
-    /// T1 and T2 pass (our addition to paper 2.3)
+    /// T1 and T2 pass [ours]
     #[arg(long, default_value_t = TreeParams::default().min_stop_fill)]
     pub(crate) min_stop_fill: f64,
 
-    /// Guard: nodes whose longest edge is below this fraction of the root box's are not split.
+    /// Guard: nodes whose longest edge is below this fraction of the root box's are not split
+    /// [ours]
     #[arg(long, default_value_t = TreeParams::default().min_length_of_root)]
     pub(crate) min_length: f64,
 
-    /// Guard: nodes at this depth are not split.
+    /// Guard: nodes at this depth are not split [ours]
     #[arg(long, default_value_t = TreeParams::default().max_depth)]
     pub(crate) max_depth: usize,
 
-    /// Guard: at most this many boxes.
+    /// Guard: at most this many boxes [ours]
     #[arg(long, default_value_t = TreeParams::default().max_leaves)]
     pub(crate) max_leaves: usize,
 
-    /// Do not register and merge adjacent boxes (paper 2.4).
+    /// Do not register and merge adjacent boxes [paper 2.4]
     #[arg(long)]
     pub(crate) no_merge: bool,
 
-    /// Merge rule: smallest ratio of the facing faces' areas (paper 2.4).
+    /// Merge rule: smallest ratio of the facing faces' areas [paper 2.4]
     #[arg(long, default_value_t = MergeParams::default().area_ratio)]
     pub(crate) merge_area_ratio: f64,
 
-    /// Merge rule: smallest angle between the facing faces' normals, in degrees (paper 2.4).
+    /// Merge rule: smallest angle between the facing faces' normals, in degrees [paper 2.4]
     #[arg(long, default_value_t = MergeParams::default().min_angle_deg)]
     pub(crate) merge_min_angle: f64,
 
-    /// Do not improve the mesh (cap splits, needle collapses, edge flips; paper 2.5).
+    /// Do not improve the mesh (cap splits, needle collapses, edge flips [paper 2.5], and our
+    /// short edges, budget, tightening, refinement and rebalancing)
     #[arg(long)]
     pub(crate) no_improve: bool,
 
-    /// Improvement: a triangle with an angle above this (degrees) is a cap (paper 2.5).
+    /// Improvement: a triangle with an angle above this (degrees) is a cap [paper 2.5]
     #[arg(long, default_value_t = ImproveParams::default().cap_angle_deg)]
     pub(crate) cap_angle: f64,
 
-    /// Improvement: a triangle with shortest/longest edge below this is a needle (paper 2.5).
+    /// Improvement: a triangle with shortest/longest edge below this is a needle [paper 2.5]
     #[arg(long, default_value_t = ImproveParams::default().needle_ratio)]
     pub(crate) needle_ratio: f64,
 
-    /// Improvement: vertices of higher valence get edge flips (paper 2.5).
+    /// Improvement: vertices of higher valence get edge flips [paper 2.5]
     #[arg(long, default_value_t = ImproveParams::default().max_valence)]
     pub(crate) max_valence: u32,
 
-    /// Improvement: angles below this (degrees) at high-valence vertices are flipped (paper 2.5).
+    /// Improvement: angles below this (degrees) at high-valence vertices are flipped [paper
+    /// 2.5]
     #[arg(long, default_value_t = ImproveParams::default().flip_angle_deg)]
     pub(crate) flip_angle: f64,
 
     /// Improvement: collapse edges shorter than this fraction of the model's initial box
     /// diagonal, shortest first, each guarded like the needle collapses; 0 turns it off
-    /// (our addition to paper 2.5: fewer cage vertices at the same distances)
+    /// [ours: fewer cage vertices at the same distances]
     #[arg(long, default_value_t = ImproveParams::default().short_edge_of_diagonal)]
     pub(crate) short_edge: f64,
 
     /// Improvement: a vertex budget; after the short edges, collapse the shortest edges left,
     /// each guarded, until the cage has at most N vertices (fewer collapses where the guards
-    /// refuse; the report says how many were reached)
+    /// refuse; the report says how many were reached) [ours]
     #[arg(long, value_name = "N")]
     pub(crate) max_vertices: Option<u32>,
 
     /// Improvement: refine to a size; while the cage has fewer than N vertices, split an edge
     /// at the vertex farthest from the model and move both toward it, each move guarded (fewer
-    /// where no split helps; needs the tightening)
+    /// where no split helps; needs the tightening) [ours]
     #[arg(long, value_name = "N")]
     pub(crate) min_vertices: Option<u32>,
 
     /// Improvement: do not move vertices to where the cage is loosest (by default, while
     /// splitting an edge at the vertex farthest from the model lets it move nearer, that is
-    /// done and the shortest edge elsewhere collapsed: same count, tighter cage)
+    /// done and the shortest edge elsewhere collapsed: same count, tighter cage) [ours]
     #[arg(long)]
     pub(crate) no_rebalance: bool,
 
-    /// Improvement: do not move cage vertices toward the model (our addition to paper 2.5)
+    /// Improvement: do not move cage vertices toward the model [ours]
     #[arg(long)]
     pub(crate) no_tighten: bool,
 
     /// Improvement: vertices moved toward the model stay at least this fraction of the initial
-    /// box diagonal away from it
+    /// box diagonal away from it [ours]
     #[arg(long, default_value_t = ImproveParams::default().tighten_gap_of_diagonal)]
     pub(crate) tighten_gap: f64,
 
     /// Verification: every cage vertex must be at least this far from the model, in model
-    /// units (a cage closer than this fails, after the repairs); default 0
+    /// units (a cage closer than this fails, after the repairs) [ours]
     #[arg(long, default_value_t = 0.0)]
     pub(crate) min_clearance: f64,
 
@@ -220,15 +233,16 @@ pub(crate) struct GenerateArgs {
     #[arg(long)]
     pub(crate) hausdorff: bool,
 
-    /// Improvement: sweeps over the mesh per operation.
+    /// Improvement: sweeps over the mesh per operation [ours: the paper does not say]
     #[arg(long, default_value_t = ImproveParams::default().passes)]
     pub(crate) improve_passes: u32,
 
-    /// How many times a failed cage is repaired (boxes grown, union redone) before giving up.
+    /// How many times a failed cage is repaired (merges undone, then boxes grown, union redone)
+    /// before giving up [ours]
     #[arg(long, default_value_t = RepairParams::default().attempts)]
     pub(crate) repair_attempts: usize,
 
-    /// Relative growth of the boxes per repair attempt.
+    /// Relative growth of the boxes per repair attempt [ours]
     #[arg(long, default_value_t = RepairParams::default().growth)]
     pub(crate) repair_growth: f64,
 
