@@ -106,14 +106,20 @@ impl ImproveParams {
 /// Bad improvement parameters, or a failure in C++.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum ImproveError {
+    /// A parameter out of its range.
     #[error("invalid {name} {value}: expected a value in {range}")]
     BadParam {
+        /// The parameter, as a user names it.
         name: &'static str,
+        /// Its value.
         value: f64,
+        /// Its valid range.
         range: &'static str,
     },
+    /// Parameters that cannot go together, and what to do.
     #[error("{0}")]
     Conflict(&'static str),
+    /// A failure in C++ (a bug, not the input's fault).
     #[error("mesh improvement failed: {0}")]
     Internal(String),
 }
@@ -184,6 +190,7 @@ impl ImproveParams {
 /// Triangle quality of a mesh, as the paper counts it (2.5).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Quality {
+    /// Vertices of the mesh.
     pub vertices: usize,
     /// Triangles with an angle above the cap angle.
     pub caps: usize,
@@ -191,6 +198,7 @@ pub struct Quality {
     pub needles: usize,
     /// Vertices of valence above the maximum.
     pub high_valence: usize,
+    /// The largest valence.
     pub max_valence: usize,
     /// Smallest angle of any triangle, in degrees.
     pub min_angle_deg: f64,
@@ -262,17 +270,25 @@ pub(crate) fn schedule(params: &ImproveParams) -> Vec<bridge::ImproveStep> {
 /// What the improvement did.
 #[derive(Debug, Clone, Serialize)]
 pub struct ImproveReport {
+    /// The union's shell, as it came in.
     pub before: Quality,
+    /// The improved cage.
     pub after: Quality,
+    /// Edge splits kept (caps, refinement, rebalancing).
     pub splits: usize,
+    /// Edge collapses kept (caps, needles, short edges, budget, rebalancing).
     pub collapses: usize,
+    /// Edge flips kept (caps, high valence).
     pub flips: usize,
     /// Vertices moved toward the model (tightening).
     pub moves: usize,
-    /// Operations undone because the cage would have failed a check.
+    /// Splits undone because the cage would have failed a check or a rule.
     pub refused_splits: usize,
+    /// Collapses undone, likewise.
     pub refused_collapses: usize,
+    /// Flips undone, likewise.
     pub refused_flips: usize,
+    /// Moves undone, likewise.
     pub refused_moves: usize,
 }
 
@@ -280,8 +296,11 @@ pub struct ImproveReport {
 /// improvement made the vertex).
 #[derive(Debug, Clone)]
 pub struct Improved {
+    /// The improved cage.
     pub mesh: Mesh,
+    /// Per vertex, the solid it is a corner of.
     pub vertex_corner_of: Vec<Option<usize>>,
+    /// What was done.
     pub report: ImproveReport,
 }
 

@@ -53,10 +53,14 @@ impl Default for MergeParams {
 /// Bad merge parameters.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 pub enum MergeError {
+    /// A parameter out of its range.
     #[error("invalid {name} {value}: expected a value in {range}")]
     BadParam {
+        /// The parameter, as a user names it.
         name: &'static str,
+        /// Its value.
         value: f64,
+        /// Its valid range.
         range: &'static str,
     },
 }
@@ -91,7 +95,9 @@ pub enum Shape {
     /// Two registered boxes merged into one closed polyhedron (Fig. 5d): the far face of each
     /// box and the shared rectangle `Fb` between them, 12 points and 20 outward triangles.
     Merged {
+        /// The surface points, model units.
         points: Vec<DVec3>,
+        /// Outward triangles indexing `points`.
         triangles: Vec<[u32; 3]>,
         /// The two boxes, and for each point the one in whose frame the union rebuilds it
         /// exactly (0 for the first box's far corners and for `Fb`, 1 for the second's far
@@ -101,6 +107,7 @@ pub enum Shape {
         /// box face exactly in its plane, instead of a few ulps off, which leaves sliver facets
         /// that self-intersect once rounded.
         frames: [Obb; 2],
+        /// Per point, 0 or 1: the frame it is rebuilt in.
         point_frame: Vec<u8>,
     },
 }
@@ -151,6 +158,7 @@ impl Shape {
 /// A solid of the union, with the tree leaves it comes from.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Solid {
+    /// Its shape.
     pub shape: Shape,
     /// Tree node ids of the leaf boxes it was made from: one, or two for a merged pair.
     pub leaves: Vec<usize>,
@@ -168,6 +176,7 @@ pub struct MergeReport {
     pub adjacent_pairs: usize,
     /// Adjacent pairs with facing faces that pass the area and angle rules: merges tried.
     pub tried: usize,
+    /// Merges kept.
     pub kept: usize,
     /// Rejected: a hexahedron would be twisted or cross the mid-plane.
     pub rejected_twisted: usize,
@@ -182,7 +191,7 @@ pub struct MergeReport {
 /// Outward triangles of a hexahedron in box-corner order (corner `i` at the high side of axis
 /// `k` where bit `k` of `i` is set), two per face: -x, +x, -y, +y, -z, +z. The one copy: the
 /// union hands it to CGAL with the boxes.
-pub const HEX_TRIANGLES: [[usize; 3]; 12] = [
+pub(crate) const HEX_TRIANGLES: [[usize; 3]; 12] = [
     [0, 4, 6],
     [0, 6, 2],
     [1, 3, 7],
@@ -225,7 +234,7 @@ fn face_frame(c: &[DVec3; 8], cycle: [usize; 4]) -> (DVec3, DVec3, f64) {
 /// Checks that a hexahedron is a valid solid: its centroid is strictly inside the plane of each
 /// of its 12 triangles, so it is star-shaped about the centroid and its surface is a proper
 /// closed oriented sphere (no twist, no inside-out face).
-pub fn hexahedron_is_valid(c: &[DVec3; 8]) -> bool {
+pub(crate) fn hexahedron_is_valid(c: &[DVec3; 8]) -> bool {
     let centroid = c.iter().fold(DVec3::ZERO, |s, &p| s + p) / 8.0;
     let scale = c.iter().map(|p| p.distance(centroid)).fold(0.0, f64::max);
     if !(scale > 0.0) || !c.iter().all(|p| p.is_finite()) {
@@ -239,7 +248,7 @@ pub fn hexahedron_is_valid(c: &[DVec3; 8]) -> bool {
 }
 
 /// One solid per leaf of `tree`, its enlarged box, unmerged.
-pub fn unmerged(tree: &ObbTree) -> Vec<Solid> {
+pub(crate) fn unmerged(tree: &ObbTree) -> Vec<Solid> {
     tree.leaves
         .iter()
         .zip(&tree.boxes)
@@ -647,7 +656,7 @@ fn winding_number(triangles: &[[DVec3; 3]], p: DVec3) -> f64 {
 /// the triangle normals of both and the cross products of their edges separates them. For two
 /// boxes this is the exact test; otherwise it is conservative (it may report an overlap that is
 /// not there, never the reverse).
-pub fn hulls_disjoint(a: &Shape, b: &Shape) -> bool {
+pub(crate) fn hulls_disjoint(a: &Shape, b: &Shape) -> bool {
     let (pa, pb) = (a.points(), b.points());
     let (ta, tb) = (a.triangles(), b.triangles());
     let normals = |p: &[DVec3], t: &[[u32; 3]]| -> Vec<DVec3> {

@@ -12,12 +12,21 @@ use thiserror::Error;
 /// CGAL's own assertions); anything CGAL throws is internal.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum UnionError {
+    /// A solid CGAL must not see (its index in the input, and why).
     #[error("solid {index} is invalid: {why}")]
-    BadSolid { index: usize, why: String },
+    BadSolid {
+        /// Index of the solid in the input.
+        index: usize,
+        /// What is wrong with it.
+        why: String,
+    },
+    /// No solid at all.
     #[error("no solids to unite")]
     Empty,
+    /// CGAL threw (a bug, not the input's fault).
     #[error("CGAL union failed: {0}")]
     Cgal(String),
+    /// The rounded union is not a valid mesh (a bug).
     #[error("the union produced an invalid mesh: {0}")]
     BadOutput(String),
 }
@@ -25,19 +34,22 @@ pub enum UnionError {
 /// The outer surface of the union.
 #[derive(Debug, Clone)]
 pub struct Shell {
+    /// The outer shells, triangulated, in a canonical vertex and triangle order.
     pub mesh: Mesh,
     /// For each triangle, which solid volume (connected part of the union) it bounds.
     pub triangle_volume: Vec<u32>,
     /// For each vertex, the index (in the input slice) of a solid of which it is a corner, or
     /// `None` for a vertex where faces of different solids cross (provenance, 2.5).
     pub vertex_corner_of: Vec<Option<usize>>,
+    /// Connected solid parts of the union.
     pub solid_volumes: usize,
+    /// Inner voids whose walls were dropped.
     pub voids_dropped: usize,
 }
 
 /// Checks that a box is safe to hand to CGAL: finite, positive sizes, orthonormal right-handed
 /// axes (a twisted or inside-out solid would break Nef without a diagnostic).
-pub fn validate_box(index: usize, b: &Obb) -> Result<(), UnionError> {
+pub(crate) fn validate_box(index: usize, b: &Obb) -> Result<(), UnionError> {
     let bad = |why: String| Err(UnionError::BadSolid { index, why });
     let finite =
         b.axes.iter().all(|a| a.is_finite()) && b.lo.iter().chain(&b.hi).all(|x| x.is_finite());
@@ -67,7 +79,7 @@ pub fn validate_box(index: usize, b: &Obb) -> Result<(), UnionError> {
 /// Checks a merged solid before CGAL sees it: finite points, a closed oriented 2-manifold
 /// surface with positive volume and no degenerate triangle. (Merging builds it from two
 /// star-shaped halves separated by a plane, so it cannot self-intersect.)
-pub fn validate_polyhedron(
+pub(crate) fn validate_polyhedron(
     index: usize,
     points: &[DVec3],
     triangles: &[[u32; 3]],
@@ -160,8 +172,9 @@ fn frames(boxes: &[Obb]) -> Vec<f64> {
         .collect()
 }
 
-/// Unites boxes exactly (see [`union_solids`]).
-pub fn union_boxes(boxes: &[Obb]) -> Result<Shell, UnionError> {
+/// Unites boxes exactly (see [`union_solids`]); for the tests.
+#[cfg(test)]
+pub(crate) fn union_boxes(boxes: &[Obb]) -> Result<Shell, UnionError> {
     let solids: Vec<Shape> = boxes.iter().map(|&b| Shape::Box(b)).collect();
     union_solids(&solids)
 }

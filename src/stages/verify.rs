@@ -10,8 +10,10 @@ use thiserror::Error;
 /// An internal failure of the checks themselves (not a failed check), or a bad requirement.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum VerifyError {
+    /// CGAL threw (a bug, not a failed check).
     #[error("CGAL check failed: {0}")]
     Cgal(String),
+    /// A clearance that is not a finite length >= 0.
     #[error("invalid minimum clearance {0}: expected a finite length >= 0")]
     BadClearance(f64),
 }
@@ -31,6 +33,7 @@ pub struct VerifyParams {
 }
 
 impl VerifyParams {
+    /// Checks the clearance: a finite length >= 0.
     pub fn validate(&self) -> Result<(), VerifyError> {
         if self.min_clearance_model_units.is_finite() && self.min_clearance_model_units >= 0.0 {
             Ok(())
@@ -122,7 +125,7 @@ impl Verification {
 /// What the edges alone tell of a triangle mesh: the first half of [`topology`], and all that
 /// a volume needs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct EdgeTopology {
+pub(crate) struct EdgeTopology {
     /// Every directed edge has its reverse as often.
     pub closed: bool,
     /// Every directed edge appears once.
@@ -150,7 +153,7 @@ impl Topology {
 }
 
 /// The edge topology of a triangle mesh (see [`EdgeTopology`]).
-pub fn edge_topology(mesh: &Mesh) -> EdgeTopology {
+pub(crate) fn edge_topology(mesh: &Mesh) -> EdgeTopology {
     let tris = mesh.triangles();
     let degenerate = tris
         .iter()
