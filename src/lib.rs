@@ -60,8 +60,8 @@ mod testshapes;
 pub use error::Error;
 pub use mesh::{Mesh, MeshError};
 pub use pipeline::{
-    generate_cage, generate_levels, Cage, CageParams, Levels, RepairParams, RunInfo, Timings,
-    Voxelized,
+    generate_cage, generate_levels, Cage, CageParams, Levels, Profile, RepairParams, RunInfo,
+    Timings, Voxelized,
 };
 pub use stages::improve::ImproveParams;
 pub use stages::merge::MergeParams;

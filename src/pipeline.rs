@@ -19,10 +19,25 @@ use glam::DVec3;
 use serde::Serialize;
 use std::time::Instant;
 
-/// Parameters of the cage generator, one struct per stage. `Default` is this project's best
-/// pipeline: the paper's stages and thresholds, plus the additions each field marks as ours.
+/// Which pipeline a set of parameters starts from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Profile {
+    /// This project's best pipeline: the paper's stages and thresholds plus our additions
+    /// ([`CageParams::ours`], the default).
+    #[default]
+    Ours,
+    /// The paper's method ([`CageParams::paper`]): its voxel size, none of our additions.
+    Paper,
+}
+
+/// Parameters of the cage generator, one struct per stage. `Default` is [`CageParams::ours`],
+/// this project's best pipeline: the paper's stages and thresholds, plus the additions each
+/// field marks as ours. [`CageParams::paper`] is the paper's method.
 #[derive(Debug, Clone, PartialEq, Default, Serialize)]
 pub struct CageParams {
+    /// The profile these parameters started from; single fields may have been changed since.
+    pub profile: Profile,
     /// Voxelization (2.1).
     pub voxel: VoxelParams,
     /// The OBB tree: slicing rule, termination and guards (2.2, 2.3, 3.1).
@@ -134,6 +149,37 @@ pub struct Cage {
 }
 
 impl CageParams {
+    /// This project's best pipeline (the default): every stage's `Default`.
+    pub fn ours() -> CageParams {
+        CageParams::default()
+    }
+
+    /// The paper's method: the voxel size of 2.1 (the minimum distance between two mesh
+    /// vertices), the paper's thresholds everywhere, and none of this project's additions (no
+    /// fill rule, no short-edge collapses, no tightening, no rebalancing). The guards against
+    /// endless splitting, the verification and the repair stay, as in every profile.
+    ///
+    /// Still read our way in this profile (the paper's readings are not implemented yet): T1
+    /// over the interior minima, the jump against the lower of the highest maxima on either
+    /// side, the (1, 4, 1)/6 smoothing, the merge tests and the cap removal.
+    pub fn paper() -> CageParams {
+        CageParams {
+            profile: Profile::Paper,
+            voxel: VoxelParams {
+                size: voxel::VoxelSize::MinVertexDistance,
+                ..VoxelParams::default()
+            },
+            tree: TreeParams {
+                min_stop_fill: 0.0,
+                ..TreeParams::default()
+            },
+            merge: MergeParams::default(),
+            improve: ImproveParams::paper(),
+            repair: RepairParams::default(),
+            verify: VerifyParams::default(),
+        }
+    }
+
     /// Checks every stage's parameters, before any work is done.
     pub fn validate(&self) -> Result<(), Error> {
         self.tree.validate()?;
@@ -520,6 +566,23 @@ mod tests {
                 Ok(_) => panic!("{level:?} was accepted"),
             }
         }
+    }
+
+    #[test]
+    fn the_paper_profile_runs_none_of_our_steps() {
+        let model = boxes(&[
+            ([0.0, 0.0, 0.0], [6.0, 1.0, 1.0]),
+            ([0.0, 0.0, 0.0], [1.0, 5.0, 1.0]),
+        ]);
+        let paper = CageParams::paper();
+        assert_eq!(paper.profile, Profile::Paper);
+        assert_eq!(CageParams::ours(), CageParams::default());
+        let cage = generate_cage(&model, &paper).unwrap();
+        let report = cage.info.improve.as_ref().expect("the paper improves the mesh");
+        assert_eq!(report.moves, 0, "the tightening is ours");
+        assert!(cage.verification.passed());
+        // The paper's voxel size: the minimum distance between two vertices of the L (1).
+        assert_eq!(cage.info.voxel_size, 1.0);
     }
 
     #[test]

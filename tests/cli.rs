@@ -907,3 +907,40 @@ fn the_valence_stage_line_follows_max_valence() {
         .expect("an improve line");
     assert!(line.contains("valence>7 "), "{line}");
 }
+
+#[test]
+fn the_paper_profile_drops_our_additions_and_flags_still_override_it() {
+    let dir = scratch("profile");
+    let model = repo_model("eight.off");
+    let report = |extra: &[&str]| -> serde_json::Value {
+        serde_json::from_str(&generate_json(&dir, &model, extra)).unwrap()
+    };
+    let ours = report(&[]);
+    assert_eq!(ours["params"]["profile"], "ours");
+    assert_eq!(ours["params"]["voxel"]["size"]["resolution"], 48);
+    assert_eq!(ours["params"]["improve"]["tighten"], true);
+
+    let paper = report(&["--profile", "paper"]);
+    let p = &paper["params"];
+    assert_eq!(p["profile"], "paper");
+    assert_eq!(p["voxel"]["size"], "min_vertex_distance");
+    assert_eq!(p["tree"]["min_stop_fill"], 0.0);
+    assert_eq!(p["improve"]["short_edge_of_diagonal"], 0.0);
+    assert_eq!(p["improve"]["tighten"], false);
+    assert_eq!(p["improve"]["rebalance"], false);
+    // The paper's thresholds are the same in both profiles.
+    for (stage, key) in [("tree", "eta"), ("tree", "varsigma"), ("merge", "area_ratio")] {
+        assert_eq!(p[stage][key], ours["params"][stage][key], "{stage}.{key}");
+    }
+    assert_ne!(
+        paper["metrics"]["cage_vertices"], ours["metrics"]["cage_vertices"],
+        "the profiles gave the same cage"
+    );
+
+    // A flag given on the command line wins over the profile, whichever it is.
+    let mixed = report(&["--profile", "paper", "--resolution", "40", "--eta", "0.8"]);
+    assert_eq!(mixed["params"]["profile"], "paper");
+    assert_eq!(mixed["params"]["voxel"]["size"]["resolution"], 40);
+    assert_eq!(mixed["params"]["tree"]["eta"], 0.8);
+    assert_eq!(mixed["params"]["improve"]["tighten"], false);
+}

@@ -88,6 +88,19 @@ impl Default for ImproveParams {
 }
 
 impl ImproveParams {
+    /// The paper's operations only (2.5): no short-edge collapses, no tightening, no
+    /// rebalancing, no vertex bounds.
+    pub fn paper() -> ImproveParams {
+        ImproveParams {
+            short_edge_of_diagonal: 0.0,
+            max_vertices: None,
+            min_vertices: None,
+            rebalance: false,
+            tighten: false,
+            ..ImproveParams::default()
+        }
+    }
+
     /// These parameters with the tightening's floor raised to `min_clearance` (model units)
     /// where that is farther than `tighten_gap_of_diagonal`: the tightening then never takes a vertex nearer
     /// than the verification allows. A hair farther (a relative 1e-9), so that rounding in the

@@ -2,12 +2,15 @@
 //! the mapping of the flags onto [`CageParams`] (one flag, one field).
 
 use crate::Failure;
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use clap::parser::ValueSource;
+use clap::{ArgMatches, Args, Parser, Subcommand, ValueEnum};
 use obbcage::preview::PreviewParams;
 use obbcage::{
     CageParams, ImproveParams, MergeParams, RepairParams, SplitRule, TreeParams, VerifyParams,
     VoxelParams, VoxelSize,
 };
+#[cfg(doc)]
+use obbcage::Profile;
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -42,6 +45,14 @@ pub(crate) enum Command {
 }
 
 #[derive(Clone, Copy, ValueEnum)]
+pub(crate) enum ProfileArg {
+    /// This project's best pipeline: the paper's stages plus ours (the default).
+    Ours,
+    /// The paper's steps only, as far as they are implemented (see the README).
+    Paper,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
 pub(crate) enum SplitRuleArg {
     /// Split where the minimum cross-section jumps most (paper 2.2).
     Improved,
@@ -68,6 +79,12 @@ pub(crate) struct GenerateArgs {
     /// Default: MODEL's file stem + ".cage.obj" in the current directory.
     #[arg(short, long)]
     pub(crate) output: Option<PathBuf>,
+
+    /// Where the defaults come from: ours, or the paper's method (voxel size by the minimum
+    /// vertex distance, none of our additions). Every other flag given overrides the
+    /// profile's value; the [default: ...] shown for each flag is the ours profile's.
+    #[arg(long, value_enum, default_value = "ours")]
+    pub(crate) profile: ProfileArg,
 
     /// Voxel grid resolution: cells along the longest edge of the initial box [ours; the
     /// paper sizes voxels by --voxel-size min-vertex-distance, 2.1]
@@ -224,7 +241,7 @@ pub(crate) struct GenerateArgs {
 
     /// Verification: every cage vertex must be at least this far from the model, in model
     /// units (a cage closer than this fails, after the repairs) [ours]
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = VerifyParams::default().min_clearance_model_units)]
     pub(crate) min_clearance: f64,
 
     /// Report the sampled two-sided Hausdorff distance too (cage surface to model and model to
@@ -290,70 +307,72 @@ pub(crate) struct GenerateArgs {
     pub(crate) preview_views: Vec<ViewArg>,
 }
 
-pub(crate) fn params(args: &GenerateArgs) -> Result<CageParams, Failure> {
-    let size = match args.voxel_size.as_deref() {
-        None => VoxelSize::Resolution(args.resolution),
-        Some("min-vertex-distance") => VoxelSize::MinVertexDistance,
-        Some(s) => match s.parse::<f64>() {
-            Ok(x) => VoxelSize::ModelUnits(x),
-            Err(_) => {
-                return Err(Failure::input(format!(
-                    "--voxel-size {s:?} is neither a number nor \"min-vertex-distance\""
-                )))
-            }
-        },
+/// The parameters of a run: the profile's ([`Profile`]), then every flag given on the command
+/// line (`matches`, the `generate` subcommand's) in its place, one flag to one field.
+pub(crate) fn params(args: &GenerateArgs, matches: &ArgMatches) -> Result<CageParams, Failure> {
+    let given = |id: &str| matches.value_source(id) == Some(ValueSource::CommandLine);
+    let mut p = match args.profile {
+        ProfileArg::Ours => CageParams::ours(),
+        ProfileArg::Paper => CageParams::paper(),
     };
-    Ok(CageParams {
-        voxel: VoxelParams {
-            size,
-            max_cells: args.max_cells,
-        },
-        tree: TreeParams {
-            split_rule: match args.split_rule {
-                SplitRuleArg::Improved => SplitRule::Improved,
-                SplitRuleArg::Original => SplitRule::Original,
-            },
-            eta: args.eta,
-            varsigma: args.varsigma,
-            enlarge: args.enlarge,
-            min_jump: args.min_jump,
-            equal_variance: args.equal_variance,
-            min_voxels: args.min_voxels,
-            min_share: args.min_share,
-            min_length_of_root: args.min_length,
-            min_fill: args.min_fill,
-            min_stop_fill: args.min_stop_fill,
-            max_depth: args.max_depth,
-            max_leaves: args.max_leaves,
-        },
-        merge: MergeParams {
-            enabled: !args.no_merge,
-            area_ratio: args.merge_area_ratio,
-            min_angle_deg: args.merge_min_angle,
-        },
-        improve: ImproveParams {
-            enabled: !args.no_improve,
-            cap_angle_deg: args.cap_angle,
-            needle_ratio: args.needle_ratio,
-            max_valence: args.max_valence,
-            flip_angle_deg: args.flip_angle,
-            passes: args.improve_passes,
-            short_edge_of_diagonal: args.short_edge,
-            max_vertices: args.max_vertices,
-            min_vertices: args.min_vertices,
-            rebalance: !args.no_rebalance,
-            tighten: !args.no_tighten,
-            tighten_gap_of_diagonal: args.tighten_gap,
-        },
-        repair: RepairParams {
-            attempts: args.repair_attempts,
-            growth: args.repair_growth,
-        },
-        verify: VerifyParams {
-            min_clearance_model_units: args.min_clearance,
-            hausdorff: args.hausdorff,
-        },
-    })
+    if given("resolution") {
+        p.voxel.size = VoxelSize::Resolution(args.resolution);
+    }
+    if let Some(s) = args.voxel_size.as_deref() {
+        p.voxel.size = match s {
+            "min-vertex-distance" => VoxelSize::MinVertexDistance,
+            _ => VoxelSize::ModelUnits(s.parse::<f64>().map_err(|_| {
+                Failure::input(format!(
+                    "--voxel-size {s:?} is neither a number nor \"min-vertex-distance\""
+                ))
+            })?),
+        };
+    }
+    macro_rules! flags {
+        ($($id:literal => $field:expr, $value:expr;)*) => {
+            $(if given($id) { $field = $value; })*
+        };
+    }
+    let (v, t, m, i) = (&mut p.voxel, &mut p.tree, &mut p.merge, &mut p.improve);
+    flags! {
+        "max_cells" => v.max_cells, args.max_cells;
+        "split_rule" => t.split_rule, match args.split_rule {
+            SplitRuleArg::Improved => SplitRule::Improved,
+            SplitRuleArg::Original => SplitRule::Original,
+        };
+        "eta" => t.eta, args.eta;
+        "varsigma" => t.varsigma, args.varsigma;
+        "enlarge" => t.enlarge, args.enlarge;
+        "min_jump" => t.min_jump, args.min_jump;
+        "equal_variance" => t.equal_variance, args.equal_variance;
+        "min_voxels" => t.min_voxels, args.min_voxels;
+        "min_share" => t.min_share, args.min_share;
+        "min_length" => t.min_length_of_root, args.min_length;
+        "min_fill" => t.min_fill, args.min_fill;
+        "min_stop_fill" => t.min_stop_fill, args.min_stop_fill;
+        "max_depth" => t.max_depth, args.max_depth;
+        "max_leaves" => t.max_leaves, args.max_leaves;
+        "no_merge" => m.enabled, false;
+        "merge_area_ratio" => m.area_ratio, args.merge_area_ratio;
+        "merge_min_angle" => m.min_angle_deg, args.merge_min_angle;
+        "no_improve" => i.enabled, false;
+        "cap_angle" => i.cap_angle_deg, args.cap_angle;
+        "needle_ratio" => i.needle_ratio, args.needle_ratio;
+        "max_valence" => i.max_valence, args.max_valence;
+        "flip_angle" => i.flip_angle_deg, args.flip_angle;
+        "improve_passes" => i.passes, args.improve_passes;
+        "short_edge" => i.short_edge_of_diagonal, args.short_edge;
+        "max_vertices" => i.max_vertices, args.max_vertices;
+        "min_vertices" => i.min_vertices, args.min_vertices;
+        "no_rebalance" => i.rebalance, false;
+        "no_tighten" => i.tighten, false;
+        "tighten_gap" => i.tighten_gap_of_diagonal, args.tighten_gap;
+        "repair_attempts" => p.repair.attempts, args.repair_attempts;
+        "repair_growth" => p.repair.growth, args.repair_growth;
+        "min_clearance" => p.verify.min_clearance_model_units, args.min_clearance;
+        "hausdorff" => p.verify.hausdorff, true;
+    }
+    Ok(p)
 }
 
 /// Parses `--levels` (ETA,VARSIGMA pairs separated by ':') and checks each level's thresholds

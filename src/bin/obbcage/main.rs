@@ -12,7 +12,7 @@ mod outputs;
 mod report;
 
 use args::{params, parse_levels, Cli, Command, GenerateArgs, ViewArg};
-use clap::Parser;
+use clap::{CommandFactory, FromArgMatches};
 use lines::{print_stages, print_voxelize, print_wrote};
 use obbcage::io;
 use obbcage::preview::{self, PreviewParams, View};
@@ -47,9 +47,11 @@ impl Failure {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    let result = match cli.command {
-        Command::Generate(args) => generate(&args),
+    let matches = Cli::command().get_matches();
+    let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
+    let result = match (&cli.command, matches.subcommand()) {
+        (Command::Generate(args), Some((_, sub))) => generate(args, sub),
+        (Command::Generate(_), None) => Err(Failure::input("no subcommand; see obbcage --help")),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -71,8 +73,8 @@ fn library_failure(model: &Path, e: Error) -> Failure {
     }
 }
 
-fn generate(args: &GenerateArgs) -> Result<(), Failure> {
-    let params = params(args)?;
+fn generate(args: &GenerateArgs, matches: &clap::ArgMatches) -> Result<(), Failure> {
+    let params = params(args, matches)?;
     let levels = args
         .levels
         .as_deref()
