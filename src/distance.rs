@@ -10,23 +10,34 @@ use crate::ffi::bridge;
 use crate::mesh::Mesh;
 use thiserror::Error;
 
-/// Samples allowed on one surface before refusing (about 8 bytes x 3 each, plus a query).
+/// Samples allowed on one surface before [`hausdorff`] refuses with
+/// [`DistanceError::TooManySamples`] (each costs 3 `f64`, plus a distance query).
 pub const MAX_SAMPLES: usize = 20_000_000;
 
 /// Why a distance could not be measured.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum DistanceError {
+    /// The spacing is not a finite length > 0.
     #[error("sample spacing must be a finite length > 0, got {0}")]
     BadSpacing(f64),
+    /// One of the meshes is a point cloud.
     #[error("a surface has no triangles")]
     NoTriangles,
+    /// The spacing would need more than [`MAX_SAMPLES`] samples on one surface.
     #[error("spacing {spacing} needs {samples} samples (cap {MAX_SAMPLES}); use a larger spacing")]
-    TooManySamples { spacing: f64, samples: usize },
+    TooManySamples {
+        /// The spacing asked for, in model units.
+        spacing: f64,
+        /// The samples it would take.
+        samples: usize,
+    },
+    /// The CGAL query threw; the message is CGAL's.
     #[error("CGAL distance query failed: {0}")]
     Cgal(String),
 }
 
-/// One-sided distances between surfaces `a` and `b`, from samples `spacing` apart.
+/// One-sided distances between surfaces `a` and `b`, from samples `spacing` apart; all in
+/// model units.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Hausdorff {
     /// Largest distance from a point of `a` to surface `b` (for a cage `a`: how far the cage
@@ -34,7 +45,7 @@ pub struct Hausdorff {
     pub a_to_b: f64,
     /// Largest distance from a point of `b` to surface `a`.
     pub b_to_a: f64,
-    /// Sample spacing used.
+    /// Sample spacing used: no sub-edge of the sampling grid is longer.
     pub spacing: f64,
 }
 
@@ -52,15 +63,15 @@ impl Hausdorff {
     }
 }
 
-/// How far below the true value a one-sided distance sampled `spacing` apart can be (see
-/// [`Hausdorff::error_bound`]).
-pub fn error_bound(spacing: f64) -> f64 {
+/// How far below the true value a one-sided distance sampled `spacing` apart can be, in the unit
+/// of `spacing` (see [`Hausdorff::error_bound`]).
+pub(crate) fn error_bound(spacing: f64) -> f64 {
     spacing / 3f64.sqrt()
 }
 
 /// Samples on `mesh`'s triangles, 3 coordinates each: the vertices used by a triangle, then
 /// per triangle the non-corner points of a barycentric grid with sub-edges at most `spacing`.
-pub fn surface_samples(mesh: &Mesh, spacing: f64) -> Result<Vec<f64>, DistanceError> {
+pub(crate) fn surface_samples(mesh: &Mesh, spacing: f64) -> Result<Vec<f64>, DistanceError> {
     if !(spacing.is_finite() && spacing > 0.0) {
         return Err(DistanceError::BadSpacing(spacing));
     }
@@ -121,8 +132,9 @@ fn one_sided(from: &Mesh, to: &Mesh, spacing: f64) -> Result<f64, DistanceError>
 }
 
 /// The sampled two-sided Hausdorff distance between the surfaces `a` and `b` (any triangle
-/// meshes, open or closed), each sampled with sub-edges at most `spacing` long; see the module
-/// doc for the accuracy. Cost: about `2 * area / spacing^2` distance queries per surface.
+/// meshes, open or closed), each sampled with sub-edges at most `spacing` long (model units);
+/// see the module doc for the accuracy. Cost: about `2 * area / spacing^2` distance queries
+/// per surface.
 pub fn hausdorff(a: &Mesh, b: &Mesh, spacing: f64) -> Result<Hausdorff, DistanceError> {
     if a.is_point_cloud() || b.is_point_cloud() {
         return Err(DistanceError::NoTriangles);

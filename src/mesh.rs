@@ -5,23 +5,35 @@ use thiserror::Error;
 /// A problem with the arrays handed to [`Mesh::new`].
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum MeshError {
+    /// A coordinate is NaN or infinite.
     #[error("vertex {index} has a non-finite coordinate ({value})")]
-    NonFinite { index: usize, value: f64 },
+    NonFinite {
+        /// The vertex (index into `positions`).
+        index: usize,
+        /// The offending coordinate.
+        value: f64,
+    },
+    /// A triangle names a vertex that does not exist.
     #[error("triangle {triangle} refers to vertex {vertex}, but there are only {count} vertices")]
     IndexOutOfRange {
+        /// The triangle (index into `triangles`).
         triangle: usize,
+        /// The index it names.
         vertex: u32,
+        /// The number of vertices.
         count: usize,
     },
+    /// `positions` is empty.
     #[error("the mesh has no vertices")]
     Empty,
 }
 
 /// A triangle mesh (or, with no triangles, a point cloud).
 ///
-/// `positions` has one `[x, y, z]` per vertex; `triangles` has three vertex indices per face,
-/// counter-clockwise seen from outside for an oriented closed mesh. Built only through
-/// [`Mesh::new`], so every coordinate is finite and every index is in range.
+/// `positions` has one `[x, y, z]` per vertex, in model units (whatever unit the file used);
+/// `triangles` has three vertex indices per face, counter-clockwise seen from outside for an
+/// oriented closed mesh. Built only through [`Mesh::new`], so every coordinate is finite and
+/// every index is in range.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Mesh {
     positions: Vec<[f64; 3]>,
@@ -56,7 +68,8 @@ impl Mesh {
     }
 
     /// Builds a mesh from flat arrays (3 coordinates per vertex, 3 indices per triangle), as
-    /// the C++ bridge returns them; trailing partial entries are dropped.
+    /// the C++ bridge returns them; trailing partial entries are dropped. Checked as in
+    /// [`Mesh::new`].
     pub fn from_flat(positions: &[f64], triangles: &[u32]) -> Result<Mesh, MeshError> {
         Mesh::new(
             positions
@@ -70,12 +83,12 @@ impl Mesh {
         )
     }
 
-    /// The positions as one flat array, 3 coordinates per vertex, for the C++ bridge.
+    /// The positions as one flat array, `[x0, y0, z0, x1, ...]`, as the C++ bridge takes them.
     pub fn flat_positions(&self) -> Vec<f64> {
         self.positions.iter().flatten().copied().collect()
     }
 
-    /// The triangles as one flat array, 3 indices per triangle, for the C++ bridge.
+    /// The triangles as one flat array, 3 indices per triangle, as the C++ bridge takes them.
     pub fn flat_triangles(&self) -> Vec<u32> {
         self.triangles.iter().flatten().copied().collect()
     }
@@ -95,7 +108,8 @@ impl Mesh {
         self.triangles.is_empty()
     }
 
-    /// Signed volume enclosed by the triangles (positive for a closed mesh oriented outward).
+    /// Signed volume enclosed by the triangles, in cubic model units (positive for a closed
+    /// mesh oriented outward; meaningless for an open one).
     pub fn signed_volume(&self) -> f64 {
         let p = &self.positions;
         self.triangles
@@ -134,7 +148,8 @@ impl Mesh {
     }
 
     /// The centroid of the solid a closed outward surface bounds (each triangle's tetrahedron
-    /// with the origin, weighted by its signed volume); `None` when that volume is zero.
+    /// with the origin, weighted by its signed volume), in model units; `None` when that volume
+    /// is zero.
     pub fn volume_centroid(&self) -> Option<[f64; 3]> {
         let p = &self.positions;
         let (mut sum, mut volume) = ([0.0; 3], 0.0);

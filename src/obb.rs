@@ -11,8 +11,11 @@ use serde::Serialize;
 /// their corners exactly: near-coplanar faces would give sliver facets that break after rounding.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Obb {
+    /// Unit edge directions, right-handed orthonormal.
     pub axes: [DVec3; 3],
+    /// Lower end of the box along each axis, `p . axes[k]`, in model units.
     pub lo: [f64; 3],
+    /// Upper end of the box along each axis, `p . axes[k]`, in model units (`hi >= lo`).
     pub hi: [f64; 3],
 }
 
@@ -30,29 +33,30 @@ impl Serialize for Obb {
 }
 
 impl Obb {
-    /// Box centre in world coordinates.
+    /// Box centre in world coordinates (model units).
     pub fn center(&self) -> DVec3 {
         (0..3).fold(DVec3::ZERO, |c, k| {
             c + self.axes[k] * (0.5 * (self.lo[k] + self.hi[k]))
         })
     }
 
-    /// Half of the edge length along each axis.
+    /// Half of the edge length along each axis, in model units.
     pub fn half_extents(&self) -> [f64; 3] {
         std::array::from_fn(|k| 0.5 * (self.hi[k] - self.lo[k]))
     }
 
-    /// Box volume.
+    /// Box volume, in cubic model units.
     pub fn volume(&self) -> f64 {
         (0..3).map(|k| self.hi[k] - self.lo[k]).product()
     }
 
-    /// Length of the box diagonal.
+    /// Length of the box diagonal, in model units.
     pub fn diagonal(&self) -> f64 {
         2.0 * DVec3::from_array(self.half_extents()).length()
     }
 
-    /// The 8 corners; corner `i` takes `hi` along axis `k` where bit `k` of `i` is set.
+    /// The 8 corners in world coordinates; corner `i` takes `hi` along axis `k` where bit `k`
+    /// of `i` is set.
     pub fn corners(&self) -> [DVec3; 8] {
         std::array::from_fn(|i| {
             (0..3).fold(DVec3::ZERO, |p, k| {
@@ -66,12 +70,12 @@ impl Obb {
         })
     }
 
-    /// Coordinate of `p` along axis `k`, relative to the box centre.
+    /// Coordinate of `p` along axis `k`, relative to the box centre, in model units.
     pub fn local(&self, p: DVec3, k: usize) -> f64 {
         p.dot(self.axes[k]) - 0.5 * (self.lo[k] + self.hi[k])
     }
 
-    /// The same box grown by `factor` about its centre.
+    /// The same box grown by `factor` (dimensionless, > 0) about its centre, along every axis.
     pub fn scaled(&self, factor: f64) -> Obb {
         let mid = |k: usize| 0.5 * (self.lo[k] + self.hi[k]);
         let half = |k: usize| 0.5 * (self.hi[k] - self.lo[k]) * factor;
@@ -85,7 +89,7 @@ impl Obb {
     /// The same box with axes reordered longest first. Axes are only permuted and negated
     /// (both exact), never recomputed, so boxes sharing a frame still share it bit for bit; an
     /// odd permutation negates the last axis to stay right-handed.
-    pub fn sorted_longest_first(&self) -> Obb {
+    pub(crate) fn sorted_longest_first(&self) -> Obb {
         let len = |k: usize| self.hi[k] - self.lo[k];
         let mut order = [0usize, 1, 2];
         order.sort_by(|&a, &b| len(b).total_cmp(&len(a)));
@@ -105,7 +109,7 @@ impl Obb {
 
 /// Accumulates an interval along each of three fixed axes, then turns it into an [`Obb`].
 #[derive(Debug, Clone)]
-pub struct AxisBounds {
+pub(crate) struct AxisBounds {
     axes: [DVec3; 3],
     lo: [f64; 3],
     hi: [f64; 3],
@@ -113,7 +117,7 @@ pub struct AxisBounds {
 
 impl AxisBounds {
     /// Empty bounds along the given right-handed orthonormal axes.
-    pub fn new(axes: [DVec3; 3]) -> AxisBounds {
+    pub(crate) fn new(axes: [DVec3; 3]) -> AxisBounds {
         AxisBounds {
             axes,
             lo: [f64::INFINITY; 3],
@@ -122,13 +126,14 @@ impl AxisBounds {
     }
 
     /// Grows the bounds to hold the point `p`.
-    pub fn add_point(&mut self, p: DVec3) {
+    pub(crate) fn add_point(&mut self, p: DVec3) {
         self.add_cube(p, DVec3::ZERO);
     }
 
-    /// Grows the bounds to hold an axis-aligned cube of the grid frame `grid_axes`, centred at
-    /// `c` with half side `h`: its projection on axis `a` is `c.a +- h * sum |a.g_k|`.
-    pub fn add_cube(&mut self, c: DVec3, half_projection: DVec3) {
+    /// Grows the bounds to hold a cube of the voxel grid centred at `c`, given the half extent
+    /// of its projection on each of the bounds' axes (`half_projection[k]`, in model units;
+    /// for a cube of half side `h` in the grid frame `g`, `h * sum |axes[k] . g_j|`).
+    pub(crate) fn add_cube(&mut self, c: DVec3, half_projection: DVec3) {
         for k in 0..3 {
             let t = c.dot(self.axes[k]);
             let r = half_projection[k];
@@ -137,13 +142,8 @@ impl AxisBounds {
         }
     }
 
-    /// The axes the bounds are measured along.
-    pub fn axes(&self) -> &[DVec3; 3] {
-        &self.axes
-    }
-
     /// The box, or `None` if nothing was added.
-    pub fn to_obb(&self) -> Option<Obb> {
+    pub(crate) fn to_obb(&self) -> Option<Obb> {
         if (0..3).any(|k| self.lo[k] > self.hi[k]) {
             return None;
         }
@@ -158,13 +158,15 @@ impl AxisBounds {
 /// Principal axes of a point set: eigenvectors of the covariance, largest variance first,
 /// right-handed, with the eigenvalues.
 #[derive(Debug, Clone, Copy)]
-pub struct Principal {
-    pub axes: [DVec3; 3],
-    pub variances: [f64; 3],
+pub(crate) struct Principal {
+    /// Unit eigenvectors, largest variance first, right-handed.
+    pub(crate) axes: [DVec3; 3],
+    /// The matching eigenvalues (variances along `axes`, in squared model units), clamped at 0.
+    pub(crate) variances: [f64; 3],
 }
 
 /// PCA of `points` (paper 2.1). Returns `None` for fewer than 2 points.
-pub fn principal_axes(points: impl Iterator<Item = DVec3> + Clone) -> Option<Principal> {
+pub(crate) fn principal_axes(points: impl Iterator<Item = DVec3> + Clone) -> Option<Principal> {
     let (n, sum) = points
         .clone()
         .fold((0usize, DVec3::ZERO), |(n, s), p| (n + 1, s + p));

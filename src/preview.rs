@@ -52,7 +52,8 @@ impl View {
     }
 }
 
-/// Parameters of the preview picture. `Default` gives three views in 1200 x 450 pixels.
+/// Parameters of the preview picture. `Default` gives three views in 1200 x 450 pixels. Not
+/// from the paper: every value is ours.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PreviewParams {
     /// Width of the whole image in pixels, split evenly between the views. Default 1200;
@@ -91,13 +92,19 @@ pub enum PreviewError {
     /// A parameter is out of its range.
     #[error("preview {name} = {value} is out of range ({range})")]
     BadParam {
+        /// The field, as the message names it.
         name: &'static str,
+        /// The value given, as text.
         value: String,
+        /// The valid range, as text.
         range: &'static str,
     },
     /// The output path does not end in `.png`.
     #[error("{}: the preview is a PNG image; name it FILE.png", .path.display())]
-    NotPng { path: PathBuf },
+    NotPng {
+        /// The path given.
+        path: PathBuf,
+    },
     /// Writing the file failed.
     #[error(transparent)]
     Write(#[from] WriteError),
@@ -146,10 +153,12 @@ pub struct Image {
 }
 
 impl Image {
+    /// Width in pixels.
     pub fn width(&self) -> u32 {
         self.width
     }
 
+    /// Height in pixels.
     pub fn height(&self) -> u32 {
         self.height
     }
@@ -159,7 +168,7 @@ impl Image {
         &self.pixels
     }
 
-    /// The pixel in column `x`, row `y` (row 0 at the top).
+    /// The pixel in column `x`, row `y` (row 0 at the top); panics outside the image.
     pub fn pixel(&self, x: u32, y: u32) -> [u8; 3] {
         self.pixels[(y * self.width + x) as usize]
     }

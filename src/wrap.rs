@@ -19,17 +19,32 @@ pub const MIN_ALPHA_FRACTION: f64 = 1e-3;
 /// Why a wrap could not be made. `BadParam`, `TooFine` and `PointCloud` come from the input.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum WrapError {
+    /// A length is not finite and > 0, or a search parameter is out of its range.
     #[error("alpha wrap: {name} must be a finite length > 0, got {value}")]
-    BadParam { name: &'static str, value: f64 },
+    BadParam {
+        /// The parameter's name.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// Alpha is below [`MIN_ALPHA_FRACTION`] of the model's bounding-box diagonal.
     #[error(
         "alpha wrap: alpha {alpha} is below {min} (1/1000 of the model's box diagonal); \
          the wrap would be huge, pick a larger alpha"
     )]
-    TooFine { alpha: f64, min: f64 },
+    TooFine {
+        /// The alpha given, in model units.
+        alpha: f64,
+        /// The smallest alpha accepted for this model, in model units.
+        min: f64,
+    },
+    /// The model has no triangles.
     #[error("alpha wrap: the model has no triangles (point clouds are not wrapped yet)")]
     PointCloud,
+    /// CGAL threw; the message is CGAL's.
     #[error("CGAL alpha wrap failed: {0}")]
     Cgal(String),
+    /// CGAL returned arrays that are not a valid [`Mesh`]; the message says why.
     #[error("the alpha wrap produced an invalid mesh: {0}")]
     BadOutput(String),
 }
@@ -44,8 +59,8 @@ impl WrapError {
     }
 }
 
-/// Length of the diagonal of the axis-aligned bounding box of the mesh's vertices.
-pub fn aabb_diagonal(mesh: &Mesh) -> f64 {
+/// Length of the diagonal of the axis-aligned bounding box of the mesh's vertices, in model units.
+pub(crate) fn aabb_diagonal(mesh: &Mesh) -> f64 {
     let mut lo = [f64::INFINITY; 3];
     let mut hi = [f64::NEG_INFINITY; 3];
     for p in mesh.positions() {
@@ -58,8 +73,9 @@ pub fn aabb_diagonal(mesh: &Mesh) -> f64 {
 }
 
 /// The alpha wrap of `model`'s triangles (as a soup: orientation and closedness do not matter).
-/// `alpha` and `offset` are absolute lengths, finite and > 0; alpha must be at least
-/// [`MIN_ALPHA_FRACTION`] of the model's bounding-box diagonal. The result has outward triangles.
+/// `alpha` and `offset` are absolute lengths in model units, finite and > 0; alpha must be at
+/// least [`MIN_ALPHA_FRACTION`] of the model's bounding-box diagonal. The result has outward
+/// triangles.
 pub fn alpha_wrap(model: &Mesh, alpha: f64, offset: f64) -> Result<Mesh, WrapError> {
     // NDEBUG is defined for the C++, so CGAL would not catch a bad value: check here.
     for (name, value) in [("alpha", alpha), ("offset", offset)] {
@@ -85,19 +101,22 @@ pub fn alpha_wrap(model: &Mesh, alpha: f64, offset: f64) -> Result<Mesh, WrapErr
         .map_err(|e| WrapError::BadOutput(e.to_string()))
 }
 
-/// How [`wrap_to_vertex_count`] searches for alpha.
+/// How [`wrap_to_vertex_count`] searches for alpha. Not from the paper: the wrap is a baseline.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MatchParams {
-    /// Accepted relative difference between the wrap's and the target vertex count. Default 0.1.
+    /// Accepted relative difference between the wrap's and the target vertex count,
+    /// `|count / target - 1|`; finite and > 0. Default 0.1.
     pub tolerance: f64,
-    /// Wraps computed at most. Default 12.
+    /// Wraps computed at most; at least 1. Default 12.
     pub tries: usize,
-    /// Range of alpha searched, as fractions of the model's bounding-box diagonal. Default
+    /// Range of alpha searched, `[low, high]` as fractions of the model's bounding-box diagonal,
+    /// `0 < low < high` (alpha still has to pass [`MIN_ALPHA_FRACTION`]). Default
     /// `[0.003, 4]`: from a dense wrap to a blob of a dozen vertices (with offset alpha/30,
     /// homer's wrap has 58 vertices at 0.5 and 13 at 4; holes and concavities narrower than
     /// alpha get filled on the way).
     pub alpha_range_of_diagonal: [f64; 2],
-    /// `offset = alpha * offset_ratio`. Default 1/30, the ratio CGAL uses when no offset is given.
+    /// `offset = alpha * offset_ratio`; finite and > 0. Default 1/30, the ratio CGAL uses when
+    /// no offset is given.
     pub offset_ratio: f64,
 }
 
@@ -115,8 +134,11 @@ impl Default for MatchParams {
 /// The wrap whose vertex count came closest to the target.
 #[derive(Debug, Clone)]
 pub struct Matched {
+    /// The wrap, outward triangles.
     pub mesh: Mesh,
+    /// The alpha it was made with, in model units.
     pub alpha: f64,
+    /// The offset it was made with, in model units.
     pub offset: f64,
     /// Wraps computed by the search.
     pub tries: usize,
@@ -124,10 +146,11 @@ pub struct Matched {
     pub within_tolerance: bool,
 }
 
-/// Searches alpha so that the wrap has about `target` vertices: bisection on alpha in log space
-/// within `alpha_range_of_diagonal` (a larger alpha gives fewer vertices). While the bracket allows, the next
-/// alpha is guessed from the wrap's vertex count scaling as `alpha^-2` (surface area over the
-/// area per vertex), which usually lands within the tolerance in two to four wraps.
+/// Searches alpha so that the wrap has about `target` vertices (at least 1): bisection on alpha
+/// in log space within `alpha_range_of_diagonal` (a larger alpha gives fewer vertices). While
+/// the bracket allows, the next alpha is guessed from the wrap's vertex count scaling as
+/// `alpha^-2` (surface area over the area per vertex), which usually lands within the tolerance
+/// in two to four wraps. Returns the closest wrap found, within the tolerance or not.
 pub fn wrap_to_vertex_count(
     model: &Mesh,
     target: usize,

@@ -65,21 +65,29 @@ pub enum ParseError {
     /// The text or header does not follow the format.
     #[error("{}{message}", At(.line))]
     Syntax {
+        /// The line, when the problem has one (text formats).
         line: Option<usize>,
+        /// What is wrong, as one line.
         message: String,
     },
     /// A binary body ends before the data its header announces.
     #[error("truncated binary body: expected {expected} bytes of {what}, found {found}")]
     Truncated {
+        /// Which part of the body (`"vertex data"`, `"triangle data"`, ...).
         what: String,
+        /// Bytes that part needs.
         expected: u64,
+        /// Bytes left in the file for it.
         found: u64,
     },
     /// A coordinate is NaN or infinite.
     #[error("{}vertex {vertex} has a non-finite coordinate ({value})", At(.line))]
     NonFinite {
+        /// The line, in a text format.
         line: Option<usize>,
+        /// The vertex, counted from 0 in file order.
         vertex: usize,
+        /// The offending coordinate.
         value: f64,
     },
     /// A face names a vertex that does not exist (`vertex` is the index as written in the file).
@@ -88,9 +96,13 @@ pub enum ParseError {
         At(.line)
     )]
     IndexOutOfRange {
+        /// The line, in a text format.
         line: Option<usize>,
+        /// The face, counted from 0 in file order.
         face: usize,
+        /// The index as written (1-based in OBJ).
         vertex: i64,
+        /// The number of vertices in the file.
         count: usize,
     },
     /// The file holds no vertices at all.
@@ -103,7 +115,12 @@ pub enum ParseError {
 pub enum ReadError {
     /// The file could not be read from disk.
     #[error("{}: cannot read file: {}", .path.display(), IoMessage(.error))]
-    Io { path: PathBuf, error: io::Error },
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The operating system's error.
+        error: io::Error,
+    },
     /// The extension names no supported format.
     #[error(
         "{}: {} (expected .obj, .off, .ply or .stl)",
@@ -111,12 +128,19 @@ pub enum ReadError {
         Extension(.extension)
     )]
     UnknownExtension {
+        /// The file.
         path: PathBuf,
+        /// Its extension, `None` when it has none.
         extension: Option<String>,
     },
     /// The bytes are not a mesh of the format: the file's [`ParseError`].
     #[error("{}: {error}", .path.display())]
-    Parse { path: PathBuf, error: ParseError },
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with its bytes.
+        error: ParseError,
+    },
 }
 
 /// Why [`write_mesh`] or [`write_atomic`] failed; renders as one line naming the file.
@@ -129,14 +153,19 @@ pub enum WriteError {
         Extension(.extension)
     )]
     UnknownExtension {
+        /// The file.
         path: PathBuf,
+        /// Its extension, `None` when it has none.
         extension: Option<String>,
     },
     /// A file-system step failed; `action` says which one.
     #[error("{}: cannot {action}: {}", .path.display(), IoMessage(.error))]
     Io {
+        /// The file to be written (not the temporary one).
         path: PathBuf,
+        /// The step, as a verb phrase (`"write the temporary file"`).
         action: &'static str,
+        /// The operating system's error.
         error: io::Error,
     },
 }

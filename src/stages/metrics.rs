@@ -6,36 +6,47 @@ use crate::mesh::Mesh;
 use crate::stages::verify::edge_topology;
 use serde::Serialize;
 
-/// Figures measured on a verified cage.
+/// Figures measured on a verified cage (paper 4, Table 1, and ours).
+///
+/// Distances are scaled: divided by the diagonal of the initial box, so they have no unit.
+/// The scaled distances are the paper's (Table 1; its "Ave." and "Max" headings are swapped,
+/// so compare our max with its middle column and our mean with its last). The Hausdorff
+/// figures (DESIGN "Metrics") and the volume ratio are ours.
 #[derive(Debug, Clone, Serialize)]
 pub struct Metrics {
+    /// Vertices of the model.
     pub model_vertices: usize,
+    /// Triangles of the model.
     pub model_triangles: usize,
+    /// Vertices of the cage.
     pub cage_vertices: usize,
+    /// Triangles of the cage.
     pub cage_triangles: usize,
     /// Leaf OBBs of the tree.
     pub obbs: usize,
-    /// Distances of the cage vertices to the model surface, divided by the diagonal of the
-    /// initial box (the paper's "scaled distance", Table 1; its "Ave." and "Max" headings are
-    /// swapped, so compare our max with its middle column and our mean with its last).
+    /// Smallest scaled distance of a cage vertex to the model surface.
     pub scaled_distance_min: f64,
+    /// Mean scaled distance of the cage vertices to the model surface.
     pub scaled_distance_mean: f64,
+    /// Largest scaled distance of a cage vertex to the model surface.
     pub scaled_distance_max: f64,
-    /// Sampled Hausdorff distances (DESIGN "Metrics"), over the same diagonal: the farthest
-    /// point of the cage surface from the model (faces, not only vertices), the farthest point
-    /// of the model from the cage, and the larger of the two. Each is at most
-    /// `hausdorff_error` below the true value. `None` unless asked for (`--hausdorff`,
-    /// `VerifyParams::hausdorff`), or where the surfaces could not be sampled.
+    /// Sampled, scaled: the farthest point of the cage surface (faces, not only vertices) from
+    /// the model. At most `hausdorff_error` below the true value. `None` unless asked for
+    /// (`--hausdorff`, `VerifyParams::hausdorff`), or where the surfaces could not be sampled.
     pub cage_to_model: Option<f64>,
+    /// Sampled, scaled: the farthest point of the model from the cage surface; as
+    /// `cage_to_model`.
     pub model_to_cage: Option<f64>,
+    /// The larger of `cage_to_model` and `model_to_cage`: the two-sided Hausdorff distance.
     pub hausdorff: Option<f64>,
+    /// How far below the true values the sampled figures can be, scaled (about 0.0058).
     pub hausdorff_error: f64,
     /// `vol(cage) / vol(model)`, or `None` when the model is not a closed oriented surface.
     pub volume_ratio: Option<f64>,
 }
 
-/// `vol(cage) / vol(model)`, or `None` when the model is not a closed oriented surface with
-/// volume.
+/// `vol(cage) / vol(model)` (ours, not in Table 1), or `None` when the model is not a closed
+/// oriented surface with volume.
 pub fn volume_ratio(cage: &Mesh, model: &Mesh) -> Option<f64> {
     // Only the edges matter here: the manifold walk of `topology` would be wasted on a dense
     // model.
@@ -46,9 +57,11 @@ pub fn volume_ratio(cage: &Mesh, model: &Mesh) -> Option<f64> {
 
 /// Sample spacing of the Hausdorff distances, as a fraction of the diagonal: every surface point
 /// is within 0.0058 diagonals of a sample.
-pub const HAUSDORFF_SPACING: f64 = 0.01;
+pub(crate) const HAUSDORFF_SPACING: f64 = 0.01;
 
-/// Computes the metrics from the cage, the model, the cage-vertex distances and the diagonal.
+/// Computes the metrics (4, Table 1) from the cage, the model, the number of leaf OBBs, the
+/// distance of each cage vertex to the model (model units, one per cage vertex), the diagonal
+/// of the initial box (model units), and whether to sample the Hausdorff distances.
 pub fn measure(
     cage: &Mesh,
     model: &Mesh,

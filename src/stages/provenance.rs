@@ -55,8 +55,8 @@ fn distance_to_triangle(p: DVec3, t: &[DVec3; 3]) -> f64 {
     p.distance(a + ab * (vb * denom) + ac * (vc * denom))
 }
 
-/// Measures the provenance of `cage` against the `solids` it was made from. A point counts as
-/// on a surface within `tolerance` (model units).
+/// Measures the provenance of `cage` against the `solids` it was made from (ours; the paper
+/// keeps none). A point counts as on a surface within `tolerance` (model units).
 pub fn provenance(cage: &Mesh, solids: &[Solid], tolerance: f64) -> Provenance {
     let surfaces: Vec<Vec<[DVec3; 3]>> = solids
         .iter()

@@ -1,7 +1,8 @@
 //! Voxelization of the model in its initial frame, and the point set P (paper 2.1).
 //!
 //! The grid is laid in the initial box (the smaller of the PCA box of the mesh vertices and the
-//! axis-aligned box), padded by one layer of cells so that the flood fill starts outside the model.
+//! axis-aligned box; the paper takes the PCA box), padded by one layer of cells so that the flood
+//! fill starts outside the model.
 //! Feature voxels are those whose closed cube meets a triangle (separating-axis test on a cube
 //! grown by a few ulps, so the test errs on the side of "meets"); outer voxels are reached from the
 //! grid border through non-feature voxels across faces; inner voxels are the rest.
@@ -13,31 +14,38 @@ use glam::DVec3;
 use std::collections::VecDeque;
 use thiserror::Error;
 
-/// How the voxel size is chosen.
+/// How the voxel edge length is chosen (paper 2.1).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum VoxelSize {
-    /// `n` cells along the longest edge of the initial box.
+    /// `n` cells along the longest edge of the initial box, so the edge length is that edge over
+    /// `n`. At least 2. Ours: the grid size no longer depends on the mesh density.
     Resolution(u32),
-    /// An absolute edge length, in model units.
+    /// An absolute edge length, in model units; finite and > 0. Ours.
     ModelUnits(f64),
-    /// The paper's rule: the smallest distance between two distinct mesh vertices (2.1).
+    /// The paper's rule (2.1): the smallest distance between two distinct mesh vertices, in
+    /// model units. On dense meshes it gives grids far over [`VoxelParams::max_cells`].
     MinVertexDistance,
 }
 
-/// Default cells along the longest edge of the initial box: measured over the test catalogue,
-/// 48 separates limbs as well as 64 and 96 with fewer boxes, and stays well under a second.
+/// Default number of cells along the longest edge of the initial box (used by
+/// [`VoxelParams::default`]). Ours, not the paper's: the paper's rule
+/// ([`VoxelSize::MinVertexDistance`]) makes grids of hundreds of millions to billions of cells on
+/// dense meshes. Measured over the test catalogue, 48 separates limbs as well as 64 and 96 with
+/// fewer boxes, and stays well under a second (README, "Why the default resolution is 48").
 pub const DEFAULT_RESOLUTION: u32 = 48;
 
-/// Parameters of the voxelization stage (paper 2.1).
+/// Parameters of the voxelization stage (paper 2.1). `Default` is ours; the paper's voxel size
+/// is `VoxelSize::MinVertexDistance`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct VoxelParams {
-    /// Voxel edge length rule. Default: [`DEFAULT_RESOLUTION`] cells along the longest edge of
-    /// the initial box (the README gives the measurement behind it). The paper uses
-    /// `MinVertexDistance`.
+    /// Voxel edge length rule (2.1). Default `Resolution(`[`DEFAULT_RESOLUTION`]`)`, 48 cells
+    /// along the longest edge of the initial box: ours, see [`DEFAULT_RESOLUTION`] for why. The
+    /// paper's rule is [`VoxelSize::MinVertexDistance`]. Range: see each [`VoxelSize`] variant.
     pub size: VoxelSize,
-    /// Largest number of grid cells allowed, padding included; beyond it the stage fails with a
-    /// clear error instead of exhausting memory. Default 64 Mi cells (about 0.4 GB of grid data).
+    /// Largest number of grid cells allowed, padding included; beyond it the stage fails with
+    /// [`VoxelError::TooManyCells`] instead of exhausting memory. Unit: cells; any value >= 1.
+    /// Default 64 Mi (67 108 864) cells, about 0.4 GB of grid data. Ours: the paper has no cap.
     pub max_cells: u64,
 }
 
@@ -53,48 +61,69 @@ impl Default for VoxelParams {
 /// Why the voxelization could not be done; all of these are caused by the input or parameters.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum VoxelError {
+    /// The initial box is flat: its shortest edge is at most 1e-9 of its longest.
     #[error("all points are coplanar (the model is flat: thickness {thickness:.3e} against size {size:.3e}); a cage needs a solid")]
-    Flat { thickness: f64, size: f64 },
+    Flat {
+        /// Shortest edge of the initial box, in model units.
+        thickness: f64,
+        /// Longest edge of the initial box, in model units.
+        size: f64,
+    },
+    /// The grid would exceed [`VoxelParams::max_cells`].
     #[error("the voxel grid would have {cells} cells, over the cap of {cap}; use a coarser --resolution or a larger --voxel-size")]
-    TooManyCells { cells: u64, cap: u64 },
+    TooManyCells {
+        /// Cells the grid would have, padding included (`u64::MAX` when one axis alone is over
+        /// the cap).
+        cells: u64,
+        /// The cap, [`VoxelParams::max_cells`].
+        cap: u64,
+    },
+    /// [`VoxelSize::ModelUnits`] is not a finite length > 0.
     #[error("invalid voxel size {0}: it must be a positive finite number")]
     BadSize(f64),
+    /// [`VoxelSize::Resolution`] is below 2.
     #[error("invalid resolution {0}: it must be at least 2 cells")]
     BadResolution(u32),
+    /// [`VoxelSize::MinVertexDistance`] on a model whose vertices all coincide.
     #[error("the minimum vertex distance is not defined: the model has fewer than two distinct vertices")]
     NoVertexDistance,
 }
 
-/// Classification of one grid cell.
+/// Classification of one grid cell (2.1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum VoxelKind {
+    /// Reached from the grid border through non-feature cells, across faces.
     Outer,
+    /// The closed cube meets a triangle of the mesh.
     Feature,
+    /// Neither: enclosed by feature cells.
     Inner,
 }
 
-/// The classified grid and the point set P.
+/// The classified grid, the output of [`voxelize`]; [`point_set`] derives P from it.
 #[derive(Debug, Clone)]
 pub struct Voxels {
-    /// The initial box of the model (its axes are the grid axes).
+    /// The initial box of the model, axes sorted longest first (its axes are the grid axes).
     pub initial_box: Obb,
-    /// World position of the minimum corner of cell (0, 0, 0).
+    /// World position of the minimum corner of cell (0, 0, 0), in model units.
     pub origin: DVec3,
     /// Grid axes (world directions of the cell index axes), right-handed orthonormal.
     pub axes: [DVec3; 3],
-    /// Cell edge length.
+    /// Cell edge length, in model units.
     pub size: f64,
     /// Number of cells along each axis, padding included.
     pub dims: [usize; 3],
-    /// One kind per cell, x fastest.
+    /// One kind per cell, `dims[0] * dims[1] * dims[2]` of them, x fastest (see
+    /// [`Voxels::index`]).
     pub kinds: Vec<VoxelKind>,
-    /// Number of feature and inner cells.
+    /// Number of feature cells.
     pub feature_count: usize,
+    /// Number of inner cells.
     pub inner_count: usize,
 }
 
 impl Voxels {
-    /// Linear index of cell `(i, j, k)`.
+    /// Linear index (into `kinds`) of cell `(i, j, k)`.
     pub fn index(&self, c: [usize; 3]) -> usize {
         c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2])
     }
@@ -108,20 +137,20 @@ impl Voxels {
         ]
     }
 
-    /// World position of a cell centre.
+    /// World position of a cell centre, in model units.
     pub fn center(&self, c: [usize; 3]) -> DVec3 {
         (0..3).fold(self.origin, |p, k| {
             p + self.axes[k] * ((c[k] as f64 + 0.5) * self.size)
         })
     }
 
-    /// Half of the extent of one cell projected on the world direction `a`.
-    pub fn half_projection(&self, a: DVec3) -> f64 {
+    /// Half of the extent of one cell projected on the unit world direction `a`, in model units.
+    pub(crate) fn half_projection(&self, a: DVec3) -> f64 {
         0.5 * self.size * (0..3).map(|k| a.dot(self.axes[k]).abs()).sum::<f64>()
     }
 
     /// Linear indices of the solid cells (feature and inner), in grid order.
-    pub fn solid_cells(&self) -> Vec<u32> {
+    pub(crate) fn solid_cells(&self) -> Vec<u32> {
         (0..self.kinds.len())
             .filter(|&i| self.kinds[i] != VoxelKind::Outer)
             .map(|i| i as u32)
@@ -129,7 +158,8 @@ impl Voxels {
     }
 }
 
-/// Voxelizes `mesh` (paper 2.1). The mesh must have at least one triangle.
+/// Voxelizes `mesh` in its initial box (paper 2.1, Alg. 1 line 1). The mesh must have at least
+/// one triangle; every error is caused by the input or `params`.
 pub fn voxelize(mesh: &Mesh, params: &VoxelParams) -> Result<Voxels, VoxelError> {
     let initial_box = initial_box(mesh)?;
     let longest = 2.0
@@ -201,7 +231,9 @@ pub fn voxelize(mesh: &Mesh, params: &VoxelParams) -> Result<Voxels, VoxelError>
     Ok(voxels)
 }
 
-/// Point set P (paper 2.1): the mesh vertices, then the centres of the inner cells.
+/// Point set P (paper 2.1): the mesh vertices, then the centres of the inner cells, in model
+/// units. [`crate::stages::tree::build_tree`] takes the vertices and the grid instead, and forms
+/// each node's share of P itself.
 pub fn point_set(mesh: &Mesh, voxels: &Voxels) -> Vec<DVec3> {
     let vertices = mesh.positions().iter().map(|&p| DVec3::from_array(p));
     let inner = (0..voxels.kinds.len())
@@ -314,7 +346,7 @@ fn mark_feature_cells(mesh: &Mesh, voxels: &mut Voxels) {
 
 /// Separating-axis test of a triangle against the axis-aligned cube of centre `c` and half side
 /// `h` (the 13 axes: 3 cube normals, the triangle normal, 9 edge cross products).
-pub fn triangle_meets_cube(tri: &[DVec3; 3], c: DVec3, h: f64) -> bool {
+pub(crate) fn triangle_meets_cube(tri: &[DVec3; 3], c: DVec3, h: f64) -> bool {
     let v = [tri[0] - c, tri[1] - c, tri[2] - c];
     let e = [v[1] - v[0], v[2] - v[1], v[0] - v[2]];
     let separated = |axis: DVec3| {

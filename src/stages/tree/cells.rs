@@ -33,6 +33,7 @@ impl Scratch {
     }
 }
 
+/// The grid and the mesh vertices (model units) that every node indexes into.
 pub(super) struct Context<'a> {
     pub(super) voxels: &'a Voxels,
     vertices: &'a [DVec3],
@@ -193,7 +194,6 @@ impl<'a> Context<'a> {
         obb.local(p, axis) >= position
     }
 
-    /// True when the plane leaves voxels on both sides.
     /// For each sample plane `k` along `axis`, the number of cells whose centre lies below it
     /// (the lower side of a split there, as `partition` makes it).
     pub(super) fn below_counts(&self, cells: &[u32], obb: &Obb, axis: usize) -> Vec<usize> {
@@ -224,6 +224,8 @@ impl<'a> Context<'a> {
         upper > 0 && upper < cells.len()
     }
 
+    /// The two halves of a split at `position` along local `axis` (relative to the centre, model
+    /// units), each as (cells, vertices): lower first. A point on the plane goes up.
     #[allow(clippy::type_complexity)]
     pub(super) fn partition(
         &self,

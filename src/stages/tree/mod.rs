@@ -20,54 +20,74 @@ use thiserror::Error;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum SplitRule {
-    /// The paper's rule: split where the minimum cross-section area jumps the most.
+    /// The paper's improved rule (2.2): split where the minimum cross-section function f jumps
+    /// the most, longest axis first, else at the barycentre; read as [`slicing`] says.
     Improved,
-    /// Gottschalk et al. 1996: split the longest axis at the barycentre of the points.
+    /// Gottschalk et al. 1996, the paper's baseline (3.2, Fig. 9): split the longest axis at the
+    /// barycentre of the points.
     Original,
 }
 
-/// Parameters of the OBB tree (paper 2, 2.2, 2.3, 3.1).
+/// Parameters of the OBB tree (paper 2, 2.2, 2.3, 3.1). `Default` keeps the paper's values
+/// where it has one (`split_rule`, `eta`, `varsigma`, `enlarge`); every other field is ours,
+/// mostly guards against endless splitting, which the paper does not have.
+///
+/// All fractions and ratios are dimensionless. T1 and T2 are the termination measures of 2.3,
+/// with T1 read our way (see [`slicing`]).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TreeParams {
-    /// Splitting rule. Default `Improved` (2.2).
+    /// Splitting rule (2.2; `Original` for the comparison of 3.2, Fig. 9). Default
+    /// [`SplitRule::Improved`], the paper's.
     pub split_rule: SplitRule,
-    /// Stop splitting when `T1 = min f / max f > eta` (and `T2 > varsigma`). Range (0, 1].
-    /// Default 0.75 (2.3, 3.5).
+    /// Threshold on T1 (2.3): a node stops splitting when `T1 > eta` and `T2 > varsigma`.
+    /// Range (0, 1]. Default 0.75, the paper's (2.3, 3.5). Our T1 differs from the paper's
+    /// `min f / max f`: the minimum is over the interior minima of f (the narrowings) on all
+    /// three axes, 1 when there is none (see [`slicing`]).
     pub eta: f64,
-    /// Stop splitting when `T2 = l_min / l_max > varsigma` (and `T1 > eta`). Range (0, 1].
-    /// Default 0.5 (2.3, 3.5).
+    /// Threshold on `T2 = l_min / l_max`, the shortest over the longest edge of the tight box
+    /// (2.3): a node stops splitting when `T1 > eta` and `T2 > varsigma`. Range (0, 1].
+    /// Default 0.5, the paper's (2.3, 3.5).
     pub varsigma: f64,
-    /// Factor by which every leaf box is grown about its centre. Range >= 1. Default 1.1 (2).
+    /// Factor by which every leaf box is grown about its centre, so the boxes enclose the model
+    /// strictly (2, first paragraph). Range [1, 10]. Default 1.1, the paper's.
     pub enlarge: f64,
-    /// Smallest jump of the smoothed area function, as a fraction of its maximum, that counts
-    /// as a shape change; smaller dips are voxel noise. Range [0, 1). Default 0.1 (our addition:
-    /// the paper gives no threshold).
+    /// Smallest jump of the smoothed f, as a fraction of its maximum, at which the slicing rule
+    /// splits; smaller dips are voxel noise. Range [0, 1). Default 0.1, ours: the paper gives no
+    /// threshold (2.2). T1 does not use it: it counts every dip (see [`slicing`]).
     pub min_jump: f64,
     /// Two PCA variances closer than this fraction of the larger are taken as equal, and the
-    /// parent's axes are kept (3.1). Range [0, 1). Default 0.05.
+    /// parent's axes are kept for the equal ones (3.1, spheres and cylinders). Range [0, 1).
+    /// Default 0.05, ours: the paper says "the same" and gives no tolerance.
     pub equal_variance: f64,
-    /// Guard: a node with fewer voxels than this is not split. Default 8.
+    /// Guard: a node with fewer solid voxels than this is not split. Unit: voxels; any value
+    /// (0 turns this absolute minimum off). Default 8, ours: the paper has no guard.
     pub min_voxels: usize,
-    /// Guard: a node holding less than this fraction of the model's solid voxels is not split,
-    /// so the guard does not depend on the resolution. Range [0, 1). Default 0.03 (measured:
-    /// against 0.01, a third fewer boxes and cage vertices for a 3% looser volume ratio).
+    /// Guard: a node holding less than this fraction of the model's solid voxels is not split
+    /// (unless `min_fill` says otherwise), so the guard does not depend on the resolution. In
+    /// a node of at least twice that many voxels, a cut also counts, for T1 and for the split,
+    /// only where it leaves that many on each side. Range [0, 1). Default 0.03, ours
+    /// (measured: against 0.01, a third fewer boxes and cage vertices for a 3% looser volume
+    /// ratio).
     pub min_share: f64,
-    /// Guard: a node under `min_share` is still split while its voxels fill less than this
-    /// fraction of its box (a thin curled part in a large box), down to `min_voxels`.
-    /// Range [0, 1]. Default 0.2 (measured over the catalogue: the octopus volume ratio halves,
-    /// 13.9 to 6.9, for a tenth more boxes overall).
+    /// Guard: a node under `min_share` is still split while its voxels fill at most this
+    /// fraction of its box's volume (a thin curled part in a large box), down to `min_voxels`.
+    /// Range [0, 1]. Default 0.2, ours (measured over the catalogue: the octopus volume ratio
+    /// halves, 13.9 to 6.9, for a tenth more boxes overall).
     pub min_fill: f64,
-    /// A box whose voxels fill less than this fraction of it is split even when T1 and T2
-    /// pass (a part and a far-off limb in one mostly empty box). Range [0, 1]. Default 0.15
-    /// (our addition; measured on the catalogue: the horse at (0.75, 0.3) goes from a volume
-    /// ratio of 3.47 to 2.41, for 0.6% more cage vertices over all models).
+    /// Our addition to the termination condition of 2.3: a box whose voxels fill less than
+    /// this fraction of its volume is split even when T1 and T2 pass (a part and a far-off limb
+    /// in one mostly empty box). Range [0, 1]; 0 gives the paper's condition. Default 0.15,
+    /// ours (measured on the catalogue: the horse at (0.75, 0.3) goes from a volume ratio of
+    /// 3.47 to 2.41, for 0.6% more cage vertices over all models).
     pub min_stop_fill: f64,
     /// Guard: a node whose longest edge is below this fraction of the root box's longest edge
-    /// is not split. Range [0, 1). Default 0.
+    /// is not split. Range [0, 1). Default 0 (off), ours: the paper has no guard.
     pub min_length_of_root: f64,
-    /// Guard: nodes at this depth are not split (root depth 0). Default 12.
+    /// Guard: nodes at this depth are not split (the root has depth 0). Any value. Default 12,
+    /// ours: a backstop against endless splitting, which the paper does not guard against.
     pub max_depth: usize,
-    /// Guard: no more than this many leaves. Default 256.
+    /// Guard: no split that would make more than this many leaves. Any value. Default 256,
+    /// ours: a backstop like `max_depth`.
     pub max_leaves: usize,
 }
 
@@ -91,15 +111,20 @@ impl Default for TreeParams {
     }
 }
 
-/// Bad tree parameters.
+/// Bad tree parameters, or nothing to build a tree from.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum TreeError {
+    /// A field of [`TreeParams`] is out of its documented range.
     #[error("invalid {name} {value}: expected a value in {range}")]
     BadParam {
+        /// The field's name.
         name: &'static str,
+        /// The value given.
         value: f64,
+        /// The valid range, as text (`"(0, 1]"`).
         range: &'static str,
     },
+    /// The grid has no feature or inner voxel.
     #[error("the model has no solid voxels")]
     NoVoxels,
 }
@@ -109,17 +134,22 @@ pub enum TreeError {
 pub struct TreeNode {
     /// Node id (index in `ObbTree::nodes`).
     pub id: usize,
+    /// Parent id, `None` for the root.
     pub parent: Option<usize>,
+    /// Depth in the tree, 0 for the root.
     pub depth: usize,
     /// Tight box (not yet enlarged), axes sorted longest first.
     pub obb: Obb,
-    /// Children ids, empty for a leaf.
+    /// Children ids (two, lower half first), empty for a leaf.
     pub children: Vec<usize>,
-    /// Number of voxels and of mesh vertices owned.
+    /// Number of solid (feature and inner) voxels owned.
     pub voxels: usize,
+    /// Number of mesh vertices owned.
     pub vertices: usize,
-    /// Termination measures of this node (2.3).
+    /// T1 of 2.3 as we read it: the smallest narrowing ratio over the three axes, in [0, 1]
+    /// (see [`slicing`]).
     pub t1: f64,
+    /// T2 of 2.3: shortest over longest edge of `obb`, in (0, 1].
     pub t2: f64,
     /// How the node was split, or why it was not.
     pub outcome: Outcome,
@@ -131,46 +161,63 @@ pub struct TreeNode {
 pub enum Outcome {
     /// Split at `position` along local axis `axis` by the improved rule (jump found).
     SplitAtJump {
+        /// Local axis of the node's box: 0 longest, 2 shortest.
         axis: usize,
+        /// Position of the plane along that axis, relative to the box centre, in model units.
         position: f64,
+        /// The jump of the smoothed f at the split, in voxels (f counts voxels).
         jump: f64,
     },
     /// Split at the barycentre along local axis 0 (the original rule, or the fallback).
-    SplitAtBarycentre { position: f64 },
+    SplitAtBarycentre {
+        /// Position of the plane along the longest axis, relative to the box centre, in model
+        /// units.
+        position: f64,
+    },
     /// Termination condition met: `T1 > eta` and `T2 > varsigma`.
     Terminated,
     /// A guard stopped the splitting.
-    Guard { guard: Guard },
+    Guard {
+        /// The guard that fired.
+        guard: Guard,
+    },
 }
 
 /// The guards against endless splitting.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Guard {
+    /// Too few voxels: [`TreeParams::min_voxels`], or [`TreeParams::min_share`] with the box
+    /// filled over [`TreeParams::min_fill`].
     MinVoxels,
+    /// Longest edge under [`TreeParams::min_length_of_root`].
     MinLength,
+    /// At [`TreeParams::max_depth`].
     MaxDepth,
+    /// A split would exceed [`TreeParams::max_leaves`].
     MaxLeaves,
     /// No plane splits the node into two non-empty parts.
     Unsplittable,
 }
 
-/// The OBB tree.
+/// The OBB tree, the output of [`build_tree`].
 #[derive(Debug, Clone, Serialize)]
 pub struct ObbTree {
+    /// Every node, root first, in the order they were fitted (parents before children).
     pub nodes: Vec<TreeNode>,
     /// Leaf ids, in the order their boxes are handed on.
     pub leaves: Vec<usize>,
-    /// The enlarged leaf boxes, one per entry of `leaves`.
+    /// The leaf boxes enlarged by [`TreeParams::enlarge`], one per entry of `leaves`.
     pub boxes: Vec<Obb>,
-    /// The voxels (linear grid indices) each leaf owns, one list per entry of `leaves`.
+    /// The voxels (linear grid indices, see [`Voxels::index`]) each leaf owns, one list per
+    /// entry of `leaves`.
     #[serde(skip)]
     pub leaf_cells: Vec<Vec<u32>>,
 }
 
 impl ObbTree {
-    /// How many nodes a guard stopped, per guard.
-    pub fn guard_counts(&self) -> Vec<(Guard, usize)> {
+    /// How many nodes a guard stopped, per guard, in the order the guards first fired.
+    pub(crate) fn guard_counts(&self) -> Vec<(Guard, usize)> {
         let mut counts: Vec<(Guard, usize)> = Vec::new();
         for node in &self.nodes {
             if let Outcome::Guard { guard } = node.outcome {
@@ -248,7 +295,8 @@ impl TreeParams {
     }
 }
 
-/// Builds the OBB tree of the voxelized model (Alg. 1, lines 2-8).
+/// Builds the OBB tree of the voxelized model (Alg. 1, lines 2-8): `vertices` are the mesh
+/// vertices in model units (the first part of P; the inner-voxel centres come from `voxels`).
 pub fn build_tree(
     voxels: &Voxels,
     vertices: &[DVec3],

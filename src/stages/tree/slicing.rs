@@ -1,8 +1,32 @@
 //! The slicing rule (paper 2.2, 3.2, Fig. 4, Fig. 9): where a node's box is split. The
-//! improved rule smooths the minimum cross-section function f of each axis ([`bspline_smooth`])
-//! and splits at the interior minimum with the biggest jump ([`biggest_jump`]), longest axis
-//! first; the original rule (Gottschalk et al. 1996) splits the longest axis at the barycentre
-//! of the points. T1 of the termination condition (2.3) is [`narrowing_ratio`].
+//! improved rule smooths the minimum cross-section function f of each axis and splits at the
+//! interior minimum with the biggest jump, longest axis first. Without a jump on any axis, or
+//! under the original rule (Gottschalk et al. 1996), the box is split across its longest axis
+//! at the barycentre of its points. This module also gives T1 of the termination condition
+//! (2.3).
+//!
+//! f samples planes at voxel spacing; f(x) is the voxel count of the smallest face-connected
+//! part of the node's voxels that the plane crosses (the paper's implementation counts voxels
+//! too, 2.2). Three readings are ours and differ from the paper's text:
+//!
+//! - **Smoothing.** The paper fits a cubic uniform B-spline to the samples of f (2.2,
+//!   Fig. 4c). We take the uniform cubic B-spline whose control points are the samples and
+//!   evaluate it at the knots, which is the three-tap filter `(f[j-1] + 4 f[j] + f[j+1]) / 6`
+//!   (ends clamped): no fitting is solved for. It approximates rather than interpolates, which
+//!   is what removes voxel noise.
+//! - **Jump.** The paper measures the jump at a local minimum against "the local maximum point
+//!   near to it". We measure it against the lower of the two highest maxima on either side:
+//!   a part boundary is a narrowing with a larger part on each side, and the lower side bounds
+//!   how deep the narrowing really is (with the nearer maximum only, a small ripple next to a
+//!   minimum would hide a deep dip). Minima at the ends of an axis are tapers, not narrowings,
+//!   and are not split at; jumps under `min_jump` of max f are noise (the paper gives no
+//!   threshold).
+//! - **T1.** The paper has `T1 = min f / max f`. We take the minimum over the interior minima
+//!   of f only (the narrowings), 1 when there is none, on each of the three axes, and T1 is the
+//!   smallest of the three. Over all samples, min f is near zero at the rounded ends of almost
+//!   every part, so T1 would never pass `eta`; along the longest axis alone, the gap between
+//!   two legs would never show. Every dip counts for T1 (no `min_jump`), where a cut there
+//!   would leave enough voxels on each side (`min_share`), as for the split.
 
 use super::cells::Context;
 use super::{Outcome, SplitRule, TreeParams};
@@ -58,8 +82,10 @@ pub(super) fn choose_split(
         .then_some((Outcome::SplitAtBarycentre { position: 0.0 }, 0, 0.0))
 }
 
-/// T1 of 2.3 for one axis: `min f / max f`, where the minimum is taken over the interior local
-/// minima of `f` whose jump passes `min_jump` (the narrowings), and 1 when there is none.
+/// T1 of 2.3 for one axis, as we read it (the paper: `min f / max f` over all of f):
+/// `min f / max f`, where the minimum is taken over the interior local minima of `f` whose jump
+/// passes `min_jump` (the narrowings) and that are `cuttable`, and 1 when there is none. In
+/// [0, 1].
 ///
 /// The tree passes `min_jump = 0`: every dip counts. Counting only the dips the slicing rule
 /// splits at (`min_jump = 0.1`) was measured: homer drops from 21 boxes to 10, but its arms and
@@ -69,7 +95,7 @@ pub(super) fn choose_split(
 /// T1 would never pass `eta` and every box would split until a guard stops it. The paper says
 /// T1 "will be closer to 1 if the mesh is smoother": a part without a narrowing is smooth in
 /// this sense, however it tapers at its ends; a long smooth part is still split by T2.
-pub fn narrowing_ratio(g: &[f64], min_jump: f64, cuttable: &[bool]) -> f64 {
+pub(crate) fn narrowing_ratio(g: &[f64], min_jump: f64, cuttable: &[bool]) -> f64 {
     let max = g.iter().cloned().fold(0.0, f64::max);
     if max <= 0.0 {
         return 1.0;
@@ -82,9 +108,10 @@ pub fn narrowing_ratio(g: &[f64], min_jump: f64, cuttable: &[bool]) -> f64 {
 }
 
 /// Smooths samples with a uniform cubic B-spline that has the samples as control points, and
-/// evaluates it at the knots: `(f[j-1] + 4 f[j] + f[j+1]) / 6`, ends clamped (2.2, Fig. 4c).
-/// The B-spline approximates rather than interpolates, which is what removes voxel noise.
-pub fn bspline_smooth(f: &[f64]) -> Vec<f64> {
+/// evaluates it at the knots: `(f[j-1] + 4 f[j] + f[j+1]) / 6`, ends clamped. Ours: the paper
+/// fits a cubic uniform B-spline to the samples (2.2, Fig. 4c); this three-tap filter solves no
+/// fit. The B-spline approximates rather than interpolates, which is what removes voxel noise.
+pub(crate) fn bspline_smooth(f: &[f64]) -> Vec<f64> {
     let n = f.len();
     (0..n)
         .map(|j| {
@@ -95,15 +122,17 @@ pub fn bspline_smooth(f: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-/// The interior local minimum with the biggest jump, as (sample index, jump).
+/// The interior local minimum with the biggest jump, as (sample index, jump), among those whose
+/// sample is `cuttable` (2.2).
 ///
 /// Extrema are taken on runs of equal values, so plateaus count once and minima and maxima
-/// interlace. The jump at a minimum is measured against the lower of the two highest maxima on
-/// either side of it: a part boundary is a narrowing with a larger part on each side, and the
-/// lower side bounds how deep the narrowing really is. (With the nearer maximum only, a small
-/// ripple next to a minimum would hide a deep dip.) Minima at the ends of the axis are tapers,
-/// not narrowings, and are not split at. Jumps below `min_jump * max` are ignored as noise.
-pub fn biggest_jump(g: &[f64], min_jump: f64, cuttable: &[bool]) -> Option<(usize, f64)> {
+/// interlace. The jump at a minimum is measured, our way, against the lower of the two highest
+/// maxima on either side of it (the paper: against the maximum near it): a part boundary is a
+/// narrowing with a larger part on each side, and the lower side bounds how deep the narrowing
+/// really is. (With the nearer maximum only, a small ripple next to a minimum would hide a deep
+/// dip.) Minima at the ends of the axis are tapers, not narrowings, and are not split at. Jumps
+/// below `min_jump * max` are ignored as noise (the paper gives no threshold).
+pub(crate) fn biggest_jump(g: &[f64], min_jump: f64, cuttable: &[bool]) -> Option<(usize, f64)> {
     let max = g.iter().cloned().fold(0.0, f64::max);
     interior_minima(g)
         .into_iter()
