@@ -13,6 +13,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // CageParams::default() is this project's best pipeline; CageParams fields tune each stage.
     let cage = generate_cage(&model, &CageParams::default())?;
     io::write_mesh(&output, &cage.mesh)?;
-    println!("{}: {} cage vertices", output.display(), cage.mesh.positions().len());
+    println!(
+        "{}: {} cage vertices",
+        output.display(),
+        cage.mesh.positions().len()
+    );
     Ok(())
 }

@@ -578,7 +578,11 @@ mod tests {
         assert_eq!(paper.profile, Profile::Paper);
         assert_eq!(CageParams::ours(), CageParams::default());
         let cage = generate_cage(&model, &paper).unwrap();
-        let report = cage.info.improve.as_ref().expect("the paper improves the mesh");
+        let report = cage
+            .info
+            .improve
+            .as_ref()
+            .expect("the paper improves the mesh");
         assert_eq!(report.moves, 0, "the tightening is ours");
         assert!(cage.verification.passed());
         // The paper's voxel size: the minimum distance between two vertices of the L (1).

@@ -929,7 +929,11 @@ fn the_paper_profile_drops_our_additions_and_flags_still_override_it() {
     assert_eq!(p["improve"]["tighten"], false);
     assert_eq!(p["improve"]["rebalance"], false);
     // The paper's thresholds are the same in both profiles.
-    for (stage, key) in [("tree", "eta"), ("tree", "varsigma"), ("merge", "area_ratio")] {
+    for (stage, key) in [
+        ("tree", "eta"),
+        ("tree", "varsigma"),
+        ("merge", "area_ratio"),
+    ] {
         assert_eq!(p[stage][key], ours["params"][stage][key], "{stage}.{key}");
     }
     assert_ne!(

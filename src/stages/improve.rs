@@ -1,7 +1,7 @@
 //! Mesh improvement of the cage: the paper's three operations of 2.5 (cap splits, needle
 //! collapses, edge flips at high-valence vertices) and this project's additions (short-edge
 //! collapses, a vertex budget, tightening toward the model, refinement, rebalancing). The
-//! operations run in C++ with OpenMesh, in the order of [`schedule`], each guarded by the exact
+//! operations run in C++ with OpenMesh, in the order of `schedule`, each guarded by the exact
 //! checks of [`crate::stages::verify`] and undone when they fail.
 
 use crate::ffi::bridge;
@@ -320,7 +320,7 @@ pub struct Improved {
 /// Improves `cage` (paper 2.5) without letting it meet `model`, intersect itself or lose a part
 /// of `model` from its inside. `vertex_corner_of` gives, per cage vertex, the solid it is a
 /// corner of; two corners of one solid are never merged. `diagonal` is the length that
-/// [`ImproveParams::short_edge`] is a fraction of (the diagonal of the model's initial box).
+/// [`ImproveParams::short_edge_of_diagonal`] is a fraction of (the diagonal of the model's initial box).
 pub fn improve(
     cage: &Mesh,
     vertex_corner_of: &[Option<usize>],

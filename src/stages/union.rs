@@ -181,7 +181,7 @@ pub(crate) fn union_boxes(boxes: &[Obb]) -> Result<Shell, UnionError> {
 
 /// Unites the solids exactly and returns the outer shell of every solid part, triangulated.
 /// Box intervals are first rounded outward slightly (see `snap_outward`); the points of merged
-/// solids, after [`validate_polyhedron`], go in the frames of their boxes (see `framed_point`).
+/// solids, after `validate_polyhedron`, go in the frames of their boxes (see `framed_point`).
 pub fn union_solids(solids: &[Shape]) -> Result<Shell, UnionError> {
     if solids.is_empty() {
         return Err(UnionError::Empty);

@@ -64,7 +64,7 @@ pub struct Verification {
     /// Distance of each cage vertex to the model surface (not serialized; see metrics).
     #[serde(skip)]
     pub vertex_distances: Vec<f64>,
-    /// The clearance every cage vertex had to keep ([`VerifyParams::min_clearance`]).
+    /// The clearance every cage vertex had to keep ([`VerifyParams::min_clearance_model_units`]).
     pub min_clearance: f64,
 }
 

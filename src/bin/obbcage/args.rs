@@ -5,12 +5,12 @@ use crate::Failure;
 use clap::parser::ValueSource;
 use clap::{ArgMatches, Args, Parser, Subcommand, ValueEnum};
 use obbcage::preview::PreviewParams;
+#[cfg(doc)]
+use obbcage::Profile;
 use obbcage::{
     CageParams, ImproveParams, MergeParams, RepairParams, SplitRule, TreeParams, VerifyParams,
     VoxelParams, VoxelSize,
 };
-#[cfg(doc)]
-use obbcage::Profile;
 use std::path::PathBuf;
 
 #[derive(Parser)]
