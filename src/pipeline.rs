@@ -173,7 +173,7 @@ impl CageParams {
                 min_stop_fill: 0.0,
                 ..TreeParams::default()
             },
-            merge: MergeParams::default(),
+            merge: MergeParams::paper(),
             improve: ImproveParams::paper(),
             repair: RepairParams::default(),
             verify: VerifyParams::default(),

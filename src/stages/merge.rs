@@ -66,6 +66,11 @@ pub enum MergeError {
 }
 
 impl MergeParams {
+    /// The paper's registration and merging (2.4, Alg. 2): its thresholds, which are also ours.
+    pub fn paper() -> MergeParams {
+        MergeParams::default()
+    }
+
     /// Checks every field against its documented range.
     pub fn validate(&self) -> Result<(), MergeError> {
         let (r, a) = (self.area_ratio, self.min_angle_deg);
