@@ -98,6 +98,9 @@ pub struct Timings {
 pub struct RunInfo {
     /// Edge of a voxel, in model units.
     pub voxel_size: f64,
+    /// The edge asked for, when its grid was over the cell cap and was coarsened to
+    /// `voxel_size` (the paper profile); `None` otherwise.
+    pub voxel_size_coarsened_from: Option<f64>,
     /// Cells of the grid along each axis of the initial frame.
     pub grid: [usize; 3],
     /// Voxels the surface touches.
@@ -155,24 +158,18 @@ impl CageParams {
     }
 
     /// The paper's method: the voxel size of 2.1 (the minimum distance between two mesh
-    /// vertices), the paper's thresholds everywhere, and none of this project's additions (no
+    /// vertices; the finest grid under the cell cap where that one is over it), the paper's
+    /// thresholds everywhere, and none of this project's additions (no
     /// fill rule, no short-edge collapses, no tightening, no rebalancing). The guards against
     /// endless splitting, the verification and the repair stay, as in every profile.
     ///
-    /// Still read our way in this profile (the paper's readings are not implemented yet): T1
-    /// over the interior minima, the jump against the lower of the highest maxima on either
-    /// side, the (1, 4, 1)/6 smoothing, the merge tests and the cap removal.
+    /// The tree reads 2.2 and 2.3 the paper's way ([`TreeParams::paper`]: a least-squares
+    /// B-spline fit of f, the jump against the nearest maximum, T1 = min f / max f).
     pub fn paper() -> CageParams {
         CageParams {
             profile: Profile::Paper,
-            voxel: VoxelParams {
-                size: voxel::VoxelSize::MinVertexDistance,
-                ..VoxelParams::default()
-            },
-            tree: TreeParams {
-                min_stop_fill: 0.0,
-                ..TreeParams::default()
-            },
+            voxel: VoxelParams::paper(),
+            tree: TreeParams::paper(),
             merge: MergeParams::paper(),
             improve: ImproveParams::paper(),
             repair: RepairParams::default(),
@@ -309,6 +306,7 @@ impl<'m> Voxelized<'m> {
 
         let info = RunInfo {
             voxel_size: voxels.size,
+            voxel_size_coarsened_from: voxels.coarsened_from,
             grid: voxels.dims,
             feature_voxels: voxels.feature_count,
             inner_voxels: voxels.inner_count,

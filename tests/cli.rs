@@ -936,10 +936,12 @@ fn the_paper_profile_drops_our_additions_and_flags_still_override_it() {
     ] {
         assert_eq!(p[stage][key], ours["params"][stage][key], "{stage}.{key}");
     }
-    assert_ne!(
-        paper["metrics"]["cage_vertices"], ours["metrics"]["cage_vertices"],
-        "the profiles gave the same cage"
-    );
+    // What ran differs: the paper's voxel size, and no tightening move.
+    assert_ne!(paper["info"]["voxel_size"], ours["info"]["voxel_size"]);
+    assert_eq!(paper["info"]["improve"]["moves"], 0);
+    assert!(ours["info"]["improve"]["moves"].as_u64().unwrap() > 0);
+    assert_eq!(p["tree"]["jump"], "nearest_maximum");
+    assert_eq!(p["voxel"]["over_cap"], "coarsen");
 
     // A flag given on the command line wins over the profile, whichever it is.
     let mixed = report(&["--profile", "paper", "--resolution", "40", "--eta", "0.8"]);

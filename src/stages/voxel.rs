@@ -35,6 +35,19 @@ pub enum VoxelSize {
 /// fewer boxes, and stays well under a second (README, "Why the default resolution is 48").
 pub const DEFAULT_RESOLUTION: u32 = 48;
 
+/// What to do when the voxel size asked for makes a grid over [`VoxelParams::max_cells`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OverCap {
+    /// Fail with [`VoxelError::TooManyCells`] (ours: a size a user chose is never changed
+    /// behind their back).
+    Refuse,
+    /// Take the finest grid under the cap instead, and say so in [`Voxels::coarsened_from`]
+    /// (the paper profile: the paper's voxel size makes grids of billions of cells on dense
+    /// meshes).
+    Coarsen,
+}
+
 /// Parameters of the voxelization stage (paper 2.1). `Default` is ours; the paper's voxel size
 /// is `VoxelSize::MinVertexDistance`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -47,6 +60,21 @@ pub struct VoxelParams {
     /// [`VoxelError::TooManyCells`] instead of exhausting memory. Unit: cells; any value >= 1.
     /// Default 64 Mi (67 108 864) cells, about 0.4 GB of grid data. Ours: the paper has no cap.
     pub max_cells: u64,
+    /// A grid over the cap is refused, or coarsened to the finest under it. Default
+    /// [`OverCap::Refuse`], ours; the paper profile coarsens.
+    pub over_cap: OverCap,
+}
+
+impl VoxelParams {
+    /// The paper's voxel size (2.1): the smallest distance between two mesh vertices, on the
+    /// finest grid under the cell cap where that one is over it.
+    pub fn paper() -> VoxelParams {
+        VoxelParams {
+            size: VoxelSize::MinVertexDistance,
+            over_cap: OverCap::Coarsen,
+            ..VoxelParams::default()
+        }
+    }
 }
 
 impl Default for VoxelParams {
@@ -54,6 +82,7 @@ impl Default for VoxelParams {
         VoxelParams {
             size: VoxelSize::Resolution(DEFAULT_RESOLUTION),
             max_cells: 64 << 20,
+            over_cap: OverCap::Refuse,
         }
     }
 }
@@ -120,6 +149,9 @@ pub struct Voxels {
     pub feature_count: usize,
     /// Number of inner cells.
     pub inner_count: usize,
+    /// The edge length asked for, in model units, when its grid was over the cell cap and the
+    /// grid was coarsened to `size` ([`OverCap::Coarsen`]); `None` otherwise.
+    pub coarsened_from: Option<f64>,
 }
 
 impl Voxels {
@@ -158,6 +190,30 @@ impl Voxels {
     }
 }
 
+/// The grid for cells of `size` over a box of `extents`, with a padding cell on every side:
+/// its dims and its cell count, or [`VoxelError::TooManyCells`] over `max_cells` (the count
+/// saturated at `u64::MAX`).
+fn grid_dims(
+    extents: [f64; 3],
+    size: f64,
+    max_cells: u64,
+) -> Result<([usize; 3], u64), VoxelError> {
+    let mut dims = [0usize; 3];
+    let mut estimate: f64 = 1.0;
+    for k in 0..3 {
+        let n = (extents[k] / size).ceil().max(1.0) + 2.0;
+        dims[k] = n.min(usize::MAX as f64) as usize;
+        estimate *= n;
+    }
+    if estimate > max_cells as f64 {
+        return Err(VoxelError::TooManyCells {
+            cells: estimate.min(u64::MAX as f64) as u64,
+            cap: max_cells,
+        });
+    }
+    Ok((dims, dims.iter().map(|&d| d as u64).product()))
+}
+
 /// Voxelizes `mesh` in its initial box (paper 2.1, Alg. 1 line 1). The mesh must have at least
 /// one triangle; every error is caused by the input or `params`.
 pub fn voxelize(mesh: &Mesh, params: &VoxelParams) -> Result<Voxels, VoxelError> {
@@ -179,28 +235,21 @@ pub fn voxelize(mesh: &Mesh, params: &VoxelParams) -> Result<Voxels, VoxelError>
             min_vertex_distance(mesh.positions()).ok_or(VoxelError::NoVertexDistance)?
         }
     };
-    let mut dims = [0usize; 3];
-    let mut cells: u64 = 1;
-    for k in 0..3 {
-        let n = ((initial_box.hi[k] - initial_box.lo[k]) / size)
-            .ceil()
-            .max(1.0)
-            + 2.0;
-        if n > params.max_cells as f64 {
-            return Err(VoxelError::TooManyCells {
-                cells: u64::MAX,
-                cap: params.max_cells,
-            });
+    let extents = [0, 1, 2].map(|k| initial_box.hi[k] - initial_box.lo[k]);
+    let (mut size, mut coarsened_from) = (size, None);
+    let (dims, cells) = loop {
+        match grid_dims(extents, size, params.max_cells) {
+            Ok(grid) => break grid,
+            Err(VoxelError::TooManyCells { cells, .. }) if params.over_cap == OverCap::Coarsen => {
+                // Over the cap: grow the cell by the cube root of the excess (a hair more, so
+                // that the next grid is under it), until one is.
+                coarsened_from.get_or_insert(size);
+                let excess = (cells as f64 / params.max_cells as f64).max(1.0 + 1e-6);
+                size *= excess.cbrt() * (1.0 + 1e-3);
+            }
+            Err(e) => return Err(e),
         }
-        dims[k] = n as usize;
-        cells = cells.saturating_mul(n as u64);
-    }
-    if cells > params.max_cells {
-        return Err(VoxelError::TooManyCells {
-            cells,
-            cap: params.max_cells,
-        });
-    }
+    };
     let axes = initial_box.axes;
     // Centre the model in the grid: the padding is at least one full cell on every side.
     let origin = (0..3).fold(initial_box.center(), |p, k| {
@@ -215,6 +264,7 @@ pub fn voxelize(mesh: &Mesh, params: &VoxelParams) -> Result<Voxels, VoxelError>
         kinds: vec![VoxelKind::Inner; cells as usize],
         feature_count: 0,
         inner_count: 0,
+        coarsened_from,
     };
     mark_feature_cells(mesh, &mut voxels);
     flood_outer(&mut voxels);
@@ -469,11 +519,34 @@ mod tests {
         let params = VoxelParams {
             size: VoxelSize::Resolution(1000),
             max_cells: 1_000_000,
+            over_cap: OverCap::Refuse,
         };
         assert!(matches!(
             voxelize(&mesh, &params),
             Err(VoxelError::TooManyCells { .. })
         ));
+    }
+
+    #[test]
+    fn a_grid_over_the_cap_can_be_coarsened_to_the_finest_under_it() {
+        let mesh = cuboid([0.0; 3], [1.0, 1.0, 1.0]);
+        let params = VoxelParams {
+            size: VoxelSize::Resolution(1000),
+            max_cells: 1_000_000,
+            over_cap: OverCap::Coarsen,
+        };
+        let v = voxelize(&mesh, &params).unwrap();
+        let cells = (v.dims[0] * v.dims[1] * v.dims[2]) as u64;
+        assert!(cells <= params.max_cells, "{cells} cells");
+        // The finest under the cap, within the 0.1% step of the search: about 98 cells a side.
+        assert!(
+            cells > 900_000,
+            "only {cells} cells: coarser than it needs to be"
+        );
+        assert_eq!(v.coarsened_from, Some(1.0 / 1000.0));
+        assert!(v.size > 1.0 / 1000.0);
+        let fine = voxelize(&mesh, &VoxelParams::default()).unwrap();
+        assert_eq!(fine.coarsened_from, None);
     }
 
     #[test]

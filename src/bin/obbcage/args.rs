@@ -5,6 +5,8 @@ use crate::Failure;
 use clap::parser::ValueSource;
 use clap::{ArgMatches, Args, Parser, Subcommand, ValueEnum};
 use obbcage::preview::PreviewParams;
+use obbcage::stages::tree::{JumpReading, Smoothing, T1Reading};
+use obbcage::stages::voxel::OverCap;
 #[cfg(doc)]
 use obbcage::Profile;
 use obbcage::{
@@ -50,6 +52,33 @@ pub(crate) enum ProfileArg {
     Ours,
     /// The paper's steps only, as far as they are implemented (see the README).
     Paper,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub(crate) enum OverCapArg {
+    /// Fail with an error
+    Refuse,
+    /// Take the finest grid under the cap
+    Coarsen,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub(crate) enum JumpArg {
+    /// Against the lower of the two highest maxima on either side [ours]
+    Basin,
+    /// Against the nearest local maximum [paper 2.2]
+    Nearest,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub(crate) enum T1Arg {
+    /// The deepest interior minimum over max f, on all three axes [ours]
+    InteriorMinima,
+    /// min f / max f over every sample of the longest axis [paper 2.3, literally]
+    AllSamples,
+    /// min f / max f over the samples of the longest axis where a cut leaves enough voxels on
+    /// both sides [paper 2.3, ends excluded]
+    Cuttable,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -100,6 +129,11 @@ pub(crate) struct GenerateArgs {
     #[arg(long, default_value_t = VoxelParams::default().max_cells)]
     pub(crate) max_cells: u64,
 
+    /// A grid over --max-cells: refuse it with an error [ours], or coarsen it to the finest grid
+    /// under the cap and say so (the paper profile's default)
+    #[arg(long, value_enum, default_value = "refuse")]
+    pub(crate) over_cap: OverCapArg,
+
     /// Box splitting rule [paper 2.2, 3.2]
     #[arg(long, value_enum, default_value = "improved")]
     pub(crate) split_rule: SplitRuleArg,
@@ -113,6 +147,19 @@ pub(crate) struct GenerateArgs {
     /// finer cage [paper 2.3, 3.5]
     #[arg(long, default_value_t = TreeParams::default().varsigma)]
     pub(crate) varsigma: f64,
+
+    /// How f is smoothed: "filter" (the (1, 4, 1)/6 filter) [ours], or "fit:K", a least-squares
+    /// cubic uniform B-spline with one control point per K samples [paper 2.2]
+    #[arg(long, value_name = "filter|fit:K", default_value = "filter")]
+    pub(crate) smoothing: String,
+
+    /// Which maximum the jump at a minimum of f is measured against
+    #[arg(long, value_enum, default_value = "basin")]
+    pub(crate) jump: JumpArg,
+
+    /// How T1 of the termination condition is read
+    #[arg(long, value_enum, default_value = "interior-minima")]
+    pub(crate) t1: T1Arg,
 
     /// Hierarchical cages (paper 3.5, Fig. 12): ETA,VARSIGMA levels separated by ':', one cage
     /// file per level, OUTPUT with ".levelK" before the extension.
@@ -333,12 +380,40 @@ pub(crate) fn params(args: &GenerateArgs, matches: &ArgMatches) -> Result<CagePa
             $(if given($id) { $field = $value; })*
         };
     }
+    if given("smoothing") {
+        p.tree.smoothing = match args.smoothing.as_str() {
+            "filter" => Smoothing::Filter,
+            s => match s.strip_prefix("fit:").map(str::parse::<u32>) {
+                Some(Ok(k)) if k >= 1 => Smoothing::LeastSquares {
+                    samples_per_control: k,
+                },
+                _ => {
+                    return Err(Failure::input(format!(
+                        "--smoothing {s:?}: expected \"filter\" or \"fit:K\" with K >= 1 samples per control point"
+                    )))
+                }
+            },
+        };
+    }
     let (v, t, m, i) = (&mut p.voxel, &mut p.tree, &mut p.merge, &mut p.improve);
     flags! {
         "max_cells" => v.max_cells, args.max_cells;
+        "over_cap" => v.over_cap, match args.over_cap {
+            OverCapArg::Refuse => OverCap::Refuse,
+            OverCapArg::Coarsen => OverCap::Coarsen,
+        };
         "split_rule" => t.split_rule, match args.split_rule {
             SplitRuleArg::Improved => SplitRule::Improved,
             SplitRuleArg::Original => SplitRule::Original,
+        };
+        "jump" => t.jump, match args.jump {
+            JumpArg::Basin => JumpReading::Basin,
+            JumpArg::Nearest => JumpReading::NearestMaximum,
+        };
+        "t1" => t.t1, match args.t1 {
+            T1Arg::InteriorMinima => T1Reading::InteriorMinima,
+            T1Arg::AllSamples => T1Reading::AllSamples,
+            T1Arg::Cuttable => T1Reading::CuttableSamples,
         };
         "eta" => t.eta, args.eta;
         "varsigma" => t.varsigma, args.varsigma;

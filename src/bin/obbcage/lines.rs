@@ -20,8 +20,18 @@ pub(crate) fn print_wrote(cage: &Cage, path: &Path, say: &impl Fn(String)) {
 pub(crate) fn print_voxelize(cage: &Cage, say: &impl Fn(String)) {
     let (i, t) = (&cage.info, &cage.timings);
     say(format!(
-        "voxelize  {} x {} x {} cells of {:.4}: {} feature, {} inner  ({:.3} s)",
-        i.grid[0], i.grid[1], i.grid[2], i.voxel_size, i.feature_voxels, i.inner_voxels, t.voxelize
+        "voxelize  {} x {} x {} cells of {:.4}{}: {} feature, {} inner  ({:.3} s)",
+        i.grid[0],
+        i.grid[1],
+        i.grid[2],
+        i.voxel_size,
+        i.voxel_size_coarsened_from
+            .map_or(String::new(), |s| format!(
+                " (coarsened from {s:.4}: that grid was over --max-cells)"
+            )),
+        i.feature_voxels,
+        i.inner_voxels,
+        t.voxelize
     ));
 }
 

@@ -241,11 +241,14 @@ fn generate_hierarchy(
         .map_err(|e| library_failure(&args.model, e))?;
     let v = run.voxelized.voxels();
     say(format!(
-        "voxelize  {} x {} x {} cells of {:.4}: {} feature, {} inner, shared by {} levels  ({:.3} s)",
+        "voxelize  {} x {} x {} cells of {:.4}{}: {} feature, {} inner, shared by {} levels  ({:.3} s)",
         v.dims[0],
         v.dims[1],
         v.dims[2],
         v.size,
+        v.coarsened_from.map_or(String::new(), |s| format!(
+            " (coarsened from {s:.4}: that grid was over --max-cells)"
+        )),
         v.feature_count,
         v.inner_count,
         levels.len(),

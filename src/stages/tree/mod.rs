@@ -13,7 +13,7 @@ use crate::stages::voxel::Voxels;
 use cells::{Context, Scratch};
 use glam::DVec3;
 use serde::Serialize;
-use slicing::{bspline_smooth, choose_split, narrowing_ratio};
+use slicing::{choose_split, narrowing_ratio, smooth, t1_min_over_max};
 use thiserror::Error;
 
 /// Which rule splits a box (paper 2.2 and 3.2, Fig. 9).
@@ -26,6 +26,50 @@ pub enum SplitRule {
     /// Gottschalk et al. 1996, the paper's baseline (3.2, Fig. 9): split the longest axis at the
     /// barycentre of the points.
     Original,
+}
+
+/// How f is smoothed before its extrema are taken (2.2: the samples "are fitted by a piece of
+/// cubic uniform B-spline curve").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Smoothing {
+    /// Ours: the uniform cubic B-spline with the samples as control points, evaluated at the
+    /// knots, i.e. the filter `(f[j-1] + 4 f[j] + f[j+1]) / 6`. No fit is solved for.
+    Filter,
+    /// The paper's reading: a least-squares fit of a uniform cubic B-spline with one control
+    /// point per `samples_per_control` samples (at least 4 control points, at most one per
+    /// sample), evaluated at the samples.
+    LeastSquares {
+        /// Samples per control point, at least 1.
+        samples_per_control: u32,
+    },
+}
+
+/// Which maximum the jump at a local minimum of f is measured against (2.2: "the local
+/// maximum point near to it").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JumpReading {
+    /// Ours: the lower of the two highest maxima on either side (a basin's depth).
+    Basin,
+    /// The paper's reading: the nearest local maximum, on either side (the higher of the two
+    /// when they are as near).
+    NearestMaximum,
+}
+
+/// How T1 of the termination condition is read (2.3: `T1 = min f(x) / max f(x)`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum T1Reading {
+    /// Ours: the smallest, over the three axes, of the deepest interior minimum (a
+    /// narrowing) over max f; 1 without one.
+    InteriorMinima,
+    /// The paper's text, literally: min f / max f over every sample of the longest axis.
+    AllSamples,
+    /// The paper's text over the samples of the longest axis where a cut would leave enough
+    /// voxels on both sides (`min_share`): the ends of a part, where f tapers to a few
+    /// voxels, do not count.
+    CuttableSamples,
 }
 
 /// Parameters of the OBB tree (paper 2, 2.2, 2.3, 3.1). `Default` keeps the paper's values
@@ -89,6 +133,12 @@ pub struct TreeParams {
     /// Guard: no split that would make more than this many leaves. Any value. Default 256,
     /// ours: a backstop like `max_depth`.
     pub max_leaves: usize,
+    /// How f is smoothed (2.2). Default [`Smoothing::Filter`], ours.
+    pub smoothing: Smoothing,
+    /// Which maximum a jump is measured against (2.2). Default [`JumpReading::Basin`], ours.
+    pub jump: JumpReading,
+    /// How T1 is read (2.3). Default [`T1Reading::InteriorMinima`], ours.
+    pub t1: T1Reading,
 }
 
 impl Default for TreeParams {
@@ -107,9 +157,41 @@ impl Default for TreeParams {
             min_stop_fill: 0.15,
             max_depth: 12,
             max_leaves: 256,
+            smoothing: Smoothing::Filter,
+            jump: JumpReading::Basin,
+            t1: T1Reading::InteriorMinima,
         }
     }
 }
+
+impl TreeParams {
+    /// The paper's tree: its thresholds, its readings of f's smoothing, of the jump and of T1
+    /// (2.2, 2.3), no noise threshold on jumps and no fill rule. The guards against endless
+    /// splitting stay (they only stop a split, and the report says when one fired).
+    pub fn paper() -> TreeParams {
+        TreeParams {
+            min_jump: 0.0,
+            min_stop_fill: 0.0,
+            smoothing: PAPER_SMOOTHING,
+            jump: JumpReading::NearestMaximum,
+            t1: PAPER_T1,
+            ..TreeParams::default()
+        }
+    }
+}
+
+/// The smoothing of the paper profile: a least-squares fit with one control point per 8
+/// samples. Of 2, 4 and 8 samples per control point and the filter, 8 came nearest to Table 1's
+/// 12 OBBs on Homer with the paper's jump (49 OBBs against 68, 70 and 66; README, "The paper
+/// profile").
+pub const PAPER_SMOOTHING: Smoothing = Smoothing::LeastSquares {
+    samples_per_control: 8,
+};
+
+/// The T1 reading of the paper profile: min f / max f over the cuttable samples of the
+/// longest axis. Over every sample Homer gets 78 OBBs; over the cuttable ones 49 (README, "The
+/// paper profile").
+pub const PAPER_T1: T1Reading = T1Reading::CuttableSamples;
 
 /// Bad tree parameters, or nothing to build a tree from.
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -243,6 +325,13 @@ impl TreeParams {
     /// Checks every field against its documented range.
     pub fn validate(&self) -> Result<(), TreeError> {
         check("eta", self.eta, self.eta > 0.0 && self.eta <= 1.0, "(0, 1]")?;
+        if let Smoothing::LeastSquares {
+            samples_per_control,
+        } = self.smoothing
+        {
+            let n = samples_per_control as f64;
+            check("samples per control point", n, n >= 1.0, "[1, inf)")?;
+        }
         check(
             "varsigma",
             self.varsigma,
@@ -331,7 +420,10 @@ pub fn build_tree(
         let sections: Vec<Vec<f64>> = (0..3)
             .map(|axis| ctx.sections(&cells, &obb, axis, &mut scratch))
             .collect();
-        let smooth: Vec<Vec<f64>> = sections.iter().map(|f| bspline_smooth(f)).collect();
+        let smooth: Vec<Vec<f64>> = sections
+            .iter()
+            .map(|f| smooth(f, params.smoothing))
+            .collect();
         // A narrowing counts, for T1 and for the split, only where a cut would leave enough
         // voxels on both sides; small nodes, split only because they fill their box poorly
         // (see `min_fill`), may cut off small parts, down to the absolute minimum.
@@ -350,13 +442,17 @@ pub fn build_tree(
                     .collect()
             })
             .collect();
-        // T1 looks along all three axes: the gap between two legs shows only across them, not
-        // along the legs (where the smallest part is one leg all the way).
-        let t1 = smooth
-            .iter()
-            .zip(&cuttable)
-            .map(|(g, ok)| narrowing_ratio(g, 0.0, ok))
-            .fold(1.0, f64::min);
+        let t1 = match params.t1 {
+            // Ours looks along all three axes: the gap between two legs shows only across
+            // them, not along the legs (where the smallest part is one leg all the way).
+            T1Reading::InteriorMinima => smooth
+                .iter()
+                .zip(&cuttable)
+                .map(|(g, ok)| narrowing_ratio(g, 0.0, ok, params.jump))
+                .fold(1.0, f64::min),
+            T1Reading::AllSamples => t1_min_over_max(&smooth[0], None),
+            T1Reading::CuttableSamples => t1_min_over_max(&smooth[0], Some(&cuttable[0])),
+        };
         let t2 = (obb.hi[2] - obb.lo[2]) / (obb.hi[0] - obb.lo[0]);
         let id = nodes.len();
         let mut node = TreeNode {

@@ -29,7 +29,7 @@
 //!   would leave enough voxels on each side (`min_share`), as for the split.
 
 use super::cells::Context;
-use super::{Outcome, SplitRule, TreeParams};
+use super::{JumpReading, Outcome, Smoothing, SplitRule, TreeParams};
 use crate::obb::Obb;
 
 /// Picks the split of a node: (outcome, local axis, position along it relative to the centre).
@@ -46,7 +46,9 @@ pub(super) fn choose_split(
 ) -> Option<(Outcome, usize, f64)> {
     if params.split_rule == SplitRule::Improved {
         for (axis, g) in smooth.iter().enumerate() {
-            if let Some((sample, jump)) = biggest_jump(g, params.min_jump, &cuttable[axis]) {
+            if let Some((sample, jump)) =
+                biggest_jump(g, params.min_jump, &cuttable[axis], params.jump)
+            {
                 // The sample plane runs through a layer of voxel centres, so which side each
                 // cell of the layer falls on would be decided by rounding, differently for a
                 // rotated copy of the model. Cut half a voxel over, on the side of the smaller
@@ -95,16 +97,118 @@ pub(super) fn choose_split(
 /// T1 would never pass `eta` and every box would split until a guard stops it. The paper says
 /// T1 "will be closer to 1 if the mesh is smoother": a part without a narrowing is smooth in
 /// this sense, however it tapers at its ends; a long smooth part is still split by T2.
-pub(crate) fn narrowing_ratio(g: &[f64], min_jump: f64, cuttable: &[bool]) -> f64 {
+pub(crate) fn narrowing_ratio(
+    g: &[f64],
+    min_jump: f64,
+    cuttable: &[bool],
+    reading: JumpReading,
+) -> f64 {
     let max = g.iter().cloned().fold(0.0, f64::max);
     if max <= 0.0 {
         return 1.0;
     }
-    interior_minima(g)
+    interior_minima(g, reading)
         .iter()
         .filter(|m| m.2 > min_jump * max && cuttable[m.0])
         .map(|m| m.1 / max)
         .fold(1.0, f64::min)
+}
+
+/// T1 as the paper writes it (2.3): `min f / max f` over the samples of `g`, or over those
+/// marked in `among` (1 when none is marked or f is 0 everywhere).
+pub(crate) fn t1_min_over_max(g: &[f64], among: Option<&[bool]>) -> f64 {
+    let max = g.iter().cloned().fold(0.0, f64::max);
+    let min = g
+        .iter()
+        .enumerate()
+        .filter(|&(j, _)| among.map_or(true, |ok| ok[j]))
+        .map(|(_, &v)| v)
+        .fold(f64::INFINITY, f64::min);
+    if max > 0.0 && min.is_finite() {
+        min / max
+    } else {
+        1.0
+    }
+}
+
+/// The samples of f smoothed as `smoothing` says.
+pub(crate) fn smooth(f: &[f64], smoothing: Smoothing) -> Vec<f64> {
+    match smoothing {
+        Smoothing::Filter => bspline_smooth(f),
+        Smoothing::LeastSquares {
+            samples_per_control,
+        } => {
+            let per = samples_per_control.max(1) as usize;
+            bspline_fit(f, f.len().div_ceil(per).max(4))
+        }
+    }
+}
+
+/// The least-squares fit of a uniform cubic B-spline with `controls` control points to the
+/// samples `f` (placed evenly over the curve's parameter range, the first at its start, the
+/// last at its end), evaluated at the samples and clamped at 0 (2.2, the paper's reading). With
+/// no more samples
+/// than control points, the samples come back as they are: nothing to smooth.
+pub(crate) fn bspline_fit(f: &[f64], controls: usize) -> Vec<f64> {
+    let n = f.len();
+    if n <= controls || controls < 4 {
+        return f.to_vec();
+    }
+    let segments = controls - 3;
+    // Sample j lies in segment s at local parameter t; its four basis weights act on the control
+    // points s..s+4.
+    let basis = |j: usize| -> (usize, [f64; 4]) {
+        let u = j as f64 / (n - 1) as f64 * segments as f64;
+        let s = (u.floor() as usize).min(segments - 1);
+        let t = u - s as f64;
+        let w = [
+            (1.0 - t).powi(3) / 6.0,
+            (3.0 * t.powi(3) - 6.0 * t * t + 4.0) / 6.0,
+            (-3.0 * t.powi(3) + 3.0 * t * t + 3.0 * t + 1.0) / 6.0,
+            t.powi(3) / 6.0,
+        ];
+        (s, w)
+    };
+    // The normal equations: a banded symmetric positive definite system (bandwidth 3).
+    let mut a = vec![vec![0.0; controls]; controls];
+    let mut b = vec![0.0; controls];
+    for (j, &fj) in f.iter().enumerate() {
+        let (s, w) = basis(j);
+        for p in 0..4 {
+            b[s + p] += w[p] * fj;
+            for q in 0..4 {
+                a[s + p][s + q] += w[p] * w[q];
+            }
+        }
+    }
+    let c = solve_spd(a, b);
+    // A fit can ring below zero beside a steep end; an area cannot.
+    (0..n)
+        .map(|j| {
+            let (s, w) = basis(j);
+            (0..4).map(|p| w[p] * c[s + p]).sum::<f64>().max(0.0)
+        })
+        .collect()
+}
+
+/// Solves `a x = b` for a symmetric positive definite `a` by Cholesky decomposition.
+fn solve_spd(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
+    let n = b.len();
+    for k in 0..n {
+        let d = (a[k][k] - (0..k).map(|m| a[k][m] * a[k][m]).sum::<f64>()).max(1e-300);
+        a[k][k] = d.sqrt();
+        for i in k + 1..n {
+            let v = (a[i][k] - (0..k).map(|m| a[i][m] * a[k][m]).sum::<f64>()) / a[k][k];
+            a[i][k] = v;
+        }
+    }
+    for i in 0..n {
+        b[i] = (b[i] - (0..i).map(|m| a[i][m] * b[m]).sum::<f64>()) / a[i][i];
+    }
+    for i in (0..n).rev() {
+        b[i] = (b[i] - (i + 1..n).map(|m| a[m][i] * b[m]).sum::<f64>()) / a[i][i];
+    }
+    b
 }
 
 /// Smooths samples with a uniform cubic B-spline that has the samples as control points, and
@@ -132,9 +236,14 @@ pub(crate) fn bspline_smooth(f: &[f64]) -> Vec<f64> {
 /// really is. (With the nearer maximum only, a small ripple next to a minimum would hide a deep
 /// dip.) Minima at the ends of the axis are tapers, not narrowings, and are not split at. Jumps
 /// below `min_jump * max` are ignored as noise (the paper gives no threshold).
-pub(crate) fn biggest_jump(g: &[f64], min_jump: f64, cuttable: &[bool]) -> Option<(usize, f64)> {
+pub(crate) fn biggest_jump(
+    g: &[f64],
+    min_jump: f64,
+    cuttable: &[bool],
+    reading: JumpReading,
+) -> Option<(usize, f64)> {
     let max = g.iter().cloned().fold(0.0, f64::max);
-    interior_minima(g)
+    interior_minima(g, reading)
         .into_iter()
         .filter(|m| m.2 > min_jump * max && cuttable[m.0])
         .fold(None, |best: Option<(usize, f64)>, m| match best {
@@ -143,9 +252,10 @@ pub(crate) fn biggest_jump(g: &[f64], min_jump: f64, cuttable: &[bool]) -> Optio
         })
 }
 
-/// Interior local minima of `g` as (sample index, value, jump), in order along the axis. A
-/// plateau counts once (at its middle), so minima and maxima interlace.
-fn interior_minima(g: &[f64]) -> Vec<(usize, f64, f64)> {
+/// Interior local minima of `g` as (sample index, value, jump), in order along the axis, the
+/// jump read as `reading` says. A plateau counts once (at its middle), so minima and maxima
+/// interlace.
+fn interior_minima(g: &[f64], reading: JumpReading) -> Vec<(usize, f64, f64)> {
     // Runs of equal values: (first index, last index, value).
     let mut runs: Vec<(usize, usize, f64)> = Vec::new();
     for (i, &v) in g.iter().enumerate() {
@@ -158,12 +268,43 @@ fn interior_minima(g: &[f64]) -> Vec<(usize, f64, f64)> {
     for r in 1..runs.len().saturating_sub(1) {
         let v = runs[r].2;
         if runs[r - 1].2 > v && runs[r + 1].2 > v {
-            let left = runs[..r].iter().map(|x| x.2).fold(0.0, f64::max);
-            let right = runs[r + 1..].iter().map(|x| x.2).fold(0.0, f64::max);
-            minima.push(((runs[r].0 + runs[r].1) / 2, v, left.min(right) - v));
+            let jump = match reading {
+                JumpReading::Basin => {
+                    let left = runs[..r].iter().map(|x| x.2).fold(0.0, f64::max);
+                    let right = runs[r + 1..].iter().map(|x| x.2).fold(0.0, f64::max);
+                    left.min(right) - v
+                }
+                JumpReading::NearestMaximum => nearest_maximum(&runs, r) - v,
+            };
+            minima.push(((runs[r].0 + runs[r].1) / 2, v, jump));
         }
     }
     minima
+}
+
+/// The value of the local maximum nearest to run `r` (a local minimum) among the runs: on each
+/// side, the first run higher than both its neighbours (or than its one neighbour, at an end);
+/// the nearer of the two by sample index, the higher when they are as near.
+fn nearest_maximum(runs: &[(usize, usize, f64)], r: usize) -> f64 {
+    let is_max = |k: usize| {
+        let higher_than = |i: Option<usize>| i.map_or(true, |i| runs[k].2 > runs[i].2);
+        higher_than(k.checked_sub(1)) && higher_than((k + 1 < runs.len()).then_some(k + 1))
+    };
+    let mid = |k: usize| (runs[k].0 + runs[k].1) as f64 / 2.0;
+    let left = (0..r).rev().find(|&k| is_max(k));
+    let right = (r + 1..runs.len()).find(|&k| is_max(k));
+    match (left, right) {
+        (Some(a), Some(b)) => {
+            let (da, db) = (mid(r) - mid(a), mid(b) - mid(r));
+            if da < db || (da == db && runs[a].2 >= runs[b].2) {
+                runs[a].2
+            } else {
+                runs[b].2
+            }
+        }
+        (Some(k), None) | (None, Some(k)) => runs[k].2,
+        (None, None) => runs[r].2,
+    }
 }
 
 #[cfg(test)]
@@ -171,16 +312,71 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_least_squares_fit_keeps_a_cubic_and_smooths_noise() {
+        // A cubic lies in the space of cubic B-splines over any knots: the fit gives it back.
+        let cubic: Vec<f64> = (0..40)
+            .map(|j| {
+                let x = j as f64 / 39.0;
+                2.0 + x - 3.0 * x * x + x * x * x
+            })
+            .collect();
+        let fit = bspline_fit(&cubic, 10);
+        for (j, (a, b)) in cubic.iter().zip(&fit).enumerate() {
+            assert!((a - b).abs() < 1e-9, "sample {j}: {a} vs {b}");
+        }
+        // Alternating noise on a constant is flattened.
+        let noisy: Vec<f64> = (0..40)
+            .map(|j| 5.0 + if j % 2 == 0 { 1.0 } else { -1.0 })
+            .collect();
+        let fit = bspline_fit(&noisy, 10);
+        assert!(fit[5..35].iter().all(|v| (v - 5.0).abs() < 0.2), "{fit:?}");
+        // Nothing to smooth with as many control points as samples.
+        assert_eq!(bspline_fit(&noisy[..8], 8), noisy[..8].to_vec());
+    }
+
+    #[test]
+    fn the_nearest_maximum_reading_can_differ_from_the_basin() {
+        // Dips at 3 (f 1) and 5 (f 2), with a ripple peak at 4 (f 2.5) between them. The
+        // basin of the dip at 3 is bounded by 6 and 7: jump 5, the biggest. Its nearest maximum
+        // is the ripple: jump 1.5; the dip at 5 has the ripple and 7 as near: the higher, jump 5.
+        let g = [0.0, 6.0, 3.0, 1.0, 2.5, 2.0, 7.0, 0.0];
+        let near = biggest_jump(&g, 0.0, &[true; 8], JumpReading::NearestMaximum);
+        let basin = biggest_jump(&g, 0.0, &[true; 8], JumpReading::Basin);
+        assert_eq!(basin, Some((3, 5.0)));
+        assert_eq!(near, Some((5, 5.0)));
+    }
+
+    #[test]
+    fn t1_as_the_paper_writes_it() {
+        let g = [1.0, 4.0, 2.0, 4.0, 1.0];
+        assert_eq!(t1_min_over_max(&g, None), 0.25);
+        let inner = [false, true, true, true, false];
+        assert_eq!(t1_min_over_max(&g, Some(&inner)), 0.5);
+        assert_eq!(t1_min_over_max(&[0.0, 0.0], None), 1.0);
+    }
+
+    #[test]
     fn a_dip_between_two_humps_is_the_biggest_jump() {
         let g = [1.0, 5.0, 5.0, 2.0, 4.0, 4.0, 1.0];
-        assert_eq!(biggest_jump(&g, 0.1, &[true; 7]), Some((3, 2.0)));
+        assert_eq!(
+            biggest_jump(&g, 0.1, &[true; 7], JumpReading::Basin),
+            Some((3, 2.0))
+        );
     }
 
     #[test]
     fn monotone_and_end_minima_give_no_jump() {
-        assert_eq!(biggest_jump(&[1.0, 2.0, 3.0, 4.0], 0.0, &[true; 4]), None);
         assert_eq!(
-            biggest_jump(&[4.0, 3.0, 5.0, 5.0, 5.0], 0.5, &[true; 5]),
+            biggest_jump(&[1.0, 2.0, 3.0, 4.0], 0.0, &[true; 4], JumpReading::Basin),
+            None
+        );
+        assert_eq!(
+            biggest_jump(
+                &[4.0, 3.0, 5.0, 5.0, 5.0],
+                0.5,
+                &[true; 5],
+                JumpReading::Basin
+            ),
             None,
             "a 1/5 dip is below 0.5 * max"
         );
@@ -189,18 +385,36 @@ mod tests {
     #[test]
     fn t1_sees_narrowings_not_tapers() {
         assert_eq!(
-            narrowing_ratio(&[0.5, 2.0, 4.0, 2.0, 0.5], 0.1, &[true; 5]),
+            narrowing_ratio(
+                &[0.5, 2.0, 4.0, 2.0, 0.5],
+                0.1,
+                &[true; 5],
+                JumpReading::Basin
+            ),
             1.0,
             "a blob tapering at both ends"
         );
         assert_eq!(
-            narrowing_ratio(&[1.0, 4.0, 1.0, 4.0, 1.0], 0.1, &[true; 5]),
+            narrowing_ratio(
+                &[1.0, 4.0, 1.0, 4.0, 1.0],
+                0.1,
+                &[true; 5],
+                JumpReading::Basin
+            ),
             0.25,
             "a neck at a quarter of the max"
         );
-        assert_eq!(narrowing_ratio(&[0.0, 0.0], 0.1, &[true; 2]), 1.0);
         assert_eq!(
-            narrowing_ratio(&[1.0, 4.0, 3.9, 4.0, 1.0], 0.1, &[true; 5]),
+            narrowing_ratio(&[0.0, 0.0], 0.1, &[true; 2], JumpReading::Basin),
+            1.0
+        );
+        assert_eq!(
+            narrowing_ratio(
+                &[1.0, 4.0, 3.9, 4.0, 1.0],
+                0.1,
+                &[true; 5],
+                JumpReading::Basin
+            ),
             1.0,
             "a 2.5% ripple is no narrowing"
         );
