@@ -2,9 +2,12 @@
 //! beside ours, for the improved slicing rule and for the original one (Fig. 9).
 //!
 //! ```text
-//! cargo run --release --example table1 [-- --runs 3 --rule both|improved|original --models DIR
+//! cargo run --release --example table1 [-- --profile ours|paper --runs 3
+//!                                            --rule both|improved|original --models DIR
 //!                                            --short-edge X --motions 6 --no-budget]
 //! ```
+//!
+//! `--profile paper` runs the paper's method (`CageParams::paper()`) instead of ours.
 //!
 //! Then the first rule's table again at the paper's cage vertex count (`--min-vertices` and
 //! `--max-vertices` both set to it): our distances at the paper's cage size. Then Fig. 9 (the two rules side
@@ -17,8 +20,10 @@
 use glam::{DMat3, DVec3};
 use obbcage::io::read_mesh;
 use obbcage::mesh::Mesh;
+use obbcage::stages::merge::Shape;
 use obbcage::stages::tree::SplitRule;
-use obbcage::{generate_cage, Cage, CageParams};
+use obbcage::stages::union::union_solids;
+use obbcage::{generate_cage, Cage, CageParams, Profile};
 use paper::{PaperRow, TABLE_1};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -63,7 +68,11 @@ fn table(
     budget: bool,
 ) -> Vec<Option<Cage>> {
     println!(
-        "{} slicing rule{}; ours / paper; distances scaled by the initial box diagonal; time: median of {runs}, ours on this machine, the paper's on a 2.6 GHz Core 2",
+        "{} profile, {} slicing rule{}; ours / paper; distances scaled by the initial box diagonal; time: median of {runs}, ours on this machine, the paper's on a 2.6 GHz Core 2",
+        match base.profile {
+            Profile::Ours => "ours",
+            Profile::Paper => "paper",
+        },
         match rule {
             SplitRule::Improved => "improved (2.2)",
             SplitRule::Original => "original (Gottschalk et al. 1996, Fig. 9a)",
@@ -164,6 +173,17 @@ fn main() {
         let mut value = || args.next().unwrap_or_else(|| panic!("{a} needs a value"));
         match a.as_str() {
             "--runs" => runs = value().parse().expect("--runs N"),
+            "--profile" => {
+                let short_edge = base.improve.short_edge_of_diagonal;
+                base = match value().as_str() {
+                    "ours" => CageParams::ours(),
+                    "paper" => CageParams::paper(),
+                    other => panic!("--profile {other}: use ours or paper"),
+                };
+                if short_edge != CageParams::ours().improve.short_edge_of_diagonal {
+                    base.improve.short_edge_of_diagonal = short_edge;
+                }
+            }
             "--models" => dir = PathBuf::from(value()),
             "--short-edge" => base.improve.short_edge_of_diagonal = value().parse().expect("--short-edge X"),
             "--motions" => motions = value().parse().expect("--motions N"),
@@ -177,7 +197,7 @@ fn main() {
                 }
             }
             other => panic!(
-                "unknown argument {other}; use --runs N, --rule R, --models DIR, --short-edge X, --motions N, --no-budget"
+                "unknown argument {other}; use --profile P, --runs N, --rule R, --models DIR, --short-edge X, --motions N, --no-budget"
             ),
         }
     }
@@ -193,7 +213,7 @@ fn main() {
         table(&base, rules[0], &models, runs, true);
     }
     if let [(_, improved), (_, original)] = &tables[..] {
-        fig9(improved, original);
+        fig9(improved, original, &models);
     }
     println!();
     fig11(motions);
@@ -292,13 +312,28 @@ fn load(dir: &Path, file: &str) -> Result<Mesh, String> {
 }
 
 /// Fig. 9: the two rules side by side, improved / original.
-fn fig9(improved: &[Option<Cage>], original: &[Option<Cage>]) {
-    println!("Fig. 9, improved / original rule, same parameters otherwise");
+/// The volume of the union of the tree's leaf boxes (enlarged, before merging) over the
+/// model's: how tight the boxes themselves are, before merging and improvement change them.
+fn boxes_volume_ratio(cage: &Cage, model: &Mesh) -> Option<f64> {
+    let boxes: Vec<Shape> = cage.tree.boxes.iter().map(|&b| Shape::Box(b)).collect();
+    let model_volume = model.signed_volume();
+    let shell = union_solids(&boxes).ok()?;
+    (cage.metrics.volume_ratio.is_some() && model_volume > 0.0)
+        .then(|| shell.mesh.signed_volume() / model_volume)
+}
+
+fn fig9(
+    improved: &[Option<Cage>],
+    original: &[Option<Cage>],
+    models: &BTreeMap<&str, Result<Mesh, String>>,
+) {
+    println!("Fig. 9, improved / original rule, same parameters otherwise; boxes: the union of the leaf boxes before merging, over the model's volume");
     println!(
-        "{:<17} {:>9} {:>11} {:>13} {:>15}",
-        "paper model", "OBBs", "cage V", "vol", "max"
+        "{:<17} {:>9} {:>13} {:>11} {:>13} {:>15}",
+        "paper model", "OBBs", "boxes", "cage V", "vol", "max"
     );
     let (mut tighter, mut rows) = (0, 0);
+    let (mut tighter_boxes, mut box_rows) = (0, 0);
     for ((row, a), b) in TABLE_1.iter().zip(improved).zip(original) {
         let (Some(a), Some(b)) = (a, b) else {
             println!("{:<17} (a rule gave no cage)", row.model);
@@ -308,11 +343,23 @@ fn fig9(improved: &[Option<Cage>], original: &[Option<Cage>]) {
         let vol = |m: &obbcage::stages::metrics::Metrics| {
             m.volume_ratio.map_or("open".into(), |r| format!("{r:.2}"))
         };
+        let model = models[row.file].as_ref().ok();
+        let (ba, bb) = match model {
+            Some(m) => (boxes_volume_ratio(a, m), boxes_volume_ratio(b, m)),
+            None => (None, None),
+        };
+        let show = |r: Option<f64>| r.map_or("open".into(), |r| format!("{r:.2}"));
+        if let (Some(x), Some(y)) = (ba, bb) {
+            box_rows += 1;
+            tighter_boxes += usize::from(x < y);
+        }
         println!(
-            "{:<17} {:>4}/{:<4} {:>5}/{:<5} {:>6}/{:<6} {:>7.3}/{:<7.3}",
+            "{:<17} {:>4}/{:<4} {:>6}/{:<6} {:>5}/{:<5} {:>6}/{:<6} {:>7.3}/{:<7.3}",
             row.model,
             ma.obbs,
             mb.obbs,
+            show(ba),
+            show(bb),
             ma.cage_vertices,
             mb.cage_vertices,
             vol(ma),
@@ -325,5 +372,6 @@ fn fig9(improved: &[Option<Cage>], original: &[Option<Cage>]) {
             tighter += usize::from(x < y);
         }
     }
+    println!("the improved rule gives the tighter boxes (smaller union of leaf boxes) on {tighter_boxes} of {box_rows} closed models");
     println!("the improved rule gives the tighter cage (smaller volume ratio) on {tighter} of {rows} closed models");
 }
