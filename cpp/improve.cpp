@@ -1,7 +1,8 @@
 // Mesh improvement of the cage with OpenMesh in double precision: the paper's three operations
-// of 2.5 (split caps, collapse needles, flip edges at high-valence vertices) and this project's
-// additions (short-edge collapses, a vertex budget, tightening, refinement, rebalancing), run in
-// the order of the schedule Rust sends, with every threshold and step size from Rust. Every
+// of 2.5 (split caps, collapse needles, flip edges at high-valence vertices; the first two read
+// our way or the paper's, as Rust asks) and this project's additions (short-edge collapses, a
+// vertex budget, tightening, refinement, rebalancing), run in the order of the schedule Rust
+// sends, with every threshold and step size from Rust. Every
 // operation is undone unless the cage still meets no model triangle, does not intersect itself
 // and holds every probe strictly inside; those checks use CGAL's exact predicates.
 
@@ -185,7 +186,12 @@ class Improver {
   // Runs one operation of the schedule.
   void run(ImproveStep step, const ModelSurface& model) {
     switch (step) {
-      case ImproveStep::RemoveCaps: return remove_caps();
+      case ImproveStep::RemoveCaps:
+        switch (params_.cap_removal) {
+          case CapRemoval::Ours: return remove_caps();
+          case CapRemoval::PaperSplit: return split_caps_at_midpoints();
+        }
+        throw std::invalid_argument("improve: unknown cap removal");
       case ImproveStep::CollapseNeedles: return collapse_needles();
       case ImproveStep::FlipHighValence: return flip_high_valence();
       case ImproveStep::CollapseShortEdges: return collapse_short_edges();
@@ -280,8 +286,49 @@ class Improver {
     }
   }
 
+  // The paper's reading of the cap step (2.5, Fig. 6): the edge AB opposite the largest angle
+  // of each cap is split at its midpoint O, which links O to the apex C and to the vertex D
+  // across AB and leaves the surface as it was; the halves ACO and BCO are left to the needle
+  // step. One sweep over the caps there are when the step starts, whatever `passes` says: a
+  // half whose apex was off the middle is a cap again, and splitting it again would bisect
+  // without end, where the paper splits each cap once. An edge is split when its turn comes only
+  // if it is still opposite the largest angle of a cap beside it (two caps across one edge are
+  // one split). Still guarded: the guard accepts, the shape being unchanged, unless a half is
+  // degenerate (the apex exactly on AB).
+  void split_caps_at_midpoints() {
+    const double cap = params_.cap_angle_deg * M_PI / 180.0;
+    std::vector<std::pair<VH, VH>> opposite_edges;
+    for (auto f : m_.faces()) {
+      const auto [largest, opposite] = largest_angle(f);
+      if (is_cap(largest, cap))
+        opposite_edges.emplace_back(m_.from_vertex_handle(opposite), m_.to_vertex_handle(opposite));
+    }
+    for (const auto& [a, b] : opposite_edges) {
+      const auto h = m_.find_halfedge(a, b);
+      if (!h.is_valid()) continue;
+      bool still_cap = false;
+      for (auto g : {h, m_.opposite_halfedge_handle(h)}) {
+        if (m_.is_boundary(g)) continue;
+        const auto [largest, opposite] = largest_angle(m_.face_handle(g));
+        still_cap |= is_cap(largest, cap) && m_.edge_handle(opposite) == m_.edge_handle(h);
+      }
+      if (!still_cap) continue;
+      const TriMesh backup = m_;
+      const VH o = m_.add_vertex(0.5 * (m_.point(a) + m_.point(b)));
+      m_.property(corner_of_, o) = -1;
+      m_.split_edge(m_.edge_handle(h), o);
+      if (guard_.accepts(m_, {o})) {
+        ++counts_.splits;
+      } else {
+        m_ = backup;
+        ++counts_.refused_splits;
+      }
+    }
+  }
+
   // Needle triangles (shortest over longest edge below the threshold): collapse the shortest
-  // edge, in whichever direction the guard accepts, never joining two corners of one solid.
+  // edge BC (opposite the smallest angle), B into C or else C into B, never joining two corners
+  // of one solid; decided as `needle_test` says (`needle_collapse`).
   void collapse_needles() {
     for (std::uint32_t pass = 0; pass < params_.passes; ++pass) {
       bool any = false;
@@ -296,10 +343,37 @@ class Improver {
           hi = std::max(hi, len);
         }
         if (!is_needle(lo, hi, params_.needle_ratio)) continue;
-        if (try_collapse(shortest) || try_collapse(m_.opposite_halfedge_handle(shortest))) any = true;
+        if (needle_collapse(shortest) || needle_collapse(m_.opposite_halfedge_handle(shortest))) any = true;
       }
       if (!any) break;
     }
+  }
+
+  // One direction of a needle collapse. Guard: ours (`try_collapse`: the guard and our rules,
+  // no new cap and no new high valence). PaperOutside: the paper's test (2.5, Fig. 7) in place
+  // of our rules, then the guard: moving the merged vertex C onto the fixed vertex B is valid
+  // when B lies on or outside the plane of every face around C that does not contain B
+  // (`only_adds_volume`), so that every new face lies on or outside the old cage.
+  bool needle_collapse(TriMesh::HalfedgeHandle h) {
+    if (params_.needle_test == NeedleTest::Guard) return try_collapse(h);
+    if (!h.is_valid() || !m_.is_collapse_ok(h)) return false;
+    const VH from = m_.from_vertex_handle(h), kept = m_.to_vertex_handle(h);
+    const int ca = m_.property(corner_of_, from), cb = m_.property(corner_of_, kept);
+    if (ca >= 0 && ca == cb) return false;
+    if (!only_adds_volume(h)) {
+      ++counts_.refused_collapses;
+      return false;
+    }
+    const TriMesh backup = m_;
+    const OpenMesh::Vec3d was = m_.point(from);
+    m_.collapse(h);
+    if (guard_.accepts(m_, {kept}, {was})) {
+      ++counts_.collapses;
+      return true;
+    }
+    m_ = backup;
+    ++counts_.refused_collapses;
+    return false;
   }
 
   // High-valence vertices: at their smallest angles, flip one of the angle's two edges when the
@@ -688,6 +762,24 @@ class Improver {
     const Point c = to_cgal(m_.point(m_.to_vertex_handle(m_.next_halfedge_handle(h))));
     const Point d = to_cgal(m_.point(m_.to_vertex_handle(m_.next_halfedge_handle(o))));
     return CGAL::orientation(a, b, c, d) == CGAL::POSITIVE;
+  }
+
+  // Collapsing the from-vertex C of `h` into its to-vertex B turns each face (C, X, Y) around C
+  // that does not contain B into (B, X, Y), sweeping the tetrahedron (C, X, Y, B). That face
+  // lies on or outside the old cage there when B is on or outside the plane of (C, X, Y)
+  // (faces run counter-clockwise seen from outside; decided exactly, as `concave`). True when
+  // this holds for every such face: the collapse only adds volume.
+  bool only_adds_volume(TriMesh::HalfedgeHandle h) const {
+    const VH c = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
+    const Point fixed = to_cgal(m_.point(b));
+    for (auto f : m_.vf_range(c)) {
+      const auto k = corners(m_, f);
+      if (k[0] == b || k[1] == b || k[2] == b) continue;
+      if (CGAL::orientation(to_cgal(m_.point(k[0])), to_cgal(m_.point(k[1])), to_cgal(m_.point(k[2])), fixed) ==
+          CGAL::NEGATIVE)
+        return false;
+    }
+    return true;
   }
 
   // The smallest angle of the two triangles that flipping `e` would make.

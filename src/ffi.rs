@@ -35,9 +35,9 @@ pub(crate) mod bridge {
     /// (`stages::improve::schedule`). The first three are the paper's (2.5), the rest ours.
     #[derive(Debug, Clone, Copy, PartialEq, Eq)]
     enum ImproveStep {
-        /// Paper 2.5: remove caps (flip, or split the opposite edge and collapse).
+        /// Paper 2.5: remove caps (as `ImproveParams::cap_removal` says).
         RemoveCaps,
-        /// Paper 2.5: collapse the shortest edge of each needle.
+        /// Paper 2.5: collapse the shortest edge of each needle (as `needle_test` says).
         CollapseNeedles,
         /// Paper 2.5: flip edges at the small angles of high-valence vertices.
         FlipHighValence,
@@ -51,6 +51,24 @@ pub(crate) mod bridge {
         Refine,
         /// Ours: split where the cage is loosest, collapse elsewhere, at the same count.
         Rebalance,
+    }
+
+    /// How `RemoveCaps` removes a cap (`stages::improve::CapRemoval`).
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    enum CapRemoval {
+        /// Ours: flip, else split the opposite edge and collapse, else the last resorts.
+        Ours,
+        /// Paper 2.5, Fig. 6: split the opposite edge at its midpoint, nothing else.
+        PaperSplit,
+    }
+
+    /// What decides a needle collapse before the guard (`stages::improve::NeedleTest`).
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    enum NeedleTest {
+        /// Ours: the guard, with our rules (no new cap, no new high valence).
+        Guard,
+        /// Paper 2.5, Fig. 7: the collapse must only add volume, then the guard.
+        PaperOutside,
     }
 
     /// Everything the improvement needs to know, all from Rust: C++ holds no threshold, no
@@ -68,6 +86,10 @@ pub(crate) mod bridge {
         flip_angle_deg: f64,
         /// Sweeps over the mesh per operation.
         passes: u32,
+        /// How caps are removed.
+        cap_removal: CapRemoval,
+        /// What decides a needle collapse before the guard.
+        needle_test: NeedleTest,
         /// A cap's last resort splits its opposite edge at the foot of the apex only where the
         /// foot is farther than this fraction of the edge from both ends.
         foot_margin: f64,

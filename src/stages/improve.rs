@@ -32,8 +32,19 @@ pub struct ImproveParams {
     pub flip_angle_deg: f64,
     /// Sweeps over the mesh per operation, each until one changes nothing. Default 3 (ours: the
     /// paper does not say how often; on Homer one sweep leaves 63 vertices and a volume ratio
-    /// of 2.47, three leave 55 and 2.19).
+    /// of 2.47, three leave 55 and 2.19). [`CapRemoval::PaperSplit`] sweeps once whatever this
+    /// says.
     pub passes: u32,
+    /// How a cap is removed. Default [`CapRemoval::Ours`]; [`ImproveParams::paper`] takes
+    /// [`CapRemoval::PaperSplit`].
+    pub cap_removal: CapRemoval,
+    /// What decides whether a needle collapse is tried before the guard. Default
+    /// [`NeedleTest::Guard`]; [`ImproveParams::paper`] takes [`NeedleTest::PaperOutside`].
+    pub needle_test: NeedleTest,
+    /// Remove caps once more after the high-valence flips (step 3 of the schedule). Default
+    /// true (ours: the collapses and flips make caps that would stay otherwise); false in
+    /// [`ImproveParams::paper`], as the paper runs caps, needles and flips once each (2.5).
+    pub final_cap_sweep: bool,
 
     // Ours: each goes through the same rules and guards as the paper's operations.
     /// Edges shorter than this fraction of the model's initial box diagonal are collapsed,
@@ -68,6 +79,43 @@ pub struct ImproveParams {
     pub tighten_gap_of_diagonal: f64,
 }
 
+/// How the cap step removes a cap triangle ABC, its largest angle at C over the edge AB, ABD
+/// the triangle across AB (2.5, Fig. 6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CapRemoval {
+    /// Ours: flip AB where that removes the cap; else split AB at its midpoint O and collapse O
+    /// into C; else, as last resorts, collapse C into A, B or any neighbour, or split AB at the
+    /// foot of C. A split alone is not kept: with C off the middle of AB, a half is a cap again.
+    Ours,
+    /// The paper's: "we split the triangles ABC and ABD by linking two edges DO and CO, where O
+    /// is the middle point of the edge AB. The new triangles ACO and BCO are taken as two
+    /// needle triangles, handled in the next step." Each edge opposite a cap is split at its
+    /// midpoint, nothing else; one sweep over the caps there are when the step starts (a half
+    /// that is a cap again is not split again: the paper splits each cap once). The surface is
+    /// unchanged; the guard still checks each split.
+    PaperSplit,
+}
+
+/// What decides a needle collapse, before the exact guard, which runs in both (2.5, Fig. 7).
+/// The needle ABC has its smallest angle at A; BC is collapsed, B into C or else C into B,
+/// never joining two corners of one solid.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NeedleTest {
+    /// Ours: the guard alone, with two rules of ours: the collapse makes no cap and leaves no
+    /// vertex above the valence limit that was not there.
+    Guard,
+    /// The paper's: "if the fixed point lies outside all the newly generated triangles, then
+    /// the new cage does not intersect the mesh, the vertex merging is valid"; Fig. 7: valid
+    /// when the new faces are outside the original coarse cage. Read exactly: moving C onto
+    /// the fixed B is valid when B lies on or outside the plane of every face around C that
+    /// does not contain B (`CGAL::orientation` on the outward faces), so the collapse only
+    /// adds volume. This replaces our two rules; the guard (no model contact, no
+    /// self-intersection, probes inside) still runs after it.
+    PaperOutside,
+}
+
 impl Default for ImproveParams {
     fn default() -> Self {
         ImproveParams {
@@ -77,6 +125,9 @@ impl Default for ImproveParams {
             max_valence: 8,
             flip_angle_deg: 20.0,
             passes: 3,
+            cap_removal: CapRemoval::Ours,
+            needle_test: NeedleTest::Guard,
+            final_cap_sweep: true,
             short_edge_of_diagonal: 0.06,
             max_vertices: None,
             min_vertices: None,
@@ -88,10 +139,15 @@ impl Default for ImproveParams {
 }
 
 impl ImproveParams {
-    /// The paper's operations only (2.5): no short-edge collapses, no tightening, no
-    /// rebalancing, no vertex bounds.
+    /// The paper's operations only (2.5), read as literally as its text allows: caps split at
+    /// the midpoint ([`CapRemoval::PaperSplit`]), needles collapsed by the outside test
+    /// ([`NeedleTest::PaperOutside`]), caps, needles and flips once each (no final cap sweep);
+    /// no short-edge collapses, no tightening, no rebalancing, no vertex bounds.
     pub fn paper() -> ImproveParams {
         ImproveParams {
+            cap_removal: CapRemoval::PaperSplit,
+            needle_test: NeedleTest::PaperOutside,
+            final_cap_sweep: false,
             short_edge_of_diagonal: 0.0,
             max_vertices: None,
             min_vertices: None,
@@ -251,8 +307,8 @@ const FOOT_MARGIN: f64 = 0.001;
 /// 1. paper: remove caps, collapse needles;
 /// 2. ours: collapse short edges, collapse to the vertex budget, tighten, refine to the
 ///    minimum count, rebalance;
-/// 3. paper: flip edges at high-valence vertices, then remove the caps the collapses and flips
-///    made;
+/// 3. paper: flip edges at high-valence vertices; ours: then remove the caps the collapses and
+///    flips made (`final_cap_sweep`);
 /// 4. ours: back to the budget (a cap split adds a vertex; collapses make no cap).
 pub(crate) fn schedule(params: &ImproveParams) -> Vec<bridge::ImproveStep> {
     use bridge::ImproveStep as Step;
@@ -273,7 +329,10 @@ pub(crate) fn schedule(params: &ImproveParams) -> Vec<bridge::ImproveStep> {
             steps.push(Step::Rebalance);
         }
     }
-    steps.extend([Step::FlipHighValence, Step::RemoveCaps]);
+    steps.push(Step::FlipHighValence);
+    if params.final_cap_sweep {
+        steps.push(Step::RemoveCaps);
+    }
     if budget {
         steps.push(Step::CollapseToBudget);
     }
@@ -350,6 +409,14 @@ pub fn improve(
         max_valence: params.max_valence,
         flip_angle_deg: params.flip_angle_deg,
         passes: params.passes,
+        cap_removal: match params.cap_removal {
+            CapRemoval::Ours => bridge::CapRemoval::Ours,
+            CapRemoval::PaperSplit => bridge::CapRemoval::PaperSplit,
+        },
+        needle_test: match params.needle_test {
+            NeedleTest::Guard => bridge::NeedleTest::Guard,
+            NeedleTest::PaperOutside => bridge::NeedleTest::PaperOutside,
+        },
         foot_margin: FOOT_MARGIN,
         short_edge_length: params.short_edge_of_diagonal * diagonal,
         max_vertices: params.max_vertices.unwrap_or(0),
@@ -452,6 +519,164 @@ mod tests {
         );
         assert_eq!(steps.last(), Some(&S::CollapseToBudget), "{steps:?}");
         assert!(steps.contains(&S::Refine) && !steps.contains(&S::Rebalance));
+    }
+
+    #[test]
+    fn the_papers_schedule_has_no_final_cap_sweep() {
+        use bridge::ImproveStep as S;
+        assert_eq!(
+            schedule(&ImproveParams::paper()),
+            [S::RemoveCaps, S::CollapseNeedles, S::FlipHighValence]
+        );
+        let paper = ImproveParams::paper();
+        assert_eq!(paper.cap_removal, CapRemoval::PaperSplit);
+        assert_eq!(paper.needle_test, NeedleTest::PaperOutside);
+        let ours = ImproveParams::default();
+        assert_eq!(
+            (ours.cap_removal, ours.needle_test, ours.final_cap_sweep),
+            (CapRemoval::Ours, NeedleTest::Guard, true)
+        );
+        assert_eq!(
+            serde_json::to_value(CapRemoval::PaperSplit).unwrap(),
+            "paper_split"
+        );
+        assert_eq!(
+            serde_json::to_value(NeedleTest::PaperOutside).unwrap(),
+            "paper_outside"
+        );
+    }
+
+    /// The cap fixture of `a_cap_is_removed`: C just off the top diagonal 4-7, so (7, 4, C) has
+    /// a 174 degree angle at C over the edge 4-7, whose midpoint is (0, 0, 1).
+    fn cube_with_a_cap() -> (Mesh, Vec<Option<usize>>) {
+        cube_with_top(
+            &[[0.05, -0.05, 1.0]],
+            &[[4, 5, 8], [5, 7, 8], [7, 4, 8], [4, 7, 6]],
+        )
+    }
+
+    #[test]
+    fn the_papers_cap_step_splits_at_the_midpoint_and_keeps_the_shape() {
+        let (cage, corner_of) = cube_with_a_cap();
+        let model = cuboid([-0.5; 3], [0.5; 3]);
+        // No needle counts (the ratio is tiny), so the split is all that happens.
+        let params = ImproveParams {
+            needle_ratio: 1e-9,
+            ..ImproveParams::paper()
+        };
+        let out = improved_with(&cage, &corner_of, &model, &params);
+        assert_eq!(out.report.before.caps, 1);
+        assert_eq!(
+            (out.report.splits, out.report.flips, out.report.collapses),
+            (1, 0, 0),
+            "{:?}",
+            out.report
+        );
+        assert_eq!(out.mesh.positions().len(), 10);
+        let o = out
+            .mesh
+            .positions()
+            .iter()
+            .position(|&p| p == [0.0, 0.0, 1.0])
+            .expect("the midpoint of 4-7 is a vertex");
+        // O is linked to both C (8) and the far vertex D (6).
+        let c = out
+            .mesh
+            .positions()
+            .iter()
+            .position(|&p| p == [0.05, -0.05, 1.0])
+            .unwrap();
+        let d = out
+            .mesh
+            .positions()
+            .iter()
+            .position(|&p| p == [-1.0, 1.0, 1.0])
+            .unwrap();
+        let linked = |a: usize, b: usize| {
+            out.mesh
+                .triangles()
+                .iter()
+                .any(|t| t.contains(&(a as u32)) && t.contains(&(b as u32)))
+        };
+        assert!(linked(o, c) && linked(o, d));
+        assert!(
+            (out.mesh.signed_volume() - 8.0).abs() < 1e-12,
+            "volume {}",
+            out.mesh.signed_volume()
+        );
+        // Ours flips the diagonal instead and adds no vertex.
+        let ours = ImproveParams {
+            needle_ratio: 1e-9,
+            ..paper_only()
+        };
+        let out = improved_with(&cage, &corner_of, &model, &ours);
+        assert_eq!(out.mesh.positions().len(), 9, "{:?}", out.report);
+        assert_eq!(out.report.after.caps, 0);
+    }
+
+    #[test]
+    fn the_papers_cap_step_then_its_needle_step_remove_the_cap() {
+        let (cage, corner_of) = cube_with_a_cap();
+        let out = improved_with(
+            &cage,
+            &corner_of,
+            &cuboid([-0.5; 3], [0.5; 3]),
+            &ImproveParams::paper(),
+        );
+        assert_eq!(out.report.splits, 1, "{:?}", out.report);
+        assert!(out.report.collapses >= 1, "{:?}", out.report);
+        assert_eq!(out.report.after.caps, 0, "{:?}", out.report);
+        // Every move was within the flat top: the shape is the cube's.
+        assert!((out.mesh.signed_volume() - 8.0).abs() < 1e-12);
+    }
+
+    /// The cube with a vertex C over corner 5 at height `z`, joined to the four top corners: a
+    /// tent (z > 1) or a dent (z < 1); (4, 5, C) and (5, 7, C) are needles.
+    fn cube_with_apex_at(z: f64) -> (Mesh, Vec<Option<usize>>) {
+        cube_with_top(
+            &[[0.95, -0.95, z]],
+            &[[4, 5, 8], [5, 7, 8], [7, 6, 8], [6, 4, 8]],
+        )
+    }
+
+    #[test]
+    fn the_papers_needle_test_refuses_a_collapse_into_the_cage() {
+        // A tent: C into corner 5 would flatten it (the new faces inside the old cage), and 5
+        // into C would move the corner's side faces out past C's inside. The guard alone, with
+        // nothing of the model in the tent, accepts the first.
+        let (cage, corner_of) = cube_with_apex_at(1.1);
+        let model = cuboid([-0.5; 3], [0.5; 3]);
+        let paper = improved_with(&cage, &corner_of, &model, &ImproveParams::paper());
+        assert!(paper.report.before.needles >= 1);
+        assert_eq!(paper.report.collapses, 0, "{:?}", paper.report);
+        assert!(paper.report.refused_collapses >= 1, "{:?}", paper.report);
+        assert_eq!(paper.mesh.positions().len(), 9);
+        let guard = ImproveParams {
+            needle_test: NeedleTest::Guard,
+            ..ImproveParams::paper()
+        };
+        let ours = improved_with(&cage, &corner_of, &model, &guard);
+        assert_eq!(ours.mesh.positions().len(), 8, "{:?}", ours.report);
+    }
+
+    #[test]
+    fn the_papers_needle_test_accepts_a_collapse_that_adds_volume() {
+        // A dent: C into corner 5 fills it, every new face on or outside the old cage.
+        let (cage, corner_of) = cube_with_apex_at(0.9);
+        let out = improved_with(
+            &cage,
+            &corner_of,
+            &cuboid([-0.5; 3], [0.5; 3]),
+            &ImproveParams::paper(),
+        );
+        assert!(out.report.collapses >= 1, "{:?}", out.report);
+        assert_eq!(out.mesh.positions().len(), 8, "{:?}", out.report);
+        assert!(
+            out.mesh.signed_volume() > cage.signed_volume(),
+            "{} vs {}",
+            out.mesh.signed_volume(),
+            cage.signed_volume()
+        );
     }
 
     fn valence_at(mesh: &Mesh, p: [f64; 3]) -> usize {
