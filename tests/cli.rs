@@ -948,3 +948,34 @@ fn the_paper_profile_drops_our_additions_and_flags_still_override_it() {
     assert_eq!(mixed["params"]["tree"]["eta"], 0.8);
     assert_eq!(mixed["params"]["improve"]["tighten"], false);
 }
+
+#[test]
+fn the_paper_profile_reads_merging_caps_and_needles_the_papers_way() {
+    let dir = scratch("paper-readings");
+    let json = generate_json(&dir, &repo_model("eight.off"), &["--profile", "paper"]);
+    let report: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let p = &report["params"];
+    assert_eq!(p["merge"]["test"], "paper");
+    assert_eq!(p["improve"]["cap_removal"], "paper_split");
+    assert_eq!(p["improve"]["needle_test"], "paper_outside");
+    assert_eq!(p["improve"]["final_cap_sweep"], false);
+    assert_eq!(report["passed"], true, "{json}");
+    assert_eq!(report["verification"]["cage_model_pairs"], 0, "{json}");
+    assert_eq!(
+        report["verification"]["self_intersecting_pairs"], 0,
+        "{json}"
+    );
+    let merge = &report["info"]["merge"];
+    assert!(merge["rejected_model"].is_u64(), "{merge}");
+    assert!(merge["rejected_other_obbs"].is_u64(), "{merge}");
+    assert_eq!(merge["rejected_uncovered"], 0, "{merge}");
+    assert_eq!(merge["rejected_overlap"], 0, "{merge}");
+
+    let ours: serde_json::Value =
+        serde_json::from_str(&generate_json(&dir, &repo_model("eight.off"), &[])).unwrap();
+    let o = &ours["params"];
+    assert_eq!(o["merge"]["test"], "ours");
+    assert_eq!(o["improve"]["cap_removal"], "ours");
+    assert_eq!(o["improve"]["needle_test"], "guard");
+    assert_eq!(o["improve"]["final_cap_sweep"], true);
+}

@@ -17,17 +17,20 @@
 //!
 //! The paper's test ("the merged object intersects neither the model nor the other OBBs") would
 //! reject nearly every merge of enlarged boxes, which overlap their neighbours by design; the
-//! tests above keep its purpose. The final exact verification still checks the cage.
+//! tests above keep its purpose. That is [`MergeTest::Ours`], the default; [`MergeTest::Paper`]
+//! is the paper's test, read as literally as the voxels allow (see there), for the paper
+//! profile. The final exact verification still checks the cage.
 
 use crate::obb::Obb;
 use crate::stages::tree::ObbTree;
 use crate::stages::voxel::triangle_meets_cube;
-use crate::stages::voxel::Voxels;
+use crate::stages::voxel::{VoxelKind, Voxels};
 use glam::{DVec2, DVec3};
 use serde::Serialize;
 
 /// Parameters of registration and merging (paper 2.4). Both thresholds are the paper's; the
-/// tests that decide whether a merge is kept are ours (see the module documentation).
+/// tests that decide whether a merge is kept are ours by default, the paper's in
+/// [`MergeParams::paper`] (see [`MergeTest`]).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct MergeParams {
     /// Merge at all. Default true; `--no-merge` turns it off.
@@ -38,6 +41,28 @@ pub struct MergeParams {
     /// Smallest angle between the facing faces' outward normals, in degrees. Range (90, 180].
     /// Default 120, the paper's 2/3 pi.
     pub min_angle_deg: f64,
+    /// What decides whether a merged solid is kept. Default [`MergeTest::Ours`];
+    /// [`MergeParams::paper`] takes [`MergeTest::Paper`].
+    pub test: MergeTest,
+}
+
+/// The test a merged solid must pass to be kept (2.4). In both, a solid whose hexahedra are
+/// twisted or cross the mid-plane is discarded first: it is no solid, and CGAL cannot take it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MergeTest {
+    /// Ours: the merged solid covers every voxel cube the two boxes owned, and overlaps no solid
+    /// that neither box overlapped (see the module documentation).
+    Ours,
+    /// The paper's: "an intersection test is performed to check whether the merged object
+    /// intersects the model it contains, or with the other OBBs. If so, the current OBB merging
+    /// is invalid and discarded". Discarded when the solid overlaps any other current solid
+    /// (not disjoint by separating axes: conservative, exact for two boxes), or when a triangle
+    /// of its surface meets a feature voxel (a cube the model surface meets: a surface that
+    /// meets the model is always caught, one that passes within a voxel of it too; the merge
+    /// stage is given the voxels, not the model mesh). Enlarged boxes overlap their neighbours
+    /// and their faces cut the model where the tree split it, so this keeps few merges.
+    Paper,
 }
 
 impl Default for MergeParams {
@@ -46,6 +71,7 @@ impl Default for MergeParams {
             enabled: true,
             area_ratio: 0.6,
             min_angle_deg: 120.0,
+            test: MergeTest::Ours,
         }
     }
 }
@@ -66,9 +92,13 @@ pub enum MergeError {
 }
 
 impl MergeParams {
-    /// The paper's registration and merging (2.4, Alg. 2): its thresholds, which are also ours.
+    /// The paper's registration and merging (2.4, Alg. 2): its thresholds, which are also ours,
+    /// and its test ([`MergeTest::Paper`]).
     pub fn paper() -> MergeParams {
-        MergeParams::default()
+        MergeParams {
+            test: MergeTest::Paper,
+            ..MergeParams::default()
+        }
     }
 
     /// Checks every field against its documented range.
@@ -185,10 +215,17 @@ pub struct MergeReport {
     pub kept: usize,
     /// Rejected: a hexahedron would be twisted or cross the mid-plane.
     pub rejected_twisted: usize,
-    /// Rejected: the merged solid would leave part of a voxel cube of the two boxes uncovered.
+    /// Rejected: the merged solid would leave part of a voxel cube of the two boxes uncovered
+    /// ([`MergeTest::Ours`]).
     pub rejected_uncovered: usize,
-    /// Rejected: the merged solid would overlap a solid neither box overlapped.
+    /// Rejected: the merged solid would overlap a solid neither box overlapped
+    /// ([`MergeTest::Ours`]).
     pub rejected_overlap: usize,
+    /// Rejected: the merged solid's surface meets the model, as the feature voxels see it
+    /// ([`MergeTest::Paper`]).
+    pub rejected_model: usize,
+    /// Rejected: the merged solid overlaps another current solid ([`MergeTest::Paper`]).
+    pub rejected_other_obbs: usize,
     /// Not tried because one of the boxes was already merged (each box merges once).
     pub skipped_taken: usize,
 }
@@ -314,21 +351,37 @@ pub fn register_and_merge(
             report.rejected_twisted += 1;
             continue;
         };
-        let mut cells = tree.leaf_cells[i].clone();
-        cells.extend_from_slice(&tree.leaf_cells[j]);
-        if !covers(&merged, &cells, voxels) {
-            report.rejected_uncovered += 1;
-            continue;
-        }
-        let (old_i, old_j) = (Shape::Box(tree.boxes[i]), Shape::Box(tree.boxes[j]));
-        let overlaps_new = (0..current.len()).filter(|&k| k != i && k != j).any(|k| {
-            let before =
-                !hulls_disjoint(&old_i, &current[k]) || !hulls_disjoint(&old_j, &current[k]);
-            !before && !hulls_disjoint(&merged, &current[k])
-        });
-        if overlaps_new {
-            report.rejected_overlap += 1;
-            continue;
+        let others = || (0..current.len()).filter(|&k| k != i && k != j);
+        match params.test {
+            MergeTest::Ours => {
+                let mut cells = tree.leaf_cells[i].clone();
+                cells.extend_from_slice(&tree.leaf_cells[j]);
+                if !covers(&merged, &cells, voxels) {
+                    report.rejected_uncovered += 1;
+                    continue;
+                }
+                let (old_i, old_j) = (Shape::Box(tree.boxes[i]), Shape::Box(tree.boxes[j]));
+                let overlaps_new = others().any(|k| {
+                    let before = !hulls_disjoint(&old_i, &current[k])
+                        || !hulls_disjoint(&old_j, &current[k]);
+                    !before && !hulls_disjoint(&merged, &current[k])
+                });
+                if overlaps_new {
+                    report.rejected_overlap += 1;
+                    continue;
+                }
+            }
+            MergeTest::Paper => {
+                // The cheap test first.
+                if others().any(|k| !hulls_disjoint(&merged, &current[k])) {
+                    report.rejected_other_obbs += 1;
+                    continue;
+                }
+                if surface_meets_feature_voxels(&merged, voxels) {
+                    report.rejected_model += 1;
+                    continue;
+                }
+            }
         }
         current[i] = merged.clone();
         current[j] = merged;
@@ -642,6 +695,45 @@ fn covers(solid: &Shape, cells: &[u32], voxels: &Voxels) -> bool {
     })
 }
 
+/// True when a triangle of `solid`'s surface meets a feature voxel cube (one the model surface
+/// meets), tested as [`covers`] tests its cubes: grown a little, so rounding errs towards
+/// "meets".
+fn surface_meets_feature_voxels(solid: &Shape, voxels: &Voxels) -> bool {
+    let to_grid = |p: DVec3| {
+        let q = p - voxels.origin;
+        DVec3::new(
+            q.dot(voxels.axes[0]),
+            q.dot(voxels.axes[1]),
+            q.dot(voxels.axes[2]),
+        ) / voxels.size
+    };
+    let points: Vec<DVec3> = solid.points().into_iter().map(to_grid).collect();
+    let dims = voxels.dims;
+    solid.triangles().iter().any(|t| {
+        let tri = t.map(|i| points[i as usize]);
+        let lo = tri[0].min(tri[1]).min(tri[2]);
+        let hi = tri[0].max(tri[1]).max(tri[2]);
+        // The cells whose (grown) cube the triangle's box meets, clamped to the grid.
+        let range = |k: usize| {
+            let first = (lo[k] - 1e-6).floor().max(0.0) as usize;
+            let last = ((hi[k] + 1e-6).floor().max(-1.0) as usize).min(dims[k] - 1);
+            first..=last
+        };
+        range(2).any(|z| {
+            range(1).any(|y| {
+                range(0).any(|x| {
+                    voxels.kinds[voxels.index([x, y, z])] == VoxelKind::Feature
+                        && triangle_meets_cube(
+                            &tri,
+                            DVec3::new(x as f64 + 0.5, y as f64 + 0.5, z as f64 + 0.5),
+                            0.5 + 1e-6,
+                        )
+                })
+            })
+        })
+    })
+}
+
 /// Generalized winding number of a closed triangle surface about `p` (1 inside, 0 outside).
 fn winding_number(triangles: &[[DVec3; 3]], p: DVec3) -> f64 {
     let total: f64 = triangles
@@ -777,6 +869,16 @@ mod tests {
     /// Voxelizes `model` and makes a tree by hand: one leaf per part, owning the solid voxels
     /// whose centres the (tight) part holds, its box the part grown by 1.1.
     fn merge_parts(model: &crate::mesh::Mesh, parts: &[Obb]) -> (ObbTree, Vec<Solid>, MergeReport) {
+        merge_parts_with(model, parts, None, &MergeParams::default())
+    }
+
+    /// As [`merge_parts`], with `params`, and with the leaf boxes `boxes` where given.
+    fn merge_parts_with(
+        model: &crate::mesh::Mesh,
+        parts: &[Obb],
+        boxes: Option<Vec<Obb>>,
+        params: &MergeParams,
+    ) -> (ObbTree, Vec<Solid>, MergeReport) {
         let voxels = voxelize(
             model,
             &VoxelParams {
@@ -794,30 +896,109 @@ mod tests {
             leaf_cells[owner.expect("every voxel centre is in a part")].push(c);
         }
         // Tight boxes around the owned cubes, as the tree makes them.
-        let boxes = parts
-            .iter()
-            .zip(&leaf_cells)
-            .map(|(b, cells)| {
-                let mut bounds = crate::obb::AxisBounds::new(b.axes);
-                let half = DVec3::new(
-                    voxels.half_projection(b.axes[0]),
-                    voxels.half_projection(b.axes[1]),
-                    voxels.half_projection(b.axes[2]),
-                );
-                cells
-                    .iter()
-                    .for_each(|&c| bounds.add_cube(voxels.center(voxels.cell(c as usize)), half));
-                bounds.to_obb().unwrap().scaled(1.1)
-            })
-            .collect();
+        let tight = || -> Vec<Obb> {
+            parts
+                .iter()
+                .zip(&leaf_cells)
+                .map(|(b, cells)| {
+                    let mut bounds = crate::obb::AxisBounds::new(b.axes);
+                    let half = DVec3::new(
+                        voxels.half_projection(b.axes[0]),
+                        voxels.half_projection(b.axes[1]),
+                        voxels.half_projection(b.axes[2]),
+                    );
+                    cells.iter().for_each(|&c| {
+                        bounds.add_cube(voxels.center(voxels.cell(c as usize)), half)
+                    });
+                    bounds.to_obb().unwrap().scaled(1.1)
+                })
+                .collect()
+        };
         let tree = ObbTree {
             nodes: Vec::new(),
             leaves: (0..parts.len()).collect(),
-            boxes,
+            boxes: boxes.unwrap_or_else(tight),
             leaf_cells,
         };
-        let (solids, report) = register_and_merge(&tree, &voxels, &MergeParams::default());
+        let (solids, report) = register_and_merge(&tree, &voxels, params);
         (tree, solids, report)
+    }
+
+    #[test]
+    fn the_paper_profile_takes_the_papers_test() {
+        assert_eq!(MergeParams::paper().test, MergeTest::Paper);
+        assert_eq!(MergeParams::default().test, MergeTest::Ours);
+        assert_eq!(serde_json::to_value(MergeTest::Paper).unwrap(), "paper");
+    }
+
+    /// A bar of three parts along x, each owning a third.
+    fn bar_of_three() -> (crate::mesh::Mesh, [Obb; 3]) {
+        let model = boxes(&[([0.0, 0.0, 0.0], [9.0, 1.0, 1.0])]);
+        let parts = [
+            aabb([-1.0, -1.0, -1.0], [3.0, 2.0, 2.0]),
+            aabb([3.0, -1.0, -1.0], [6.0, 2.0, 2.0]),
+            aabb([6.0, -1.0, -1.0], [10.0, 2.0, 2.0]),
+        ];
+        (model, parts)
+    }
+
+    #[test]
+    fn a_merge_that_overlaps_a_third_box_is_kept_by_ours_and_discarded_by_the_papers_test() {
+        // The grown boxes overlap their neighbours: merging two of them overlaps the third,
+        // which the middle box overlapped already.
+        let (model, parts) = bar_of_three();
+        let (_, _, ours) = merge_parts_with(&model, &parts, None, &MergeParams::default());
+        assert_eq!(ours.kept, 1, "{ours:?}");
+        let (_, solids, paper) = merge_parts_with(&model, &parts, None, &MergeParams::paper());
+        assert_eq!(paper.tried, 2, "{paper:?}");
+        assert_eq!(paper.kept, 0, "{paper:?}");
+        assert_eq!(paper.rejected_other_obbs, 2, "{paper:?}");
+        assert_eq!(solids.len(), 3);
+    }
+
+    /// Two hand-made boxes around a bar along x, a gap between them at x = 3, and the parts
+    /// that own its voxels; with `plate`, the model also has a plate across the bar at x = 1
+    /// that sticks out of the boxes' sides (y from -0.5 to 1.5, the boxes reach -0.2 and 1.2).
+    fn bar_in_two_boxes(plate: bool) -> (crate::mesh::Mesh, [Obb; 2], Vec<Obb>) {
+        let mut parts = vec![([0.0, 0.0, 0.0], [6.0, 1.0, 1.0])];
+        if plate {
+            parts.push(([1.0, -0.5, 0.0], [1.2, 1.5, 1.0]));
+        }
+        let model = boxes(&parts);
+        let owners = [
+            aabb([-1.0, -1.0, -1.0], [3.0, 2.0, 2.0]),
+            aabb([3.0, -1.0, -1.0], [7.0, 2.0, 2.0]),
+        ];
+        let leaf_boxes = vec![
+            aabb([-0.3, -0.2, -0.2], [2.95, 1.2, 1.2]),
+            aabb([3.05, -0.2, -0.2], [6.3, 1.2, 1.2]),
+        ];
+        (model, owners, leaf_boxes)
+    }
+
+    #[test]
+    fn a_merge_whose_surface_cuts_the_model_is_discarded_by_the_papers_test() {
+        let (model, owners, leaf_boxes) = bar_in_two_boxes(false);
+        let (_, solids, clear) =
+            merge_parts_with(&model, &owners, Some(leaf_boxes), &MergeParams::paper());
+        assert_eq!(clear.kept, 1, "{clear:?}");
+        assert!(matches!(solids[0].shape, Shape::Merged { .. }));
+
+        let (model, owners, leaf_boxes) = bar_in_two_boxes(true);
+        let (_, solids, cut) = merge_parts_with(
+            &model,
+            &owners,
+            Some(leaf_boxes.clone()),
+            &MergeParams::paper(),
+        );
+        assert_eq!(cut.tried, 1, "{cut:?}");
+        assert_eq!(cut.kept, 0, "{cut:?}");
+        assert_eq!(cut.rejected_model, 1, "{cut:?}");
+        assert_eq!(solids.len(), 2);
+        // Ours discards it too, for leaving the plate's voxels uncovered.
+        let (_, _, ours) =
+            merge_parts_with(&model, &owners, Some(leaf_boxes), &MergeParams::default());
+        assert_eq!(ours.rejected_uncovered, 1, "{ours:?}");
     }
 
     #[test]

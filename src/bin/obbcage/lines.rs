@@ -1,6 +1,7 @@
 //! The lines printed for people, one per stage, on standard error (`--quiet` and `--json`
 //! silence them).
 
+use obbcage::stages::merge::MergeTest;
 use obbcage::{Cage, CageParams};
 use std::path::Path;
 
@@ -42,9 +43,19 @@ pub(crate) fn print_stages(cage: &Cage, params: &CageParams, say: &impl Fn(Strin
         i.tree_nodes, cage.metrics.obbs, t.tree
     ));
     let mr = &i.merge;
+    let rejected = match params.merge.test {
+        MergeTest::Ours => format!(
+            "{} uncovered, {} overlap",
+            mr.rejected_uncovered, mr.rejected_overlap
+        ),
+        MergeTest::Paper => format!(
+            "{} model, {} other OBBs",
+            mr.rejected_model, mr.rejected_other_obbs
+        ),
+    };
     say(format!(
-        "merge     {} adjacent pairs, {} merges tried, {} kept, rejected: {} twisted, {} uncovered, {} overlap  ({:.3} s)",
-        mr.adjacent_pairs, mr.tried, mr.kept, mr.rejected_twisted, mr.rejected_uncovered, mr.rejected_overlap, t.merge
+        "merge     {} adjacent pairs, {} merges tried, {} kept, rejected: {} twisted, {rejected}  ({:.3} s)",
+        mr.adjacent_pairs, mr.tried, mr.kept, mr.rejected_twisted, t.merge
     ));
     say(format!(
         "union     {} solid part(s), {} void(s) dropped, {} vertices{}  ({:.3} s)",
