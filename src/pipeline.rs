@@ -163,8 +163,14 @@ impl CageParams {
     /// fill rule, no short-edge collapses, no tightening, no rebalancing). The guards against
     /// endless splitting, the verification and the repair stay, as in every profile.
     ///
-    /// The tree reads 2.2 and 2.3 the paper's way ([`TreeParams::paper`]: a least-squares
-    /// B-spline fit of f, the jump against the nearest maximum, T1 = min f / max f).
+    /// Every stage reads the paper's text as literally as it allows, each reading written down
+    /// beside its field: the tree ([`TreeParams::paper`]: a least-squares B-spline fit of f,
+    /// the jump against the nearest maximum, T1 = min f / max f), the merge test
+    /// ([`MergeParams::paper`]: a merged solid that meets the model or another box is
+    /// discarded) and the improvement ([`ImproveParams::paper`]: caps split at the midpoint of
+    /// the opposite edge, needles merged only where the new faces lie outside the cage, one
+    /// sweep of each operation). The README ("The paper profile") gives the sentences and the
+    /// measurements.
     pub fn paper() -> CageParams {
         CageParams {
             profile: Profile::Paper,
