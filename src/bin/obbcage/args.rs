@@ -5,7 +5,9 @@ use crate::Failure;
 use clap::parser::ValueSource;
 use clap::{ArgMatches, Args, Parser, Subcommand, ValueEnum};
 use obbcage::preview::PreviewParams;
-use obbcage::stages::tree::{JumpReading, Smoothing, T1Reading};
+use obbcage::stages::improve::{CapRemoval, NeedleTest};
+use obbcage::stages::merge::MergeTest;
+use obbcage::stages::tree::{JumpReading, SectionReading, Smoothing, T1Reading};
 use obbcage::stages::voxel::OverCap;
 #[cfg(doc)]
 use obbcage::Profile;
@@ -55,6 +57,38 @@ pub(crate) enum ProfileArg {
 }
 
 #[derive(Clone, Copy, ValueEnum)]
+pub(crate) enum MergeTestArg {
+    /// Star-shaped halves, voxel cover, no new overlap [ours]
+    Ours,
+    /// Discard a merged solid that meets the model or another box [paper 2.4]
+    Paper,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub(crate) enum CapRemovalArg {
+    /// Flip, else split and collapse, else last resorts [ours]
+    Ours,
+    /// Split the opposite edge at its midpoint, nothing else [paper 2.5]
+    PaperSplit,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub(crate) enum NeedleTestArg {
+    /// The guard, no new cap, no new high valence [ours]
+    Guard,
+    /// Only collapses whose new faces lie outside the cage [paper 2.5]
+    PaperOutside,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub(crate) enum SectionArg {
+    /// The smallest connected part of the plane's voxels
+    SmallestPart,
+    /// Every voxel the plane crosses
+    Whole,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
 pub(crate) enum OverCapArg {
     /// Fail with an error
     Refuse,
@@ -76,6 +110,9 @@ pub(crate) enum T1Arg {
     InteriorMinima,
     /// min f / max f over every sample of the longest axis [paper 2.3, literally]
     AllSamples,
+    /// The deepest interior minimum over max f, on the longest axis alone [paper 2.3, ends
+    /// excluded]
+    InteriorMinimaLongest,
     /// min f / max f over the samples of the longest axis where a cut leaves enough voxels on
     /// both sides [paper 2.3, ends excluded]
     Cuttable,
@@ -147,6 +184,12 @@ pub(crate) struct GenerateArgs {
     /// finer cage [paper 2.3, 3.5]
     #[arg(long, default_value_t = TreeParams::default().varsigma)]
     pub(crate) varsigma: f64,
+
+    /// What f counts at a plane: the smallest connected part of the voxels it crosses
+    /// [paper 2.2, the definition; ours], or all of them [paper 2.2, the implementation
+    /// paragraph]
+    #[arg(long, value_enum, default_value = "smallest-part")]
+    pub(crate) section: SectionArg,
 
     /// How f is smoothed: "filter" (the (1, 4, 1)/6 filter) [ours], or "fit:K", a least-squares
     /// cubic uniform B-spline with one control point per K samples [paper 2.2]
@@ -223,6 +266,10 @@ pub(crate) struct GenerateArgs {
     #[arg(long)]
     pub(crate) no_merge: bool,
 
+    /// Which test decides whether a merged solid is kept
+    #[arg(long, value_enum, default_value = "ours")]
+    pub(crate) merge_test: MergeTestArg,
+
     /// Merge rule: smallest ratio of the facing faces' areas [paper 2.4]
     #[arg(long, default_value_t = MergeParams::default().area_ratio)]
     pub(crate) merge_area_ratio: f64,
@@ -235,6 +282,19 @@ pub(crate) struct GenerateArgs {
     /// short edges, budget, tightening, refinement and rebalancing)
     #[arg(long)]
     pub(crate) no_improve: bool,
+
+    /// Improvement: how a cap is removed
+    #[arg(long, value_enum, default_value = "ours")]
+    pub(crate) cap_removal: CapRemovalArg,
+
+    /// Improvement: what decides a needle collapse, before the exact guard
+    #[arg(long, value_enum, default_value = "guard")]
+    pub(crate) needle_test: NeedleTestArg,
+
+    /// Improvement: no second cap sweep after the high-valence flips (the paper runs each
+    /// operation once) [ours: the sweep removes the caps the collapses and flips made]
+    #[arg(long)]
+    pub(crate) no_final_cap_sweep: bool,
 
     /// Improvement: a triangle with an angle above this (degrees) is a cap [paper 2.5]
     #[arg(long, default_value_t = ImproveParams::default().cap_angle_deg)]
@@ -406,6 +466,10 @@ pub(crate) fn params(args: &GenerateArgs, matches: &ArgMatches) -> Result<CagePa
             SplitRuleArg::Improved => SplitRule::Improved,
             SplitRuleArg::Original => SplitRule::Original,
         };
+        "section" => t.section, match args.section {
+            SectionArg::SmallestPart => SectionReading::SmallestPart,
+            SectionArg::Whole => SectionReading::Whole,
+        };
         "jump" => t.jump, match args.jump {
             JumpArg::Basin => JumpReading::Basin,
             JumpArg::Nearest => JumpReading::NearestMaximum,
@@ -413,6 +477,7 @@ pub(crate) fn params(args: &GenerateArgs, matches: &ArgMatches) -> Result<CagePa
         "t1" => t.t1, match args.t1 {
             T1Arg::InteriorMinima => T1Reading::InteriorMinima,
             T1Arg::AllSamples => T1Reading::AllSamples,
+            T1Arg::InteriorMinimaLongest => T1Reading::InteriorMinimaLongest,
             T1Arg::Cuttable => T1Reading::CuttableSamples,
         };
         "eta" => t.eta, args.eta;
@@ -428,6 +493,19 @@ pub(crate) fn params(args: &GenerateArgs, matches: &ArgMatches) -> Result<CagePa
         "max_depth" => t.max_depth, args.max_depth;
         "max_leaves" => t.max_leaves, args.max_leaves;
         "no_merge" => m.enabled, false;
+        "merge_test" => m.test, match args.merge_test {
+            MergeTestArg::Ours => MergeTest::Ours,
+            MergeTestArg::Paper => MergeTest::Paper,
+        };
+        "cap_removal" => i.cap_removal, match args.cap_removal {
+            CapRemovalArg::Ours => CapRemoval::Ours,
+            CapRemovalArg::PaperSplit => CapRemoval::PaperSplit,
+        };
+        "needle_test" => i.needle_test, match args.needle_test {
+            NeedleTestArg::Guard => NeedleTest::Guard,
+            NeedleTestArg::PaperOutside => NeedleTest::PaperOutside,
+        };
+        "no_final_cap_sweep" => i.final_cap_sweep, false;
         "merge_area_ratio" => m.area_ratio, args.merge_area_ratio;
         "merge_min_angle" => m.min_angle_deg, args.merge_min_angle;
         "no_improve" => i.enabled, false;

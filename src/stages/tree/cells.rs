@@ -2,6 +2,7 @@
 //! box (PCA of its points, 2.1, 3.1), its cross-section function f (2.2), and the two halves of
 //! a split.
 
+use super::SectionReading;
 use crate::obb::{principal_axes, AxisBounds, Obb};
 use crate::stages::voxel::{VoxelKind, Voxels};
 use glam::DVec3;
@@ -109,6 +110,7 @@ impl<'a> Context<'a> {
         cells: &[u32],
         obb: &Obb,
         axis: usize,
+        reading: SectionReading,
         scratch: &mut Scratch,
     ) -> Vec<f64> {
         let a = obb.axes[axis];
@@ -129,7 +131,10 @@ impl<'a> Context<'a> {
         }
         planes
             .iter()
-            .map(|members| self.smallest_part(members, scratch) as f64)
+            .map(|members| match reading {
+                SectionReading::SmallestPart => self.smallest_part(members, scratch) as f64,
+                SectionReading::Whole => members.len() as f64,
+            })
             .collect()
     }
 

@@ -28,6 +28,19 @@ pub enum SplitRule {
     Original,
 }
 
+/// What f counts at a plane (2.2). The paper defines f as "the minimum area of these parts" and
+/// implements it as "count the number of the inner and feature voxels that intersect the
+/// plane": two readings.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SectionReading {
+    /// The voxel count of the smallest face-connected part of the plane's voxels (the
+    /// definition; ours and the paper profile's).
+    SmallestPart,
+    /// Every voxel the plane crosses (the implementation paragraph, read alone).
+    Whole,
+}
+
 /// How f is smoothed before its extrema are taken (2.2: the samples "are fitted by a piece of
 /// cubic uniform B-spline curve").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -66,6 +79,9 @@ pub enum T1Reading {
     InteriorMinima,
     /// The paper's text, literally: min f / max f over every sample of the longest axis.
     AllSamples,
+    /// The paper's text with "min f" read as f's deepest interior local minimum (its ends, where
+    /// a part tapers, are no narrowing), on the longest axis alone; 1 without one.
+    InteriorMinimaLongest,
     /// The paper's text over the samples of the longest axis where a cut would leave enough
     /// voxels on both sides (`min_share`): the ends of a part, where f tapers to a few
     /// voxels, do not count.
@@ -133,6 +149,8 @@ pub struct TreeParams {
     /// Guard: no split that would make more than this many leaves. Any value. Default 256,
     /// ours: a backstop like `max_depth`.
     pub max_leaves: usize,
+    /// What f counts at a plane (2.2). Default [`SectionReading::SmallestPart`].
+    pub section: SectionReading,
     /// How f is smoothed (2.2). Default [`Smoothing::Filter`], ours.
     pub smoothing: Smoothing,
     /// Which maximum a jump is measured against (2.2). Default [`JumpReading::Basin`], ours.
@@ -157,6 +175,7 @@ impl Default for TreeParams {
             min_stop_fill: 0.15,
             max_depth: 12,
             max_leaves: 256,
+            section: SectionReading::SmallestPart,
             smoothing: Smoothing::Filter,
             jump: JumpReading::Basin,
             t1: T1Reading::InteriorMinima,
@@ -172,6 +191,7 @@ impl TreeParams {
         TreeParams {
             min_jump: 0.0,
             min_stop_fill: 0.0,
+            section: SectionReading::Whole,
             smoothing: PAPER_SMOOTHING,
             jump: JumpReading::NearestMaximum,
             t1: PAPER_T1,
@@ -181,17 +201,18 @@ impl TreeParams {
 }
 
 /// The smoothing of the paper profile: a least-squares fit with one control point per 8
-/// samples. Of 2, 4 and 8 samples per control point and the filter, 8 came nearest to Table 1's
-/// 12 OBBs on Homer with the paper's jump (49 OBBs against 68, 70 and 66; README, "The paper
-/// profile").
+/// samples. With the other readings of the profile, Homer gets 13 OBBs (Table 1: 12), against
+/// 20 with 4 samples per control point and 13 with the filter, at a max scaled distance of
+/// 0.129 (README, "The paper profile").
 pub const PAPER_SMOOTHING: Smoothing = Smoothing::LeastSquares {
     samples_per_control: 8,
 };
 
-/// The T1 reading of the paper profile: min f / max f over the cuttable samples of the
-/// longest axis. Over every sample Homer gets 78 OBBs; over the cuttable ones 49 (README, "The
-/// paper profile").
-pub const PAPER_T1: T1Reading = T1Reading::CuttableSamples;
+/// The T1 reading of the paper profile: min f / max f with min f the deepest interior minimum,
+/// on all three axes. Of the five readings measured on Homer (README, "The paper profile"), it
+/// is the one that comes within Table 1's count: 13 OBBs against 12; over every sample of the
+/// longest axis 70, over its cuttable samples 43, its interior minima alone 8.
+pub const PAPER_T1: T1Reading = T1Reading::InteriorMinima;
 
 /// Bad tree parameters, or nothing to build a tree from.
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -418,7 +439,7 @@ pub fn build_tree(
             root_length = obb.hi[0] - obb.lo[0];
         }
         let sections: Vec<Vec<f64>> = (0..3)
-            .map(|axis| ctx.sections(&cells, &obb, axis, &mut scratch))
+            .map(|axis| ctx.sections(&cells, &obb, axis, params.section, &mut scratch))
             .collect();
         let smooth: Vec<Vec<f64>> = sections
             .iter()
@@ -451,6 +472,9 @@ pub fn build_tree(
                 .map(|(g, ok)| narrowing_ratio(g, 0.0, ok, params.jump))
                 .fold(1.0, f64::min),
             T1Reading::AllSamples => t1_min_over_max(&smooth[0], None),
+            T1Reading::InteriorMinimaLongest => {
+                narrowing_ratio(&smooth[0], 0.0, &cuttable[0], params.jump)
+            }
             T1Reading::CuttableSamples => t1_min_over_max(&smooth[0], Some(&cuttable[0])),
         };
         let t2 = (obb.hi[2] - obb.lo[2]) / (obb.hi[0] - obb.lo[0]);
