@@ -302,3 +302,21 @@ fn no_box_ends_mostly_empty() {
         "the fill rule did not tighten the cage"
     );
 }
+
+#[test]
+fn the_paper_profile_gets_homer_near_table_1() {
+    // Table 1 has 12 OBBs and a max scaled distance of 0.132 for Homer, the paper's own file.
+    let model = read_mesh(&models().join("homer.off")).unwrap();
+    let cage = generate_cage(&model, &CageParams::paper()).unwrap();
+    let m = &cage.metrics;
+    assert!(cage.verification.passed(), "{:?}", cage.verification.failures());
+    assert!((9..=15).contains(&m.obbs), "{} OBBs", m.obbs);
+    assert!(
+        m.scaled_distance_max <= 0.145,
+        "max scaled distance {}",
+        m.scaled_distance_max
+    );
+    // None of our additions ran.
+    let improve = cage.info.improve.as_ref().expect("the paper improves the mesh");
+    assert_eq!(improve.moves, 0);
+}
