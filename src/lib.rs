@@ -28,7 +28,9 @@
 //!
 //! Beside the pipeline: [`preview`] draws a cage, its solids and the model into one PNG, on the
 //! CPU; [`distance`] is the sampled two-sided Hausdorff distance between two surfaces; [`wrap`]
-//! is CGAL's alpha wrap of the model, a baseline to compare cages with (`examples/compare.rs`).
+//! is CGAL's alpha wrap of the model, a baseline to compare cages with (`examples/compare.rs`);
+//! [`voxel_cage`] is the voxel-surface cage of the paper's Fig. 13, another baseline
+//! (`examples/fig13.rs`).
 //!
 //! ```no_run
 //! let model = obbcage::io::read_mesh("models/homer.off".as_ref())?;
@@ -50,6 +52,7 @@ pub mod obb;
 pub mod pipeline;
 pub mod preview;
 pub mod stages;
+pub mod voxel_cage;
 pub mod wrap;
 
 mod error;

@@ -309,7 +309,11 @@ fn the_paper_profile_gets_homer_near_table_1() {
     let model = read_mesh(&models().join("homer.off")).unwrap();
     let cage = generate_cage(&model, &CageParams::paper()).unwrap();
     let m = &cage.metrics;
-    assert!(cage.verification.passed(), "{:?}", cage.verification.failures());
+    assert!(
+        cage.verification.passed(),
+        "{:?}",
+        cage.verification.failures()
+    );
     assert!((9..=15).contains(&m.obbs), "{} OBBs", m.obbs);
     assert!(
         m.scaled_distance_max <= 0.145,
@@ -317,6 +321,10 @@ fn the_paper_profile_gets_homer_near_table_1() {
         m.scaled_distance_max
     );
     // None of our additions ran.
-    let improve = cage.info.improve.as_ref().expect("the paper improves the mesh");
+    let improve = cage
+        .info
+        .improve
+        .as_ref()
+        .expect("the paper improves the mesh");
     assert_eq!(improve.moves, 0);
 }
