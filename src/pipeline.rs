@@ -27,7 +27,8 @@ pub enum Profile {
     /// ([`CageParams::ours`], the default).
     #[default]
     Ours,
-    /// The paper's method ([`CageParams::paper`]): its voxel size, none of our additions.
+    /// The paper's method ([`CageParams::paper`]): its voxel size and readings, none of our
+    /// additions but the guards and our reading of T1.
     Paper,
 }
 
@@ -164,13 +165,16 @@ impl CageParams {
     /// endless splitting, the verification and the repair stay, as in every profile.
     ///
     /// Every stage reads the paper's text as literally as it allows, each reading written down
-    /// beside its field: the tree ([`TreeParams::paper`]: a least-squares B-spline fit of f,
-    /// the jump against the nearest maximum, T1 = min f / max f), the merge test
+    /// beside its field: the tree ([`TreeParams::paper`]: f counts the whole cross-section, a
+    /// least-squares B-spline fit of f, the jump against the nearest maximum), the merge test
     /// ([`MergeParams::paper`]: a merged solid that meets the model or another box is
     /// discarded) and the improvement ([`ImproveParams::paper`]: caps split at the midpoint of
     /// the opposite edge, needles merged only where the new faces lie outside the cage, one
-    /// sweep of each operation). The README ("The paper profile") gives the sentences and the
-    /// measurements.
+    /// sweep of each operation). Two things of ours remain: T1 is read over f's interior
+    /// minima, as in ours, because min f over every sample never lets a box end (the readings
+    /// the text allows were measured, README "The paper profile"), and the guards against
+    /// endless splitting, `min_share` above all, also decide where a box may be cut; the box
+    /// count depends on them.
     pub fn paper() -> CageParams {
         CageParams {
             profile: Profile::Paper,

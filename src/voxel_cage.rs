@@ -1,4 +1,4 @@
-//! The baseline of the paper's Fig. 13 (3.6): the cage of Ref. [12], the outer surface of the
+//! The baseline of the paper's Fig. 13 (3.6): the cage of Ref. \[12\], the outer surface of the
 //! model's voxels. Every solid voxel (feature or inner, 2.1) becomes part of one solid, whose
 //! outer shell is the cage: it follows the model as closely as the grid does, so a coarse grid
 //! fuses nearby parts and a fine one needs many vertices. The paper shows both on the dino;

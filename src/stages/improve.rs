@@ -141,13 +141,15 @@ impl Default for ImproveParams {
 impl ImproveParams {
     /// The paper's operations only (2.5), read as literally as its text allows: caps split at
     /// the midpoint ([`CapRemoval::PaperSplit`]), needles collapsed by the outside test
-    /// ([`NeedleTest::PaperOutside`]), caps, needles and flips once each (no final cap sweep);
+    /// ([`NeedleTest::PaperOutside`]), caps, needles and flips once each (one sweep each, no
+    /// final cap sweep);
     /// no short-edge collapses, no tightening, no rebalancing, no vertex bounds.
     pub fn paper() -> ImproveParams {
         ImproveParams {
             cap_removal: CapRemoval::PaperSplit,
             needle_test: NeedleTest::PaperOutside,
             final_cap_sweep: false,
+            passes: 1,
             short_edge_of_diagonal: 0.0,
             max_vertices: None,
             min_vertices: None,
@@ -162,7 +164,7 @@ impl ImproveParams {
     /// than the verification allows. A hair farther (a relative 1e-9), so that rounding in the
     /// distances cannot put a vertex moved to the floor under it. `diagonal` is the length the
     /// gap is a fraction of.
-    pub fn kept_clear(&self, min_clearance: f64, diagonal: f64) -> ImproveParams {
+    pub(crate) fn kept_clear(&self, min_clearance: f64, diagonal: f64) -> ImproveParams {
         let clearance = min_clearance * (1.0 + 1e-9) / diagonal;
         let mut params = self.clone();
         if clearance < 1.0 {

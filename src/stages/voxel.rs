@@ -190,6 +190,9 @@ impl Voxels {
     }
 }
 
+/// The fewest cells a grid can have: one cell and a padding cell on each side, along each axis.
+const MIN_GRID_CELLS: u64 = 27;
+
 /// The grid for cells of `size` over a box of `extents`, with a padding cell on every side:
 /// its dims and its cell count, or [`VoxelError::TooManyCells`] over `max_cells` (the count
 /// saturated at `u64::MAX`).
@@ -240,6 +243,13 @@ pub fn voxelize(mesh: &Mesh, params: &VoxelParams) -> Result<Voxels, VoxelError>
     let (dims, cells) = loop {
         match grid_dims(extents, size, params.max_cells) {
             Ok(grid) => break grid,
+            // The coarsest grid, one cell and its padding along each axis, has 27 cells: under a
+            // cap below that no grid fits, and coarsening could not end.
+            Err(VoxelError::TooManyCells { cells, cap })
+                if params.over_cap == OverCap::Coarsen && cap < MIN_GRID_CELLS =>
+            {
+                return Err(VoxelError::TooManyCells { cells, cap })
+            }
             Err(VoxelError::TooManyCells { cells, .. }) if params.over_cap == OverCap::Coarsen => {
                 // Over the cap: grow the cell by the cube root of the excess (a hair more, so
                 // that the next grid is under it), until one is.
@@ -525,6 +535,22 @@ mod tests {
             voxelize(&mesh, &params),
             Err(VoxelError::TooManyCells { .. })
         ));
+    }
+
+    #[test]
+    fn a_cap_under_the_coarsest_grid_is_refused_not_coarsened_forever() {
+        let mesh = cuboid([0.0; 3], [1.0, 1.0, 1.0]);
+        for max_cells in [0, 1, 26] {
+            let params = VoxelParams {
+                size: VoxelSize::Resolution(1000),
+                max_cells,
+                over_cap: OverCap::Coarsen,
+            };
+            assert!(matches!(
+                voxelize(&mesh, &params),
+                Err(VoxelError::TooManyCells { .. })
+            ));
+        }
     }
 
     #[test]

@@ -147,7 +147,8 @@ pub(crate) struct GenerateArgs {
     pub(crate) output: Option<PathBuf>,
 
     /// Where the defaults come from: ours, or the paper's method (voxel size by the minimum
-    /// vertex distance, none of our additions). Every other flag given overrides the
+    /// vertex distance, the paper's readings, none of our additions but the guards and our T1).
+    /// Every other flag given overrides the
     /// profile's value; the [default: ...] shown for each flag is the ours profile's.
     #[arg(long, value_enum, default_value = "ours")]
     pub(crate) profile: ProfileArg,

@@ -35,9 +35,10 @@ pub enum SplitRule {
 #[serde(rename_all = "snake_case")]
 pub enum SectionReading {
     /// The voxel count of the smallest face-connected part of the plane's voxels (the
-    /// definition; ours and the paper profile's).
+    /// definition; ours).
     SmallestPart,
-    /// Every voxel the plane crosses (the implementation paragraph, read alone).
+    /// Every voxel the plane crosses (the implementation paragraph, read alone; the paper
+    /// profile's).
     Whole,
 }
 
@@ -131,14 +132,14 @@ pub struct TreeParams {
     pub min_share: f64,
     /// Guard: a node under `min_share` is still split while its voxels fill at most this
     /// fraction of its box's volume (a thin curled part in a large box), down to `min_voxels`.
-    /// Range [0, 1]. Default 0.2, ours (measured over the catalogue: the octopus volume ratio
-    /// halves, 13.9 to 6.9, for a tenth more boxes overall).
+    /// Range [0, 1]. Default 0.2, ours (when it was added, the octopus's volume ratio halved,
+    /// 13.9 to 6.9, for a tenth more boxes overall; with today's improvement, 8.29 to 4.57).
     pub min_fill: f64,
     /// Our addition to the termination condition of 2.3: a box whose voxels fill less than
     /// this fraction of its volume is split even when T1 and T2 pass (a part and a far-off limb
     /// in one mostly empty box). Range [0, 1]; 0 gives the paper's condition. Default 0.15,
-    /// ours (measured on the catalogue: the horse at (0.75, 0.3) goes from a volume ratio of
-    /// 3.47 to 2.41, for 0.6% more cage vertices over all models).
+    /// ours (when it was added, the horse at (0.75, 0.3) went from a volume ratio of 3.47 to
+    /// 2.41; with today's improvement, 2.87 to 2.41).
     pub min_stop_fill: f64,
     /// Guard: a node whose longest edge is below this fraction of the root box's longest edge
     /// is not split. Range [0, 1). Default 0 (off), ours: the paper has no guard.
@@ -209,9 +210,10 @@ pub const PAPER_SMOOTHING: Smoothing = Smoothing::LeastSquares {
 };
 
 /// The T1 reading of the paper profile: min f / max f with min f the deepest interior minimum,
-/// on all three axes. Of the five readings measured on Homer (README, "The paper profile"), it
-/// is the one that comes within Table 1's count: 13 OBBs against 12; over every sample of the
-/// longest axis 70, over its cuttable samples 43, its interior minima alone 8.
+/// on all three axes: our reading, kept in the paper profile because of the four readings
+/// measured on Homer (README, "The paper profile") it is the one that comes within Table 1's
+/// count: 13 OBBs against 12; over every sample of the longest axis 70, over its cuttable
+/// samples 43, its interior minima alone 8.
 pub const PAPER_T1: T1Reading = T1Reading::InteriorMinima;
 
 /// Bad tree parameters, or nothing to build a tree from.

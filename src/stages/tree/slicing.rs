@@ -5,28 +5,30 @@
 //! at the barycentre of its points. This module also gives T1 of the termination condition
 //! (2.3).
 //!
-//! f samples planes at voxel spacing; f(x) is the voxel count of the smallest face-connected
-//! part of the node's voxels that the plane crosses (the paper's implementation counts voxels
-//! too, 2.2). Three readings are ours and differ from the paper's text:
+//! f samples planes at voxel spacing. Where the text allows more than one reading, each is a
+//! field of [`TreeParams`] ([`super::SectionReading`], [`super::Smoothing`],
+//! [`super::JumpReading`], [`super::T1Reading`]); ours are the defaults, and
+//! [`TreeParams::paper`] takes the paper profile's (README, "The paper profile"):
 //!
+//! - **f.** The count of the smallest face-connected part of the node's voxels that the plane
+//!   crosses (the paper's definition; ours), or of all of them (its implementation paragraph;
+//!   the paper profile).
 //! - **Smoothing.** The paper fits a cubic uniform B-spline to the samples of f (2.2,
-//!   Fig. 4c). We take the uniform cubic B-spline whose control points are the samples and
-//!   evaluate it at the knots, which is the three-tap filter `(f[j-1] + 4 f[j] + f[j+1]) / 6`
-//!   (ends clamped): no fitting is solved for. It approximates rather than interpolates, which
-//!   is what removes voxel noise.
+//!   Fig. 4c). Ours takes the uniform cubic B-spline whose control points are the samples,
+//!   evaluated at the knots: the three-tap filter `(f[j-1] + 4 f[j] + f[j+1]) / 6` (ends
+//!   clamped), no fit solved for. The paper profile fits by least squares (`bspline_fit`).
 //! - **Jump.** The paper measures the jump at a local minimum against "the local maximum point
-//!   near to it". We measure it against the lower of the two highest maxima on either side:
-//!   a part boundary is a narrowing with a larger part on each side, and the lower side bounds
-//!   how deep the narrowing really is (with the nearer maximum only, a small ripple next to a
-//!   minimum would hide a deep dip). Minima at the ends of an axis are tapers, not narrowings,
-//!   and are not split at; jumps under `min_jump` of max f are noise (the paper gives no
-//!   threshold).
-//! - **T1.** The paper has `T1 = min f / max f`. We take the minimum over the interior minima
-//!   of f only (the narrowings), 1 when there is none, on each of the three axes, and T1 is the
-//!   smallest of the three. Over all samples, min f is near zero at the rounded ends of almost
-//!   every part, so T1 would never pass `eta`; along the longest axis alone, the gap between
-//!   two legs would never show. Every dip counts for T1 (no `min_jump`), where a cut there
-//!   would leave enough voxels on each side (`min_share`), as for the split.
+//!   near to it" (the paper profile). Ours measures it against the lower of the two highest
+//!   maxima on either side: a part boundary is a narrowing with a larger part on each side, and
+//!   with the nearer maximum only, a small ripple next to a minimum would hide a deep dip.
+//!   Minima at the ends of an axis are tapers, not narrowings, and are not split at; ours
+//!   ignores jumps under `min_jump` of max f as noise (the paper gives no threshold).
+//! - **T1.** The paper has `T1 = min f / max f`. Ours, kept in the paper profile, takes the
+//!   minimum over the interior minima of f only (the narrowings), 1 when there is none, on
+//!   each of the three axes, and T1 is the smallest of the three: over all samples, min f is
+//!   near zero at the rounded ends of almost every part, so T1 would rarely pass `eta`. Every
+//!   dip counts for T1 (no `min_jump`), where a cut there would leave enough voxels on each
+//!   side (`min_share`), as for the split.
 
 use super::cells::Context;
 use super::{JumpReading, Outcome, Smoothing, SplitRule, TreeParams};
