@@ -60,6 +60,9 @@ double min_angle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenM
 // The classification of 2.5, the one place it is made: the operations act on it, and the
 // quality Rust reports (`measure`) counts it.
 
+// The cap angle of `params` in radians: the one conversion from Rust's degrees.
+double cap_angle(const ImproveParams& params) { return params.cap_angle_deg * M_PI / 180.0; }
+
 // A triangle whose largest angle (radians) is above the cap angle is a cap.
 bool is_cap(double largest_angle, double cap_angle) { return largest_angle > cap_angle; }
 
@@ -69,7 +72,7 @@ bool is_needle(double shortest, double longest, double ratio) { return shortest 
 // Triangle quality of `m` by the thresholds of `params`.
 MeshQuality measure(const TriMesh& m, const ImproveParams& params) {
   MeshQuality q{};
-  const double cap = params.cap_angle_deg * M_PI / 180.0;
+  const double cap = cap_angle(params);
   double smallest = M_PI;
   for (auto f : m.faces()) {
     const auto c = corners(m, f);
@@ -181,7 +184,7 @@ class Improver {
  public:
   Improver(TriMesh& mesh, OpenMesh::VPropHandleT<int> corner_of, const Guard& guard, const ImproveParams& params,
            ImprovedCage& counts)
-      : m_(mesh), corner_of_(corner_of), guard_(guard), params_(params), counts_(counts) {}
+      : m_(mesh), corner_of_(corner_of), guard_(guard), params_(params), counts_(counts), cap_(cap_angle(params)) {}
 
   // Runs one operation of the schedule.
   void run(ImproveStep step, const ModelSurface& model) {
@@ -212,7 +215,7 @@ class Improver {
   // A split alone is not kept: with C near AB, one of its halves is a cap again. Each step is
   // guarded.
   void remove_caps() {
-    const double cap = params_.cap_angle_deg * M_PI / 180.0;
+    const double cap = cap_;
     for (std::uint32_t pass = 0; pass < params_.passes; ++pass) {
       bool any = false;
       for (auto f : faces_snapshot()) {
@@ -296,7 +299,7 @@ class Improver {
   // one split). Still guarded: the guard accepts, the shape being unchanged, unless a half is
   // degenerate (the apex exactly on AB).
   void split_caps_at_midpoints() {
-    const double cap = params_.cap_angle_deg * M_PI / 180.0;
+    const double cap = cap_;
     std::vector<std::pair<VH, VH>> opposite_edges;
     for (auto f : m_.faces()) {
       const auto [largest, opposite] = largest_angle(f);
@@ -500,7 +503,7 @@ class Improver {
       const OpenMesh::Vec3d x = target + keep * (p - target);
       if (!allowed(keep, x)) continue;
       m_.set_point(v, x);
-      if (!has_cap_around(v, params_.cap_angle_deg * M_PI / 180.0) && guard_.accepts(m_, {v}, {p})) {
+      if (!has_cap_around(v, cap_) && guard_.accepts(m_, {v}, {p})) {
         ++counts_.moves;
         return true;
       }
@@ -517,7 +520,7 @@ class Improver {
   // handle.
   VH split_and_tighten(VH v, const ModelSurface& model, bool v_must_move) {
     const double floor = params_.tighten_gap_length;
-    const double cap = params_.cap_angle_deg * M_PI / 180.0;
+    const double cap = cap_;
     std::vector<std::pair<double, TriMesh::EdgeHandle>> edges;
     for (auto h : m_.voh_range(v)) edges.emplace_back(m_.calc_edge_length(h), m_.edge_handle(h));
     std::sort(edges.begin(), edges.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
@@ -668,7 +671,7 @@ class Improver {
     const TriMesh backup = m_;
     const OpenMesh::Vec3d was = m_.point(from);
     m_.collapse(h);
-    if (m_.valence(kept) <= valence_limit && !has_cap_around(kept, params_.cap_angle_deg * M_PI / 180.0) &&
+    if (m_.valence(kept) <= valence_limit && !has_cap_around(kept, cap_) &&
         guard_.accepts(m_, {kept}, {was})) {
       ++counts_.collapses;
       return true;
@@ -797,6 +800,8 @@ class Improver {
   const Guard& guard_;
   const ImproveParams& params_;
   ImprovedCage& counts_;
+  // The cap angle in radians.
+  const double cap_;
 };
 
 }  // namespace

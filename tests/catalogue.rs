@@ -303,10 +303,20 @@ fn no_box_ends_mostly_empty() {
     );
 }
 
+/// The paper's Table 1, as the `table1` example holds it.
+#[allow(dead_code)]
+#[path = "../examples/table1/paper.rs"]
+mod paper;
+
 #[test]
 fn the_paper_profile_gets_homer_near_table_1() {
-    // Table 1 has 12 OBBs and a max scaled distance of 0.132 for Homer, the paper's own file.
-    let model = read_mesh(&models().join("homer.off")).unwrap();
+    // Homer is the paper's own file: the profile should come within 3 boxes of Table 1's and
+    // within a tenth of its max scaled distance.
+    let row = paper::TABLE_1
+        .iter()
+        .find(|r| r.file == "homer.off")
+        .expect("Homer's row");
+    let model = read_mesh(&models().join(row.file)).unwrap();
     let cage = generate_cage(&model, &CageParams::paper()).unwrap();
     let m = &cage.metrics;
     assert!(
@@ -314,11 +324,17 @@ fn the_paper_profile_gets_homer_near_table_1() {
         "{:?}",
         cage.verification.failures()
     );
-    assert!((9..=15).contains(&m.obbs), "{} OBBs", m.obbs);
     assert!(
-        m.scaled_distance_max <= 0.145,
-        "max scaled distance {}",
-        m.scaled_distance_max
+        m.obbs.abs_diff(row.obbs) <= 3,
+        "{} OBBs, Table 1 {}",
+        m.obbs,
+        row.obbs
+    );
+    assert!(
+        m.scaled_distance_max <= 1.1 * row.max,
+        "max scaled distance {}, Table 1 {}",
+        m.scaled_distance_max,
+        row.max
     );
     // None of our additions ran.
     let improve = cage

@@ -660,15 +660,11 @@ fn min_area_rectangle(points: &[DVec2]) -> Option<[DVec2; 4]> {
 /// boundary triangle meets the cube (then the connected cube cannot cross the boundary).
 fn covers(solid: &Shape, cells: &[u32], voxels: &Voxels) -> bool {
     // In grid units each cube is the unit cube; grow it so rounding errs towards "meets".
-    let to_grid = |p: DVec3| {
-        let q = p - voxels.origin;
-        DVec3::new(
-            q.dot(voxels.axes[0]),
-            q.dot(voxels.axes[1]),
-            q.dot(voxels.axes[2]),
-        ) / voxels.size
-    };
-    let points: Vec<DVec3> = solid.points().into_iter().map(to_grid).collect();
+    let points: Vec<DVec3> = solid
+        .points()
+        .into_iter()
+        .map(|p| voxels.to_grid(p))
+        .collect();
     let boundary: Vec<[DVec3; 3]> = solid
         .triangles()
         .iter()
@@ -699,15 +695,11 @@ fn covers(solid: &Shape, cells: &[u32], voxels: &Voxels) -> bool {
 /// meets), tested as [`covers`] tests its cubes: grown a little, so rounding errs towards
 /// "meets".
 fn surface_meets_feature_voxels(solid: &Shape, voxels: &Voxels) -> bool {
-    let to_grid = |p: DVec3| {
-        let q = p - voxels.origin;
-        DVec3::new(
-            q.dot(voxels.axes[0]),
-            q.dot(voxels.axes[1]),
-            q.dot(voxels.axes[2]),
-        ) / voxels.size
-    };
-    let points: Vec<DVec3> = solid.points().into_iter().map(to_grid).collect();
+    let points: Vec<DVec3> = solid
+        .points()
+        .into_iter()
+        .map(|p| voxels.to_grid(p))
+        .collect();
     let dims = voxels.dims;
     solid.triangles().iter().any(|t| {
         let tri = t.map(|i| points[i as usize]);

@@ -155,6 +155,16 @@ pub struct Voxels {
 }
 
 impl Voxels {
+    /// A point in grid units: cell `(i, j, k)` spans `[i, i + 1] x [j, j + 1] x [k, k + 1]`.
+    pub(crate) fn to_grid(&self, p: DVec3) -> DVec3 {
+        let d = p - self.origin;
+        DVec3::new(
+            d.dot(self.axes[0]),
+            d.dot(self.axes[1]),
+            d.dot(self.axes[2]),
+        ) / self.size
+    }
+
     /// Linear index (into `kinds`) of cell `(i, j, k)`.
     pub fn index(&self, c: [usize; 3]) -> usize {
         c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2])
@@ -356,14 +366,7 @@ fn min_vertex_distance(positions: &[[f64; 3]]) -> Option<f64> {
 }
 
 fn mark_feature_cells(mesh: &Mesh, voxels: &mut Voxels) {
-    let to_grid = |p: [f64; 3]| {
-        let d = DVec3::from_array(p) - voxels.origin;
-        DVec3::new(
-            d.dot(voxels.axes[0]),
-            d.dot(voxels.axes[1]),
-            d.dot(voxels.axes[2]),
-        ) / voxels.size
-    };
+    let to_grid = |p: [f64; 3]| voxels.to_grid(DVec3::from_array(p));
     let grid: Vec<DVec3> = mesh.positions().iter().map(|&p| to_grid(p)).collect();
     // In grid units a cell is the unit cube; grow it slightly so rounding in the frame change
     // can only add feature cells, never drop one.
