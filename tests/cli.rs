@@ -981,3 +981,41 @@ fn the_paper_profile_reads_merging_caps_and_needles_the_papers_way() {
     assert_eq!(o["improve"]["needle_test"], "guard");
     assert_eq!(o["improve"]["final_cap_sweep"], true);
 }
+
+#[test]
+fn the_voxel_method_writes_a_verified_voxel_cage() {
+    let dir = scratch("voxel-method");
+    let model = repo_model("eight.off");
+    let json = generate_json(&dir, &model, &["--method", "voxel", "--resolution", "16"]);
+    let report: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(report["method"], "voxel");
+    assert_eq!(report["passed"], true);
+    let cage = read_mesh(&dir.join("c.obj")).unwrap();
+    assert_eq!(
+        report["metrics"]["cage_vertices"].as_u64(),
+        Some(cage.positions().len() as u64)
+    );
+    assert!(verify(&cage, &read_mesh(&model).unwrap()).unwrap().passed());
+    // Finer voxels follow the model more closely.
+    let fine = generate_json(&dir, &model, &["--method", "voxel", "--resolution", "32"]);
+    let fine: serde_json::Value = serde_json::from_str(&fine).unwrap();
+    let max = |r: &serde_json::Value| r["metrics"]["scaled_distance_max"].as_f64().unwrap();
+    assert!(
+        max(&fine) < max(&report),
+        "{} vs {}",
+        max(&fine),
+        max(&report)
+    );
+}
+
+#[test]
+fn the_voxel_method_refuses_what_it_cannot_make() {
+    let dir = scratch("voxel-conflict");
+    fs::copy(repo_model("eight.off"), dir.join("eight.off")).unwrap();
+    assert_refused(
+        &dir,
+        "eight.off",
+        "--method voxel",
+        &["--method", "voxel", "--levels", "0.75,0.3:0.8,0.6"],
+    );
+}

@@ -48,6 +48,15 @@ pub(crate) enum Command {
     Generate(GenerateArgs),
 }
 
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub(crate) enum MethodArg {
+    /// The OBB method (Xian, Lin, Gao 2012), in the chosen profile
+    Obb,
+    /// The baseline of the paper's Fig. 13 (Ref. [12]): the outer surface of the voxels, at the
+    /// voxel size of --resolution or --voxel-size; no tree, merge or improvement
+    Voxel,
+}
+
 #[derive(Clone, Copy, ValueEnum)]
 pub(crate) enum ProfileArg {
     /// This project's best pipeline: the paper's stages plus ours (the default).
@@ -145,6 +154,12 @@ pub(crate) struct GenerateArgs {
     /// Default: MODEL's file stem + ".cage.obj" in the current directory.
     #[arg(short, long)]
     pub(crate) output: Option<PathBuf>,
+
+    /// Which method makes the cage: the OBB method, or the voxel cage of the paper's Fig. 13 as
+    /// a baseline (only the voxel flags apply; the output and report flags as usual, without
+    /// --obbs, --levels and --preview)
+    #[arg(long, value_enum, default_value = "obb")]
+    pub(crate) method: MethodArg,
 
     /// Where the defaults come from: ours, or the paper's method (voxel size by the minimum
     /// vertex distance, the paper's readings, none of our additions but the guards and our T1).

@@ -11,17 +11,18 @@ mod lines;
 mod outputs;
 mod report;
 
-use args::{params, parse_levels, Cli, Command, GenerateArgs, ViewArg};
+use args::{params, parse_levels, Cli, Command, GenerateArgs, MethodArg, ViewArg};
 use clap::{CommandFactory, FromArgMatches};
 use lines::{print_stages, print_voxelize, print_wrote};
 use obbcage::io;
 use obbcage::preview::{self, PreviewParams, View};
+use obbcage::voxel_cage::voxel_cage;
 use obbcage::{generate_cage, generate_levels, CageParams, Error};
 use outputs::{
-    check_output, check_output_path, default_output, keep_failed, level_path, write_cage,
-    write_failure, Sources, Targets,
+    check_output, check_output_path, default_output, failed_name, keep_failed, level_path,
+    write_cage, write_failure, Sources, Targets,
 };
-use report::{LevelEntry, LevelsReport, Report};
+use report::{LevelEntry, LevelsReport, Report, VoxelReport};
 use std::path::Path;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -75,6 +76,14 @@ fn library_failure(model: &Path, e: Error) -> Failure {
 
 fn generate(args: &GenerateArgs, matches: &clap::ArgMatches) -> Result<(), Failure> {
     let params = params(args, matches)?;
+    if args.method == MethodArg::Voxel
+        && (args.levels.is_some() || !args.obbs.is_empty() || args.preview.is_some())
+    {
+        return Err(Failure::input(format!(
+            "{}: --method voxel makes one cage from the voxels, without boxes, levels or a preview: drop --obbs, --levels and --preview",
+            args.model.display()
+        )));
+    }
     let levels = args
         .levels
         .as_deref()
@@ -156,6 +165,9 @@ fn generate(args: &GenerateArgs, matches: &clap::ArgMatches) -> Result<(), Failu
         t.elapsed().as_secs_f64()
     ));
 
+    if args.method == MethodArg::Voxel {
+        return voxel_method(args, &model, &params, &targets[0], &say);
+    }
     let sources = Sources {
         model: &model,
         preview: &preview_params,
@@ -164,6 +176,87 @@ fn generate(args: &GenerateArgs, matches: &clap::ArgMatches) -> Result<(), Failu
         None => generate_one(args, &sources, &params, &targets[0], &say),
         Some(levels) => generate_hierarchy(args, &sources, &params, &levels, &targets, &say),
     }
+}
+
+/// The voxel cage of the paper's Fig. 13 (`--method voxel`): written when verified, else exit 1
+/// (and kept under a name that says so with `--keep-failed`).
+fn voxel_method(
+    args: &GenerateArgs,
+    model: &obbcage::Mesh,
+    params: &CageParams,
+    targets: &Targets,
+    say: &impl Fn(String),
+) -> Result<(), Failure> {
+    let t = Instant::now();
+    let cage = voxel_cage(model, &params.voxel).map_err(|e| library_failure(&args.model, e))?;
+    let seconds = t.elapsed().as_secs_f64();
+    let v = &cage.verification;
+    let metrics = obbcage::stages::metrics::measure(
+        &cage.mesh,
+        model,
+        0,
+        &v.vertex_distances,
+        cage.initial_box_diagonal,
+        params.verify.hausdorff,
+    );
+    say(format!(
+        "voxels    {} solid voxels of {:.4} in {} runs, united: {} vertices, {} triangles  ({seconds:.3} s)",
+        cage.solid_voxels,
+        cage.voxel_size,
+        cage.runs,
+        metrics.cage_vertices,
+        metrics.cage_triangles
+    ));
+    let passed = v.passed();
+    let input = args.model.display().to_string();
+    let out_name = targets.cage.display().to_string();
+    let report = |output| VoxelReport {
+        input: &input,
+        output,
+        method: "voxel",
+        passed,
+        failures: v.failures(),
+        voxel: &params.voxel,
+        voxel_size: cage.voxel_size,
+        solid_voxels: cage.solid_voxels,
+        runs: cage.runs,
+        metrics: &metrics,
+        verification: v,
+        seconds,
+    };
+    if !passed {
+        let mut message = format!(
+            "the voxel cage failed verification ({}); no cage was written",
+            v.failures().join(", ")
+        );
+        if args.keep_failed {
+            let path = failed_name(&targets.cage);
+            io::write_mesh(&path, &cage.mesh).map_err(write_failure)?;
+            message = format!(
+                "{message} except the failed cage, kept as {}",
+                path.display()
+            );
+        }
+        emit_report(args, &report(None))?;
+        return Err(Failure {
+            code: EXIT_FAILED,
+            message,
+        });
+    }
+    io::write_mesh(&targets.cage, &cage.mesh).map_err(write_failure)?;
+    emit_report(args, &report(Some(&out_name)))?;
+    say(format!(
+        "wrote     {}: {} vertices, {} triangles; scaled distance max {:.4} mean {:.4}; volume ratio {}",
+        targets.cage.display(),
+        metrics.cage_vertices,
+        metrics.cage_triangles,
+        metrics.scaled_distance_max,
+        metrics.scaled_distance_mean,
+        metrics
+            .volume_ratio
+            .map_or("n/a (model not closed)".to_string(), |r| format!("{r:.3}"))
+    ));
+    Ok(())
 }
 
 /// One cage: written when verified, else exit 1 (and the failed cage kept on request).

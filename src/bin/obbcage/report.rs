@@ -155,6 +155,24 @@ pub fn solids_mesh(solids: &[Solid]) -> Mesh {
     Mesh::new(positions, triangles).expect("finite solids make a valid mesh")
 }
 
+/// The report of a voxel cage (`--method voxel`, the paper's Fig. 13 baseline). The keys that
+/// scripts read (`passed`, `failures`, `metrics`, `verification`) are those of [`Report`].
+#[derive(Debug, Serialize)]
+pub struct VoxelReport<'a> {
+    pub input: &'a str,
+    pub output: Option<&'a str>,
+    pub method: &'static str,
+    pub passed: bool,
+    pub failures: Vec<String>,
+    pub voxel: &'a obbcage::VoxelParams,
+    pub voxel_size: f64,
+    pub solid_voxels: usize,
+    pub runs: usize,
+    pub metrics: &'a Metrics,
+    pub verification: &'a Verification,
+    pub seconds: f64,
+}
+
 /// One level of a hierarchical run (`--levels`): its thresholds, and its report when a cage was
 /// made (verified or not), or the error that stopped it.
 #[derive(Debug, Serialize)]
