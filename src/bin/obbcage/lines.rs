@@ -2,11 +2,12 @@
 //! silence them).
 
 use obbcage::stages::merge::MergeTest;
+use obbcage::stages::metrics::Metrics;
 use obbcage::{Cage, CageParams};
 use std::path::Path;
 
-pub(crate) fn print_wrote(cage: &Cage, path: &Path, say: &impl Fn(String)) {
-    let m = &cage.metrics;
+/// The last line of a run: the cage written and its figures.
+pub(crate) fn print_wrote(m: &Metrics, path: &Path, say: &impl Fn(String)) {
     say(format!(
         "wrote     {}: {} vertices, {} triangles; scaled distance max {:.4} mean {:.4}; volume ratio {}",
         path.display(),
@@ -18,6 +19,13 @@ pub(crate) fn print_wrote(cage: &Cage, path: &Path, say: &impl Fn(String)) {
     ));
 }
 
+/// What the voxelize line adds when the grid was coarsened to stay under the cell cap.
+pub(crate) fn coarsened(from: Option<f64>) -> String {
+    from.map_or(String::new(), |s| {
+        format!(" (coarsened from {s:.4}: that grid was over --max-cells)")
+    })
+}
+
 pub(crate) fn print_voxelize(cage: &Cage, say: &impl Fn(String)) {
     let (i, t) = (&cage.info, &cage.timings);
     say(format!(
@@ -26,10 +34,7 @@ pub(crate) fn print_voxelize(cage: &Cage, say: &impl Fn(String)) {
         i.grid[1],
         i.grid[2],
         i.voxel_size,
-        i.voxel_size_coarsened_from
-            .map_or(String::new(), |s| format!(
-                " (coarsened from {s:.4}: that grid was over --max-cells)"
-            )),
+        coarsened(i.voxel_size_coarsened_from),
         i.feature_voxels,
         i.inner_voxels,
         t.voxelize

@@ -13,7 +13,7 @@ mod report;
 
 use args::{params, parse_levels, Cli, Command, GenerateArgs, MethodArg, ViewArg};
 use clap::{CommandFactory, FromArgMatches};
-use lines::{print_stages, print_voxelize, print_wrote};
+use lines::{coarsened, print_stages, print_voxelize, print_wrote};
 use obbcage::io;
 use obbcage::preview::{self, PreviewParams, View};
 use obbcage::voxel_cage::voxel_cage;
@@ -245,17 +245,7 @@ fn voxel_method(
     }
     io::write_mesh(&targets.cage, &cage.mesh).map_err(write_failure)?;
     emit_report(args, &report(Some(&out_name)))?;
-    say(format!(
-        "wrote     {}: {} vertices, {} triangles; scaled distance max {:.4} mean {:.4}; volume ratio {}",
-        targets.cage.display(),
-        metrics.cage_vertices,
-        metrics.cage_triangles,
-        metrics.scaled_distance_max,
-        metrics.scaled_distance_mean,
-        metrics
-            .volume_ratio
-            .map_or("n/a (model not closed)".to_string(), |r| format!("{r:.3}"))
-    ));
+    print_wrote(&metrics, &targets.cage, say);
     Ok(())
 }
 
@@ -302,7 +292,7 @@ fn generate_one(
     write_cage(&cage, targets, sources, say)?;
     let out_name = targets.cage.display().to_string();
     emit_report(args, &Report::new(&cage, params, &input, Some(&out_name)))?;
-    print_wrote(&cage, &targets.cage, say);
+    print_wrote(&cage.metrics, &targets.cage, say);
     Ok(())
 }
 
@@ -339,9 +329,7 @@ fn generate_hierarchy(
         v.dims[1],
         v.dims[2],
         v.size,
-        v.coarsened_from.map_or(String::new(), |s| format!(
-            " (coarsened from {s:.4}: that grid was over --max-cells)"
-        )),
+        coarsened(v.coarsened_from),
         v.feature_count,
         v.inner_count,
         levels.len(),
@@ -371,7 +359,7 @@ fn generate_hierarchy(
             Ok(cage) => {
                 print_stages(cage, &level_params[k], say);
                 write_cage(cage, &targets[k], sources, say)?;
-                print_wrote(cage, &targets[k].cage, say);
+                print_wrote(&cage.metrics, &targets[k].cage, say);
                 entry.report = Some(Report::new(cage, &level_params[k], &input, Some(&names[k])));
             }
             Err(Error::Unverified {
