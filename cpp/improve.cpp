@@ -331,7 +331,7 @@ class Improver {
 
   // Needle triangles (shortest over longest edge below the threshold): collapse the shortest
   // edge BC (opposite the smallest angle), B into C or else C into B, never joining two corners
-  // of one solid; decided as `needle_test` says (`needle_collapse`).
+  // of one solid; decided as `needle_test` says (`try_collapse`).
   void collapse_needles() {
     for (std::uint32_t pass = 0; pass < params_.passes; ++pass) {
       bool any = false;
@@ -346,37 +346,12 @@ class Improver {
           hi = std::max(hi, len);
         }
         if (!is_needle(lo, hi, params_.needle_ratio)) continue;
-        if (needle_collapse(shortest) || needle_collapse(m_.opposite_halfedge_handle(shortest))) any = true;
+        if (try_collapse(shortest, params_.needle_test) ||
+            try_collapse(m_.opposite_halfedge_handle(shortest), params_.needle_test))
+          any = true;
       }
       if (!any) break;
     }
-  }
-
-  // One direction of a needle collapse. Guard: ours (`try_collapse`: the guard and our rules,
-  // no new cap and no new high valence). PaperOutside: the paper's test (2.5, Fig. 7) in place
-  // of our rules, then the guard: moving the merged vertex C onto the fixed vertex B is valid
-  // when B lies on or outside the plane of every face around C that does not contain B
-  // (`only_adds_volume`), so that every new face lies on or outside the old cage.
-  bool needle_collapse(TriMesh::HalfedgeHandle h) {
-    if (params_.needle_test == NeedleTest::Guard) return try_collapse(h);
-    if (!h.is_valid() || !m_.is_collapse_ok(h)) return false;
-    const VH from = m_.from_vertex_handle(h), kept = m_.to_vertex_handle(h);
-    const int ca = m_.property(corner_of_, from), cb = m_.property(corner_of_, kept);
-    if (ca >= 0 && ca == cb) return false;
-    if (!only_adds_volume(h)) {
-      ++counts_.refused_collapses;
-      return false;
-    }
-    const TriMesh backup = m_;
-    const OpenMesh::Vec3d was = m_.point(from);
-    m_.collapse(h);
-    if (guard_.accepts(m_, {kept}, {was})) {
-      ++counts_.collapses;
-      return true;
-    }
-    m_ = backup;
-    ++counts_.refused_collapses;
-    return false;
   }
 
   // High-valence vertices: at their smallest angles, flip one of the angle's two edges when the
@@ -661,18 +636,28 @@ class Improver {
   // ---- Guarded steps both use -------------------------------------------------------------
 
   // Collapses the from-vertex of `h` into its to-vertex if that is allowed (never two corners
-  // of one solid), makes no cap and no new high-valence vertex, and the guard accepts it.
-  bool try_collapse(TriMesh::HalfedgeHandle h) {
+  // of one solid), the rules of `rules` accept it and the guard does. `NeedleTest::Guard`, ours,
+  // everywhere but the paper profile's needle step: the collapse makes no cap and no new
+  // high-valence vertex. `NeedleTest::PaperOutside` (2.5, Fig. 7) in place of those: moving the
+  // merged vertex C onto the fixed vertex B is valid when B lies on or outside the plane of
+  // every face around C that does not contain B (`only_adds_volume`), so that every new face
+  // lies on or outside the old cage.
+  bool try_collapse(TriMesh::HalfedgeHandle h, NeedleTest rules = NeedleTest::Guard) {
     if (!h.is_valid() || !m_.is_collapse_ok(h)) return false;
     const VH from = m_.from_vertex_handle(h), kept = m_.to_vertex_handle(h);
     const int ca = m_.property(corner_of_, from), cb = m_.property(corner_of_, kept);
     if (ca >= 0 && ca == cb) return false;
+    const bool paper = rules == NeedleTest::PaperOutside;
+    if (paper && !only_adds_volume(h)) {
+      ++counts_.refused_collapses;
+      return false;
+    }
     const std::size_t valence_limit = std::max<std::size_t>({params_.max_valence, m_.valence(from), m_.valence(kept)});
     const TriMesh backup = m_;
     const OpenMesh::Vec3d was = m_.point(from);
     m_.collapse(h);
-    if (m_.valence(kept) <= valence_limit && !has_cap_around(kept, cap_) &&
-        guard_.accepts(m_, {kept}, {was})) {
+    const bool rules_accept = paper || (m_.valence(kept) <= valence_limit && !has_cap_around(kept, cap_));
+    if (rules_accept && guard_.accepts(m_, {kept}, {was})) {
       ++counts_.collapses;
       return true;
     }
