@@ -700,20 +700,14 @@ fn surface_meets_feature_voxels(solid: &Shape, voxels: &Voxels) -> bool {
         .into_iter()
         .map(|p| voxels.to_grid(p))
         .collect();
-    let dims = voxels.dims;
     solid.triangles().iter().any(|t| {
         let tri = t.map(|i| points[i as usize]);
         let lo = tri[0].min(tri[1]).min(tri[2]);
         let hi = tri[0].max(tri[1]).max(tri[2]);
-        // The cells whose (grown) cube the triangle's box meets, clamped to the grid.
-        let range = |k: usize| {
-            let first = (lo[k] - 1e-6).floor().max(0.0) as usize;
-            let last = ((hi[k] + 1e-6).floor().max(-1.0) as usize).min(dims[k] - 1);
-            first..=last
-        };
-        range(2).any(|z| {
-            range(1).any(|y| {
-                range(0).any(|x| {
+        let [xs, ys, zs] = voxels.cells_near(lo, hi, 1e-6);
+        zs.into_iter().any(|z| {
+            ys.clone().any(|y| {
+                xs.clone().any(|x| {
                     voxels.kinds[voxels.index([x, y, z])] == VoxelKind::Feature
                         && triangle_meets_cube(
                             &tri,

@@ -165,6 +165,21 @@ impl Voxels {
         ) / self.size
     }
 
+    /// Per axis, the cells whose cube, grown by `margin` on every side, a box from `lo` to `hi`
+    /// can meet (all in grid units, see [`Voxels::to_grid`]), clamped to the grid.
+    pub(crate) fn cells_near(
+        &self,
+        lo: DVec3,
+        hi: DVec3,
+        margin: f64,
+    ) -> [std::ops::RangeInclusive<usize>; 3] {
+        [0, 1, 2].map(|k| {
+            let first = (lo[k] - margin).floor().max(0.0) as usize;
+            let last = ((hi[k] + margin).floor().max(0.0) as usize).min(self.dims[k] - 1);
+            first..=last
+        })
+    }
+
     /// Linear index (into `kinds`) of cell `(i, j, k)`.
     pub fn index(&self, c: [usize; 3]) -> usize {
         c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2])
@@ -380,14 +395,10 @@ fn mark_feature_cells(mesh: &Mesh, voxels: &mut Voxels) {
         ];
         let lo = tri[0].min(tri[1]).min(tri[2]);
         let hi = tri[0].max(tri[1]).max(tri[2]);
-        let range = |k: usize| {
-            let a = ((lo[k] - half + 0.5).floor().max(0.0)) as usize;
-            let b = ((hi[k] + half - 0.5).ceil().max(0.0) as usize).min(voxels.dims[k] - 1);
-            a..=b
-        };
-        for z in range(2) {
-            for y in range(1) {
-                for x in range(0) {
+        let [xs, ys, zs] = voxels.cells_near(lo, hi, half - 0.5);
+        for z in zs {
+            for y in ys.clone() {
+                for x in xs.clone() {
                     let i = voxels.index([x, y, z]);
                     if is_feature[i] {
                         continue;
