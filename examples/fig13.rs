@@ -13,7 +13,7 @@
 //! over the model into `NAME.voxelN.png` and `NAME.ours.png` there (900 x 340, front, side, top).
 
 use obbcage::preview::{self, PreviewParams};
-use obbcage::stages::metrics::volume_ratio;
+use obbcage::stages::metrics::measure;
 use obbcage::stages::voxel::VoxelSize;
 use obbcage::voxel_cage::voxel_cage;
 use obbcage::{generate_cage, CageParams, Mesh, VoxelParams};
@@ -33,17 +33,15 @@ fn row(
     seconds: f64,
     ok: bool,
 ) {
-    let n = distances.len().max(1) as f64;
-    let max = distances.iter().cloned().fold(0.0, f64::max) / diagonal;
-    let mean = distances.iter().sum::<f64>() / n / diagonal;
+    let m = measure(cage, model, 0, distances, diagonal, false);
     println!(
         "{:<22} {:>7} {:>7} {:>8.4} {:>8.4} {:>6} {:>8.2} {:>8}",
         name,
-        cage.positions().len(),
-        cage.triangles().len(),
-        mean,
-        max,
-        volume_ratio(cage, model).map_or("open".into(), |r| format!("{r:.2}")),
+        m.cage_vertices,
+        m.cage_triangles,
+        m.scaled_distance_mean,
+        m.scaled_distance_max,
+        m.volume_ratio.map_or("open".into(), |r| format!("{r:.2}")),
         seconds,
         if ok { "yes" } else { "NO" }
     );
