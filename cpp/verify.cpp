@@ -11,10 +11,41 @@
 #include <CGAL/Polygon_mesh_processing/self_intersections.h>
 #include <CGAL/Side_of_triangle_mesh.h>
 #include <CGAL/Surface_mesh.h>
+#include <CGAL/intersections.h>
+
+#include <algorithm>
 
 namespace obbcage {
 
 using SurfaceMesh = CGAL::Surface_mesh<Point>;
+
+namespace {
+
+// The largest distance between two of `points`: how far an intersection reaches.
+double extent(const std::vector<Point>& points) {
+  double d2 = 0;
+  for (std::size_t i = 0; i < points.size(); ++i)
+    for (std::size_t j = i + 1; j < points.size(); ++j) d2 = std::max(d2, CGAL::squared_distance(points[i], points[j]));
+  return std::sqrt(d2);
+}
+
+// How far the intersection of two triangles reaches (0 for a single point); the construction
+// is rounded, which is enough for a figure that only ranks the pairs.
+double intersection_extent(const Triangle& a, const Triangle& b) {
+  const auto meet = CGAL::intersection(a, b);
+  if (!meet) return 0;
+  std::vector<Point> points;
+  if (const Segment* s = boost::get<Segment>(&*meet)) {
+    points = {s->source(), s->target()};
+  } else if (const Triangle* t = boost::get<Triangle>(&*meet)) {
+    points = {t->vertex(0), t->vertex(1), t->vertex(2)};
+  } else if (const auto* polygon = boost::get<std::vector<Point>>(&*meet)) {
+    points = *polygon;
+  }
+  return extent(points);
+}
+
+}  // namespace
 
 CageCheck check_cage(rust::Slice<const double> cage_positions, rust::Slice<const uint32_t> cage_triangles,
                      rust::Slice<const double> model_positions, rust::Slice<const uint32_t> model_triangles,
@@ -32,14 +63,28 @@ CageCheck check_cage(rust::Slice<const double> cage_positions, rust::Slice<const
   std::vector<std::pair<SurfaceMesh::Face_index, SurfaceMesh::Face_index>> pairs;
   CGAL::Polygon_mesh_processing::self_intersections(cage, std::back_inserter(pairs));
   out.self_intersecting_pairs = pairs.size();
+  // The worst pair: the one whose intersection reaches farthest (the lowest indices on a tie).
+  out.worst_self_extent = -1;
+  const auto triangle = [&](SurfaceMesh::Face_index f) {
+    auto h = cage.halfedge(f);
+    return Triangle(cage.point(cage.source(h)), cage.point(cage.target(h)), cage.point(cage.target(cage.next(h))));
+  };
+  for (const auto& [f, g] : pairs) {
+    const double e = intersection_extent(triangle(f), triangle(g));
+    const std::uint32_t a = std::min(std::uint32_t(f), std::uint32_t(g)), b = std::max(std::uint32_t(f), std::uint32_t(g));
+    const auto& w = out.worst_self_pair;
+    if (w.empty() || e > out.worst_self_extent ||
+        (e == out.worst_self_extent && (a < w[0] || (a == w[0] && b < w[1])))) {
+      out.worst_self_pair.clear();
+      out.worst_self_pair.push_back(a);
+      out.worst_self_pair.push_back(b);
+      out.worst_self_extent = e;
+    }
+  }
 
   const ModelSurface model(model_positions, model_triangles);
   out.cage_model_pairs = 0;
-  for (auto f : cage.faces()) {
-    auto h = cage.halfedge(f);
-    out.cage_model_pairs += model.count_meeting(
-        Triangle(cage.point(cage.source(h)), cage.point(cage.target(h)), cage.point(cage.target(cage.next(h)))));
-  }
+  for (auto f : cage.faces()) out.cage_model_pairs += model.count_meeting(triangle(f));
 
   CGAL::Side_of_triangle_mesh<SurfaceMesh, Kernel> inside(cage);
   for (std::size_t i = 0; i < probe_vertices.size(); ++i) {

@@ -23,6 +23,11 @@ pub(crate) mod bridge {
     struct CageCheck {
         /// Pairs of non-adjacent cage triangles that intersect.
         self_intersecting_pairs: usize,
+        /// The intersecting pair whose intersection reaches farthest: its two triangle indices,
+        /// lowest first (empty when there is none).
+        worst_self_pair: Vec<u32>,
+        /// How far that pair's intersection reaches, in model units (rounded; -1 when none).
+        worst_self_extent: f64,
         /// Pairs (cage triangle, model triangle or degenerate-triangle segment) that meet.
         cage_model_pairs: usize,
         /// Positions in `probe_vertices` of the probes that are not strictly inside the cage.

@@ -26,7 +26,8 @@
 //! [`generate_levels`] uses it for hierarchical cages (3.5, Fig. 12). [`io`] reads and writes
 //! OBJ, OFF, PLY and STL.
 //!
-//! Beside the pipeline: [`preview`] draws a cage, its solids and the model into one PNG, on the
+//! Beside the pipeline: [`check::check`] verifies and measures any cage, made here or
+//! elsewhere, exactly as the pipeline does its own; [`preview`] draws a cage, its solids and the model into one PNG, on the
 //! CPU; [`distance`] is the sampled two-sided Hausdorff distance between two surfaces; [`wrap`]
 //! is CGAL's alpha wrap of the model, a baseline to compare cages with (`examples/compare.rs`);
 //! [`voxel_cage`] is the voxel-surface cage of the paper's Fig. 13, another baseline
@@ -45,6 +46,7 @@
 
 #![warn(missing_docs)]
 
+pub mod check;
 pub mod distance;
 pub mod io;
 pub mod mesh;

@@ -2,44 +2,13 @@
 //! every kind of bad input gets one line naming the file and the problem, exit code 2, no output
 //! file, and the input untouched.
 
+mod common;
+
+use common::{files_in, repo_model, run, scratch};
 use obbcage::io::read_mesh;
 use obbcage::stages::verify::verify;
 use std::fs;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-const BIN: &str = env!("CARGO_BIN_EXE_obbcage");
-
-fn repo_model(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("models")
-        .join(name)
-}
-
-/// A fresh empty directory for one test.
-fn scratch(test: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("obbcage-cli-{}-{test}", std::process::id()));
-    let _ = fs::remove_dir_all(&dir);
-    fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn run(dir: &Path, args: &[&str]) -> Output {
-    Command::new(BIN)
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn files_in(dir: &Path) -> Vec<String> {
-    let mut names: Vec<String> = fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    names.sort();
-    names
-}
+use std::path::Path;
 
 /// Runs `generate` on `input` (a file inside `dir`) and checks the bad-input contract: exit 2,
 /// one stderr line naming the file and containing `problem`, no new file, input unchanged.

@@ -22,7 +22,7 @@ pub struct Metrics {
     pub cage_vertices: usize,
     /// Triangles of the cage.
     pub cage_triangles: usize,
-    /// Leaf OBBs of the tree.
+    /// Leaf OBBs of the tree; 0 for a cage not made from boxes (the voxel cage, `check`).
     pub obbs: usize,
     /// Smallest scaled distance of a cage vertex to the model surface.
     pub scaled_distance_min: f64,

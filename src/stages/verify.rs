@@ -66,6 +66,9 @@ pub struct Verification {
     pub vertex_distances: Vec<f64>,
     /// The clearance every cage vertex had to keep ([`VerifyParams::min_clearance_model_units`]).
     pub min_clearance: f64,
+    /// Where and by how much the cage fails; `None` when it passes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub diagnosis: Option<Diagnosis>,
 }
 
 impl Verification {
@@ -74,22 +77,45 @@ impl Verification {
         self.failures().is_empty()
     }
 
-    /// One phrase per failed check, with the amount.
+    /// One phrase per failed check, with the amount (and, from the diagnosis, where).
     pub fn failures(&self) -> Vec<String> {
+        let d = self.diagnosis.as_ref();
+        let detail = |text: Option<String>| text.map(|t| format!(" ({t})")).unwrap_or_default();
         let mut f = Vec::new();
         if !self.closed {
-            f.push("not closed".to_string());
+            f.push(format!(
+                "not closed{}",
+                detail(d.map(|d| format!(
+                    "{} edges not shared by exactly two triangles",
+                    d.open_edges
+                )))
+            ));
         }
         if !self.oriented {
-            f.push("not consistently oriented".to_string());
+            f.push(format!(
+                "not consistently oriented{}",
+                detail(d.filter(|d| d.misoriented_edges > 0).map(|d| format!(
+                    "{} edges run the same way by both their triangles",
+                    d.misoriented_edges
+                )))
+            ));
         }
         if !self.manifold {
-            f.push("not 2-manifold".to_string());
+            f.push(format!(
+                "not 2-manifold{}",
+                detail(d.and_then(|d| d.nonmanifold_vertices).map(|n| format!(
+                    "{n} vertices without a single disk of triangles around them"
+                )))
+            ));
         }
         if self.self_intersecting_pairs > 0 {
             f.push(format!(
-                "{} self-intersecting triangle pairs",
-                self.self_intersecting_pairs
+                "{} self-intersecting triangle pairs{}",
+                self.self_intersecting_pairs,
+                detail(d.and_then(|d| d.worst_self_intersection).map(|w| format!(
+                    "worst: triangles {} and {}, crossing over {:.3e}",
+                    w.triangles[0], w.triangles[1], w.extent
+                )))
             ));
         }
         if self.cage_model_pairs > 0 {
@@ -100,8 +126,12 @@ impl Verification {
         }
         if self.inside_fraction < 1.0 {
             f.push(format!(
-                "only {:.4}% of model vertices inside",
-                100.0 * self.inside_fraction
+                "only {:.4}% of model vertices inside{}",
+                100.0 * self.inside_fraction,
+                detail(d.and_then(|d| d.farthest_outside.map(|far| format!(
+                    "{} outside or on the cage; the farthest, vertex {}, {:.3e} from it",
+                    d.outside_vertices, far.vertex, far.distance
+                ))))
             ));
         }
         if !(self.cage_volume > 0.0) {
@@ -120,6 +150,46 @@ impl Verification {
         }
         f
     }
+}
+
+/// Where a failed cage fails, and by how much (ours). Only a cage that fails gets one; every
+/// model vertex is tested then, not only one probe per part.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Diagnosis {
+    /// Edges not shared by exactly two triangles.
+    pub open_edges: usize,
+    /// Edges shared by two triangles that run them the same way.
+    pub misoriented_edges: usize,
+    /// Vertices whose triangles do not make a single disk; `None` when the edges already fail
+    /// (the fans are only defined on a closed, oriented surface).
+    pub nonmanifold_vertices: Option<usize>,
+    /// The self-intersecting pair whose intersection reaches farthest.
+    pub worst_self_intersection: Option<TrianglePair>,
+    /// Model vertices not strictly inside the cage (on it or outside).
+    pub outside_vertices: usize,
+    /// The model vertex farthest from the cage surface among those not strictly inside.
+    pub farthest_outside: Option<VertexDistance>,
+    /// The cage vertex nearest to the model surface.
+    pub nearest_cage_vertex: Option<VertexDistance>,
+}
+
+/// Two triangles (indices into the cage's triangles, lowest first) and how far their
+/// intersection reaches, in model units.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TrianglePair {
+    /// The two triangle indices.
+    pub triangles: [u32; 2],
+    /// The largest distance between two points of the intersection (rounded construction).
+    pub extent: f64,
+}
+
+/// A vertex (an index into its mesh's positions) and a distance, in model units.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct VertexDistance {
+    /// The vertex index.
+    pub vertex: u32,
+    /// The distance.
+    pub distance: f64,
 }
 
 /// What the edges alone tell of a triangle mesh: the first half of [`topology`], and all that
@@ -181,26 +251,36 @@ pub(crate) fn edge_topology(mesh: &Mesh) -> EdgeTopology {
 
 /// The topology of a triangle mesh (see [`Topology`]).
 pub fn topology(mesh: &Mesh) -> Topology {
-    let tris = mesh.triangles();
     let EdgeTopology {
         closed,
         oriented,
-        repeats_vertex: degenerate,
+        repeats_vertex,
     } = edge_topology(mesh);
+    let manifold =
+        oriented && closed && !repeats_vertex && nonmanifold_vertices(mesh.triangles()) == 0;
+    Topology {
+        closed,
+        oriented,
+        manifold,
+    }
+}
+
+/// The vertices of a closed, oriented surface whose triangles do not make one disk around them.
+fn nonmanifold_vertices(tris: &[[u32; 3]]) -> usize {
     // With an oriented closed surface, each vertex's fan is a set of cycles of "next" links;
     // it is a disk when following the links from one corner visits every corner of the vertex.
-    let mut manifold = oriented && closed && !degenerate;
-    if manifold {
-        let mut next: BTreeMap<(u32, u32), u32> = BTreeMap::new(); // (vertex, a) -> b for corner a->b opposite
-        let mut corners: BTreeMap<u32, usize> = BTreeMap::new();
-        for t in tris {
-            for k in 0..3 {
-                let (v, a, b) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
-                next.insert((v, a), b);
-                *corners.entry(v).or_insert(0) += 1;
-            }
+    let mut next: BTreeMap<(u32, u32), u32> = BTreeMap::new(); // (vertex, a) -> b for corner a->b opposite
+    let mut corners: BTreeMap<u32, usize> = BTreeMap::new();
+    for t in tris {
+        for k in 0..3 {
+            let (v, a, b) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
+            next.insert((v, a), b);
+            *corners.entry(v).or_insert(0) += 1;
         }
-        for (&v, &count) in &corners {
+    }
+    corners
+        .iter()
+        .filter(|&(&v, &count)| {
             let start = *next
                 .range((v, 0)..=(v, u32::MAX))
                 .next()
@@ -215,17 +295,29 @@ pub fn topology(mesh: &Mesh) -> Topology {
                     break;
                 }
             }
-            if steps != count {
-                manifold = false;
-                break;
-            }
+            steps != count
+        })
+        .count()
+}
+
+/// How a surface fails the topology checks, edge by edge and vertex by vertex.
+fn topology_defects(mesh: &Mesh) -> (usize, usize, Option<usize>) {
+    let mut uses: BTreeMap<(u32, u32), [usize; 2]> = BTreeMap::new();
+    for t in mesh.triangles() {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            uses.entry((a.min(b), a.max(b))).or_insert([0; 2])[usize::from(a > b)] += 1;
         }
     }
-    Topology {
-        closed,
-        oriented,
-        manifold,
-    }
+    let open = uses.values().filter(|u| u[0] + u[1] != 2).count();
+    let misoriented = uses
+        .values()
+        .filter(|u| u[0] + u[1] == 2 && u[0] != 1)
+        .count();
+    let edges = edge_topology(mesh);
+    let fans = (edges.closed && edges.oriented && !edges.repeats_vertex)
+        .then(|| nonmanifold_vertices(mesh.triangles()));
+    (open, misoriented, fans)
 }
 
 /// Probes for the inside test: one vertex per connected component of the model's triangles
@@ -260,6 +352,7 @@ pub fn verify_with(
     let cage_volume = cage.signed_volume();
     if !(closed && oriented && manifold) {
         // The geometric checks need a valid surface; the topology failure already condemns it.
+        let (open_edges, misoriented_edges, nonmanifold_vertices) = topology_defects(cage);
         return Ok(Verification {
             closed,
             oriented,
@@ -270,21 +363,29 @@ pub fn verify_with(
             cage_volume,
             vertex_distances: Vec::new(),
             min_clearance: params.min_clearance_model_units,
+            diagnosis: Some(Diagnosis {
+                open_edges,
+                misoriented_edges,
+                nonmanifold_vertices,
+                worst_self_intersection: None,
+                outside_vertices: 0,
+                farthest_outside: None,
+                nearest_cage_vertex: None,
+            }),
         });
     }
     let (cp, ct) = (cage.flat_positions(), cage.flat_triangles());
     let (mp, mt) = (model.flat_positions(), model.flat_triangles());
     let probes = probes(model);
     let probe_ids: Vec<u32> = probes.iter().map(|p| p.0).collect();
-    let check = bridge::check_cage(&cp, &ct, &mp, &mt, &probe_ids)
-        .map_err(|e| VerifyError::Cgal(e.what().to_string()))?;
+    let check = bridge::check_cage(&cp, &ct, &mp, &mt, &probe_ids).map_err(cgal)?;
     let outside_weight: usize = check
         .outside_probes
         .iter()
         .map(|&i| probes[i as usize].1)
         .sum();
     let total = model.positions().len();
-    Ok(Verification {
+    let mut verification = Verification {
         closed,
         oriented,
         manifold,
@@ -294,6 +395,57 @@ pub fn verify_with(
         cage_volume,
         vertex_distances: check.vertex_distances,
         min_clearance: params.min_clearance_model_units,
+        diagnosis: None,
+    };
+    if !verification.passed() {
+        let worst_self_intersection = match check.worst_self_pair[..] {
+            [a, b] => Some(TrianglePair {
+                triangles: [a, b],
+                extent: check.worst_self_extent,
+            }),
+            _ => None,
+        };
+        // One probe per part no longer decides a part that the cage cuts: test every vertex.
+        let all: Vec<u32> = (0..total as u32).collect();
+        let outside = bridge::check_cage(&cp, &ct, &mp, &mt, &all)
+            .map_err(cgal)?
+            .outside_probes;
+        let outside_points: Vec<f64> = outside
+            .iter()
+            .flat_map(|&v| model.positions()[v as usize])
+            .collect();
+        let depths = bridge::distances_to_surface(&cp, &ct, &outside_points).map_err(cgal)?;
+        let farthest_outside = extreme(outside.iter().copied().zip(depths), |a, b| a > b);
+        let nearest_cage_vertex = extreme(
+            (0..).zip(verification.vertex_distances.iter().copied()),
+            |a, b| a < b,
+        );
+        verification.inside_fraction = (total - outside.len()) as f64 / total as f64;
+        verification.diagnosis = Some(Diagnosis {
+            open_edges: 0,
+            misoriented_edges: 0,
+            nonmanifold_vertices: Some(0),
+            worst_self_intersection,
+            outside_vertices: outside.len(),
+            farthest_outside,
+            nearest_cage_vertex,
+        });
+    }
+    Ok(verification)
+}
+
+fn cgal(e: cxx::Exception) -> VerifyError {
+    VerifyError::Cgal(e.what().to_string())
+}
+
+/// The first (vertex, distance) pair that no later one beats by `better`.
+fn extreme(
+    pairs: impl Iterator<Item = (u32, f64)>,
+    better: impl Fn(f64, f64) -> bool,
+) -> Option<VertexDistance> {
+    pairs.fold(None, |best: Option<VertexDistance>, (vertex, distance)| match best {
+        Some(b) if !better(distance, b.distance) => Some(b),
+        _ => Some(VertexDistance { vertex, distance }),
     })
 }
 
@@ -333,6 +485,7 @@ mod tests {
         let cage = cuboid([-0.1; 3], [1.1; 3]);
         let v = verify(&cage, &model).unwrap();
         assert!(v.passed(), "{:?}", v.failures());
+        assert!(v.diagnosis.is_none());
         assert!(v
             .vertex_distances
             .iter()
@@ -346,6 +499,13 @@ mod tests {
         let v = verify(&cage, &model).unwrap();
         assert!(v.cage_model_pairs > 0);
         assert!(!v.passed());
+        // Every model vertex is tested: the 4 corners at x = 1 are outside, 0.5 from the cage.
+        let d = v.diagnosis.as_ref().expect("a failed cage is diagnosed");
+        assert_eq!(d.outside_vertices, 4, "{d:?}");
+        let far = d.farthest_outside.expect("some vertex is outside");
+        assert!((far.distance - 0.5).abs() < 1e-12, "{far:?}");
+        assert_eq!(v.inside_fraction, 0.5);
+        assert!(v.failures().iter().any(|f| f.contains("4 outside")), "{:?}", v.failures());
     }
 
     #[test]
@@ -382,6 +542,11 @@ mod tests {
         let model = cuboid([1.4; 3], [1.6; 3]);
         let v = verify(&cage, &model).unwrap();
         assert!(v.self_intersecting_pairs > 0);
+        // The boxes' faces cross along segments of length 1 (a face of one box against a face
+        // of the other, both of side 2, overlapping by 1).
+        let worst = v.diagnosis.unwrap().worst_self_intersection.unwrap();
+        assert!(worst.triangles[0] < worst.triangles[1]);
+        assert!(worst.extent > 0.99 && worst.extent < 2.0 * 2f64.sqrt(), "{worst:?}");
     }
 
     #[test]
@@ -389,7 +554,10 @@ mod tests {
         let model = cuboid([0.0; 3], [1.0; 3]);
         let cage = cuboid([-0.1; 3], [1.1; 3]);
         let open = Mesh::new(cage.positions().to_vec(), cage.triangles()[1..].to_vec()).unwrap();
-        assert!(!verify(&open, &model).unwrap().closed);
+        let v = verify(&open, &model).unwrap();
+        assert!(!v.closed);
+        // One triangle gone leaves its three edges with one triangle each.
+        assert_eq!(v.diagnosis.unwrap().open_edges, 3);
         let mut tris = cage.triangles().to_vec();
         tris[0].swap(1, 2);
         let flipped = Mesh::new(cage.positions().to_vec(), tris).unwrap();

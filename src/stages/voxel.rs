@@ -328,7 +328,7 @@ pub fn point_set(mesh: &Mesh, voxels: &Voxels) -> Vec<DVec3> {
 }
 
 /// The smaller (by volume) of the PCA box of the vertices and the axis-aligned box.
-fn initial_box(mesh: &Mesh) -> Result<Obb, VoxelError> {
+pub(crate) fn initial_box(mesh: &Mesh) -> Result<Obb, VoxelError> {
     let points = mesh.positions().iter().map(|&p| DVec3::from_array(p));
     let mut aabb = AxisBounds::new([DVec3::X, DVec3::Y, DVec3::Z]);
     points.clone().for_each(|p| aabb.add_point(p));

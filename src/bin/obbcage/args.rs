@@ -46,6 +46,15 @@ pub(crate) enum Command {
         after_help = "Example:\n  obbcage generate models/homer.off -o homer.cage.obj --report homer.json --obbs homer.obbs.obj"
     )]
     Generate(GenerateArgs),
+    /// Check any cage against its model: the exact verification and the figures that
+    /// `generate` gives its own cages, for a hand-made cage, an alpha wrap or another tool's.
+    ///
+    /// Exit code 0 when the cage passes, 1 when it fails (the message and the report say which
+    /// check failed, by how much and where), 2 for bad input.
+    #[command(
+        after_help = "Example:\n  obbcage check models/homer.off homer.cage.obj --report homer.check.json"
+    )]
+    Check(crate::check::CheckArgs),
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -155,6 +164,71 @@ pub(crate) struct GenerateArgs {
     #[arg(short, long)]
     pub(crate) output: Option<PathBuf>,
 
+    /// Every flag that shapes the cage.
+    #[command(flatten)]
+    pub(crate) pipeline: PipelineArgs,
+
+    /// Hierarchical cages (paper 3.5, Fig. 12): ETA,VARSIGMA levels separated by ':', one cage
+    /// file per level, OUTPUT with ".levelK" before the extension.
+    ///
+    /// E.g. 0.75,0.3:0.8,0.6 (the paper's horse, 7 and 11 OBBs there). Larger eta and varsigma
+    /// split more: finer cages with more OBBs. The model is voxelized once; each level gets its own
+    /// tree, merge, union, improvement and verification, and its own file: OUTPUT with
+    /// ".levelK" before the extension, K = 0, 1, ... in the order given (-o horse.obj writes
+    /// horse.level0.obj, horse.level1.obj). --obbs and --keep-failed files get the same
+    /// ".levelK"; --report and --json hold one entry per level. A level that fails
+    /// verification gets no file (the verified levels are still written) and the exit code is 1.
+    #[arg(long, value_name = "ETA,VS:ETA,VS:...", conflicts_with_all = ["eta", "varsigma"])]
+    pub(crate) levels: Option<String>,
+
+    /// Write the JSON report to this file.
+    #[arg(long, value_name = "FILE.json")]
+    pub(crate) report: Option<PathBuf>,
+
+    /// Write the boxes: FILE.json (centre, axes, half-extents, tree ids) or a mesh to look at
+    /// (.obj, .off, .ply, .stl). May be given twice.
+    #[arg(long, value_name = "FILE")]
+    pub(crate) obbs: Vec<PathBuf>,
+
+    /// Print the JSON report on standard output instead of the stage lines.
+    #[arg(long)]
+    pub(crate) json: bool,
+
+    /// If the cage fails verification, still write it, as OUTPUT with ".FAILED" before the extension.
+    #[arg(long)]
+    pub(crate) keep_failed: bool,
+
+    /// Print nothing but errors.
+    #[arg(short, long)]
+    pub(crate) quiet: bool,
+
+    /// Draw the model, the solids (one colour each) and the cage, seen from the front, the side
+    /// and the top, into this PNG (with --levels, ".levelK" goes before the extension).
+    #[arg(long, value_name = "FILE.png")]
+    pub(crate) preview: Option<PathBuf>,
+
+    /// Width of the preview in pixels (split between the views).
+    #[arg(long, default_value_t = PreviewParams::default().width)]
+    pub(crate) preview_width: u32,
+
+    /// Height of the preview in pixels.
+    #[arg(long, default_value_t = PreviewParams::default().height)]
+    pub(crate) preview_height: u32,
+
+    /// The preview's views, left to right, comma-separated (one to four).
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "front,side,top"
+    )]
+    pub(crate) preview_views: Vec<ViewArg>,
+}
+
+/// The flags that shape the cage: the method, the profile and every parameter of the stages
+/// (`generate` takes them, and `batch` passes them on to each `generate` it runs).
+#[derive(Args)]
+pub(crate) struct PipelineArgs {
     /// Which method makes the cage: the OBB method, or the voxel cage of the paper's Fig. 13 as
     /// a baseline (only the voxel flags apply; the output and report flags as usual, without
     /// --obbs, --levels and --preview)
@@ -219,19 +293,6 @@ pub(crate) struct GenerateArgs {
     /// How T1 of the termination condition is read
     #[arg(long, value_enum, default_value = "interior-minima")]
     pub(crate) t1: T1Arg,
-
-    /// Hierarchical cages (paper 3.5, Fig. 12): ETA,VARSIGMA levels separated by ':', one cage
-    /// file per level, OUTPUT with ".levelK" before the extension.
-    ///
-    /// E.g. 0.75,0.3:0.8,0.6 (the paper's horse, 7 and 11 OBBs there). Larger eta and varsigma
-    /// split more: finer cages with more OBBs. The model is voxelized once; each level gets its own
-    /// tree, merge, union, improvement and verification, and its own file: OUTPUT with
-    /// ".levelK" before the extension, K = 0, 1, ... in the order given (-o horse.obj writes
-    /// horse.level0.obj, horse.level1.obj). --obbs and --keep-failed files get the same
-    /// ".levelK"; --report and --json hold one entry per level. A level that fails
-    /// verification gets no file (the verified levels are still written) and the exit code is 1.
-    #[arg(long, value_name = "ETA,VS:ETA,VS:...", conflicts_with_all = ["eta", "varsigma"])]
-    pub(crate) levels: Option<String>,
 
     /// Growth factor of every box about its centre [paper 2]
     #[arg(long, default_value_t = TreeParams::default().enlarge)]
@@ -385,54 +446,11 @@ pub(crate) struct GenerateArgs {
     /// Relative growth of the boxes per repair attempt [ours]
     #[arg(long, default_value_t = RepairParams::default().growth)]
     pub(crate) repair_growth: f64,
-
-    /// Write the JSON report to this file.
-    #[arg(long, value_name = "FILE.json")]
-    pub(crate) report: Option<PathBuf>,
-
-    /// Write the boxes: FILE.json (centre, axes, half-extents, tree ids) or a mesh to look at
-    /// (.obj, .off, .ply, .stl). May be given twice.
-    #[arg(long, value_name = "FILE")]
-    pub(crate) obbs: Vec<PathBuf>,
-
-    /// Print the JSON report on standard output instead of the stage lines.
-    #[arg(long)]
-    pub(crate) json: bool,
-
-    /// If the cage fails verification, still write it, as OUTPUT with ".FAILED" before the extension.
-    #[arg(long)]
-    pub(crate) keep_failed: bool,
-
-    /// Print nothing but errors.
-    #[arg(short, long)]
-    pub(crate) quiet: bool,
-
-    /// Draw the model, the solids (one colour each) and the cage, seen from the front, the side
-    /// and the top, into this PNG (with --levels, ".levelK" goes before the extension).
-    #[arg(long, value_name = "FILE.png")]
-    pub(crate) preview: Option<PathBuf>,
-
-    /// Width of the preview in pixels (split between the views).
-    #[arg(long, default_value_t = PreviewParams::default().width)]
-    pub(crate) preview_width: u32,
-
-    /// Height of the preview in pixels.
-    #[arg(long, default_value_t = PreviewParams::default().height)]
-    pub(crate) preview_height: u32,
-
-    /// The preview's views, left to right, comma-separated (one to four).
-    #[arg(
-        long,
-        value_enum,
-        value_delimiter = ',',
-        default_value = "front,side,top"
-    )]
-    pub(crate) preview_views: Vec<ViewArg>,
 }
 
 /// The parameters of a run: the profile's ([`Profile`]), then every flag given on the command
 /// line (`matches`, the `generate` subcommand's) in its place, one flag to one field.
-pub(crate) fn params(args: &GenerateArgs, matches: &ArgMatches) -> Result<CageParams, Failure> {
+pub(crate) fn params(args: &PipelineArgs, matches: &ArgMatches) -> Result<CageParams, Failure> {
     let given = |id: &str| matches.value_source(id) == Some(ValueSource::CommandLine);
     let mut p = match args.profile {
         ProfileArg::Ours => CageParams::ours(),

@@ -3,20 +3,24 @@
 
 use obbcage::stages::merge::MergeTest;
 use obbcage::stages::metrics::Metrics;
-use obbcage::{Cage, CageParams};
+use obbcage::{Cage, CageParams, Verification};
 use std::path::Path;
 
 /// The last line of a run: the cage written and its figures.
 pub(crate) fn print_wrote(m: &Metrics, path: &Path, say: &impl Fn(String)) {
-    say(format!(
-        "wrote     {}: {} vertices, {} triangles; scaled distance max {:.4} mean {:.4}; volume ratio {}",
-        path.display(),
+    say(format!("wrote     {}: {}", path.display(), figures(m)));
+}
+
+/// A cage's counts and Table 1's figures, as the last line of a run gives them.
+pub(crate) fn figures(m: &Metrics) -> String {
+    format!(
+        "{} vertices, {} triangles; scaled distance max {:.4} mean {:.4}; volume ratio {}",
         m.cage_vertices,
         m.cage_triangles,
         m.scaled_distance_max,
         m.scaled_distance_mean,
         m.volume_ratio.map_or("n/a (model not closed)".to_string(), |r| format!("{r:.3}"))
-    ));
+    )
 }
 
 /// What the voxelize line adds when the grid was coarsened to stay under the cell cap.
@@ -99,18 +103,22 @@ pub(crate) fn print_stages(cage: &Cage, params: &CageParams, say: &impl Fn(Strin
             r.before.vertices, r.after.vertices, t.improve
         ));
     }
+    print_verify(v, t.verify, say);
+}
+
+/// The verdict of the exact checks and what each found.
+pub(crate) fn print_verify(v: &Verification, seconds: f64, say: &impl Fn(String)) {
     let verdict = if v.passed() {
         "passed".to_string()
     } else {
         format!("FAILED: {}", v.failures().join(", "))
     };
     say(format!(
-        "verify    {verdict} (closed {}, manifold {}, {} self-intersections, {} contacts, {:.2}% inside)  ({:.3} s)",
+        "verify    {verdict} (closed {}, manifold {}, {} self-intersections, {} contacts, {:.2}% inside)  ({seconds:.3} s)",
         v.closed,
         v.manifold,
         v.self_intersecting_pairs,
         v.cage_model_pairs,
         100.0 * v.inside_fraction,
-        t.verify
     ));
 }

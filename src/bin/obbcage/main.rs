@@ -4,9 +4,11 @@
 //! - [`args`]: the flags, and how they map onto [`CageParams`];
 //! - [`outputs`]: where each file goes, checked before any work, and writing them;
 //! - [`lines`]: the one line per stage printed for people;
-//! - [`report`]: the JSON report (`--report`, `--json`) and the boxes file (`--obbs`).
+//! - [`report`]: the JSON report (`--report`, `--json`) and the boxes file (`--obbs`);
+//! - [`check`]: `obbcage check`, any cage judged as `generate` judges its own.
 
 mod args;
+mod check;
 mod lines;
 mod outputs;
 mod report;
@@ -52,7 +54,8 @@ fn main() -> ExitCode {
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     let result = match (&cli.command, matches.subcommand()) {
         (Command::Generate(args), Some((_, sub))) => generate(args, sub),
-        (Command::Generate(_), None) => Err(Failure::input("no subcommand; see obbcage --help")),
+        (Command::Check(args), _) => check::check(args),
+        (_, None) => Err(Failure::input("no subcommand; see obbcage --help")),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -63,7 +66,21 @@ fn main() -> ExitCode {
     }
 }
 
-fn library_failure(model: &Path, e: Error) -> Failure {
+/// Reads a mesh and says how big it is; a file that cannot be read is bad input.
+pub(crate) fn load(path: &Path, say: &impl Fn(String)) -> Result<obbcage::Mesh, Failure> {
+    let t = Instant::now();
+    let mesh = io::read_mesh(path).map_err(|e| Failure::input(e.to_string()))?;
+    say(format!(
+        "load      {}: {} vertices, {} triangles  ({:.3} s)",
+        path.display(),
+        mesh.positions().len(),
+        mesh.triangles().len(),
+        t.elapsed().as_secs_f64()
+    ));
+    Ok(mesh)
+}
+
+pub(crate) fn library_failure(model: &Path, e: Error) -> Failure {
     Failure {
         code: if e.is_input_error() {
             EXIT_INPUT
@@ -75,8 +92,8 @@ fn library_failure(model: &Path, e: Error) -> Failure {
 }
 
 fn generate(args: &GenerateArgs, matches: &clap::ArgMatches) -> Result<(), Failure> {
-    let params = params(args, matches)?;
-    if args.method == MethodArg::Voxel
+    let params = params(&args.pipeline, matches)?;
+    if args.pipeline.method == MethodArg::Voxel
         && (args.levels.is_some() || !args.obbs.is_empty() || args.preview.is_some())
     {
         return Err(Failure::input(format!(
@@ -138,15 +155,7 @@ fn generate(args: &GenerateArgs, matches: &clap::ArgMatches) -> Result<(), Failu
         }
     }
     if let Some(r) = &args.report {
-        if !r
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("json"))
-        {
-            return Err(Failure::input(format!(
-                "{}: the report is JSON; name it FILE.json",
-                r.display()
-            )));
-        }
+        outputs::check_json_name(r)?;
         check_output(r, &args.model, "report", true)?;
     }
     let say = |line: String| {
@@ -155,17 +164,9 @@ fn generate(args: &GenerateArgs, matches: &clap::ArgMatches) -> Result<(), Failu
         }
     };
 
-    let t = Instant::now();
-    let model = io::read_mesh(&args.model).map_err(|e| Failure::input(e.to_string()))?;
-    say(format!(
-        "load      {}: {} vertices, {} triangles  ({:.3} s)",
-        args.model.display(),
-        model.positions().len(),
-        model.triangles().len(),
-        t.elapsed().as_secs_f64()
-    ));
+    let model = load(&args.model, &say)?;
 
-    if args.method == MethodArg::Voxel {
+    if args.pipeline.method == MethodArg::Voxel {
         return voxel_method(args, &model, &params, &targets[0], &say);
     }
     let sources = Sources {

@@ -33,6 +33,21 @@ pub(crate) fn check_output(
     check_output_path(path, model, what)
 }
 
+/// Refuses a report name that does not end in .json.
+pub(crate) fn check_json_name(path: &Path) -> Result<(), Failure> {
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("json"))
+    {
+        Ok(())
+    } else {
+        Err(Failure::input(format!(
+            "{}: the report is JSON; name it FILE.json",
+            path.display()
+        )))
+    }
+}
+
 /// Refuses an output path that names the input model.
 pub(crate) fn check_output_path(path: &Path, model: &Path, what: &str) -> Result<(), Failure> {
     let same = match (path.canonicalize(), model.canonicalize()) {

@@ -4,7 +4,8 @@ use obbcage::obb::Obb;
 use obbcage::stages::merge::Solid;
 use obbcage::stages::metrics::Metrics;
 use obbcage::stages::tree::{Outcome, TreeNode};
-use obbcage::{Cage, CageParams, Mesh, RunInfo, Timings, Verification};
+use obbcage::check::CheckedCage;
+use obbcage::{Cage, CageParams, Mesh, RunInfo, Timings, Verification, VerifyParams};
 use serde::Serialize;
 
 /// The run report (`--report FILE.json`, `--json`).
@@ -39,6 +40,69 @@ impl<'a> Report<'a> {
             verification: &cage.verification,
             timings: &cage.timings,
             info: &cage.info,
+        }
+    }
+}
+
+/// The report of `obbcage check`: the keys of [`Report`] that describe a cage, so that one
+/// script reads both (`output` is the cage checked).
+#[derive(Debug, Serialize)]
+pub struct CheckReport<'a> {
+    pub input: &'a str,
+    pub output: &'a str,
+    pub method: &'static str,
+    pub passed: bool,
+    pub failures: Vec<String>,
+    pub params: CheckParams<'a>,
+    pub metrics: &'a Metrics,
+    pub verification: &'a Verification,
+    pub timings: CheckTimings,
+    pub info: CheckInfo,
+}
+
+/// The parameters of a check: those of the verification stage, under the key `generate` uses.
+#[derive(Debug, Serialize)]
+pub struct CheckParams<'a> {
+    pub verify: &'a VerifyParams,
+}
+
+#[derive(Debug, Serialize)]
+pub struct CheckTimings {
+    pub verify: f64,
+    pub total: f64,
+}
+
+#[derive(Debug, Serialize)]
+pub struct CheckInfo {
+    pub initial_box_diagonal: f64,
+}
+
+impl<'a> CheckReport<'a> {
+    pub fn new(
+        checked: &'a CheckedCage,
+        params: &'a VerifyParams,
+        input: &'a str,
+        output: &'a str,
+        verify_seconds: f64,
+        total_seconds: f64,
+    ) -> CheckReport<'a> {
+        let v = &checked.verification;
+        CheckReport {
+            input,
+            output,
+            method: "check",
+            passed: v.passed(),
+            failures: v.failures(),
+            params: CheckParams { verify: params },
+            metrics: &checked.metrics,
+            verification: v,
+            timings: CheckTimings {
+                verify: verify_seconds,
+                total: total_seconds,
+            },
+            info: CheckInfo {
+                initial_box_diagonal: checked.initial_box_diagonal,
+            },
         }
     }
 }

@@ -1,0 +1,110 @@
+//! `obbcage check MODEL CAGE`: any cage, judged by the checks and figures of `generate`.
+
+use crate::lines::{figures, print_verify};
+use crate::outputs::{check_output, write_failure};
+use crate::report::CheckReport;
+use crate::{library_failure, load, Failure, EXIT_FAILED};
+use clap::Args;
+use obbcage::check::check as check_cage;
+use obbcage::{io, VerifyParams};
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Args)]
+pub(crate) struct CheckArgs {
+    /// The model the cage must hold: a triangle or polygon mesh (.obj, .off, .ply, .stl).
+    pub(crate) model: PathBuf,
+
+    /// The cage to check: a closed triangle or polygon mesh (.obj, .off, .ply, .stl).
+    pub(crate) cage: PathBuf,
+
+    /// Every cage vertex must be at least this far from the model, in model units [ours]
+    #[arg(long, default_value_t = VerifyParams::default().min_clearance_model_units)]
+    pub(crate) min_clearance: f64,
+
+    /// Also measure the sampled two-sided Hausdorff distance (within 0.006 of the diagonal)
+    #[arg(long)]
+    pub(crate) hausdorff: bool,
+
+    /// Write the JSON report (the keys of generate's report) to this file.
+    #[arg(long, value_name = "FILE.json")]
+    pub(crate) report: Option<PathBuf>,
+
+    /// Print the JSON report on standard output instead of the lines.
+    #[arg(long)]
+    pub(crate) json: bool,
+
+    /// Print nothing but errors.
+    #[arg(short, long)]
+    pub(crate) quiet: bool,
+}
+
+pub(crate) fn check(args: &CheckArgs) -> Result<(), Failure> {
+    let start = Instant::now();
+    let params = VerifyParams {
+        min_clearance_model_units: args.min_clearance,
+        hausdorff: args.hausdorff,
+    };
+    params
+        .validate()
+        .map_err(|e| Failure::input(format!("--min-clearance: {e}")))?;
+    if let Some(r) = &args.report {
+        crate::outputs::check_json_name(r)?;
+        check_output(r, &args.model, "report", true)?;
+        check_output(r, &args.cage, "report", true)?;
+    }
+    let say = |line: String| {
+        if !args.quiet && !args.json {
+            eprintln!("{line}");
+        }
+    };
+    let model = load(&args.model, &say)?;
+    let cage = load(&args.cage, &say)?;
+    if cage.is_point_cloud() {
+        return Err(Failure::input(format!(
+            "{}: the cage has no faces; a cage is a closed triangle or polygon surface",
+            args.cage.display()
+        )));
+    }
+    let t = Instant::now();
+    let checked = check_cage(&cage, &model, &params).map_err(|e| library_failure(&args.model, e))?;
+    let v = &checked.verification;
+    let verify_seconds = t.elapsed().as_secs_f64();
+    print_verify(v, verify_seconds, &say);
+    say(format!(
+        "checked   {}: {}",
+        args.cage.display(),
+        figures(&checked.metrics)
+    ));
+    let (input, output) = (
+        args.model.display().to_string(),
+        args.cage.display().to_string(),
+    );
+    let report = CheckReport::new(
+        &checked,
+        &params,
+        &input,
+        &output,
+        verify_seconds,
+        start.elapsed().as_secs_f64(),
+    );
+    let text = serde_json::to_string_pretty(&report).expect("plain data serializes");
+    if let Some(r) = &args.report {
+        io::write_atomic(r, text.as_bytes()).map_err(write_failure)?;
+    }
+    if args.json {
+        println!("{text}");
+    }
+    if v.passed() {
+        Ok(())
+    } else {
+        Err(Failure {
+            code: EXIT_FAILED,
+            message: format!(
+                "{}: the cage fails ({})",
+                args.cage.display(),
+                v.failures().join(", ")
+            ),
+        })
+    }
+}
