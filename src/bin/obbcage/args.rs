@@ -55,6 +55,16 @@ pub(crate) enum Command {
         after_help = "Example:\n  obbcage check models/homer.off homer.cage.obj --report homer.check.json"
     )]
     Check(crate::check::CheckArgs),
+    /// Generate cages for many models, each in its own process: a crash, a hang or an
+    /// exhausted memory costs that model only, and each model's end is a line of
+    /// DIR/results.jsonl at once (status ok, failed, bad-input, timeout or crashed).
+    ///
+    /// Takes generate's flags, passed on to every model. Exit code 0 when every input is ok,
+    /// else 1; 2 for bad flags.
+    #[command(
+        after_help = "Examples:\n  obbcage batch models --out-dir cages --jobs 2\n  obbcage batch models --out-dir cages --resume\n  obbcage batch @list.txt --out-dir out/shard-$SLURM_ARRAY_TASK_ID --shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT\n  obbcage batch --summary out/shard-*"
+    )]
+    Batch(crate::batch::BatchArgs),
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]

@@ -5,13 +5,17 @@
 //! - [`outputs`]: where each file goes, checked before any work, and writing them;
 //! - [`lines`]: the one line per stage printed for people;
 //! - [`report`]: the JSON report (`--report`, `--json`) and the boxes file (`--obbs`);
-//! - [`check`]: `obbcage check`, any cage judged as `generate` judges its own.
+//! - [`check`]: `obbcage check`, any cage judged as `generate` judges its own;
+//! - [`batch`], [`child`], [`results`]: `obbcage batch`, many models, one process each.
 
 mod args;
+mod batch;
 mod check;
+mod child;
 mod lines;
 mod outputs;
 mod report;
+mod results;
 
 use args::{params, parse_levels, Cli, Command, GenerateArgs, MethodArg, ViewArg};
 use clap::{CommandFactory, FromArgMatches};
@@ -55,6 +59,7 @@ fn main() -> ExitCode {
     let result = match (&cli.command, matches.subcommand()) {
         (Command::Generate(args), Some((_, sub))) => generate(args, sub),
         (Command::Check(args), _) => check::check(args),
+        (Command::Batch(args), Some((_, sub))) => batch::batch(args, sub),
         (_, None) => Err(Failure::input("no subcommand; see obbcage --help")),
     };
     match result {
