@@ -65,8 +65,8 @@ pub(crate) fn run(mut command: Command, log: &Path, limits: Limits) -> std::io::
     let start = Instant::now();
     let child = command.spawn()?;
     let pid = child.id() as libc::pid_t;
+    let exited = Exit::watch(pid);
     let mut timed_out = false;
-    let mut poll = Duration::from_millis(2);
     loop {
         let (done, status, usage) = wait(pid, !timed_out)?;
         if done {
@@ -84,14 +84,62 @@ pub(crate) fn run(mut command: Command, log: &Path, limits: Limits) -> std::io::
                 peak_memory_mib: usage.ru_maxrss as f64 / 1024.0,
             });
         }
-        if start.elapsed() > limits.timeout {
+        let left = limits.timeout.saturating_sub(start.elapsed());
+        if left.is_zero() {
             // SAFETY: `pid` is our child and not yet reaped, so the number is still its.
             unsafe { libc::kill(pid, libc::SIGKILL) };
             timed_out = true;
             continue;
         }
-        sleep(poll);
-        poll = (poll * 2).min(Duration::from_millis(50));
+        exited.wait(left);
+    }
+}
+
+/// Waits for a child's end without reaping it: on a pidfd where the kernel has them (Linux
+/// 5.3 and later), so the wait ends the moment the child does; else in short sleeps.
+struct Exit {
+    pidfd: Option<libc::c_int>,
+    poll: std::cell::Cell<Duration>,
+}
+
+impl Exit {
+    fn watch(pid: libc::pid_t) -> Exit {
+        // SAFETY: a plain system call on our own child's number.
+        let fd = unsafe { libc::syscall(libc::SYS_pidfd_open, pid, 0) };
+        Exit {
+            pidfd: (fd >= 0).then_some(fd as libc::c_int),
+            poll: std::cell::Cell::new(Duration::from_millis(2)),
+        }
+    }
+
+    /// Returns when the child may have ended, or after `at_most`.
+    fn wait(&self, at_most: Duration) {
+        match self.pidfd {
+            Some(fd) => {
+                let mut p = libc::pollfd {
+                    fd,
+                    events: libc::POLLIN,
+                    revents: 0,
+                };
+                let ms = at_most.as_millis().clamp(1, i32::MAX as u128) as libc::c_int;
+                // SAFETY: one valid pollfd; an interrupted poll just returns early.
+                unsafe { libc::poll(&mut p, 1, ms) };
+            }
+            None => {
+                let step = self.poll.get();
+                sleep(step.min(at_most));
+                self.poll.set((step * 2).min(Duration::from_millis(50)));
+            }
+        }
+    }
+}
+
+impl Drop for Exit {
+    fn drop(&mut self) {
+        if let Some(fd) = self.pidfd {
+            // SAFETY: our own descriptor, closed once.
+            unsafe { libc::close(fd) };
+        }
     }
 }
 
