@@ -96,7 +96,20 @@ MeshQuality measure(const TriMesh& m, const ImproveParams& params) {
 // Decides whether a changed cage is still good.
 class Guard {
  public:
-  Guard(const ModelSurface& model, std::vector<Point> probes) : model_(model), probes_(std::move(probes)) {}
+  // The probes are bucketed in a grid over x and y, so that those near a region are found
+  // without looking at the others (a point cloud has every point as a probe).
+  Guard(const ModelSurface& model, std::vector<Point> probes) : model_(model), probes_(std::move(probes)) {
+    for (const Point& p : probes_) bounds_ += p.bbox();
+    side_ = std::clamp(static_cast<int>(std::sqrt(probes_.size() / 16.0)), 1, 512);
+    std::vector<std::pair<int, Point>> keyed;
+    keyed.reserve(probes_.size());
+    for (const Point& p : probes_) keyed.emplace_back(cell(p.x(), 0) + side_ * cell(p.y(), 1), p);
+    std::stable_sort(keyed.begin(), keyed.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    start_.assign(side_ * side_ + 1, 0);
+    for (const auto& [c, p] : keyed) ++start_[c + 1];
+    for (std::size_t c = 1; c < start_.size(); ++c) start_[c] += start_[c - 1];
+    for (std::size_t i = 0; i < keyed.size(); ++i) probes_[i] = keyed[i].second;
+  }
 
   // `changed`: the vertices whose incident faces are new. Faces elsewhere were good before and
   // are unchanged, so only pairs with a new face can intersect. `gone`: where vertices were
@@ -140,14 +153,58 @@ class Guard {
     if (ok ? CGAL::Polygon_mesh_processing::does_self_intersect(local) : !whole_passes(m, region)) return false;
     // The surface moved only within the region; the model meets no face, so a model part can
     // have left the inside only if the region swept all of it, its probe included.
+    // The probes in the region, and the probe nearest to the region outside it in the grid
+    // cells the region meets (the anchor).
     std::vector<Point> swept;
-    for (const Point& p : probes_)
-      if (CGAL::do_overlap(p.bbox(), region)) swept.push_back(p);
+    const Point* anchor = nullptr;
+    double anchor_gap = INFINITY;
+    if (!probes_.empty() && CGAL::do_overlap(region, bounds_)) {
+      const int x0 = cell(region.xmin(), 0), x1 = cell(region.xmax(), 0);
+      const int y0 = cell(region.ymin(), 1), y1 = cell(region.ymax(), 1);
+      for (int y = y0; y <= y1; ++y) {
+        for (int x = x0; x <= x1; ++x) {
+          const int c = x + side_ * y;
+          for (int i = start_[c]; i < start_[c + 1]; ++i) {
+            const Point& p = probes_[i];
+            if (CGAL::do_overlap(p.bbox(), region)) {
+              swept.push_back(p);
+            } else if (const double gap = gap_to(p, region); gap < anchor_gap) {
+              anchor = &p, anchor_gap = gap;
+            }
+          }
+        }
+      }
+    }
     if (swept.empty()) return true;
+    // The anchor kept its side, so it is strictly inside still: a swept probe is inside too
+    // when the segment between them crosses the cage an even number of times. Only faces near
+    // the region and the anchor can meet such a segment. Probes whose segment meets an edge, a
+    // vertex or a face's plane in a way that leaves the count unsure go to the whole-cage test.
+    std::vector<Point> unsure;
+    if (anchor) {
+      const CGAL::Bbox_3 reach = region + anchor->bbox();
+      std::vector<Face> faces;
+      for (auto f : m.faces()) {
+        const auto c = corners(m, f);
+        Triangle t(to_cgal(m.point(c[0])), to_cgal(m.point(c[1])), to_cgal(m.point(c[2])));
+        if (CGAL::do_overlap(t.bbox(), reach))
+          faces.push_back({t, t.bbox(), CGAL::orientation(t.vertex(0), t.vertex(1), t.vertex(2), *anchor)});
+      }
+      for (const Point& q : swept) {
+        switch (crossings(Segment(q, *anchor), faces)) {
+          case Parity::Even: break;
+          case Parity::Odd: return false;
+          case Parity::Unsure: unsure.push_back(q); break;
+        }
+      }
+    } else {
+      unsure = swept;
+    }
+    if (unsure.empty()) return true;
     SurfaceMesh sm;
     if (!whole(m, sm)) return false;
     CGAL::Side_of_triangle_mesh<SurfaceMesh, Kernel> inside(sm);
-    return std::all_of(swept.begin(), swept.end(), [&](const Point& p) { return inside(p) == CGAL::ON_BOUNDED_SIDE; });
+    return std::all_of(unsure.begin(), unsure.end(), [&](const Point& p) { return inside(p) == CGAL::ON_BOUNDED_SIDE; });
   }
 
  private:
@@ -176,8 +233,66 @@ class Guard {
     return !CGAL::Polygon_mesh_processing::does_self_intersect(nearby, sm);
   }
 
+  // How far `p` is outside `box` (0 inside or on it): the largest gap along an axis.
+  static double gap_to(const Point& p, const CGAL::Bbox_3& box) {
+    double gap = 0;
+    for (int k = 0; k < 3; ++k) gap = std::max({gap, box.min(k) - p[k], p[k] - box.max(k)});
+    return gap;
+  }
+
+  // The grid cell of coordinate `v` along axis `k` (0: x, 1: y), clamped to the grid.
+  int cell(double v, int k) const {
+    const double lo = bounds_.min(k), span = bounds_.max(k) - lo;
+    if (!(span > 0)) return 0;
+    return std::clamp(static_cast<int>((v - lo) / span * side_), 0, side_ - 1);
+  }
+
+  enum class Parity { Even, Odd, Unsure };
+
+  // A face near the region, with the side of its plane the segments' common end (the anchor)
+  // is on.
+  struct Face {
+    Triangle t;
+    CGAL::Bbox_3 box;
+    CGAL::Orientation anchor_side;
+  };
+
+  // How many of `faces` the segment from a probe to the anchor crosses, by exact orientation
+  // tests: a crossing is a proper one, through the inside of a face; a segment that touches a
+  // face's plane at an end, or passes through an edge or a vertex, leaves the count unsure.
+  static Parity crossings(const Segment& s, const std::vector<Face>& faces) {
+    const Point &p = s.source(), &q = s.target();
+    const CGAL::Bbox_3 box = s.bbox();
+    bool odd = false;
+    for (const Face& f : faces) {
+      if (!CGAL::do_overlap(box, f.box)) continue;
+      const Point &a = f.t.vertex(0), &b = f.t.vertex(1), &c = f.t.vertex(2);
+      const auto op = CGAL::orientation(a, b, c, p), oq = f.anchor_side;
+      if (op == CGAL::COPLANAR || oq == CGAL::COPLANAR) {
+        if (CGAL::do_intersect(s, f.t)) return Parity::Unsure;
+        continue;
+      }
+      if (op == oq) continue;  // both ends on one side of the plane
+      const auto e0 = CGAL::orientation(p, q, a, b), e1 = CGAL::orientation(p, q, b, c),
+                 e2 = CGAL::orientation(p, q, c, a);
+      const bool all_positive = e0 == CGAL::POSITIVE && e1 == CGAL::POSITIVE && e2 == CGAL::POSITIVE;
+      const bool all_negative = e0 == CGAL::NEGATIVE && e1 == CGAL::NEGATIVE && e2 == CGAL::NEGATIVE;
+      if (all_positive || all_negative) {
+        odd = !odd;
+      } else if ((e0 != CGAL::NEGATIVE && e1 != CGAL::NEGATIVE && e2 != CGAL::NEGATIVE) ||
+                 (e0 != CGAL::POSITIVE && e1 != CGAL::POSITIVE && e2 != CGAL::POSITIVE)) {
+        return Parity::Unsure;  // through an edge or a vertex
+      }
+    }
+    return odd ? Parity::Odd : Parity::Even;
+  }
+
   const ModelSurface& model_;
   std::vector<Point> probes_;
+  CGAL::Bbox_3 bounds_;
+  int side_ = 1;
+  // Probes of grid cell c are probes_[start_[c]] to probes_[start_[c + 1] - 1].
+  std::vector<int> start_;
 };
 
 class Improver {

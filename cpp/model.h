@@ -10,6 +10,10 @@
 #include <CGAL/AABB_tree.h>
 #include <CGAL/AABB_triangle_primitive.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Orthogonal_k_neighbor_search.h>
+#include <CGAL/Search_traits_3.h>
+
+#include <memory>
 
 #include <cmath>
 #include <stdexcept>
@@ -62,6 +66,11 @@ class ModelSurface {
     tree_.insert(triangles_.begin(), triangles_.end());
     tree_.build();
     if (!triangles_.empty()) tree_.accelerate_distance_queries();
+    // A point cloud (no face at all): its points are the model, in a k-d tree for the
+    // distances. Nothing can meet a point but a triangle through it, and that the inside test
+    // of every point (each is its own probe) already refuses.
+    if (triangles_.empty() && slivers_.empty() && !points.empty())
+      cloud_ = std::make_unique<PointTree>(points.begin(), points.end());
   }
 
   // Number of model triangles (and degenerate-triangle segments) that `t` meets, touching included.
@@ -79,10 +88,15 @@ class ModelSurface {
     return false;
   }
 
-  // The nearest point of the model's (non-degenerate) triangles; `p` itself if there are none.
-  Point closest(const Point& p) const { return triangles_.empty() ? p : tree_.closest_point(p); }
+  // The nearest point of the model's (non-degenerate) triangles, or of a point cloud's points;
+  // `p` itself if there are neither.
+  Point closest(const Point& p) const {
+    if (cloud_) return nearest(p).first;
+    return triangles_.empty() ? p : tree_.closest_point(p);
+  }
 
   double distance(const Point& p) const {
+    if (cloud_) return std::sqrt(nearest(p).second);
     double d2 = triangles_.empty() ? INFINITY : tree_.squared_distance(p);
     for (const Segment& s : slivers_) d2 = std::min(d2, CGAL::squared_distance(p, s));
     return std::sqrt(d2);
@@ -92,6 +106,16 @@ class ModelSurface {
   using TriangleList = std::vector<Triangle>;
   using Primitive = CGAL::AABB_triangle_primitive<Kernel, TriangleList::const_iterator>;
   using Tree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
+
+  using PointTraits = CGAL::Search_traits_3<Kernel>;
+  using PointSearch = CGAL::Orthogonal_k_neighbor_search<PointTraits>;
+  using PointTree = PointSearch::Tree;
+
+  // The cloud's point nearest to `p`, and its squared distance.
+  std::pair<Point, double> nearest(const Point& p) const {
+    PointSearch search(*cloud_, p, 1);
+    return *search.begin();
+  }
 
   // A degenerate triangle is the segment between its two farthest corners.
   static Segment farthest_pair(const Point& a, const Point& b, const Point& c) {
@@ -105,6 +129,7 @@ class ModelSurface {
   TriangleList triangles_;
   std::vector<Segment> slivers_;
   Tree tree_;
+  std::unique_ptr<PointTree> cloud_;
 };
 
 }  // namespace obbcage

@@ -26,9 +26,6 @@ pub enum Error {
     /// Bad merge parameters.
     #[error(transparent)]
     Merge(#[from] merge::MergeError),
-    /// The file has vertices but no faces.
-    #[error("point clouds are not supported yet: the file has vertices but no faces")]
-    PointCloud,
     /// [`crate::Voxelized::cage`] was given other voxel parameters than the voxelization's.
     #[error("the voxel parameters differ from those the model was voxelized with; voxelize it again with them")]
     VoxelParamsMismatch,
@@ -50,7 +47,7 @@ impl Error {
     /// failure of the tool.
     pub fn is_input_error(&self) -> bool {
         match self {
-            Error::Voxel(_) | Error::PointCloud | Error::VoxelParamsMismatch => true,
+            Error::Voxel(_) | Error::VoxelParamsMismatch => true,
             Error::Tree(e) => matches!(e, tree::TreeError::BadParam { .. }),
             Error::Union(e) => matches!(e, union::UnionError::BadSolid { .. }),
             Error::Improve(e) => matches!(

@@ -53,6 +53,7 @@ pub mod mesh;
 pub mod obb;
 pub mod pipeline;
 pub mod preview;
+pub mod sample;
 pub mod stages;
 pub mod voxel_cage;
 pub mod wrap;

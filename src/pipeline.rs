@@ -222,9 +222,6 @@ pub struct Voxelized<'m> {
 impl<'m> Voxelized<'m> {
     /// Voxelizes `model` in its initial frame and forms the point set P (2.1).
     pub fn new(model: &'m Mesh, params: &VoxelParams) -> Result<Voxelized<'m>, Error> {
-        if model.is_point_cloud() {
-            return Err(Error::PointCloud);
-        }
         let t = Instant::now();
         let voxels = voxel::voxelize(model, params)?;
         let vertices = model
@@ -401,9 +398,6 @@ fn repaired(mut solids: Vec<Solid>, tree: &ObbTree, params: &RepairParams) -> Ve
 /// Generates a verified cage for `model` (Alg. 1): voxelizes, then [`Voxelized::cage`]. A cage
 /// that fails verification is returned only inside [`Error::Unverified`].
 pub fn generate_cage(model: &Mesh, params: &CageParams) -> Result<Cage, Error> {
-    if model.is_point_cloud() {
-        return Err(Error::PointCloud);
-    }
     params.validate()?;
     // 2.1: voxelize in the initial frame and form the point set P; then the rest of Alg. 1.
     Voxelized::new(model, &params.voxel)?.cage(params)
@@ -428,9 +422,6 @@ pub fn generate_levels<'m>(
     params: &CageParams,
     levels: &[(f64, f64)],
 ) -> Result<Levels<'m>, Error> {
-    if model.is_point_cloud() {
-        return Err(Error::PointCloud);
-    }
     let per_level: Vec<CageParams> = levels.iter().map(|&l| params.with_level(l)).collect();
     for p in &per_level {
         p.validate()?;

@@ -252,6 +252,8 @@ const BACKGROUND: [f64; 3] = [250.0, 250.0, 250.0];
 const SEPARATOR: [f64; 3] = [200.0, 200.0, 200.0];
 /// Grey of a model face lit head-on.
 const MODEL_GREY: f64 = 215.0;
+/// The grey of a point cloud's points.
+const POINT_GREY: f64 = 90.0;
 /// Share of the grey a face turned away from the light keeps.
 const AMBIENT: f64 = 0.28;
 const CAGE_FILL: [f64; 3] = [70.0, 110.0, 190.0];
@@ -447,14 +449,25 @@ impl<'a> Layers<'a> {
         let bias = 0.004 * diagonal + 2.0 / camera.scale;
         let (w, h) = (panel.width, panel.height);
 
-        // The model, opaque and shaded.
-        let (model_depth, face) = panel.nearest(self.model, camera, Cull::Nothing);
-        let shade = shades(self.model, camera);
-        for (i, &t) in face.iter().enumerate() {
-            if t != usize::MAX {
-                panel.colour[i] = [MODEL_GREY * shade[t]; 3];
+        // The model, opaque and shaded; a point cloud as one dark pixel per point.
+        let model_depth = if self.model.is_point_cloud() {
+            let depth = panel.points(self.model, camera);
+            for (i, &z) in depth.iter().enumerate() {
+                if z < f64::INFINITY {
+                    panel.colour[i] = [POINT_GREY; 3];
+                }
             }
-        }
+            depth
+        } else {
+            let (depth, face) = panel.nearest(self.model, camera, Cull::Nothing);
+            let shade = shades(self.model, camera);
+            for (i, &t) in face.iter().enumerate() {
+                if t != usize::MAX {
+                    panel.colour[i] = [MODEL_GREY * shade[t]; 3];
+                }
+            }
+            depth
+        };
 
         // Each solid: its nearest surface, blended where the model does not hide it, then its
         // creases: faint where another solid (or its own front) is in front of them, so that
@@ -538,6 +551,19 @@ impl Panel {
         for k in 0..3 {
             c[k] += alpha * (colour[k] - c[k]);
         }
+    }
+
+    /// The depth of the nearest point of `mesh` at each pixel (infinite where none).
+    fn points(&self, mesh: &Mesh, camera: &Camera) -> Vec<f64> {
+        let mut depth = vec![f64::INFINITY; self.width * self.height];
+        for &p in mesh.positions() {
+            let [x, y, z] = camera.project(p);
+            if x >= 0.0 && y >= 0.0 && (x as usize) < self.width && (y as usize) < self.height {
+                let i = y as usize * self.width + x as usize;
+                depth[i] = depth[i].min(z);
+            }
+        }
+        depth
     }
 
     /// The depth of the nearest triangle of `mesh` at each pixel (infinite where none), and

@@ -40,9 +40,6 @@ pub struct VoxelCage {
 
 /// The voxel cage of `model` at the voxel size of `params` (Fig. 13's baseline), verified.
 pub fn voxel_cage(model: &Mesh, params: &VoxelParams) -> Result<VoxelCage, Error> {
-    if model.is_point_cloud() {
-        return Err(Error::PointCloud);
-    }
     let voxels = voxelize(model, params)?;
     let runs = runs(&voxels);
     let shell = union_solids(&runs)?;

@@ -182,8 +182,8 @@ fn a_missing_file_is_refused() {
 #[test]
 fn an_unknown_extension_is_refused() {
     let dir = scratch("extension");
-    fs::write(dir.join("model.xyz"), "1 2 3\n").unwrap();
-    assert_refused(&dir, "model.xyz", "unknown mesh format", &[]);
+    fs::write(dir.join("model.vtk"), "1 2 3\n").unwrap();
+    assert_refused(&dir, "model.vtk", "unknown mesh format", &[]);
 }
 
 #[test]
@@ -248,14 +248,14 @@ fn an_empty_mesh_is_refused() {
 }
 
 #[test]
-fn a_point_cloud_is_refused_for_now() {
+fn a_point_cloud_with_too_few_points_or_flat_is_refused() {
     let dir = scratch("cloud");
-    fs::write(
-        dir.join("cloud.obj"),
-        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n",
-    )
-    .unwrap();
-    assert_refused(&dir, "cloud.obj", "point cloud", &[]);
+    fs::write(dir.join("three.xyz"), "0 0 0\n1 0 0\n0 1 0\n").unwrap();
+    assert_refused(&dir, "three.xyz", "at least 4", &[]);
+    fs::write(dir.join("flat.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nv 2 3 0\n").unwrap();
+    assert_refused(&dir, "flat.obj", "coplanar", &[]);
+    fs::write(dir.join("line.xyz"), "0 0 0\n1 1 1\n2 2 2\n3 3 3\n4 4 4\n").unwrap();
+    assert_refused(&dir, "line.xyz", "coplanar", &[]);
 }
 
 #[test]

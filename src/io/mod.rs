@@ -1,4 +1,5 @@
-//! Reading and writing meshes as OBJ, OFF, PLY and STL files.
+//! Reading and writing meshes as OBJ, OFF, PLY and STL files, and point clouds as `.xyz` /
+//! `.pts` text (any mesh format with vertices and no faces is a point cloud too).
 //!
 //! Every reader ends the same way: vertices with bit-identical coordinates are welded (keeping
 //! the order of first occurrence), triangles are remapped, and triangles left with a repeated
@@ -30,10 +31,21 @@ pub enum Format {
     Ply,
     /// Stereolithography: ASCII or binary; written as binary (single precision).
     Stl,
+    /// Points as text (`.xyz` or `.pts`): `x y z` per line, further columns ignored, `#`
+    /// comments; a point cloud, so written without the triangles.
+    Xyz,
 }
 
 impl Format {
-    /// Picks the format from the extension of `path` (`.obj`, `.off`, `.ply`, `.stl`, any case).
+    /// Whether the format holds faces: a cage can be written in it.
+    pub fn has_faces(self) -> bool {
+        self != Format::Xyz
+    }
+}
+
+impl Format {
+    /// Picks the format from the extension of `path` (`.obj`, `.off`, `.ply`, `.stl`, `.xyz`,
+    /// `.pts`, any case).
     ///
     /// # Errors
     /// [`ReadError::UnknownExtension`] for any other extension or none.
@@ -53,6 +65,7 @@ fn format_of(path: &Path) -> Result<Format, Option<String>> {
         Some("off") => Ok(Format::Off),
         Some("ply") => Ok(Format::Ply),
         Some("stl") => Ok(Format::Stl),
+        Some("xyz" | "pts") => Ok(Format::Xyz),
         _ => Err(extension),
     }
 }
@@ -123,7 +136,7 @@ pub enum ReadError {
     },
     /// The extension names no supported format.
     #[error(
-        "{}: {} (expected .obj, .off, .ply or .stl)",
+        "{}: {} (expected .obj, .off, .ply or .stl, or .xyz or .pts for points)",
         .path.display(),
         Extension(.extension)
     )]
@@ -316,6 +329,7 @@ fn parse_counted(bytes: &[u8], format: Format) -> Result<Parsed, ParseError> {
         Format::Off => off::parse(bytes)?,
         Format::Ply => ply::parse(bytes)?,
         Format::Stl => stl::parse(bytes)?,
+        Format::Xyz => xyz::parse(bytes)?,
     };
     weld(raw)
 }
@@ -413,6 +427,7 @@ pub fn encode_mesh(mesh: &Mesh, format: Format) -> Vec<u8> {
         Format::Off => off::encode(mesh),
         Format::Ply => ply::encode(mesh),
         Format::Stl => stl::encode(mesh),
+        Format::Xyz => xyz::encode(mesh),
     }
 }
 
@@ -602,6 +617,8 @@ mod off;
 mod ply;
 
 mod stl;
+
+mod xyz;
 
 #[cfg(test)]
 mod tests;

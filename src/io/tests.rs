@@ -171,20 +171,20 @@ fn format_from_extension_ignores_case() {
 
 #[test]
 fn unknown_extension_names_file_and_choices() {
-    let e = Format::from_path(Path::new("homer.xyz")).expect_err("xyz");
+    let e = Format::from_path(Path::new("homer.vtk")).expect_err("vtk");
     assert!(matches!(e, ReadError::UnknownExtension { .. }));
     assert_eq!(
         e.to_string(),
-        "homer.xyz: unknown mesh format \".xyz\" (expected .obj, .off, .ply or .stl)"
+        "homer.vtk: unknown mesh format \".vtk\" (expected .obj, .off, .ply or .stl, or .xyz or .pts for points)"
     );
     let e = Format::from_path(Path::new("homer")).expect_err("none");
     assert_eq!(
         e.to_string(),
-        "homer: no file extension to tell the mesh format (expected .obj, .off, .ply or .stl)"
+        "homer: no file extension to tell the mesh format (expected .obj, .off, .ply or .stl, or .xyz or .pts for points)"
     );
     // read_mesh refuses before touching the disk.
     assert!(matches!(
-        read_mesh(Path::new("does/not/exist.xyz")),
+        read_mesh(Path::new("does/not/exist.vtk")),
         Err(ReadError::UnknownExtension { .. })
     ));
 }
@@ -336,12 +336,31 @@ fn write_and_read_through_files() {
     assert_eq!(read_mesh(&path).expect("read stl"), tetrahedron());
     assert_eq!(dir.names(), ["m.OFF", "m.obj", "m.ply", "m.stl"]);
 
-    let e = write_mesh(&dir.path("m.xyz"), &original).expect_err("xyz");
+    let e = write_mesh(&dir.path("m.vtk"), &original).expect_err("vtk");
     assert!(matches!(e, WriteError::UnknownExtension { .. }));
     assert!(e
         .to_string()
-        .ends_with("m.xyz: unknown mesh format \".xyz\" (expected .obj, .off, .ply or .stl)"));
-    assert!(!dir.path("m.xyz").exists());
+        .ends_with("m.vtk: unknown mesh format \".vtk\" (expected .obj, .off, .ply or .stl)"));
+    assert!(!dir.path("m.vtk").exists());
+}
+
+#[test]
+fn points_as_text_ignore_extra_columns_and_comments() {
+    let text = b"# a scan\n1 2 3 0 0 1 255 0 0\n\n  4.5 -6 7e-1 # after\r\n-0 8 9\n";
+    let cloud = parse_mesh(text, Format::Xyz).expect("points");
+    assert!(cloud.is_point_cloud());
+    assert_eq!(
+        cloud.positions(),
+        [[1.0, 2.0, 3.0], [4.5, -6.0, 0.7], [-0.0, 8.0, 9.0]]
+    );
+    assert_eq!(Format::from_path(Path::new("a.PTS")).ok(), Some(Format::Xyz));
+    assert!(!Format::Xyz.has_faces());
+    // Written and read back bit for bit, without faces.
+    let back = parse_mesh(&encode_mesh(&cloud, Format::Xyz), Format::Xyz).unwrap();
+    assert_eq!(bits(&back), bits(&cloud));
+    let e = parse_mesh(b"1 2 3\n4 5\n", Format::Xyz).expect_err("short line");
+    assert!(e.to_string().starts_with("line 2: "), "{e}");
+    assert_eq!(parse_mesh(b"# nothing\n", Format::Xyz), Err(ParseError::Empty));
 }
 
 #[test]

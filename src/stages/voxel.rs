@@ -63,6 +63,13 @@ pub struct VoxelParams {
     /// A grid over the cap is refused, or coarsened to the finest under it. Default
     /// [`OverCap::Refuse`], ours; the paper profile coarsens.
     pub over_cap: OverCap,
+    /// Point clouds only (3.3): the radius, in cells, of the closing (a dilation, then an
+    /// erosion, by a cube of side `2r + 1`) that seals the shell of point cells before the
+    /// inside is found. A sampled surface leaves cells it passes through without a sample, and
+    /// the flood fill would leak through them; the closing bridges gaps up to `2r` cells wide
+    /// and adds no cell farther than `r` from a point cell. Default 1, ours (the paper does
+    /// not say how it finds a cloud's inside); 0 turns it off. Range: 0 to 8.
+    pub cloud_closing: u32,
 }
 
 impl VoxelParams {
@@ -83,6 +90,7 @@ impl Default for VoxelParams {
             size: VoxelSize::Resolution(DEFAULT_RESOLUTION),
             max_cells: 64 << 20,
             over_cap: OverCap::Refuse,
+            cloud_closing: 1,
         }
     }
 }
@@ -113,6 +121,12 @@ pub enum VoxelError {
     /// [`VoxelSize::Resolution`] is below 2.
     #[error("invalid resolution {0}: it must be at least 2 cells")]
     BadResolution(u32),
+    /// A point cloud with fewer than four distinct points.
+    #[error("the point cloud has {0} distinct point(s); a cage needs at least 4, not all on one plane")]
+    TooFewPoints(usize),
+    /// [`VoxelParams::cloud_closing`] over 8 cells.
+    #[error("invalid cloud closing {0}: it must be 0 to 8 cells")]
+    BadClosing(u32),
     /// [`VoxelSize::MinVertexDistance`] on a model whose vertices all coincide.
     #[error("the minimum vertex distance is not defined: the model has fewer than two distinct vertices")]
     NoVertexDistance,
@@ -123,7 +137,7 @@ pub enum VoxelError {
 pub enum VoxelKind {
     /// Reached from the grid border through non-feature cells, across faces.
     Outer,
-    /// The closed cube meets a triangle of the mesh.
+    /// The closed cube meets a triangle of the mesh, or holds a point of a point cloud.
     Feature,
     /// Neither: enclosed by feature cells.
     Inner,
@@ -245,6 +259,13 @@ fn grid_dims(
 /// Voxelizes `mesh` in its initial box (paper 2.1, Alg. 1 line 1). The mesh must have at least
 /// one triangle; every error is caused by the input or `params`.
 pub fn voxelize(mesh: &Mesh, params: &VoxelParams) -> Result<Voxels, VoxelError> {
+    let cloud = mesh.is_point_cloud();
+    if cloud && mesh.positions().len() < 4 {
+        return Err(VoxelError::TooFewPoints(mesh.positions().len()));
+    }
+    if params.cloud_closing > 8 {
+        return Err(VoxelError::BadClosing(params.cloud_closing));
+    }
     let initial_box = initial_box(mesh)?;
     let longest = 2.0
         * initial_box
@@ -301,8 +322,29 @@ pub fn voxelize(mesh: &Mesh, params: &VoxelParams) -> Result<Voxels, VoxelError>
         inner_count: 0,
         coarsened_from,
     };
-    mark_feature_cells(mesh, &mut voxels);
+    let feature = if cloud {
+        point_cells(mesh, &voxels)
+    } else {
+        triangle_cells(mesh, &voxels)
+    };
+    // The walls of the flood fill: the feature cells, sealed first for a point cloud.
+    let walls = if cloud && params.cloud_closing > 0 {
+        closing(&feature, dims, params.cloud_closing as usize)
+    } else {
+        feature.clone()
+    };
+    for (kind, &wall) in voxels.kinds.iter_mut().zip(&walls) {
+        if wall {
+            *kind = VoxelKind::Feature;
+        }
+    }
     flood_outer(&mut voxels);
+    // The cells the closing added hold no point: they are part of the solid, as inner cells.
+    for ((kind, &wall), &f) in voxels.kinds.iter_mut().zip(&walls).zip(&feature) {
+        if wall && !f {
+            *kind = VoxelKind::Inner;
+        }
+    }
     voxels.feature_count = voxels
         .kinds
         .iter()
@@ -380,7 +422,69 @@ fn min_vertex_distance(positions: &[[f64; 3]]) -> Option<f64> {
     best.is_finite().then_some(best)
 }
 
-fn mark_feature_cells(mesh: &Mesh, voxels: &mut Voxels) {
+/// For a point cloud (3.3), the cells whose closed cube (grown a hair, as for triangles) holds
+/// a point: one cell for most points, up to eight for a point on a cell corner.
+fn point_cells(mesh: &Mesh, voxels: &Voxels) -> Vec<bool> {
+    let mut is_feature = vec![false; voxels.kinds.len()];
+    for &p in mesh.positions() {
+        let g = voxels.to_grid(DVec3::from_array(p));
+        let [xs, ys, zs] = voxels.cells_near(g, g, 1e-9);
+        for z in zs {
+            for y in ys.clone() {
+                for x in xs.clone() {
+                    is_feature[voxels.index([x, y, z])] = true;
+                }
+            }
+        }
+    }
+    is_feature
+}
+
+/// The morphological closing of `cells` (a dilation, then an erosion, by the cube of side
+/// `2r + 1`), with every cell of `cells` kept: each pass is separable, one axis at a time, and
+/// outside the grid counts as empty.
+fn closing(cells: &[bool], dims: [usize; 3], r: usize) -> Vec<bool> {
+    let mut out = cells.to_vec();
+    for grow in [true, false] {
+        for axis in 0..3 {
+            out = sweep(&out, dims, axis, r, grow);
+        }
+    }
+    // Next to the grid's border the erosion can take back a cell of its own input.
+    for (o, &c) in out.iter_mut().zip(cells) {
+        *o |= c;
+    }
+    out
+}
+
+/// One axis of a dilation (`grow`: any cell within `r` along `axis` is set) or an erosion (all
+/// are); cells beyond the grid are empty.
+fn sweep(cells: &[bool], dims: [usize; 3], axis: usize, r: usize, grow: bool) -> Vec<bool> {
+    let [nx, ny, _] = dims;
+    let stride = [1, nx, nx * ny][axis];
+    let n = dims[axis] as isize;
+    (0..cells.len())
+        .map(|i| {
+            let at = ((i / stride) % dims[axis]) as isize;
+            let mut window = (-(r as isize)..=r as isize).map(|d| {
+                let j = at + d;
+                if j < 0 || j >= n {
+                    false
+                } else {
+                    cells[(i as isize + d * stride as isize) as usize]
+                }
+            });
+            if grow {
+                window.any(|c| c)
+            } else {
+                window.all(|c| c)
+            }
+        })
+        .collect()
+}
+
+/// For a mesh (2.1), the cells whose closed cube meets a triangle.
+fn triangle_cells(mesh: &Mesh, voxels: &Voxels) -> Vec<bool> {
     let to_grid = |p: [f64; 3]| voxels.to_grid(DVec3::from_array(p));
     let grid: Vec<DVec3> = mesh.positions().iter().map(|&p| to_grid(p)).collect();
     // In grid units a cell is the unit cube; grow it slightly so rounding in the frame change
@@ -411,11 +515,7 @@ fn mark_feature_cells(mesh: &Mesh, voxels: &mut Voxels) {
             }
         }
     }
-    for (kind, f) in voxels.kinds.iter_mut().zip(is_feature) {
-        if f {
-            *kind = VoxelKind::Feature;
-        }
-    }
+    is_feature
 }
 
 /// Separating-axis test of a triangle against the axis-aligned cube of centre `c` and half side
@@ -544,6 +644,7 @@ mod tests {
             size: VoxelSize::Resolution(1000),
             max_cells: 1_000_000,
             over_cap: OverCap::Refuse,
+            ..VoxelParams::default()
         };
         assert!(matches!(
             voxelize(&mesh, &params),
@@ -559,6 +660,7 @@ mod tests {
                 size: VoxelSize::Resolution(1000),
                 max_cells,
                 over_cap: OverCap::Coarsen,
+                ..VoxelParams::default()
             };
             assert!(matches!(
                 voxelize(&mesh, &params),
@@ -574,6 +676,7 @@ mod tests {
             size: VoxelSize::Resolution(1000),
             max_cells: 1_000_000,
             over_cap: OverCap::Coarsen,
+            ..VoxelParams::default()
         };
         let v = voxelize(&mesh, &params).unwrap();
         let cells = (v.dims[0] * v.dims[1] * v.dims[2]) as u64;
@@ -616,5 +719,86 @@ mod tests {
             DVec3::new(0.0, 10.0, 0.1),
         ];
         assert!(triangle_meets_cube(&big, DVec3::ZERO, 0.5));
+    }
+
+    #[test]
+    fn the_closing_keeps_every_cell_and_bridges_a_gap_of_two() {
+        let dims = [14, 5, 5];
+        let at = |x: usize, y: usize, z: usize| x + 14 * (y + 5 * z);
+        let mut cells = vec![false; 14 * 5 * 5];
+        // A row along x from the border on, with a gap of two cells (x = 4, 5), then one of three
+        // (x = 8 to 10).
+        for x in [0, 1, 2, 3, 6, 7, 11] {
+            cells[at(x, 2, 2)] = true;
+        }
+        for r in [1, 2] {
+            let closed = closing(&cells, dims, r);
+            assert!(cells.iter().zip(&closed).all(|(&c, &k)| !c || k), "r {r}: a cell was lost");
+            assert!(closed[at(4, 2, 2)] && closed[at(5, 2, 2)], "r {r}: the gap of two stays open");
+        }
+        // With r = 1 the gap of three is wider than 2r: it stays open, and the closing adds
+        // nothing off the row.
+        let closed = closing(&cells, dims, 1);
+        assert!((8..=10).all(|x| !closed[at(x, 2, 2)]));
+        assert_eq!(closed.iter().filter(|&&c| c).count(), 9);
+    }
+
+    /// The points of a grid on each face of the box [0, 1]^3, `n` by `n` per face.
+    fn sampled_box(n: usize) -> Mesh {
+        let mut points = Vec::new();
+        for face in 0..6 {
+            let (axis, side) = (face / 2, (face % 2) as f64);
+            for i in 0..n {
+                for j in 0..n {
+                    let (u, v) = ((i as f64 + 0.5) / n as f64, (j as f64 + 0.5) / n as f64);
+                    let mut p = [0.0; 3];
+                    p[axis] = side;
+                    p[(axis + 1) % 3] = u;
+                    p[(axis + 2) % 3] = v;
+                    points.push(p);
+                }
+            }
+        }
+        Mesh::new(points, Vec::new()).unwrap()
+    }
+
+    #[test]
+    fn a_sampled_box_has_an_inside_once_its_shell_is_closed() {
+        // A sample every 2.9 cells: the shell of point cells has gaps the flood leaks through.
+        let cloud = sampled_box(7);
+        let params = |closing| VoxelParams {
+            size: VoxelSize::Resolution(20),
+            cloud_closing: closing,
+            ..VoxelParams::default()
+        };
+        let open = voxelize(&cloud, &params(0)).unwrap();
+        let closed = voxelize(&cloud, &params(1)).unwrap();
+        assert_eq!(open.inner_count, 0, "the leaky shell holds nothing");
+        // The box is 20 cells wide: nearly all of its 18^3 inside cells are found.
+        assert!(closed.inner_count > 17 * 17 * 17, "{}", closed.inner_count);
+        assert_eq!(closed.feature_count, open.feature_count, "the same cells hold points");
+    }
+
+    #[test]
+    fn clouds_of_fewer_than_four_points_or_flat_are_refused() {
+        let three = Mesh::new(vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], vec![]).unwrap();
+        assert_eq!(
+            voxelize(&three, &VoxelParams::default()).unwrap_err(),
+            VoxelError::TooFewPoints(3)
+        );
+        let flat: Vec<[f64; 3]> = (0..20).map(|i| [i as f64, (i * i % 7) as f64, 0.0]).collect();
+        let flat = Mesh::new(flat, vec![]).unwrap();
+        assert!(matches!(
+            voxelize(&flat, &VoxelParams::default()),
+            Err(VoxelError::Flat { .. })
+        ));
+        let bad = VoxelParams {
+            cloud_closing: 9,
+            ..VoxelParams::default()
+        };
+        assert_eq!(
+            voxelize(&sampled_box(4), &bad).unwrap_err(),
+            VoxelError::BadClosing(9)
+        );
     }
 }

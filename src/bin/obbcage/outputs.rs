@@ -19,7 +19,7 @@ pub(crate) fn check_output(
     let is_json = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("json"));
-    if !(json_ok && is_json) && Format::from_path(path).is_err() {
+    if !(json_ok && is_json) && !Format::from_path(path).is_ok_and(Format::has_faces) {
         let expected = if json_ok {
             ".json, .obj, .off, .ply or .stl"
         } else {
