@@ -40,7 +40,11 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!
-//! Known limitations: point clouds are refused; an open model gets a cage, but its inner voxels
+//! Point clouds (a file with vertices and no faces, or `.xyz` text) go through the same
+//! pipeline (3.3): their point voxels are sealed by a closing before the flood fill, and every
+//! point is a probe of the exact checks; [`sample`] makes clouds from meshes.
+//!
+//! Known limitations: an open model gets a cage, but its inner voxels
 //! leak out, so the boxes follow its surface only; a model nested inside a cavity of another
 //! part of itself gets a cage for each; cages have more boxes than the paper's (README).
 

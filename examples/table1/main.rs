@@ -20,6 +20,7 @@
 use glam::{DMat3, DVec3};
 use obbcage::io::read_mesh;
 use obbcage::mesh::Mesh;
+use obbcage::sample::surface_points;
 use obbcage::stages::merge::Shape;
 use obbcage::stages::tree::SplitRule;
 use obbcage::stages::union::union_solids;
@@ -63,7 +64,7 @@ fn run(
 fn table(
     base: &CageParams,
     rule: SplitRule,
-    models: &BTreeMap<&str, Result<Mesh, String>>,
+    models: &BTreeMap<String, Result<Mesh, String>>,
     runs: usize,
     budget: bool,
 ) -> Vec<Option<Cage>> {
@@ -99,7 +100,7 @@ fn table(
     );
     let mut cages = Vec::new();
     for row in TABLE_1 {
-        let result = models[row.file]
+        let result = models[&row.key()]
             .as_ref()
             .map_err(|e| e.clone())
             .and_then(|m| run(m, row, base, rule, runs, budget).map(|c| (m.positions().len(), c)));
@@ -201,9 +202,9 @@ fn main() {
             ),
         }
     }
-    let models: BTreeMap<&str, Result<Mesh, String>> = TABLE_1
+    let models: BTreeMap<String, Result<Mesh, String>> = TABLE_1
         .iter()
-        .map(|r| (r.file, load(&dir, r.file)))
+        .map(|r| (r.key(), load(&dir, r)))
         .collect();
     let tables: Vec<(SplitRule, Vec<Option<Cage>>)> = rules
         .iter()
@@ -307,8 +308,13 @@ fn fig11(motions: usize) {
     );
 }
 
-fn load(dir: &Path, file: &str) -> Result<Mesh, String> {
-    read_mesh(&dir.join(file)).map_err(|e| e.to_string())
+/// The row's model: its file, or for a point-cloud row the points sampled from it.
+fn load(dir: &Path, row: &PaperRow) -> Result<Mesh, String> {
+    let mesh = read_mesh(&dir.join(row.file)).map_err(|e| e.to_string())?;
+    match row.cloud_points {
+        Some(n) => Mesh::new(surface_points(&mesh, n, 1), Vec::new()).map_err(|e| e.to_string()),
+        None => Ok(mesh),
+    }
 }
 
 /// Fig. 9: the two rules side by side, improved / original.
@@ -325,7 +331,7 @@ fn boxes_volume_ratio(cage: &Cage, model: &Mesh) -> Option<f64> {
 fn fig9(
     improved: &[Option<Cage>],
     original: &[Option<Cage>],
-    models: &BTreeMap<&str, Result<Mesh, String>>,
+    models: &BTreeMap<String, Result<Mesh, String>>,
 ) {
     println!("Fig. 9, improved / original rule, same parameters otherwise; boxes: the union of the leaf boxes before merging, over the model's volume");
     println!(
@@ -343,7 +349,7 @@ fn fig9(
         let vol = |m: &obbcage::stages::metrics::Metrics| {
             m.volume_ratio.map_or("open".into(), |r| format!("{r:.2}"))
         };
-        let model = models[row.file].as_ref().ok();
+        let model = models[&row.key()].as_ref().ok();
         let (ba, bb) = match model {
             Some(m) => (boxes_volume_ratio(a, m), boxes_volume_ratio(b, m)),
             None => (None, None),

@@ -25,6 +25,19 @@ pub struct PaperRow {
     /// The termination thresholds the paper used for this row (3.5, Fig. 12).
     pub eta: f64,
     pub varsigma: f64,
+    /// For a point-cloud row (3.3, Fig. 10): the model is this many points sampled from the
+    /// surface of `file` (`obbcage::sample::surface_points`, seed 1), the paper's point count.
+    pub cloud_points: Option<usize>,
+}
+
+impl PaperRow {
+    /// The name of the row's model: the file, or the file and the cloud sampled from it.
+    pub fn key(&self) -> String {
+        match self.cloud_points {
+            Some(n) => format!("{} ({n} points)", self.file),
+            None => self.file.to_string(),
+        }
+    }
 }
 
 const fn row(
@@ -48,14 +61,26 @@ const fn row(
         seconds,
         eta,
         varsigma,
+        cloud_points: None,
     }
 }
 
 const DEFAULT: [f64; 2] = [0.75, 0.5];
 
-/// Table 1, in the paper's order, without the 149 671-point octopus of Fig. 10 (a point cloud
-/// that no public source has; point clouds are refused for now).
+/// Table 1, in the paper's order. The 149 671-point octopus of Fig. 10 is a point cloud that no
+/// public source has: its row samples as many points from the catalogue octopus.
 pub const TABLE_1: &[PaperRow] = &[
+    PaperRow {
+        cloud_points: Some(149_671),
+        ..row(
+            "Octopus (Fig. 10)",
+            "octopus.off",
+            "points sampled from it",
+            [149_671, 163, 28],
+            [0.0007, 0.036, 0.115, 1082.3],
+            DEFAULT,
+        )
+    },
     row(
         "Octopus (Fig. 1)",
         "octopus.off",

@@ -19,7 +19,7 @@ pub(crate) fn figures(m: &Metrics) -> String {
         m.cage_triangles,
         m.scaled_distance_max,
         m.scaled_distance_mean,
-        m.volume_ratio.map_or("n/a (model not closed)".to_string(), |r| format!("{r:.3}"))
+        m.volume_ratio.map_or("n/a (the model bounds no volume)".to_string(), |r| format!("{r:.3}"))
     )
 }
 
