@@ -84,7 +84,13 @@ fn main() {
             inputs
                 .iter()
                 .map(|m| {
-                    timed(Command::new(&bin).arg("generate").arg(m).arg("-o").arg(&cage))
+                    timed(
+                        Command::new(&bin)
+                            .arg("generate")
+                            .arg(m)
+                            .arg("-o")
+                            .arg(&cage),
+                    )
                 })
                 .sum::<f64>(),
         );

@@ -51,7 +51,7 @@ impl Error {
     pub fn is_input_error(&self) -> bool {
         match self {
             Error::Voxel(_) | Error::PointCloud | Error::VoxelParamsMismatch => true,
-            Error::Tree(e) => matches!(e, tree::TreeError::BadParam { .. }),
+            Error::Tree(e) => !matches!(e, tree::TreeError::NoVoxels),
             Error::Union(e) => matches!(e, union::UnionError::BadSolid { .. }),
             Error::Improve(e) => matches!(
                 e,

@@ -23,7 +23,9 @@
 //! [`generate_cage`] runs it all with [`CageParams`]: `CageParams::default()` is this project's
 //! best pipeline, and each parameter's documentation says whether its value is the paper's or
 //! ours, and why. [`Voxelized`] keeps stage 1 to make several cages from one voxelization, and
-//! [`generate_levels`] uses it for hierarchical cages (3.5, Fig. 12). [`io`] reads and writes
+//! [`generate_levels`] uses it for hierarchical cages (3.5, Fig. 12); [`Voxelized::refine`]
+//! slices chosen leaves of a cage's tree further, the local modification of 3.4, Fig. 18
+//! ([`RefineParams`], also in [`CageParams`]). [`io`] reads and writes
 //! OBJ, OFF, PLY and STL.
 //!
 //! Beside the pipeline: [`check::check`] verifies and measures any cage, made here or
@@ -70,6 +72,6 @@ pub use pipeline::{
 };
 pub use stages::improve::ImproveParams;
 pub use stages::merge::MergeParams;
-pub use stages::tree::{SplitRule, TreeParams};
+pub use stages::tree::{RefineParams, SplitRule, TreeParams};
 pub use stages::verify::{verify, Verification, VerifyParams};
 pub use stages::voxel::{VoxelParams, VoxelSize};

@@ -11,7 +11,7 @@ use crate::stages::improve::{self, ImproveParams, ImproveReport};
 use crate::stages::merge::{self, MergeParams, MergeReport, Solid};
 use crate::stages::metrics::{self, Metrics};
 use crate::stages::provenance::{self, Provenance};
-use crate::stages::tree::{self, ObbTree, TreeParams};
+use crate::stages::tree::{self, ObbTree, RefineParams, Refinement, TreeParams};
 use crate::stages::union::{self, Shell};
 use crate::stages::verify::{self, Verification, VerifyParams};
 use crate::stages::voxel::{self, VoxelParams, Voxels};
@@ -51,6 +51,8 @@ pub struct CageParams {
     pub repair: RepairParams,
     /// What the verification requires beyond the fixed checks (ours).
     pub verify: VerifyParams,
+    /// Leaves of the tree to slice further, local modification (3.4, Fig. 18). Default none.
+    pub refine: RefineParams,
 }
 
 /// What to do when a cage fails verification (ours: the paper has no verification step).
@@ -82,6 +84,8 @@ pub struct Timings {
     pub voxelize: f64,
     /// Building the OBB tree.
     pub tree: f64,
+    /// Refining chosen leaves of the tree (3.4, Fig. 18); 0 without a refinement.
+    pub refine: f64,
     /// Registration and merging.
     pub merge: f64,
     /// The exact union, over every repair attempt.
@@ -112,6 +116,10 @@ pub struct RunInfo {
     pub tree_nodes: usize,
     /// Guards that stopped splitting, with how many nodes each stopped.
     pub guards_fired: Vec<(tree::Guard, usize)>,
+    /// What the local modification did (3.4, Fig. 18): the leaves refined into which, and the
+    /// ones a guard refused. Absent (and not in the report) without a refinement.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub refinement: Option<Refinement>,
     /// What registration and merging tried, kept and rejected.
     pub merge: MergeReport,
     /// What the mesh improvement did, when it ran.
@@ -184,12 +192,14 @@ impl CageParams {
             improve: ImproveParams::paper(),
             repair: RepairParams::default(),
             verify: VerifyParams::default(),
+            refine: RefineParams::default(),
         }
     }
 
     /// Checks every stage's parameters, before any work is done.
     pub fn validate(&self) -> Result<(), Error> {
         self.tree.validate()?;
+        self.refine.validate()?;
         self.improve.validate()?;
         self.merge.validate()?;
         self.verify.validate()?;
@@ -252,28 +262,88 @@ impl<'m> Voxelized<'m> {
         self.seconds
     }
 
-    /// Generates a verified cage from this voxelization (Alg. 1 from 2.2 on). `params.voxel`
+    /// Generates a verified cage from this voxelization (Alg. 1 from 2.2 on), with the leaves
+    /// `params.refine` chooses sliced further (3.4, Fig. 18) when it chooses any. `params.voxel`
     /// must be the voxel parameters this was made with ([`Error::VoxelParamsMismatch`]
     /// otherwise). A cage that fails verification is returned only inside
     /// [`Error::Unverified`].
     pub fn cage(&self, params: &CageParams) -> Result<Cage, Error> {
         let start = Instant::now();
-        if params.voxel != self.params {
-            return Err(Error::VoxelParamsMismatch);
-        }
-        params.validate()?;
-        let (model, voxels) = (self.model, &self.voxels);
-        let diagonal = voxels.initial_box.diagonal();
-        let mut timings = Timings {
-            voxelize: self.seconds,
-            ..Timings::default()
-        };
+        self.check(params)?;
+        let mut timings = self.timings();
         let t = &mut timings;
 
         // 2.2, 2.3: split boxes by the slicing rule until the termination condition holds.
         let tree = timed(&mut t.tree, || {
-            tree::build_tree(voxels, &self.vertices, &params.tree)
+            tree::build_tree(&self.voxels, &self.vertices, &params.tree)
         })?;
+        // 3.4, Fig. 18: slice the chosen leaves further, when any are chosen.
+        let (tree, refinement) = if params.refine.is_empty() {
+            (tree, None)
+        } else {
+            let (tree, r) = timed(&mut t.refine, || {
+                tree::refine_tree(
+                    &self.voxels,
+                    &self.vertices,
+                    &tree,
+                    &params.refine,
+                    &params.tree,
+                )
+            })?;
+            (tree, Some(r))
+        };
+        self.finish(tree, refinement, timings, start, params)
+    }
+
+    /// Local modification (3.4, Fig. 18): slices the leaves `params.refine` chooses of `tree`
+    /// (a cage's tree from this voxelization, refined before or not) further by the slicing
+    /// rule, then merges, unites, improves and verifies as [`Voxelized::cage`] does. Every
+    /// other leaf keeps its box to the bit; new nodes get new ids, after the tree's. An unknown
+    /// leaf id or a region without a leaf is an input error listing the leaves' ids.
+    pub fn refine(&self, tree: &ObbTree, params: &CageParams) -> Result<Cage, Error> {
+        let start = Instant::now();
+        self.check(params)?;
+        let mut timings = self.timings();
+        let (tree, refinement) = timed(&mut timings.refine, || {
+            tree::refine_tree(
+                &self.voxels,
+                &self.vertices,
+                tree,
+                &params.refine,
+                &params.tree,
+            )
+        })?;
+        self.finish(tree, Some(refinement), timings, start, params)
+    }
+
+    /// Refuses parameters this voxelization was not made with, or out of range.
+    fn check(&self, params: &CageParams) -> Result<(), Error> {
+        if params.voxel != self.params {
+            return Err(Error::VoxelParamsMismatch);
+        }
+        params.validate()
+    }
+
+    /// The timings of a cage from this voxelization, before its stages run.
+    fn timings(&self) -> Timings {
+        Timings {
+            voxelize: self.seconds,
+            ..Timings::default()
+        }
+    }
+
+    /// Alg. 1 from the tree on: merge, unite, improve, verify, repair, measure.
+    fn finish(
+        &self,
+        tree: ObbTree,
+        refinement: Option<Refinement>,
+        mut timings: Timings,
+        start: Instant,
+        params: &CageParams,
+    ) -> Result<Cage, Error> {
+        let (model, voxels) = (self.model, &self.voxels);
+        let diagonal = voxels.initial_box.diagonal();
+        let t = &mut timings;
         // 2.4, Alg. 2: register and merge adjacent boxes of similar orientation and size.
         let (mut solids, merge_report) = timed(&mut t.merge, || {
             merge::register_and_merge(&tree, voxels, &params.merge)
@@ -322,6 +392,7 @@ impl<'m> Voxelized<'m> {
             inner_voxels: voxels.inner_count,
             tree_nodes: tree.nodes.len(),
             guards_fired: tree.guard_counts(),
+            refinement,
             merge: merge_report,
             improve: improve_report,
             solid_parts: shell.solid_volumes,
@@ -595,6 +666,56 @@ mod tests {
         assert!(cage.verification.passed());
         // The paper's voxel size: the minimum distance between two vertices of the L (1).
         assert_eq!(cage.info.voxel_size, 1.0);
+    }
+
+    #[test]
+    fn refining_a_cage_keeps_its_other_boxes_and_matches_the_params_route() {
+        // Fig. 18 on the L: one leaf sliced further, from a cage's tree and from the params.
+        let model = boxes(&[
+            ([0.0, 0.0, 0.0], [6.0, 1.0, 1.0]),
+            ([0.0, 0.0, 0.0], [1.0, 5.0, 1.0]),
+        ]);
+        let voxelized = Voxelized::new(&model, &params(32).voxel).unwrap();
+        let before = voxelized.cage(&params(32)).unwrap();
+        let target = before.tree.leaves[0];
+        let mut refined_params = params(32);
+        refined_params.refine = RefineParams {
+            leaves: vec![target],
+            ..Default::default()
+        };
+        let after = voxelized.refine(&before.tree, &refined_params).unwrap();
+        assert!(
+            after.verification.passed(),
+            "{:?}",
+            after.verification.failures()
+        );
+        assert_eq!(after.metrics.obbs, before.metrics.obbs + 1);
+        let refinement = after.info.refinement.as_ref().expect("a refinement report");
+        assert_eq!(refinement.refined[0].id, target);
+        for (i, &id) in before.tree.leaves.iter().enumerate().skip(1) {
+            let j = after.tree.leaves.iter().position(|&l| l == id).unwrap();
+            assert_eq!(
+                format!("{:?}", before.tree.boxes[i]),
+                format!("{:?}", after.tree.boxes[j]),
+                "leaf {id}: its box changed"
+            );
+        }
+        // The same refinement asked for in the parameters gives the same cage.
+        let direct = generate_cage(&model, &refined_params).unwrap();
+        assert_eq!(
+            io::encode_mesh(&direct.mesh, io::Format::Obj),
+            io::encode_mesh(&after.mesh, io::Format::Obj)
+        );
+        // An id that is no leaf is the input's fault, and says which ids are.
+        let mut unknown = refined_params.clone();
+        unknown.refine.leaves = vec![0];
+        match voxelized.refine(&before.tree, &unknown) {
+            Err(e) => {
+                assert!(e.is_input_error(), "{e}");
+                assert!(e.to_string().contains(&target.to_string()), "{e}");
+            }
+            Ok(_) => panic!("the root was refined as a leaf"),
+        }
     }
 
     #[test]

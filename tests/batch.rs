@@ -43,7 +43,11 @@ fn inputs(dir: &Path) -> PathBuf {
     fs::copy(repo_model("eight.off"), models.join("eight.off")).unwrap();
     fs::copy(repo_model("spot.obj"), models.join("more/spot.obj")).unwrap();
     // Larger than the cube, so that a batch runs it before the cube.
-    fs::write(models.join("garbage.off"), "this is not a mesh\n".repeat(20)).unwrap();
+    fs::write(
+        models.join("garbage.off"),
+        "this is not a mesh\n".repeat(20),
+    )
+    .unwrap();
     fs::write(models.join("notes.txt"), "not searched\n").unwrap();
     models
 }
@@ -92,9 +96,20 @@ fn every_model_gets_its_status_and_the_batch_goes_on() {
     let out = batch(
         &dir,
         Some(&child),
-        &["models", "--out-dir", "out", "--jobs", "2", "--timeout", "3"],
+        &[
+            "models",
+            "--out-dir",
+            "out",
+            "--jobs",
+            "2",
+            "--timeout",
+            "3",
+        ],
     );
-    assert!(start.elapsed() < Duration::from_secs(30), "the hang was not cut short");
+    assert!(
+        start.elapsed() < Duration::from_secs(30),
+        "the hang was not cut short"
+    );
     assert_eq!(out.status.code(), Some(1), "{:?}", error_lines(&out));
     let lines = results(&dir.join("out"));
     let status: BTreeMap<&str, &str> = lines
@@ -111,17 +126,26 @@ fn every_model_gets_its_status_and_the_batch_goes_on() {
     assert_eq!(status, expected);
     assert_eq!(lines["crash.obj"]["signal"], 11);
     assert_eq!(lines["garbage.off"]["exit_code"], 2);
-    assert!(lines["garbage.off"]["message"].as_str().unwrap().contains("garbage.off"));
+    assert!(lines["garbage.off"]["message"]
+        .as_str()
+        .unwrap()
+        .contains("garbage.off"));
     assert!(lines["hang.obj"]["seconds"].as_f64().unwrap() >= 3.0);
     for name in ["eight.off", "spot.obj"] {
         let line = &lines[name];
         assert_verified(&dir, line);
-        assert!(line["metrics"]["volume_ratio"].as_f64().unwrap() > 1.0, "{line}");
+        assert!(
+            line["metrics"]["volume_ratio"].as_f64().unwrap() > 1.0,
+            "{line}"
+        );
         assert!(line["peak_memory_mib"].as_f64().unwrap() > 0.0, "{line}");
         assert_eq!(line["hash"].as_str().unwrap().len(), "fnv1a64:".len() + 16);
     }
     let summary = String::from_utf8_lossy(&out.stdout);
-    assert!(summary.contains("timeout") && summary.contains("largest volume ratios"), "{summary}");
+    assert!(
+        summary.contains("timeout") && summary.contains("largest volume ratios"),
+        "{summary}"
+    );
 }
 
 #[test]
@@ -170,7 +194,10 @@ fn a_killed_batch_keeps_its_lines_and_resume_finishes_it_then_redoes_nothing() {
     let record = dir.join("out/results.jsonl");
     let start = Instant::now();
     while line_count(&record) < 3 {
-        assert!(start.elapsed() < Duration::from_secs(60), "the batch made no progress");
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "the batch made no progress"
+        );
         sleep(Duration::from_millis(20));
     }
     sleep(Duration::from_millis(200));
@@ -220,12 +247,25 @@ fn shards_cover_every_input_exactly_once_and_the_summary_joins_them() {
         batch(
             &dir,
             None,
-            &["models", "@list.txt", "--out-dir", &out_dir, "--shard", &shard],
+            &[
+                "models",
+                "@list.txt",
+                "--out-dir",
+                &out_dir,
+                "--shard",
+                &shard,
+            ],
         );
         for line in results(&dir.join(&out_dir)).values() {
             seen.push(line["input"].as_str().unwrap().to_string());
             if let Some(c) = line["cage"].as_str() {
-                cages.push(Path::new(c).file_name().unwrap().to_string_lossy().into_owned());
+                cages.push(
+                    Path::new(c)
+                        .file_name()
+                        .unwrap()
+                        .to_string_lossy()
+                        .into_owned(),
+                );
             }
         }
     }
@@ -239,16 +279,34 @@ fn shards_cover_every_input_exactly_once_and_the_summary_joins_them() {
     ];
     assert_eq!(seen, expected);
     cages.sort();
-    assert_eq!(cages, ["cube.cage.obj", "eight-2.cage.obj", "eight.cage.obj", "spot.cage.obj"]);
+    assert_eq!(
+        cages,
+        [
+            "cube.cage.obj",
+            "eight-2.cage.obj",
+            "eight.cage.obj",
+            "spot.cage.obj"
+        ]
+    );
     let out = Command::new(BIN)
         .current_dir(&dir)
-        .args(["batch", "--summary", "out/shard-0", "out/shard-1", "out/shard-2"])
+        .args([
+            "batch",
+            "--summary",
+            "out/shard-0",
+            "out/shard-1",
+            "out/shard-2",
+        ])
         .output()
         .unwrap();
     let summary = String::from_utf8_lossy(&out.stdout);
     assert!(summary.starts_with("5 models"), "{summary}");
     assert!(summary.contains("ok              4"), "{summary}");
-    assert_eq!(out.status.code(), Some(1), "a bad input makes the summary exit 1");
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "a bad input makes the summary exit 1"
+    );
 }
 
 #[test]
@@ -256,16 +314,25 @@ fn bad_batch_flags_are_refused_before_any_work() {
     let dir = scratch("flags");
     inputs(&dir);
     for (args, problem) in [
-        (vec!["models", "--out-dir", "o", "--shard", "3/3"], "--shard"),
+        (
+            vec!["models", "--out-dir", "o", "--shard", "3/3"],
+            "--shard",
+        ),
         (vec!["models", "--out-dir", "o", "--jobs", "0"], "--jobs"),
-        (vec!["models", "--out-dir", "o", "--timeout", "0"], "--timeout"),
+        (
+            vec!["models", "--out-dir", "o", "--timeout", "0"],
+            "--timeout",
+        ),
         (vec!["nowhere", "--out-dir", "o"], "nowhere"),
         (vec!["models", "--out-dir", "o", "--eta", "7"], "eta"),
     ] {
         let out = batch(&dir, None, &args);
         let errors = error_lines(&out);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {errors:?}");
-        assert!(errors.len() == 1 && errors[0].contains(problem), "{args:?}: {errors:?}");
+        assert!(
+            errors.len() == 1 && errors[0].contains(problem),
+            "{args:?}: {errors:?}"
+        );
         assert!(!dir.join("o").exists(), "{args:?}: a folder was made");
     }
 }

@@ -28,7 +28,11 @@ fn generate(dir: &Path, model: &str) -> (String, Value) {
             "-q",
         ],
     );
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let json = serde_json::from_slice(&fs::read(dir.join(&report)).unwrap()).unwrap();
     (cage, json)
 }
@@ -52,7 +56,10 @@ fn check_agrees_with_generate_on_our_cages() {
         let (code, checked, errors) = check(&dir, model, &cage);
         assert_eq!(code, Some(0), "{model}: {errors:?}");
         assert_eq!(checked["passed"], true, "{model}");
-        assert_eq!(checked["verification"], generated["verification"], "{model}");
+        assert_eq!(
+            checked["verification"], generated["verification"],
+            "{model}"
+        );
         // The same figures under the same keys; only the box count is the pipeline's.
         let (g, c) = (&generated["metrics"], &checked["metrics"]);
         for (key, value) in g.as_object().unwrap() {
@@ -60,12 +67,13 @@ fn check_agrees_with_generate_on_our_cages() {
                 assert_eq!(&c[key], value, "{model}: metrics.{key}");
             }
         }
-        for key in ["input", "output", "passed", "failures", "params", "timings", "info"] {
+        for key in [
+            "input", "output", "passed", "failures", "params", "timings", "info",
+        ] {
             assert!(checked.get(key).is_some(), "{model}: no {key}");
         }
         assert_eq!(
-            checked["info"]["initial_box_diagonal"],
-            generated["info"]["initial_box_diagonal"],
+            checked["info"]["initial_box_diagonal"], generated["info"]["initial_box_diagonal"],
             "{model}"
         );
     }
@@ -79,9 +87,10 @@ fn mapped(mesh: &Mesh, f: impl Fn([f64; 3]) -> [f64; 3]) -> Mesh {
 
 fn centroid(mesh: &Mesh) -> [f64; 3] {
     let n = mesh.positions().len() as f64;
-    let sum = mesh.positions().iter().fold([0.0; 3], |s, p| {
-        [s[0] + p[0], s[1] + p[1], s[2] + p[2]]
-    });
+    let sum = mesh
+        .positions()
+        .iter()
+        .fold([0.0; 3], |s, p| [s[0] + p[0], s[1] + p[1], s[2] + p[2]]);
     sum.map(|c| c / n)
 }
 
@@ -100,9 +109,15 @@ fn a_cage_that_cuts_into_the_model_fails_and_says_by_how_much() {
     let d = &report["verification"]["diagnosis"];
     let outside = d["outside_vertices"].as_u64().unwrap();
     assert!(outside > 0 && outside < 5103, "{d}");
-    assert!(d["farthest_outside"]["distance"].as_f64().unwrap() > 0.0, "{d}");
+    assert!(
+        d["farthest_outside"]["distance"].as_f64().unwrap() > 0.0,
+        "{d}"
+    );
     assert_eq!(errors.len(), 1, "{errors:?}");
-    assert!(errors[0].contains("shrunk.obj") && errors[0].contains("meet model"), "{errors:?}");
+    assert!(
+        errors[0].contains("shrunk.obj") && errors[0].contains("meet model"),
+        "{errors:?}"
+    );
 }
 
 #[test]
@@ -111,8 +126,18 @@ fn a_self_intersecting_cage_fails_and_names_the_worst_pair() {
     let (cage, _) = generate(&dir, "spot.obj");
     let mesh = read_mesh(&dir.join(&cage)).unwrap();
     // The cage and a copy of it shifted by a tenth of its size: two shells that cross.
-    let shift = 0.1 * mesh.positions().iter().map(|p| p[0]).fold(f64::MIN, f64::max)
-        - 0.1 * mesh.positions().iter().map(|p| p[0]).fold(f64::MAX, f64::min);
+    let shift = 0.1
+        * mesh
+            .positions()
+            .iter()
+            .map(|p| p[0])
+            .fold(f64::MIN, f64::max)
+        - 0.1
+            * mesh
+                .positions()
+                .iter()
+                .map(|p| p[0])
+                .fold(f64::MAX, f64::min);
     let moved = mapped(&mesh, |p| [p[0] + shift, p[1], p[2]]);
     let n = mesh.positions().len() as u32;
     let both = Mesh::new(
@@ -127,20 +152,29 @@ fn a_self_intersecting_cage_fails_and_names_the_worst_pair() {
     write_mesh(&dir.join("crossing.obj"), &both).unwrap();
     let (code, report, errors) = check(&dir, "spot.obj", "crossing.obj");
     assert_eq!(code, Some(1), "{report}");
-    let pairs = report["verification"]["self_intersecting_pairs"].as_u64().unwrap();
+    let pairs = report["verification"]["self_intersecting_pairs"]
+        .as_u64()
+        .unwrap();
     assert!(pairs > 0);
     let worst = &report["verification"]["diagnosis"]["worst_self_intersection"];
     let t = worst["triangles"].as_array().unwrap();
     assert!(t[0].as_u64() < t[1].as_u64(), "{worst}");
     assert!(worst["extent"].as_f64().unwrap() > 0.0, "{worst}");
-    assert!(errors[0].contains("self-intersecting") && errors[0].contains("worst"), "{errors:?}");
+    assert!(
+        errors[0].contains("self-intersecting") && errors[0].contains("worst"),
+        "{errors:?}"
+    );
 }
 
 #[test]
 fn bad_input_gets_exit_2_and_one_line() {
     let dir = scratch("bad");
     let (cage, _) = generate(&dir, "spot.obj");
-    fs::write(dir.join("points.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n").unwrap();
+    fs::write(
+        dir.join("points.obj"),
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n",
+    )
+    .unwrap();
     fs::write(dir.join("flat.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
     let spot = repo_model("spot.obj");
     let spot = spot.to_str().unwrap();
@@ -148,7 +182,10 @@ fn bad_input_gets_exit_2_and_one_line() {
         (vec![spot, "missing.obj"], "missing.obj"),
         (vec![spot, "points.obj"], "no faces"),
         (vec!["flat.obj", cage.as_str()], "flat.obj"),
-        (vec![spot, cage.as_str(), "--min-clearance", "nan"], "clearance"),
+        (
+            vec![spot, cage.as_str(), "--min-clearance", "nan"],
+            "clearance",
+        ),
         (vec![spot, cage.as_str(), "--report", "r.txt"], "r.txt"),
     ] {
         let mut all = vec!["check"];

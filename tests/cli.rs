@@ -988,3 +988,150 @@ fn the_voxel_method_refuses_what_it_cannot_make() {
         &["--method", "voxel", "--levels", "0.75,0.3:0.8,0.6"],
     );
 }
+
+/// The leaf ids (`boxes[].id`) of an `--obbs FILE.json`.
+fn leaf_ids(obbs_json: &Path) -> Vec<u64> {
+    let obbs: serde_json::Value = serde_json::from_slice(&fs::read(obbs_json).unwrap()).unwrap();
+    obbs["boxes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| b["id"].as_u64().unwrap())
+        .collect()
+}
+
+#[test]
+fn refining_a_leaf_from_the_boxes_file_gives_a_verified_cage_with_more_boxes() {
+    // Fig. 18: the teapot's cage, then the same with one box of its first run sliced further.
+    let dir = scratch("refine");
+    let model = repo_model("teapot.obj");
+    let first = generate_json(&dir, &model, &["--obbs", "before.json"]);
+    let before = leaf_ids(&dir.join("before.json"));
+    let id = before[before.len() - 1].to_string();
+    let json = generate_json(&dir, &model, &["--obbs", "after.json", "--refine-obb", &id]);
+    let after = leaf_ids(&dir.join("after.json"));
+    assert!(after.len() > before.len(), "{before:?} -> {after:?}");
+    assert!(!after.contains(&before[before.len() - 1]), "{after:?}");
+    for kept in &before[..before.len() - 1] {
+        assert!(after.contains(kept), "leaf {kept} lost: {after:?}");
+    }
+    assert!(json_number(&json, "obbs") > json_number(&first, "obbs"));
+    let report: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let refined = &report["info"]["refinement"]["refined"][0];
+    assert_eq!(refined["id"].to_string(), id, "{json}");
+    assert_eq!(report["params"]["refine"]["depth"].as_u64(), Some(1));
+    assert!(
+        first.find("\"refinement\"").is_none(),
+        "a run without refinement reports none"
+    );
+    // The stage line says what was refined.
+    let out = run(
+        &dir,
+        &[
+            "generate",
+            model.to_str().unwrap(),
+            "-o",
+            "c.obj",
+            "--refine-obb",
+            &id,
+        ],
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let line = stderr
+        .lines()
+        .find(|l| l.starts_with("refine "))
+        .expect(&stderr);
+    assert!(line.contains(&format!("{id} -> ")), "{line}");
+}
+
+#[test]
+fn a_region_refines_the_leaves_whose_centres_it_holds() {
+    let dir = scratch("refine-region");
+    let model = repo_model("teapot.obj");
+    generate_json(&dir, &model, &["--obbs", "before.json"]);
+    let obbs: serde_json::Value =
+        serde_json::from_slice(&fs::read(dir.join("before.json")).unwrap()).unwrap();
+    let leaf = &obbs["boxes"][0];
+    let c: Vec<f64> = (0..3)
+        .map(|k| leaf["center"][k].as_f64().unwrap())
+        .collect();
+    let region = format!(
+        "{},{},{},{},{},{}",
+        c[0] - 1e-3,
+        c[1] - 1e-3,
+        c[2] - 1e-3,
+        c[0] + 1e-3,
+        c[1] + 1e-3,
+        c[2] + 1e-3
+    );
+    let json = generate_json(&dir, &model, &["--refine-region", &region]);
+    let report: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let r = &report["info"]["refinement"];
+    let chosen = r["refined"].as_array().unwrap().len() + r["refused"].as_array().unwrap().len();
+    assert_eq!(chosen, 1, "{r}");
+    assert_eq!(r["refined"][0]["id"], leaf["id"], "{r}");
+}
+
+#[test]
+fn bad_refinements_are_refused() {
+    let dir = scratch("refine-bad");
+    fs::copy(repo_model("teapot.obj"), dir.join("teapot.obj")).unwrap();
+    // An id that is no leaf (the root never is): the message lists the leaves' ids.
+    assert_refused(
+        &dir,
+        "teapot.obj",
+        "the leaves' ids",
+        &["--refine-obb", "0"],
+    );
+    assert_refused(
+        &dir,
+        "teapot.obj",
+        "no leaf's centre lies in the region",
+        &["--refine-region", "100,100,100,101,101,101"],
+    );
+    assert_refused(
+        &dir,
+        "teapot.obj",
+        "drop --levels",
+        &["--refine-obb", "3", "--levels", "0.75,0.3:0.8,0.6"],
+    );
+    assert_refused(
+        &dir,
+        "teapot.obj",
+        "drop --levels and --method voxel",
+        &["--refine-obb", "3", "--method", "voxel"],
+    );
+    // Parse errors name the flag on one line, before the model is read.
+    for (flags, problem) in [
+        (&["--refine-obb", "x"][..], "--refine-obb \"x\""),
+        (&["--refine-region", "1,2,3"][..], "six numbers"),
+        (
+            &["--refine-region", "1,1,1,0,0,0"][..],
+            "invalid refinement region",
+        ),
+        (
+            &["--refine-obb", "3", "--refine-depth", "0"][..],
+            "refine depth",
+        ),
+        (&["--refine-depth", "2"][..], "needs --refine-obb"),
+    ] {
+        let mut args = vec!["generate", "teapot.obj", "-o", "out.obj"];
+        args.extend_from_slice(flags);
+        let out = run(&dir, &args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{flags:?}: {stderr}");
+        let lines: Vec<&str> = stderr.lines().collect();
+        assert_eq!(lines.len(), 1, "{flags:?}: {stderr}");
+        assert!(
+            lines[0].starts_with("obbcage: error: "),
+            "{flags:?}: {stderr}"
+        );
+        assert!(lines[0].contains(problem), "{flags:?}: {stderr}");
+        assert_eq!(
+            files_in(&dir),
+            ["teapot.obj"],
+            "{flags:?}: a file was written"
+        );
+    }
+}

@@ -904,6 +904,7 @@ mod tests {
             nodes: Vec::new(),
             leaves: (0..parts.len()).collect(),
             boxes: boxes.unwrap_or_else(tight),
+            leaf_vertices: vec![Vec::new(); parts.len()],
             leaf_cells,
         };
         let (solids, report) = register_and_merge(&tree, &voxels, params);

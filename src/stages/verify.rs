@@ -443,10 +443,13 @@ fn extreme(
     pairs: impl Iterator<Item = (u32, f64)>,
     better: impl Fn(f64, f64) -> bool,
 ) -> Option<VertexDistance> {
-    pairs.fold(None, |best: Option<VertexDistance>, (vertex, distance)| match best {
-        Some(b) if !better(distance, b.distance) => Some(b),
-        _ => Some(VertexDistance { vertex, distance }),
-    })
+    pairs.fold(
+        None,
+        |best: Option<VertexDistance>, (vertex, distance)| match best {
+            Some(b) if !better(distance, b.distance) => Some(b),
+            _ => Some(VertexDistance { vertex, distance }),
+        },
+    )
 }
 
 #[cfg(test)]
@@ -505,7 +508,11 @@ mod tests {
         let far = d.farthest_outside.expect("some vertex is outside");
         assert!((far.distance - 0.5).abs() < 1e-12, "{far:?}");
         assert_eq!(v.inside_fraction, 0.5);
-        assert!(v.failures().iter().any(|f| f.contains("4 outside")), "{:?}", v.failures());
+        assert!(
+            v.failures().iter().any(|f| f.contains("4 outside")),
+            "{:?}",
+            v.failures()
+        );
     }
 
     #[test]
@@ -546,7 +553,10 @@ mod tests {
         // of the other, both of side 2, overlapping by 1).
         let worst = v.diagnosis.unwrap().worst_self_intersection.unwrap();
         assert!(worst.triangles[0] < worst.triangles[1]);
-        assert!(worst.extent > 0.99 && worst.extent < 2.0 * 2f64.sqrt(), "{worst:?}");
+        assert!(
+            worst.extent > 0.99 && worst.extent < 2.0 * 2f64.sqrt(),
+            "{worst:?}"
+        );
     }
 
     #[test]

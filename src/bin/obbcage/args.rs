@@ -12,8 +12,8 @@ use obbcage::stages::voxel::OverCap;
 #[cfg(doc)]
 use obbcage::Profile;
 use obbcage::{
-    CageParams, ImproveParams, MergeParams, RepairParams, SplitRule, TreeParams, VerifyParams,
-    VoxelParams, VoxelSize,
+    CageParams, ImproveParams, MergeParams, RefineParams, RepairParams, SplitRule, TreeParams,
+    VerifyParams, VoxelParams, VoxelSize,
 };
 use std::path::PathBuf;
 
@@ -190,6 +190,23 @@ pub(crate) struct GenerateArgs {
     /// verification gets no file (the verified levels are still written) and the exit code is 1.
     #[arg(long, value_name = "ETA,VS:ETA,VS:...", conflicts_with_all = ["eta", "varsigma"])]
     pub(crate) levels: Option<String>,
+
+    /// Local modification [paper 3.4/Fig. 18]: slice this leaf box further by the slicing
+    /// rule, whatever the termination condition says (the guards against endless splitting may
+    /// still refuse: the refine line and the report say so). ID is the `id` of an entry of
+    /// `boxes` in the --obbs FILE.json of a run with the same flags. May be given several times.
+    #[arg(long = "refine-obb", value_name = "ID")]
+    pub(crate) refine_obb: Vec<String>,
+
+    /// Local modification [paper 3.4/Fig. 18]: refine every leaf box whose centre lies in this
+    /// axis-aligned box, in model coordinates (with --refine-obb, both sets).
+    #[arg(long, value_name = "X0,Y0,Z0,X1,Y1,Z1", allow_hyphen_values = true)]
+    pub(crate) refine_region: Option<String>,
+
+    /// Local modification [paper 3.4/Fig. 18]: levels of slicing below each refined leaf (1
+    /// cuts it in two, 2 in up to four, ...; at most 16)
+    #[arg(long, value_name = "K", default_value_t = RefineParams::default().depth.to_string())]
+    pub(crate) refine_depth: String,
 
     /// Write the JSON report to this file.
     #[arg(long, value_name = "FILE.json")]
@@ -609,4 +626,62 @@ pub(crate) fn parse_levels(spec: &str, params: &CageParams) -> Result<Vec<(f64, 
             Ok(pair)
         })
         .collect()
+}
+
+/// The local modification the refine flags ask for (paper 3.4, Fig. 18), one flag to one field
+/// of [`RefineParams`]; `matches` tells whether --refine-depth was given.
+pub(crate) fn refine_params(
+    args: &GenerateArgs,
+    matches: &ArgMatches,
+) -> Result<RefineParams, Failure> {
+    let leaves = args
+        .refine_obb
+        .iter()
+        .map(|id| {
+            id.trim().parse::<usize>().map_err(|_| {
+                Failure::input(format!(
+                    "--refine-obb {id:?} is not a leaf id: expected the `id` of an entry of `boxes` in --obbs FILE.json"
+                ))
+            })
+        })
+        .collect::<Result<Vec<usize>, Failure>>()?;
+    let region = args
+        .refine_region
+        .as_deref()
+        .map(|spec| {
+            let bad = || {
+                Failure::input(format!(
+                    "--refine-region {spec:?}: expected six numbers X0,Y0,Z0,X1,Y1,Z1, the lower and upper corners of a box in model coordinates"
+                ))
+            };
+            let numbers = spec
+                .split(',')
+                .map(|x| x.trim().parse::<f64>().map_err(|_| bad()))
+                .collect::<Result<Vec<f64>, Failure>>()?;
+            match numbers[..] {
+                [x0, y0, z0, x1, y1, z1] => Ok([[x0, y0, z0], [x1, y1, z1]]),
+                _ => Err(bad()),
+            }
+        })
+        .transpose()?;
+    let depth = args.refine_depth.trim().parse::<usize>().map_err(|_| {
+        Failure::input(format!(
+            "--refine-depth {:?} is not a whole number of levels (1 to 16)",
+            args.refine_depth
+        ))
+    })?;
+    let refine = RefineParams {
+        leaves,
+        region,
+        depth,
+    };
+    if refine.is_empty() && matches.value_source("refine_depth") == Some(ValueSource::CommandLine) {
+        return Err(Failure::input(
+            "--refine-depth needs --refine-obb or --refine-region: which leaves to refine",
+        ));
+    }
+    refine
+        .validate()
+        .map_err(|e| Failure::input(format!("--refine-depth or --refine-region: {e}")))?;
+    Ok(refine)
 }

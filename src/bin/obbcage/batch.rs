@@ -109,7 +109,10 @@ pub(crate) fn batch(args: &BatchArgs, matches: &ArgMatches) -> Result<(), Failur
         None => all,
     };
     fs::create_dir_all(&out_dir).map_err(|e| {
-        Failure::input(format!("{}: cannot create the folder: {e}", out_dir.display()))
+        Failure::input(format!(
+            "{}: cannot create the folder: {e}",
+            out_dir.display()
+        ))
     })?;
     let record_path = out_dir.join(RESULTS);
     let earlier = if args.resume && record_path.exists() {
@@ -122,9 +125,8 @@ pub(crate) fn batch(args: &BatchArgs, matches: &ArgMatches) -> Result<(), Failur
     } else {
         BTreeMap::new()
     };
-    let record = Record::open(&out_dir).map_err(|e| {
-        Failure::input(format!("{}: cannot write: {e}", record_path.display()))
-    })?;
+    let record = Record::open(&out_dir)
+        .map_err(|e| Failure::input(format!("{}: cannot write: {e}", record_path.display())))?;
 
     // What is done already, and what is left, the largest files first: the longest runs start
     // early, so no job is left alone with one at the end.
@@ -240,7 +242,10 @@ fn all_ok(lines: &[Line]) -> Result<(), Failure> {
     } else {
         Err(Failure {
             code: EXIT_FAILED,
-            message: format!("{not_ok} of {} inputs are not ok (see the table)", lines.len()),
+            message: format!(
+                "{not_ok} of {} inputs are not ok (see the table)",
+                lines.len()
+            ),
         })
     }
 }
@@ -309,11 +314,10 @@ fn search(dir: &Path, out: &mut Vec<String>) -> std::io::Result<()> {
     for path in entries {
         if path.is_dir() {
             search(&path, out)?;
-        } else if path.extension().is_some_and(|e| {
-            MESH_EXTENSIONS
-                .iter()
-                .any(|m| e.eq_ignore_ascii_case(m))
-        }) {
+        } else if path
+            .extension()
+            .is_some_and(|e| MESH_EXTENSIONS.iter().any(|m| e.eq_ignore_ascii_case(m)))
+        {
             out.push(path.to_string_lossy().into_owned());
         }
     }

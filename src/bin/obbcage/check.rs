@@ -67,7 +67,8 @@ pub(crate) fn check(args: &CheckArgs) -> Result<(), Failure> {
         )));
     }
     let t = Instant::now();
-    let checked = check_cage(&cage, &model, &params).map_err(|e| library_failure(&args.model, e))?;
+    let checked =
+        check_cage(&cage, &model, &params).map_err(|e| library_failure(&args.model, e))?;
     let v = &checked.verification;
     let verify_seconds = t.elapsed().as_secs_f64();
     print_verify(v, verify_seconds, &say);

@@ -3,6 +3,7 @@
 
 use obbcage::stages::merge::MergeTest;
 use obbcage::stages::metrics::Metrics;
+use obbcage::stages::tree::Refinement;
 use obbcage::{Cage, CageParams, Verification};
 use std::path::Path;
 
@@ -19,7 +20,8 @@ pub(crate) fn figures(m: &Metrics) -> String {
         m.cage_triangles,
         m.scaled_distance_max,
         m.scaled_distance_mean,
-        m.volume_ratio.map_or("n/a (model not closed)".to_string(), |r| format!("{r:.3}"))
+        m.volume_ratio
+            .map_or("n/a (model not closed)".to_string(), |r| format!("{r:.3}"))
     )
 }
 
@@ -61,6 +63,9 @@ pub(crate) fn print_stages(cage: &Cage, params: &CageParams, say: &impl Fn(Strin
         "tree      {} nodes, {} OBBs, {guards}  ({:.3} s)",
         i.tree_nodes, cage.metrics.obbs, t.tree
     ));
+    if let Some(r) = &i.refinement {
+        print_refine(r, t.refine, say);
+    }
     let mr = &i.merge;
     let rejected = match params.merge.test {
         MergeTest::Ours => format!(
@@ -120,5 +125,34 @@ pub(crate) fn print_verify(v: &Verification, seconds: f64, say: &impl Fn(String)
         v.self_intersecting_pairs,
         v.cage_model_pairs,
         100.0 * v.inside_fraction,
+    ));
+}
+
+/// What the local modification (3.4, Fig. 18) did: the leaves refined into which, and refused.
+fn print_refine(r: &Refinement, seconds: f64, say: &impl Fn(String)) {
+    let ids = |ids: &mut dyn Iterator<Item = usize>| {
+        ids.map(|id| id.to_string()).collect::<Vec<_>>().join(", ")
+    };
+    let refined: Vec<String> = r
+        .refined
+        .iter()
+        .map(|l| format!("{} -> {}", l.id, ids(&mut l.leaves.iter().copied())))
+        .collect();
+    let refused = if r.refused.is_empty() {
+        "none".to_string()
+    } else {
+        r.refused
+            .iter()
+            .map(|l| format!("{} ({:?})", l.id, l.guard))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    say(format!(
+        "refine    {} leaf(s), {} level(s) each: {} -> {} OBBs; {}; refused: {refused}  ({seconds:.3} s)",
+        r.refined.len() + r.refused.len(),
+        r.depth,
+        r.leaves_before,
+        r.leaves_after,
+        if refined.is_empty() { "none refined".to_string() } else { refined.join("; ") },
     ));
 }

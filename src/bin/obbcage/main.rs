@@ -17,7 +17,7 @@ mod outputs;
 mod report;
 mod results;
 
-use args::{params, parse_levels, Cli, Command, GenerateArgs, MethodArg, ViewArg};
+use args::{params, parse_levels, refine_params, Cli, Command, GenerateArgs, MethodArg, ViewArg};
 use clap::{CommandFactory, FromArgMatches};
 use lines::{coarsened, print_stages, print_voxelize, print_wrote};
 use obbcage::io;
@@ -97,7 +97,16 @@ pub(crate) fn library_failure(model: &Path, e: Error) -> Failure {
 }
 
 fn generate(args: &GenerateArgs, matches: &clap::ArgMatches) -> Result<(), Failure> {
-    let params = params(&args.pipeline, matches)?;
+    let mut params = params(&args.pipeline, matches)?;
+    params.refine = refine_params(args, matches)?;
+    if !params.refine.is_empty()
+        && (args.levels.is_some() || args.pipeline.method == MethodArg::Voxel)
+    {
+        return Err(Failure::input(format!(
+            "{}: --refine-obb and --refine-region refine the one tree of an OBB cage: drop --levels and --method voxel",
+            args.model.display()
+        )));
+    }
     if args.pipeline.method == MethodArg::Voxel
         && (args.levels.is_some() || !args.obbs.is_empty() || args.preview.is_some())
     {

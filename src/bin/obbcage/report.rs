@@ -1,10 +1,10 @@
 //! Machine-readable outputs: the JSON report and the boxes (JSON and OBJ).
 
+use obbcage::check::CheckedCage;
 use obbcage::obb::Obb;
 use obbcage::stages::merge::Solid;
 use obbcage::stages::metrics::Metrics;
 use obbcage::stages::tree::{Outcome, TreeNode};
-use obbcage::check::CheckedCage;
 use obbcage::{Cage, CageParams, Mesh, RunInfo, Timings, Verification, VerifyParams};
 use serde::Serialize;
 

@@ -118,9 +118,8 @@ pub(crate) fn read(dirs: &[PathBuf]) -> std::io::Result<BTreeMap<String, Line>> 
     let mut last = BTreeMap::new();
     for dir in dirs {
         let path = dir.join(RESULTS);
-        let file = File::open(&path).map_err(|e| {
-            std::io::Error::new(e.kind(), format!("{}: {e}", path.display()))
-        })?;
+        let file = File::open(&path)
+            .map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", path.display())))?;
         for text in BufReader::new(file).lines() {
             if let Ok(line) = serde_json::from_str::<Line>(&text?) {
                 last.insert(line.input.clone(), line);

@@ -6,7 +6,10 @@
 //! owns, so the union of the leaves covers every feature voxel and hence the whole surface.
 
 mod cells;
+mod refine;
 pub mod slicing;
+
+pub use refine::{refine_tree, RefineParams, RefinedLeaf, Refinement, RefusedLeaf};
 
 use crate::obb::Obb;
 use crate::stages::voxel::Voxels;
@@ -232,6 +235,45 @@ pub enum TreeError {
     /// The grid has no feature or inner voxel.
     #[error("the model has no solid voxels")]
     NoVoxels,
+    /// A leaf asked to be refined (3.4, Fig. 18) is not a leaf of the tree.
+    #[error("no leaf of the tree has id {id}; the leaves' ids (the `id` of each entry of `boxes` in --obbs FILE.json) are {}", list(.leaves))]
+    UnknownLeaf {
+        /// The id asked for.
+        id: usize,
+        /// The ids of the tree's leaves.
+        leaves: Vec<usize>,
+    },
+    /// The region asked to be refined (3.4, Fig. 18) holds no leaf's centre.
+    #[error("no leaf's centre lies in the region {lo:?} to {hi:?}; the leaves' ids are {}, their centres are in --obbs FILE.json", list(.leaves))]
+    NoLeafInRegion {
+        /// Lower corner of the region, model coordinates.
+        lo: [f64; 3],
+        /// Upper corner of the region, model coordinates.
+        hi: [f64; 3],
+        /// The ids of the tree's leaves.
+        leaves: Vec<usize>,
+    },
+    /// The region is not a box: a corner not finite, or a lower corner above the upper one.
+    #[error(
+        "invalid refinement region {lo:?} to {hi:?}: expected finite corners X0,Y0,Z0 <= X1,Y1,Z1"
+    )]
+    BadRegion {
+        /// Lower corner, as given.
+        lo: [f64; 3],
+        /// Upper corner, as given.
+        hi: [f64; 3],
+    },
+    /// The tree to refine was not made from this voxelization and model.
+    #[error("the tree to refine was not built from this voxelization: refine a tree from the same model and voxel parameters")]
+    ForeignTree,
+}
+
+/// Ids as a comma-separated list.
+fn list(ids: &[usize]) -> String {
+    ids.iter()
+        .map(usize::to_string)
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// One node of the tree; leaves carry the boxes that go into the union.
@@ -286,6 +328,9 @@ pub enum Outcome {
         /// The guard that fired.
         guard: Guard,
     },
+    /// A leaf of a refinement (3.4, Fig. 18) at the depth asked for, which the termination
+    /// condition would have split further.
+    RefineDepthReached,
 }
 
 /// The guards against endless splitting.
@@ -318,6 +363,10 @@ pub struct ObbTree {
     /// entry of `leaves`.
     #[serde(skip)]
     pub leaf_cells: Vec<Vec<u32>>,
+    /// The mesh vertices (indices into the model's positions) each leaf owns, one list per entry
+    /// of `leaves`: with `leaf_cells`, what [`refine_tree`] slices further.
+    #[serde(skip)]
+    pub leaf_vertices: Vec<Vec<u32>>,
 }
 
 impl ObbTree {
@@ -415,33 +464,126 @@ pub fn build_tree(
     params: &TreeParams,
 ) -> Result<ObbTree, TreeError> {
     params.validate()?;
-    let ctx = Context::new(voxels, vertices);
     let all_cells = voxels.solid_cells();
     if all_cells.is_empty() {
         return Err(TreeError::NoVoxels);
     }
     let all_vertices: Vec<u32> = (0..vertices.len() as u32).collect();
-    let cell_volume = voxels.size.powi(3);
-    let fill = |obb: &Obb, cells: usize| cells as f64 * cell_volume / obb.volume();
-    let min_voxels = params
-        .min_voxels
-        .max((params.min_share * all_cells.len() as f64).ceil() as usize);
-    let mut nodes: Vec<TreeNode> = Vec::new();
-    // Longest edge of the root box, the scale of `min_length_of_root` (set when the root is fitted).
-    let mut root_length = 0.0;
-    // Stack entries: (cells, vertices, parent id, parent axes).
-    let mut stack = vec![(all_cells, all_vertices, None::<usize>, voxels.axes)];
-    let mut open_leaves = 1usize; // nodes on the stack count as future leaves
-    let mut scratch = Scratch::new(voxels.kinds.len());
-    let mut leaf_cells: Vec<(usize, Vec<u32>)> = Vec::new();
-    while let Some((cells, verts, parent, parent_axes)) = stack.pop() {
-        let depth = parent.map_or(0, |p| nodes[p].depth + 1);
-        let obb = ctx.fit(&cells, &verts, parent_axes, params.equal_variance);
-        if parent.is_none() {
-            root_length = obb.hi[0] - obb.lo[0];
+    let mut builder = Builder::new(voxels, vertices, params, all_cells.len(), Vec::new(), 1);
+    builder.stack.push(Pending {
+        cells: all_cells,
+        verts: all_vertices,
+        parent: None,
+        parent_axes: voxels.axes,
+        rule: Rule::Usual,
+    });
+    builder.grow();
+    let mut leaf_cells = builder.leaf_cells;
+    leaf_cells.sort_by_key(|leaf| leaf.0);
+    let mut leaves = Vec::with_capacity(leaf_cells.len());
+    let mut cells = Vec::with_capacity(leaf_cells.len());
+    let mut verts = Vec::with_capacity(leaf_cells.len());
+    for (id, c, v) in leaf_cells {
+        leaves.push(id);
+        cells.push(c);
+        verts.push(v);
+    }
+    let boxes = leaves
+        .iter()
+        .map(|&l| builder.nodes[l].obb.scaled(params.enlarge))
+        .collect();
+    Ok(ObbTree {
+        nodes: builder.nodes,
+        leaves,
+        boxes,
+        leaf_cells: cells,
+        leaf_vertices: verts,
+    })
+}
+
+/// Which rule decides whether a node is split.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Rule {
+    /// The termination condition (2.3) and every guard.
+    Usual,
+    /// Refinement (3.4, Fig. 18): split whatever the termination condition says, this many more
+    /// levels (at least 1), unless a guard against endless splitting refuses.
+    Forced(usize),
+    /// Refinement's last level: a leaf, whatever the termination condition says.
+    Last,
+}
+
+/// A node waiting to be fitted: its voxels and vertices, its parent and the parent's axes.
+struct Pending {
+    cells: Vec<u32>,
+    verts: Vec<u32>,
+    parent: Option<usize>,
+    parent_axes: [DVec3; 3],
+    rule: Rule,
+}
+
+/// What the tree measures of a node: f along each axis, smoothed, where a cut may go, T1, T2.
+struct Examined {
+    smooth: Vec<Vec<f64>>,
+    cuttable: Vec<Vec<bool>>,
+    t1: f64,
+    t2: f64,
+}
+
+/// The tree being grown: its nodes, its leaves' voxels and vertices, and the nodes still to fit.
+struct Builder<'a> {
+    ctx: Context<'a>,
+    params: &'a TreeParams,
+    cell_volume: f64,
+    /// The guard's minimum: `min_voxels`, or `min_share` of the model's solid voxels.
+    min_voxels: usize,
+    /// Longest edge of the root box, the scale of `min_length_of_root` (set when the root is
+    /// fitted).
+    root_length: f64,
+    scratch: Scratch,
+    nodes: Vec<TreeNode>,
+    /// (id, cells, vertices) of each leaf made, in the order made.
+    leaf_cells: Vec<(usize, Vec<u32>, Vec<u32>)>,
+    /// Leaves, with the nodes on the stack counted as future leaves.
+    open_leaves: usize,
+    stack: Vec<Pending>,
+}
+
+impl<'a> Builder<'a> {
+    fn new(
+        voxels: &'a Voxels,
+        vertices: &'a [DVec3],
+        params: &'a TreeParams,
+        solid_voxels: usize,
+        nodes: Vec<TreeNode>,
+        open_leaves: usize,
+    ) -> Builder<'a> {
+        let root_length = nodes.first().map_or(0.0, |r| r.obb.hi[0] - r.obb.lo[0]);
+        Builder {
+            ctx: Context::new(voxels, vertices),
+            params,
+            cell_volume: voxels.size.powi(3),
+            min_voxels: params
+                .min_voxels
+                .max((params.min_share * solid_voxels as f64).ceil() as usize),
+            root_length,
+            scratch: Scratch::new(voxels.kinds.len()),
+            nodes,
+            leaf_cells: Vec::new(),
+            open_leaves,
+            stack: Vec::new(),
         }
+    }
+
+    fn fill(&self, obb: &Obb, cells: usize) -> f64 {
+        cells as f64 * self.cell_volume / obb.volume()
+    }
+
+    /// f along each axis, smoothed, the cuttable samples, T1 and T2 of a node's box.
+    fn examine(&mut self, cells: &[u32], obb: &Obb) -> Examined {
+        let (ctx, params) = (&self.ctx, self.params);
         let sections: Vec<Vec<f64>> = (0..3)
-            .map(|axis| ctx.sections(&cells, &obb, axis, params.section, &mut scratch))
+            .map(|axis| ctx.sections(cells, obb, axis, params.section, &mut self.scratch))
             .collect();
         let smooth: Vec<Vec<f64>> = sections
             .iter()
@@ -450,15 +592,15 @@ pub fn build_tree(
         // A narrowing counts, for T1 and for the split, only where a cut would leave enough
         // voxels on both sides; small nodes, split only because they fill their box poorly
         // (see `min_fill`), may cut off small parts, down to the absolute minimum.
-        let side_min = if cells.len() >= 2 * min_voxels {
-            min_voxels
+        let side_min = if cells.len() >= 2 * self.min_voxels {
+            self.min_voxels
         } else {
             params.min_voxels
         }
         .max(1);
         let cuttable: Vec<Vec<bool>> = (0..3)
             .map(|axis| {
-                let below = ctx.below_counts(&cells, &obb, axis);
+                let below = ctx.below_counts(cells, obb, axis);
                 below
                     .iter()
                     .map(|&n| n >= side_min && cells.len() - n >= side_min)
@@ -480,84 +622,144 @@ pub fn build_tree(
             T1Reading::CuttableSamples => t1_min_over_max(&smooth[0], Some(&cuttable[0])),
         };
         let t2 = (obb.hi[2] - obb.lo[2]) / (obb.hi[0] - obb.lo[0]);
-        let id = nodes.len();
-        let mut node = TreeNode {
-            id,
-            parent,
-            depth,
-            obb,
-            children: Vec::new(),
-            voxels: cells.len(),
-            vertices: verts.len(),
+        Examined {
+            smooth,
+            cuttable,
             t1,
             t2,
-            outcome: Outcome::Terminated,
-        };
-        if let Some(p) = parent {
-            nodes[p].children.push(id);
         }
-        let stop = if t1 > params.eta
-            && t2 > params.varsigma
-            && fill(&obb, cells.len()) >= params.min_stop_fill
+    }
+
+    /// Why a node is not split, or `None` to split it. Refinement (`forced`) passes over the
+    /// termination condition and the share guard, which decide how coarse the tree is, but not
+    /// over the guards against endless splitting: the absolute `min_voxels`, `min_length`,
+    /// `max_depth` and `max_leaves`.
+    fn stop(
+        &self,
+        obb: &Obb,
+        cells: usize,
+        depth: usize,
+        ex: &Examined,
+        forced: bool,
+    ) -> Option<Outcome> {
+        let params = self.params;
+        let fill = self.fill(obb, cells);
+        let guard = |guard| Some(Outcome::Guard { guard });
+        if !forced && ex.t1 > params.eta && ex.t2 > params.varsigma && fill >= params.min_stop_fill
         {
             Some(Outcome::Terminated)
-        } else if cells.len() < params.min_voxels
-            || (cells.len() < min_voxels && fill(&obb, cells.len()) > params.min_fill)
+        } else if cells < params.min_voxels
+            || (!forced && cells < self.min_voxels && fill > params.min_fill)
         {
-            Some(Outcome::Guard {
-                guard: Guard::MinVoxels,
-            })
-        } else if obb.hi[0] - obb.lo[0] < params.min_length_of_root * root_length {
-            Some(Outcome::Guard {
-                guard: Guard::MinLength,
-            })
+            guard(Guard::MinVoxels)
+        } else if obb.hi[0] - obb.lo[0] < params.min_length_of_root * self.root_length {
+            guard(Guard::MinLength)
         } else if depth >= params.max_depth {
-            Some(Outcome::Guard {
-                guard: Guard::MaxDepth,
-            })
-        } else if open_leaves + 1 > params.max_leaves {
-            Some(Outcome::Guard {
-                guard: Guard::MaxLeaves,
-            })
+            guard(Guard::MaxDepth)
+        } else if self.open_leaves + 1 > params.max_leaves {
+            guard(Guard::MaxLeaves)
         } else {
             None
-        };
-        if let Some(outcome) = stop {
-            node.outcome = outcome;
-            nodes.push(node);
-            leaf_cells.push((id, cells));
-            continue;
         }
-        let split = choose_split(&ctx, &cells, &verts, &obb, &smooth, &cuttable, params);
-        match split {
-            None => {
-                node.outcome = Outcome::Guard {
+    }
+
+    /// Splits node `id` by the slicing rule (2.2) and puts its halves on the stack, each to be
+    /// split by `rule`; false (the node untouched) when no plane splits it.
+    fn split(
+        &mut self,
+        id: usize,
+        cells: &[u32],
+        verts: &[u32],
+        ex: &Examined,
+        rule: Rule,
+    ) -> bool {
+        let obb = self.nodes[id].obb;
+        let chosen = choose_split(
+            &self.ctx,
+            cells,
+            verts,
+            &obb,
+            &ex.smooth,
+            &ex.cuttable,
+            self.params,
+        );
+        let Some((outcome, axis, position)) = chosen else {
+            return false;
+        };
+        self.nodes[id].outcome = outcome;
+        let (lo, hi) = self.ctx.partition(cells, verts, &obb, axis, position);
+        self.open_leaves += 1;
+        // Push the upper half first so the lower half is popped (and numbered) first.
+        for (cells, verts) in [hi, lo] {
+            self.stack.push(Pending {
+                cells,
+                verts,
+                parent: Some(id),
+                parent_axes: obb.axes,
+                rule,
+            });
+        }
+        true
+    }
+
+    /// Fits and splits the nodes on the stack until none is left.
+    fn grow(&mut self) {
+        while let Some(Pending {
+            cells,
+            verts,
+            parent,
+            parent_axes,
+            rule,
+        }) = self.stack.pop()
+        {
+            let depth = parent.map_or(0, |p| self.nodes[p].depth + 1);
+            let obb = self
+                .ctx
+                .fit(&cells, &verts, parent_axes, self.params.equal_variance);
+            if parent.is_none() {
+                self.root_length = obb.hi[0] - obb.lo[0];
+            }
+            let ex = self.examine(&cells, &obb);
+            let id = self.nodes.len();
+            if let Some(p) = parent {
+                self.nodes[p].children.push(id);
+            }
+            let stop = self.stop(
+                &obb,
+                cells.len(),
+                depth,
+                &ex,
+                matches!(rule, Rule::Forced(_)),
+            );
+            self.nodes.push(TreeNode {
+                id,
+                parent,
+                depth,
+                obb,
+                children: Vec::new(),
+                voxels: cells.len(),
+                vertices: verts.len(),
+                t1: ex.t1,
+                t2: ex.t2,
+                outcome: stop.unwrap_or(Outcome::RefineDepthReached),
+            });
+            let children = match rule {
+                Rule::Usual => Rule::Usual,
+                Rule::Forced(1) => Rule::Last,
+                Rule::Forced(k) => Rule::Forced(k - 1),
+                Rule::Last => {
+                    self.leaf_cells.push((id, cells, verts));
+                    continue;
+                }
+            };
+            if stop.is_some() {
+                self.leaf_cells.push((id, cells, verts));
+            } else if !self.split(id, &cells, &verts, &ex, children) {
+                self.nodes[id].outcome = Outcome::Guard {
                     guard: Guard::Unsplittable,
                 };
-                nodes.push(node);
-                leaf_cells.push((id, cells));
-            }
-            Some((outcome, axis, position)) => {
-                node.outcome = outcome;
-                let (lo, hi) = ctx.partition(&cells, &verts, &obb, axis, position);
-                nodes.push(node);
-                open_leaves += 1;
-                // Push the upper half first so the lower half is popped (and numbered) first.
-                stack.push((hi.0, hi.1, Some(id), obb.axes));
-                stack.push((lo.0, lo.1, Some(id), obb.axes));
+                self.leaf_cells.push((id, cells, verts));
             }
         }
     }
-    leaf_cells.sort_by_key(|(id, _)| *id);
-    let (leaves, leaf_cells): (Vec<usize>, Vec<Vec<u32>>) = leaf_cells.into_iter().unzip();
-    let boxes = leaves
-        .iter()
-        .map(|&l| nodes[l].obb.scaled(params.enlarge))
-        .collect();
-    Ok(ObbTree {
-        nodes,
-        leaves,
-        boxes,
-        leaf_cells,
-    })
 }
