@@ -7,6 +7,7 @@
 //! |---|---|---|
 //! | [`voxel`] | 2.1 | [`voxel::voxelize`] |
 //! | [`tree`] (with [`tree::slicing`]) | 2.2, 2.3, 3.1, 3.2 | [`tree::build_tree`] |
+//! | [`tree`], local modification | 3.4, Fig. 18 | [`tree::refine_tree`] |
 //! | [`merge`] | 2.4, Alg. 2 | [`merge::register_and_merge`] |
 //! | [`union`] | 2.4 | [`union::union_solids`] |
 //! | [`improve`] | 2.5 (and ours) | [`improve::improve`] |
