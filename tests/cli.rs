@@ -1077,31 +1077,25 @@ fn a_region_refines_the_leaves_whose_centres_it_holds() {
 fn bad_refinements_are_refused() {
     let dir = scratch("refine-bad");
     fs::copy(repo_model("teapot.obj"), dir.join("teapot.obj")).unwrap();
-    // An id that is no leaf (the root never is): the message lists the leaves' ids.
-    assert_refused(
-        &dir,
-        "teapot.obj",
-        "the leaves' ids",
-        &["--refine-obb", "0"],
-    );
-    assert_refused(
-        &dir,
-        "teapot.obj",
-        "no leaf's centre lies in the region",
-        &["--refine-region", "100,100,100,101,101,101"],
-    );
-    assert_refused(
-        &dir,
-        "teapot.obj",
-        "drop --levels",
-        &["--refine-obb", "3", "--levels", "0.75,0.3:0.8,0.6"],
-    );
-    assert_refused(
-        &dir,
-        "teapot.obj",
-        "drop --levels and --method voxel",
-        &["--refine-obb", "3", "--method", "voxel"],
-    );
+    // An id that is no leaf (the root never is) and a region without a leaf: the message
+    // lists the leaves' ids. Refinement refines one tree: not with levels, nor voxels.
+    for (problem, flags) in [
+        ("the leaves' ids", &["--refine-obb", "0"][..]),
+        (
+            "no leaf's centre lies in the region",
+            &["--refine-region", "100,100,100,101,101,101"][..],
+        ),
+        (
+            "drop --levels",
+            &["--refine-obb", "3", "--levels", "0.75,0.3:0.8,0.6"][..],
+        ),
+        (
+            "drop --levels and --method voxel",
+            &["--refine-obb", "3", "--method", "voxel"][..],
+        ),
+    ] {
+        assert_refused(&dir, "teapot.obj", problem, flags);
+    }
     // Parse errors name the flag on one line, before the model is read.
     for (flags, problem) in [
         (&["--refine-obb", "x"][..], "--refine-obb \"x\""),
