@@ -338,6 +338,34 @@ mod tests {
     }
 
     #[test]
+    fn a_guard_refuses_a_refinement_and_the_tree_stays_as_it_was() {
+        let (voxels, vertices, tree) = l_tree();
+        let params = TreeParams {
+            max_leaves: tree.leaves.len(),
+            ..TreeParams::default()
+        };
+        let refine = RefineParams {
+            leaves: vec![tree.leaves[0]],
+            ..Default::default()
+        };
+        let (same, report) = refine_tree(&voxels, &vertices, &tree, &refine, &params).unwrap();
+        assert_eq!(
+            report.refused,
+            [RefusedLeaf {
+                id: tree.leaves[0],
+                guard: Guard::MaxLeaves
+            }]
+        );
+        assert!(report.refined.is_empty());
+        assert_eq!(same.leaves, tree.leaves);
+        assert_eq!(same.nodes.len(), tree.nodes.len());
+        assert_eq!(
+            same.nodes[tree.leaves[0]].outcome,
+            tree.nodes[tree.leaves[0]].outcome
+        );
+    }
+
+    #[test]
     fn unknown_ids_and_empty_regions_are_refused_with_the_leaves() {
         let (voxels, vertices, tree) = l_tree();
         let params = TreeParams::default();
