@@ -48,7 +48,7 @@ impl Error {
     pub fn is_input_error(&self) -> bool {
         match self {
             Error::Voxel(_) | Error::VoxelParamsMismatch => true,
-            Error::Tree(e) => matches!(e, tree::TreeError::BadParam { .. }),
+            Error::Tree(e) => !matches!(e, tree::TreeError::NoVoxels),
             Error::Union(e) => matches!(e, union::UnionError::BadSolid { .. }),
             Error::Improve(e) => matches!(
                 e,
