@@ -1,5 +1,6 @@
 //! The crate's error: one variant per stage's own error, and the pipeline's.
 
+use crate::deform::DeformError;
 use crate::pipeline::Cage;
 use crate::stages::{improve, merge, tree, union, verify, voxel};
 use thiserror::Error;
@@ -26,6 +27,9 @@ pub enum Error {
     /// Bad merge parameters.
     #[error(transparent)]
     Merge(#[from] merge::MergeError),
+    /// A model that cannot be bound to its cage, a bad pose or weights file.
+    #[error(transparent)]
+    Deform(#[from] DeformError),
     /// The file has vertices but no faces.
     #[error("point clouds are not supported yet: the file has vertices but no faces")]
     PointCloud,
@@ -59,6 +63,7 @@ impl Error {
             ),
             Error::Merge(_) => true,
             Error::Verify(e) => matches!(e, verify::VerifyError::BadClearance(_)),
+            Error::Deform(e) => e.is_input_error(),
             Error::Unverified { .. } => false,
         }
     }

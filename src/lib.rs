@@ -32,6 +32,9 @@
 //! [`voxel_cage`] is the voxel-surface cage of the paper's Fig. 13, another baseline
 //! (`examples/fig13.rs`).
 //!
+//! With the cage ([`deform`], the paper's section 4): [`Weights`] binds a model to its rest cage
+//! once, by Green or mean value [`Coordinates`], and applies to each pose of the cage.
+//!
 //! ```no_run
 //! let model = obbcage::io::read_mesh("models/homer.off".as_ref())?;
 //! let cage = obbcage::generate_cage(&model, &obbcage::CageParams::default())?;
@@ -45,6 +48,7 @@
 
 #![warn(missing_docs)]
 
+pub mod deform;
 pub mod distance;
 pub mod io;
 pub mod mesh;
@@ -60,6 +64,7 @@ mod ffi;
 #[cfg(test)]
 mod testshapes;
 
+pub use deform::{Coordinates, DeformError, DeformParams, Precision, Weights};
 pub use error::Error;
 pub use mesh::{Mesh, MeshError};
 pub use pipeline::{

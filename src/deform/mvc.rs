@@ -1,0 +1,189 @@
+//! Mean value coordinates for closed triangle meshes (Ju, Schaefer, Warren 2005), in the
+//! robust form of their pseudo-code (Fig. 4): a point at a vertex takes that vertex, a point on
+//! a triangle takes its barycentric coordinates there, and a triangle whose plane holds the
+//! point (outside it) adds nothing. One change: the sines of the spherical angles come from
+//! the determinant of the corners' directions (law of sines), which keeps the digits that the
+//! pseudo-code's sqrt(1 - c^2) loses near a triangle.
+//!
+//! Defined everywhere, inside the cage and outside it; a pose is eta' = sum w_i v'_i.
+
+use super::Location;
+use crate::deform::green::solid_angle;
+use crate::mesh::Mesh;
+use glam::DVec3;
+use std::f64::consts::PI;
+
+/// Below this distance to a vertex, relative to the cage's size, the point is that vertex.
+const VERTEX_EPSILON: f64 = 1e-12;
+/// Below this |det| of the unit vectors to a triangle's corners, the point lies in the
+/// triangle's plane.
+const PLANE_EPSILON: f64 = 1e-15;
+/// Below this value of pi - h (h half the spherical triangle's perimeter), a point in the
+/// triangle's plane lies on the triangle (inside it, pi - h is 0 to rounding).
+const FACE_EPSILON: f64 = 1e-9;
+
+/// The rest cage, prepared for the coordinates of many points.
+pub(crate) struct MvcCage {
+    vertices: Vec<DVec3>,
+    triangles: Vec<[u32; 3]>,
+    /// The cage's bounding-box diagonal, the unit of [`VERTEX_EPSILON`].
+    size: f64,
+}
+
+/// Per-point working arrays, reused across points.
+pub(crate) struct Scratch {
+    /// Unit vectors from the point to each vertex.
+    u: Vec<DVec3>,
+    /// Distances from the point to each vertex.
+    r: Vec<f64>,
+}
+
+impl MvcCage {
+    /// Prepares `cage` (closed, checked by the caller).
+    pub(crate) fn new(cage: &Mesh, size: f64) -> MvcCage {
+        MvcCage {
+            vertices: cage.positions().iter().map(|&p| DVec3::from(p)).collect(),
+            triangles: cage.triangles().to_vec(),
+            size,
+        }
+    }
+
+    /// Working arrays for [`MvcCage::coordinates`].
+    pub(crate) fn scratch(&self) -> Scratch {
+        Scratch {
+            u: vec![DVec3::ZERO; self.vertices.len()],
+            r: vec![0.0; self.vertices.len()],
+        }
+    }
+
+    /// Writes the weight of each cage vertex for `x` into `row` (summing to 1), and tells where
+    /// `x` lies (its distance to the cage as the distance to the nearest vertex or triangle
+    /// plane met; exact enough for the warning it feeds).
+    pub(crate) fn coordinates(&self, x: DVec3, row: &mut [f64], s: &mut Scratch) -> Location {
+        row.fill(0.0);
+        for (i, v) in self.vertices.iter().enumerate() {
+            let d = *v - x;
+            s.r[i] = d.length();
+            if s.r[i] < VERTEX_EPSILON * self.size {
+                row[i] = 1.0;
+                return Location {
+                    winding: f64::NAN,
+                    distance: 0.0,
+                };
+            }
+            s.u[i] = d / s.r[i];
+        }
+        let mut solid_angle_sum = 0.0;
+        for t in &self.triangles {
+            let c = t.map(|i| i as usize);
+            let u = c.map(|i| s.u[i]);
+            let d = c.map(|i| s.u[i] * s.r[i]);
+            solid_angle_sum += solid_angle(d, c.map(|i| s.r[i]));
+            // theta_l: the arc opposite corner l on the unit sphere.
+            let theta: [f64; 3] = std::array::from_fn(|l| {
+                let chord = (u[(l + 1) % 3] - u[(l + 2) % 3]).length();
+                2.0 * (0.5 * chord).min(1.0).asin()
+            });
+            let h = 0.5 * (theta[0] + theta[1] + theta[2]);
+            let sin_theta = theta.map(f64::sin);
+            let det = u[0].dot(u[1].cross(u[2]));
+            if det.abs() <= PLANE_EPSILON {
+                if PI - h > FACE_EPSILON {
+                    // In the triangle's plane, outside it: it adds nothing.
+                    continue;
+                }
+                // On the triangle: its barycentric coordinates.
+                row.fill(0.0);
+                let mut total = 0.0;
+                for l in 0..3 {
+                    let w = sin_theta[l] * s.r[c[(l + 2) % 3]] * s.r[c[(l + 1) % 3]];
+                    row[c[l]] += w;
+                    total += w;
+                }
+                row.iter_mut().for_each(|w| *w /= total);
+                return Location {
+                    winding: f64::NAN,
+                    distance: 0.0,
+                };
+            }
+            let (sin_h, cos_h) = h.sin_cos();
+            let mut cosine = [0.0; 3];
+            let mut sine = [0.0; 3];
+            for l in 0..3 {
+                let (next, prev) = ((l + 1) % 3, (l + 2) % 3);
+                // c_l, the cosine of the spherical triangle's angle at corner l, from 1 + c_l
+                // (the pseudo-code's formula); its sine s_l from the spherical law of sines,
+                // det / (sin theta_next sin theta_prev), rather than the pseudo-code's
+                // sqrt(1 - c_l^2), which loses half the digits near a triangle (there c_l
+                // tends to -1). The sign is det's, as in the pseudo-code.
+                let sin_h_minus = sin_h * theta[l].cos() - cos_h * sin_theta[l];
+                cosine[l] =
+                    2.0 * sin_h * sin_h_minus / (sin_theta[next] * sin_theta[prev]) - 1.0;
+                sine[l] = det / (sin_theta[next] * sin_theta[prev]);
+            }
+            for l in 0..3 {
+                let (next, prev) = ((l + 1) % 3, (l + 2) % 3);
+                row[c[l]] += (theta[l] - cosine[next] * theta[prev] - cosine[prev] * theta[next])
+                    / (s.r[c[l]] * sin_theta[next] * sine[prev]);
+            }
+        }
+        let total: f64 = row.iter().sum();
+        row.iter_mut().for_each(|w| *w /= total);
+        Location {
+            winding: solid_angle_sum / (4.0 * PI),
+            distance: f64::NAN,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testshapes::cuboid;
+
+    fn weights(cage: &Mesh, x: DVec3) -> Vec<f64> {
+        let m = MvcCage::new(cage, 1.0);
+        let mut row = vec![0.0; cage.positions().len()];
+        m.coordinates(x, &mut row, &mut m.scratch());
+        row
+    }
+
+    fn combine(cage: &Mesh, row: &[f64]) -> DVec3 {
+        cage.positions()
+            .iter()
+            .zip(row)
+            .map(|(p, w)| DVec3::from(*p) * *w)
+            .sum()
+    }
+
+    #[test]
+    fn a_box_reproduces_points_inside_on_and_outside() {
+        let cage = cuboid([-1.0, -0.5, -2.0], [1.5, 2.0, 1.0]);
+        for x in [
+            DVec3::new(0.1, 0.2, 0.3),
+            DVec3::new(1.5, 0.2, 0.3),   // on a face
+            DVec3::new(1.5, 2.0, 0.3),   // on an edge
+            DVec3::new(1.5, 2.0, 1.0),   // at a vertex
+            DVec3::new(3.0, 0.2, -0.3),  // outside
+            DVec3::new(1.5 - 1e-7, 0.2, 0.3),
+        ] {
+            let row = weights(&cage, x);
+            let sum: f64 = row.iter().sum();
+            assert!((sum - 1.0).abs() < 1e-12, "{x}: sum {sum}");
+            let back = combine(&cage, &row);
+            assert!((back - x).length() < 1e-9, "{x} gave {back}");
+        }
+    }
+
+    #[test]
+    fn the_weights_are_continuous_at_a_face() {
+        let cage = cuboid([0.0; 3], [1.0; 3]);
+        let on = weights(&cage, DVec3::new(1.0, 0.3, 0.6));
+        for depth in [1e-6, 1e-8] {
+            let near = weights(&cage, DVec3::new(1.0 - depth, 0.3, 0.6));
+            for (k, (a, b)) in on.iter().zip(&near).enumerate() {
+                assert!(b.is_finite() && (a - b).abs() < 1e-4, "depth {depth}, vertex {k}: {a} vs {b}");
+            }
+        }
+    }
+}

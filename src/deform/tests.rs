@@ -1,0 +1,169 @@
+//! Unit tests of binding, posing and the weights file on tiny shapes.
+
+use super::*;
+use crate::testshapes::cuboid;
+
+/// A few points inside the box [-1, 2] x [-1, 1.5] x [-0.5, 1], with two triangles.
+fn points() -> Mesh {
+    Mesh::new(
+        vec![
+            [0.0, 0.0, 0.0],
+            [1.5, 1.0, 0.5],
+            [-0.9, -0.9, -0.4],
+            [0.3, 1.4, 0.9],
+            [1.9, 0.2, -0.45],
+        ],
+        vec![[0, 1, 2], [2, 3, 4]],
+    )
+    .unwrap()
+}
+
+fn cage() -> Mesh {
+    cuboid([-1.0, -1.0, -0.5], [2.0, 1.5, 1.0])
+}
+
+/// `mesh` with every position mapped by `f`.
+fn mapped(mesh: &Mesh, f: impl Fn(DVec3) -> DVec3) -> Mesh {
+    let positions = mesh
+        .positions()
+        .iter()
+        .map(|&p| f(DVec3::from(p)).to_array())
+        .collect();
+    Mesh::new(positions, mesh.triangles().to_vec()).unwrap()
+}
+
+fn assert_close(got: &Mesh, want: &Mesh, tolerance: f64) {
+    for (i, (g, w)) in got.positions().iter().zip(want.positions()).enumerate() {
+        let error = (DVec3::from(*g) - DVec3::from(*w)).length();
+        assert!(error < tolerance, "vertex {i}: {g:?} vs {w:?} ({error:e})");
+    }
+    assert_eq!(got.triangles(), want.triangles());
+}
+
+/// A rotation about an oblique axis, scale 1.7, and a translation.
+fn similarity(p: DVec3) -> DVec3 {
+    let rotation = glam::DQuat::from_axis_angle(DVec3::new(1.0, 2.0, -0.5).normalize(), 0.8);
+    rotation * p * 1.7 + DVec3::new(3.0, -2.0, 0.5)
+}
+
+#[test]
+fn both_kinds_give_back_the_model_at_rest_and_follow_a_similarity() {
+    let (model, cage) = (points(), cage());
+    for w in [
+        Weights::green(&model, &cage).unwrap(),
+        Weights::mean_value(&model, &cage).unwrap(),
+    ] {
+        assert_close(&w.apply(&cage).unwrap(), &model, 1e-12);
+        let posed = w.apply(&mapped(&cage, similarity)).unwrap();
+        assert_close(&posed, &mapped(&model, similarity), 1e-12);
+    }
+}
+
+#[test]
+fn mean_value_coordinates_follow_an_affine_map() {
+    let (model, cage) = (points(), cage());
+    let affine = |p: DVec3| {
+        glam::DMat3::from_cols_array(&[1.2, 0.3, -0.1, 0.5, 0.8, 0.2, 0.0, -0.4, 2.0]) * p
+            + DVec3::new(0.1, 0.2, 0.3)
+    };
+    let w = Weights::mean_value(&model, &cage).unwrap();
+    assert_close(&w.apply(&mapped(&cage, affine)).unwrap(), &mapped(&model, affine), 1e-12);
+}
+
+#[test]
+fn green_refuses_points_on_or_outside_the_cage() {
+    let cage = cage();
+    let model = Mesh::new(
+        vec![[0.0; 3], [2.0, 0.0, 0.0], [3.0, 0.0, 0.0], [0.5, 0.5, 0.5]],
+        vec![],
+    )
+    .unwrap();
+    match Weights::green(&model, &cage) {
+        Err(DeformError::NotInside {
+            count,
+            total,
+            index,
+            distance,
+            ..
+        }) => {
+            assert_eq!((count, total, index), (2, 4, 2));
+            assert!((distance - 1.0).abs() < 1e-12, "{distance}");
+        }
+        other => panic!("{other:?}"),
+    }
+    // Mean value coordinates take them, and count the one outside.
+    let w = Weights::mean_value(&model, &cage).unwrap();
+    assert_eq!(w.outside(), 1);
+    assert_close(&w.apply(&cage).unwrap(), &model, 1e-12);
+}
+
+#[test]
+fn a_pose_with_other_triangles_or_vertices_is_refused() {
+    let (model, cage) = (points(), cage());
+    let w = Weights::green(&model, &cage).unwrap();
+    let mut triangles = cage.triangles().to_vec();
+    triangles.swap(3, 5);
+    let reordered = Mesh::new(cage.positions().to_vec(), triangles).unwrap();
+    let message = w.apply(&reordered).unwrap_err().to_string();
+    assert!(message.contains("triangle 3") && message.contains("vertex order"), "{message}");
+    let mut positions = cage.positions().to_vec();
+    positions.push([0.0; 3]);
+    let more = Mesh::new(positions, cage.triangles().to_vec()).unwrap();
+    let message = w.apply(&more).unwrap_err().to_string();
+    assert!(message.contains("9 vertices, the rest cage 8"), "{message}");
+}
+
+#[test]
+fn bad_cages_are_refused() {
+    let model = points();
+    let cage = cage();
+    let open = Mesh::new(cage.positions().to_vec(), cage.triangles()[1..].to_vec()).unwrap();
+    assert!(matches!(Weights::green(&model, &open), Err(DeformError::OpenCage)));
+    let flipped: Vec<[u32; 3]> = cage.triangles().iter().map(|t| [t[0], t[2], t[1]]).collect();
+    let inward = Mesh::new(cage.positions().to_vec(), flipped).unwrap();
+    assert!(matches!(
+        Weights::mean_value(&model, &inward),
+        Err(DeformError::InwardCage { .. })
+    ));
+}
+
+#[test]
+fn the_file_round_trips_and_checks_what_it_is_used_with() {
+    let (model, cage) = (points(), cage());
+    for params in [
+        DeformParams::paper(),
+        DeformParams {
+            coordinates: Coordinates::MeanValue,
+            precision: Precision::F32,
+        },
+    ] {
+        let w = Weights::bind(&model, &cage, &params).unwrap();
+        let bytes = w.encode();
+        assert_eq!(Weights::decode(&bytes).unwrap(), w);
+        assert!(matches!(
+            Weights::decode(&bytes[..bytes.len() - 1]),
+            Err(DeformError::Corrupt(_))
+        ));
+        w.check_model(&model).unwrap();
+        w.check_cage(&cage).unwrap();
+        let moved = mapped(&model, |p| p * 0.5);
+        assert!(matches!(w.check_model(&moved), Err(DeformError::ModelMismatch { .. })));
+        assert!(matches!(w.check_cage(&moved), Err(DeformError::CageMismatch { .. })));
+    }
+    assert!(matches!(Weights::decode(b"hello"), Err(DeformError::NotWeights)));
+    let mut bytes = Weights::green(&model, &cage).unwrap().encode();
+    bytes[8] = 9;
+    assert!(matches!(Weights::decode(&bytes), Err(DeformError::Version { found: 9 })));
+}
+
+#[test]
+fn f32_weights_cost_little() {
+    let (model, cage) = (points(), cage());
+    let params = DeformParams {
+        precision: Precision::F32,
+        ..DeformParams::paper()
+    };
+    let w = Weights::bind(&model, &cage, &params).unwrap();
+    assert_eq!(w.bytes_per_vertex(), (8 + 12) * 4);
+    assert_close(&w.apply(&mapped(&cage, similarity)).unwrap(), &mapped(&model, similarity), 1e-5);
+}
