@@ -293,14 +293,66 @@ pub fn render(
     params: &PreviewParams,
 ) -> Result<Image, PreviewError> {
     params.validate()?;
-    let (width, height) = (params.width as usize, params.height as usize);
-    let views = params.views.len();
-    let panel_width = width / views;
-    let layers = Layers::new(model, solids, cage);
     let all = std::iter::once(model)
         .chain(solids)
         .chain(std::iter::once(cage));
     let (lo, hi) = bounds(all.flat_map(|m| m.positions()));
+    Ok(render_in(model, solids, cage, params, lo, hi))
+}
+
+/// Renders a model and its cage before and after a deformation (section 4, Figs. 19-21): the
+/// rest pose in the left half of the picture, the pose in the right half, each half with
+/// `params.views` side by side, all at one scale fitted to both poses.
+pub fn render_pose(
+    before: (&Mesh, &Mesh),
+    after: (&Mesh, &Mesh),
+    params: &PreviewParams,
+) -> Result<Image, PreviewError> {
+    let half = PreviewParams {
+        width: params.width / 2,
+        ..params.clone()
+    };
+    half.validate().map_err(|e| match e {
+        PreviewError::BadParam { name: "width", .. } => PreviewError::BadParam {
+            name: "width",
+            value: params.width.to_string(),
+            range: "32 pixels per view to 4096 pixels (two poses)",
+        },
+        e => e,
+    })?;
+    let meshes = [before.0, before.1, after.0, after.1];
+    let (lo, hi) = bounds(meshes.iter().flat_map(|m| m.positions()));
+    let sides = [before, after].map(|(model, cage)| render_in(model, &[], cage, &half, lo, hi));
+    let (width, height) = (params.width as usize, params.height as usize);
+    let w = half.width as usize;
+    let mut pixels = vec![BACKGROUND.map(|v| v as u8); width * height];
+    for y in 0..height {
+        for (k, side) in sides.iter().enumerate() {
+            pixels[y * width + k * w..y * width + (k + 1) * w]
+                .copy_from_slice(&side.pixels[y * w..(y + 1) * w]);
+        }
+        pixels[y * width + w] = CAGE_WIRE.map(|v| v as u8);
+    }
+    Ok(Image {
+        width: params.width,
+        height: params.height,
+        pixels,
+    })
+}
+
+/// [`render`] with the scene's box given: `lo` to `hi`.
+fn render_in(
+    model: &Mesh,
+    solids: &[Mesh],
+    cage: &Mesh,
+    params: &PreviewParams,
+    lo: DVec3,
+    hi: DVec3,
+) -> Image {
+    let (width, height) = (params.width as usize, params.height as usize);
+    let views = params.views.len();
+    let panel_width = width / views;
+    let layers = Layers::new(model, solids, cage);
     let centre = (lo + hi) * 0.5;
     let diagonal = (hi - lo).length().max(f64::MIN_POSITIVE);
 
@@ -349,11 +401,11 @@ pub fn render(
             pixels[y * width + x] = BACKGROUND.map(|v| v as u8);
         }
     }
-    Ok(Image {
+    Image {
         width: params.width,
         height: params.height,
         pixels,
-    })
+    }
 }
 
 /// Coordinate `axis` of corner `i` of the box `[lo, hi]` (bit `axis` of `i` picks the side).

@@ -79,13 +79,20 @@ impl MvcCage {
             let u = c.map(|i| s.u[i]);
             let d = c.map(|i| s.u[i] * s.r[i]);
             solid_angle_sum += solid_angle(d, c.map(|i| s.r[i]));
-            // theta_l: the arc opposite corner l on the unit sphere.
-            let theta: [f64; 3] = std::array::from_fn(|l| {
-                let chord = (u[(l + 1) % 3] - u[(l + 2) % 3]).length();
-                2.0 * (0.5 * chord).min(1.0).asin()
-            });
+            // theta_l: the arc opposite corner l on the unit sphere, from the half-chord
+            // sin(theta / 2) and cos(theta / 2) = |u_a + u_b| / 2, accurate near 0 and pi alike
+            // (the pseudo-code's 2 asin(chord / 2) is not near pi).
+            let mut theta = [0.0; 3];
+            let mut sin_theta = [0.0; 3];
+            let mut cos_theta = [0.0; 3];
+            for l in 0..3 {
+                let (a, b) = (u[(l + 1) % 3], u[(l + 2) % 3]);
+                let (chord, sum) = ((a - b).length(), (a + b).length());
+                theta[l] = 2.0 * chord.atan2(sum);
+                sin_theta[l] = 0.5 * chord * sum;
+                cos_theta[l] = 0.25 * (sum * sum - chord * chord);
+            }
             let h = 0.5 * (theta[0] + theta[1] + theta[2]);
-            let sin_theta = theta.map(f64::sin);
             let det = u[0].dot(u[1].cross(u[2]));
             if det.abs() <= PLANE_EPSILON {
                 if PI - h > FACE_EPSILON {
@@ -116,7 +123,7 @@ impl MvcCage {
                 // det / (sin theta_next sin theta_prev), rather than the pseudo-code's
                 // sqrt(1 - c_l^2), which loses half the digits near a triangle (there c_l
                 // tends to -1). The sign is det's, as in the pseudo-code.
-                let sin_h_minus = sin_h * theta[l].cos() - cos_h * sin_theta[l];
+                let sin_h_minus = sin_h * cos_theta[l] - cos_h * sin_theta[l];
                 cosine[l] =
                     2.0 * sin_h * sin_h_minus / (sin_theta[next] * sin_theta[prev]) - 1.0;
                 sine[l] = det / (sin_theta[next] * sin_theta[prev]);

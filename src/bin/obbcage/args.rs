@@ -46,6 +46,17 @@ pub(crate) enum Command {
         after_help = "Example:\n  obbcage generate models/homer.off -o homer.cage.obj --report homer.json --obbs homer.obbs.obj"
     )]
     Generate(GenerateArgs),
+    /// Bind a model to its rest cage: compute the deformation weights once (paper section 4).
+    #[command(
+        after_help = "Example:\n  obbcage bind models/homer.off --cage homer.cage.obj -o homer.weights"
+    )]
+    Bind(crate::deform::BindArgs),
+    /// Deform a model with its cage: the model follows the cage from its rest pose to each
+    /// pose (paper section 4, Figs. 19-21).
+    #[command(
+        after_help = "Examples:\n  obbcage deform models/homer.off --cage homer.cage.obj --to homer.posed.obj -o homer.posed.model.obj\n  obbcage deform --weights homer.weights --to pose1.obj pose2.obj -o homer.off   (writes homer.1.off, homer.2.off)"
+    )]
+    Deform(crate::deform::DeformArgs),
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]

@@ -4,9 +4,11 @@
 //! - [`args`]: the flags, and how they map onto [`CageParams`];
 //! - [`outputs`]: where each file goes, checked before any work, and writing them;
 //! - [`lines`]: the one line per stage printed for people;
-//! - [`report`]: the JSON report (`--report`, `--json`) and the boxes file (`--obbs`).
+//! - [`report`]: the JSON report (`--report`, `--json`) and the boxes file (`--obbs`);
+//! - [`deform`]: the `bind` and `deform` commands.
 
 mod args;
+mod deform;
 mod lines;
 mod outputs;
 mod report;
@@ -53,6 +55,8 @@ fn main() -> ExitCode {
     let result = match (&cli.command, matches.subcommand()) {
         (Command::Generate(args), Some((_, sub))) => generate(args, sub),
         (Command::Generate(_), None) => Err(Failure::input("no subcommand; see obbcage --help")),
+        (Command::Bind(args), _) => deform::bind(args),
+        (Command::Deform(args), _) => deform::deform(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

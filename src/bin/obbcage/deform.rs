@@ -1,0 +1,352 @@
+//! `obbcage bind` and `obbcage deform`: deformation with the cage (the paper's section 4), the
+//! weights computed once and applied to each pose.
+
+use crate::args::ViewArg;
+use crate::outputs::{check_output, check_output_path, write_failure};
+use crate::{Failure, EXIT_FAILED, EXIT_INPUT};
+use clap::{Args, ValueEnum};
+use obbcage::io;
+use obbcage::preview::{self, PreviewParams, View};
+use obbcage::{Coordinates, DeformError, DeformParams, Mesh, Precision, Weights};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(Clone, Copy, ValueEnum)]
+pub(crate) enum CoordsArg {
+    /// Green coordinates (Lipman et al. 2008): shape-preserving; the model must be strictly
+    /// inside the cage [paper 4]
+    Green,
+    /// Mean value coordinates (Ju et al. 2005): reproduce any affine map; defined outside the
+    /// cage too
+    Mvc,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub(crate) enum PrecisionArg {
+    /// 8 bytes a weight
+    F64,
+    /// 4 bytes a weight: half the memory and file, about 3e-8 of the model's size less accurate
+    F32,
+}
+
+#[derive(Args)]
+pub(crate) struct BindArgs {
+    /// The model (.obj, .off, .ply, .stl).
+    pub(crate) model: PathBuf,
+
+    /// The rest cage: closed, oriented outward (every cage obbcage writes is).
+    #[arg(long, value_name = "REST")]
+    pub(crate) cage: PathBuf,
+
+    /// Which coordinates bind the model to the cage.
+    #[arg(long, value_enum, default_value = "green")]
+    pub(crate) coords: CoordsArg,
+
+    /// How the weights are stored.
+    #[arg(long, value_enum, default_value = "f64")]
+    pub(crate) precision: PrecisionArg,
+
+    /// Where to write the weights (a binary file of obbcage's; any name, e.g. model.weights).
+    #[arg(short, long, value_name = "WEIGHTS")]
+    pub(crate) output: PathBuf,
+
+    /// Print nothing but errors and warnings.
+    #[arg(short, long)]
+    pub(crate) quiet: bool,
+}
+
+#[derive(Args)]
+pub(crate) struct DeformArgs {
+    /// The model (.obj, .off, .ply, .stl). Optional with --weights, which hold its triangles;
+    /// checked against them when given.
+    pub(crate) model: Option<PathBuf>,
+
+    /// The rest cage (the cage the model was made in). Required without --weights; with them,
+    /// optional and checked against them.
+    #[arg(long, value_name = "REST")]
+    pub(crate) cage: Option<PathBuf>,
+
+    /// Weights from `obbcage bind`, instead of computing them from MODEL and --cage.
+    #[arg(long, value_name = "WEIGHTS")]
+    pub(crate) weights: Option<PathBuf>,
+
+    /// The posed cage: the rest cage with its vertices moved (the same vertices and triangles,
+    /// in the same order). Several poses: one output each, numbered.
+    #[arg(long = "to", value_name = "DEFORMED", required = true, num_args = 1..)]
+    pub(crate) to: Vec<PathBuf>,
+
+    /// Which coordinates, when computing the weights [default: green]; weights files say their
+    /// own.
+    #[arg(long, value_enum, conflicts_with = "weights")]
+    pub(crate) coords: Option<CoordsArg>,
+
+    /// Where to write the posed model; the format follows the extension. With several --to,
+    /// the K-th pose goes to OUT with ".K" before the extension (out.1.obj, out.2.obj, ...).
+    #[arg(short, long, value_name = "OUT")]
+    pub(crate) output: PathBuf,
+
+    /// Draw the model and its cage before (left) and after (right) into this PNG (numbered
+    /// like OUT with several --to).
+    #[arg(long, value_name = "FILE.png")]
+    pub(crate) preview: Option<PathBuf>,
+
+    /// Width of the preview in pixels (split between the two poses and their views).
+    #[arg(long, default_value_t = 1200)]
+    pub(crate) preview_width: u32,
+
+    /// Height of the preview in pixels.
+    #[arg(long, default_value_t = 450)]
+    pub(crate) preview_height: u32,
+
+    /// Each pose's views, left to right, comma-separated (one to four).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "front,side")]
+    pub(crate) preview_views: Vec<ViewArg>,
+
+    /// Print nothing but errors and warnings.
+    #[arg(short, long)]
+    pub(crate) quiet: bool,
+}
+
+fn coordinates(c: CoordsArg) -> Coordinates {
+    match c {
+        CoordsArg::Green => Coordinates::Green,
+        CoordsArg::Mvc => Coordinates::MeanValue,
+    }
+}
+
+/// A library error about `path`, with the exit code its kind calls for.
+fn failure(path: &Path, e: DeformError) -> Failure {
+    Failure {
+        code: if e.is_input_error() {
+            EXIT_INPUT
+        } else {
+            EXIT_FAILED
+        },
+        message: format!("{}: {e}", path.display()),
+    }
+}
+
+fn load(path: &Path, what: &str, say: &impl Fn(String)) -> Result<Mesh, Failure> {
+    let t = Instant::now();
+    let mesh = io::read_mesh(path).map_err(|e| Failure::input(e.to_string()))?;
+    say(format!(
+        "load      {}: {what} of {} vertices, {} triangles  ({:.3} s)",
+        path.display(),
+        mesh.positions().len(),
+        mesh.triangles().len(),
+        t.elapsed().as_secs_f64()
+    ));
+    Ok(mesh)
+}
+
+/// Binds `model` to `cage`, with the line that says so and the warning for mean value
+/// coordinates outside the cage.
+fn bind_weights(
+    model: (&Path, &Mesh),
+    cage: (&Path, &Mesh),
+    params: &DeformParams,
+    say: &impl Fn(String),
+) -> Result<Weights, Failure> {
+    let t = Instant::now();
+    let weights = Weights::bind(model.1, cage.1, params).map_err(|e| match e {
+        DeformError::NotInside { .. } => failure(model.0, e),
+        e => failure(cage.0, e),
+    })?;
+    say(format!(
+        "bind      {} coordinates: {} x {} weights, {} bytes a vertex ({:.1} MiB)  ({:.3} s)",
+        params.coordinates.name(),
+        weights.model_vertices(),
+        weights.row_len(),
+        weights.bytes_per_vertex(),
+        (weights.bytes_per_vertex() * weights.model_vertices()) as f64 / (1 << 20) as f64,
+        t.elapsed().as_secs_f64()
+    ));
+    if weights.outside() > 0 {
+        eprintln!(
+            "obbcage: warning: {}: {} of {} model vertices are outside the cage {}; mean value coordinates extend there, but follow the cage less closely",
+            model.0.display(),
+            weights.outside(),
+            weights.model_vertices(),
+            cage.0.display()
+        );
+    }
+    Ok(weights)
+}
+
+/// `obbcage bind MODEL --cage REST -o WEIGHTS`.
+pub(crate) fn bind(args: &BindArgs) -> Result<(), Failure> {
+    check_output_path(&args.output, &args.model, "weights file")?;
+    check_output_path(&args.output, &args.cage, "weights file")?;
+    let say = |line: String| {
+        if !args.quiet {
+            eprintln!("{line}");
+        }
+    };
+    let model = load(&args.model, "model", &say)?;
+    let cage = load(&args.cage, "cage", &say)?;
+    let params = DeformParams {
+        coordinates: coordinates(args.coords),
+        precision: match args.precision {
+            PrecisionArg::F64 => Precision::F64,
+            PrecisionArg::F32 => Precision::F32,
+        },
+    };
+    let weights = bind_weights((&args.model, &model), (&args.cage, &cage), &params, &say)?;
+    weights
+        .write(&args.output)
+        .map_err(|e| failure(&args.output, e))?;
+    say(format!("wrote     {}", args.output.display()));
+    Ok(())
+}
+
+/// `path` with ".K" before its extension.
+fn numbered(path: &Path, k: usize) -> PathBuf {
+    let stem = path.file_stem().unwrap_or_default().to_string_lossy();
+    let name = match path.extension() {
+        Some(e) => format!("{stem}.{k}.{}", e.to_string_lossy()),
+        None => format!("{stem}.{k}"),
+    };
+    path.with_file_name(name)
+}
+
+/// `obbcage deform`: the weights (computed, or read), then each pose.
+pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
+    let name = |path: &Path, k: usize| {
+        if args.to.len() == 1 {
+            path.to_path_buf()
+        } else {
+            numbered(path, k + 1)
+        }
+    };
+    let inputs: Vec<&PathBuf> = args
+        .model
+        .iter()
+        .chain(&args.cage)
+        .chain(&args.weights)
+        .chain(&args.to)
+        .collect();
+    for k in 0..args.to.len() {
+        let out = name(&args.output, k);
+        for input in &inputs {
+            check_output(&out, input, "output", false)?;
+        }
+    }
+    let preview_params = PreviewParams {
+        width: args.preview_width,
+        height: args.preview_height,
+        views: args
+            .preview_views
+            .iter()
+            .map(|v| match v {
+                ViewArg::Front => View::Front,
+                ViewArg::Side => View::Side,
+                ViewArg::Top => View::Top,
+            })
+            .collect(),
+        ..Default::default()
+    };
+    if let Some(p) = &args.preview {
+        preview::check_png_path(p).map_err(|e| Failure::input(e.to_string()))?;
+        let half = PreviewParams {
+            width: preview_params.width / 2,
+            ..preview_params.clone()
+        };
+        half.validate()
+            .map_err(|e| Failure::input(format!("{}: {e} (half of --preview-width is one pose's)", p.display())))?;
+    }
+    let say = |line: String| {
+        if !args.quiet {
+            eprintln!("{line}");
+        }
+    };
+
+    let model = match &args.model {
+        Some(path) => Some((path.as_path(), load(path, "model", &say)?)),
+        None => None,
+    };
+    let cage = match &args.cage {
+        Some(path) => Some((path.as_path(), load(path, "cage", &say)?)),
+        None => None,
+    };
+    let weights = match &args.weights {
+        Some(path) => {
+            let t = Instant::now();
+            let w = Weights::read(path).map_err(|e| failure(path, e))?;
+            if let Some((model_path, m)) = &model {
+                w.check_model(m).map_err(|e| {
+                    failure(path, e).with_hint(&format!("made for {}?", model_path.display()))
+                })?;
+            }
+            if let Some((cage_path, c)) = &cage {
+                w.check_cage(c).map_err(|e| {
+                    failure(path, e).with_hint(&format!("made for {}?", cage_path.display()))
+                })?;
+            }
+            say(format!(
+                "weights   {}: {} coordinates of {} model vertices in a cage of {} vertices  ({:.3} s)",
+                path.display(),
+                w.coordinates().name(),
+                w.model_vertices(),
+                w.rest_cage().positions().len(),
+                t.elapsed().as_secs_f64()
+            ));
+            w
+        }
+        None => {
+            let (Some((model_path, m)), Some((cage_path, c))) = (&model, &cage) else {
+                return Err(Failure::input(
+                    "deform needs MODEL and --cage REST, or --weights WEIGHTS from obbcage bind",
+                ));
+            };
+            let params = DeformParams {
+                coordinates: coordinates(args.coords.unwrap_or(CoordsArg::Green)),
+                precision: Precision::F64,
+            };
+            bind_weights((model_path, m), (cage_path, c), &params, &say)?
+        }
+    };
+    let rest_model = match model {
+        Some((_, m)) => m,
+        // The weights hold the model's triangles; its rest positions are the rest cage's pose.
+        None => weights
+            .apply(weights.rest_cage())
+            .map_err(|e| failure(args.weights.as_deref().unwrap_or(Path::new("weights")), e))?,
+    };
+    for (k, to) in args.to.iter().enumerate() {
+        let posed_cage = load(to, "posed cage", &say)?;
+        let t = Instant::now();
+        let posed = weights.apply(&posed_cage).map_err(|e| failure(to, e))?;
+        let seconds = t.elapsed().as_secs_f64();
+        let out = name(&args.output, k);
+        if let Some(p) = &args.preview {
+            let image = preview::render_pose(
+                (&rest_model, weights.rest_cage()),
+                (&posed, &posed_cage),
+                &preview_params,
+            )
+            .map_err(|e| Failure::input(format!("{}: {e}", p.display())))?;
+            let path = name(p, k);
+            image.write_png(&path).map_err(|e| Failure {
+                code: EXIT_FAILED,
+                message: e.to_string(),
+            })?;
+            say(format!("preview   {}", path.display()));
+        }
+        io::write_mesh(&out, &posed).map_err(write_failure)?;
+        say(format!(
+            "wrote     {}: {} vertices, {} triangles  (applied in {seconds:.3} s)",
+            out.display(),
+            posed.positions().len(),
+            posed.triangles().len()
+        ));
+    }
+    Ok(())
+}
+
+impl Failure {
+    /// The message with a question after it.
+    fn with_hint(mut self, hint: &str) -> Failure {
+        self.message = format!("{} ({hint})", self.message);
+        self
+    }
+}
