@@ -73,7 +73,12 @@ fn subdivide(mesh: &Mesh) -> Mesh {
                 positions.len() as u32 - 1
             })
         });
-        triangles.extend([[t[0], m[0], m[2]], [t[1], m[1], m[0]], [t[2], m[2], m[1]], m]);
+        triangles.extend([
+            [t[0], m[0], m[2]],
+            [t[1], m[1], m[0]],
+            [t[2], m[2], m[1]],
+            m,
+        ]);
     }
     Mesh::new(positions, triangles).expect("valid")
 }
@@ -93,11 +98,11 @@ fn params(coordinates: Coordinates, precision: Precision) -> DeformParams {
 
 fn main() {
     let mut big = true;
-    let options = Options::parse(5, "--runs N, --models DIR, --only NAME, --big 0|1", |f, v| {
-        (f == "--big")
-            .then(|| big = v != "0")
-            .is_some()
-    });
+    let options = Options::parse(
+        5,
+        "--runs N, --models DIR, --only NAME, --big 0|1",
+        |f, v| (f == "--big").then(|| big = v != "0").is_some(),
+    );
     let one_thread = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
@@ -109,8 +114,17 @@ fn main() {
     );
     println!(
         "{:<14} {:>7} {:>5} {:>5} {:>6} {:>9} {:>9} {:>8} {:>9} {:>9} {:>9}",
-        "model", "V", "cageV", "cageF", "coords", "bind 1th", "bind all", "apply", "B/vertex",
-        "err f64", "err f32"
+        "model",
+        "V",
+        "cageV",
+        "cageF",
+        "coords",
+        "bind 1th",
+        "bind all",
+        "apply",
+        "B/vertex",
+        "err f64",
+        "err f32"
     );
     for name in MODELS.iter().filter(|n| options.selected(n)) {
         let Some(model) = options.load(name) else {

@@ -231,10 +231,8 @@ fn edge_log(s_minus: f64, s_plus: f64, r_minus: f64, r_plus: f64, r0_squared: f6
 /// normal points away from), in (-2 pi, 2 pi). Van Oosterom and Strackee's formula.
 pub(crate) fn solid_angle(d: [DVec3; 3], r: [f64; 3]) -> f64 {
     let det = d[0].dot(d[1].cross(d[2]));
-    let denominator = r[0] * r[1] * r[2]
-        + d[0].dot(d[1]) * r[2]
-        + d[0].dot(d[2]) * r[1]
-        + d[1].dot(d[2]) * r[0];
+    let denominator =
+        r[0] * r[1] * r[2] + d[0].dot(d[1]) * r[2] + d[0].dot(d[2]) * r[1] + d[1].dot(d[2]) * r[0];
     2.0 * det.atan2(denominator)
 }
 
@@ -252,8 +250,7 @@ pub(crate) fn scaled_normals(rest: &Mesh, posed: &Mesh) -> Vec<DVec3> {
             let [a2, b2, c2] = corners(q);
             let (u, v, u2, v2) = (b - a, c - a, b2 - a2, c2 - a2);
             let area = 0.5 * u.cross(v).length();
-            let stretch = (u2.length_squared() * v.length_squared()
-                - 2.0 * u2.dot(v2) * u.dot(v)
+            let stretch = (u2.length_squared() * v.length_squared() - 2.0 * u2.dot(v2) * u.dot(v)
                 + v2.length_squared() * u.length_squared())
             .max(0.0)
             .sqrt()
@@ -339,7 +336,11 @@ mod tests {
             let back: DVec3 = (0..nv)
                 .map(|i| DVec3::from(cage.positions()[i]) * row[i])
                 .sum::<DVec3>()
-                + normals.iter().zip(&row[nv..]).map(|(n, p)| *n * *p).sum::<DVec3>();
+                + normals
+                    .iter()
+                    .zip(&row[nv..])
+                    .map(|(n, p)| *n * *p)
+                    .sum::<DVec3>();
             assert!((back - eta).length() < 1e-12, "{eta} gave {back}");
         }
     }

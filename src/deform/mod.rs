@@ -473,14 +473,20 @@ impl Weights {
         out.extend_from_slice(&self.model_hash.to_le_bytes());
         out.extend_from_slice(&self.cage_hash.to_le_bytes());
         for p in self.rest.positions() {
-            p.iter().for_each(|c| out.extend_from_slice(&c.to_le_bytes()));
+            p.iter()
+                .for_each(|c| out.extend_from_slice(&c.to_le_bytes()));
         }
         for t in self.rest.triangles().iter().chain(&self.model_triangles) {
-            t.iter().for_each(|i| out.extend_from_slice(&i.to_le_bytes()));
+            t.iter()
+                .for_each(|i| out.extend_from_slice(&i.to_le_bytes()));
         }
         match &self.data {
-            Data::F64(d) => d.iter().for_each(|w| out.extend_from_slice(&w.to_le_bytes())),
-            Data::F32(d) => d.iter().for_each(|w| out.extend_from_slice(&w.to_le_bytes())),
+            Data::F64(d) => d
+                .iter()
+                .for_each(|w| out.extend_from_slice(&w.to_le_bytes())),
+            Data::F32(d) => d
+                .iter()
+                .for_each(|w| out.extend_from_slice(&w.to_le_bytes())),
         }
         out
     }
@@ -493,7 +499,10 @@ impl Weights {
         if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
             return Err(DeformError::NotWeights);
         }
-        let mut r = Reader { bytes, at: MAGIC.len() };
+        let mut r = Reader {
+            bytes,
+            at: MAGIC.len(),
+        };
         let version = u32::from_le_bytes(r.take::<4>()?);
         if version != VERSION {
             return Err(DeformError::Version { found: version });
@@ -545,21 +554,38 @@ impl Weights {
             .collect();
         let mut triangles = |n: u64| -> Vec<[u32; 3]> {
             (0..n)
-                .map(|_| std::array::from_fn(|_| u32::from_le_bytes(r.take::<4>().expect("length checked"))))
+                .map(|_| {
+                    std::array::from_fn(|_| {
+                        u32::from_le_bytes(r.take::<4>().expect("length checked"))
+                    })
+                })
                 .collect()
         };
         let cage_tris = triangles(cage_triangles);
         let model_tris = triangles(model_triangles);
         let rest = Mesh::new(positions, cage_tris)
             .map_err(|e| DeformError::Corrupt(format!("rest cage: {e}")))?;
-        if let Some(t) = model_tris.iter().find(|t| t.iter().any(|&i| i as u64 >= model_vertices)) {
-            return Err(DeformError::Corrupt(format!("model triangle {t:?} out of range")));
+        if let Some(t) = model_tris
+            .iter()
+            .find(|t| t.iter().any(|&i| i as u64 >= model_vertices))
+        {
+            return Err(DeformError::Corrupt(format!(
+                "model triangle {t:?} out of range"
+            )));
         }
         let n = row_len * model_vertices;
         let data = if width == 8 {
-            Data::F64((0..n).map(|_| f64::from_le_bytes(r.take::<8>().expect("length checked"))).collect())
+            Data::F64(
+                (0..n)
+                    .map(|_| f64::from_le_bytes(r.take::<8>().expect("length checked")))
+                    .collect(),
+            )
         } else {
-            Data::F32((0..n).map(|_| f32::from_le_bytes(r.take::<4>().expect("length checked"))).collect())
+            Data::F32(
+                (0..n)
+                    .map(|_| f32::from_le_bytes(r.take::<4>().expect("length checked")))
+                    .collect(),
+            )
         };
         Ok(Weights {
             coordinates,
@@ -635,18 +661,28 @@ fn fill<K: Kernel>(
     match precision {
         Precision::F64 => {
             let mut d = vec![0.0; n];
-            (fill_rows(kernel, points, row_len, |w| w, &mut d), Data::F64(d))
+            (
+                fill_rows(kernel, points, row_len, |w| w, &mut d),
+                Data::F64(d),
+            )
         }
         Precision::F32 => {
             let mut d = vec![0.0; n];
-            (fill_rows(kernel, points, row_len, |w| w as f32, &mut d), Data::F32(d))
+            (
+                fill_rows(kernel, points, row_len, |w| w as f32, &mut d),
+                Data::F32(d),
+            )
         }
     }
 }
 
 /// One output position per row: the row's weights times `targets` (cage vertices, then the
 /// scaled face normals for Green coordinates).
-fn combine_rows<T: Copy + Sync>(data: &[T], targets: &[DVec3], to_f64: fn(T) -> f64) -> Vec<[f64; 3]> {
+fn combine_rows<T: Copy + Sync>(
+    data: &[T],
+    targets: &[DVec3],
+    to_f64: fn(T) -> f64,
+) -> Vec<[f64; 3]> {
     data.par_chunks(targets.len())
         .map(|row| {
             row.iter()

@@ -124,8 +124,7 @@ impl MvcCage {
                 // sqrt(1 - c_l^2), which loses half the digits near a triangle (there c_l
                 // tends to -1). The sign is det's, as in the pseudo-code.
                 let sin_h_minus = sin_h * cos_theta[l] - cos_h * sin_theta[l];
-                cosine[l] =
-                    2.0 * sin_h * sin_h_minus / (sin_theta[next] * sin_theta[prev]) - 1.0;
+                cosine[l] = 2.0 * sin_h * sin_h_minus / (sin_theta[next] * sin_theta[prev]) - 1.0;
                 sine[l] = det / (sin_theta[next] * sin_theta[prev]);
             }
             for l in 0..3 {
@@ -168,10 +167,10 @@ mod tests {
         let cage = cuboid([-1.0, -0.5, -2.0], [1.5, 2.0, 1.0]);
         for x in [
             DVec3::new(0.1, 0.2, 0.3),
-            DVec3::new(1.5, 0.2, 0.3),   // on a face
-            DVec3::new(1.5, 2.0, 0.3),   // on an edge
-            DVec3::new(1.5, 2.0, 1.0),   // at a vertex
-            DVec3::new(3.0, 0.2, -0.3),  // outside
+            DVec3::new(1.5, 0.2, 0.3),  // on a face
+            DVec3::new(1.5, 2.0, 0.3),  // on an edge
+            DVec3::new(1.5, 2.0, 1.0),  // at a vertex
+            DVec3::new(3.0, 0.2, -0.3), // outside
             DVec3::new(1.5 - 1e-7, 0.2, 0.3),
         ] {
             let row = weights(&cage, x);
@@ -189,7 +188,10 @@ mod tests {
         for depth in [1e-6, 1e-8] {
             let near = weights(&cage, DVec3::new(1.0 - depth, 0.3, 0.6));
             for (k, (a, b)) in on.iter().zip(&near).enumerate() {
-                assert!(b.is_finite() && (a - b).abs() < 1e-4, "depth {depth}, vertex {k}: {a} vs {b}");
+                assert!(
+                    b.is_finite() && (a - b).abs() < 1e-4,
+                    "depth {depth}, vertex {k}: {a} vs {b}"
+                );
             }
         }
     }

@@ -67,7 +67,11 @@ fn mean_value_coordinates_follow_an_affine_map() {
             + DVec3::new(0.1, 0.2, 0.3)
     };
     let w = Weights::mean_value(&model, &cage).unwrap();
-    assert_close(&w.apply(&mapped(&cage, affine)).unwrap(), &mapped(&model, affine), 1e-12);
+    assert_close(
+        &w.apply(&mapped(&cage, affine)).unwrap(),
+        &mapped(&model, affine),
+        1e-12,
+    );
 }
 
 #[test]
@@ -105,7 +109,10 @@ fn a_pose_with_other_triangles_or_vertices_is_refused() {
     triangles.swap(3, 5);
     let reordered = Mesh::new(cage.positions().to_vec(), triangles).unwrap();
     let message = w.apply(&reordered).unwrap_err().to_string();
-    assert!(message.contains("triangle 3") && message.contains("vertex order"), "{message}");
+    assert!(
+        message.contains("triangle 3") && message.contains("vertex order"),
+        "{message}"
+    );
     let mut positions = cage.positions().to_vec();
     positions.push([0.0; 3]);
     let more = Mesh::new(positions, cage.triangles().to_vec()).unwrap();
@@ -118,8 +125,15 @@ fn bad_cages_are_refused() {
     let model = points();
     let cage = cage();
     let open = Mesh::new(cage.positions().to_vec(), cage.triangles()[1..].to_vec()).unwrap();
-    assert!(matches!(Weights::green(&model, &open), Err(DeformError::OpenCage)));
-    let flipped: Vec<[u32; 3]> = cage.triangles().iter().map(|t| [t[0], t[2], t[1]]).collect();
+    assert!(matches!(
+        Weights::green(&model, &open),
+        Err(DeformError::OpenCage)
+    ));
+    let flipped: Vec<[u32; 3]> = cage
+        .triangles()
+        .iter()
+        .map(|t| [t[0], t[2], t[1]])
+        .collect();
     let inward = Mesh::new(cage.positions().to_vec(), flipped).unwrap();
     assert!(matches!(
         Weights::mean_value(&model, &inward),
@@ -147,13 +161,25 @@ fn the_file_round_trips_and_checks_what_it_is_used_with() {
         w.check_model(&model).unwrap();
         w.check_cage(&cage).unwrap();
         let moved = mapped(&model, |p| p * 0.5);
-        assert!(matches!(w.check_model(&moved), Err(DeformError::ModelMismatch { .. })));
-        assert!(matches!(w.check_cage(&moved), Err(DeformError::CageMismatch { .. })));
+        assert!(matches!(
+            w.check_model(&moved),
+            Err(DeformError::ModelMismatch { .. })
+        ));
+        assert!(matches!(
+            w.check_cage(&moved),
+            Err(DeformError::CageMismatch { .. })
+        ));
     }
-    assert!(matches!(Weights::decode(b"hello"), Err(DeformError::NotWeights)));
+    assert!(matches!(
+        Weights::decode(b"hello"),
+        Err(DeformError::NotWeights)
+    ));
     let mut bytes = Weights::green(&model, &cage).unwrap().encode();
     bytes[8] = 9;
-    assert!(matches!(Weights::decode(&bytes), Err(DeformError::Version { found: 9 })));
+    assert!(matches!(
+        Weights::decode(&bytes),
+        Err(DeformError::Version { found: 9 })
+    ));
 }
 
 #[test]
@@ -165,5 +191,9 @@ fn f32_weights_cost_little() {
     };
     let w = Weights::bind(&model, &cage, &params).unwrap();
     assert_eq!(w.bytes_per_vertex(), (8 + 12) * 4);
-    assert_close(&w.apply(&mapped(&cage, similarity)).unwrap(), &mapped(&model, similarity), 1e-5);
+    assert_close(
+        &w.apply(&mapped(&cage, similarity)).unwrap(),
+        &mapped(&model, similarity),
+        1e-5,
+    );
 }

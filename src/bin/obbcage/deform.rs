@@ -251,8 +251,12 @@ pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
             width: preview_params.width / 2,
             ..preview_params.clone()
         };
-        half.validate()
-            .map_err(|e| Failure::input(format!("{}: {e} (half of --preview-width is one pose's)", p.display())))?;
+        half.validate().map_err(|e| {
+            Failure::input(format!(
+                "{}: {e} (half of --preview-width is one pose's)",
+                p.display()
+            ))
+        })?;
     }
     let say = |line: String| {
         if !args.quiet {

@@ -1,0 +1,463 @@
+//! Deformation with the cage on real models and through the binary: the exactness the
+//! coordinates promise (rest pose, affine maps for mean value coordinates, similarities for
+//! Green coordinates) on our cages and on cages made elsewhere, and the `bind` / `deform`
+//! commands as a user meets them.
+
+use glam::{DMat3, DQuat, DVec3};
+use obbcage::io::{read_mesh, write_mesh};
+use obbcage::wrap::alpha_wrap;
+use obbcage::{generate_cage, CageParams, Coordinates, DeformParams, Mesh, Precision, Weights};
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_obbcage");
+
+fn model(name: &str) -> Mesh {
+    read_mesh(
+        &PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("models")
+            .join(name),
+    )
+    .unwrap()
+}
+
+fn mapped(mesh: &Mesh, f: impl Fn(DVec3) -> DVec3) -> Mesh {
+    let positions = mesh
+        .positions()
+        .iter()
+        .map(|&p| f(DVec3::from(p)).to_array())
+        .collect();
+    Mesh::new(positions, mesh.triangles().to_vec()).unwrap()
+}
+
+fn diagonal(mesh: &Mesh) -> f64 {
+    let (lo, hi) = mesh.positions().iter().fold(
+        (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+        |(lo, hi), &p| (lo.min(p.into()), hi.max(p.into())),
+    );
+    (hi - lo).length()
+}
+
+/// Asserts that `got` is `want` within `tolerance` of `want`'s diagonal, naming the worst vertex.
+fn assert_close(what: &str, got: &Mesh, want: &Mesh, tolerance: f64) {
+    let scale = diagonal(want);
+    let (worst, error) = got
+        .positions()
+        .iter()
+        .zip(want.positions())
+        .map(|(p, q)| (DVec3::from(*p) - DVec3::from(*q)).length() / scale)
+        .enumerate()
+        .fold(
+            (0, 0.0),
+            |best, (i, e)| if e > best.1 { (i, e) } else { best },
+        );
+    assert!(
+        error <= tolerance,
+        "{what}: vertex {worst} is off by {error:e} of the diagonal"
+    );
+    assert_eq!(got.triangles(), want.triangles(), "{what}: triangles");
+}
+
+/// A rotation about an oblique axis, scale 1.3, and a translation.
+fn similarity(p: DVec3) -> DVec3 {
+    DQuat::from_axis_angle(DVec3::new(1.0, 2.0, -0.5).normalize(), 0.7) * p * 1.3
+        + DVec3::new(0.3, -0.2, 0.1)
+}
+
+/// A shear, a non-uniform scale and a translation.
+fn affine(p: DVec3) -> DVec3 {
+    DMat3::from_cols_array(&[1.2, 0.3, -0.1, 0.5, 0.8, 0.2, 0.0, -0.4, 2.0]) * p
+        + DVec3::new(0.1, 0.2, 0.3)
+}
+
+/// The exactness promises of both kinds of coordinates, for `model` in `cage`.
+fn check_exactness(name: &str, model: &Mesh, cage: &Mesh) {
+    let green = Weights::green(model, cage).unwrap();
+    let mvc = Weights::mean_value(model, cage).unwrap();
+    for (kind, w) in [("green", &green), ("mvc", &mvc)] {
+        assert_close(
+            &format!("{name} {kind} rest"),
+            &w.apply(cage).unwrap(),
+            model,
+            1e-9,
+        );
+        let posed = w.apply(&mapped(cage, similarity)).unwrap();
+        assert_close(
+            &format!("{name} {kind} similarity"),
+            &posed,
+            &mapped(model, similarity),
+            1e-9,
+        );
+    }
+    let posed = mvc.apply(&mapped(cage, affine)).unwrap();
+    assert_close(
+        &format!("{name} mvc affine"),
+        &posed,
+        &mapped(model, affine),
+        1e-9,
+    );
+}
+
+#[test]
+fn our_cages_give_back_the_model_and_follow_similarities_and_affine_maps() {
+    for name in ["homer.off", "horse.off"] {
+        let model = model(name);
+        let cage = generate_cage(&model, &CageParams::default()).unwrap().mesh;
+        check_exactness(name, &model, &cage);
+    }
+}
+
+#[test]
+fn cages_made_elsewhere_too_an_alpha_wrap_and_a_box() {
+    let horse = model("horse.off");
+    let d = diagonal(&horse);
+    let wrap = alpha_wrap(&horse, d / 12.0, d / 50.0).unwrap();
+    check_exactness("horse in an alpha wrap", &horse, &wrap);
+    let homer = model("homer.off");
+    let (lo, hi) = homer.positions().iter().fold(
+        (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+        |(lo, hi), &p| (lo.min(p.into()), hi.max(p.into())),
+    );
+    check_exactness(
+        "homer in a box",
+        &homer,
+        &cuboid(lo - 0.01 * d, hi + 0.01 * d),
+    );
+}
+
+/// The axis-aligned box from `lo` to `hi`, 12 outward triangles.
+fn cuboid(lo: DVec3, hi: DVec3) -> Mesh {
+    let positions = (0..8)
+        .map(|i: usize| std::array::from_fn(|k| if i >> k & 1 == 1 { hi[k] } else { lo[k] }))
+        .collect();
+    // Faces -x, +x, -y, +y, -z, +z, each as two triangles counter-clockwise from outside.
+    let quads = [
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+    ];
+    let triangles = quads
+        .iter()
+        .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+        .collect();
+    let mesh = Mesh::new(positions, triangles).unwrap();
+    assert!(mesh.signed_volume() > 0.0);
+    mesh
+}
+
+#[test]
+fn points_near_a_cage_face_give_finite_continuous_poses() {
+    let homer = model("homer.off");
+    let cage = generate_cage(&homer, &CageParams::default()).unwrap().mesh;
+    let d = diagonal(&cage);
+    // Points under the centre of cage face 0, at depths of 1e-6, 1e-7 and 1e-8 of the diagonal.
+    let t = cage.triangles()[0].map(|i| DVec3::from(cage.positions()[i as usize]));
+    let centre = (t[0] + t[1] + t[2]) / 3.0;
+    let inward = -(t[1] - t[0]).cross(t[2] - t[0]).normalize();
+    let depths = [1e-6, 1e-7, 1e-8];
+    let points: Vec<[f64; 3]> = depths
+        .iter()
+        .map(|&k| (centre + inward * k * d).to_array())
+        .collect();
+    let near = Mesh::new(points, vec![]).unwrap();
+    // A pose that is no affine map: each cage vertex moved by its own amount.
+    let bent = mapped(&cage, |p| {
+        p + DVec3::new((p.y * 3.0).sin(), 0.0, (p.x * 2.0).cos()) * 0.05 * d
+    });
+    for coordinates in [Coordinates::Green, Coordinates::MeanValue] {
+        let params = DeformParams {
+            coordinates,
+            precision: Precision::F64,
+        };
+        let w = Weights::bind(&near, &cage, &params).unwrap();
+        assert_close(
+            &format!("{coordinates:?} at rest"),
+            &w.apply(&cage).unwrap(),
+            &near,
+            1e-9,
+        );
+        let posed = w.apply(&bent).unwrap();
+        let p = posed.positions();
+        for k in 1..p.len() {
+            let step = (DVec3::from(p[k]) - DVec3::from(p[k - 1])).length() / d;
+            assert!(
+                step < 1e-5,
+                "{coordinates:?}: depth {} to {} moves {step:e}",
+                depths[k - 1],
+                depths[k]
+            );
+        }
+    }
+}
+
+// The binary.
+
+fn scratch(test: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("obbcage-deform-{}-{test}", std::process::id()));
+    let _ = fs::remove_dir_all(&dir);
+    fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn run(dir: &Path, args: &[&str]) -> Output {
+    Command::new(BIN)
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// Homer, its cage and the cage under a similarity, written into `dir`.
+fn homer_files(dir: &Path) -> (Mesh, Mesh) {
+    let homer = model("homer.off");
+    let cage = generate_cage(&homer, &CageParams::default()).unwrap().mesh;
+    write_mesh(&dir.join("homer.off"), &homer).unwrap();
+    write_mesh(&dir.join("cage.obj"), &cage).unwrap();
+    write_mesh(&dir.join("posed.obj"), &mapped(&cage, similarity)).unwrap();
+    (homer, cage)
+}
+
+#[test]
+fn bind_then_deform_many_poses_equals_deform_in_one_call() {
+    let dir = scratch("round-trip");
+    let (homer, _) = homer_files(&dir);
+    let out = run(
+        &dir,
+        &[
+            "bind",
+            "homer.off",
+            "--cage",
+            "cage.obj",
+            "-o",
+            "homer.weights",
+        ],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let out = run(
+        &dir,
+        &[
+            "deform",
+            "--weights",
+            "homer.weights",
+            "--to",
+            "posed.obj",
+            "cage.obj",
+            "-o",
+            "out.obj",
+            "--preview",
+            "p.png",
+        ],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    for file in ["out.1.obj", "out.2.obj", "p.1.png", "p.2.png"] {
+        assert!(dir.join(file).exists(), "{file} missing: {}", stderr(&out));
+    }
+    assert_close(
+        "pose 1",
+        &read_mesh(&dir.join("out.1.obj")).unwrap(),
+        &mapped(&homer, similarity),
+        1e-9,
+    );
+    assert_close(
+        "pose 2 (rest)",
+        &read_mesh(&dir.join("out.2.obj")).unwrap(),
+        &homer,
+        1e-9,
+    );
+    let out = run(
+        &dir,
+        &[
+            "deform",
+            "homer.off",
+            "--cage",
+            "cage.obj",
+            "--to",
+            "posed.obj",
+            "-o",
+            "one.obj",
+        ],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert_eq!(
+        fs::read(dir.join("one.obj")).unwrap(),
+        fs::read(dir.join("out.1.obj")).unwrap()
+    );
+    let out = run(
+        &dir,
+        &[
+            "deform",
+            "homer.off",
+            "--cage",
+            "cage.obj",
+            "--coords",
+            "mvc",
+            "--to",
+            "posed.obj",
+            "-o",
+            "mvc.ply",
+        ],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert_close(
+        "mvc",
+        &read_mesh(&dir.join("mvc.ply")).unwrap(),
+        &mapped(&homer, similarity),
+        1e-9,
+    );
+}
+
+#[test]
+fn a_pose_with_its_vertices_renumbered_is_refused_with_exit_2() {
+    let dir = scratch("renumbered");
+    let (_, cage) = homer_files(&dir);
+    // The same shape exported with its vertices in reverse order.
+    let n = cage.positions().len() as u32;
+    let positions = cage.positions().iter().rev().copied().collect();
+    let triangles = cage
+        .triangles()
+        .iter()
+        .map(|t| t.map(|i| n - 1 - i))
+        .collect();
+    write_mesh(
+        &dir.join("renumbered.obj"),
+        &Mesh::new(positions, triangles).unwrap(),
+    )
+    .unwrap();
+    let out = run(
+        &dir,
+        &[
+            "deform",
+            "homer.off",
+            "--cage",
+            "cage.obj",
+            "--to",
+            "renumbered.obj",
+            "-o",
+            "out.obj",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    let message = stderr(&out);
+    assert!(
+        message.contains("renumbered.obj")
+            && message.contains("triangle 0")
+            && message.contains("vertex order"),
+        "{message}"
+    );
+    assert!(!dir.join("out.obj").exists());
+}
+
+#[test]
+fn green_refuses_a_model_outside_the_cage_with_exit_2() {
+    let dir = scratch("outside");
+    let homer = model("homer.off");
+    write_mesh(&dir.join("homer.off"), &homer).unwrap();
+    let c = DVec3::from(homer.positions()[0]);
+    write_mesh(&dir.join("small.obj"), &cuboid(c - 0.01, c + 0.01)).unwrap();
+    let out = run(
+        &dir,
+        &["bind", "homer.off", "--cage", "small.obj", "-o", "w"],
+    );
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    let message = stderr(&out);
+    assert!(
+        message.contains("of 5103 model vertices are not strictly inside")
+            && message.contains("the farthest"),
+        "{message}"
+    );
+    // Mean value coordinates only warn.
+    let out = run(
+        &dir,
+        &[
+            "bind",
+            "homer.off",
+            "--cage",
+            "small.obj",
+            "--coords",
+            "mvc",
+            "-o",
+            "w",
+        ],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stderr(&out).contains("warning"), "{}", stderr(&out));
+}
+
+#[test]
+fn weights_of_another_model_or_cage_are_refused_with_exit_2() {
+    let dir = scratch("other-model");
+    let (homer, cage) = homer_files(&dir);
+    write_mesh(&dir.join("other.off"), &mapped(&homer, |p| p * 0.99)).unwrap();
+    write_mesh(&dir.join("other-cage.obj"), &mapped(&cage, |p| p * 1.01)).unwrap();
+    let out = run(
+        &dir,
+        &["bind", "homer.off", "--cage", "cage.obj", "-o", "w.bin"],
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let out = run(
+        &dir,
+        &[
+            "deform",
+            "other.off",
+            "--weights",
+            "w.bin",
+            "--to",
+            "posed.obj",
+            "-o",
+            "out.obj",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("bound to another model"),
+        "{}",
+        stderr(&out)
+    );
+    let out = run(
+        &dir,
+        &[
+            "deform",
+            "--weights",
+            "w.bin",
+            "--cage",
+            "other-cage.obj",
+            "--to",
+            "posed.obj",
+            "-o",
+            "out.obj",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("bound to another rest cage"),
+        "{}",
+        stderr(&out)
+    );
+    let out = run(
+        &dir,
+        &[
+            "deform",
+            "--weights",
+            "homer.off",
+            "--to",
+            "posed.obj",
+            "-o",
+            "out.obj",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("not an obbcage weights file"),
+        "{}",
+        stderr(&out)
+    );
+    assert!(!dir.join("out.obj").exists());
+}
