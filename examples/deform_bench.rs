@@ -7,9 +7,10 @@
 //! ```
 //!
 //! Per model: our cage (`CageParams::default()`, not timed), then the median over the runs of
-//! each figure. The pose is a rotation with uniform scale and a translation of the cage, so the
-//! exact answer is known: the tables give the largest error of the posed model over its
-//! bounding-box diagonal, for `f64` and `f32` weights. `--big 1` (the default) adds the horse
+//! each time. The errors are the largest distance of a posed model's vertex from its exact
+//! place, over the model's bounding-box diagonal: at rest, under a rotation with uniform scale
+//! and translation of the cage (`simil.`), under an affine map (mean value coordinates only),
+//! and the similarity with `f32` weights. `--big 1` (the default) adds the horse
 //! subdivided three times (1-to-4 midpoint splits: 1.27M vertices) in its own cage, bound once
 //! per kind (f32 and f64).
 
@@ -30,6 +31,12 @@ const MODELS: &[&str] = &["homer.off", "horse.off", "octopus.off", "armadillo.ob
 fn similarity(p: DVec3) -> DVec3 {
     DQuat::from_axis_angle(DVec3::new(1.0, 2.0, -0.5).normalize(), 0.7) * p * 1.3
         + DVec3::new(0.3, -0.2, 0.1)
+}
+
+/// A shear, a non-uniform scale and a translation (mean value coordinates follow it exactly).
+fn affine(p: DVec3) -> DVec3 {
+    glam::DMat3::from_cols_array(&[1.2, 0.3, -0.1, 0.5, 0.8, 0.2, 0.0, -0.4, 2.0]) * p
+        + DVec3::new(0.1, 0.2, 0.3)
 }
 
 fn mapped(mesh: &Mesh, f: impl Fn(DVec3) -> DVec3) -> Mesh {
@@ -113,7 +120,7 @@ fn main() {
         rayon::current_num_threads()
     );
     println!(
-        "{:<14} {:>7} {:>5} {:>5} {:>6} {:>9} {:>9} {:>8} {:>9} {:>9} {:>9}",
+        "{:<14} {:>7} {:>5} {:>5} {:>6} {:>9} {:>9} {:>8} {:>9} {:>8} {:>8} {:>8} {:>8}",
         "model",
         "V",
         "cageV",
@@ -123,8 +130,10 @@ fn main() {
         "bind all",
         "apply",
         "B/vertex",
-        "err f64",
-        "err f32"
+        "rest",
+        "simil.",
+        "affine",
+        "f32 sim"
     );
     for name in MODELS.iter().filter(|n| options.selected(n)) {
         let Some(model) = options.load(name) else {
@@ -154,10 +163,22 @@ fn main() {
             }
             let w = weights.expect("at least one run");
             let err64 = max_error(&w.apply(&posed_cage).unwrap(), &want, scale);
+            let rest = max_error(&w.apply(&cage).unwrap(), &model, scale);
+            let affine_error = match coordinates {
+                Coordinates::MeanValue => format!(
+                    "{:.1e}",
+                    max_error(
+                        &w.apply(&mapped(&cage, affine)).unwrap(),
+                        &mapped(&model, affine),
+                        scale
+                    )
+                ),
+                Coordinates::Green => "-".into(),
+            };
             let w32 = Weights::bind(&model, &cage, &params(coordinates, Precision::F32)).unwrap();
             let err32 = max_error(&w32.apply(&posed_cage).unwrap(), &want, scale);
             println!(
-                "{:<14} {:>7} {:>5} {:>5} {:>6} {:>8.3}s {:>8.3}s {:>6.1}ms {:>9} {:>9.1e} {:>9.1e}",
+                "{:<14} {:>7} {:>5} {:>5} {:>6} {:>8.3}s {:>8.3}s {:>6.1}ms {:>9} {:>8.1e} {:>8.1e} {:>8} {:>8.1e}",
                 name,
                 model.positions().len(),
                 cage.positions().len(),
@@ -167,7 +188,9 @@ fn main() {
                 median(all),
                 1e3 * median(apply),
                 w.bytes_per_vertex(),
+                rest,
                 err64,
+                affine_error,
                 err32
             );
         }
@@ -190,7 +213,7 @@ fn main() {
                 let w = w.expect("binds");
                 let (posed, apply) = time(|| w.apply(&posed_cage).expect("applies"));
                 println!(
-                    "{:<14} {:>7} {:>5} {:>5} {:>6} {:>9} {:>8.3}s {:>6.1}ms {:>9} {:>9.1e} ({precision:?}, one run, {:.0} MiB)",
+                    "{:<14} {:>7} {:>5} {:>5} {:>6} {:>9} {:>8.3}s {:>6.1}ms {:>9} {:>8} {:>8.1e} ({precision:?}, one run, {:.0} MiB)",
                     "horse x64",
                     model.positions().len(),
                     cage.positions().len(),
@@ -200,6 +223,7 @@ fn main() {
                     bind,
                     1e3 * apply,
                     w.bytes_per_vertex(),
+                    "",
                     max_error(&posed, &want, scale),
                     (w.bytes_per_vertex() * w.model_vertices()) as f64 / (1 << 20) as f64
                 );

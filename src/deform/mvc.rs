@@ -16,8 +16,12 @@ use std::f64::consts::PI;
 /// Below this distance to a vertex, relative to the cage's size, the point is that vertex.
 const VERTEX_EPSILON: f64 = 1e-12;
 /// Below this |det| of the unit vectors to a triangle's corners, the point lies in the
-/// triangle's plane.
-const PLANE_EPSILON: f64 = 1e-15;
+/// triangle's plane. The triangle's share of the weights is proportional to det, and below
+/// about this value smaller than the rounding error of the formula for it (whose terms cancel
+/// as the spherical triangle flattens): on the catalogue's armadillo in its cage, 1e-9 gives the
+/// smallest largest error of an affine pose (1.9e-10 of the diagonal; 8.5e-10 with 1e-11, 7.2e-10
+/// with 1e-7).
+const PLANE_EPSILON: f64 = 1e-9;
 /// Below this value of pi - h (h half the spherical triangle's perimeter), a point in the
 /// triangle's plane lies on the triangle (inside it, pi - h is 0 to rounding).
 const FACE_EPSILON: f64 = 1e-9;
