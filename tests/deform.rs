@@ -353,6 +353,23 @@ fn a_pose_with_its_vertices_renumbered_is_refused_with_exit_2() {
         "{message}"
     );
     assert!(!dir.join("out.obj").exists());
+    // Among several poses, one bad pose stops the run before any output is written.
+    let out = run(
+        &dir,
+        &[
+            "deform",
+            "homer.off",
+            "--cage",
+            "cage.obj",
+            "--to",
+            "posed.obj",
+            "renumbered.obj",
+            "-o",
+            "out.obj",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(!dir.join("out.1.obj").exists() && !dir.join("out.2.obj").exists());
 }
 
 #[test]

@@ -114,7 +114,7 @@ pub enum DeformError {
         index: usize,
     },
     /// Green coordinates are defined strictly inside the cage.
-    #[error("{count} of {total} model vertices are not strictly inside the cage, where Green coordinates are defined; the farthest, vertex {index} at ({:.6}, {:.6}, {:.6}), is {distance:.6e} outside it; use a cage that encloses the model, or --coords mvc", .position[0], .position[1], .position[2])]
+    #[error("{count} of {total} model vertices are not strictly inside the cage, where Green coordinates are defined; the farthest, vertex {index} at ({:.6}, {:.6}, {:.6}), is {distance:.6} outside it; use a cage that encloses the model, or --coords mvc", .position[0], .position[1], .position[2])]
     NotInside {
         /// Model vertices on or outside the cage.
         count: usize,
@@ -358,7 +358,7 @@ impl Weights {
     /// [`DeformError::PoseMismatch`] naming the first difference between `posed` and the rest
     /// cage's vertex count and triangles.
     pub fn apply(&self, posed: &Mesh) -> Result<Mesh, DeformError> {
-        same_connectivity(&self.rest, posed)?;
+        self.check_pose(posed)?;
         let mut targets: Vec<DVec3> = posed.positions().iter().map(|&p| DVec3::from(p)).collect();
         if self.coordinates == Coordinates::Green {
             targets.extend(green::scaled_normals(&self.rest, posed));
@@ -369,6 +369,13 @@ impl Weights {
         };
         Mesh::new(positions, self.model_triangles.clone())
             .map_err(|e| DeformError::NonFinite(e.to_string()))
+    }
+
+    /// Checks that `posed` is the rest cage with its vertices moved: the same vertex count and
+    /// the same triangles in the same order ([`DeformError::PoseMismatch`] names the first
+    /// difference).
+    pub fn check_pose(&self, posed: &Mesh) -> Result<(), DeformError> {
+        same_connectivity(&self.rest, posed)
     }
 
     /// Which coordinates these are.
@@ -677,7 +684,8 @@ fn fill<K: Kernel>(
 }
 
 /// One output position per row: the row's weights times `targets` (cage vertices, then the
-/// scaled face normals for Green coordinates).
+/// scaled face normals for Green coordinates). Four running sums, so that the additions do not
+/// wait on each other.
 fn combine_rows<T: Copy + Sync>(
     data: &[T],
     targets: &[DVec3],
@@ -685,10 +693,18 @@ fn combine_rows<T: Copy + Sync>(
 ) -> Vec<[f64; 3]> {
     data.par_chunks(targets.len())
         .map(|row| {
-            row.iter()
-                .zip(targets)
-                .fold(DVec3::ZERO, |sum, (&w, t)| sum + *t * to_f64(w))
-                .to_array()
+            let mut sums = [DVec3::ZERO; 4];
+            let (rows, targets_4) = (row.chunks_exact(4), targets.chunks_exact(4));
+            let (row_rest, targets_rest) = (rows.remainder(), targets_4.remainder());
+            for (w, t) in rows.zip(targets_4) {
+                for k in 0..4 {
+                    sums[k] += t[k] * to_f64(w[k]);
+                }
+            }
+            for (&w, t) in row_rest.iter().zip(targets_rest) {
+                sums[0] += *t * to_f64(w);
+            }
+            ((sums[0] + sums[1]) + (sums[2] + sums[3])).to_array()
         })
         .collect()
 }

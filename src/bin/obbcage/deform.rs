@@ -277,14 +277,10 @@ pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
             let t = Instant::now();
             let w = Weights::read(path).map_err(|e| failure(path, e))?;
             if let Some((model_path, m)) = &model {
-                w.check_model(m).map_err(|e| {
-                    failure(path, e).with_hint(&format!("made for {}?", model_path.display()))
-                })?;
+                w.check_model(m).map_err(|e| failure(model_path, e))?;
             }
             if let Some((cage_path, c)) = &cage {
-                w.check_cage(c).map_err(|e| {
-                    failure(path, e).with_hint(&format!("made for {}?", cage_path.display()))
-                })?;
+                w.check_cage(c).map_err(|e| failure(cage_path, e))?;
             }
             say(format!(
                 "weights   {}: {} coordinates of {} model vertices in a cage of {} vertices  ({:.3} s)",
@@ -316,16 +312,24 @@ pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
             .apply(weights.rest_cage())
             .map_err(|e| failure(args.weights.as_deref().unwrap_or(Path::new("weights")), e))?,
     };
-    for (k, to) in args.to.iter().enumerate() {
+    // Every pose is read and checked before any output is written.
+    let mut poses = Vec::new();
+    for to in &args.to {
         let posed_cage = load(to, "posed cage", &say)?;
+        weights
+            .check_pose(&posed_cage)
+            .map_err(|e| failure(to, e))?;
+        poses.push(posed_cage);
+    }
+    for (k, (to, posed_cage)) in args.to.iter().zip(&poses).enumerate() {
         let t = Instant::now();
-        let posed = weights.apply(&posed_cage).map_err(|e| failure(to, e))?;
+        let posed = weights.apply(posed_cage).map_err(|e| failure(to, e))?;
         let seconds = t.elapsed().as_secs_f64();
         let out = name(&args.output, k);
         if let Some(p) = &args.preview {
             let image = preview::render_pose(
                 (&rest_model, weights.rest_cage()),
-                (&posed, &posed_cage),
+                (&posed, posed_cage),
                 &preview_params,
             )
             .map_err(|e| Failure::input(format!("{}: {e}", p.display())))?;
@@ -345,12 +349,4 @@ pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
         ));
     }
     Ok(())
-}
-
-impl Failure {
-    /// The message with a question after it.
-    fn with_hint(mut self, hint: &str) -> Failure {
-        self.message = format!("{} ({hint})", self.message);
-        self
-    }
 }
