@@ -40,12 +40,8 @@ fn affine(p: DVec3) -> DVec3 {
 }
 
 fn mapped(mesh: &Mesh, f: impl Fn(DVec3) -> DVec3) -> Mesh {
-    let positions = mesh
-        .positions()
-        .iter()
-        .map(|&p| f(DVec3::from(p)).to_array())
-        .collect();
-    Mesh::new(positions, mesh.triangles().to_vec()).expect("finite")
+    mesh.map_positions(|p| f(p.into()).to_array())
+        .expect("finite")
 }
 
 fn diagonal(mesh: &Mesh) -> f64 {

@@ -83,6 +83,14 @@ impl Mesh {
         )
     }
 
+    /// The same triangles with each position mapped by `f`, checked as in [`Mesh::new`].
+    pub fn map_positions(&self, f: impl FnMut([f64; 3]) -> [f64; 3]) -> Result<Mesh, MeshError> {
+        Mesh::new(
+            self.positions.iter().copied().map(f).collect(),
+            self.triangles.clone(),
+        )
+    }
+
     /// The positions as one flat array, `[x0, y0, z0, x1, ...]`, as the C++ bridge takes them.
     pub fn flat_positions(&self) -> Vec<f64> {
         self.positions.iter().flatten().copied().collect()

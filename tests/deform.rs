@@ -23,12 +23,7 @@ fn model(name: &str) -> Mesh {
 }
 
 fn mapped(mesh: &Mesh, f: impl Fn(DVec3) -> DVec3) -> Mesh {
-    let positions = mesh
-        .positions()
-        .iter()
-        .map(|&p| f(DVec3::from(p)).to_array())
-        .collect();
-    Mesh::new(positions, mesh.triangles().to_vec()).unwrap()
+    mesh.map_positions(|p| f(p.into()).to_array()).unwrap()
 }
 
 fn diagonal(mesh: &Mesh) -> f64 {
@@ -71,32 +66,28 @@ fn affine(p: DVec3) -> DVec3 {
         + DVec3::new(0.1, 0.2, 0.3)
 }
 
-/// The exactness promises of both kinds of coordinates, for `model` in `cage`.
+/// The exactness promises of both kinds of coordinates, for `model` in `cage`: the rest
+/// pose and a similarity for both, an affine map for mean value coordinates.
 fn check_exactness(name: &str, model: &Mesh, cage: &Mesh) {
     let green = Weights::green(model, cage).unwrap();
     let mvc = Weights::mean_value(model, cage).unwrap();
-    for (kind, w) in [("green", &green), ("mvc", &mvc)] {
+    let rest = |p| p;
+    let cases: [(&str, &Weights, &dyn Fn(DVec3) -> DVec3); 5] = [
+        ("green rest", &green, &rest),
+        ("green similarity", &green, &similarity),
+        ("mvc rest", &mvc, &rest),
+        ("mvc similarity", &mvc, &similarity),
+        ("mvc affine", &mvc, &affine),
+    ];
+    for (what, weights, pose) in cases {
+        let posed = weights.apply(&mapped(cage, pose)).unwrap();
         assert_close(
-            &format!("{name} {kind} rest"),
-            &w.apply(cage).unwrap(),
-            model,
-            1e-9,
-        );
-        let posed = w.apply(&mapped(cage, similarity)).unwrap();
-        assert_close(
-            &format!("{name} {kind} similarity"),
+            &format!("{name} {what}"),
             &posed,
-            &mapped(model, similarity),
+            &mapped(model, pose),
             1e-9,
         );
     }
-    let posed = mvc.apply(&mapped(cage, affine)).unwrap();
-    assert_close(
-        &format!("{name} mvc affine"),
-        &posed,
-        &mapped(model, affine),
-        1e-9,
-    );
 }
 
 #[test]
@@ -225,93 +216,61 @@ fn homer_files(dir: &Path) -> (Mesh, Mesh) {
     (homer, cage)
 }
 
+/// Runs `line` (arguments split at spaces) in `dir` and checks that it succeeds.
+fn run_ok(dir: &Path, line: &str) {
+    let out = run(dir, &line.split(' ').collect::<Vec<_>>());
+    assert!(out.status.success(), "{line}: {}", stderr(&out));
+}
+
 #[test]
 fn bind_then_deform_many_poses_equals_deform_in_one_call() {
     let dir = scratch("round-trip");
     let (homer, _) = homer_files(&dir);
-    let out = run(
-        &dir,
-        &[
-            "bind",
-            "homer.off",
-            "--cage",
-            "cage.obj",
-            "-o",
-            "homer.weights",
-        ],
-    );
-    assert!(out.status.success(), "{}", stderr(&out));
-    let out = run(
-        &dir,
-        &[
-            "deform",
-            "--weights",
-            "homer.weights",
-            "--to",
-            "posed.obj",
-            "cage.obj",
-            "-o",
-            "out.obj",
-            "--preview",
-            "p.png",
-        ],
-    );
-    assert!(out.status.success(), "{}", stderr(&out));
-    for file in ["out.1.obj", "out.2.obj", "p.1.png", "p.2.png"] {
-        assert!(dir.join(file).exists(), "{file} missing: {}", stderr(&out));
-    }
+    run_ok(&dir, "bind homer.off --cage cage.obj -o homer.weights");
+    let line = "deform --weights homer.weights --to posed.obj cage.obj -o out.obj --preview p.png";
+    run_ok(&dir, line);
+    let read = |file: &str| read_mesh(&dir.join(file)).unwrap();
     assert_close(
         "pose 1",
-        &read_mesh(&dir.join("out.1.obj")).unwrap(),
+        &read("out.1.obj"),
         &mapped(&homer, similarity),
         1e-9,
     );
-    assert_close(
-        "pose 2 (rest)",
-        &read_mesh(&dir.join("out.2.obj")).unwrap(),
-        &homer,
-        1e-9,
-    );
-    let out = run(
+    assert_close("pose 2 (rest)", &read("out.2.obj"), &homer, 1e-9);
+    for png in ["p.1.png", "p.2.png"] {
+        assert!(dir.join(png).exists(), "{png} missing");
+    }
+    run_ok(
         &dir,
-        &[
-            "deform",
-            "homer.off",
-            "--cage",
-            "cage.obj",
-            "--to",
-            "posed.obj",
-            "-o",
-            "one.obj",
-        ],
+        "deform homer.off --cage cage.obj --to posed.obj -o one.obj",
     );
-    assert!(out.status.success(), "{}", stderr(&out));
-    assert_eq!(
-        fs::read(dir.join("one.obj")).unwrap(),
-        fs::read(dir.join("out.1.obj")).unwrap()
-    );
-    let out = run(
+    let bytes = |file: &str| fs::read(dir.join(file)).unwrap();
+    assert_eq!(bytes("one.obj"), bytes("out.1.obj"));
+    run_ok(
         &dir,
-        &[
-            "deform",
-            "homer.off",
-            "--cage",
-            "cage.obj",
-            "--coords",
-            "mvc",
-            "--to",
-            "posed.obj",
-            "-o",
-            "mvc.ply",
-        ],
+        "deform homer.off --cage cage.obj --coords mvc --to posed.obj -o mvc.ply",
     );
-    assert!(out.status.success(), "{}", stderr(&out));
-    assert_close(
-        "mvc",
-        &read_mesh(&dir.join("mvc.ply")).unwrap(),
-        &mapped(&homer, similarity),
-        1e-9,
-    );
+    assert_close("mvc", &read("mvc.ply"), &mapped(&homer, similarity), 1e-9);
+}
+
+/// Runs `line` (arguments split at spaces) in `dir` and checks the bad-input contract: exit
+/// code 2, a message holding each of `phrases`, and no `out*` file written.
+fn assert_refused(dir: &Path, line: &str, phrases: &[&str]) {
+    let out = run(dir, &line.split(' ').collect::<Vec<_>>());
+    let message = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{line}: {message}");
+    for phrase in phrases {
+        assert!(
+            message.contains(phrase),
+            "{line}: no \"{phrase}\" in {message}"
+        );
+    }
+    let written: Vec<_> = fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|name| name.starts_with("out"))
+        .collect();
+    assert!(written.is_empty(), "{line}: wrote {written:?}");
 }
 
 #[test]
@@ -326,50 +285,14 @@ fn a_pose_with_its_vertices_renumbered_is_refused_with_exit_2() {
         .iter()
         .map(|t| t.map(|i| n - 1 - i))
         .collect();
-    write_mesh(
-        &dir.join("renumbered.obj"),
-        &Mesh::new(positions, triangles).unwrap(),
-    )
-    .unwrap();
-    let out = run(
-        &dir,
-        &[
-            "deform",
-            "homer.off",
-            "--cage",
-            "cage.obj",
-            "--to",
-            "renumbered.obj",
-            "-o",
-            "out.obj",
-        ],
-    );
-    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
-    let message = stderr(&out);
-    assert!(
-        message.contains("renumbered.obj")
-            && message.contains("triangle 0")
-            && message.contains("vertex order"),
-        "{message}"
-    );
-    assert!(!dir.join("out.obj").exists());
+    let renumbered = Mesh::new(positions, triangles).unwrap();
+    write_mesh(&dir.join("renumbered.obj"), &renumbered).unwrap();
+    let phrases = ["renumbered.obj", "triangle 0", "vertex order"];
+    let line = "deform homer.off --cage cage.obj --to renumbered.obj -o out.obj";
+    assert_refused(&dir, line, &phrases);
     // Among several poses, one bad pose stops the run before any output is written.
-    let out = run(
-        &dir,
-        &[
-            "deform",
-            "homer.off",
-            "--cage",
-            "cage.obj",
-            "--to",
-            "posed.obj",
-            "renumbered.obj",
-            "-o",
-            "out.obj",
-        ],
-    );
-    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
-    assert!(!dir.join("out.1.obj").exists() && !dir.join("out.2.obj").exists());
+    let line = "deform homer.off --cage cage.obj --to posed.obj renumbered.obj -o out.obj";
+    assert_refused(&dir, line, &phrases);
 }
 
 #[test]
@@ -379,30 +302,17 @@ fn green_refuses_a_model_outside_the_cage_with_exit_2() {
     write_mesh(&dir.join("homer.off"), &homer).unwrap();
     let c = DVec3::from(homer.positions()[0]);
     write_mesh(&dir.join("small.obj"), &cuboid(c - 0.01, c + 0.01)).unwrap();
-    let out = run(
-        &dir,
-        &["bind", "homer.off", "--cage", "small.obj", "-o", "w"],
-    );
-    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
-    let message = stderr(&out);
-    assert!(
-        message.contains("of 5103 model vertices are not strictly inside")
-            && message.contains("the farthest"),
-        "{message}"
-    );
+    let phrases = [
+        "of 5103 model vertices are not strictly inside",
+        "the farthest",
+    ];
+    assert_refused(&dir, "bind homer.off --cage small.obj -o out.w", &phrases);
     // Mean value coordinates only warn.
     let out = run(
         &dir,
-        &[
-            "bind",
-            "homer.off",
-            "--cage",
-            "small.obj",
-            "--coords",
-            "mvc",
-            "-o",
-            "w",
-        ],
+        &"bind homer.off --cage small.obj --coords mvc -o w"
+            .split(' ')
+            .collect::<Vec<_>>(),
     );
     assert!(out.status.success(), "{}", stderr(&out));
     assert!(stderr(&out).contains("warning"), "{}", stderr(&out));
@@ -419,62 +329,16 @@ fn weights_of_another_model_or_cage_are_refused_with_exit_2() {
         &["bind", "homer.off", "--cage", "cage.obj", "-o", "w.bin"],
     );
     assert!(out.status.success(), "{}", stderr(&out));
-    let out = run(
-        &dir,
-        &[
-            "deform",
-            "other.off",
-            "--weights",
-            "w.bin",
-            "--to",
-            "posed.obj",
-            "-o",
-            "out.obj",
-        ],
-    );
-    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
-    assert!(
-        stderr(&out).contains("bound to another model"),
-        "{}",
-        stderr(&out)
-    );
-    let out = run(
-        &dir,
-        &[
-            "deform",
-            "--weights",
-            "w.bin",
-            "--cage",
-            "other-cage.obj",
-            "--to",
-            "posed.obj",
-            "-o",
-            "out.obj",
-        ],
-    );
-    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
-    assert!(
-        stderr(&out).contains("bound to another rest cage"),
-        "{}",
-        stderr(&out)
-    );
-    let out = run(
-        &dir,
-        &[
-            "deform",
-            "--weights",
-            "homer.off",
-            "--to",
-            "posed.obj",
-            "-o",
-            "out.obj",
-        ],
-    );
-    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
-    assert!(
-        stderr(&out).contains("not an obbcage weights file"),
-        "{}",
-        stderr(&out)
-    );
-    assert!(!dir.join("out.obj").exists());
+    let deform = "deform --to posed.obj -o out.obj --weights";
+    let cases = [
+        (
+            "w.bin other.off",
+            "other.off: the weights were bound to another model",
+        ),
+        ("w.bin --cage other-cage.obj", "bound to another rest cage"),
+        ("homer.off", "not an obbcage weights file"),
+    ];
+    for (rest, phrase) in cases {
+        assert_refused(&dir, &format!("{deform} {rest}"), &[phrase]);
+    }
 }

@@ -24,12 +24,7 @@ fn cage() -> Mesh {
 
 /// `mesh` with every position mapped by `f`.
 fn mapped(mesh: &Mesh, f: impl Fn(DVec3) -> DVec3) -> Mesh {
-    let positions = mesh
-        .positions()
-        .iter()
-        .map(|&p| f(DVec3::from(p)).to_array())
-        .collect();
-    Mesh::new(positions, mesh.triangles().to_vec()).unwrap()
+    mesh.map_positions(|p| f(p.into()).to_array()).unwrap()
 }
 
 fn assert_close(got: &Mesh, want: &Mesh, tolerance: f64) {

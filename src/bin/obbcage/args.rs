@@ -4,7 +4,7 @@
 use crate::Failure;
 use clap::parser::ValueSource;
 use clap::{ArgMatches, Args, Parser, Subcommand, ValueEnum};
-use obbcage::preview::PreviewParams;
+use obbcage::preview::{PreviewParams, View};
 use obbcage::stages::improve::{CapRemoval, NeedleTest};
 use obbcage::stages::merge::MergeTest;
 use obbcage::stages::tree::{JumpReading, SectionReading, Smoothing, T1Reading};
@@ -154,6 +154,17 @@ pub(crate) enum ViewArg {
     Side,
     /// From +y, looking down: x to the right, -z up.
     Top,
+}
+
+impl ViewArg {
+    /// The library's view.
+    pub(crate) fn view(self) -> View {
+        match self {
+            ViewArg::Front => View::Front,
+            ViewArg::Side => View::Side,
+            ViewArg::Top => View::Top,
+        }
+    }
 }
 
 #[derive(Args)]

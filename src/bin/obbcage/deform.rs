@@ -3,10 +3,10 @@
 
 use crate::args::ViewArg;
 use crate::outputs::{check_output, check_output_path, write_failure};
-use crate::{Failure, EXIT_FAILED, EXIT_INPUT};
+use crate::{Failure, EXIT_FAILED};
 use clap::{Args, ValueEnum};
 use obbcage::io;
-use obbcage::preview::{self, PreviewParams, View};
+use obbcage::preview::{self, PreviewParams};
 use obbcage::{Coordinates, DeformError, DeformParams, Mesh, Precision, Weights};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -116,14 +116,7 @@ fn coordinates(c: CoordsArg) -> Coordinates {
 
 /// A library error about `path`, with the exit code its kind calls for.
 fn failure(path: &Path, e: DeformError) -> Failure {
-    Failure {
-        code: if e.is_input_error() {
-            EXIT_INPUT
-        } else {
-            EXIT_FAILED
-        },
-        message: format!("{}: {e}", path.display()),
-    }
+    crate::library_failure(path, e.into())
 }
 
 fn load(path: &Path, what: &str, say: &impl Fn(String)) -> Result<Mesh, Failure> {
@@ -234,15 +227,7 @@ pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
     let preview_params = PreviewParams {
         width: args.preview_width,
         height: args.preview_height,
-        views: args
-            .preview_views
-            .iter()
-            .map(|v| match v {
-                ViewArg::Front => View::Front,
-                ViewArg::Side => View::Side,
-                ViewArg::Top => View::Top,
-            })
-            .collect(),
+        views: args.preview_views.iter().map(|v| v.view()).collect(),
         ..Default::default()
     };
     if let Some(p) = &args.preview {

@@ -13,11 +13,11 @@ mod lines;
 mod outputs;
 mod report;
 
-use args::{params, parse_levels, Cli, Command, GenerateArgs, MethodArg, ViewArg};
+use args::{params, parse_levels, Cli, Command, GenerateArgs, MethodArg};
 use clap::{CommandFactory, FromArgMatches};
 use lines::{coarsened, print_stages, print_voxelize, print_wrote};
 use obbcage::io;
-use obbcage::preview::{self, PreviewParams, View};
+use obbcage::preview::{self, PreviewParams};
 use obbcage::voxel_cage::voxel_cage;
 use obbcage::{generate_cage, generate_levels, CageParams, Error};
 use outputs::{
@@ -121,15 +121,7 @@ fn generate(args: &GenerateArgs, matches: &clap::ArgMatches) -> Result<(), Failu
     let preview_params = PreviewParams {
         width: args.preview_width,
         height: args.preview_height,
-        views: args
-            .preview_views
-            .iter()
-            .map(|v| match v {
-                ViewArg::Front => View::Front,
-                ViewArg::Side => View::Side,
-                ViewArg::Top => View::Top,
-            })
-            .collect(),
+        views: args.preview_views.iter().map(|v| v.view()).collect(),
         ..Default::default()
     };
     if let Some(p) = &args.preview {
