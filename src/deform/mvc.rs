@@ -11,6 +11,7 @@ use super::Location;
 use crate::deform::green::solid_angle;
 use crate::mesh::Mesh;
 use glam::DVec3;
+use std::collections::HashMap;
 use std::f64::consts::PI;
 
 /// Below this distance to a vertex, relative to the cage's size, the point is that vertex.
@@ -30,6 +31,10 @@ const FACE_EPSILON: f64 = 1e-9;
 pub(crate) struct MvcCage {
     vertices: Vec<DVec3>,
     triangles: Vec<[u32; 3]>,
+    /// The undirected edges, each once.
+    edges: Vec<[u32; 2]>,
+    /// Per triangle, the edge opposite each corner.
+    opposite: Vec<[u32; 3]>,
     /// The cage's bounding-box diagonal, the unit of [`VERTEX_EPSILON`].
     size: f64,
 }
@@ -40,14 +45,33 @@ pub(crate) struct Scratch {
     u: Vec<DVec3>,
     /// Distances from the point to each vertex.
     r: Vec<f64>,
+    /// Per edge: the arc theta between its ends' directions, its sine and its cosine.
+    arc: Vec<[f64; 3]>,
 }
 
 impl MvcCage {
     /// Prepares `cage` (closed, checked by the caller).
     pub(crate) fn new(cage: &Mesh, size: f64) -> MvcCage {
+        let mut edges = Vec::new();
+        let mut index: HashMap<(u32, u32), u32> = HashMap::new();
+        let opposite = cage
+            .triangles()
+            .iter()
+            .map(|t| {
+                std::array::from_fn(|l| {
+                    let (a, b) = (t[(l + 1) % 3], t[(l + 2) % 3]);
+                    *index.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                        edges.push([a, b]);
+                        edges.len() as u32 - 1
+                    })
+                })
+            })
+            .collect();
         MvcCage {
             vertices: cage.positions().iter().map(|&p| DVec3::from(p)).collect(),
             triangles: cage.triangles().to_vec(),
+            edges,
+            opposite,
             size,
         }
     }
@@ -57,6 +81,7 @@ impl MvcCage {
         Scratch {
             u: vec![DVec3::ZERO; self.vertices.len()],
             r: vec![0.0; self.vertices.len()],
+            arc: vec![[0.0; 3]; self.edges.len()],
         }
     }
 
@@ -77,25 +102,28 @@ impl MvcCage {
             }
             s.u[i] = d / s.r[i];
         }
+        // The arc of each edge, from the half-chord sin(theta / 2) = |u_a - u_b| / 2 and
+        // cos(theta / 2) = |u_a + u_b| / 2, accurate near 0 and pi alike (the pseudo-code's
+        // 2 asin(chord / 2) is not near pi); computed once for the two triangles along it.
+        for (arc, &[a, b]) in s.arc.iter_mut().zip(&self.edges) {
+            let (ua, ub) = (s.u[a as usize], s.u[b as usize]);
+            let (chord, sum) = ((ua - ub).length(), (ua + ub).length());
+            *arc = [
+                2.0 * chord.atan2(sum),
+                0.5 * chord * sum,
+                0.25 * (sum * sum - chord * chord),
+            ];
+        }
         let mut solid_angle_sum = 0.0;
-        for t in &self.triangles {
+        for (t, opposite) in self.triangles.iter().zip(&self.opposite) {
             let c = t.map(|i| i as usize);
             let u = c.map(|i| s.u[i]);
-            let d = c.map(|i| s.u[i] * s.r[i]);
-            solid_angle_sum += solid_angle(d, c.map(|i| s.r[i]));
-            // theta_l: the arc opposite corner l on the unit sphere, from the half-chord
-            // sin(theta / 2) and cos(theta / 2) = |u_a + u_b| / 2, accurate near 0 and pi alike
-            // (the pseudo-code's 2 asin(chord / 2) is not near pi).
-            let mut theta = [0.0; 3];
-            let mut sin_theta = [0.0; 3];
-            let mut cos_theta = [0.0; 3];
-            for l in 0..3 {
-                let (a, b) = (u[(l + 1) % 3], u[(l + 2) % 3]);
-                let (chord, sum) = ((a - b).length(), (a + b).length());
-                theta[l] = 2.0 * chord.atan2(sum);
-                sin_theta[l] = 0.5 * chord * sum;
-                cos_theta[l] = 0.25 * (sum * sum - chord * chord);
-            }
+            solid_angle_sum += solid_angle(u, [1.0; 3]);
+            // theta_l: the arc opposite corner l on the unit sphere.
+            let arcs = opposite.map(|e| s.arc[e as usize]);
+            let theta = arcs.map(|a| a[0]);
+            let sin_theta = arcs.map(|a| a[1]);
+            let cos_theta = arcs.map(|a| a[2]);
             let h = 0.5 * (theta[0] + theta[1] + theta[2]);
             let det = u[0].dot(u[1].cross(u[2]));
             if det.abs() <= PLANE_EPSILON {
