@@ -3,11 +3,11 @@
 //! weights to each pose; [`deform`] does both for one pose.
 //!
 //! Two kinds of [`Coordinates`]:
-//! - [`Coordinates::Green`] (Lipman, Levin, Cohen-Or 2008; the paper's choice, [`green`]): per
+//! - [`Coordinates::Green`] (Lipman, Levin, Cohen-Or 2008; the paper's choice, `green.rs`): per
 //!   model vertex, one weight per cage vertex and one per cage face; shape-preserving (a
 //!   rotation with uniform scale of the cage moves the model rigidly, scaled). Defined strictly
 //!   inside the cage only: a model vertex on or outside the cage is refused.
-//! - [`Coordinates::MeanValue`] (Ju, Schaefer, Warren 2005, [`mvc`]): one weight per cage
+//! - [`Coordinates::MeanValue`] (Ju, Schaefer, Warren 2005, `mvc.rs`): one weight per cage
 //!   vertex; reproduce any affine map of the cage; defined outside it too
 //!   ([`Weights::outside`] counts such vertices, for a warning).
 //!
@@ -22,9 +22,11 @@
 //! across the model's vertices in parallel (rayon).
 //!
 //! Known limitations: a Green pose of a cage whose faces fold over gives what the formulas
-//! give (the paper's 3D coordinates are not made for it); mean value coordinates of a point
-//! within about 1e-7 of the cage's size from a face lose digits (the trigonometric form's
-//! cancellation), though they stay finite and near their limit on the face.
+//! give (the paper's 3D coordinates are not made for it); mean value coordinates lose digits
+//! for a point near the plane of a distant cage triangle (the trigonometric form's
+//! cancellation): their largest error on the README's models is 8e-10 of the diagonal; the
+//! weights are dense (rows of every cage vertex, and face for Green), and the file is built
+//! in memory whole.
 
 pub(crate) mod green;
 pub(crate) mod mvc;
@@ -75,7 +77,7 @@ pub struct DeformParams {
     /// Which coordinates. Default [`Coordinates::Green`], the paper's (section 4).
     pub coordinates: Coordinates,
     /// How the weights are stored. Default [`Precision::F64`]; [`Precision::F32`] for big
-    /// models [ours].
+    /// models (ours).
     pub precision: Precision,
 }
 
