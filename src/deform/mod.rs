@@ -116,7 +116,7 @@ pub enum DeformError {
         index: usize,
     },
     /// Green coordinates are defined strictly inside the cage.
-    #[error("{count} of {total} model vertices are not strictly inside the cage, where Green coordinates are defined; the farthest, vertex {index} at ({:.6}, {:.6}, {:.6}), is {distance:.6} outside it; use a cage that encloses the model, or --coords mvc", .position[0], .position[1], .position[2])]
+    #[error("{count} of {total} model vertices are not strictly inside the cage, where Green coordinates are defined; the farthest, vertex {index} at ({:.6}, {:.6}, {:.6}), {}; use a cage that encloses the model, or --coords mvc", .position[0], .position[1], .position[2], place(*.distance))]
     NotInside {
         /// Model vertices on or outside the cage.
         count: usize,
@@ -185,6 +185,15 @@ pub enum DeformError {
     /// The coordinates gave a non-finite position (a failure of the tool).
     #[error("the deformed model has a non-finite vertex ({0}); please report it")]
     NonFinite(String),
+}
+
+/// Where a refused model vertex lies: outside the cage by `distance`, or on it.
+fn place(distance: f64) -> String {
+    if distance > 0.0 {
+        format!("is {distance:.6} outside it")
+    } else {
+        "lies on it".into()
+    }
 }
 
 impl DeformError {

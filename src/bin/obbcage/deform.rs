@@ -202,6 +202,9 @@ fn numbered(path: &Path, k: usize) -> PathBuf {
     path.with_file_name(name)
 }
 
+const NEEDS_INPUTS: &str =
+    "deform needs MODEL and --cage REST, or --weights WEIGHTS from obbcage bind";
+
 /// `obbcage deform`: the weights (computed, or read), then each pose.
 pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
     let name = |path: &Path, k: usize| {
@@ -243,6 +246,9 @@ pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
             ))
         })?;
     }
+    if args.weights.is_none() && (args.model.is_none() || args.cage.is_none()) {
+        return Err(Failure::input(NEEDS_INPUTS));
+    }
     let say = |line: String| {
         if !args.quiet {
             eprintln!("{line}");
@@ -279,9 +285,7 @@ pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
         }
         None => {
             let (Some((model_path, m)), Some((cage_path, c))) = (&model, &cage) else {
-                return Err(Failure::input(
-                    "deform needs MODEL and --cage REST, or --weights WEIGHTS from obbcage bind",
-                ));
+                return Err(Failure::input(NEEDS_INPUTS));
             };
             let params = DeformParams {
                 coordinates: coordinates(args.coords.unwrap_or(CoordsArg::Green)),
