@@ -192,3 +192,38 @@ fn f32_weights_cost_little() {
         1e-5,
     );
 }
+
+#[test]
+fn points_near_a_cage_edge_or_vertex_give_finite_continuous_poses() {
+    let cage = cage();
+    // Each cage vertex moved its own way: no affine map.
+    let bent = mapped(&cage, |p| {
+        p + DVec3::new((p.y * 3.0).sin(), p.z * p.x, (p.x * 2.0).cos()) * 0.1
+    });
+    // Toward the edge x = 2, y = 1.5 and toward the vertex (2, 1.5, 1).
+    for target in [DVec3::new(2.0, 1.5, 0.25), DVec3::new(2.0, 1.5, 1.0)] {
+        let points: Vec<[f64; 3]> = [1e-5, 1e-6, 1e-7, 1e-8]
+            .iter()
+            .map(|&d| (target - DVec3::new(1.0, 1.0, 1.0).normalize() * d).to_array())
+            .collect();
+        let near = Mesh::new(points, vec![]).unwrap();
+        for w in [
+            Weights::green(&near, &cage).unwrap(),
+            Weights::mean_value(&near, &cage).unwrap(),
+        ] {
+            // Green coordinates lose digits next to an edge (about 5e-17 / distance here: the
+            // faces' solid angles cancel there), mean value coordinates do not.
+            assert_close(&w.apply(&cage).unwrap(), &near, 1e-8);
+            let posed = w.apply(&bent).unwrap();
+            let p = posed.positions();
+            for k in 1..p.len() {
+                let step = (DVec3::from(p[k]) - DVec3::from(p[k - 1])).length();
+                assert!(
+                    step < 1e-4,
+                    "{:?} near {target}: step {k} moves {step:e}",
+                    w.coordinates()
+                );
+            }
+        }
+    }
+}
