@@ -72,6 +72,9 @@ fn curl(p: DVec3, centre: DVec3, r0: f64, rate: f64) -> DVec3 {
     pivot + DQuat::from_axis_angle(tangent, -rate * (r - r0)) * (p - pivot)
 }
 
+/// A pose of the cage: where each rest vertex goes.
+type Pose = Box<dyn Fn(DVec3) -> DVec3>;
+
 fn mapped(mesh: &Mesh, f: impl Fn(DVec3) -> DVec3) -> Mesh {
     mesh.map_positions(|p| f(p.into()).to_array())
         .expect("finite")
@@ -95,7 +98,7 @@ fn main() {
             _ => false,
         },
     );
-    let poses: [(&str, Box<dyn Fn(DVec3) -> DVec3>, Vec<View>); 3] = [
+    let poses: [(&str, Pose, Vec<View>); 3] = [
         (
             "homer.off",
             Box::new(|p| {

@@ -66,13 +66,16 @@ fn affine(p: DVec3) -> DVec3 {
         + DVec3::new(0.1, 0.2, 0.3)
 }
 
+/// A map of space, applied to a cage and its model alike.
+type Map = dyn Fn(DVec3) -> DVec3;
+
 /// The exactness promises of both kinds of coordinates, for `model` in `cage`: the rest
 /// pose and a similarity for both, an affine map for mean value coordinates.
 fn check_exactness(name: &str, model: &Mesh, cage: &Mesh) {
     let green = Weights::green(model, cage).unwrap();
     let mvc = Weights::mean_value(model, cage).unwrap();
     let rest = |p| p;
-    let cases: [(&str, &Weights, &dyn Fn(DVec3) -> DVec3); 5] = [
+    let cases: [(&str, &Weights, &Map); 5] = [
         ("green rest", &green, &rest),
         ("green similarity", &green, &similarity),
         ("mvc rest", &mvc, &rest),

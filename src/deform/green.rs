@@ -176,12 +176,12 @@ impl GreenCage {
             let mut inside_edges = true;
             let mut log_sum = 0.0;
             let mut in_plane = DVec3::ZERO;
-            for l in 0..3 {
-                let e = face.edges[l] as usize;
-                let t0 = d[l].dot(face.outward[l]);
+            for ((corner, outward), &e) in d.iter().zip(&face.outward).zip(&face.edges) {
+                // The in-plane distance from eta's projection to edge l (from corner l).
+                let t0 = corner.dot(*outward);
                 inside_edges &= t0 >= 0.0;
-                log_sum += t0 * s.log[e];
-                in_plane += face.outward[l] * s.log[e];
+                log_sum += t0 * s.log[e as usize];
+                in_plane += *outward * s.log[e as usize];
             }
             if inside_edges {
                 distance = distance.min(height.abs());
