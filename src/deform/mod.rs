@@ -24,9 +24,10 @@
 //! Known limitations: a Green pose of a cage whose faces fold over gives what the formulas
 //! give (the paper's 3D coordinates are not made for it); mean value coordinates lose digits
 //! for a point near the plane of a distant cage triangle (the trigonometric form's
-//! cancellation): their largest error on the README's models is 8e-10 of the diagonal; the
-//! weights are dense (rows of every cage vertex, and face for Green), and the file is built
-//! in memory whole.
+//! cancellation): their largest error on the README's models is 8e-10 of the diagonal; Green
+//! coordinates lose digits next to a cage edge (about 5e-17 over the distance, in model units,
+//! on a box 4 across); the weights are dense (rows of every cage vertex, and face for Green),
+//! and reading a file holds its bytes and the weights in memory at once.
 
 pub(crate) mod green;
 pub(crate) mod mvc;
@@ -468,17 +469,24 @@ impl Weights {
     /// the model's triangles, then one row of weights per model vertex.
     pub fn encode(&self) -> Vec<u8> {
         let mut out = Vec::with_capacity(HEADER + self.row_len() * self.model_vertices * 8);
-        out.extend_from_slice(MAGIC);
-        out.extend_from_slice(&VERSION.to_le_bytes());
-        out.push(match self.coordinates {
+        self.write_to(&mut out)
+            .expect("writing into memory cannot fail");
+        out
+    }
+
+    /// Writes the bytes of [`Weights::encode`] to `out`, piece by piece.
+    fn write_to(&self, out: &mut impl std::io::Write) -> std::io::Result<()> {
+        out.write_all(MAGIC)?;
+        out.write_all(&VERSION.to_le_bytes())?;
+        let kind: u8 = match self.coordinates {
             Coordinates::MeanValue => 0,
             Coordinates::Green => 1,
-        });
-        out.push(match self.precision() {
+        };
+        let precision: u8 = match self.precision() {
             Precision::F64 => 0,
             Precision::F32 => 1,
-        });
-        out.extend_from_slice(&[0, 0]);
+        };
+        out.write_all(&[kind, precision, 0, 0])?;
         for count in [
             self.model_vertices,
             self.model_triangles.len(),
@@ -486,27 +494,26 @@ impl Weights {
             self.rest.triangles().len(),
             self.outside,
         ] {
-            out.extend_from_slice(&(count as u64).to_le_bytes());
+            out.write_all(&(count as u64).to_le_bytes())?;
         }
-        out.extend_from_slice(&self.model_hash.to_le_bytes());
-        out.extend_from_slice(&self.cage_hash.to_le_bytes());
-        for p in self.rest.positions() {
-            p.iter()
-                .for_each(|c| out.extend_from_slice(&c.to_le_bytes()));
+        out.write_all(&self.model_hash.to_le_bytes())?;
+        out.write_all(&self.cage_hash.to_le_bytes())?;
+        for c in self.rest.positions().iter().flatten() {
+            out.write_all(&c.to_le_bytes())?;
         }
-        for t in self.rest.triangles().iter().chain(&self.model_triangles) {
-            t.iter()
-                .for_each(|i| out.extend_from_slice(&i.to_le_bytes()));
+        for i in self
+            .rest
+            .triangles()
+            .iter()
+            .chain(&self.model_triangles)
+            .flatten()
+        {
+            out.write_all(&i.to_le_bytes())?;
         }
         match &self.data {
-            Data::F64(d) => d
-                .iter()
-                .for_each(|w| out.extend_from_slice(&w.to_le_bytes())),
-            Data::F32(d) => d
-                .iter()
-                .for_each(|w| out.extend_from_slice(&w.to_le_bytes())),
+            Data::F64(d) => d.iter().try_for_each(|w| out.write_all(&w.to_le_bytes())),
+            Data::F32(d) => d.iter().try_for_each(|w| out.write_all(&w.to_le_bytes())),
         }
-        out
     }
 
     /// Reads the bytes [`Weights::encode`] writes.
@@ -617,9 +624,10 @@ impl Weights {
         })
     }
 
-    /// Writes the weights file atomically (see [`io::write_atomic`]).
+    /// Writes the weights file atomically (see [`io::write_atomic_with`]), piece by piece: a
+    /// big model's weights are not copied into memory first.
     pub fn write(&self, path: &Path) -> Result<(), DeformError> {
-        Ok(io::write_atomic(path, &self.encode())?)
+        Ok(io::write_atomic_with(path, |file| self.write_to(file))?)
     }
 
     /// Reads a weights file.

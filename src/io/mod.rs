@@ -427,6 +427,18 @@ pub fn encode_mesh(mesh: &Mesh, format: Format) -> Vec<u8> {
 /// [`WriteError::Io`] naming the step that failed: creating the temporary file (e.g. missing
 /// directory, no permission), writing and syncing it, or renaming it over `path`.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
+    write_atomic_with(path, |file| file.write_all(bytes))
+}
+
+/// [`write_atomic`] for contents written piece by piece: `write` gets the temporary file
+/// (buffered), so a large file need not be built in memory first.
+///
+/// # Errors
+/// As [`write_atomic`]; a failure of `write` counts as writing the temporary file.
+pub fn write_atomic_with(
+    path: &Path,
+    write: impl FnOnce(&mut io::BufWriter<File>) -> io::Result<()>,
+) -> Result<(), WriteError> {
     let fail = |action, error| WriteError::Io {
         path: path.to_path_buf(),
         action,
@@ -438,14 +450,15 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
             io::Error::new(io::ErrorKind::InvalidInput, "the path does not name a file"),
         ));
     };
-    let (temp, mut file) =
+    let (temp, file) =
         create_temp(path, name).map_err(|e| fail("create a temporary file beside it", e))?;
-    let written = file
-        .write_all(bytes)
-        .and_then(|()| file.sync_all())
+    let mut buffered = io::BufWriter::new(file);
+    let written = write(&mut buffered)
+        .and_then(|()| buffered.into_inner().map_err(|e| e.into_error()))
+        .and_then(|file| file.sync_all())
         .map_err(|e| fail("write the temporary file", e));
-    // Close before renaming: some platforms refuse to rename an open file.
-    drop(file);
+    // The file is closed here (dropped with the writer): some platforms refuse to rename an
+    // open file.
     let result = written.and_then(|()| {
         fs::rename(&temp, path).map_err(|e| fail("replace it with the temporary file", e))
     });
