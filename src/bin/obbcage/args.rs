@@ -4,7 +4,7 @@
 use crate::Failure;
 use clap::parser::ValueSource;
 use clap::{ArgMatches, Args, Parser, Subcommand, ValueEnum};
-use obbcage::preview::PreviewParams;
+use obbcage::preview::{PreviewParams, View};
 use obbcage::stages::improve::{CapRemoval, NeedleTest};
 use obbcage::stages::merge::MergeTest;
 use obbcage::stages::tree::{JumpReading, SectionReading, Smoothing, T1Reading};
@@ -65,6 +65,17 @@ pub(crate) enum Command {
         after_help = "Examples:\n  obbcage batch models --out-dir cages --jobs 2\n  obbcage batch models --out-dir cages --resume\n  obbcage batch @list.txt --out-dir out/shard-$SLURM_ARRAY_TASK_ID --shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT\n  obbcage batch --summary out/shard-*"
     )]
     Batch(crate::batch::BatchArgs),
+    /// Bind a model to its rest cage: compute the deformation weights once (paper section 4).
+    #[command(
+        after_help = "Example:\n  obbcage bind models/homer.off --cage homer.cage.obj -o homer.weights"
+    )]
+    Bind(crate::deform::BindArgs),
+    /// Deform a model with its cage: the model follows the cage from its rest pose to each
+    /// pose (paper section 4, Figs. 19-21).
+    #[command(
+        after_help = "Examples:\n  obbcage deform models/homer.off --cage homer.cage.obj --to homer.posed.obj -o homer.posed.model.obj\n  obbcage deform --weights homer.weights --to pose1.obj pose2.obj -o homer.off   (writes homer.1.off, homer.2.off)"
+    )]
+    Deform(crate::deform::DeformArgs),
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -162,6 +173,17 @@ pub(crate) enum ViewArg {
     Side,
     /// From +y, looking down: x to the right, -z up.
     Top,
+}
+
+impl ViewArg {
+    /// The library's view.
+    pub(crate) fn view(self) -> View {
+        match self {
+            ViewArg::Front => View::Front,
+            ViewArg::Side => View::Side,
+            ViewArg::Top => View::Top,
+        }
+    }
 }
 
 #[derive(Args)]

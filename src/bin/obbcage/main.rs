@@ -6,22 +6,24 @@
 //! - [`lines`]: the one line per stage printed for people;
 //! - [`report`]: the JSON report (`--report`, `--json`) and the boxes file (`--obbs`);
 //! - [`check`]: `obbcage check`, any cage judged as `generate` judges its own;
-//! - [`batch`], [`child`], [`results`]: `obbcage batch`, many models, one process each.
+//! - [`batch`], [`child`], [`results`]: `obbcage batch`, many models, one process each;
+//! - [`deform`]: the `bind` and `deform` commands.
 
 mod args;
 mod batch;
 mod check;
 mod child;
+mod deform;
 mod lines;
 mod outputs;
 mod report;
 mod results;
 
-use args::{params, parse_levels, refine_params, Cli, Command, GenerateArgs, MethodArg, ViewArg};
+use args::{params, parse_levels, refine_params, Cli, Command, GenerateArgs, MethodArg};
 use clap::{CommandFactory, FromArgMatches};
 use lines::{coarsened, print_stages, print_voxelize, print_wrote};
 use obbcage::io;
-use obbcage::preview::{self, PreviewParams, View};
+use obbcage::preview::{self, PreviewParams};
 use obbcage::voxel_cage::voxel_cage;
 use obbcage::{generate_cage, generate_levels, CageParams, Error};
 use outputs::{
@@ -60,6 +62,8 @@ fn main() -> ExitCode {
         (Command::Generate(args), Some((_, sub))) => generate(args, sub),
         (Command::Check(args), _) => check::check(args),
         (Command::Batch(args), Some((_, sub))) => batch::batch(args, sub),
+        (Command::Bind(args), _) => deform::bind(args),
+        (Command::Deform(args), _) => deform::deform(args),
         (_, None) => Err(Failure::input("no subcommand; see obbcage --help")),
     };
     match result {
@@ -148,15 +152,7 @@ fn generate(args: &GenerateArgs, matches: &clap::ArgMatches) -> Result<(), Failu
     let preview_params = PreviewParams {
         width: args.preview_width,
         height: args.preview_height,
-        views: args
-            .preview_views
-            .iter()
-            .map(|v| match v {
-                ViewArg::Front => View::Front,
-                ViewArg::Side => View::Side,
-                ViewArg::Top => View::Top,
-            })
-            .collect(),
+        views: args.preview_views.iter().map(|v| v.view()).collect(),
         ..Default::default()
     };
     if let Some(p) = &args.preview {
