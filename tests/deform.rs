@@ -8,18 +8,15 @@ use obbcage::io::{read_mesh, write_mesh};
 use obbcage::wrap::alpha_wrap;
 use obbcage::{generate_cage, CageParams, Coordinates, DeformParams, Mesh, Precision, Weights};
 use std::fs;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Output;
 
-const BIN: &str = env!("CARGO_BIN_EXE_obbcage");
+mod common;
+
+use common::{repo_model, run, scratch};
 
 fn model(name: &str) -> Mesh {
-    read_mesh(
-        &PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-            .join("models")
-            .join(name),
-    )
-    .unwrap()
+    read_mesh(&repo_model(name)).unwrap()
 }
 
 fn mapped(mesh: &Mesh, f: impl Fn(DVec3) -> DVec3) -> Mesh {
@@ -189,21 +186,6 @@ fn points_near_a_cage_face_give_finite_continuous_poses() {
 }
 
 // The binary.
-
-fn scratch(test: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("obbcage-deform-{}-{test}", std::process::id()));
-    let _ = fs::remove_dir_all(&dir);
-    fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn run(dir: &Path, args: &[&str]) -> Output {
-    Command::new(BIN)
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
 
 fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()

@@ -782,13 +782,8 @@ fn same_connectivity(rest: &Mesh, posed: &Mesh) -> Result<(), DeformError> {
 
 /// FNV-1a (64 bits) of a mesh's counts, positions (their bits) and triangles.
 fn mesh_hash(mesh: &Mesh) -> u64 {
-    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut eat = |bytes: &[u8]| {
-        for &b in bytes {
-            hash ^= u64::from(b);
-            hash = hash.wrapping_mul(0x0100_0000_01b3);
-        }
-    };
+    let mut hash = crate::io::Fnv1a::default();
+    let mut eat = |bytes: &[u8]| hash.update(bytes);
     eat(&(mesh.positions().len() as u64).to_le_bytes());
     eat(&(mesh.triangles().len() as u64).to_le_bytes());
     for p in mesh.positions() {
@@ -797,7 +792,7 @@ fn mesh_hash(mesh: &Mesh) -> u64 {
     for t in mesh.triangles() {
         t.iter().for_each(|i| eat(&i.to_le_bytes()));
     }
-    hash
+    hash.finish()
 }
 
 #[cfg(test)]

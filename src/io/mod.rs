@@ -621,6 +621,32 @@ fn push_point(out: &mut String, p: &[f64; 3]) {
     push_number(out, p[2]);
 }
 
+/// FNV-1a, 64 bits: a fast content hash that is the same on every machine (not a
+/// cryptographic one). The weights file keeps one of its model and cage, and `obbcage batch`
+/// one of each input file.
+#[derive(Debug, Clone, Copy)]
+pub struct Fnv1a(u64);
+
+impl Default for Fnv1a {
+    fn default() -> Self {
+        Fnv1a(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Fnv1a {
+    /// Takes in `bytes`, after those taken before.
+    pub fn update(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0 ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+
+    /// The hash of every byte taken in.
+    pub fn finish(self) -> u64 {
+        self.0
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 
 mod obj;

@@ -346,9 +346,9 @@ fn named(paths: Vec<String>) -> Vec<Input> {
 /// The size and FNV-1a 64 hash of a file, or `None` when it cannot be read.
 fn fingerprint(path: &Path) -> Option<(u64, String)> {
     let bytes = fs::read(path).ok()?;
-    let hash = bytes.iter().fold(0xcbf2_9ce4_8422_2325_u64, |h, &b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
-    });
+    let mut hash = obbcage::io::Fnv1a::default();
+    hash.update(&bytes);
+    let hash = hash.finish();
     Some((bytes.len() as u64, format!("fnv1a64:{hash:016x}")))
 }
 

@@ -120,16 +120,7 @@ fn failure(path: &Path, e: DeformError) -> Failure {
 }
 
 fn load(path: &Path, what: &str, say: &impl Fn(String)) -> Result<Mesh, Failure> {
-    let t = Instant::now();
-    let mesh = io::read_mesh(path).map_err(|e| Failure::input(e.to_string()))?;
-    say(format!(
-        "load      {}: {what} of {} vertices, {} triangles  ({:.3} s)",
-        path.display(),
-        mesh.positions().len(),
-        mesh.triangles().len(),
-        t.elapsed().as_secs_f64()
-    ));
-    Ok(mesh)
+    crate::load_as(path, Some(what), say)
 }
 
 /// Binds `model` to `cage`, with the line that says so and the warning for mean value

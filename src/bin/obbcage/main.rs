@@ -77,11 +77,21 @@ fn main() -> ExitCode {
 
 /// Reads a mesh and says how big it is; a file that cannot be read is bad input.
 pub(crate) fn load(path: &Path, say: &impl Fn(String)) -> Result<obbcage::Mesh, Failure> {
+    load_as(path, None, say)
+}
+
+/// [`load`], the line naming what the mesh is (`what`: "rest cage of", say).
+pub(crate) fn load_as(
+    path: &Path,
+    what: Option<&str>,
+    say: &impl Fn(String),
+) -> Result<obbcage::Mesh, Failure> {
     let t = Instant::now();
     let mesh = io::read_mesh(path).map_err(|e| Failure::input(e.to_string()))?;
     say(format!(
-        "load      {}: {} vertices, {} triangles  ({:.3} s)",
+        "load      {}: {}{} vertices, {} triangles  ({:.3} s)",
         path.display(),
+        what.map_or(String::new(), |w| format!("{w} of ")),
         mesh.positions().len(),
         mesh.triangles().len(),
         t.elapsed().as_secs_f64()
