@@ -56,6 +56,10 @@ impl Failure {
 }
 
 fn main() -> ExitCode {
+    // Like other Unix tools, end quietly when the reader of standard output goes away
+    // (`obbcage batch --summary DIR | head`), instead of panicking on the broken pipe.
+    // SAFETY: setting a signal's disposition to the default, before any thread starts.
+    unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
     let matches = Cli::command().get_matches();
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     let result = match (&cli.command, matches.subcommand()) {
