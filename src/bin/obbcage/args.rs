@@ -188,7 +188,8 @@ impl ViewArg {
 
 #[derive(Args)]
 pub(crate) struct GenerateArgs {
-    /// The model: a closed triangle or polygon mesh (.obj, .off, .ply, .stl).
+    /// The model: a closed triangle or polygon mesh (.obj, .off, .ply, .stl), or a point cloud
+    /// (any of those with no faces, or .xyz / .pts text: x y z per line).
     pub(crate) model: PathBuf,
 
     /// Where to write the cage; the format follows the extension (.obj, .off, .ply, .stl).
@@ -309,6 +310,12 @@ pub(crate) struct PipelineArgs {
     /// under the cap and say so (the paper profile's default)
     #[arg(long, value_enum, default_value = "refuse")]
     pub(crate) over_cap: OverCapArg,
+
+    /// Point clouds: the radius, in voxels, of the closing that seals the shell of point voxels
+    /// before the inside is found (bridges gaps up to twice as wide); 0 turns it off, at most 8
+    /// [ours: the paper does not say how it finds a cloud's inside]
+    #[arg(long, value_name = "R", default_value_t = VoxelParams::default().cloud_closing)]
+    pub(crate) cloud_closing: u32,
 
     /// Box splitting rule [paper 2.2, 3.2]
     #[arg(long, value_enum, default_value = "improved")]
@@ -541,6 +548,7 @@ pub(crate) fn params(args: &PipelineArgs, matches: &ArgMatches) -> Result<CagePa
     let (v, t, m, i) = (&mut p.voxel, &mut p.tree, &mut p.merge, &mut p.improve);
     flags! {
         "max_cells" => v.max_cells, args.max_cells;
+        "cloud_closing" => v.cloud_closing, args.cloud_closing;
         "over_cap" => v.over_cap, match args.over_cap {
             OverCapArg::Refuse => OverCap::Refuse,
             OverCapArg::Coarsen => OverCap::Coarsen,
