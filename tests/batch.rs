@@ -336,3 +336,21 @@ fn bad_batch_flags_are_refused_before_any_work() {
         assert!(!dir.join("o").exists(), "{args:?}: a folder was made");
     }
 }
+
+#[test]
+fn the_batchs_own_outputs_are_never_its_inputs() {
+    let dir = scratch("own");
+    fs::create_dir_all(dir.join("models")).unwrap();
+    fs::copy(repo_model("eight.off"), dir.join("models/eight.off")).unwrap();
+    for resume in [false, true] {
+        let mut args = vec!["models", "--out-dir", "models/out"];
+        if resume {
+            args.push("--resume");
+        }
+        let out = batch(&dir, None, &args);
+        assert_eq!(out.status.code(), Some(0), "{:?}", error_lines(&out));
+    }
+    // The cage written into models/out the first time is not searched the second time.
+    let lines = results(&dir.join("models/out"));
+    assert_eq!(lines.keys().collect::<Vec<_>>(), ["eight.off"]);
+}

@@ -103,7 +103,17 @@ pub(crate) fn batch(args: &BatchArgs, matches: &ArgMatches) -> Result<(), Failur
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
     let shard = args.shard.as_deref().map(parse_shard).transpose()?;
-    let all = named(expand(&args.inputs)?);
+    // The batch's own outputs are never inputs, even when DIR is inside a folder searched.
+    let out_abs = fs::canonicalize(&out_dir).ok();
+    let all: Vec<String> = expand(&args.inputs)?
+        .into_iter()
+        .filter(|p| {
+            !out_abs.as_ref().is_some_and(|o| {
+                fs::canonicalize(p).is_ok_and(|p| p.starts_with(o))
+            })
+        })
+        .collect();
+    let all = named(all);
     let inputs: Vec<Input> = match shard {
         Some((k, n)) => all.into_iter().skip(k).step_by(n).collect(),
         None => all,
