@@ -14,7 +14,7 @@ use crate::stages::provenance::{self, Provenance};
 use crate::stages::tree::{self, ObbTree, RefineParams, Refinement, TreeParams};
 use crate::stages::union::{self, Shell};
 use crate::stages::verify::{self, Verification, VerifyParams};
-use crate::stages::voxel::{self, VoxelParams, Voxels};
+use crate::stages::voxel::{self, Holes, VoxelParams, Voxels};
 use glam::DVec3;
 use serde::Serialize;
 use std::time::Instant;
@@ -112,6 +112,9 @@ pub struct RunInfo {
     pub feature_voxels: usize,
     /// Voxels inside the surface.
     pub inner_voxels: usize,
+    /// The model's boundary loops and whether they were filled before the flood fill (2.1,
+    /// 3.7); all zero for a closed model.
+    pub holes: Holes,
     /// Nodes of the OBB tree, leaves included.
     pub tree_nodes: usize,
     /// Guards that stopped splitting, with how many nodes each stopped.
@@ -387,6 +390,7 @@ impl<'m> Voxelized<'m> {
             grid: voxels.dims,
             feature_voxels: voxels.feature_count,
             inner_voxels: voxels.inner_count,
+            holes: voxels.holes.clone(),
             tree_nodes: tree.nodes.len(),
             guards_fired: tree.guard_counts(),
             refinement,

@@ -6,6 +6,14 @@
 //! Feature voxels are those whose closed cube meets a triangle (separating-axis test on a cube
 //! grown by a few ulps, so the test errs on the side of "meets"); outer voxels are reached from the
 //! grid border through non-feature voxels across faces; inner voxels are the rest.
+//!
+//! An open model is closed first, as the paper asks (2.1, 3.7): its boundary loops are filled
+//! ([`holes`]), and the cells the fill meets wall the flood fill too, so the inside no longer
+//! leaks out through the holes. The fill is used for nothing else: its cells become inner
+//! voxels (part of the solid, so the boxes cover the holes), the feature voxels stay those of
+//! the model's own triangles, and the cage is verified against the model as given.
+
+pub mod holes;
 
 use crate::mesh::Mesh;
 use crate::obb::{principal_axes, AxisBounds, Obb};
@@ -70,6 +78,14 @@ pub struct VoxelParams {
     /// and adds no cell farther than `r` from a point cell. Default 1, ours (the paper does
     /// not say how it finds a cloud's inside); 0 turns it off. Range: 0 to 8.
     pub cloud_closing: u32,
+    /// Meshes only (2.1, 3.7): fill the model's boundary loops ([`holes::fill`], a fan from each
+    /// loop's centre) and let the fill wall the flood fill, so an open model gets an inside.
+    /// Default `true` in both profiles: the paper closes an open model before voxelizing it
+    /// ("an open model should be repaired to be closed in advance", 2.1; 3.7); the fan is our
+    /// choice of repair, the paper refers to a survey (Ref. [14]). `false` voxelizes the model
+    /// as given, where the inside leaks out through the holes and the boxes follow the surface
+    /// only. A closed model has no loop: this changes nothing for it.
+    pub fill_holes: bool,
 }
 
 impl VoxelParams {
@@ -91,6 +107,7 @@ impl Default for VoxelParams {
             max_cells: 64 << 20,
             over_cap: OverCap::Refuse,
             cloud_closing: 1,
+            fill_holes: true,
         }
     }
 }
@@ -132,6 +149,24 @@ pub enum VoxelError {
     NoVertexDistance,
 }
 
+/// What the voxelization found of an open model's holes and did about them (2.1, 3.7).
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct Holes {
+    /// Edges that exactly one triangle uses; 0 for a closed model or a point cloud.
+    pub boundary_edges: usize,
+    /// Boundary loops those edges form ([`holes::boundary_loops`]).
+    pub boundary_loops: usize,
+    /// The loops were filled for the flood fill ([`VoxelParams::fill_holes`] and at least one
+    /// loop).
+    pub filled: bool,
+    /// Triangles of the fill ([`holes::fill`]: one per boundary edge, and one more closing
+    /// each open chain); 0 when not filled.
+    pub filled_triangles: usize,
+    /// Cells the fill meets that no model triangle meets: inner voxels now (cells of a hole
+    /// that the feature cells sealed already were inner before too).
+    pub filled_cells: usize,
+}
+
 /// Classification of one grid cell (2.1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum VoxelKind {
@@ -166,6 +201,8 @@ pub struct Voxels {
     /// The edge length asked for, in model units, when its grid was over the cell cap and the
     /// grid was coarsened to `size` ([`OverCap::Coarsen`]); `None` otherwise.
     pub coarsened_from: Option<f64>,
+    /// The model's boundary loops and their fill ([`VoxelParams::fill_holes`]).
+    pub holes: Holes,
 }
 
 impl Voxels {
@@ -321,17 +358,23 @@ pub fn voxelize(mesh: &Mesh, params: &VoxelParams) -> Result<Voxels, VoxelError>
         feature_count: 0,
         inner_count: 0,
         coarsened_from,
+        holes: Holes::default(),
     };
     let feature = if cloud {
         point_cells(mesh, &voxels)
     } else {
         triangle_cells(mesh, &voxels)
     };
-    // The walls of the flood fill: the feature cells, sealed first for a point cloud.
+    // The walls of the flood fill: the feature cells, sealed first for a point cloud, and with
+    // the fill of an open mesh's holes.
     let walls = if cloud && params.cloud_closing > 0 {
         closing(&feature, dims, params.cloud_closing as usize)
-    } else {
+    } else if cloud {
         feature.clone()
+    } else {
+        let (walls, found) = filled_walls(mesh, &voxels, &feature, params.fill_holes);
+        voxels.holes = found;
+        walls
     };
     for (kind, &wall) in voxels.kinds.iter_mut().zip(&walls) {
         if wall {
@@ -483,20 +526,58 @@ fn sweep(cells: &[bool], dims: [usize; 3], axis: usize, r: usize, grow: bool) ->
         .collect()
 }
 
+/// The walls of a mesh's flood fill (2.1, 3.7): its feature cells, and, when `fill` is on and
+/// the mesh has boundary loops, the cells their fill meets; with what was found and done.
+fn filled_walls(
+    mesh: &Mesh,
+    voxels: &Voxels,
+    feature: &[bool],
+    fill: bool,
+) -> (Vec<bool>, Holes) {
+    let loops = holes::boundary_loops(mesh);
+    let mut found = Holes {
+        boundary_edges: loops
+            .iter()
+            .map(|l| l.vertices.len() - usize::from(!l.closed))
+            .sum(),
+        boundary_loops: loops.len(),
+        ..Holes::default()
+    };
+    let mut walls = feature.to_vec();
+    if fill && !loops.is_empty() {
+        let triangles = holes::fill(mesh, &loops);
+        let grid = triangles
+            .iter()
+            .map(|t| t.map(|p| voxels.to_grid(p)));
+        mark_cells(&mut walls, grid, voxels);
+        found.filled = true;
+        found.filled_triangles = triangles.len();
+        found.filled_cells = walls.iter().zip(feature).filter(|&(&w, &f)| w && !f).count();
+    }
+    (walls, found)
+}
+
 /// For a mesh (2.1), the cells whose closed cube meets a triangle.
 fn triangle_cells(mesh: &Mesh, voxels: &Voxels) -> Vec<bool> {
     let to_grid = |p: [f64; 3]| voxels.to_grid(DVec3::from_array(p));
     let grid: Vec<DVec3> = mesh.positions().iter().map(|&p| to_grid(p)).collect();
-    // In grid units a cell is the unit cube; grow it slightly so rounding in the frame change
-    // can only add feature cells, never drop one.
-    let half = 0.5 + 1e-9;
     let mut is_feature = vec![false; voxels.kinds.len()];
-    for t in mesh.triangles() {
-        let tri = [
-            grid[t[0] as usize],
-            grid[t[1] as usize],
-            grid[t[2] as usize],
-        ];
+    let triangles = mesh.triangles().iter().map(|t| t.map(|v| grid[v as usize]));
+    mark_cells(&mut is_feature, triangles, voxels);
+    is_feature
+}
+
+/// Sets every cell whose closed cube meets one of `triangles` (in grid units, see
+/// [`Voxels::to_grid`]).
+fn mark_cells(
+    is_feature: &mut [bool],
+    triangles: impl Iterator<Item = [DVec3; 3]>,
+    voxels: &Voxels,
+) {
+    // In grid units a cell is the unit cube; grow it slightly so rounding in the frame change
+    // can only add cells, never drop one.
+    let half = 0.5 + 1e-9;
+    for tri in triangles {
         let lo = tri[0].min(tri[1]).min(tri[2]);
         let hi = tri[0].max(tri[1]).max(tri[2]);
         let [xs, ys, zs] = voxels.cells_near(lo, hi, half - 0.5);
@@ -515,7 +596,6 @@ fn triangle_cells(mesh: &Mesh, voxels: &Voxels) -> Vec<bool> {
             }
         }
     }
-    is_feature
 }
 
 /// Separating-axis test of a triangle against the axis-aligned cube of centre `c` and half side

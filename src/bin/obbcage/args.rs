@@ -310,6 +310,13 @@ pub(crate) struct PipelineArgs {
     #[arg(long, value_enum, default_value = "refuse")]
     pub(crate) over_cap: OverCapArg,
 
+    /// Voxelize an open model as given, without filling its boundary loops first: the inside
+    /// then leaks out through the holes and the boxes follow the surface only (by default the
+    /// loops are filled for the flood fill, as the paper closes open models, 2.1, 3.7; the fan
+    /// fill is ours)
+    #[arg(long)]
+    pub(crate) no_fill_holes: bool,
+
     /// Box splitting rule [paper 2.2, 3.2]
     #[arg(long, value_enum, default_value = "improved")]
     pub(crate) split_rule: SplitRuleArg,
@@ -541,6 +548,7 @@ pub(crate) fn params(args: &PipelineArgs, matches: &ArgMatches) -> Result<CagePa
     let (v, t, m, i) = (&mut p.voxel, &mut p.tree, &mut p.merge, &mut p.improve);
     flags! {
         "max_cells" => v.max_cells, args.max_cells;
+        "no_fill_holes" => v.fill_holes, false;
         "over_cap" => v.over_cap, match args.over_cap {
             OverCapArg::Refuse => OverCap::Refuse,
             OverCapArg::Coarsen => OverCap::Coarsen,

@@ -4,6 +4,7 @@
 use obbcage::stages::merge::MergeTest;
 use obbcage::stages::metrics::Metrics;
 use obbcage::stages::tree::Refinement;
+use obbcage::stages::voxel::Holes;
 use obbcage::{Cage, CageParams, Verification};
 use std::path::Path;
 
@@ -32,10 +33,22 @@ pub(crate) fn coarsened(from: Option<f64>) -> String {
     })
 }
 
+/// What the voxelize line adds for an open model: its boundary loops and what was done.
+pub(crate) fn holes(h: &Holes) -> String {
+    match (h.boundary_loops, h.filled) {
+        (0, _) => String::new(),
+        (n, true) => format!(
+            ", {n} boundary loop(s) filled ({} triangles, {} cells)",
+            h.filled_triangles, h.filled_cells
+        ),
+        (n, false) => format!(", {n} boundary loop(s) left open (--no-fill-holes)"),
+    }
+}
+
 pub(crate) fn print_voxelize(cage: &Cage, say: &impl Fn(String)) {
     let (i, t) = (&cage.info, &cage.timings);
     say(format!(
-        "voxelize  {} x {} x {} cells of {:.4}{}: {} feature, {} inner  ({:.3} s)",
+        "voxelize  {} x {} x {} cells of {:.4}{}: {} feature, {} inner{}  ({:.3} s)",
         i.grid[0],
         i.grid[1],
         i.grid[2],
@@ -43,6 +56,7 @@ pub(crate) fn print_voxelize(cage: &Cage, say: &impl Fn(String)) {
         coarsened(i.voxel_size_coarsened_from),
         i.feature_voxels,
         i.inner_voxels,
+        holes(&i.holes),
         t.voxelize
     ));
 }

@@ -21,7 +21,7 @@ mod results;
 
 use args::{params, parse_levels, refine_params, Cli, Command, GenerateArgs, MethodArg};
 use clap::{CommandFactory, FromArgMatches};
-use lines::{coarsened, print_stages, print_voxelize, print_wrote};
+use lines::{coarsened, holes, print_stages, print_voxelize, print_wrote};
 use obbcage::io;
 use obbcage::preview::{self, PreviewParams};
 use obbcage::voxel_cage::voxel_cage;
@@ -335,7 +335,7 @@ fn generate_hierarchy(
         .map_err(|e| library_failure(&args.model, e))?;
     let v = run.voxelized.voxels();
     say(format!(
-        "voxelize  {} x {} x {} cells of {:.4}{}: {} feature, {} inner, shared by {} levels  ({:.3} s)",
+        "voxelize  {} x {} x {} cells of {:.4}{}: {} feature, {} inner{}, shared by {} levels  ({:.3} s)",
         v.dims[0],
         v.dims[1],
         v.dims[2],
@@ -343,6 +343,7 @@ fn generate_hierarchy(
         coarsened(v.coarsened_from),
         v.feature_count,
         v.inner_count,
+        holes(&v.holes),
         levels.len(),
         run.voxelized.seconds()
     ));
