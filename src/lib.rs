@@ -49,8 +49,15 @@
 //! pipeline (3.3): their point voxels are sealed by a closing before the flood fill, and every
 //! point is a probe of the exact checks; [`sample`] makes clouds from meshes.
 //!
-//! Known limitations: an open model gets a cage, but its inner voxels
-//! leak out, so the boxes follow its surface only; a model nested inside a cavity of another
+//! An open model is closed for the voxelization (2.1, 3.7): its boundary loops are filled by
+//! fans ([`stages::voxel::holes`]), used only to find the inside; the cage is verified against
+//! the model as given.
+//!
+//! Known limitations: the cage of an open model is not that of the model closed by hand: a
+//! horse with a quarter of its triangles cut away gets a cage 6% smaller than the closed
+//! horse's, and a fan across a hole at the tip of a thin part cuts the tip off; filled, the
+//! open shark gets fewer boxes and a looser cage than when its inside leaked
+//! (`VoxelParams::fill_holes` off gives that one); a model nested inside a cavity of another
 //! part of itself gets a cage for each; cages have more boxes than the paper's (README).
 
 #![warn(missing_docs)]

@@ -6,43 +6,17 @@ use obbcage::mesh::Mesh;
 use obbcage::{generate_cage, Cage, CageParams};
 use std::path::PathBuf;
 
+/// The holes and the cutting, shared with the example that writes the cut horse.
+#[allow(dead_code)]
+#[path = "../examples/cut.rs"]
+mod cut;
+use cut::{cut, HORSE_HOLES, HORSE_RADIUS};
+
 fn model(name: &str) -> Mesh {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("models")
         .join(name);
     read_mesh(&path).unwrap_or_else(|e| panic!("{name}: {e}"))
-}
-
-/// `mesh` without the triangles whose centroid lies within a hole (a centre and a radius), and
-/// without the vertices no triangle uses any more.
-fn cut(mesh: &Mesh, holes: &[([f64; 3], f64)]) -> Mesh {
-    let p = mesh.positions();
-    let near = |q: [f64; 3]| {
-        holes
-            .iter()
-            .any(|(c, r)| (0..3).map(|k| (q[k] - c[k]).powi(2)).sum::<f64>() < r * r)
-    };
-    let kept: Vec<[u32; 3]> = mesh
-        .triangles()
-        .iter()
-        .copied()
-        .filter(|t| {
-            let c = [0, 1, 2].map(|k| t.iter().map(|&v| p[v as usize][k]).sum::<f64>() / 3.0);
-            !near(c)
-        })
-        .collect();
-    let mut new_index = vec![u32::MAX; p.len()];
-    let mut positions = Vec::new();
-    for t in &kept {
-        for &v in t {
-            if new_index[v as usize] == u32::MAX {
-                new_index[v as usize] = positions.len() as u32;
-                positions.push(p[v as usize]);
-            }
-        }
-    }
-    let triangles = kept.iter().map(|t| t.map(|v| new_index[v as usize])).collect();
-    Mesh::new(positions, triangles).unwrap()
 }
 
 fn verified(mesh: &Mesh, params: &CageParams, what: &str) -> Cage {
@@ -55,29 +29,10 @@ fn verified(mesh: &Mesh, params: &CageParams, what: &str) -> Cage {
     cage
 }
 
-/// Where the horse is cut, each hole the triangles whose centroid is within 0.095 of a vertex
-/// (a voxel is 0.0208 at the default 48 cells along its length of 1, so a hole is about nine
-/// voxels across): the ears and the muzzle (its head is at -z), the four hooves (y minimum),
-/// the tail's tip (+z), and both flanks, the back and the belly of its barrel. A quarter of the
-/// triangles go, in 11 boundary loops.
-const HORSE_HOLES: [[f64; 3]; 11] = [
-    [-0.0508, 0.4163, -0.4595],
-    [-0.1925, 0.1990, -0.5000],
-    [-0.0245, -0.4163, -0.2352],
-    [-0.0410, -0.4145, 0.4477],
-    [0.1565, -0.4130, -0.0689],
-    [0.1578, -0.4083, 0.3366],
-    [-0.0126, -0.3248, 0.5000],
-    [0.2290, 0.0661, 0.2585],
-    [-0.0705, 0.0229, 0.2764],
-    [0.1090, 0.2049, 0.2321],
-    [0.0603, -0.1028, 0.0096],
-];
-
 #[test]
 fn a_horse_cut_open_gets_nearly_the_closed_horses_cage() {
     let closed = model("horse.off");
-    let holes: Vec<([f64; 3], f64)> = HORSE_HOLES.iter().map(|&c| (c, 0.095)).collect();
+    let holes: Vec<([f64; 3], f64)> = HORSE_HOLES.iter().map(|&c| (c, HORSE_RADIUS)).collect();
     let open = cut(&closed, &holes);
     let gone = 1.0 - open.triangles().len() as f64 / closed.triangles().len() as f64;
     assert!((0.24..0.26).contains(&gone), "{gone} of the triangles cut");
@@ -88,7 +43,11 @@ fn a_horse_cut_open_gets_nearly_the_closed_horses_cage() {
     as_given.voxel.fill_holes = false;
     let leaky = verified(&open, &as_given, "cut horse, not filled");
     let h = &filled.info.holes;
-    assert_eq!(whole.info.holes, Default::default(), "the closed horse has no hole");
+    assert_eq!(
+        whole.info.holes,
+        Default::default(),
+        "the closed horse has no hole"
+    );
     assert_eq!((h.boundary_loops, h.filled), (11, true), "{h:?}");
     assert_eq!(h.filled_triangles, h.boundary_edges);
     assert!(!leaky.info.holes.filled && leaky.info.holes.boundary_loops == 11);
@@ -96,8 +55,16 @@ fn a_horse_cut_open_gets_nearly_the_closed_horses_cage() {
     let v = whole.mesh.signed_volume();
     let off = |c: &Cage| c.mesh.signed_volume() / v - 1.0;
     let (f, l) = (off(&filled), off(&leaky));
-    assert!(f.abs() < 0.08, "filled: {:+.2}% of the closed horse's cage", 100.0 * f);
-    assert!(l < -0.25, "not filled: {:+.2}%: the inside no longer leaks?", 100.0 * l);
+    assert!(
+        f.abs() < 0.08,
+        "filled: {:+.2}% of the closed horse's cage",
+        100.0 * f
+    );
+    assert!(
+        l < -0.25,
+        "not filled: {:+.2}%: the inside no longer leaks?",
+        100.0 * l
+    );
     assert!(filled.info.inner_voxels > 10 * leaky.info.inner_voxels.max(1));
 }
 
@@ -129,5 +96,43 @@ fn the_open_shark_gets_an_inside() {
     let h = &filled.info.holes;
     assert!(h.filled && h.boundary_loops > 10, "{h:?}");
     assert_eq!(leaky.info.inner_voxels, 0);
-    assert!(filled.info.inner_voxels > 200, "{}", filled.info.inner_voxels);
+    assert!(
+        filled.info.inner_voxels > 200,
+        "{}",
+        filled.info.inner_voxels
+    );
+}
+
+mod common;
+
+#[test]
+fn the_cli_says_what_it_did_with_the_holes() {
+    let dir = common::scratch("holes");
+    let holes: Vec<([f64; 3], f64)> = HORSE_HOLES.iter().map(|&c| (c, HORSE_RADIUS)).collect();
+    let open = cut(&model("horse.off"), &holes);
+    obbcage::io::write_mesh(&dir.join("cut.off"), &open).unwrap();
+    for (flags, says, filled) in [
+        (&[][..], "11 boundary loop(s) filled", true),
+        (
+            &["--no-fill-holes"][..],
+            "11 boundary loop(s) left open",
+            false,
+        ),
+    ] {
+        let mut args = vec![
+            "generate", "cut.off", "-o", "cage.obj", "--report", "r.json",
+        ];
+        args.extend(flags);
+        let out = common::run(&dir, &args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{flags:?}: {stderr}");
+        let line = stderr.lines().find(|l| l.starts_with("voxelize")).unwrap();
+        assert!(line.contains(says), "{flags:?}: {line}");
+        let report: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join("r.json")).unwrap()).unwrap();
+        let holes = &report["info"]["holes"];
+        assert_eq!(holes["boundary_loops"], 11, "{holes}");
+        assert_eq!(holes["filled"], filled, "{holes}");
+        assert_eq!(report["params"]["voxel"]["fill_holes"], filled);
+    }
 }

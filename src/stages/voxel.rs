@@ -707,6 +707,33 @@ mod tests {
     }
 
     #[test]
+    fn a_box_without_its_top_is_filled_before_the_flood() {
+        let closed = cuboid([0.0; 3], [1.0, 1.0, 1.0]);
+        let p = closed.positions();
+        let top = |t: &[u32; 3]| t.iter().all(|&v| p[v as usize][2] == 1.0);
+        let kept = closed.triangles().iter().copied().filter(|t| !top(t)).collect();
+        let open = Mesh::new(p.to_vec(), kept).unwrap();
+        let params = |fill_holes| VoxelParams {
+            size: VoxelSize::Resolution(10),
+            fill_holes,
+            ..Default::default()
+        };
+        let whole = voxelize(&closed, &params(true)).unwrap();
+        let filled = voxelize(&open, &params(true)).unwrap();
+        let leaky = voxelize(&open, &params(false)).unwrap();
+        assert_eq!(whole.holes, Holes::default());
+        assert_eq!(leaky.inner_count, 0, "the flood runs in through the top");
+        assert_eq!((leaky.holes.boundary_loops, leaky.holes.filled), (1, false));
+        // The fill lies where the top was: the same solid, its cells inner instead of feature.
+        assert_eq!(
+            filled.inner_count + filled.feature_count,
+            whole.inner_count + whole.feature_count
+        );
+        assert_eq!(filled.holes.filled_cells, whole.feature_count - filled.feature_count);
+        assert_eq!((filled.holes.boundary_loops, filled.holes.filled_triangles), (1, 4));
+    }
+
+    #[test]
     fn a_flat_mesh_is_refused() {
         let mesh = Mesh::new(
             vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],

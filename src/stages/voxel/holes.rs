@@ -101,11 +101,7 @@ pub fn fill(mesh: &Mesh, loops: &[BoundaryLoop]) -> Vec<[DVec3; 3]> {
             sum += 0.5 * (a + b) * l;
             length += l;
         }
-        let centre = if length > 0.0 {
-            sum / length
-        } else {
-            walk[0]
-        };
+        let centre = if length > 0.0 { sum / length } else { walk[0] };
         triangles.extend((0..n).map(|i| {
             let (a, b) = edge(i);
             [centre, a, b]
