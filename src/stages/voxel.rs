@@ -82,7 +82,7 @@ pub struct VoxelParams {
     /// loop's centre) and let the fill wall the flood fill, so an open model gets an inside.
     /// Default `true` in both profiles: the paper closes an open model before voxelizing it
     /// ("an open model should be repaired to be closed in advance", 2.1; 3.7); the fan is our
-    /// choice of repair, the paper refers to a survey (Ref. [14]). `false` voxelizes the model
+    /// choice of repair, the paper refers to a survey (Ref. \[14\]). `false` voxelizes the model
     /// as given, where the inside leaks out through the holes and the boxes follow the surface
     /// only. A closed model has no loop: this changes nothing for it.
     pub fill_holes: bool,
