@@ -252,7 +252,11 @@ fn a_point_cloud_with_too_few_points_or_flat_is_refused() {
     let dir = scratch("cloud");
     fs::write(dir.join("three.xyz"), "0 0 0\n1 0 0\n0 1 0\n").unwrap();
     assert_refused(&dir, "three.xyz", "at least 4", &[]);
-    fs::write(dir.join("flat.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nv 2 3 0\n").unwrap();
+    fs::write(
+        dir.join("flat.obj"),
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nv 2 3 0\n",
+    )
+    .unwrap();
     assert_refused(&dir, "flat.obj", "coplanar", &[]);
     fs::write(dir.join("line.xyz"), "0 0 0\n1 1 1\n2 2 2\n3 3 3\n4 4 4\n").unwrap();
     assert_refused(&dir, "line.xyz", "coplanar", &[]);

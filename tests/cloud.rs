@@ -29,7 +29,10 @@ fn the_papers_octopus_cloud_gets_a_verified_cage() {
     assert!(cage.metrics.volume_ratio.is_none(), "a cloud has no volume");
     // Cage vertex to nearest point, scaled as in Table 1: near, never on.
     let m = &cage.metrics;
-    assert!(m.scaled_distance_min > 0.0 && m.scaled_distance_max < 0.1, "{m:?}");
+    assert!(
+        m.scaled_distance_min > 0.0 && m.scaled_distance_max < 0.1,
+        "{m:?}"
+    );
 }
 
 #[test]
@@ -69,5 +72,9 @@ fn the_cli_takes_clouds_in_every_format_and_check_takes_a_cloud_model() {
     // A cage cannot be written as points.
     let out = run(&dir, &["generate", "spot.xyz", "-o", "cage.xyz"]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(error_lines(&out)[0].contains("cage.xyz"), "{:?}", error_lines(&out));
+    assert!(
+        error_lines(&out)[0].contains("cage.xyz"),
+        "{:?}",
+        error_lines(&out)
+    );
 }

@@ -202,10 +202,8 @@ fn main() {
             ),
         }
     }
-    let models: BTreeMap<String, Result<Mesh, String>> = TABLE_1
-        .iter()
-        .map(|r| (r.key(), load(&dir, r)))
-        .collect();
+    let models: BTreeMap<String, Result<Mesh, String>> =
+        TABLE_1.iter().map(|r| (r.key(), load(&dir, r))).collect();
     let tables: Vec<(SplitRule, Vec<Option<Cage>>)> = rules
         .iter()
         .map(|&rule| (rule, table(&base, rule, &models, runs, false)))

@@ -353,14 +353,20 @@ fn points_as_text_ignore_extra_columns_and_comments() {
         cloud.positions(),
         [[1.0, 2.0, 3.0], [4.5, -6.0, 0.7], [-0.0, 8.0, 9.0]]
     );
-    assert_eq!(Format::from_path(Path::new("a.PTS")).ok(), Some(Format::Xyz));
+    assert_eq!(
+        Format::from_path(Path::new("a.PTS")).ok(),
+        Some(Format::Xyz)
+    );
     assert!(!Format::Xyz.has_faces());
     // Written and read back bit for bit, without faces.
     let back = parse_mesh(&encode_mesh(&cloud, Format::Xyz), Format::Xyz).unwrap();
     assert_eq!(bits(&back), bits(&cloud));
     let e = parse_mesh(b"1 2 3\n4 5\n", Format::Xyz).expect_err("short line");
     assert!(e.to_string().starts_with("line 2: "), "{e}");
-    assert_eq!(parse_mesh(b"# nothing\n", Format::Xyz), Err(ParseError::Empty));
+    assert_eq!(
+        parse_mesh(b"# nothing\n", Format::Xyz),
+        Err(ParseError::Empty)
+    );
 }
 
 #[test]

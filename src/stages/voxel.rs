@@ -139,7 +139,9 @@ pub enum VoxelError {
     #[error("invalid resolution {0}: it must be at least 2 cells")]
     BadResolution(u32),
     /// A point cloud with fewer than four distinct points.
-    #[error("the point cloud has {0} distinct point(s); a cage needs at least 4, not all on one plane")]
+    #[error(
+        "the point cloud has {0} distinct point(s); a cage needs at least 4, not all on one plane"
+    )]
     TooFewPoints(usize),
     /// [`VoxelParams::cloud_closing`] over 8 cells.
     #[error("invalid cloud closing {0}: it must be 0 to 8 cells")]
@@ -528,12 +530,7 @@ fn sweep(cells: &[bool], dims: [usize; 3], axis: usize, r: usize, grow: bool) ->
 
 /// The walls of a mesh's flood fill (2.1, 3.7): its feature cells, and, when `fill` is on and
 /// the mesh has boundary loops, the cells their fill meets; with what was found and done.
-fn filled_walls(
-    mesh: &Mesh,
-    voxels: &Voxels,
-    feature: &[bool],
-    fill: bool,
-) -> (Vec<bool>, Holes) {
+fn filled_walls(mesh: &Mesh, voxels: &Voxels, feature: &[bool], fill: bool) -> (Vec<bool>, Holes) {
     let loops = holes::boundary_loops(mesh);
     let mut found = Holes {
         boundary_edges: loops
@@ -546,13 +543,15 @@ fn filled_walls(
     let mut walls = feature.to_vec();
     if fill && !loops.is_empty() {
         let triangles = holes::fill(mesh, &loops);
-        let grid = triangles
-            .iter()
-            .map(|t| t.map(|p| voxels.to_grid(p)));
+        let grid = triangles.iter().map(|t| t.map(|p| voxels.to_grid(p)));
         mark_cells(&mut walls, grid, voxels);
         found.filled = true;
         found.filled_triangles = triangles.len();
-        found.filled_cells = walls.iter().zip(feature).filter(|&(&w, &f)| w && !f).count();
+        found.filled_cells = walls
+            .iter()
+            .zip(feature)
+            .filter(|&(&w, &f)| w && !f)
+            .count();
     }
     (walls, found)
 }
@@ -711,7 +710,12 @@ mod tests {
         let closed = cuboid([0.0; 3], [1.0, 1.0, 1.0]);
         let p = closed.positions();
         let top = |t: &[u32; 3]| t.iter().all(|&v| p[v as usize][2] == 1.0);
-        let kept = closed.triangles().iter().copied().filter(|t| !top(t)).collect();
+        let kept = closed
+            .triangles()
+            .iter()
+            .copied()
+            .filter(|t| !top(t))
+            .collect();
         let open = Mesh::new(p.to_vec(), kept).unwrap();
         let params = |fill_holes| VoxelParams {
             size: VoxelSize::Resolution(10),
@@ -729,8 +733,14 @@ mod tests {
             filled.inner_count + filled.feature_count,
             whole.inner_count + whole.feature_count
         );
-        assert_eq!(filled.holes.filled_cells, whole.feature_count - filled.feature_count);
-        assert_eq!((filled.holes.boundary_loops, filled.holes.filled_triangles), (1, 4));
+        assert_eq!(
+            filled.holes.filled_cells,
+            whole.feature_count - filled.feature_count
+        );
+        assert_eq!(
+            (filled.holes.boundary_loops, filled.holes.filled_triangles),
+            (1, 4)
+        );
     }
 
     #[test]
@@ -840,8 +850,14 @@ mod tests {
         }
         for r in [1, 2] {
             let closed = closing(&cells, dims, r);
-            assert!(cells.iter().zip(&closed).all(|(&c, &k)| !c || k), "r {r}: a cell was lost");
-            assert!(closed[at(4, 2, 2)] && closed[at(5, 2, 2)], "r {r}: the gap of two stays open");
+            assert!(
+                cells.iter().zip(&closed).all(|(&c, &k)| !c || k),
+                "r {r}: a cell was lost"
+            );
+            assert!(
+                closed[at(4, 2, 2)] && closed[at(5, 2, 2)],
+                "r {r}: the gap of two stays open"
+            );
         }
         // With r = 1 the gap of three is wider than 2r: it stays open, and the closing adds
         // nothing off the row.
@@ -883,7 +899,10 @@ mod tests {
         assert_eq!(open.inner_count, 0, "the leaky shell holds nothing");
         // The box is 20 cells wide: nearly all of its 18^3 inside cells are found.
         assert!(closed.inner_count > 17 * 17 * 17, "{}", closed.inner_count);
-        assert_eq!(closed.feature_count, open.feature_count, "the same cells hold points");
+        assert_eq!(
+            closed.feature_count, open.feature_count,
+            "the same cells hold points"
+        );
     }
 
     #[test]
@@ -893,7 +912,9 @@ mod tests {
             voxelize(&three, &VoxelParams::default()).unwrap_err(),
             VoxelError::TooFewPoints(3)
         );
-        let flat: Vec<[f64; 3]> = (0..20).map(|i| [i as f64, (i * i % 7) as f64, 0.0]).collect();
+        let flat: Vec<[f64; 3]> = (0..20)
+            .map(|i| [i as f64, (i * i % 7) as f64, 0.0])
+            .collect();
         let flat = Mesh::new(flat, vec![]).unwrap();
         assert!(matches!(
             voxelize(&flat, &VoxelParams::default()),

@@ -108,9 +108,9 @@ pub(crate) fn batch(args: &BatchArgs, matches: &ArgMatches) -> Result<(), Failur
     let all: Vec<String> = expand(&args.inputs)?
         .into_iter()
         .filter(|p| {
-            !out_abs.as_ref().is_some_and(|o| {
-                fs::canonicalize(p).is_ok_and(|p| p.starts_with(o))
-            })
+            !out_abs
+                .as_ref()
+                .is_some_and(|o| fs::canonicalize(p).is_ok_and(|p| p.starts_with(o)))
         })
         .collect();
     let all = named(all);

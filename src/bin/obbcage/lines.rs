@@ -22,7 +22,9 @@ pub(crate) fn figures(m: &Metrics) -> String {
         m.scaled_distance_max,
         m.scaled_distance_mean,
         m.volume_ratio
-            .map_or("n/a (the model bounds no volume)".to_string(), |r| format!("{r:.3}"))
+            .map_or("n/a (the model bounds no volume)".to_string(), |r| format!(
+                "{r:.3}"
+            ))
     )
 }
 
