@@ -186,6 +186,17 @@ impl ViewArg {
     }
 }
 
+/// The preview's parameters from the --preview-width, --preview-height and --preview-views
+/// flags (of `generate` and of `deform`), the rest at their defaults.
+pub(crate) fn preview_params(width: u32, height: u32, views: &[ViewArg]) -> PreviewParams {
+    PreviewParams {
+        width,
+        height,
+        views: views.iter().map(|v| v.view()).collect(),
+        ..Default::default()
+    }
+}
+
 #[derive(Args)]
 pub(crate) struct GenerateArgs {
     /// The model: a closed triangle or polygon mesh (.obj, .off, .ply, .stl), or a point cloud

@@ -218,12 +218,8 @@ pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
             check_output(&out, input, "output", false)?;
         }
     }
-    let preview_params = PreviewParams {
-        width: args.preview_width,
-        height: args.preview_height,
-        views: args.preview_views.iter().map(|v| v.view()).collect(),
-        ..Default::default()
-    };
+    let preview_params =
+        crate::args::preview_params(args.preview_width, args.preview_height, &args.preview_views);
     if let Some(p) = &args.preview {
         preview::check_png_path(p).map_err(|e| Failure::input(e.to_string()))?;
         let half = PreviewParams {

@@ -163,12 +163,8 @@ fn generate(args: &GenerateArgs, matches: &clap::ArgMatches) -> Result<(), Failu
             check_output(o, &args.model, "OBB output", true)?;
         }
     }
-    let preview_params = PreviewParams {
-        width: args.preview_width,
-        height: args.preview_height,
-        views: args.preview_views.iter().map(|v| v.view()).collect(),
-        ..Default::default()
-    };
+    let preview_params =
+        crate::args::preview_params(args.preview_width, args.preview_height, &args.preview_views);
     if let Some(p) = &args.preview {
         preview::check_png_path(p).map_err(|e| Failure::input(e.to_string()))?;
         preview_params
