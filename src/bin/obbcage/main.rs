@@ -23,7 +23,7 @@ use args::{params, parse_levels, refine_params, Cli, Command, GenerateArgs, Meth
 use clap::{CommandFactory, FromArgMatches};
 use lines::{coarsened, holes, print_stages, print_voxelize, print_wrote};
 use obbcage::io;
-use obbcage::preview::{self, PreviewParams};
+use obbcage::preview;
 use obbcage::voxel_cage::voxel_cage;
 use obbcage::{generate_cage, generate_levels, CageParams, Error};
 use outputs::{
