@@ -152,9 +152,9 @@ class Guard {
     }
     if (ok ? CGAL::Polygon_mesh_processing::does_self_intersect(local) : !whole_passes(m, region)) return false;
     // The surface moved only within the region; the model meets no face, so a model part can
-    // have left the inside only if the region swept all of it, its probe included.
-    // The probes in the region, and the probe nearest to the region outside it in the grid
-    // cells the region meets (the anchor).
+    // have left the inside only if the region swept all of it, its probe included. Collect the
+    // probes in the region, and the probe nearest to the region outside it among the grid cells
+    // the region meets (the anchor).
     std::vector<Point> swept;
     const Point* anchor = nullptr;
     double anchor_gap = INFINITY;

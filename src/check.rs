@@ -27,7 +27,6 @@ pub struct CheckedCage {
 /// check is a result, not an error: the errors are a model without triangles, a flat model, a
 /// bad clearance, and internal failures.
 pub fn check(cage: &Mesh, model: &Mesh, params: &VerifyParams) -> Result<CheckedCage, Error> {
-    params.validate()?;
     let diagonal = initial_box(model)?.diagonal();
     let verification = verify_with(cage, model, params)?;
     let metrics = measure(

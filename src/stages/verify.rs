@@ -4,7 +4,7 @@
 use crate::ffi::bridge;
 use crate::mesh::Mesh;
 use serde::Serialize;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use thiserror::Error;
 
 /// An internal failure of the checks themselves (not a failed check), or a bad requirement.
@@ -405,11 +405,25 @@ pub fn verify_with(
             }),
             _ => None,
         };
-        // One probe per part no longer decides a part that the cage cuts: test every vertex.
-        let all: Vec<u32> = (0..total as u32).collect();
-        let outside = bridge::check_cage(&cp, &ct, &mp, &mt, &all)
-            .map_err(cgal)?
-            .outside_probes;
+        let outside: Vec<u32> = if check.cage_model_pairs == 0 {
+            // No part meets the cage, so each lies wholly on its probe's side.
+            let out: BTreeSet<u32> = check
+                .outside_probes
+                .iter()
+                .map(|&i| probes[i as usize].0)
+                .collect();
+            (0..)
+                .zip(model.vertex_components())
+                .filter(|(_, root)| out.contains(root))
+                .map(|(v, _)| v)
+                .collect()
+        } else {
+            // One probe no longer decides a part that the cage cuts: test every vertex.
+            let all: Vec<u32> = (0..total as u32).collect();
+            bridge::check_cage(&cp, &ct, &mp, &mt, &all)
+                .map_err(cgal)?
+                .outside_probes
+        };
         let outside_points: Vec<f64> = outside
             .iter()
             .flat_map(|&v| model.positions()[v as usize])
@@ -531,6 +545,12 @@ mod tests {
         assert_eq!(v.cage_model_pairs, 0);
         assert_eq!(v.inside_fraction, 0.0);
         assert!(!v.passed());
+        // Without contact the one probe of the cube decides its 8 vertices; the farthest,
+        // (6, 6, 6), is 5 * sqrt 3 from the cage's corner (1, 1, 1).
+        let d = v.diagnosis.unwrap();
+        assert_eq!(d.outside_vertices, 8);
+        let far = d.farthest_outside.unwrap();
+        assert!((far.distance - (3.0 * 25.0f64).sqrt()).abs() < 1e-12, "{far:?}");
     }
 
     #[test]
