@@ -550,7 +550,10 @@ mod tests {
         let d = v.diagnosis.unwrap();
         assert_eq!(d.outside_vertices, 8);
         let far = d.farthest_outside.unwrap();
-        assert!((far.distance - (3.0 * 25.0f64).sqrt()).abs() < 1e-12, "{far:?}");
+        assert!(
+            (far.distance - (3.0 * 25.0f64).sqrt()).abs() < 1e-12,
+            "{far:?}"
+        );
     }
 
     #[test]
