@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fs::{File, OpenOptions};
-use std::io::{BufRead, BufReader, Write};
+use std::io::{BufRead, BufReader, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 /// The file a batch records into, in its output folder.
@@ -93,8 +93,18 @@ impl Record {
     /// batch is ended first, so that the next line starts on its own.
     pub(crate) fn open(dir: &Path) -> std::io::Result<Record> {
         let path = dir.join(RESULTS);
-        let cut = std::fs::read(&path).is_ok_and(|b| b.last().is_some_and(|&c| c != b'\n'));
-        let mut file = OpenOptions::new().create(true).append(true).open(path)?;
+        let mut file = OpenOptions::new()
+            .create(true)
+            .append(true)
+            .read(true)
+            .open(path)?;
+        // Only the last byte tells whether the last line was ended.
+        let mut last = [b'\n'];
+        if file.metadata()?.len() > 0 {
+            file.seek(SeekFrom::End(-1))?;
+            file.read_exact(&mut last)?;
+        }
+        let cut = last[0] != b'\n';
         if cut {
             file.write_all(b"\n")?;
         }
