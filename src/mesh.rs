@@ -131,6 +131,20 @@ impl Mesh {
             / 6.0
     }
 
+    /// Each undirected edge `(a, b)`, `a <= b`, with how many triangles run it from `a` to `b`
+    /// and how many from `b` to `a`, in edge order. A triangle that repeats a vertex gives an
+    /// edge `(a, a)`, counted as run from `a` to `a`.
+    pub(crate) fn edge_uses(&self) -> std::collections::BTreeMap<(u32, u32), [usize; 2]> {
+        let mut uses = std::collections::BTreeMap::new();
+        for t in &self.triangles {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                uses.entry((a.min(b), a.max(b))).or_insert([0; 2])[usize::from(a > b)] += 1;
+            }
+        }
+        uses
+    }
+
     /// For each vertex, the smallest vertex index of its connected component (vertices joined
     /// by triangles; a vertex no triangle uses is its own component).
     pub fn vertex_components(&self) -> Vec<u32> {

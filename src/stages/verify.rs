@@ -302,13 +302,7 @@ fn nonmanifold_vertices(tris: &[[u32; 3]]) -> usize {
 
 /// How a surface fails the topology checks, edge by edge and vertex by vertex.
 fn topology_defects(mesh: &Mesh) -> (usize, usize, Option<usize>) {
-    let mut uses: BTreeMap<(u32, u32), [usize; 2]> = BTreeMap::new();
-    for t in mesh.triangles() {
-        for k in 0..3 {
-            let (a, b) = (t[k], t[(k + 1) % 3]);
-            uses.entry((a.min(b), a.max(b))).or_insert([0; 2])[usize::from(a > b)] += 1;
-        }
-    }
+    let uses = mesh.edge_uses();
     let open = uses.values().filter(|u| u[0] + u[1] != 2).count();
     let misoriented = uses
         .values()

@@ -384,7 +384,8 @@ pub fn voxelize(mesh: &Mesh, params: &VoxelParams) -> Result<Voxels, VoxelError>
         }
     }
     flood_outer(&mut voxels);
-    // The cells the closing added hold no point: they are part of the solid, as inner cells.
+    // The cells the closing or a hole's fill added hold no point and meet no triangle of the
+    // model: they are part of the solid, as inner cells.
     for ((kind, &wall), &f) in voxels.kinds.iter_mut().zip(&walls).zip(&feature) {
         if wall && !f {
             *kind = VoxelKind::Inner;

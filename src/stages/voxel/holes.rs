@@ -13,7 +13,7 @@
 
 use crate::mesh::Mesh;
 use glam::DVec3;
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 
 /// One boundary loop: a walk over edges that exactly one triangle uses.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -30,23 +30,14 @@ pub struct BoundaryLoop {
 /// three or more triangles is non-manifold, not boundary). Deterministic: each loop starts
 /// from the smallest edge no loop has taken yet. A closed mesh, or a point cloud, has none.
 pub fn boundary_loops(mesh: &Mesh) -> Vec<BoundaryLoop> {
-    // Undirected edge -> number of triangles using it; a degenerate triangle's repeated
-    // vertex makes no edge.
-    let mut uses: HashMap<(u32, u32), u32> = HashMap::new();
-    for t in mesh.triangles() {
-        for k in 0..3 {
-            let (a, b) = (t[k], t[(k + 1) % 3]);
-            if a != b {
-                *uses.entry((a.min(b), a.max(b))).or_insert(0) += 1;
-            }
-        }
-    }
-    let mut edges: Vec<(u32, u32)> = uses
+    // The edges one triangle uses, in order; a degenerate triangle's repeated vertex makes no
+    // edge.
+    let edges: Vec<(u32, u32)> = mesh
+        .edge_uses()
         .into_iter()
-        .filter(|&(_, n)| n == 1)
+        .filter(|&((a, b), n)| a != b && n[0] + n[1] == 1)
         .map(|(e, _)| e)
         .collect();
-    edges.sort_unstable();
     // Each boundary vertex's edges, by edge index (so in sorted order).
     let mut at: BTreeMap<u32, Vec<usize>> = BTreeMap::new();
     for (i, &(a, b)) in edges.iter().enumerate() {
