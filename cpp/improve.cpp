@@ -20,6 +20,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <unordered_map>
 #include <unordered_set>
 #include <stdexcept>
@@ -55,6 +56,14 @@ std::array<VH, 3> corners(const TriMesh& m, TriMesh::FaceHandle f) {
 
 double min_angle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c) {
   return std::min({corner_angle(a, b, c), corner_angle(b, c, a), corner_angle(c, a, b)});
+}
+
+// The same, by one angle: the smallest angle is the one opposite the shortest edge.
+double smallest_angle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c) {
+  const double ab = (b - a).sqrnorm(), bc = (c - b).sqrnorm(), ca = (a - c).sqrnorm();
+  if (bc <= ab && bc <= ca) return corner_angle(a, b, c);
+  if (ca <= ab) return corner_angle(b, c, a);
+  return corner_angle(c, a, b);
 }
 
 // The classification of 2.5, the one place it is made: the operations act on it, and the
@@ -317,6 +326,7 @@ class Improver {
       case ImproveStep::Tighten: return tighten(model);
       case ImproveStep::Refine: return refine_to_minimum(model);
       case ImproveStep::Rebalance: return spend_budget_where_loosest(model);
+      case ImproveStep::Shrink: return shrink(model);
     }
     throw std::invalid_argument("improve: unknown step");
   }
@@ -746,6 +756,262 @@ class Improver {
         return;
       }
     }
+  }
+
+  // ---- Ours: the shrink flow -----------------------------------------------------------------
+
+  // The cage's volume is linear in the position of one vertex: moving `v` by `dx` changes it by
+  // `volume_gradient(v) . dx`, a third of the sum of the area vectors of its faces.
+  OpenMesh::Vec3d volume_gradient(VH v) const {
+    const OpenMesh::Vec3d p = m_.point(v);
+    OpenMesh::Vec3d g(0, 0, 0);
+    for (auto h : m_.voh_range(v)) {
+      if (m_.is_boundary(h)) continue;
+      const VH b = m_.to_vertex_handle(h), c = m_.to_vertex_handle(m_.next_halfedge_handle(h));
+      g += OpenMesh::cross(m_.point(b) - p, m_.point(c) - p);
+    }
+    return g / 6.0;
+  }
+
+  // The smallest angle of the faces around `v` (radians).
+  double fan_min_angle(VH v) const {
+    double worst = M_PI;
+    for (auto f : m_.vf_range(v)) {
+      const auto c = corners(m_, f);
+      worst = std::min(worst, smallest_angle(m_.point(c[0]), m_.point(c[1]), m_.point(c[2])));
+    }
+    return worst;
+  }
+
+  // The (area-weighted) normals of the faces around `v`, in the order of `vf_range`.
+  std::vector<OpenMesh::Vec3d> fan_normals(VH v) const {
+    std::vector<OpenMesh::Vec3d> normals;
+    for (auto f : m_.vf_range(v)) {
+      const auto c = corners(m_, f);
+      normals.push_back(OpenMesh::cross(m_.point(c[1]) - m_.point(c[0]), m_.point(c[2]) - m_.point(c[0])));
+    }
+    return normals;
+  }
+
+  // The shrink flow at a vertex count: the cage is refined (its longest edges split, which
+  // keeps its shape) to `shrink_refine` times the count it is to have, the fine cage shrinks
+  // (`flow`), the edges whose collapse adds the least volume are collapsed back down to that
+  // count (`collapse_least_volume`), and the cage shrinks again. The count is the budget, or
+  // the count reached when there is none, and at least the minimum count.
+  void shrink(const ModelSurface& model) {
+    const std::size_t target = std::max<std::size_t>(
+        params_.max_vertices ? params_.max_vertices : live_vertices(), params_.min_vertices);
+    const double quality = params_.quality_angle_deg * M_PI / 180.0;
+    split_longest_edges(static_cast<std::size_t>(params_.shrink_refine * target));
+    flow(model);
+    collapse_least_volume(target, quality);
+    flow(model);
+  }
+
+  // Splits the longest edges at their midpoints, longest first, until the cage has `count`
+  // vertices (a split leaves the surface as it was; the guard still checks it).
+  void split_longest_edges(std::size_t count) {
+    while (live_vertices() < count) {
+      std::vector<std::pair<double, TriMesh::EdgeHandle>> edges;
+      for (auto e : m_.edges()) edges.emplace_back(m_.calc_edge_length(e), e);
+      std::stable_sort(edges.begin(), edges.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+      bool any = false;
+      // At most a third of the edges per round, so that the longest are split first.
+      const std::size_t round = std::max<std::size_t>(1, edges.size() / 3);
+      for (std::size_t i = 0; i < round && live_vertices() < count; ++i) {
+        const auto e = edges[i].second;
+        const auto h = m_.halfedge_handle(e, 0);
+        const TriMesh backup = m_;
+        const VH w = m_.add_vertex(0.5 * (m_.point(m_.from_vertex_handle(h)) + m_.point(m_.to_vertex_handle(h))));
+        m_.property(corner_of_, w) = -1;
+        m_.split_edge(e, w);
+        if (guard_.accepts(m_, {w})) {
+          ++counts_.splits;
+          any = true;
+        } else {
+          m_ = backup;
+          ++counts_.refused_splits;
+        }
+      }
+      if (!any) return;
+    }
+  }
+
+  // What collapsing the from-vertex of `h` into its to-vertex, the merged vertex put at `x`,
+  // does before the guard: the volume it adds (negative: removes), and whether it keeps the
+  // rules (no face of the two fans turns over, none gets an angle under `quality` unless the
+  // fans had one as small, never two corners of one solid).
+  std::pair<double, bool> collapse_effect(TriMesh::HalfedgeHandle h, const OpenMesh::Vec3d& x, double quality) const {
+    const VH a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
+    const int ca = m_.property(corner_of_, a), cb = m_.property(corner_of_, b);
+    if (ca >= 0 && ca == cb) return {0.0, false};
+    const OpenMesh::Vec3d origin = m_.point(b);
+    double change = 0.0, before = M_PI, after = M_PI;
+    bool upright = true;
+    std::unordered_set<int> seen;
+    for (VH end : {a, b}) {
+      for (auto f : m_.vf_range(end)) {
+        if (!seen.insert(f.idx()).second) continue;
+        auto c = corners(m_, f);
+        std::array<OpenMesh::Vec3d, 3> p, q;
+        bool both = true;
+        int hits = 0;
+        for (int k = 0; k < 3; ++k) {
+          p[k] = m_.point(c[k]) - origin;
+          const bool merged = c[k] == a || c[k] == b;
+          hits += merged;
+          q[k] = merged ? x - origin : p[k];
+        }
+        both = hits == 2;
+        change += (OpenMesh::dot(q[0], OpenMesh::cross(q[1], q[2])) - OpenMesh::dot(p[0], OpenMesh::cross(p[1], p[2]))) / 6.0;
+        before = std::min(before, smallest_angle(p[0], p[1], p[2]));
+        if (both) continue;  // the two faces along the edge vanish
+        after = std::min(after, smallest_angle(q[0], q[1], q[2]));
+        upright &= OpenMesh::dot(OpenMesh::cross(p[1] - p[0], p[2] - p[0]), OpenMesh::cross(q[1] - q[0], q[2] - q[0])) > 0.0;
+      }
+    }
+    return {change, upright && after >= std::min(quality, before)};
+  }
+
+  // Collapses edges, the one that adds the least volume first (the merged vertex at either end
+  // or the midpoint), until the cage has `count` vertices or the guard refuses every collapse
+  // left: first under the angle rule of `collapse_effect`, then, if that leaves the cage above
+  // the count, with no angle rule (the cage's count is the user's to choose). A refused collapse
+  // is tried again only after the fans of its ends have changed.
+  void collapse_least_volume(std::size_t count, double quality) {
+    for (const double rule : {quality, 0.0}) {
+      std::vector<std::uint32_t> stamp(m_.n_vertices(), 0);
+      struct Known {
+        std::uint32_t stamp_a, stamp_b;
+        double change;
+        bool ok, refused;
+      };
+      std::unordered_map<std::uint64_t, Known> known;
+      const auto key = [](VH a, VH b, int where) {
+        return (static_cast<std::uint64_t>(a.idx()) << 33) | (static_cast<std::uint64_t>(b.idx()) << 1) |
+               static_cast<std::uint64_t>(where);
+      };
+      while (live_vertices() > count) {
+        struct Option {
+          double change;
+          TriMesh::HalfedgeHandle h;
+          int where;  // 0: at the to-vertex, 1: at the midpoint
+        };
+        std::vector<Option> options;
+        for (auto e : m_.edges()) {
+          for (int side = 0; side < 2; ++side) {
+            const auto h = m_.halfedge_handle(e, side);
+            const VH a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
+            for (int where = 0; where < 2 - side; ++where) {  // one midpoint per edge
+              auto [it, fresh] = known.try_emplace(key(a, b, where));
+              Known& k = it->second;
+              if (fresh || k.stamp_a != stamp[a.idx()] || k.stamp_b != stamp[b.idx()]) {
+                const OpenMesh::Vec3d x = where == 0 ? m_.point(b) : 0.5 * (m_.point(a) + m_.point(b));
+                const auto [change, ok] = collapse_effect(h, x, rule);
+                k = {stamp[a.idx()], stamp[b.idx()], change, ok, false};
+              }
+              if (k.ok && !k.refused) options.push_back({k.change, h, where});
+            }
+          }
+        }
+        std::stable_sort(options.begin(), options.end(), [](const Option& p, const Option& q) { return p.change < q.change; });
+        bool done = false;
+        for (const Option& o : options) {
+          if (!m_.is_collapse_ok(o.h)) continue;
+          const VH a = m_.from_vertex_handle(o.h), b = m_.to_vertex_handle(o.h);
+          const OpenMesh::Vec3d was_a = m_.point(a), was_b = m_.point(b);
+          const TriMesh backup = m_;
+          m_.collapse(o.h);
+          if (o.where == 1) m_.set_point(b, 0.5 * (was_a + was_b));
+          if (guard_.accepts(m_, {b}, {was_a, was_b})) {
+            ++counts_.collapses;
+            ++stamp[b.idx()];
+            for (VH w : m_.vv_range(b)) ++stamp[w.idx()];
+            done = true;
+            break;
+          }
+          m_ = backup;
+          ++counts_.refused_collapses;
+          known[key(a, b, o.where)].refused = true;
+        }
+        if (!done) break;
+      }
+      if (live_vertices() <= count) return;
+    }
+  }
+
+  // Sweeps of `shrink_vertex` over the vertices, farthest from the model first, until a sweep
+  // gains less than `shrink_min_gain` of the volume or `shrink_sweeps` are done. A vertex that
+  // could not move is not tried again until a neighbour has moved.
+  void flow(const ModelSurface& model) {
+    const double floor = params_.tighten_gap_length;
+    const double quality = params_.quality_angle_deg * M_PI / 180.0;
+    std::vector<char> stuck(m_.n_vertices(), 0);
+    for (std::uint32_t sweep = 0; sweep < params_.shrink_sweeps; ++sweep) {
+      std::vector<std::pair<double, VH>> order;
+      for (auto v : m_.vertices()) order.emplace_back(model.distance(to_cgal(m_.point(v))), v);
+      std::stable_sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+      double gained = 0.0;
+      for (const auto& [d, v] : order) {
+        if (stuck[v.idx()]) continue;
+        const double dv = shrink_vertex(v, model, floor, quality);
+        if (dv > 0.0) {
+          gained += dv;
+          for (VH w : m_.vv_range(v)) stuck[w.idx()] = 0;
+        } else {
+          stuck[v.idx()] = 1;
+        }
+      }
+      if (gained <= params_.shrink_min_gain * volume()) break;
+    }
+  }
+
+  // Moves `v` to the candidate that removes the most volume among those the rules and the guard
+  // accept: down the volume gradient or toward the nearest model point, by the whole room it has
+  // above the floor (its distance to the model less the floor, so that the floor holds wherever
+  // it lands) or by a half, a quarter or an eighth of it. The rules: no face of its fan turns
+  // over, and none gets an angle under `quality` that it did not have. Returns the volume
+  // removed (0 when it stays).
+  double shrink_vertex(VH v, const ModelSurface& model, double floor, double quality) {
+    const OpenMesh::Vec3d p = m_.point(v);
+    const Point nearest = model.closest(to_cgal(p));
+    const OpenMesh::Vec3d toward = OpenMesh::Vec3d(nearest.x(), nearest.y(), nearest.z()) - p;
+    const double room = toward.norm() - floor;
+    const OpenMesh::Vec3d g = volume_gradient(v);
+    if (!(room > 0.0) || !(g.norm() > 0.0)) return 0.0;
+    std::vector<std::pair<double, OpenMesh::Vec3d>> candidates;  // (volume change, position)
+    for (const OpenMesh::Vec3d& u : {OpenMesh::Vec3d(-g / g.norm()), OpenMesh::Vec3d(toward / toward.norm())}) {
+      for (double step = room, k = 0; k < 4; ++k, step /= 2) {
+        const double change = OpenMesh::dot(g, step * u);
+        if (change < 0.0) candidates.emplace_back(change, p + step * u);
+      }
+    }
+    std::stable_sort(candidates.begin(), candidates.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    const double fan_quality = std::min(quality, fan_min_angle(v));
+    const std::vector<OpenMesh::Vec3d> normals = fan_normals(v);
+    for (const auto& [change, x] : candidates) {
+      m_.set_point(v, x);
+      const std::vector<OpenMesh::Vec3d> moved = fan_normals(v);
+      bool upright = true;
+      for (std::size_t i = 0; i < normals.size(); ++i) upright &= OpenMesh::dot(normals[i], moved[i]) > 0.0;
+      if (upright && fan_min_angle(v) >= fan_quality && guard_.accepts(m_, {v}, {p})) {
+        ++counts_.moves;
+        return -change;
+      }
+      m_.set_point(v, p);
+      ++counts_.refused_moves;
+    }
+    return 0.0;
+  }
+
+  // The volume the cage encloses.
+  double volume() const {
+    double six = 0.0;
+    for (auto f : m_.faces()) {
+      const auto c = corners(m_, f);
+      six += OpenMesh::dot(m_.point(c[0]), OpenMesh::cross(m_.point(c[1]), m_.point(c[2])));
+    }
+    return six / 6.0;
   }
 
   // ---- Guarded steps both use -------------------------------------------------------------

@@ -56,6 +56,9 @@ pub(crate) mod bridge {
         Refine,
         /// Ours: split where the cage is loosest, collapse elsewhere, at the same count.
         Rebalance,
+        /// Ours: the shrink flow: every vertex in turn moved down the cage volume's gradient (or
+        /// toward the model) by the largest step the guard accepts, sweep after sweep.
+        Shrink,
     }
 
     /// How `RemoveCaps` removes a cap (`stages::improve::CapRemoval`).
@@ -110,6 +113,16 @@ pub(crate) mod bridge {
         far_gaps: f64,
         /// A move toward a target keeps these fractions of the distance to it, tried in turn.
         move_keeps: Vec<f64>,
+        /// The shrink flow refines the cage to this many times the vertex count it is to have
+        /// before it shrinks and simplifies it back.
+        shrink_refine: f64,
+        /// Most sweeps of the shrink flow.
+        shrink_sweeps: u32,
+        /// The shrink flow stops when a sweep gains less than this fraction of the volume.
+        shrink_min_gain: f64,
+        /// No move of the shrink flow leaves a triangle of the vertex's fan with an angle under
+        /// this (degrees), unless the fan already had a smaller one (then not smaller than that).
+        quality_angle_deg: f64,
     }
 
     /// Triangle quality as the paper counts it (2.5), measured by the same classification

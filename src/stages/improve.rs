@@ -77,6 +77,15 @@ pub struct ImproveParams {
     /// (ours: room between cage and model for deformation methods; 0.02 gives Homer a volume
     /// ratio of 2.27 instead of 2.19).
     pub tighten_gap_of_diagonal: f64,
+    /// The shrink flow: after the other steps, every vertex in turn moves down the gradient of
+    /// the cage's volume (or toward its nearest model point) by the largest step the guard
+    /// accepts, never nearer to the model than the tightening's floor, sweep after sweep until
+    /// a sweep gains under 0.1% of the volume. Default true; `--no-shrink` turns it off (ours).
+    pub shrink: bool,
+    /// No move of the shrink flow gives a triangle an angle under this, in degrees, unless the
+    /// triangles around the vertex already had a smaller one. Range [0, 60). Default 15 (ours:
+    /// triangles clean enough to edit, tetrahedralize and deform).
+    pub quality_angle_deg: f64,
 }
 
 /// How the cap step removes a cap triangle ABC, its largest angle at C over the edge AB, ABD
@@ -134,6 +143,8 @@ impl Default for ImproveParams {
             rebalance: true,
             tighten: true,
             tighten_gap_of_diagonal: 0.01,
+            shrink: true,
+            quality_angle_deg: 15.0,
         }
     }
 }
@@ -155,6 +166,7 @@ impl ImproveParams {
             min_vertices: None,
             rebalance: false,
             tighten: false,
+            shrink: false,
             ..ImproveParams::default()
         }
     }
@@ -254,6 +266,12 @@ impl ImproveParams {
             self.tighten_gap_of_diagonal >= 0.0 && self.tighten_gap_of_diagonal < 1.0,
             "[0, 1)",
         )?;
+        check(
+            "quality angle",
+            self.quality_angle_deg,
+            self.quality_angle_deg >= 0.0 && self.quality_angle_deg < 60.0,
+            "[0, 60)",
+        )?;
         Ok(())
     }
 }
@@ -297,6 +315,15 @@ const MOVE_KEEPS: [f64; 3] = [0.5, 0.75, 0.9];
 /// floors (`tighten_gap_of_diagonal`): nearer ones have little to gain (ours).
 const FAR_GAPS: f64 = 2.0;
 
+/// The shrink flow works on a cage refined to this many times the vertex count (ours).
+const SHRINK_REFINE: f64 = 3.0;
+
+/// Most sweeps of the shrink flow (ours: a bound; the gain rule stops it first on the catalogue).
+const SHRINK_SWEEPS: u32 = 40;
+
+/// The shrink flow stops when a sweep removes less than this fraction of the cage's volume (ours).
+const SHRINK_MIN_GAIN: f64 = 1e-3;
+
 /// A cap's last resort splits the opposite edge at the foot of the apex only where the foot is
 /// farther than this fraction of the edge from both ends: nearer, the split leaves a needle
 /// (ours).
@@ -337,6 +364,9 @@ pub(crate) fn schedule(params: &ImproveParams) -> Vec<bridge::ImproveStep> {
     }
     if budget {
         steps.push(Step::CollapseToBudget);
+    }
+    if params.shrink {
+        steps.push(Step::Shrink);
     }
     steps
 }
@@ -426,6 +456,10 @@ pub fn improve(
         tighten_gap_length: params.tighten_gap_of_diagonal * diagonal,
         far_gaps: FAR_GAPS,
         move_keeps: MOVE_KEEPS.to_vec(),
+        shrink_refine: SHRINK_REFINE,
+        shrink_sweeps: SHRINK_SWEEPS,
+        shrink_min_gain: SHRINK_MIN_GAIN,
+        quality_angle_deg: params.quality_angle_deg,
     };
     let out = bridge::improve_cage(&cp, &ct, &corner, &mp, &mt, &probe_ids, &bp)
         .map_err(|e| ImproveError::Internal(e.what().to_string()))?;

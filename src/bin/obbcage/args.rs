@@ -488,6 +488,15 @@ pub(crate) struct PipelineArgs {
     #[arg(long)]
     pub(crate) no_rebalance: bool,
 
+    /// Improvement: no shrink flow (the vertices moved down the cage volume's gradient, each move
+    /// checked exactly, until the cage stops shrinking) [ours]
+    #[arg(long)]
+    pub(crate) no_shrink: bool,
+
+    /// Improvement: no move of the shrink flow makes a triangle angle under this, degrees [ours]
+    #[arg(long, value_name = "DEG", default_value_t = ImproveParams::default().quality_angle_deg)]
+    pub(crate) quality_angle: f64,
+
     /// Improvement: do not move cage vertices toward the model [ours]
     #[arg(long)]
     pub(crate) no_tighten: bool,
@@ -629,6 +638,8 @@ pub(crate) fn params(args: &PipelineArgs, matches: &ArgMatches) -> Result<CagePa
         "min_vertices" => i.min_vertices, args.min_vertices;
         "no_rebalance" => i.rebalance, false;
         "no_tighten" => i.tighten, false;
+        "no_shrink" => i.shrink, false;
+        "quality_angle" => i.quality_angle_deg, args.quality_angle;
         "tighten_gap" => i.tighten_gap_of_diagonal, args.tighten_gap;
         "repair_attempts" => p.repair.attempts, args.repair_attempts;
         "repair_growth" => p.repair.growth, args.repair_growth;
