@@ -135,31 +135,36 @@ class Guard {
         region += t.bbox();
       }
     }
-    // Self-intersection among the new faces and every face near them (a face beyond the
-    // region cannot meet a new face). OpenMesh's own checks before each operation keep the cage
-    // an oriented 2-manifold, and the final verification checks that again.
-    std::vector<TriMesh::FaceHandle> nearby;
+    // Self-intersection: pairs of a new face and a face near the region (a face beyond the
+    // region cannot meet a new face; two old faces were apart before and are unchanged), by
+    // exact predicates. OpenMesh's own checks before each operation keep the cage an oriented
+    // 2-manifold, and the final verification checks that again.
+    // A face's box misses the region when its three corners lie beyond one side of it: each
+    // vertex's sides are found once, as six bits.
+    std::vector<unsigned> beyond(m.n_vertices(), 0);
+    for (auto v : m.vertices()) {
+      const auto& p = m.point(v);
+      unsigned bits = 0;
+      for (int k = 0; k < 3; ++k) bits |= (p[k] < region.min(k) ? 1u : 0u) << (2 * k) | (p[k] > region.max(k) ? 2u : 0u) << (2 * k);
+      beyond[v.idx()] = bits;
+    }
+    std::vector<std::pair<TriMesh::FaceHandle, CGAL::Bbox_3>> nearby;
     for (auto f : m.faces()) {
       const auto c = corners(m, f);
-      CGAL::Bbox_3 box = to_cgal(m.point(c[0])).bbox() + to_cgal(m.point(c[1])).bbox() + to_cgal(m.point(c[2])).bbox();
-      if (CGAL::do_overlap(box, region)) nearby.push_back(f);
+      if (beyond[c[0].idx()] & beyond[c[1].idx()] & beyond[c[2].idx()]) continue;
+      const CGAL::Bbox_3 box = to_cgal(m.point(c[0])).bbox() + to_cgal(m.point(c[1])).bbox() + to_cgal(m.point(c[2])).bbox();
+      if (CGAL::do_overlap(box, region)) nearby.emplace_back(f, box);
     }
-    // Those faces alone as a CGAL mesh; the whole cage if they do not make one (two fans at a
-    // vertex, say).
-    SurfaceMesh local;
-    std::unordered_map<int, SurfaceMesh::Vertex_index> index;
-    bool ok = true;
-    for (auto f : nearby) {
-      std::array<SurfaceMesh::Vertex_index, 3> v;
-      const auto c = corners(m, f);
-      for (int k = 0; k < 3; ++k) {
-        auto [it, fresh_vertex] = index.emplace(c[k].idx(), SurfaceMesh::Vertex_index());
-        if (fresh_vertex) it->second = local.add_vertex(to_cgal(m.point(c[k])));
-        v[k] = it->second;
+    std::unordered_set<int> fresh;
+    for (VH v : changed)
+      for (auto f : m.vf_range(v)) fresh.insert(f.idx());
+    for (const auto& [f, fbox] : nearby) {
+      if (!fresh.count(f.idx())) continue;
+      for (const auto& [g, gbox] : nearby) {
+        if (g == f || (fresh.count(g.idx()) && g.idx() < f.idx()) || !CGAL::do_overlap(fbox, gbox)) continue;
+        if (faces_meet(m, f, g)) return false;
       }
-      if (local.add_face(v[0], v[1], v[2]) == SurfaceMesh::null_face()) ok = false;
     }
-    if (ok ? CGAL::Polygon_mesh_processing::does_self_intersect(local) : !whole_passes(m, region)) return false;
     // The surface moved only within the region; the model meets no face, so a model part can
     // have left the inside only if the region swept all of it, its probe included. Collect the
     // probes in the region, and the probe nearest to the region outside it among the grid cells
@@ -227,6 +232,36 @@ class Guard {
         return false;
     }
     return true;
+  }
+
+  // Whether faces `f` and `g` of `m` meet anywhere but where the mesh joins them: beyond a
+  // shared vertex (an edge opposite it meets the other face), or across a shared edge (the two
+  // lie in one plane on one side of it), decided exactly.
+  static bool faces_meet(const TriMesh& m, TriMesh::FaceHandle f, TriMesh::FaceHandle g) {
+    const auto a = corners(m, f), b = corners(m, g);
+    std::array<Point, 3> p, q;
+    for (int k = 0; k < 3; ++k) p[k] = to_cgal(m.point(a[k])), q[k] = to_cgal(m.point(b[k]));
+    int shared = 0, ia = -1, ib = -1;  // with one shared vertex: its place in each
+    std::array<bool, 3> in_b{false, false, false};
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j)
+        if (a[i] == b[j]) ++shared, ia = i, ib = j, in_b[i] = true;
+    const Triangle tf(p[0], p[1], p[2]), tg(q[0], q[1], q[2]);
+    if (shared == 0) return CGAL::do_intersect(tf, tg);
+    if (shared == 1) {
+      const Segment opposite_f(p[(ia + 1) % 3], p[(ia + 2) % 3]), opposite_g(q[(ib + 1) % 3], q[(ib + 2) % 3]);
+      return CGAL::do_intersect(opposite_f, tg) || CGAL::do_intersect(opposite_g, tf);
+    }
+    if (shared == 3) return true;
+    // One shared edge (s, t); c and d the corners off it.
+    int ic = 0;
+    while (in_b[ic]) ++ic;
+    const Point &s = p[(ic + 1) % 3], &t = p[(ic + 2) % 3], &c = p[ic];
+    Point d = q[0];
+    for (int j = 0; j < 3; ++j)
+      if (b[j] != a[(ic + 1) % 3] && b[j] != a[(ic + 2) % 3]) d = q[j];
+    if (CGAL::orientation(s, t, c, d) != CGAL::COPLANAR) return false;
+    return CGAL::coplanar_orientation(s, t, c, d) != CGAL::NEGATIVE;
   }
 
   // No self-intersection among the faces of the whole cage that meet the region.
@@ -796,21 +831,36 @@ class Improver {
   // The shrink flow at a vertex count: the cage is refined (its longest edges split, which
   // keeps its shape) to `shrink_refine` times the count it is to have, the fine cage shrinks
   // (`flow`), the edges whose collapse adds the least volume are collapsed back down to that
-  // count (`collapse_least_volume`), and the cage shrinks again. The count is the budget, or
-  // the count reached when there is none, and at least the minimum count.
+  // count (`collapse_least_volume`), and the cage shrinks again; then up to three rounds of
+  // flips and tangential relaxation for the angles, each followed by the flow. The count is
+  // the budget, or the count reached when there is none, and at least the minimum count.
   void shrink(const ModelSurface& model) {
     const std::size_t target = std::max<std::size_t>(
         params_.max_vertices ? params_.max_vertices : live_vertices(), params_.min_vertices);
     const double quality = params_.quality_angle_deg * M_PI / 180.0;
-    split_longest_edges(static_cast<std::size_t>(params_.shrink_refine * target));
+    const TriMesh start = m_;
+    const ImprovedCage counted = counts_;
+    const double start_volume = volume();
+    split_longest_edges(static_cast<std::size_t>(params_.shrink_refine * target), model);
     flow(model);
-    collapse_least_volume(target, quality);
+    collapse_least_volume(target, quality, model);
     flow(model);
+    for (int round = 0; round < 3; ++round) {
+      const bool any = flip_for_angles(quality) | relax(model, quality);
+      if (!any) break;
+      flow(model);
+    }
+    // A cage the collapses could not bring back to the count, or (it has not happened) one that
+    // grew, is given up for the cage as it came.
+    if (live_vertices() > target || volume() > start_volume) {
+      m_ = start;
+      counts_ = counted;
+    }
   }
 
   // Splits the longest edges at their midpoints, longest first, until the cage has `count`
   // vertices (a split leaves the surface as it was; the guard still checks it).
-  void split_longest_edges(std::size_t count) {
+  void split_longest_edges(std::size_t count, const ModelSurface& model) {
     while (live_vertices() < count) {
       std::vector<std::pair<double, TriMesh::EdgeHandle>> edges;
       for (auto e : m_.edges()) edges.emplace_back(m_.calc_edge_length(e), e);
@@ -821,8 +871,14 @@ class Improver {
       for (std::size_t i = 0; i < round && live_vertices() < count; ++i) {
         const auto e = edges[i].second;
         const auto h = m_.halfedge_handle(e, 0);
+        // The split adds an edge at the two vertices across the edge.
+        const VH c = m_.to_vertex_handle(m_.next_halfedge_handle(h));
+        const VH d = m_.to_vertex_handle(m_.next_halfedge_handle(m_.opposite_halfedge_handle(h)));
+        if (m_.valence(c) >= params_.max_valence || m_.valence(d) >= params_.max_valence) continue;
+        const OpenMesh::Vec3d mid = 0.5 * (m_.point(m_.from_vertex_handle(h)) + m_.point(m_.to_vertex_handle(h)));
+        if (model.distance(to_cgal(mid)) < params_.tighten_gap_length) continue;
         const TriMesh backup = m_;
-        const VH w = m_.add_vertex(0.5 * (m_.point(m_.from_vertex_handle(h)) + m_.point(m_.to_vertex_handle(h))));
+        const VH w = m_.add_vertex(mid);
         m_.property(corner_of_, w) = -1;
         m_.split_edge(e, w);
         if (guard_.accepts(m_, {w})) {
@@ -845,9 +901,13 @@ class Improver {
     const VH a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
     const int ca = m_.property(corner_of_, a), cb = m_.property(corner_of_, b);
     if (ca >= 0 && ca == cb) return {0.0, false};
+    // The merged vertex has the edges of both ends but the one between them and the two that
+    // the vanishing faces share; the limit holds unless an end was over it already.
+    const std::size_t merged = m_.valence(a) + m_.valence(b) - 4;
+    if (merged > std::max<std::size_t>({params_.max_valence, m_.valence(a), m_.valence(b)})) return {0.0, false};
     const OpenMesh::Vec3d origin = m_.point(b);
     double change = 0.0, before = M_PI, after = M_PI;
-    bool upright = true;
+    bool upright = true, capped = false;
     std::unordered_set<int> seen;
     for (VH end : {a, b}) {
       for (auto f : m_.vf_range(end)) {
@@ -867,10 +927,25 @@ class Improver {
         before = std::min(before, smallest_angle(p[0], p[1], p[2]));
         if (both) continue;  // the two faces along the edge vanish
         after = std::min(after, smallest_angle(q[0], q[1], q[2]));
+        capped |= is_cap(std::max({corner_angle(q[0], q[1], q[2]), corner_angle(q[1], q[2], q[0]), corner_angle(q[2], q[0], q[1])}), cap_);
         upright &= OpenMesh::dot(OpenMesh::cross(p[1] - p[0], p[2] - p[0]), OpenMesh::cross(q[1] - q[0], q[2] - q[0])) > 0.0;
       }
     }
-    return {change, upright && after >= std::min(quality, before)};
+    return {change, upright && !capped && after >= std::min(quality, before)};
+  }
+
+  // Where collapsing the from-vertex of `h` into its to-vertex puts the merged vertex: 0 at the
+  // to-vertex, 1 at the midpoint, 2 and 3 a quarter and a half of the edge's length above the
+  // midpoint, along the ends' outward normal (a collapse that clears the model by adding
+  // volume, for the flow to take back).
+  OpenMesh::Vec3d collapse_point(TriMesh::HalfedgeHandle h, int where) const {
+    const VH a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
+    if (where == 0) return m_.point(b);
+    const OpenMesh::Vec3d mid = 0.5 * (m_.point(a) + m_.point(b));
+    if (where == 1) return mid;
+    const OpenMesh::Vec3d n = volume_gradient(a) + volume_gradient(b);
+    if (!(n.norm() > 0.0)) return mid;
+    return mid + (where == 2 ? 0.25 : 0.5) * (m_.point(b) - m_.point(a)).norm() * n / n.norm();
   }
 
   // Collapses edges, the one that adds the least volume first (the merged vertex at either end
@@ -878,7 +953,7 @@ class Improver {
   // left: first under the angle rule of `collapse_effect`, then, if that leaves the cage above
   // the count, with no angle rule (the cage's count is the user's to choose). A refused collapse
   // is tried again only after the fans of its ends have changed.
-  void collapse_least_volume(std::size_t count, double quality) {
+  void collapse_least_volume(std::size_t count, double quality, const ModelSurface& model) {
     for (const double rule : {quality, 0.0}) {
       std::vector<std::uint32_t> stamp(m_.n_vertices(), 0);
       struct Known {
@@ -888,27 +963,31 @@ class Improver {
       };
       std::unordered_map<std::uint64_t, Known> known;
       const auto key = [](VH a, VH b, int where) {
-        return (static_cast<std::uint64_t>(a.idx()) << 33) | (static_cast<std::uint64_t>(b.idx()) << 1) |
+        return (static_cast<std::uint64_t>(a.idx()) << 34) | (static_cast<std::uint64_t>(b.idx()) << 2) |
                static_cast<std::uint64_t>(where);
       };
       while (live_vertices() > count) {
         struct Option {
           double change;
           TriMesh::HalfedgeHandle h;
-          int where;  // 0: at the to-vertex, 1: at the midpoint
+          int where;  // as `collapse_point`
         };
         std::vector<Option> options;
         for (auto e : m_.edges()) {
           for (int side = 0; side < 2; ++side) {
             const auto h = m_.halfedge_handle(e, side);
             const VH a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
-            for (int where = 0; where < 2 - side; ++where) {  // one midpoint per edge
+            // The midpoint and the points above it once per edge; the points above it only
+            // when the angle rule is off (the last resort to reach the count).
+            const int places = side == 1 ? 1 : rule > 0.0 ? 2 : 4;
+            for (int where = 0; where < places; ++where) {
               auto [it, fresh] = known.try_emplace(key(a, b, where));
               Known& k = it->second;
               if (fresh || k.stamp_a != stamp[a.idx()] || k.stamp_b != stamp[b.idx()]) {
-                const OpenMesh::Vec3d x = where == 0 ? m_.point(b) : 0.5 * (m_.point(a) + m_.point(b));
+                const OpenMesh::Vec3d x = collapse_point(h, where);
                 const auto [change, ok] = collapse_effect(h, x, rule);
-                k = {stamp[a.idx()], stamp[b.idx()], change, ok, false};
+                const bool clear = where == 0 || model.distance(to_cgal(x)) >= params_.tighten_gap_length;
+                k = {stamp[a.idx()], stamp[b.idx()], change, ok && clear, false};
               }
               if (k.ok && !k.refused) options.push_back({k.change, h, where});
             }
@@ -921,8 +1000,9 @@ class Improver {
           const VH a = m_.from_vertex_handle(o.h), b = m_.to_vertex_handle(o.h);
           const OpenMesh::Vec3d was_a = m_.point(a), was_b = m_.point(b);
           const TriMesh backup = m_;
+          const OpenMesh::Vec3d x = collapse_point(o.h, o.where);
           m_.collapse(o.h);
-          if (o.where == 1) m_.set_point(b, 0.5 * (was_a + was_b));
+          m_.set_point(b, x);
           if (guard_.accepts(m_, {b}, {was_a, was_b})) {
             ++counts_.collapses;
             ++stamp[b.idx()];
@@ -966,12 +1046,12 @@ class Improver {
     }
   }
 
-  // Moves `v` to the candidate that removes the most volume among those the rules and the guard
-  // accept: down the volume gradient or toward the nearest model point, by the whole room it has
-  // above the floor (its distance to the model less the floor, so that the floor holds wherever
-  // it lands) or by a half, a quarter or an eighth of it. The rules: no face of its fan turns
-  // over, and none gets an angle under `quality` that it did not have. Returns the volume
-  // removed (0 when it stays).
+  // Moves `v` down the volume gradient, or else toward its nearest model point, by the largest
+  // step the rules and the guard accept among the whole room it has above the floor (its
+  // distance to the model less the floor, so that the floor holds wherever it lands), a half, a
+  // quarter and an eighth of it. The eighth is tried first: where even that is refused, the
+  // longer steps are not tried. The rules: no face of its fan turns over, and none gets an
+  // angle under `quality` that it did not have. Returns the volume removed (0 when it stays).
   double shrink_vertex(VH v, const ModelSurface& model, double floor, double quality) {
     const OpenMesh::Vec3d p = m_.point(v);
     const Point nearest = model.closest(to_cgal(p));
@@ -979,29 +1059,102 @@ class Improver {
     const double room = toward.norm() - floor;
     const OpenMesh::Vec3d g = volume_gradient(v);
     if (!(room > 0.0) || !(g.norm() > 0.0)) return 0.0;
-    std::vector<std::pair<double, OpenMesh::Vec3d>> candidates;  // (volume change, position)
-    for (const OpenMesh::Vec3d& u : {OpenMesh::Vec3d(-g / g.norm()), OpenMesh::Vec3d(toward / toward.norm())}) {
-      for (double step = room, k = 0; k < 4; ++k, step /= 2) {
-        const double change = OpenMesh::dot(g, step * u);
-        if (change < 0.0) candidates.emplace_back(change, p + step * u);
-      }
-    }
-    std::stable_sort(candidates.begin(), candidates.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
     const double fan_quality = std::min(quality, fan_min_angle(v));
     const std::vector<OpenMesh::Vec3d> normals = fan_normals(v);
-    for (const auto& [change, x] : candidates) {
+    // Moves `v` from where it is to `x` if the rules and the guard accept; else it stays.
+    const auto move_to = [&](const OpenMesh::Vec3d& x) {
+      const OpenMesh::Vec3d was = m_.point(v);
       m_.set_point(v, x);
       const std::vector<OpenMesh::Vec3d> moved = fan_normals(v);
       bool upright = true;
       for (std::size_t i = 0; i < normals.size(); ++i) upright &= OpenMesh::dot(normals[i], moved[i]) > 0.0;
-      if (upright && fan_min_angle(v) >= fan_quality && guard_.accepts(m_, {v}, {p})) {
+      if (upright && fan_min_angle(v) >= fan_quality && !has_cap_around(v, cap_) && guard_.accepts(m_, {v}, {was})) {
         ++counts_.moves;
-        return -change;
+        return true;
       }
-      m_.set_point(v, p);
+      m_.set_point(v, was);
       ++counts_.refused_moves;
+      return false;
+    };
+    for (const OpenMesh::Vec3d& u : {OpenMesh::Vec3d(-g / g.norm()), OpenMesh::Vec3d(toward / toward.norm())}) {
+      if (!(OpenMesh::dot(g, u) < 0.0) || !move_to(p + room / 8 * u)) continue;
+      double step = room / 8;
+      for (const double longer : {room, room / 2, room / 4}) {
+        if (move_to(p + longer * u)) {
+          step = longer;
+          break;
+        }
+      }
+      return -OpenMesh::dot(g, step * u);
     }
     return 0.0;
+  }
+
+  // Flips each edge beside a triangle with an angle under `quality` where the flip raises the
+  // smallest angle of the two triangles, raises no vertex over the valence limit and the guard
+  // accepts. True if any was kept.
+  bool flip_for_angles(double quality) {
+    bool any = false;
+    for (auto e : m_.edges()) {
+      if (m_.status(e).deleted() || !m_.is_flip_ok(e)) continue;
+      const auto h = m_.halfedge_handle(e, 0), o = m_.halfedge_handle(e, 1);
+      const VH a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
+      const VH c = m_.to_vertex_handle(m_.next_halfedge_handle(h)), d = m_.to_vertex_handle(m_.next_halfedge_handle(o));
+      const double now = std::min(smallest_angle(m_.point(a), m_.point(b), m_.point(c)),
+                                  smallest_angle(m_.point(b), m_.point(a), m_.point(d)));
+      if (now >= quality) continue;
+      if (m_.valence(c) >= params_.max_valence || m_.valence(d) >= params_.max_valence) continue;
+      const double flipped = std::min(smallest_angle(m_.point(c), m_.point(d), m_.point(b)),
+                                      smallest_angle(m_.point(d), m_.point(c), m_.point(a)));
+      if (!(flipped > now)) continue;
+      m_.flip(e);
+      if (!has_cap_around(c, cap_) && !has_cap_around(d, cap_) && guard_.accepts(m_, {c, d})) {
+        ++counts_.flips;
+        any = true;
+      } else {
+        m_.flip(e);
+        ++counts_.refused_flips;
+      }
+    }
+    return any;
+  }
+
+  // Tangential relaxation: each vertex with an angle under `quality` around it moves toward the
+  // centre of its neighbours, in its tangent plane (across the volume gradient), the whole way
+  // or half of it, where that raises the smallest angle around it, keeps it at the floor or
+  // farther from the model, turns no face over and the guard accepts. True if any moved.
+  bool relax(const ModelSurface& model, double quality) {
+    const double floor = params_.tighten_gap_length;
+    bool any = false;
+    for (auto v : m_.vertices()) {
+      const double before = fan_min_angle(v);
+      if (before >= quality) continue;
+      const OpenMesh::Vec3d p = m_.point(v), g = volume_gradient(v);
+      if (!(g.norm() > 0.0)) continue;
+      const OpenMesh::Vec3d n = g / g.norm();
+      OpenMesh::Vec3d centre(0, 0, 0);
+      int k = 0;
+      for (VH w : m_.vv_range(v)) centre += m_.point(w), ++k;
+      OpenMesh::Vec3d d = centre / k - p;
+      d -= OpenMesh::dot(d, n) * n;
+      const std::vector<OpenMesh::Vec3d> normals = fan_normals(v);
+      for (const double step : {1.0, 0.5}) {
+        const OpenMesh::Vec3d x = p + step * d;
+        if (model.distance(to_cgal(x)) < floor) continue;
+        m_.set_point(v, x);
+        const std::vector<OpenMesh::Vec3d> moved = fan_normals(v);
+        bool upright = true;
+        for (std::size_t i = 0; i < normals.size(); ++i) upright &= OpenMesh::dot(normals[i], moved[i]) > 0.0;
+        if (upright && fan_min_angle(v) > before && !has_cap_around(v, cap_) && guard_.accepts(m_, {v}, {p})) {
+          ++counts_.moves;
+          any = true;
+          break;
+        }
+        m_.set_point(v, p);
+        ++counts_.refused_moves;
+      }
+    }
+    return any;
   }
 
   // The volume the cage encloses.

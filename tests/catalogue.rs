@@ -199,7 +199,7 @@ fn check_with(
             p.face_solid.iter().all(|s| s.is_some()),
             "{file}: a face on no solid"
         );
-    } else if !params.improve.tighten {
+    } else if !params.improve.tighten && !params.improve.shrink {
         assert!(
             10 * on_solid >= 9 * p.vertex_solids.len(),
             "{file}: {on_solid} of {} vertices on a solid",

@@ -349,8 +349,9 @@ fn rebalancing_keeps_the_count_and_brings_the_farthest_vertex_nearer() {
             json_number(&json, "scaled_distance_max"),
         )
     };
-    let (v_off, max_off) = metrics(&["--no-rebalance"]);
-    let (v_on, max_on) = metrics(&[]);
+    // The rebalancing runs in place of the shrink flow.
+    let (v_off, max_off) = metrics(&["--no-shrink", "--no-rebalance"]);
+    let (v_on, max_on) = metrics(&["--no-shrink"]);
     assert_eq!(v_on, v_off);
     assert!(max_on < 0.9 * max_off, "max distance {max_off} -> {max_on}");
 }
@@ -901,6 +902,7 @@ fn the_paper_profile_drops_our_additions_and_flags_still_override_it() {
     assert_eq!(p["improve"]["short_edge_of_diagonal"], 0.0);
     assert_eq!(p["improve"]["tighten"], false);
     assert_eq!(p["improve"]["rebalance"], false);
+    assert_eq!(p["improve"]["shrink"], false);
     // The paper's thresholds are the same in both profiles.
     for (stage, key) in [
         ("tree", "eta"),

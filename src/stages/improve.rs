@@ -77,10 +77,13 @@ pub struct ImproveParams {
     /// (ours: room between cage and model for deformation methods; 0.02 gives Homer a volume
     /// ratio of 2.27 instead of 2.19).
     pub tighten_gap_of_diagonal: f64,
-    /// The shrink flow: after the other steps, every vertex in turn moves down the gradient of
-    /// the cage's volume (or toward its nearest model point) by the largest step the guard
-    /// accepts, never nearer to the model than the tightening's floor, sweep after sweep until
-    /// a sweep gains under 0.1% of the volume. Default true; `--no-shrink` turns it off (ours).
+    /// The shrink flow, in place of `tighten`'s moves, the refinement and the rebalancing (which
+    /// run when it is off): the cage is refined to a few times its vertex count, every vertex in
+    /// turn moves down the gradient of the cage's volume (or toward its nearest model point) by
+    /// the largest step the guard accepts, never nearer to the model than the tightening's
+    /// floor, the edges whose collapse adds the least volume are collapsed back to the count,
+    /// and the flow runs again, with flips and tangential relaxation for the angles. Needs
+    /// `tighten`. Default true; `--no-shrink` turns it off (ours).
     pub shrink: bool,
     /// No move of the shrink flow gives a triangle an angle under this, in degrees, unless the
     /// triangles around the vertex already had a smaller one. Range [0, 60). Default 15 (ours:
@@ -316,7 +319,7 @@ const MOVE_KEEPS: [f64; 3] = [0.5, 0.75, 0.9];
 const FAR_GAPS: f64 = 2.0;
 
 /// The shrink flow works on a cage refined to this many times the vertex count (ours).
-const SHRINK_REFINE: f64 = 3.0;
+const SHRINK_REFINE: f64 = 2.0;
 
 /// Most sweeps of the shrink flow (ours: a bound; the gain rule stops it first on the catalogue).
 const SHRINK_SWEEPS: u32 = 40;
@@ -334,8 +337,9 @@ const FOOT_MARGIN: f64 = 0.001;
 /// only when its parameters ask for it:
 ///
 /// 1. paper: remove caps, collapse needles;
-/// 2. ours: collapse short edges, collapse to the vertex budget, tighten, refine to the
-///    minimum count, rebalance;
+/// 2. ours: collapse short edges, collapse to the vertex budget, then the shrink flow (which
+///    also refines to the minimum count); without it (`shrink` false, the method of our
+///    releases before it): tighten, refine to the minimum count, rebalance;
 /// 3. paper: flip edges at high-valence vertices; ours: then remove the caps the collapses and
 ///    flips made (`final_cap_sweep`);
 /// 4. ours: back to the budget (a cap split adds a vertex; collapses make no cap).
@@ -350,12 +354,16 @@ pub(crate) fn schedule(params: &ImproveParams) -> Vec<bridge::ImproveStep> {
         steps.push(Step::CollapseToBudget);
     }
     if params.tighten {
-        steps.push(Step::Tighten);
-        if params.min_vertices.is_some() {
-            steps.push(Step::Refine);
-        }
-        if params.rebalance {
-            steps.push(Step::Rebalance);
+        if params.shrink {
+            steps.push(Step::Shrink);
+        } else {
+            steps.push(Step::Tighten);
+            if params.min_vertices.is_some() {
+                steps.push(Step::Refine);
+            }
+            if params.rebalance {
+                steps.push(Step::Rebalance);
+            }
         }
     }
     steps.push(Step::FlipHighValence);
@@ -364,9 +372,6 @@ pub(crate) fn schedule(params: &ImproveParams) -> Vec<bridge::ImproveStep> {
     }
     if budget {
         steps.push(Step::CollapseToBudget);
-    }
-    if params.shrink {
-        steps.push(Step::Shrink);
     }
     steps
 }
@@ -494,6 +499,15 @@ mod tests {
     use crate::testshapes::{boxes, cuboid};
     use glam::DVec3;
 
+    /// Our defaults without the shrink flow, which would otherwise follow, and change, what
+    /// each of these tests looks at.
+    fn without_shrink() -> ImproveParams {
+        ImproveParams {
+            shrink: false,
+            ..ImproveParams::default()
+        }
+    }
+
     /// The cube [-1, 1]^3 with its top face (z = 1) replaced: `top` adds vertices (indices 8
     /// on) and `top_triangles` covers the top, using corners 4 (-1,-1), 5 (1,-1), 6 (-1,1) and
     /// 7 (1,1). Every cube corner is a corner of solid 0; the added vertices are of none.
@@ -519,7 +533,7 @@ mod tests {
         let paper_only = ImproveParams {
             short_edge_of_diagonal: 0.0,
             tighten: false,
-            ..ImproveParams::default()
+            ..without_shrink()
         };
         assert_eq!(
             schedule(&paper_only),
@@ -531,7 +545,7 @@ mod tests {
             ]
         );
         assert_eq!(
-            schedule(&ImproveParams::default()),
+            schedule(&without_shrink()),
             [
                 S::RemoveCaps,
                 S::CollapseNeedles,
@@ -542,11 +556,22 @@ mod tests {
                 S::RemoveCaps
             ]
         );
+        assert_eq!(
+            schedule(&ImproveParams::default()),
+            [
+                S::RemoveCaps,
+                S::CollapseNeedles,
+                S::CollapseShortEdges,
+                S::Shrink,
+                S::FlipHighValence,
+                S::RemoveCaps
+            ]
+        );
         let sized = ImproveParams {
             max_vertices: Some(40),
             min_vertices: Some(40),
             rebalance: false,
-            ..ImproveParams::default()
+            ..without_shrink()
         };
         let steps = schedule(&sized);
         assert_eq!(
@@ -729,6 +754,7 @@ mod tests {
         ImproveParams {
             short_edge_of_diagonal: 0.0,
             tighten: false,
+            shrink: false,
             ..Default::default()
         }
     }
@@ -890,10 +916,10 @@ mod tests {
                 })
                 .fold(0.0, f64::max)
         };
-        let tightened = improved_with(&cage, &corner_of, &model, &ImproveParams::default());
+        let tightened = improved_with(&cage, &corner_of, &model, &without_shrink());
         let params = ImproveParams {
             min_vertices: Some(14),
-            ..Default::default()
+            ..without_shrink()
         };
         let refined = improved_with(&cage, &corner_of, &model, &params);
         assert_eq!(refined.mesh.positions().len(), 14, "{:?}", refined.report);
