@@ -33,6 +33,13 @@ pub enum Error {
     /// [`crate::Voxelized::cage`] was given other voxel parameters than the voxelization's.
     #[error("the voxel parameters differ from those the model was voxelized with; voxelize it again with them")]
     VoxelParamsMismatch,
+    /// [`crate::Voxelized::refine`] on a model voxelized on one grid per cluster of parts,
+    /// which has no one tree to refine.
+    #[error("the model's parts are voxelized in {clusters} clusters, one grid each, so there is no one tree to refine: give the leaves in CageParams::refine to Voxelized::cage")]
+    RefineClusters {
+        /// Clusters of parts.
+        clusters: usize,
+    },
     /// The cage failed verification after every repair attempt; the cage is kept for
     /// `--keep-failed`, never written as good.
     #[error("the cage failed verification after {attempts} repair attempts: {}", .failures.join(", "))]
@@ -51,7 +58,7 @@ impl Error {
     /// failure of the tool.
     pub fn is_input_error(&self) -> bool {
         match self {
-            Error::Voxel(_) | Error::VoxelParamsMismatch => true,
+            Error::Voxel(_) | Error::VoxelParamsMismatch | Error::RefineClusters { .. } => true,
             Error::Tree(e) => !matches!(e, tree::TreeError::NoVoxels),
             Error::Union(e) => matches!(e, union::UnionError::BadSolid { .. }),
             Error::Improve(e) => matches!(

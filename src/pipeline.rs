@@ -14,10 +14,14 @@ use crate::stages::provenance::{self, Provenance};
 use crate::stages::tree::{self, ObbTree, RefineParams, Refinement, TreeParams};
 use crate::stages::union::{self, Shell};
 use crate::stages::verify::{self, Verification, VerifyParams};
+use crate::stages::voxel::parts::{self, Cluster, Parts};
 use crate::stages::voxel::{self, Holes, VoxelParams, Voxels};
 use glam::DVec3;
 use serde::Serialize;
+use std::sync::Arc;
 use std::time::Instant;
+
+mod clusters;
 
 /// Which pipeline a set of parameters starts from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
@@ -98,7 +102,9 @@ pub struct Timings {
     pub total: f64,
 }
 
-/// Facts about the run that a user may want to know.
+/// Facts about the run that a user may want to know. With several clusters of parts (see
+/// `parts`), the counts are summed over the clusters, the grid is the finest cluster's, and
+/// `parts` has each cluster's own figures.
 #[derive(Debug, Clone, Serialize)]
 pub struct RunInfo {
     /// Edge of a voxel, in model units.
@@ -137,8 +143,73 @@ pub struct RunInfo {
     /// Merged pairs in the cage as written: `merge.kept`, or 0 when a repair undid them.
     pub merged_solids: usize,
     /// Diagonal of the initial box, in model units: the scale of the scaled distances and of
-    /// every parameter given as a fraction of the diagonal.
+    /// every parameter given as a fraction of the diagonal. With several clusters, the whole
+    /// model's initial box, the scale of the scaled distances; each cluster's parameters are
+    /// fractions of its own diagonal (`parts`).
     pub initial_box_diagonal: f64,
+    /// The model's connected parts and the clusters they were voxelized in, each with how it
+    /// was handled ([`VoxelParams::parts`]). Absent (and not in the report) for a model of
+    /// one part.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub parts: Option<PartsInfo>,
+}
+
+/// How a model of several connected parts was voxelized and caged (ours; see
+/// [`crate::stages::voxel::parts`]).
+#[derive(Debug, Clone, Serialize)]
+pub struct PartsInfo {
+    /// Connected parts of the model (components of its triangles).
+    pub parts: usize,
+    /// The rule that clustered them.
+    pub rule: Parts,
+    /// The clusters, each with a grid and a cage of its own, in the order their cages are in
+    /// the joined cage (by smallest model vertex); one for a model on one grid.
+    pub clusters: Vec<ClusterInfo>,
+}
+
+/// One cluster of parts, its grid and its cage (ours).
+#[derive(Debug, Clone, Serialize)]
+pub struct ClusterInfo {
+    /// Parts in the cluster.
+    pub parts: usize,
+    /// The model's vertices and triangles in the cluster.
+    pub model_vertices: usize,
+    /// See `model_vertices`.
+    pub model_triangles: usize,
+    /// Edge of a voxel of the cluster's grid, in model units.
+    pub voxel_size: f64,
+    /// Cells of the cluster's grid along each axis.
+    pub grid: [usize; 3],
+    /// Diagonal of the cluster's initial box, in model units: what the cluster's parameters
+    /// given as a fraction of the diagonal are fractions of.
+    pub initial_box_diagonal: f64,
+    /// Tree ids of the cluster's nodes before any refinement: `first_node` and the
+    /// `tree_nodes_before_refinement - 1` ids after it (nodes a refinement adds come after
+    /// every cluster's, in cluster order).
+    pub first_node: usize,
+    /// See `first_node`.
+    pub tree_nodes_before_refinement: usize,
+    /// Leaf boxes of the cluster's tree, as handed to the merge.
+    pub obbs: usize,
+    /// The cluster's cage vertices are those from `first_cage_vertex` on, `cage_vertices` of
+    /// them, in the joined cage; its triangles likewise.
+    pub first_cage_vertex: usize,
+    /// See `first_cage_vertex`.
+    pub cage_vertices: usize,
+    /// See `first_cage_vertex`.
+    pub first_cage_triangle: usize,
+    /// See `first_cage_vertex`.
+    pub cage_triangles: usize,
+    /// The cluster's share of `--max-vertices` and `--min-vertices`, when asked for.
+    pub max_vertices: Option<u32>,
+    /// See `max_vertices`.
+    pub min_vertices: Option<u32>,
+    /// Volume of the cluster's cage over that of its parts.
+    pub volume_ratio: Option<f64>,
+    /// How the cluster came to be: empty for a cluster as the gap rule found it; else one
+    /// phrase per merge of clusters that had to be run as one (a voxelization or a cage that
+    /// failed, cages whose boxes met), in order.
+    pub merged: Vec<String>,
 }
 
 /// A generated cage with its boxes and figures.
@@ -222,38 +293,106 @@ impl CageParams {
 /// (hierarchical cages, 3.5, Fig. 12): each [`Voxelized::cage`] builds its own tree, merges,
 /// unites, improves and verifies, and none voxelizes again. [`generate_cage`] is the one-call
 /// shortcut.
+///
+/// A model whose parts lie far apart ([`VoxelParams::parts`]) is voxelized on one grid per
+/// cluster of parts; each cage then runs the pipeline on every cluster and joins the cages
+/// (see [`Voxelized::cage`]).
 #[derive(Debug, Clone)]
 pub struct Voxelized<'m> {
     model: &'m Mesh,
     params: VoxelParams,
+    grids: Grids,
+    /// Connected parts of the model.
+    parts: usize,
+    /// Why the clusters of parts were merged into the one grid, when they were.
+    merged: Vec<String>,
+    seconds: f64,
+}
+
+/// The grid of the whole model, or one per cluster of its parts.
+#[derive(Debug, Clone)]
+enum Grids {
+    One(Grid),
+    Clusters(Vec<Arc<ClusterGrid>>, clusters::ClusterVoxels),
+}
+
+/// One voxel grid with the rest of the point set P: what the stages after the voxelization
+/// need, with the model (or the cluster of its parts) it was made from kept apart.
+#[derive(Debug, Clone)]
+pub(crate) struct Grid {
     voxels: Voxels,
     /// The mesh vertices, the part of P the tree takes apart from the inner voxels.
     vertices: Vec<DVec3>,
     seconds: f64,
 }
 
+/// A cluster of the model's parts with a grid of its own.
+#[derive(Debug, Clone)]
+pub(crate) struct ClusterGrid {
+    /// Which parts, vertices and triangles of the model.
+    pub(crate) cluster: Cluster,
+    /// The cluster as a mesh of its own ([`Cluster::mesh`]).
+    pub(crate) mesh: Mesh,
+    pub(crate) grid: Grid,
+    /// Why clusters were merged into this one, in order; empty for a cluster as found.
+    pub(crate) merged: Vec<String>,
+}
+
 impl<'m> Voxelized<'m> {
-    /// Voxelizes `model` in its initial frame and forms the point set P (2.1).
+    /// Voxelizes `model` in its initial frame and forms the point set P (2.1): on one grid,
+    /// or on one grid per cluster of its parts ([`VoxelParams::parts`]). A cluster that
+    /// cannot be voxelized on its own (a flat part, say) is merged with the nearest cluster.
     pub fn new(model: &'m Mesh, params: &VoxelParams) -> Result<Voxelized<'m>, Error> {
         let t = Instant::now();
-        let voxels = voxel::voxelize(model, params)?;
-        let vertices = model
-            .positions()
-            .iter()
-            .map(|&p| DVec3::from_array(p))
-            .collect();
+        params.parts.validate()?;
+        let clusters = match params.parts {
+            Parts::Clusters { gap, .. } if !model.is_point_cloud() => parts::clusters(model, gap),
+            _ => Vec::new(),
+        };
+        let parts = if model.is_point_cloud() {
+            1
+        } else {
+            parts::parts(model).len().max(1)
+        };
+        let mut merged = Vec::new();
+        let grids = if clusters.len() > 1 {
+            let todo: Vec<(Cluster, Vec<String>)> =
+                clusters.into_iter().map(|c| (c, Vec::new())).collect();
+            let voxels = clusters::ClusterVoxels::new(model, &todo, params);
+            let mut grids = clusters::voxelize(model, Vec::new(), todo, &voxels)?;
+            if grids.len() == 1 {
+                // Every cluster was merged into one: the whole model, on one grid.
+                let one = Arc::unwrap_or_clone(grids.pop().expect("one grid"));
+                merged = one.merged;
+                Grids::One(one.grid)
+            } else {
+                Grids::Clusters(grids, voxels)
+            }
+        } else {
+            Grids::One(Grid::new(model, params)?)
+        };
         Ok(Voxelized {
             model,
             params: params.clone(),
-            voxels,
-            vertices,
+            grids,
+            parts,
+            merged,
             seconds: t.elapsed().as_secs_f64(),
         })
     }
 
-    /// The voxel grid.
+    /// The voxel grid: the only one, or the first cluster's when there are several (see
+    /// [`Voxelized::grids`]).
     pub fn voxels(&self) -> &Voxels {
-        &self.voxels
+        self.grids()[0]
+    }
+
+    /// Every voxel grid: one, or one per cluster of parts in the order of their cages.
+    pub fn grids(&self) -> Vec<&Voxels> {
+        match &self.grids {
+            Grids::One(g) => vec![&g.voxels],
+            Grids::Clusters(c, _) => c.iter().map(|c| &c.grid.voxels).collect(),
+        }
     }
 
     /// Wall-clock time of the voxelization, in seconds: the `voxelize` time of every cage made
@@ -267,53 +406,71 @@ impl<'m> Voxelized<'m> {
     /// must be the voxel parameters this was made with ([`Error::VoxelParamsMismatch`]
     /// otherwise). A cage that fails verification is returned only inside
     /// [`Error::Unverified`].
+    ///
+    /// With several clusters of parts, every cluster's tree is built, then refined, merged,
+    /// united, improved and verified on its own, and the cages are joined into one, verified
+    /// again as one against the whole model. The tree ids are those of the joined tree (every
+    /// cluster's nodes in turn, then the nodes a refinement added), so `params.refine` names
+    /// leaves as the `--obbs` output of the same run without refinement does; a vertex budget
+    /// is shared among the clusters in proportion to their leaf boxes (at least 4 each).
+    /// Clusters whose cages' bounding boxes meet, and a cluster whose run fails, are merged
+    /// (with each other, or with the nearest cluster) and run again as one, down to one grid
+    /// for the whole model; the report says so ([`RunInfo::parts`]).
     pub fn cage(&self, params: &CageParams) -> Result<Cage, Error> {
         let start = Instant::now();
         self.check(params)?;
-        let mut timings = self.timings();
-        let t = &mut timings;
-
-        // 2.2, 2.3: split boxes by the slicing rule until the termination condition holds.
-        let tree = timed(&mut t.tree, || {
-            tree::build_tree(&self.voxels, &self.vertices, &params.tree)
-        })?;
-        // 3.4, Fig. 18: slice the chosen leaves further, when any are chosen.
-        let (tree, refinement) = if params.refine.is_empty() {
-            (tree, None)
-        } else {
-            let (tree, r) = timed(&mut t.refine, || {
-                tree::refine_tree(
-                    &self.voxels,
-                    &self.vertices,
-                    &tree,
-                    &params.refine,
-                    &params.tree,
-                )
-            })?;
-            (tree, Some(r))
+        let grids = match &self.grids {
+            Grids::One(grid) => {
+                let cage = grid.cage(self.model, params, self.seconds, start);
+                return self.one_grid_info(cage);
+            }
+            Grids::Clusters(grids, voxels) => (grids, voxels),
         };
-        self.finish(tree, refinement, timings, start, params)
+        clusters::cage(
+            self.model,
+            grids.0.clone(),
+            grids.1,
+            params,
+            self.parts,
+            self.seconds,
+            start,
+        )
     }
 
     /// Local modification (3.4, Fig. 18): slices the leaves `params.refine` chooses of `tree`
     /// (a cage's tree from this voxelization, refined before or not) further by the slicing
     /// rule, then merges, unites, improves and verifies as [`Voxelized::cage`] does. Every
     /// other leaf keeps its box to the bit; new nodes get new ids, after the tree's. An unknown
-    /// leaf id or a region without a leaf is an input error listing the leaves' ids.
+    /// leaf id or a region without a leaf is an input error listing the leaves' ids. A model
+    /// on several grids ([`VoxelParams::parts`]) has no one tree to refine: give the leaves in
+    /// `params.refine` to [`Voxelized::cage`] instead ([`Error::RefineClusters`] otherwise).
     pub fn refine(&self, tree: &ObbTree, params: &CageParams) -> Result<Cage, Error> {
         let start = Instant::now();
         self.check(params)?;
-        let mut timings = self.timings();
+        let grid = match &self.grids {
+            Grids::One(grid) => grid,
+            Grids::Clusters(c, _) => return Err(Error::RefineClusters { clusters: c.len() }),
+        };
+        let mut timings = grid.timings(self.seconds);
         let (tree, refinement) = timed(&mut timings.refine, || {
             tree::refine_tree(
-                &self.voxels,
-                &self.vertices,
+                &grid.voxels,
+                &grid.vertices,
                 tree,
                 &params.refine,
                 &params.tree,
             )
         })?;
-        self.finish(tree, Some(refinement), timings, start, params)
+        let cage = grid.finish(
+            self.model,
+            tree,
+            Some(refinement),
+            timings,
+            self.seconds,
+            start,
+            params,
+        );
+        self.one_grid_info(cage)
     }
 
     /// Refuses parameters this voxelization was not made with, or out of range.
@@ -324,24 +481,109 @@ impl<'m> Voxelized<'m> {
         params.validate()
     }
 
-    /// The timings of a cage from this voxelization, before its stages run.
-    fn timings(&self) -> Timings {
+    /// A cage of the whole model on one grid, with the parts said in its report when the
+    /// model has several.
+    fn one_grid_info(&self, cage: Result<Cage, Error>) -> Result<Cage, Error> {
+        let merged = self.merged.clone();
+        clusters::with_parts_info(cage, self.model, self.parts, self.params.parts, merged)
+    }
+}
+
+impl Grid {
+    /// Voxelizes `model` (the whole model, or a cluster of its parts) in its initial frame and
+    /// forms the point set P (2.1).
+    pub(crate) fn new(model: &Mesh, params: &VoxelParams) -> Result<Grid, Error> {
+        let t = Instant::now();
+        let voxels = voxel::voxelize(model, params)?;
+        let vertices = model
+            .positions()
+            .iter()
+            .map(|&p| DVec3::from_array(p))
+            .collect();
+        Ok(Grid {
+            voxels,
+            vertices,
+            seconds: t.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// The cage of `model`, the mesh this grid was made from (Alg. 1 from 2.2 on):
+    /// [`Voxelized::cage`] for one grid. `voxelized` is the time of the whole voxelization.
+    fn cage(
+        &self,
+        model: &Mesh,
+        params: &CageParams,
+        voxelized: f64,
+        start: Instant,
+    ) -> Result<Cage, Error> {
+        let mut timings = self.timings(voxelized);
+        let t = &mut timings;
+
+        // 2.2, 2.3: split boxes by the slicing rule until the termination condition holds.
+        let tree = timed(&mut t.tree, || self.tree(params))?;
+        // 3.4, Fig. 18: slice the chosen leaves further, when any are chosen.
+        let (tree, refinement) = if params.refine.is_empty() {
+            (tree, None)
+        } else {
+            let (tree, r) = timed(&mut t.refine, || self.refine(&tree, &params.refine, params))?;
+            (tree, Some(r))
+        };
+        self.finish(model, tree, refinement, timings, voxelized, start, params)
+    }
+
+    /// The OBB tree of this grid (2.2, 2.3).
+    pub(crate) fn tree(&self, params: &CageParams) -> Result<ObbTree, Error> {
+        Ok(tree::build_tree(
+            &self.voxels,
+            &self.vertices,
+            &params.tree,
+        )?)
+    }
+
+    /// `tree` with the leaves `refine` chooses sliced further (3.4, Fig. 18).
+    pub(crate) fn refine(
+        &self,
+        tree: &ObbTree,
+        refine: &RefineParams,
+        params: &CageParams,
+    ) -> Result<(ObbTree, Refinement), Error> {
+        Ok(tree::refine_tree(
+            &self.voxels,
+            &self.vertices,
+            tree,
+            refine,
+            &params.tree,
+        )?)
+    }
+
+    /// The timings of a cage from this grid, before its stages run; `voxelized` is the time
+    /// of the voxelization it counts.
+    pub(crate) fn timings(&self, voxelized: f64) -> Timings {
         Timings {
-            voxelize: self.seconds,
+            voxelize: voxelized,
             ..Timings::default()
         }
     }
 
-    /// Alg. 1 from the tree on: merge, unite, improve, verify, repair, measure.
-    fn finish(
+    /// The wall-clock time of this grid's voxelization, in seconds.
+    pub(crate) fn seconds(&self) -> f64 {
+        self.seconds
+    }
+
+    /// Alg. 1 from the tree on: merge, unite, improve, verify, repair, measure. `model` is the
+    /// mesh this grid was made from; `voxelized` the voxelization time `timings.total` adds.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn finish(
         &self,
+        model: &Mesh,
         tree: ObbTree,
         refinement: Option<Refinement>,
         mut timings: Timings,
+        voxelized: f64,
         start: Instant,
         params: &CageParams,
     ) -> Result<Cage, Error> {
-        let (model, voxels) = (self.model, &self.voxels);
+        let voxels = &self.voxels;
         let diagonal = voxels.initial_box.diagonal();
         let t = &mut timings;
         // 2.4, Alg. 2: register and merge adjacent boxes of similar orientation and size.
@@ -382,7 +624,7 @@ impl<'m> Voxelized<'m> {
         // Which solid made each vertex and face, within a millionth of the diagonal: far above
         // the outward snapping of the union (2^-24 of the coordinates), far below any feature.
         let provenance = provenance::provenance(&mesh, &solids, 1e-6 * diagonal);
-        timings.total = self.seconds + start.elapsed().as_secs_f64();
+        timings.total = voxelized + start.elapsed().as_secs_f64();
 
         let info = RunInfo {
             voxel_size: voxels.size,
@@ -401,6 +643,7 @@ impl<'m> Voxelized<'m> {
             repairs,
             merged_solids: solids.iter().filter(|s| s.leaves.len() > 1).count(),
             initial_box_diagonal: diagonal,
+            parts: None,
         };
         let passed = verification.passed();
         let failures = verification.failures();

@@ -14,6 +14,7 @@
 //! the model's own triangles, and the cage is verified against the model as given.
 
 pub mod holes;
+pub mod parts;
 
 use crate::mesh::Mesh;
 use crate::obb::{principal_axes, AxisBounds, Obb};
@@ -86,6 +87,13 @@ pub struct VoxelParams {
     /// as given, where the inside leaks out through the holes and the boxes follow the surface
     /// only. A closed model has no loop: this changes nothing for it.
     pub fill_holes: bool,
+    /// Meshes only: one grid over the whole model, or one per cluster of its connected parts
+    /// ([`parts`]), each cluster run through the whole pipeline and the cages joined into one.
+    /// Default [`parts::Parts::Clusters`] with gap [`parts::DEFAULT_GAP`] (ours: parts far apart
+    /// get a cage each that follows them, instead of one box around all); the paper profile
+    /// lays [`parts::Parts::OneGrid`], as the paper does (2.1). A model of one part, and a
+    /// point cloud, has one grid either way.
+    pub parts: parts::Parts,
 }
 
 impl VoxelParams {
@@ -95,6 +103,7 @@ impl VoxelParams {
         VoxelParams {
             size: VoxelSize::MinVertexDistance,
             over_cap: OverCap::Coarsen,
+            parts: parts::Parts::OneGrid,
             ..VoxelParams::default()
         }
     }
@@ -108,6 +117,7 @@ impl Default for VoxelParams {
             over_cap: OverCap::Refuse,
             cloud_closing: 1,
             fill_holes: true,
+            parts: parts::Parts::default(),
         }
     }
 }
@@ -146,6 +156,12 @@ pub enum VoxelError {
     /// [`VoxelParams::cloud_closing`] over 8 cells.
     #[error("invalid cloud closing {0}: it must be 0 to 8 cells")]
     BadClosing(u32),
+    /// [`parts::Parts::Clusters`] with a gap that is not a finite number >= 0.
+    #[error("invalid parts gap {0}: it must be a finite number >= 0 (a multiple of the larger part's size)")]
+    BadGap(f64),
+    /// [`parts::Parts::Clusters`] with a cell budget that is not a finite number > 0.
+    #[error("invalid parts cell budget {0}: it must be a finite number > 0 (a multiple of resolution^3 cells)")]
+    BadBudget(f64),
     /// [`VoxelSize::MinVertexDistance`] on a model whose vertices all coincide.
     #[error("the minimum vertex distance is not defined: the model has fewer than two distinct vertices")]
     NoVertexDistance,

@@ -8,6 +8,7 @@ use obbcage::preview::{PreviewParams, View};
 use obbcage::stages::improve::{CapRemoval, NeedleTest};
 use obbcage::stages::merge::MergeTest;
 use obbcage::stages::tree::{JumpReading, SectionReading, Smoothing, T1Reading};
+use obbcage::stages::voxel::parts::{self, Parts};
 use obbcage::stages::voxel::OverCap;
 #[cfg(doc)]
 use obbcage::Profile;
@@ -133,6 +134,14 @@ pub(crate) enum OverCapArg {
     Refuse,
     /// Take the finest grid under the cap
     Coarsen,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub(crate) enum PartsArg {
+    /// One grid per cluster of parts, each caged on its own, the cages joined
+    Clusters,
+    /// One grid over the whole model
+    OneGrid,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -334,6 +343,23 @@ pub(crate) struct PipelineArgs {
     /// fill is ours)
     #[arg(long)]
     pub(crate) no_fill_holes: bool,
+
+    /// How a mesh of several connected parts is voxelized: one grid per cluster of parts, each
+    /// run through the whole pipeline and the cages joined into one [ours; the default], or one
+    /// grid over the whole model [paper 2.1; the paper profile's default]. Parts far apart then
+    /// get a cage each instead of one box around all
+    #[arg(long, value_enum, default_value = "clusters")]
+    pub(crate) parts: PartsArg,
+
+    /// Parts whose bounding spheres are within this many times the larger one's diameter of
+    /// each other are one cluster [ours]
+    #[arg(long, value_name = "G", default_value_t = obbcage::stages::voxel::parts::DEFAULT_GAP)]
+    pub(crate) parts_gap: f64,
+
+    /// The clusters' grids together hold at most about B * resolution^3 cells; over it, the
+    /// small clusters get coarser voxels (never coarser than one grid over the model) [ours]
+    #[arg(long, value_name = "B", default_value_t = obbcage::stages::voxel::parts::DEFAULT_BUDGET)]
+    pub(crate) parts_budget: f64,
 
     /// Box splitting rule [paper 2.2, 3.2]
     #[arg(long, value_enum, default_value = "improved")]
@@ -562,6 +588,42 @@ pub(crate) fn params(args: &PipelineArgs, matches: &ArgMatches) -> Result<CagePa
                 }
             },
         };
+    }
+    if given("parts") || given("parts_gap") || given("parts_budget") {
+        let (gap, budget) = match p.voxel.parts {
+            Parts::Clusters { gap, budget } => (gap, budget),
+            Parts::OneGrid => (parts::DEFAULT_GAP, parts::DEFAULT_BUDGET),
+        };
+        let clusters = if given("parts") {
+            args.parts == PartsArg::Clusters
+        } else {
+            true
+        };
+        if !clusters && (given("parts_gap") || given("parts_budget")) {
+            return Err(Failure::input(
+                "--parts-gap and --parts-budget shape the clusters of --parts clusters: drop them with --parts one-grid",
+            ));
+        }
+        p.voxel.parts = if clusters {
+            Parts::Clusters {
+                gap: if given("parts_gap") {
+                    args.parts_gap
+                } else {
+                    gap
+                },
+                budget: if given("parts_budget") {
+                    args.parts_budget
+                } else {
+                    budget
+                },
+            }
+        } else {
+            Parts::OneGrid
+        };
+        p.voxel
+            .parts
+            .validate()
+            .map_err(|e| Failure::input(format!("--parts-gap or --parts-budget: {e}")))?;
     }
     let (v, t, m, i) = (&mut p.voxel, &mut p.tree, &mut p.merge, &mut p.improve);
     flags! {

@@ -49,6 +49,23 @@ pub(crate) fn holes(h: &Holes) -> String {
 
 pub(crate) fn print_voxelize(cage: &Cage, say: &impl Fn(String)) {
     let (i, t) = (&cage.info, &cage.timings);
+    print_parts(cage, say);
+    let grids = i.parts.as_ref().map_or(1, |p| p.clusters.len());
+    if grids > 1 {
+        say(format!(
+            "voxelize  {grids} grids, the finest {} x {} x {} cells of {:.4}{}: {} feature, {} inner in all{}  ({:.3} s)",
+            i.grid[0],
+            i.grid[1],
+            i.grid[2],
+            i.voxel_size,
+            coarsened(i.voxel_size_coarsened_from),
+            i.feature_voxels,
+            i.inner_voxels,
+            holes(&i.holes),
+            t.voxelize
+        ));
+        return;
+    }
     say(format!(
         "voxelize  {} x {} x {} cells of {:.4}{}: {} feature, {} inner{}  ({:.3} s)",
         i.grid[0],
@@ -61,6 +78,42 @@ pub(crate) fn print_voxelize(cage: &Cage, say: &impl Fn(String)) {
         holes(&i.holes),
         t.voxelize
     ));
+}
+
+/// The model's parts and how they were clustered, for a model of several parts.
+pub(crate) fn print_parts(cage: &Cage, say: &impl Fn(String)) {
+    let Some(p) = &cage.info.parts else {
+        return;
+    };
+    if p.clusters.len() == 1 {
+        say(format!("parts     {} parts, one grid", p.parts));
+    } else {
+        // The first clusters, then how many more: a model may have thousands.
+        const SHOWN: usize = 6;
+        let mut each: Vec<String> = p
+            .clusters
+            .iter()
+            .take(SHOWN)
+            .map(|c| {
+                format!(
+                    "{} part(s) on {:.4} voxels -> {} V",
+                    c.parts, c.voxel_size, c.cage_vertices
+                )
+            })
+            .collect();
+        if p.clusters.len() > SHOWN {
+            each.push(format!("{} more", p.clusters.len() - SHOWN));
+        }
+        say(format!(
+            "parts     {} parts in {} clusters, one grid and cage each: {}",
+            p.parts,
+            p.clusters.len(),
+            each.join("; ")
+        ));
+    }
+    for why in p.clusters.iter().flat_map(|c| &c.merged) {
+        say(format!("parts     {why}"));
+    }
 }
 
 pub(crate) fn print_stages(cage: &Cage, params: &CageParams, say: &impl Fn(String)) {

@@ -21,7 +21,7 @@ mod results;
 
 use args::{params, parse_levels, refine_params, Cli, Command, GenerateArgs, MethodArg};
 use clap::{CommandFactory, FromArgMatches};
-use lines::{coarsened, holes, print_stages, print_voxelize, print_wrote};
+use lines::{coarsened, holes, print_parts, print_stages, print_voxelize, print_wrote};
 use obbcage::io;
 use obbcage::preview;
 use obbcage::voxel_cage::voxel_cage;
@@ -122,6 +122,15 @@ fn generate(args: &GenerateArgs, matches: &clap::ArgMatches) -> Result<(), Failu
     {
         return Err(Failure::input(format!(
             "{}: --refine-obb and --refine-region refine the one tree of an OBB cage: drop --levels and --method voxel",
+            args.model.display()
+        )));
+    }
+    let given = |id: &str| matches.value_source(id) == Some(clap::parser::ValueSource::CommandLine);
+    if args.pipeline.method == MethodArg::Voxel
+        && (given("parts") || given("parts_gap") || given("parts_budget"))
+    {
+        return Err(Failure::input(format!(
+            "{}: --method voxel makes the voxel cage of one grid over the whole model: drop --parts, --parts-gap and --parts-budget",
             args.model.display()
         )));
     }
@@ -343,20 +352,32 @@ fn generate_hierarchy(
     let start = Instant::now();
     let run = generate_levels(sources.model, params, levels)
         .map_err(|e| library_failure(&args.model, e))?;
-    let v = run.voxelized.voxels();
-    say(format!(
-        "voxelize  {} x {} x {} cells of {:.4}{}: {} feature, {} inner{}, shared by {} levels  ({:.3} s)",
-        v.dims[0],
-        v.dims[1],
-        v.dims[2],
-        v.size,
-        coarsened(v.coarsened_from),
-        v.feature_count,
-        v.inner_count,
-        holes(&v.holes),
-        levels.len(),
-        run.voxelized.seconds()
-    ));
+    let grids = run.voxelized.grids();
+    let v = grids[0];
+    if grids.len() > 1 {
+        say(format!(
+            "voxelize  {} grids, one per cluster of parts: {} feature, {} inner in all, shared by {} levels  ({:.3} s)",
+            grids.len(),
+            grids.iter().map(|g| g.feature_count).sum::<usize>(),
+            grids.iter().map(|g| g.inner_count).sum::<usize>(),
+            levels.len(),
+            run.voxelized.seconds()
+        ));
+    } else {
+        say(format!(
+            "voxelize  {} x {} x {} cells of {:.4}{}: {} feature, {} inner{}, shared by {} levels  ({:.3} s)",
+            v.dims[0],
+            v.dims[1],
+            v.dims[2],
+            v.size,
+            coarsened(v.coarsened_from),
+            v.feature_count,
+            v.inner_count,
+            holes(&v.holes),
+            levels.len(),
+            run.voxelized.seconds()
+        ));
+    }
     let input = args.model.display().to_string();
     let names: Vec<String> = targets
         .iter()
@@ -379,6 +400,7 @@ fn generate_hierarchy(
         };
         match result {
             Ok(cage) => {
+                print_parts(cage, say);
                 print_stages(cage, &level_params[k], say);
                 write_cage(cage, &targets[k], sources, say)?;
                 print_wrote(&cage.metrics, &targets[k].cage, say);
@@ -389,6 +411,7 @@ fn generate_hierarchy(
                 failures,
                 cage,
             }) => {
+                print_parts(cage, say);
                 print_stages(cage, &level_params[k], say);
                 let mut message = format!(
                     "level {k} (eta {eta}, varsigma {varsigma}) failed verification after {attempts} repair attempts ({}), not written",
