@@ -53,12 +53,18 @@
 //! fans ([`stages::voxel::holes`]), used only to find the inside; the cage is verified against
 //! the model as given.
 //!
+//! A model whose connected parts lie far apart (ours) is voxelized on one grid per cluster of
+//! parts ([`stages::voxel::parts`], [`VoxelParams::parts`]): each cluster goes through the
+//! whole pipeline, and the cages are joined into one and verified as one against the whole
+//! model ([`RunInfo::parts`] says how each cluster was handled), instead of one box around all.
+//!
 //! Known limitations: the cage of an open model is not that of the model closed by hand: a
 //! horse with a quarter of its triangles cut away gets a cage 6% smaller than the closed
 //! horse's, and a fan across a hole at the tip of a thin part cuts the tip off; filled, the
 //! open shark gets fewer boxes and a looser cage than when its inside leaked
 //! (`VoxelParams::fill_holes` off gives that one); a model nested inside a cavity of another
-//! part of itself gets a cage for each; cages have more boxes than the paper's (README).
+//! part of itself gets a cage for each; a point cloud is voxelized on one grid, however far
+//! apart its points lie; cages have more boxes than the paper's (README).
 
 #![warn(missing_docs)]
 
@@ -84,11 +90,12 @@ pub use deform::{Coordinates, DeformError, DeformParams, Precision, Weights};
 pub use error::Error;
 pub use mesh::{Mesh, MeshError};
 pub use pipeline::{
-    generate_cage, generate_levels, Cage, CageParams, Levels, Profile, RepairParams, RunInfo,
-    Timings, Voxelized,
+    generate_cage, generate_levels, Cage, CageParams, ClusterInfo, Levels, PartsInfo, Profile,
+    RepairParams, RunInfo, Timings, Voxelized,
 };
 pub use stages::improve::ImproveParams;
 pub use stages::merge::MergeParams;
 pub use stages::tree::{RefineParams, SplitRule, TreeParams};
 pub use stages::verify::{verify, Verification, VerifyParams};
+pub use stages::voxel::parts::Parts;
 pub use stages::voxel::{VoxelParams, VoxelSize};

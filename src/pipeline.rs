@@ -216,8 +216,13 @@ pub struct ClusterInfo {
 #[derive(Debug, Clone)]
 pub struct Cage {
     /// The cage: closed, oriented outward, verified unless handed out in [`Error::Unverified`].
+    /// With several clusters of parts, every cluster's cage in turn ([`RunInfo::parts`] says
+    /// where each begins).
     pub mesh: Mesh,
-    /// The OBB tree, every node with its box and how it was split.
+    /// The OBB tree, every node with its box and how it was split. With several clusters of
+    /// parts, a forest: every cluster's tree in turn (one root each), then the nodes a
+    /// refinement added; its `leaf_cells` are then empty (each cluster has a grid of its own)
+    /// and its `leaf_vertices` index the whole model.
     pub tree: ObbTree,
     /// The solids that went into the union: the tree's enlarged leaves, registered and merged
     /// where that was safe, grown by any repair.
@@ -349,10 +354,10 @@ impl<'m> Voxelized<'m> {
             Parts::Clusters { gap, .. } if !model.is_point_cloud() => parts::clusters(model, gap),
             _ => Vec::new(),
         };
-        let parts = if model.is_point_cloud() {
-            1
-        } else {
-            parts::parts(model).len().max(1)
+        let parts = match clusters.len() {
+            _ if model.is_point_cloud() => 1,
+            0 => parts::parts(model).len().max(1),
+            _ => clusters.iter().map(|c| c.parts.len()).sum::<usize>().max(1),
         };
         let mut merged = Vec::new();
         let grids = if clusters.len() > 1 {

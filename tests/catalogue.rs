@@ -145,6 +145,15 @@ fn check_with(
         m.cage_vertices
     );
     assert_eq!(m.cage_vertices, cage.mesh.positions().len());
+    // Parts far apart get a grid each; the catalogue's parts (the octopus's eyes) lie on the
+    // body, so each model stays on one grid, as before clustering.
+    match &cage.info.parts {
+        None => assert_eq!(entry.parts, 1, "{file}: parts not reported"),
+        Some(p) => {
+            assert_eq!(p.parts, entry.parts, "{file}: parts");
+            assert_eq!(p.clusters.len(), 1, "{file}: split into clusters");
+        }
+    }
     assert!(
         m.obbs >= entry.parts,
         "{file}: {} boxes for {} parts",

@@ -231,7 +231,7 @@ fn find(parent: &mut [usize], mut x: usize) -> usize {
 pub fn clusters(mesh: &Mesh, gap: f64) -> Vec<Cluster> {
     let parts = parts(mesh);
     if parts.len() <= 1 {
-        return vec![whole(mesh)];
+        return vec![whole(mesh, &parts)];
     }
     // Near pairs by a sweep along x: near parts have overlapping x-intervals once each sphere
     // is grown to (1 + 2 gap) times its radius.
@@ -256,7 +256,7 @@ pub fn clusters(mesh: &Mesh, gap: f64) -> Vec<Cluster> {
     }
     let set_of: Vec<usize> = (0..parts.len()).map(|i| find(&mut parent, i)).collect();
     if set_of.iter().all(|&s| s == 0) {
-        return vec![whole(mesh)];
+        return vec![whole(mesh, &parts)];
     }
     // Parts are in root order, so the set of part i is named by its first (smallest) part, and
     // the sets come in the order of their smallest vertex.
@@ -315,14 +315,12 @@ pub fn clusters(mesh: &Mesh, gap: f64) -> Vec<Cluster> {
     out
 }
 
-/// The whole model as one cluster.
-fn whole(mesh: &Mesh) -> Cluster {
+/// The whole model, of these `parts`, as one cluster.
+fn whole(mesh: &Mesh, parts: &[Part]) -> Cluster {
     let n = mesh.positions().len() as u32;
     let (centre, radius) = sphere(mesh, 0..n);
-    let mut parts: Vec<u32> = parts(mesh).iter().map(|p| p.root).collect();
-    parts.sort_unstable();
     Cluster {
-        parts,
+        parts: parts.iter().map(|p| p.root).collect(),
         vertices: (0..n).collect(),
         triangles: (0..mesh.triangles().len() as u32).collect(),
         centre,
