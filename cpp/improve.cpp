@@ -838,9 +838,17 @@ class Improver {
     const std::size_t target = std::max<std::size_t>(
         params_.max_vertices ? params_.max_vertices : live_vertices(), params_.min_vertices);
     const double quality = params_.quality_angle_deg * M_PI / 180.0;
+    // The baseline first, from the same start.
     const TriMesh start = m_;
     const ImprovedCage counted = counts_;
-    const double start_volume = volume();
+    for (ImproveStep step : params_.shrink_baseline) run(step, model);
+    const TriMesh baseline = m_;
+    const ImprovedCage baseline_counts = counts_;
+    const double baseline_volume = volume();
+    const std::size_t baseline_vertices = live_vertices();
+    m_ = start;
+    counts_ = counted;
+
     split_longest_edges(static_cast<std::size_t>(params_.shrink_refine * target), model);
     flow(model);
     collapse_least_volume(target, quality, model);
@@ -850,11 +858,14 @@ class Improver {
       if (!any) break;
       flow(model);
     }
-    // A cage the collapses could not bring back to the count, or (it has not happened) one that
-    // grew, is given up for the cage as it came.
-    if (live_vertices() > target || volume() > start_volume) {
-      m_ = start;
-      counts_ = counted;
+    // The flow's cage is kept when it has at most the count, at least the minimum count
+    // wherever the baseline reached it, and less volume than the baseline's.
+    const std::size_t n = live_vertices();
+    const bool counted_right =
+        n <= target && (n >= params_.min_vertices || baseline_vertices < params_.min_vertices);
+    if (!counted_right || !(volume() < baseline_volume)) {
+      m_ = baseline;
+      counts_ = baseline_counts;
     }
   }
 
@@ -1334,6 +1345,11 @@ ImprovedCage improve_cage(rust::Slice<const double> cage_positions, rust::Slice<
   for (ImproveStep step : params.schedule) {
     if (step == ImproveStep::CollapseToBudget && params.max_vertices == 0)
       throw std::invalid_argument("improve: a budget step without a budget");
+    if (step == ImproveStep::Refine && params.min_vertices == 0)
+      throw std::invalid_argument("improve: a refinement step without a vertex count");
+  }
+  for (ImproveStep step : params.shrink_baseline) {
+    if (step == ImproveStep::Shrink) throw std::invalid_argument("improve: the shrink flow as its own baseline");
     if (step == ImproveStep::Refine && params.min_vertices == 0)
       throw std::invalid_argument("improve: a refinement step without a vertex count");
   }

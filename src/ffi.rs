@@ -116,6 +116,10 @@ pub(crate) mod bridge {
         /// The shrink flow refines the cage to this many times the vertex count it is to have
         /// before it shrinks and simplifies it back.
         shrink_refine: f64,
+        /// The steps the shrink flow is measured against: run on the cage as it came, and kept
+        /// instead of the flow's cage when theirs has less volume or the flow's missed the count.
+        /// Never `Shrink` itself.
+        shrink_baseline: Vec<ImproveStep>,
         /// Most sweeps of the shrink flow.
         shrink_sweeps: u32,
         /// The shrink flow stops when a sweep gains less than this fraction of the volume.

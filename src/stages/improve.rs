@@ -357,13 +357,7 @@ pub(crate) fn schedule(params: &ImproveParams) -> Vec<bridge::ImproveStep> {
         if params.shrink {
             steps.push(Step::Shrink);
         } else {
-            steps.push(Step::Tighten);
-            if params.min_vertices.is_some() {
-                steps.push(Step::Refine);
-            }
-            if params.rebalance {
-                steps.push(Step::Rebalance);
-            }
+            steps.extend(tightening(params));
         }
     }
     steps.push(Step::FlipHighValence);
@@ -372,6 +366,21 @@ pub(crate) fn schedule(params: &ImproveParams) -> Vec<bridge::ImproveStep> {
     }
     if budget {
         steps.push(Step::CollapseToBudget);
+    }
+    steps
+}
+
+/// The moves toward the model of our releases before the shrink flow: tighten, refine to the
+/// minimum count, rebalance. They run in its place when it is off, and are its baseline when on
+/// (the flow's cage is kept only when it has less volume).
+fn tightening(params: &ImproveParams) -> Vec<bridge::ImproveStep> {
+    use bridge::ImproveStep as Step;
+    let mut steps = vec![Step::Tighten];
+    if params.min_vertices.is_some() {
+        steps.push(Step::Refine);
+    }
+    if params.rebalance {
+        steps.push(Step::Rebalance);
     }
     steps
 }
@@ -462,6 +471,11 @@ pub fn improve(
         far_gaps: FAR_GAPS,
         move_keeps: MOVE_KEEPS.to_vec(),
         shrink_refine: SHRINK_REFINE,
+        shrink_baseline: if params.shrink {
+            tightening(params)
+        } else {
+            Vec::new()
+        },
         shrink_sweeps: SHRINK_SWEEPS,
         shrink_min_gain: SHRINK_MIN_GAIN,
         quality_angle_deg: params.quality_angle_deg,
