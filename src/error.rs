@@ -2,7 +2,7 @@
 
 use crate::deform::DeformError;
 use crate::pipeline::Cage;
-use crate::stages::{improve, merge, tree, union, verify, voxel};
+use crate::stages::{handles, improve, merge, tree, union, verify, voxel};
 use thiserror::Error;
 
 /// Everything that can go wrong. [`Error::is_input_error`] tells the input's and the
@@ -27,6 +27,9 @@ pub enum Error {
     /// Bad merge parameters.
     #[error(transparent)]
     Merge(#[from] merge::MergeError),
+    /// Bad handle-filling parameters.
+    #[error(transparent)]
+    Handles(#[from] handles::HandleError),
     /// A model that cannot be bound to its cage, a bad pose or weights file.
     #[error(transparent)]
     Deform(#[from] DeformError),
@@ -58,7 +61,7 @@ impl Error {
                 e,
                 improve::ImproveError::BadParam { .. } | improve::ImproveError::Conflict(_)
             ),
-            Error::Merge(_) => true,
+            Error::Merge(_) | Error::Handles(_) => true,
             Error::Verify(e) => matches!(e, verify::VerifyError::BadClearance(_)),
             Error::Deform(e) => e.is_input_error(),
             Error::Unverified { .. } => false,

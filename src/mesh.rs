@@ -187,6 +187,117 @@ impl Mesh {
         }
         (volume != 0.0).then(|| sum.map(|s| s / volume))
     }
+
+    /// The genus of the surface (ours): its number of handles, summed over its pieces, or
+    /// `None` for a point cloud. For a closed oriented 2-manifold (every cage) each connected
+    /// component of genus `g` has Euler characteristic `V - E + F = 2 - 2g`.
+    ///
+    /// Models may be open or non-manifold, so the surface is first cut into manifold pieces:
+    /// an edge that does not have exactly two triangles is cut into one boundary edge per
+    /// triangle, and a vertex whose triangles form several fans (a pinch, such as the cow's)
+    /// becomes one vertex per fan. Each piece, a surface with `b` boundary loops, has the genus
+    /// of the closed surface that capping each loop with a disk gives: `(2 - chi - b) / 2`,
+    /// rounded down (a non-orientable piece has half-integer `(2 - chi - b) / 2`). Triangles
+    /// that repeat a vertex are skipped. So a pinch or a non-manifold edge never counts as a
+    /// handle, and a hole in an open surface is not one either.
+    pub fn genus(&self) -> Option<usize> {
+        if self.is_point_cloud() {
+            return None;
+        }
+        let tris: Vec<[u32; 3]> = self
+            .triangles
+            .iter()
+            .copied()
+            .filter(|t| t[0] != t[1] && t[1] != t[2] && t[2] != t[0])
+            .collect();
+        // Each undirected edge with the triangles that use it; runs of equal edges are uses.
+        let mut uses: Vec<(u32, u32, u32)> = tris
+            .iter()
+            .enumerate()
+            .flat_map(|(t, tri)| {
+                (0..3).map(move |k| {
+                    let (a, b) = (tri[k], tri[(k + 1) % 3]);
+                    (a.min(b), a.max(b), t as u32)
+                })
+            })
+            .collect();
+        uses.sort_unstable();
+        let corner = |t: u32, v: u32| {
+            let k = tris[t as usize]
+                .iter()
+                .position(|&x| x == v)
+                .expect("a corner");
+            3 * t as usize + k
+        };
+        // Corners joined across manifold edges are the fans (the vertices of the cut surface);
+        // triangles joined across them are its pieces. Every other use is a cut edge.
+        let mut fans = Forest::new(3 * tris.len());
+        let mut pieces = Forest::new(tris.len());
+        let (mut manifold, mut cut) = (Vec::new(), Vec::new());
+        for run in uses.chunk_by(|x, y| (x.0, x.1) == (y.0, y.1)) {
+            if let [(a, b, s), (_, _, t)] = *run {
+                for v in [a, b] {
+                    fans.join(corner(s, v), corner(t, v));
+                }
+                pieces.join(s as usize, t as usize);
+                manifold.push(s);
+            } else {
+                cut.extend_from_slice(run);
+            }
+        }
+        // The cut edges link the fans at their ends into the boundary loops.
+        let mut loops = Forest::new(3 * tris.len());
+        for &(a, b, t) in &cut {
+            loops.join(fans.root(corner(t, a)), fans.root(corner(t, b)));
+        }
+        // V - E + F and the boundary loops of each piece, kept at its root triangle.
+        let (mut chi, mut boundary) = (vec![0i64; tris.len()], vec![0i64; tris.len()]);
+        for t in 0..tris.len() {
+            let piece = pieces.root(t);
+            chi[piece] += 1;
+            chi[piece] += (3 * t..3 * t + 3).filter(|&c| fans.root(c) == c).count() as i64;
+        }
+        for t in manifold {
+            chi[pieces.root(t as usize)] -= 1;
+        }
+        let mut counted = vec![false; 3 * tris.len()];
+        for &(a, _, t) in &cut {
+            let piece = pieces.root(t as usize);
+            chi[piece] -= 1;
+            let ring = loops.root(fans.root(corner(t, a)));
+            if !std::mem::replace(&mut counted[ring], true) {
+                boundary[piece] += 1;
+            }
+        }
+        let genus = (0..tris.len())
+            .filter(|&t| pieces.root(t) == t)
+            .map(|t| ((2 - chi[t] - boundary[t]).max(0) / 2) as usize)
+            .sum();
+        Some(genus)
+    }
+}
+
+/// Disjoint sets over `0..n`, each named by its smallest member (the genus's fans, pieces and
+/// loops).
+struct Forest(Vec<usize>);
+
+impl Forest {
+    fn new(n: usize) -> Forest {
+        Forest((0..n).collect())
+    }
+
+    fn root(&mut self, mut x: usize) -> usize {
+        while self.0[x] != x {
+            self.0[x] = self.0[self.0[x]];
+            x = self.0[x];
+        }
+        x
+    }
+
+    fn join(&mut self, a: usize, b: usize) {
+        let (a, b) = (self.root(a), self.root(b));
+        self.0[a.max(b)] = a.min(b);
+    }
 }
 
 #[cfg(test)]
@@ -199,6 +310,78 @@ mod tests {
         // Triangles (3, 1, 4) and (0, 2, 5); vertex 6 is used by none.
         let mesh = Mesh::new(vec![[0.0; 3]; 7], vec![[3, 1, 4], [0, 2, 5]]).unwrap();
         assert_eq!(mesh.vertex_components(), [0, 1, 0, 1, 1, 0, 6]);
+    }
+
+    /// A torus of `n` x `n` quads (two triangles each), outward, `shift` along x.
+    fn torus(n: u32, shift: f64) -> Mesh {
+        let at = |i: u32, j: u32| (i % n) * n + j % n;
+        let tau = std::f64::consts::TAU;
+        let positions = (0..n * n)
+            .map(|v| {
+                let (u, w) = (
+                    tau * (v / n) as f64 / n as f64,
+                    tau * (v % n) as f64 / n as f64,
+                );
+                let r = 2.0 + w.cos();
+                [shift + r * u.cos(), r * u.sin(), w.sin()]
+            })
+            .collect();
+        let triangles = (0..n)
+            .flat_map(|i| {
+                (0..n).flat_map(move |j| {
+                    [
+                        [at(i, j), at(i + 1, j), at(i + 1, j + 1)],
+                        [at(i, j), at(i + 1, j + 1), at(i, j + 1)],
+                    ]
+                })
+            })
+            .collect();
+        Mesh::new(positions, triangles).unwrap()
+    }
+
+    /// Both meshes in one, the second's indices after the first's.
+    fn both(a: &Mesh, b: &Mesh) -> Mesh {
+        let base = a.positions().len() as u32;
+        let mut positions = a.positions().to_vec();
+        positions.extend_from_slice(b.positions());
+        let mut triangles = a.triangles().to_vec();
+        triangles.extend(b.triangles().iter().map(|t| t.map(|i| i + base)));
+        Mesh::new(positions, triangles).unwrap()
+    }
+
+    #[test]
+    fn genus_counts_handles_not_holes_pinches_or_fins() {
+        let cube = cuboid([0.0; 3], [1.0; 3]);
+        assert_eq!(cube.genus(), Some(0));
+        assert_eq!(torus(6, 0.0).genus(), Some(1));
+        // Two tori apart: the handles add up.
+        assert_eq!(both(&torus(6, 0.0), &torus(5, 10.0)).genus(), Some(2));
+        // A torus with one quad cut away: open, one boundary loop, still one handle.
+        let t = torus(6, 0.0);
+        let open = Mesh::new(t.positions().to_vec(), t.triangles()[2..].to_vec()).unwrap();
+        assert_eq!(open.genus(), Some(1));
+        // A cube with a face missing is a disk: no handle.
+        let lid = Mesh::new(cube.positions().to_vec(), cube.triangles()[2..].to_vec()).unwrap();
+        assert_eq!(lid.genus(), Some(0));
+        // Two cubes sharing one corner (a pinch, V - E + F = 3) and a cube with a fin on an
+        // edge (three triangles on that edge): no handle.
+        let corner = cuboid([1.0; 3], [2.0; 3]);
+        let pinched = both(&cube, &corner);
+        let welded: Vec<[u32; 3]> = pinched
+            .triangles()
+            .iter()
+            .map(|t| t.map(|i| if i == 8 { 7 } else { i }))
+            .collect();
+        let pinched = Mesh::new(pinched.positions().to_vec(), welded).unwrap();
+        assert_eq!(pinched.genus(), Some(0));
+        let mut positions = cube.positions().to_vec();
+        positions.push([0.5, -1.0, 0.0]);
+        let mut triangles = cube.triangles().to_vec();
+        triangles.push([0, 1, 8]);
+        assert_eq!(Mesh::new(positions, triangles).unwrap().genus(), Some(0));
+        // A point cloud has no surface.
+        let cloud = Mesh::new(vec![[0.0; 3]], vec![]).unwrap();
+        assert_eq!(cloud.genus(), None);
     }
 
     #[test]

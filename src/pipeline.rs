@@ -7,6 +7,7 @@
 
 use crate::error::Error;
 use crate::mesh::Mesh;
+use crate::stages::handles::{self, Filler, HandleParams, HandleReport};
 use crate::stages::improve::{self, ImproveParams, ImproveReport};
 use crate::stages::merge::{self, MergeParams, MergeReport, Solid};
 use crate::stages::metrics::{self, Metrics};
@@ -45,6 +46,8 @@ pub struct CageParams {
     pub tree: TreeParams,
     /// Registration and merging (2.4, Alg. 2).
     pub merge: MergeParams,
+    /// Filling the tunnels the union of boxes has beyond the model's genus (ours).
+    pub handles: HandleParams,
     /// Mesh improvement (2.5) and our additions to it.
     pub improve: ImproveParams,
     /// What to do when a cage fails verification (ours).
@@ -88,6 +91,8 @@ pub struct Timings {
     pub refine: f64,
     /// Registration and merging.
     pub merge: f64,
+    /// Finding and filling the union's spurious handles.
+    pub handles: f64,
     /// The exact union, over every repair attempt.
     pub union: f64,
     /// The mesh improvement, over every repair attempt.
@@ -125,6 +130,8 @@ pub struct RunInfo {
     pub refinement: Option<Refinement>,
     /// What registration and merging tried, kept and rejected.
     pub merge: MergeReport,
+    /// The genus of the union of the boxes, the model's, and the fillers added.
+    pub handles: HandleReport,
     /// What the mesh improvement did, when it ran.
     pub improve: Option<ImproveReport>,
     /// Connected solid parts of the union.
@@ -192,6 +199,7 @@ impl CageParams {
             voxel: VoxelParams::paper(),
             tree: TreeParams::paper(),
             merge: MergeParams::paper(),
+            handles: HandleParams::paper(),
             improve: ImproveParams::paper(),
             repair: RepairParams::default(),
             verify: VerifyParams::default(),
@@ -205,6 +213,7 @@ impl CageParams {
         self.refine.validate()?;
         self.improve.validate()?;
         self.merge.validate()?;
+        self.handles.validate()?;
         self.verify.validate()?;
         Ok(())
     }
@@ -229,6 +238,8 @@ pub struct Voxelized<'m> {
     voxels: Voxels,
     /// The mesh vertices, the part of P the tree takes apart from the inner voxels.
     vertices: Vec<DVec3>,
+    /// The model's genus ([`Mesh::genus`]; 0 for a point cloud): the most the cage may have.
+    model_genus: usize,
     seconds: f64,
 }
 
@@ -247,6 +258,7 @@ impl<'m> Voxelized<'m> {
             params: params.clone(),
             voxels,
             vertices,
+            model_genus: model.genus().unwrap_or(0),
             seconds: t.elapsed().as_secs_f64(),
         })
     }
@@ -348,6 +360,11 @@ impl<'m> Voxelized<'m> {
         let (mut solids, merge_report) = timed(&mut t.merge, || {
             merge::register_and_merge(&tree, voxels, &params.merge)
         });
+        // Ours: fill the tunnels the union of the boxes has beyond the model's genus.
+        let (fillers, handle_report) = timed(&mut t.handles, || {
+            handles::fill_handles(&tree.boxes, self.model_genus, voxels.size, &params.handles)
+        });
+        solids.extend(filler_solids(&fillers, &tree));
         let mut repairs = 0;
         let (shell, mesh, improve_report, verification) = loop {
             // 2.4: unite the solids exactly and keep the outer shell of each solid part.
@@ -395,6 +412,7 @@ impl<'m> Voxelized<'m> {
             guards_fired: tree.guard_counts(),
             refinement,
             merge: merge_report,
+            handles: handle_report,
             improve: improve_report,
             solid_parts: shell.solid_volumes,
             voids_dropped: shell.voids_dropped,
@@ -458,11 +476,31 @@ fn improve_shell(
     Ok((improved.mesh, Some(improved.report)))
 }
 
+/// The fillers as solids of the union, each with the leaves of its ring.
+fn filler_solids(fillers: &[Filler], tree: &ObbTree) -> Vec<Solid> {
+    fillers
+        .iter()
+        .flat_map(|f| {
+            let ring: Vec<usize> = f
+                .ring
+                .iter()
+                .filter_map(|&i| tree.leaves.get(i).copied())
+                .collect();
+            f.boxes.iter().map(move |&b| Solid {
+                shape: merge::Shape::Box(b),
+                leaves: Vec::new(),
+                fills: ring.clone(),
+            })
+        })
+        .collect()
+}
+
 /// The solids of the next attempt after a failed verification: without the merges if there
-/// were any, else every solid grown by `params.growth`.
+/// were any (the fillers stay), else every solid grown by `params.growth`.
 fn repaired(mut solids: Vec<Solid>, tree: &ObbTree, params: &RepairParams) -> Vec<Solid> {
     if solids.iter().any(|s| s.leaves.len() > 1) {
-        return merge::unmerged(tree);
+        let fillers = solids.into_iter().filter(|s| s.leaves.is_empty());
+        return merge::unmerged(tree).into_iter().chain(fillers).collect();
     }
     for s in &mut solids {
         s.shape = s.shape.scaled(1.0 + params.growth);

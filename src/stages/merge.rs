@@ -195,8 +195,12 @@ impl Shape {
 pub struct Solid {
     /// Its shape.
     pub shape: Shape,
-    /// Tree node ids of the leaf boxes it was made from: one, or two for a merged pair.
+    /// Tree node ids of the leaf boxes it was made from: one, or two for a merged pair; none
+    /// for a filler ([`crate::stages::handles`]).
     pub leaves: Vec<usize>,
+    /// For a filler, the tree node ids of the leaf boxes of the ring whose tunnel it fills (an
+    /// earlier filler in the ring is left out); empty for every other solid.
+    pub fills: Vec<usize>,
 }
 
 /// The shapes of `solids`, in order: what the union takes.
@@ -297,6 +301,7 @@ pub(crate) fn unmerged(tree: &ObbTree) -> Vec<Solid> {
         .map(|(&leaf, b)| Solid {
             shape: Shape::Box(*b),
             leaves: vec![leaf],
+            fills: Vec::new(),
         })
         .collect()
 }
@@ -395,10 +400,12 @@ pub fn register_and_merge(
             None => solids.push(Solid {
                 shape,
                 leaves: vec![tree.leaves[k]],
+                fills: Vec::new(),
             }),
             Some(p) if p > k => solids.push(Solid {
                 shape,
                 leaves: vec![tree.leaves[k], tree.leaves[p]],
+                fills: Vec::new(),
             }),
             Some(_) => {}
         }

@@ -43,6 +43,11 @@ pub struct Metrics {
     pub hausdorff_error: f64,
     /// `vol(cage) / vol(model)`, or `None` when the model is not a closed oriented surface.
     pub volume_ratio: Option<f64>,
+    /// Genus of the cage, summed over its components ([`Mesh::genus`], ours).
+    pub cage_genus: usize,
+    /// Genus of the model, summed over its pieces ([`Mesh::genus`]: open and non-manifold
+    /// models are cut into manifold pieces and their holes capped); `None` for a point cloud.
+    pub model_genus: Option<usize>,
 }
 
 /// `vol(cage) / vol(model)` (ours, not in Table 1), or `None` when the model is not a closed
@@ -91,5 +96,7 @@ pub fn measure(
         hausdorff: sampled.map(|h| h.distance() / diagonal),
         hausdorff_error: error_bound(HAUSDORFF_SPACING),
         volume_ratio: volume_ratio(cage, model),
+        cage_genus: cage.genus().unwrap_or(0),
+        model_genus: model.genus(),
     }
 }

@@ -9,12 +9,14 @@
 //! | [`tree`] (with [`tree::slicing`]) | 2.2, 2.3, 3.1, 3.2 | [`tree::build_tree`] |
 //! | [`tree`], local modification | 3.4, Fig. 18 | [`tree::refine_tree`] |
 //! | [`merge`] | 2.4, Alg. 2 | [`merge::register_and_merge`] |
+//! | [`handles`] | ours | [`handles::fill_handles`] |
 //! | [`union`] | 2.4 | [`union::union_solids`] |
 //! | [`improve`] | 2.5 (and ours) | [`improve::improve`] |
 //! | [`verify`] | ours | [`verify::verify_with`] |
 //! | [`metrics`] | 4, Table 1 | [`metrics::measure`] |
 //! | [`provenance`] | ours | [`provenance::provenance`] |
 
+pub mod handles;
 pub mod improve;
 pub mod merge;
 pub mod metrics;

@@ -151,6 +151,7 @@ mod tests {
             .map(|(i, &b)| Solid {
                 shape: Shape::Box(b),
                 leaves: vec![i],
+                fills: Vec::new(),
             })
             .collect();
         let shapes: Vec<Shape> = solids.iter().map(|s| s.shape.clone()).collect();

@@ -5,6 +5,7 @@ use crate::Failure;
 use clap::parser::ValueSource;
 use clap::{ArgMatches, Args, Parser, Subcommand, ValueEnum};
 use obbcage::preview::{PreviewParams, View};
+use obbcage::stages::handles::HandleParams;
 use obbcage::stages::improve::{CapRemoval, NeedleTest};
 use obbcage::stages::merge::MergeTest;
 use obbcage::stages::tree::{JumpReading, SectionReading, Smoothing, T1Reading};
@@ -429,6 +430,15 @@ pub(crate) struct PipelineArgs {
     #[arg(long, default_value_t = MergeParams::default().min_angle_deg)]
     pub(crate) merge_min_angle: f64,
 
+    /// Keep the tunnels the union of boxes has beyond the model's genus, instead of filling
+    /// them with filler boxes [ours; the paper profile keeps them]
+    #[arg(long)]
+    pub(crate) keep_handles: bool,
+
+    /// How far a filler box reaches beyond the points it must hold, in voxels [ours]
+    #[arg(long, default_value_t = HandleParams::default().pad_voxels)]
+    pub(crate) filler_pad: f64,
+
     /// Do not improve the mesh (cap splits, needle collapses, edge flips [paper 2.5], and our
     /// short edges, budget, tightening, refinement and rebalancing)
     #[arg(long)]
@@ -618,6 +628,8 @@ pub(crate) fn params(args: &PipelineArgs, matches: &ArgMatches) -> Result<CagePa
         "no_final_cap_sweep" => i.final_cap_sweep, false;
         "merge_area_ratio" => m.area_ratio, args.merge_area_ratio;
         "merge_min_angle" => m.min_angle_deg, args.merge_min_angle;
+        "keep_handles" => p.handles.enabled, false;
+        "filler_pad" => p.handles.pad_voxels, args.filler_pad;
         "no_improve" => i.enabled, false;
         "cap_angle" => i.cap_angle_deg, args.cap_angle;
         "needle_ratio" => i.needle_ratio, args.needle_ratio;

@@ -97,6 +97,11 @@ pub(crate) fn print_stages(cage: &Cage, params: &CageParams, say: &impl Fn(Strin
         "merge     {} adjacent pairs, {} merges tried, {} kept, rejected: {} twisted, {rejected}  ({:.3} s)",
         mr.adjacent_pairs, mr.tried, mr.kept, mr.rejected_twisted, t.merge
     ));
+    let h = &i.handles;
+    say(format!(
+        "handles   boxes genus {}, model genus {}: {} filler(s), boxes genus {} after  ({:.3} s)",
+        h.boxes_genus, h.allowed_genus, h.fillers, h.boxes_genus_after, t.handles
+    ));
     say(format!(
         "union     {} solid part(s), {} void(s) dropped, {} vertices{}  ({:.3} s)",
         i.solid_parts,

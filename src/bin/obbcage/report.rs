@@ -135,8 +135,13 @@ struct NodeEntry<'a> {
 
 #[derive(Serialize)]
 struct SolidEntry {
-    /// Tree node ids of the leaves the solid was made from (two for a merged pair, 2.4).
+    /// Tree node ids of the leaves the solid was made from (two for a merged pair, 2.4; none
+    /// for a filler).
     leaves: Vec<usize>,
+    /// For a filler, the tree node ids of the leaves of the ring whose tunnel it fills; absent
+    /// for every other solid.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    fills: Vec<usize>,
     /// Surface points; for a box, its 8 corners (corner `i` at the high side of axis `k` where
     /// bit `k` of `i` is set).
     points: Vec<[f64; 3]>,
@@ -177,6 +182,7 @@ pub fn obbs_json(cage: &Cage) -> String {
         .iter()
         .map(|s| SolidEntry {
             leaves: s.leaves.clone(),
+            fills: s.fills.clone(),
             points: s.shape.points().iter().map(|p| p.to_array()).collect(),
             triangles: s.shape.triangles(),
         })
