@@ -631,6 +631,32 @@ mod tests {
     }
 
     #[test]
+    fn a_frame_of_four_separate_bars_gets_a_cage_without_its_hole() {
+        // Four closed bars overlapping at the corners of a square: each is genus 0, so the
+        // frame's hole is a handle the model's surfaces do not have, and the cage spans it.
+        let model = boxes(&[
+            ([0.0, 0.0, 0.0], [6.0, 1.0, 1.0]),
+            ([0.0, 5.0, 0.0], [6.0, 6.0, 1.0]),
+            ([0.0, 0.0, 0.0], [1.0, 6.0, 1.0]),
+            ([5.0, 0.0, 0.0], [6.0, 6.0, 1.0]),
+        ]);
+        let cage = generate_cage(&model, &params(48)).unwrap();
+        assert_eq!(cage.metrics.model_genus, Some(0));
+        assert_eq!(cage.metrics.cage_genus, 0, "{:?}", cage.info.handles);
+        assert!(cage.info.handles.fillers >= 1, "{:?}", cage.info.handles);
+        assert!(cage
+            .solids
+            .iter()
+            .any(|s| s.leaves.is_empty() && !s.fills.is_empty()));
+        // Kept, the hole stays: the boxes follow the bars around it.
+        let mut keep = params(48);
+        keep.handles.enabled = false;
+        let holed = generate_cage(&model, &keep).unwrap();
+        assert_eq!(holed.metrics.cage_genus, 1, "{:?}", holed.info.handles);
+        assert!(holed.verification.passed() && cage.verification.passed());
+    }
+
+    #[test]
     fn the_same_input_gives_the_same_cage() {
         let model = boxes(&[
             ([0.0, 0.0, 0.0], [6.0, 1.0, 1.0]),

@@ -1,10 +1,11 @@
 //! Invariants over a catalogue of real meshes, tagged by property: every cage must pass the
 //! exact verification (closed, oriented 2-manifold, no self-intersection, no contact with the
-//! model, model strictly inside) and stay within a vertex budget.
+//! model, model strictly inside), stay within a vertex budget and have no handle the model has
+//! not (its genus at most the model's, on every level of a hierarchy too).
 
 use obbcage::io::read_mesh;
 use obbcage::stages::verify::verify;
-use obbcage::{generate_cage, CageParams};
+use obbcage::{generate_cage, generate_levels, CageParams};
 use std::path::PathBuf;
 
 /// What is known of a model (from models/SOURCES.md).
@@ -13,6 +14,9 @@ struct Entry {
     parts: usize,
     /// Closed and manifold as given.
     watertight: bool,
+    /// Handles, summed over the parts (models/SOURCES.md; the cow's pinched vertex is no
+    /// handle).
+    genus: usize,
 }
 
 const CATALOGUE: &[Entry] = &[
@@ -20,61 +24,73 @@ const CATALOGUE: &[Entry] = &[
         file: "homer.off",
         parts: 1,
         watertight: true,
+        genus: 0,
     },
     Entry {
         file: "horse.off",
         parts: 1,
         watertight: true,
+        genus: 0,
     },
     Entry {
         file: "fertility.off",
         parts: 1,
         watertight: true,
+        genus: 4,
     },
     Entry {
         file: "tsttorusmodel.off",
         parts: 1,
         watertight: true,
+        genus: 1,
     },
     Entry {
         file: "octopus.off",
         parts: 4,
         watertight: true,
+        genus: 0,
     },
     Entry {
         file: "cow.obj",
         parts: 1,
         watertight: false,
+        genus: 0,
     },
     Entry {
         file: "armadillo.obj",
         parts: 1,
         watertight: true,
+        genus: 0,
     },
     Entry {
         file: "spot.obj",
         parts: 1,
         watertight: true,
+        genus: 0,
     },
     Entry {
         file: "elephant.obj",
         parts: 1,
         watertight: true,
+        genus: 0,
     },
     Entry {
         file: "bunny.off",
         parts: 1,
         watertight: true,
+        genus: 0,
     },
     Entry {
         file: "dancer2_decimated.off",
         parts: 1,
         watertight: true,
+        genus: 1,
     },
     Entry {
         file: "eight.off",
         parts: 1,
         watertight: true,
+        genus: 2,
     },
 ];
 
@@ -85,6 +101,9 @@ const VERTEX_BUDGET: usize = 2000;
 fn models() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models")
 }
+
+/// The levels every model must pass too (the paper's horse levels, Fig. 12).
+const LEVELS: [(f64, f64); 2] = [(0.75, 0.3), (0.8, 0.6)];
 
 /// The pipeline variants every model must pass: everything on, and each optional stage off.
 fn variants() -> Vec<(&'static str, CageParams)> {
@@ -109,6 +128,14 @@ fn check(file: &str) {
     for (variant, params) in variants() {
         let cage = check_with(&model, entry, &format!("{file} ({variant})"), &params);
         volumes.push((variant, cage.mesh.signed_volume()));
+    }
+    // Every level of a hierarchy keeps the genus bound too.
+    let run = generate_levels(&model, &CageParams::default(), &LEVELS).unwrap();
+    for (level, cage) in LEVELS.iter().zip(&run.cages) {
+        let cage = cage
+            .as_ref()
+            .unwrap_or_else(|e| panic!("{file} level {level:?}: {e}"));
+        assert_genus_bound(cage, &format!("{file} level {level:?}"));
     }
     // Tightening only ever moves vertices inward: the default cage is smaller.
     let volume = |name: &str| volumes.iter().find(|v| v.0 == name).expect("variant").1;
@@ -166,6 +193,12 @@ fn check_with(
             .unwrap_or_else(|| panic!("{file}: closed model without volume ratio"));
         assert!(ratio > 1.0 && ratio < 12.0, "{file}: volume ratio {ratio}");
     }
+    assert_eq!(
+        m.model_genus,
+        Some(entry.genus),
+        "{file}: the model's genus"
+    );
+    assert_genus_bound(&cage, file);
     // A closed orientable surface has an even Euler characteristic (a consistency check on the
     // shell extraction and the welding of its vertices).
     let edges = 3 * cage.mesh.triangles().len() / 2;
@@ -240,6 +273,26 @@ fn check_with(
     cage
 }
 
+/// The cage has no handle the model has not: its genus, as reported and as its Euler
+/// characteristic gives it (2 per component minus V - E + F, halved), is at most the model's.
+fn assert_genus_bound(cage: &obbcage::Cage, what: &str) {
+    let mesh = &cage.mesh;
+    let mut roots = mesh.vertex_components();
+    roots.sort_unstable();
+    roots.dedup();
+    let (v, f) = (mesh.positions().len() as i64, mesh.triangles().len() as i64);
+    let chi = v - 3 * f / 2 + f;
+    let genus = (2 * roots.len() as i64 - chi) / 2;
+    assert_eq!(genus, cage.metrics.cage_genus as i64, "{what}: cage genus");
+    let model = cage.metrics.model_genus.expect("a mesh has a genus");
+    assert!(
+        cage.metrics.cage_genus <= model,
+        "{what}: a genus-{} cage for a genus-{model} model ({} fillers)",
+        cage.metrics.cage_genus,
+        cage.info.handles.fillers
+    );
+}
+
 macro_rules! catalogue_tests {
     ($($name:ident => $file:literal),* $(,)?) => {
         $(#[test] fn $name() { check($file); })*
@@ -259,6 +312,41 @@ catalogue_tests! {
     bunny => "bunny.off",
     dancer => "dancer2_decimated.off",
     eight_genus_2 => "eight.off",
+}
+
+#[test]
+fn every_other_shipped_model_keeps_the_genus_bound_at_every_level() {
+    // The models of models/ outside the catalogue (the open shark and teapot, the dino with its
+    // non-manifold edges, ...), at the defaults and at both levels, from one voxelization.
+    let mut files: Vec<PathBuf> = std::fs::read_dir(models())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            let name = p.file_name().unwrap().to_str().unwrap();
+            let mesh = [".off", ".obj", ".stl", ".ply"]
+                .iter()
+                .any(|x| name.ends_with(x));
+            mesh && !CATALOGUE.iter().any(|e| e.file == name)
+        })
+        .collect();
+    files.sort();
+    assert!(files.len() >= 5, "{files:?}");
+    let defaults = CageParams::default();
+    let levels = [
+        (defaults.tree.eta, defaults.tree.varsigma),
+        LEVELS[0],
+        LEVELS[1],
+    ];
+    for path in files {
+        let model = read_mesh(&path).unwrap();
+        let run = generate_levels(&model, &defaults, &levels).unwrap();
+        for (level, cage) in levels.iter().zip(&run.cages) {
+            let what = format!("{} level {level:?}", path.display());
+            let cage = cage.as_ref().unwrap_or_else(|e| panic!("{what}: {e}"));
+            assert!(cage.verification.passed(), "{what}");
+            assert_genus_bound(cage, &what);
+        }
+    }
 }
 
 #[test]

@@ -832,6 +832,8 @@ fn every_flag_reaches_the_reports_params() {
             "0.02",
             "--repair-growth",
             "0.02",
+            "--filler-pad",
+            "0.75",
         ],
     );
     let report: serde_json::Value = serde_json::from_str(&json).unwrap();
@@ -847,6 +849,7 @@ fn every_flag_reaches_the_reports_params() {
         ("improve", "short_edge_of_diagonal", 0.05),
         ("improve", "tighten_gap_of_diagonal", 0.02),
         ("repair", "growth", 0.02),
+        ("handles", "pad_voxels", 0.75),
     ] {
         assert_eq!(p[stage][key].as_f64(), Some(value), "params.{stage}.{key}");
     }
@@ -855,6 +858,11 @@ fn every_flag_reaches_the_reports_params() {
     for key in ["metrics", "verification", "passed", "failures"] {
         assert!(!report[key].is_null(), "{key} missing");
     }
+    // The genus of the cage and of the model (genus 2), and what the handle filling found.
+    assert_eq!(report["metrics"]["model_genus"].as_u64(), Some(2));
+    let cage_genus = report["metrics"]["cage_genus"].as_u64().unwrap();
+    assert!(cage_genus <= 2, "cage genus {cage_genus}");
+    assert_eq!(report["info"]["handles"]["allowed_genus"].as_u64(), Some(2));
 }
 
 #[test]
