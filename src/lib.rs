@@ -9,7 +9,8 @@
 //! 2. [`stages::tree`]: build the OBB tree: PCA boxes ([`obb`]) split by the slicing rule
 //!    ([`stages::tree::slicing`], 2.2, 3.2) until the termination condition holds (2.3, 3.1);
 //! 3. [`stages::merge`]: register and merge adjacent boxes of similar orientation and size
-//!    (2.4, Alg. 2);
+//!    (2.4, Alg. 2); then [`stages::handles`] (ours) adds filler boxes where the boxes run
+//!    around empty space, so that the cage's genus is at most the model's ([`Mesh::genus`]);
 //! 4. [`stages::union`]: unite the solids exactly (CGAL Nef polyhedra) and keep the outer shell
 //!    of each solid part (2.4);
 //! 5. [`stages::improve`]: the paper's cap splits, needle collapses and high-valence flips

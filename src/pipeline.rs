@@ -238,8 +238,9 @@ pub struct Voxelized<'m> {
     voxels: Voxels,
     /// The mesh vertices, the part of P the tree takes apart from the inner voxels.
     vertices: Vec<DVec3>,
-    /// The model's genus ([`Mesh::genus`]; 0 for a point cloud): the most the cage may have.
-    model_genus: usize,
+    /// The model's genus ([`Mesh::genus`]; `None` for a point cloud, whose cage may have no
+    /// handle).
+    model_genus: Option<usize>,
     seconds: f64,
 }
 
@@ -258,7 +259,7 @@ impl<'m> Voxelized<'m> {
             params: params.clone(),
             voxels,
             vertices,
-            model_genus: model.genus().unwrap_or(0),
+            model_genus: model.genus(),
             seconds: t.elapsed().as_secs_f64(),
         })
     }
@@ -362,7 +363,8 @@ impl<'m> Voxelized<'m> {
         });
         // Ours: fill the tunnels the union of the boxes has beyond the model's genus.
         let (fillers, handle_report) = timed(&mut t.handles, || {
-            handles::fill_handles(&tree.boxes, self.model_genus, voxels.size, &params.handles)
+            let allowed = self.model_genus.unwrap_or(0);
+            handles::fill_handles(&tree.boxes, allowed, voxels.size, &params.handles)
         });
         solids.extend(filler_solids(&fillers, &tree));
         let mut repairs = 0;
@@ -387,9 +389,10 @@ impl<'m> Voxelized<'m> {
         };
         // Table 1's figures (4) and ours, on the cage handed out.
         let metrics = timed(&mut t.verify, || {
-            metrics::measure(
+            metrics::measure_with_genus(
                 &mesh,
                 model,
+                self.model_genus,
                 tree.leaves.len(),
                 &verification.vertex_distances,
                 diagonal,

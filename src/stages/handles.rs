@@ -97,8 +97,8 @@ pub struct HandleReport {
 pub struct Filler {
     /// Its boxes: one, or the pieces of a disk spanning the ring.
     pub boxes: Vec<Obb>,
-    /// The ring, in order: indices into the boxes given to [`fill_handles`]; an earlier filler
-    /// in the ring is numbered after the boxes, in the order of the fillers.
+    /// The ring, in order: indices into the boxes given to [`fill_handles`]; a box of an
+    /// earlier filler is numbered after them, in the order the fillers' boxes were added.
     pub ring: Vec<usize>,
 }
 
@@ -244,15 +244,10 @@ impl Nerve {
         !meet(&[self.boxes[x], self.boxes[y], *b], self.tol).is_empty()
     }
 
-    /// Reduces `row` by the basis and keeps what is left, if anything. Returns whether it was
-    /// independent.
-    fn reduce_into_basis(&mut self, row: Vec<u64>) -> bool {
-        match self.reduce(row) {
-            Some((pivot, rest)) => {
-                self.boundaries.insert(pivot, rest);
-                true
-            }
-            None => false,
+    /// Reduces `row` by the basis and keeps what is left, if anything.
+    fn reduce_into_basis(&mut self, row: Vec<u64>) {
+        if let Some((pivot, rest)) = self.reduce(row) {
+            self.boundaries.insert(pivot, rest);
         }
     }
 

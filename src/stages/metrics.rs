@@ -76,6 +76,29 @@ pub fn measure(
     diagonal: f64,
     with_hausdorff: bool,
 ) -> Metrics {
+    let genus = model.genus();
+    measure_with_genus(
+        cage,
+        model,
+        genus,
+        obbs,
+        distances,
+        diagonal,
+        with_hausdorff,
+    )
+}
+
+/// [`measure`], given the model's genus ([`Mesh::genus`]), which the pipeline has computed
+/// once for all the cages of a voxelization.
+pub(crate) fn measure_with_genus(
+    cage: &Mesh,
+    model: &Mesh,
+    model_genus: Option<usize>,
+    obbs: usize,
+    distances: &[f64],
+    diagonal: f64,
+    with_hausdorff: bool,
+) -> Metrics {
     let scaled: Vec<f64> = distances.iter().map(|d| d / diagonal).collect();
     let sampled = if with_hausdorff {
         hausdorff(cage, model, HAUSDORFF_SPACING * diagonal).ok()
@@ -97,6 +120,6 @@ pub fn measure(
         hausdorff_error: error_bound(HAUSDORFF_SPACING),
         volume_ratio: volume_ratio(cage, model),
         cage_genus: cage.genus().unwrap_or(0),
-        model_genus: model.genus(),
+        model_genus,
     }
 }
