@@ -7,6 +7,7 @@
 
 use crate::error::Error;
 use crate::mesh::Mesh;
+use crate::stages::handles::{self, Filler, HandleParams, HandleReport};
 use crate::stages::improve::{self, ImproveParams, ImproveReport};
 use crate::stages::merge::{self, MergeParams, MergeReport, Solid};
 use crate::stages::metrics::{self, Metrics};
@@ -49,6 +50,8 @@ pub struct CageParams {
     pub tree: TreeParams,
     /// Registration and merging (2.4, Alg. 2).
     pub merge: MergeParams,
+    /// Filling the tunnels the union of boxes has beyond the model's genus (ours).
+    pub handles: HandleParams,
     /// Mesh improvement (2.5) and our additions to it.
     pub improve: ImproveParams,
     /// What to do when a cage fails verification (ours).
@@ -92,6 +95,8 @@ pub struct Timings {
     pub refine: f64,
     /// Registration and merging.
     pub merge: f64,
+    /// Finding and filling the union's spurious handles.
+    pub handles: f64,
     /// The exact union, over every repair attempt.
     pub union: f64,
     /// The mesh improvement, over every repair attempt.
@@ -131,6 +136,8 @@ pub struct RunInfo {
     pub refinement: Option<Refinement>,
     /// What registration and merging tried, kept and rejected.
     pub merge: MergeReport,
+    /// The genus of the union of the boxes, the model's, and the fillers added.
+    pub handles: HandleReport,
     /// What the mesh improvement did, when it ran.
     pub improve: Option<ImproveReport>,
     /// Connected solid parts of the union.
@@ -268,6 +275,7 @@ impl CageParams {
             voxel: VoxelParams::paper(),
             tree: TreeParams::paper(),
             merge: MergeParams::paper(),
+            handles: HandleParams::paper(),
             improve: ImproveParams::paper(),
             repair: RepairParams::default(),
             verify: VerifyParams::default(),
@@ -281,6 +289,7 @@ impl CageParams {
         self.refine.validate()?;
         self.improve.validate()?;
         self.merge.validate()?;
+        self.handles.validate()?;
         self.verify.validate()?;
         Ok(())
     }
@@ -328,6 +337,9 @@ pub(crate) struct Grid {
     voxels: Voxels,
     /// The mesh vertices, the part of P the tree takes apart from the inner voxels.
     vertices: Vec<DVec3>,
+    /// The model's genus ([`Mesh::genus`]; `None` for a point cloud, whose cage may have no
+    /// handle).
+    model_genus: Option<usize>,
     seconds: f64,
 }
 
@@ -508,6 +520,7 @@ impl Grid {
         Ok(Grid {
             voxels,
             vertices,
+            model_genus: model.genus(),
             seconds: t.elapsed().as_secs_f64(),
         })
     }
@@ -595,6 +608,12 @@ impl Grid {
         let (mut solids, merge_report) = timed(&mut t.merge, || {
             merge::register_and_merge(&tree, voxels, &params.merge)
         });
+        // Ours: fill the tunnels the union of the boxes has beyond the model's genus.
+        let (fillers, handle_report) = timed(&mut t.handles, || {
+            let allowed = self.model_genus.unwrap_or(0);
+            handles::fill_handles(&tree.boxes, allowed, voxels.size, &params.handles)
+        });
+        solids.extend(filler_solids(&fillers, &tree));
         let mut repairs = 0;
         let (shell, mesh, improve_report, verification) = loop {
             // 2.4: unite the solids exactly and keep the outer shell of each solid part.
@@ -617,9 +636,10 @@ impl Grid {
         };
         // Table 1's figures (4) and ours, on the cage handed out.
         let metrics = timed(&mut t.verify, || {
-            metrics::measure(
+            metrics::measure_with_genus(
                 &mesh,
                 model,
+                self.model_genus,
                 tree.leaves.len(),
                 &verification.vertex_distances,
                 diagonal,
@@ -642,6 +662,7 @@ impl Grid {
             guards_fired: tree.guard_counts(),
             refinement,
             merge: merge_report,
+            handles: handle_report,
             improve: improve_report,
             solid_parts: shell.solid_volumes,
             voids_dropped: shell.voids_dropped,
@@ -706,11 +727,31 @@ fn improve_shell(
     Ok((improved.mesh, Some(improved.report)))
 }
 
+/// The fillers as solids of the union, each with the leaves of its ring.
+fn filler_solids(fillers: &[Filler], tree: &ObbTree) -> Vec<Solid> {
+    fillers
+        .iter()
+        .flat_map(|f| {
+            let ring: Vec<usize> = f
+                .ring
+                .iter()
+                .filter_map(|&i| tree.leaves.get(i).copied())
+                .collect();
+            f.boxes.iter().map(move |&b| Solid {
+                shape: merge::Shape::Box(b),
+                leaves: Vec::new(),
+                fills: ring.clone(),
+            })
+        })
+        .collect()
+}
+
 /// The solids of the next attempt after a failed verification: without the merges if there
-/// were any, else every solid grown by `params.growth`.
+/// were any (the fillers stay), else every solid grown by `params.growth`.
 fn repaired(mut solids: Vec<Solid>, tree: &ObbTree, params: &RepairParams) -> Vec<Solid> {
     if solids.iter().any(|s| s.leaves.len() > 1) {
-        return merge::unmerged(tree);
+        let fillers = solids.into_iter().filter(|s| s.leaves.is_empty());
+        return merge::unmerged(tree).into_iter().chain(fillers).collect();
     }
     for s in &mut solids {
         s.shape = s.shape.scaled(1.0 + params.growth);
@@ -838,6 +879,32 @@ mod tests {
             "{:?}",
             cage.verification.failures()
         );
+    }
+
+    #[test]
+    fn a_frame_of_four_separate_bars_gets_a_cage_without_its_hole() {
+        // Four closed bars overlapping at the corners of a square: each is genus 0, so the
+        // frame's hole is a handle the model's surfaces do not have, and the cage spans it.
+        let model = boxes(&[
+            ([0.0, 0.0, 0.0], [6.0, 1.0, 1.0]),
+            ([0.0, 5.0, 0.0], [6.0, 6.0, 1.0]),
+            ([0.0, 0.0, 0.0], [1.0, 6.0, 1.0]),
+            ([5.0, 0.0, 0.0], [6.0, 6.0, 1.0]),
+        ]);
+        let cage = generate_cage(&model, &params(48)).unwrap();
+        assert_eq!(cage.metrics.model_genus, Some(0));
+        assert_eq!(cage.metrics.cage_genus, 0, "{:?}", cage.info.handles);
+        assert!(cage.info.handles.fillers >= 1, "{:?}", cage.info.handles);
+        assert!(cage
+            .solids
+            .iter()
+            .any(|s| s.leaves.is_empty() && !s.fills.is_empty()));
+        // Kept, the hole stays: the boxes follow the bars around it.
+        let mut keep = params(48);
+        keep.handles.enabled = false;
+        let holed = generate_cage(&model, &keep).unwrap();
+        assert_eq!(holed.metrics.cage_genus, 1, "{:?}", holed.info.handles);
+        assert!(holed.verification.passed() && cage.verification.passed());
     }
 
     #[test]

@@ -11,6 +11,7 @@
 use super::{timed, Cage, CageParams, ClusterGrid, ClusterInfo, Grid, PartsInfo, RunInfo, Timings};
 use crate::error::Error;
 use crate::mesh::Mesh;
+use crate::stages::handles::HandleReport;
 use crate::stages::improve::{ImproveReport, Quality};
 use crate::stages::merge::{MergeReport, Solid};
 use crate::stages::metrics;
@@ -695,6 +696,7 @@ fn join(
         solids.extend(cage.solids.iter().map(|s| Solid {
             shape: s.shape.clone(),
             leaves: s.leaves.iter().map(|&l| map(l)).collect(),
+            fills: s.fills.iter().map(|&l| map(l)).collect(),
         }));
         let p = &cage.provenance;
         provenance.vertex_solids.extend(
@@ -819,6 +821,7 @@ fn add_timings(a: &mut Timings, b: &Timings) {
     a.tree += b.tree;
     a.refine += b.refine;
     a.merge += b.merge;
+    a.handles += b.handles;
     a.union += b.union;
     a.improve += b.improve;
     a.verify += b.verify;
@@ -854,6 +857,14 @@ fn joined_info(
         filled_triangles: h.filled_triangles + i.holes.filled_triangles,
         filled_cells: h.filled_cells + i.holes.filled_cells,
     });
+    let handles = infos
+        .iter()
+        .fold(HandleReport::default(), |h, i| HandleReport {
+            boxes_genus: h.boxes_genus + i.handles.boxes_genus,
+            allowed_genus: h.allowed_genus + i.handles.allowed_genus,
+            fillers: h.fillers + i.handles.fillers,
+            boxes_genus_after: h.boxes_genus_after + i.handles.boxes_genus_after,
+        });
     let merge = infos.iter().fold(MergeReport::default(), |m, i| {
         let r = &i.merge;
         MergeReport {
@@ -909,6 +920,7 @@ fn joined_info(
         guards_fired,
         refinement,
         merge,
+        handles,
         improve,
         solid_parts: sum(|i| i.solid_parts),
         voids_dropped: sum(|i| i.voids_dropped),
