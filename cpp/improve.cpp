@@ -854,7 +854,7 @@ class Improver {
     collapse_least_volume(target, quality, model);
     flow(model);
     for (int round = 0; round < 3; ++round) {
-      const bool any = flip_for_angles(quality) | relax(model, quality);
+      const bool any = flip_for_angles(quality) | relax(model, quality) | trade_for_angles(quality, model);
       if (!any) break;
       flow(model);
     }
@@ -908,14 +908,16 @@ class Improver {
   // does before the guard: the volume it adds (negative: removes), and whether it keeps the
   // rules (no face of the two fans turns over, none gets an angle under `quality` unless the
   // fans had one as small, never two corners of one solid).
-  std::pair<double, bool> collapse_effect(TriMesh::HalfedgeHandle h, const OpenMesh::Vec3d& x, double quality) const {
+  std::pair<double, bool> collapse_effect(TriMesh::HalfedgeHandle h, const OpenMesh::Vec3d& x, double quality,
+                                          bool valence_rule = true) const {
     const VH a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
     const int ca = m_.property(corner_of_, a), cb = m_.property(corner_of_, b);
     if (ca >= 0 && ca == cb) return {0.0, false};
     // The merged vertex has the edges of both ends but the one between them and the two that
     // the vanishing faces share; the limit holds unless an end was over it already.
     const std::size_t merged = m_.valence(a) + m_.valence(b) - 4;
-    if (merged > std::max<std::size_t>({params_.max_valence, m_.valence(a), m_.valence(b)})) return {0.0, false};
+    if (valence_rule && merged > std::max<std::size_t>({params_.max_valence, m_.valence(a), m_.valence(b)}))
+      return {0.0, false};
     const OpenMesh::Vec3d origin = m_.point(b);
     double change = 0.0, before = M_PI, after = M_PI;
     bool upright = true, capped = false;
@@ -1128,6 +1130,96 @@ class Improver {
       }
     }
     return any;
+  }
+
+  // For each triangle with an angle under `quality`, worst first: its shortest edge collapsed
+  // (at either end or the midpoint) where that raises the smallest angle around it and the
+  // guard accepts (flips at the merged vertex bring its valence back under the limit), and the
+  // vertex paid back by splitting the longest edge whose halves keep
+  // every angle at `quality` or above (so the count stays). True if any was kept.
+  bool trade_for_angles(double quality, const ModelSurface& model) {
+    std::vector<std::pair<double, TriMesh::FaceHandle>> bad;
+    for (auto f : m_.faces()) {
+      const auto c = corners(m_, f);
+      const double a = smallest_angle(m_.point(c[0]), m_.point(c[1]), m_.point(c[2]));
+      if (a < quality) bad.emplace_back(a, f);
+    }
+    std::stable_sort(bad.begin(), bad.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    bool any = false;
+    for (const auto& [angle, f] : bad) {
+      if (m_.status(f).deleted()) continue;
+      // The shortest edge of f.
+      auto h = m_.halfedge_handle(f), shortest = h;
+      for (int k = 0; k < 3; ++k, h = m_.next_halfedge_handle(h))
+        if (m_.calc_edge_length(h) < m_.calc_edge_length(shortest)) shortest = h;
+      const TriMesh backup = m_;
+      const ImprovedCage counted = counts_;
+      bool collapsed = false;
+      for (auto g : {shortest, m_.opposite_halfedge_handle(shortest)}) {
+        for (int where = 0; where < 2 && !collapsed; ++where) {
+          if (!m_.is_collapse_ok(g)) continue;
+          const OpenMesh::Vec3d x = collapse_point(g, where);
+          const auto [change, ok] = collapse_effect(g, x, 0.0, false);
+          if (!ok || (where == 1 && model.distance(to_cgal(x)) < params_.tighten_gap_length)) continue;
+          const VH a = m_.from_vertex_handle(g), b = m_.to_vertex_handle(g);
+          const OpenMesh::Vec3d was_a = m_.point(a), was_b = m_.point(b);
+          const TriMesh before = m_;
+          m_.collapse(g);
+          m_.set_point(b, x);
+          bool kept = fan_min_angle(b) > angle && guard_.accepts(m_, {b}, {was_a, was_b});
+          // The merged vertex takes both ends' edges: flips bring it back under the limit.
+          while (kept && m_.valence(b) > params_.max_valence) kept = lower_valence(b, cap_);
+          if (kept && fan_min_angle(b) > angle) {
+            ++counts_.collapses;
+            collapsed = true;
+          } else {
+            m_ = before;
+            ++counts_.refused_collapses;
+          }
+        }
+        if (collapsed) break;
+      }
+      if (!collapsed) continue;
+      if (split_cleanly(quality, model)) {
+        any = true;
+      } else {
+        m_ = backup;
+        counts_ = counted;
+      }
+    }
+    return any;
+  }
+
+  // Splits the longest edge whose split keeps the four new triangles' angles at `quality` or
+  // above, keeps the valence limit and the floor, and the guard accepts. True if one was.
+  bool split_cleanly(double quality, const ModelSurface& model) {
+    std::vector<std::pair<double, TriMesh::EdgeHandle>> edges;
+    for (auto e : m_.edges()) edges.emplace_back(m_.calc_edge_length(e), e);
+    std::stable_sort(edges.begin(), edges.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+    for (const auto& [_, e] : edges) {
+      const auto h = m_.halfedge_handle(e, 0);
+      const VH a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
+      const VH c = m_.to_vertex_handle(m_.next_halfedge_handle(h));
+      const VH d = m_.to_vertex_handle(m_.next_halfedge_handle(m_.opposite_halfedge_handle(h)));
+      if (m_.valence(c) >= params_.max_valence || m_.valence(d) >= params_.max_valence) continue;
+      const OpenMesh::Vec3d pa = m_.point(a), pb = m_.point(b), pc = m_.point(c), pd = m_.point(d);
+      const OpenMesh::Vec3d mid = 0.5 * (pa + pb);
+      if (std::min({smallest_angle(pa, mid, pc), smallest_angle(mid, pb, pc), smallest_angle(pb, mid, pd),
+                    smallest_angle(mid, pa, pd)}) < quality)
+        continue;
+      if (model.distance(to_cgal(mid)) < params_.tighten_gap_length) continue;
+      const TriMesh backup = m_;
+      const VH w = m_.add_vertex(mid);
+      m_.property(corner_of_, w) = -1;
+      m_.split_edge(e, w);
+      if (guard_.accepts(m_, {w})) {
+        ++counts_.splits;
+        return true;
+      }
+      m_ = backup;
+      ++counts_.refused_splits;
+    }
+    return false;
   }
 
   // Tangential relaxation: each vertex with an angle under `quality` around it moves toward the
