@@ -1133,7 +1133,7 @@ class Improver {
   }
 
   // For each triangle with an angle under `quality`, worst first: its shortest edge collapsed
-  // (at either end or the midpoint) where that raises the smallest angle around it and the
+  // (at either end, the midpoint or above it, as `collapse_point`) where that raises the smallest angle around it and the
   // guard accepts (flips at the merged vertex bring its valence back under the limit), and the
   // vertex paid back by splitting the longest edge whose halves keep
   // every angle at `quality` or above (so the count stays). True if any was kept.
@@ -1156,11 +1156,11 @@ class Improver {
       const ImprovedCage counted = counts_;
       bool collapsed = false;
       for (auto g : {shortest, m_.opposite_halfedge_handle(shortest)}) {
-        for (int where = 0; where < 2 && !collapsed; ++where) {
+        for (int where = 0; where < 4 && !collapsed; ++where) {
           if (!m_.is_collapse_ok(g)) continue;
           const OpenMesh::Vec3d x = collapse_point(g, where);
           const auto [change, ok] = collapse_effect(g, x, 0.0, false);
-          if (!ok || (where == 1 && model.distance(to_cgal(x)) < params_.tighten_gap_length)) continue;
+          if (!ok || (where > 0 && model.distance(to_cgal(x)) < params_.tighten_gap_length)) continue;
           const VH a = m_.from_vertex_handle(g), b = m_.to_vertex_handle(g);
           const OpenMesh::Vec3d was_a = m_.point(a), was_b = m_.point(b);
           const TriMesh before = m_;
