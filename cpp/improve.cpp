@@ -307,7 +307,8 @@ class Improver {
       case ImproveStep::RemoveCaps:
         switch (params_.cap_removal) {
           case CapRemoval::Ours: return remove_caps();
-          case CapRemoval::PaperSplit: return split_caps_at_midpoints();
+          case CapRemoval::PaperSplit:
+          case CapRemoval::PaperSplitNeedles: return split_caps_at_midpoints();
         }
         throw std::invalid_argument("improve: unknown cap removal");
       case ImproveStep::CollapseNeedles: return collapse_needles();
@@ -407,7 +408,9 @@ class Improver {
   // The paper's reading of the cap step (2.5, Fig. 6): the edge AB opposite the largest angle
   // of each cap is split at its midpoint O, which links O to the apex C and to the vertex D
   // across AB and leaves the surface as it was; the halves ACO and BCO are left to the needle
-  // step. One sweep over the caps there are when the step starts, whatever `passes` says: a
+  // step, which with `CapRemoval::PaperSplitNeedles` takes them as needles whatever their edge
+  // ratio ("taken as two needle triangles, handled in the next step"; `halves_` keeps each O
+  // with its apex). One sweep over the caps there are when the step starts, whatever `passes` says: a
   // half whose apex was off the middle is a cap again, and splitting it again would bisect
   // without end, where the paper splits each cap once. An edge is split when its turn comes only
   // if it is still opposite the largest angle of a cap beside it (two caps across one edge are
@@ -424,19 +427,22 @@ class Improver {
     for (const auto& [a, b] : opposite_edges) {
       const auto h = m_.find_halfedge(a, b);
       if (!h.is_valid()) continue;
-      bool still_cap = false;
+      std::vector<VH> apexes;
       for (auto g : {h, m_.opposite_halfedge_handle(h)}) {
         if (m_.is_boundary(g)) continue;
         const auto [largest, opposite] = largest_angle(m_.face_handle(g));
-        still_cap |= is_cap(largest, cap) && m_.edge_handle(opposite) == m_.edge_handle(h);
+        if (is_cap(largest, cap) && m_.edge_handle(opposite) == m_.edge_handle(h))
+          apexes.push_back(m_.to_vertex_handle(m_.next_halfedge_handle(g)));
       }
-      if (!still_cap) continue;
+      if (apexes.empty()) continue;
       const TriMesh backup = m_;
       const VH o = m_.add_vertex(0.5 * (m_.point(a) + m_.point(b)));
       m_.property(corner_of_, o) = -1;
       m_.split_edge(m_.edge_handle(h), o);
       if (guard_.accepts(m_, {o})) {
         ++counts_.splits;
+        if (params_.cap_removal == CapRemoval::PaperSplitNeedles)
+          for (VH c : apexes) halves_.emplace_back(o, c);
       } else {
         m_ = backup;
         ++counts_.refused_splits;
@@ -446,9 +452,19 @@ class Improver {
 
   // Needle triangles (shortest over longest edge below the threshold): collapse the shortest
   // edge BC (opposite the smallest angle), B into C or else C into B, never joining two corners
-  // of one solid; decided as `needle_test` says (`try_collapse`).
+  // of one solid; decided as `needle_test` says (`try_collapse`). The halves of the cap splits
+  // in `halves_` go first, as needles whatever their ratio.
   void collapse_needles() {
-    for (std::uint32_t pass = 0; pass < params_.passes; ++pass) {
+    for (const auto& [o, c] : halves_) {
+      const auto h = m_.find_halfedge(o, c);
+      if (m_.status(o).deleted() || m_.status(c).deleted() || !h.is_valid()) continue;
+      // The two faces beside OC are the halves ACO and BCO; the first collapse may take both.
+      const TriMesh::FaceHandle halves[2] = {m_.face_handle(h), m_.face_handle(m_.opposite_halfedge_handle(h))};
+      for (auto f : halves)
+        if (f.is_valid() && !m_.status(f).deleted()) collapse_shortest_edge_of(f);
+    }
+    halves_.clear();
+    for (std::uint32_t pass = 0; pass < params_.needle_passes; ++pass) {
       bool any = false;
       for (auto f : faces_snapshot()) {
         if (m_.status(f).deleted()) continue;
@@ -467,6 +483,19 @@ class Improver {
       }
       if (!any) break;
     }
+  }
+
+  // The needle rule on face `f`: its shortest edge collapsed one way or else the other.
+  bool collapse_shortest_edge_of(TriMesh::FaceHandle f) {
+    auto h = m_.halfedge_handle(f);
+    TriMesh::HalfedgeHandle shortest = h;
+    double lo = INFINITY;
+    for (int k = 0; k < 3; ++k, h = m_.next_halfedge_handle(h)) {
+      const double len = m_.calc_edge_length(h);
+      if (len < lo) lo = len, shortest = h;
+    }
+    return try_collapse(shortest, params_.needle_test) ||
+           try_collapse(m_.opposite_halfedge_handle(shortest), params_.needle_test);
   }
 
   // High-valence vertices: at their smallest angles, flip one of the angle's two edges when the
@@ -753,17 +782,19 @@ class Improver {
   // Collapses the from-vertex of `h` into its to-vertex if that is allowed (never two corners
   // of one solid), the rules of `rules` accept it and the guard does. `NeedleTest::Guard`, ours,
   // everywhere but the paper profile's needle step: the collapse makes no cap and no new
-  // high-valence vertex. `NeedleTest::PaperOutside` (2.5, Fig. 7) in place of those: moving the
-  // merged vertex C onto the fixed vertex B is valid when B lies on or outside the plane of
-  // every face around C that does not contain B (`only_adds_volume`), so that every new face
-  // lies on or outside the old cage.
+  // high-valence vertex. The paper's readings (2.5, Fig. 7) in place of those, the merged vertex
+  // C moving onto the fixed vertex B: `PaperOutside`, valid when B lies on or outside the plane
+  // of every face around C that does not contain B (`only_adds_volume`), so that every new face
+  // lies on or outside the old cage; `PaperNoFold`, valid when no new face turns over
+  // (`keeps_orientation`); `PaperPurpose`, the guard alone.
   bool try_collapse(TriMesh::HalfedgeHandle h, NeedleTest rules = NeedleTest::Guard) {
     if (!h.is_valid() || !m_.is_collapse_ok(h)) return false;
     const VH from = m_.from_vertex_handle(h), kept = m_.to_vertex_handle(h);
     const int ca = m_.property(corner_of_, from), cb = m_.property(corner_of_, kept);
     if (ca >= 0 && ca == cb) return false;
-    const bool paper = rules == NeedleTest::PaperOutside;
-    if (paper && !only_adds_volume(h)) {
+    const bool paper = rules != NeedleTest::Guard;
+    if ((rules == NeedleTest::PaperOutside && !only_adds_volume(h)) ||
+        (rules == NeedleTest::PaperNoFold && !keeps_orientation(h))) {
       ++counts_.refused_collapses;
       return false;
     }
@@ -885,6 +916,24 @@ class Improver {
     return true;
   }
 
+  // Collapsing the from-vertex C of `h` into its to-vertex B turns each face (C, X, Y) around C
+  // that does not contain B into (B, X, Y). True when every such face keeps its side: its
+  // normal after is within 90 degrees of its normal before (the collapse folds no face over).
+  bool keeps_orientation(TriMesh::HalfedgeHandle h) const {
+    const VH c = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
+    const OpenMesh::Vec3d& to = m_.point(b);
+    for (auto f : m_.vf_range(c)) {
+      const auto k = corners(m_, f);
+      if (k[0] == b || k[1] == b || k[2] == b) continue;
+      std::array<OpenMesh::Vec3d, 3> p = {m_.point(k[0]), m_.point(k[1]), m_.point(k[2])};
+      const OpenMesh::Vec3d before = OpenMesh::cross(p[1] - p[0], p[2] - p[0]);
+      for (int i = 0; i < 3; ++i)
+        if (k[i] == c) p[i] = to;
+      if (!(OpenMesh::dot(before, OpenMesh::cross(p[1] - p[0], p[2] - p[0])) > 0.0)) return false;
+    }
+    return true;
+  }
+
   // The smallest angle of the two triangles that flipping `e` would make.
   double flipped_min_angle(TriMesh::EdgeHandle e) const {
     const auto h = m_.halfedge_handle(e, 0), o = m_.halfedge_handle(e, 1);
@@ -902,6 +951,9 @@ class Improver {
   ImprovedCage& counts_;
   // The cap angle in radians.
   const double cap_;
+  // `CapRemoval::PaperSplitNeedles`: each midpoint O a cap split made, with the cap's apex C;
+  // the next needle step takes the halves beside OC as needles.
+  std::vector<std::pair<VH, VH>> halves_;
 };
 
 }  // namespace

@@ -65,6 +65,8 @@ pub(crate) mod bridge {
         Ours,
         /// Paper 2.5, Fig. 6: split the opposite edge at its midpoint, nothing else.
         PaperSplit,
+        /// Paper 2.5, Fig. 6: that split, and the next needle step takes both halves as needles.
+        PaperSplitNeedles,
     }
 
     /// What decides a needle collapse before the guard (`stages::improve::NeedleTest`).
@@ -74,6 +76,10 @@ pub(crate) mod bridge {
         Guard,
         /// Paper 2.5, Fig. 7: the collapse must only add volume, then the guard.
         PaperOutside,
+        /// Paper 2.5, Fig. 7: the collapse must turn no face over, then the guard.
+        PaperNoFold,
+        /// Paper 2.5: the guard alone, which checks what the paper's test is for.
+        PaperPurpose,
     }
 
     /// Everything the improvement needs to know, all from Rust: C++ holds no threshold, no
@@ -91,6 +97,8 @@ pub(crate) mod bridge {
         flip_angle_deg: f64,
         /// Sweeps over the mesh per operation.
         passes: u32,
+        /// Sweeps of the needle step (each stops the step when it collapses nothing).
+        needle_passes: u32,
         /// How caps are removed.
         cap_removal: CapRemoval,
         /// What decides a needle collapse before the guard.

@@ -931,8 +931,10 @@ fn the_paper_profile_reads_merging_caps_and_needles_the_papers_way() {
     let report: serde_json::Value = serde_json::from_str(&json).unwrap();
     let p = &report["params"];
     assert_eq!(p["merge"]["test"], "paper");
-    assert_eq!(p["improve"]["cap_removal"], "paper_split");
-    assert_eq!(p["improve"]["needle_test"], "paper_outside");
+    assert_eq!(p["improve"]["cap_removal"], "paper_split_needles");
+    assert_eq!(p["improve"]["needle_test"], "paper_purpose");
+    assert_eq!(p["improve"]["needle_sweeps"], "until_none_collapses");
+    assert_eq!(p["improve"]["passes"], 1);
     assert_eq!(p["improve"]["final_cap_sweep"], false);
     assert_eq!(report["passed"], true, "{json}");
     assert_eq!(report["verification"]["cage_model_pairs"], 0, "{json}");
@@ -952,7 +954,30 @@ fn the_paper_profile_reads_merging_caps_and_needles_the_papers_way() {
     assert_eq!(o["merge"]["test"], "ours");
     assert_eq!(o["improve"]["cap_removal"], "ours");
     assert_eq!(o["improve"]["needle_test"], "guard");
+    assert_eq!(o["improve"]["needle_sweeps"], "passes");
     assert_eq!(o["improve"]["final_cap_sweep"], true);
+
+    // Each reading of the paper's cap and needle steps can be asked for by name.
+    let strict: serde_json::Value = serde_json::from_str(&generate_json(
+        &dir,
+        &repo_model("eight.off"),
+        &[
+            "--profile",
+            "paper",
+            "--cap-removal",
+            "paper-split",
+            "--needle-test",
+            "paper-no-fold",
+            "--needle-sweeps",
+            "passes",
+        ],
+    ))
+    .unwrap();
+    let s = &strict["params"]["improve"];
+    assert_eq!(s["cap_removal"], "paper_split");
+    assert_eq!(s["needle_test"], "paper_no_fold");
+    assert_eq!(s["needle_sweeps"], "passes");
+    assert_eq!(strict["passed"], true);
 }
 
 #[test]

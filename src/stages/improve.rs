@@ -36,11 +36,14 @@ pub struct ImproveParams {
     /// says.
     pub passes: u32,
     /// How a cap is removed. Default [`CapRemoval::Ours`]; [`ImproveParams::paper`] takes
-    /// [`CapRemoval::PaperSplit`].
+    /// [`CapRemoval::PaperSplitNeedles`].
     pub cap_removal: CapRemoval,
     /// What decides whether a needle collapse is tried before the guard. Default
-    /// [`NeedleTest::Guard`]; [`ImproveParams::paper`] takes [`NeedleTest::PaperOutside`].
+    /// [`NeedleTest::Guard`]; [`ImproveParams::paper`] takes [`NeedleTest::PaperPurpose`].
     pub needle_test: NeedleTest,
+    /// How many sweeps the needle step makes. Default [`NeedleSweeps::Passes`];
+    /// [`ImproveParams::paper`] takes [`NeedleSweeps::UntilNoneCollapses`].
+    pub needle_sweeps: NeedleSweeps,
     /// Remove caps once more after the high-valence flips (step 3 of the schedule). Default
     /// true (ours: the collapses and flips make caps that would stay otherwise); false in
     /// [`ImproveParams::paper`], as the paper runs caps, needles and flips once each (2.5).
@@ -93,8 +96,17 @@ pub enum CapRemoval {
     /// needle triangles, handled in the next step." Each edge opposite a cap is split at its
     /// midpoint, nothing else; one sweep over the caps there are when the step starts (a half
     /// that is a cap again is not split again: the paper splits each cap once). The surface is
-    /// unchanged; the guard still checks each split.
+    /// unchanged; the guard still checks each split. The halves go to the needle step only if
+    /// they are needles by `needle_ratio`: with the apex C off the middle of AB they are not
+    /// (ACO is a cap again), and they stay.
     PaperSplit,
+    /// The same split, with "taken as two needle triangles" read as it says: the next needle
+    /// step takes the two halves ACO and BCO beside each new edge CO as needles, whatever their
+    /// edge ratio, before its sweep over the other needles (each half's shortest edge collapsed
+    /// as `needle_test` decides). On Homer in the paper profile this removes 7 to 8 more
+    /// vertices than [`CapRemoval::PaperSplit`] with the needle tests that let crossings go
+    /// (README, "The paper profile").
+    PaperSplitNeedles,
 }
 
 /// What decides a needle collapse, before the exact guard, which runs in both (2.5, Fig. 7).
@@ -112,8 +124,33 @@ pub enum NeedleTest {
     /// the fixed B is valid when B lies on or outside the plane of every face around C that
     /// does not contain B (`CGAL::orientation` on the outward faces), so the collapse only
     /// adds volume. This replaces our two rules; the guard (no model contact, no
-    /// self-intersection, probes inside) still runs after it.
+    /// self-intersection, probes inside) still runs after it. Strict: where two boxes cross,
+    /// every collapse along their crossing edge shaves a sliver off one box, so this refuses
+    /// nearly all collapses between crossing vertices (on Homer 110 cage vertices are left).
     PaperOutside,
+    /// The paper's sentence read on the surface: "the fixed point lies outside all the newly
+    /// generated triangles" as B covered by none of the faces that C's move makes, i.e. no face
+    /// around C turns over (its normal after the move is within 90 degrees of its normal
+    /// before); Fig. 7(c)'s invalid merge folds the new faces inward. Then the guard.
+    PaperNoFold,
+    /// The paper's purpose, checked exactly: "to guarantee the cage after vertex merging does
+    /// not intersect the model, we need to perform further testing". The guard alone (no model
+    /// contact, no self-intersection, probes inside), without a geometric rule before it and
+    /// without our two rules.
+    PaperPurpose,
+}
+
+/// How many sweeps over the needles the needle step makes (2.5: "we search the needle
+/// triangles in the new cage and clean them up"). A collapse can make a needle that an earlier
+/// one passed over collapsible, or a new needle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NeedleSweeps {
+    /// Ours: `passes` sweeps, fewer when one collapses nothing, as every operation.
+    Passes,
+    /// The paper's "clean them up" read as: sweep until a sweep collapses nothing (each sweep
+    /// that collapses removes a vertex, so this ends). The other operations keep `passes`.
+    UntilNoneCollapses,
 }
 
 impl Default for ImproveParams {
@@ -127,6 +164,7 @@ impl Default for ImproveParams {
             passes: 3,
             cap_removal: CapRemoval::Ours,
             needle_test: NeedleTest::Guard,
+            needle_sweeps: NeedleSweeps::Passes,
             final_cap_sweep: true,
             short_edge_of_diagonal: 0.06,
             max_vertices: None,
@@ -139,15 +177,19 @@ impl Default for ImproveParams {
 }
 
 impl ImproveParams {
-    /// The paper's operations only (2.5), read as literally as its text allows: caps split at
-    /// the midpoint ([`CapRemoval::PaperSplit`]), needles collapsed by the outside test
-    /// ([`NeedleTest::PaperOutside`]), caps, needles and flips once each (one sweep each, no
-    /// final cap sweep);
+    /// The paper's operations only (2.5), in the readings that came nearest to Table 1 on
+    /// Homer (README, "The paper profile"): caps split at the midpoint, the halves taken as
+    /// needles ([`CapRemoval::PaperSplitNeedles`]); needles collapsed where the exact guard
+    /// finds no contact with the model or the cage itself, what the paper's test is for
+    /// ([`NeedleTest::PaperPurpose`]), swept until none collapses
+    /// ([`NeedleSweeps::UntilNoneCollapses`]); caps, needles and flips in that order, the caps
+    /// and flips once (one sweep each, no final cap sweep);
     /// no short-edge collapses, no tightening, no rebalancing, no vertex bounds.
     pub fn paper() -> ImproveParams {
         ImproveParams {
-            cap_removal: CapRemoval::PaperSplit,
-            needle_test: NeedleTest::PaperOutside,
+            cap_removal: CapRemoval::PaperSplitNeedles,
+            needle_test: NeedleTest::PaperPurpose,
+            needle_sweeps: NeedleSweeps::UntilNoneCollapses,
             final_cap_sweep: false,
             passes: 1,
             short_edge_of_diagonal: 0.0,
@@ -411,13 +453,20 @@ pub fn improve(
         max_valence: params.max_valence,
         flip_angle_deg: params.flip_angle_deg,
         passes: params.passes,
+        needle_passes: match params.needle_sweeps {
+            NeedleSweeps::Passes => params.passes,
+            NeedleSweeps::UntilNoneCollapses => u32::MAX,
+        },
         cap_removal: match params.cap_removal {
             CapRemoval::Ours => bridge::CapRemoval::Ours,
             CapRemoval::PaperSplit => bridge::CapRemoval::PaperSplit,
+            CapRemoval::PaperSplitNeedles => bridge::CapRemoval::PaperSplitNeedles,
         },
         needle_test: match params.needle_test {
             NeedleTest::Guard => bridge::NeedleTest::Guard,
             NeedleTest::PaperOutside => bridge::NeedleTest::PaperOutside,
+            NeedleTest::PaperNoFold => bridge::NeedleTest::PaperNoFold,
+            NeedleTest::PaperPurpose => bridge::NeedleTest::PaperPurpose,
         },
         foot_margin: FOOT_MARGIN,
         short_edge_length: params.short_edge_of_diagonal * diagonal,
@@ -531,12 +580,24 @@ mod tests {
             [S::RemoveCaps, S::CollapseNeedles, S::FlipHighValence]
         );
         let paper = ImproveParams::paper();
-        assert_eq!(paper.cap_removal, CapRemoval::PaperSplit);
-        assert_eq!(paper.needle_test, NeedleTest::PaperOutside);
+        assert_eq!(paper.cap_removal, CapRemoval::PaperSplitNeedles);
+        assert_eq!(paper.needle_test, NeedleTest::PaperPurpose);
+        assert_eq!(paper.needle_sweeps, NeedleSweeps::UntilNoneCollapses);
+        assert_eq!(paper.passes, 1);
         let ours = ImproveParams::default();
         assert_eq!(
-            (ours.cap_removal, ours.needle_test, ours.final_cap_sweep),
-            (CapRemoval::Ours, NeedleTest::Guard, true)
+            (
+                ours.cap_removal,
+                ours.needle_test,
+                ours.needle_sweeps,
+                ours.final_cap_sweep
+            ),
+            (
+                CapRemoval::Ours,
+                NeedleTest::Guard,
+                NeedleSweeps::Passes,
+                true
+            )
         );
         assert_eq!(
             serde_json::to_value(CapRemoval::PaperSplit).unwrap(),
@@ -561,9 +622,11 @@ mod tests {
     fn the_papers_cap_step_splits_at_the_midpoint_and_keeps_the_shape() {
         let (cage, corner_of) = cube_with_a_cap();
         let model = cuboid([-0.5; 3], [0.5; 3]);
-        // No needle counts (the ratio is tiny), so the split is all that happens.
+        // No needle counts (the ratio is tiny) and the halves are not taken as needles, so the
+        // split is all that happens.
         let params = ImproveParams {
             needle_ratio: 1e-9,
+            cap_removal: CapRemoval::PaperSplit,
             ..ImproveParams::paper()
         };
         let out = improved_with(&cage, &corner_of, &model, &params);
@@ -648,29 +711,85 @@ mod tests {
         // nothing of the model in the tent, accepts the first.
         let (cage, corner_of) = cube_with_apex_at(1.1);
         let model = cuboid([-0.5; 3], [0.5; 3]);
-        let paper = improved_with(&cage, &corner_of, &model, &ImproveParams::paper());
+        let outside = ImproveParams {
+            needle_test: NeedleTest::PaperOutside,
+            ..ImproveParams::paper()
+        };
+        let paper = improved_with(&cage, &corner_of, &model, &outside);
         assert!(paper.report.before.needles >= 1);
         assert_eq!(paper.report.collapses, 0, "{:?}", paper.report);
         assert!(paper.report.refused_collapses >= 1, "{:?}", paper.report);
         assert_eq!(paper.mesh.positions().len(), 9);
-        let guard = ImproveParams {
-            needle_test: NeedleTest::Guard,
+        // Ours, the no-fold reading (flattening the tent turns no face over) and the guard alone
+        // (the profile's reading) take it.
+        for needle_test in [
+            NeedleTest::Guard,
+            NeedleTest::PaperNoFold,
+            NeedleTest::PaperPurpose,
+        ] {
+            let params = ImproveParams {
+                needle_test,
+                ..ImproveParams::paper()
+            };
+            let out = improved_with(&cage, &corner_of, &model, &params);
+            assert_eq!(
+                out.mesh.positions().len(),
+                8,
+                "{needle_test:?}: {:?}",
+                out.report
+            );
+        }
+        // With a part of the model in the tent, the guard refuses it in every reading.
+        let tall = boxes(&[
+            ([-0.5; 3], [0.5; 3]),
+            ([0.9, -0.97, 1.01], [0.94, -0.93, 1.04]),
+        ]);
+        let out = improved_with(&cage, &corner_of, &tall, &ImproveParams::paper());
+        assert_eq!(out.mesh.positions().len(), 9, "{:?}", out.report);
+    }
+
+    /// The cube with C on its top near the diagonal 4-7 but off its middle (at 0.57 of the
+    /// half-diagonal toward 7, 0.07 beside it): (7, 4, C) is a cap of 173 degrees over 4-7. Split
+    /// at the midpoint O = (0, 0, 1), both halves are caps again ((C, 7, O) at C, (4, O, C) at
+    /// O), and neither is a needle by the edge ratio (0.40 and 0.29).
+    fn cube_with_an_off_centre_cap() -> (Mesh, Vec<Option<usize>>) {
+        cube_with_top(
+            &[[0.45, 0.35, 1.0]],
+            &[[4, 5, 8], [5, 7, 8], [7, 4, 8], [4, 7, 6]],
+        )
+    }
+
+    #[test]
+    fn the_papers_split_halves_are_taken_as_needles() {
+        let (cage, corner_of) = cube_with_an_off_centre_cap();
+        let model = cuboid([-0.5; 3], [0.5; 3]);
+        let split = ImproveParams {
+            cap_removal: CapRemoval::PaperSplit,
             ..ImproveParams::paper()
         };
-        let ours = improved_with(&cage, &corner_of, &model, &guard);
-        assert_eq!(ours.mesh.positions().len(), 8, "{:?}", ours.report);
+        let left = improved_with(&cage, &corner_of, &model, &split);
+        assert_eq!(left.report.before.caps, 1);
+        assert_eq!(left.report.splits, 1, "{:?}", left.report);
+        assert_eq!(left.report.after.caps, 2, "{:?}", left.report);
+        assert_eq!(left.report.collapses, 0, "{:?}", left.report);
+        // Taken as needles, the halves lose their edge CO, and with it the cap; the top stays
+        // flat.
+        let taken = improved_with(&cage, &corner_of, &model, &ImproveParams::paper());
+        assert_eq!(taken.report.splits, 1, "{:?}", taken.report);
+        assert!(taken.report.collapses >= 1, "{:?}", taken.report);
+        assert_eq!(taken.report.after.caps, 0, "{:?}", taken.report);
+        assert!((taken.mesh.signed_volume() - 8.0).abs() < 1e-12);
     }
 
     #[test]
     fn the_papers_needle_test_accepts_a_collapse_that_adds_volume() {
         // A dent: C into corner 5 fills it, every new face on or outside the old cage.
         let (cage, corner_of) = cube_with_apex_at(0.9);
-        let out = improved_with(
-            &cage,
-            &corner_of,
-            &cuboid([-0.5; 3], [0.5; 3]),
-            &ImproveParams::paper(),
-        );
+        let outside = ImproveParams {
+            needle_test: NeedleTest::PaperOutside,
+            ..ImproveParams::paper()
+        };
+        let out = improved_with(&cage, &corner_of, &cuboid([-0.5; 3], [0.5; 3]), &outside);
         assert!(out.report.collapses >= 1, "{:?}", out.report);
         assert_eq!(out.mesh.positions().len(), 8, "{:?}", out.report);
         assert!(

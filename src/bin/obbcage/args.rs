@@ -5,7 +5,7 @@ use crate::Failure;
 use clap::parser::ValueSource;
 use clap::{ArgMatches, Args, Parser, Subcommand, ValueEnum};
 use obbcage::preview::{PreviewParams, View};
-use obbcage::stages::improve::{CapRemoval, NeedleTest};
+use obbcage::stages::improve::{CapRemoval, NeedleSweeps, NeedleTest};
 use obbcage::stages::merge::MergeTest;
 use obbcage::stages::tree::{JumpReading, SectionReading, Smoothing, T1Reading};
 use obbcage::stages::voxel::OverCap;
@@ -109,6 +109,8 @@ pub(crate) enum CapRemovalArg {
     Ours,
     /// Split the opposite edge at its midpoint, nothing else [paper 2.5]
     PaperSplit,
+    /// That split; the needle step takes both halves as needles [paper 2.5]
+    PaperSplitNeedles,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -117,6 +119,18 @@ pub(crate) enum NeedleTestArg {
     Guard,
     /// Only collapses whose new faces lie outside the cage [paper 2.5]
     PaperOutside,
+    /// Only collapses that turn no face over [paper 2.5]
+    PaperNoFold,
+    /// The guard alone: no contact with the model or the cage itself [paper 2.5]
+    PaperPurpose,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub(crate) enum NeedleSweepsArg {
+    /// As many sweeps as --improve-passes [ours]
+    Passes,
+    /// Sweep until a sweep collapses nothing [paper 2.5: "clean them up"]
+    UntilNone,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -442,6 +456,10 @@ pub(crate) struct PipelineArgs {
     #[arg(long, value_enum, default_value = "guard")]
     pub(crate) needle_test: NeedleTestArg,
 
+    /// Improvement: how many sweeps the needle step makes
+    #[arg(long, value_enum, default_value = "passes")]
+    pub(crate) needle_sweeps: NeedleSweepsArg,
+
     /// Improvement: no second cap sweep after the high-valence flips (the paper runs each
     /// operation once) [ours: the sweep removes the caps the collapses and flips made]
     #[arg(long)]
@@ -610,10 +628,17 @@ pub(crate) fn params(args: &PipelineArgs, matches: &ArgMatches) -> Result<CagePa
         "cap_removal" => i.cap_removal, match args.cap_removal {
             CapRemovalArg::Ours => CapRemoval::Ours,
             CapRemovalArg::PaperSplit => CapRemoval::PaperSplit,
+            CapRemovalArg::PaperSplitNeedles => CapRemoval::PaperSplitNeedles,
         };
         "needle_test" => i.needle_test, match args.needle_test {
             NeedleTestArg::Guard => NeedleTest::Guard,
             NeedleTestArg::PaperOutside => NeedleTest::PaperOutside,
+            NeedleTestArg::PaperNoFold => NeedleTest::PaperNoFold,
+            NeedleTestArg::PaperPurpose => NeedleTest::PaperPurpose,
+        };
+        "needle_sweeps" => i.needle_sweeps, match args.needle_sweeps {
+            NeedleSweepsArg::Passes => NeedleSweeps::Passes,
+            NeedleSweepsArg::UntilNone => NeedleSweeps::UntilNoneCollapses,
         };
         "no_final_cap_sweep" => i.final_cap_sweep, false;
         "merge_area_ratio" => m.area_ratio, args.merge_area_ratio;

@@ -266,6 +266,14 @@ pub enum TreeError {
     /// The tree to refine was not made from this voxelization and model.
     #[error("the tree to refine was not built from this voxelization: refine a tree from the same model and voxel parameters")]
     ForeignTree,
+    /// A node asked for (by [`slicing::node_sections`]) is not in the tree.
+    #[error("no node of the tree has id {id}; its ids are 0 to {}", .nodes.saturating_sub(1))]
+    UnknownNode {
+        /// The id asked for.
+        id: usize,
+        /// How many nodes the tree has.
+        nodes: usize,
+    },
 }
 
 /// Ids as a comma-separated list.
@@ -524,6 +532,7 @@ struct Pending {
 
 /// What the tree measures of a node: f along each axis, smoothed, where a cut may go, T1, T2.
 struct Examined {
+    sections: Vec<Vec<f64>>,
     smooth: Vec<Vec<f64>>,
     cuttable: Vec<Vec<bool>>,
     t1: f64,
@@ -623,6 +632,7 @@ impl<'a> Builder<'a> {
         };
         let t2 = (obb.hi[2] - obb.lo[2]) / (obb.hi[0] - obb.lo[0]);
         Examined {
+            sections,
             smooth,
             cuttable,
             t1,

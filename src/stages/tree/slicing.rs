@@ -31,8 +31,167 @@
 //!   side (`min_share`), as for the split.
 
 use super::cells::Context;
-use super::{JumpReading, Outcome, Smoothing, SplitRule, TreeParams};
+use super::{Builder, JumpReading, ObbTree, Outcome, Smoothing, SplitRule, TreeError, TreeParams};
 use crate::obb::Obb;
+use crate::stages::voxel::Voxels;
+use glam::DVec3;
+use serde::Serialize;
+
+/// What the slicing rule saw at one node of a tree (2.2, Fig. 4): f along each local axis, raw
+/// and smoothed, its extrema and the cut the rule chose. For looking at f (`examples/fplot.rs`
+/// draws it); the tree itself does not keep it.
+#[derive(Debug, Clone, Serialize)]
+pub struct NodeSections {
+    /// The node's id in the tree.
+    pub node: usize,
+    /// One entry per local axis of the node's box, longest first.
+    pub axes: Vec<AxisSections>,
+    /// Where the node was split, `None` for a leaf.
+    pub cut: Option<Cut>,
+    /// T1 and T2 of 2.3 at the node, as the tree computed them.
+    pub t1: f64,
+    /// T2 = shortest over longest edge of the node's box.
+    pub t2: f64,
+}
+
+/// f along one local axis of a node's box: one entry per sample plane, at voxel spacing.
+#[derive(Debug, Clone, Serialize)]
+pub struct AxisSections {
+    /// Each plane's position along the axis, relative to the box centre, in model units.
+    pub positions: Vec<f64>,
+    /// f at each plane: a voxel count, as `TreeParams::section` reads it.
+    pub raw: Vec<f64>,
+    /// f smoothed as `TreeParams::smoothing` says: the curve the extrema are taken on.
+    pub smooth: Vec<f64>,
+    /// The interior local minima of the smoothed f, in order along the axis, each with its
+    /// jump as `TreeParams::jump` reads it.
+    pub minima: Vec<Minimum>,
+    /// The samples of the smoothed f's local maxima (an end counts when it is higher than its
+    /// one neighbour), in order along the axis.
+    pub maxima: Vec<usize>,
+    /// Whether a cut at each plane would leave enough voxels on both sides (`min_share`).
+    pub cuttable: Vec<bool>,
+}
+
+/// An interior local minimum of the smoothed f.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Minimum {
+    /// Its sample (the middle of a plateau).
+    pub sample: usize,
+    /// The smoothed f there, in voxels.
+    pub value: f64,
+    /// The jump there, in voxels.
+    pub jump: f64,
+}
+
+/// The cut that split a node.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Cut {
+    /// The local axis cut across: 0 longest, 2 shortest.
+    pub axis: usize,
+    /// The plane's position along that axis, relative to the box centre, in model units.
+    pub position: f64,
+    /// At a jump: the minimum's sample and the jump, in voxels; `None` at the barycentre.
+    pub jump: Option<(usize, f64)>,
+}
+
+/// What the slicing rule saw at node `node` of `tree`, which [`super::build_tree`] built from
+/// `voxels` and `vertices` with `params` (an [`ObbTree`] from a refinement works too). The
+/// node's voxels are found again by replaying the cuts from the root, then f is measured as
+/// the tree measures it. Errors: [`TreeError::UnknownNode`]; [`TreeError::ForeignTree`] when
+/// the replay does not give the node's voxel count (another voxelization or other parameters).
+pub fn node_sections(
+    voxels: &Voxels,
+    vertices: &[DVec3],
+    tree: &ObbTree,
+    params: &TreeParams,
+    node: usize,
+) -> Result<NodeSections, TreeError> {
+    params.validate()?;
+    let nodes = &tree.nodes;
+    if node >= nodes.len() {
+        return Err(TreeError::UnknownNode {
+            id: node,
+            nodes: nodes.len(),
+        });
+    }
+    let mut path = vec![node];
+    while let Some(p) = nodes[*path.last().expect("never empty")].parent {
+        path.push(p);
+    }
+    path.reverse();
+    let mut cells = voxels.solid_cells();
+    let mut verts: Vec<u32> = (0..vertices.len() as u32).collect();
+    let mut builder = Builder::new(voxels, vertices, params, cells.len(), Vec::new(), 1);
+    for pair in path.windows(2) {
+        let parent = &nodes[pair[0]];
+        let (axis, position) = match parent.outcome {
+            Outcome::SplitAtJump { axis, position, .. } => (axis, position),
+            Outcome::SplitAtBarycentre { position } => (0, position),
+            _ => return Err(TreeError::ForeignTree),
+        };
+        let (lo, hi) = builder
+            .ctx
+            .partition(&cells, &verts, &parent.obb, axis, position);
+        (cells, verts) = if parent.children.first() == Some(&pair[1]) {
+            lo
+        } else {
+            hi
+        };
+    }
+    let n = &nodes[node];
+    if cells.len() != n.voxels || verts.len() != n.vertices {
+        return Err(TreeError::ForeignTree);
+    }
+    let ex = builder.examine(&cells, &n.obb);
+    let axes = (0..3)
+        .map(|axis| {
+            let g = &ex.smooth[axis];
+            AxisSections {
+                positions: (0..g.len())
+                    .map(|j| builder.ctx.sample_position(&n.obb, axis, j))
+                    .collect(),
+                raw: ex.sections[axis].clone(),
+                smooth: g.clone(),
+                minima: interior_minima(g, params.jump)
+                    .into_iter()
+                    .map(|(sample, value, jump)| Minimum {
+                        sample,
+                        value,
+                        jump,
+                    })
+                    .collect(),
+                maxima: local_maxima(g),
+                cuttable: ex.cuttable[axis].clone(),
+            }
+        })
+        .collect();
+    let cut = match n.outcome {
+        Outcome::SplitAtJump { axis, position, .. } => Some(Cut {
+            axis,
+            position,
+            jump: biggest_jump(
+                &ex.smooth[axis],
+                params.min_jump,
+                &ex.cuttable[axis],
+                params.jump,
+            ),
+        }),
+        Outcome::SplitAtBarycentre { position } => Some(Cut {
+            axis: 0,
+            position,
+            jump: None,
+        }),
+        _ => None,
+    };
+    Ok(NodeSections {
+        node,
+        axes,
+        cut,
+        t1: n.t1,
+        t2: n.t2,
+    })
+}
 
 /// Picks the split of a node: (outcome, local axis, position along it relative to the centre).
 /// A split at a jump is taken only at samples marked `cuttable` (enough voxels on each side): a
@@ -258,14 +417,7 @@ pub(crate) fn biggest_jump(
 /// jump read as `reading` says. A plateau counts once (at its middle), so minima and maxima
 /// interlace.
 fn interior_minima(g: &[f64], reading: JumpReading) -> Vec<(usize, f64, f64)> {
-    // Runs of equal values: (first index, last index, value).
-    let mut runs: Vec<(usize, usize, f64)> = Vec::new();
-    for (i, &v) in g.iter().enumerate() {
-        match runs.last_mut() {
-            Some(r) if r.2 == v => r.1 = i,
-            _ => runs.push((i, i, v)),
-        }
-    }
+    let runs = runs_of(g);
     let mut minima = Vec::new();
     for r in 1..runs.len().saturating_sub(1) {
         let v = runs[r].2;
@@ -284,14 +436,39 @@ fn interior_minima(g: &[f64], reading: JumpReading) -> Vec<(usize, f64, f64)> {
     minima
 }
 
+/// Runs of equal values of `g`: (first index, last index, value).
+fn runs_of(g: &[f64]) -> Vec<(usize, usize, f64)> {
+    let mut runs: Vec<(usize, usize, f64)> = Vec::new();
+    for (i, &v) in g.iter().enumerate() {
+        match runs.last_mut() {
+            Some(r) if r.2 == v => r.1 = i,
+            _ => runs.push((i, i, v)),
+        }
+    }
+    runs
+}
+
+/// Whether run `k` is a local maximum: higher than both neighbours (than its one neighbour, at
+/// an end).
+fn is_maximum(runs: &[(usize, usize, f64)], k: usize) -> bool {
+    let higher_than = |i: Option<usize>| i.map_or(true, |i| runs[k].2 > runs[i].2);
+    higher_than(k.checked_sub(1)) && higher_than((k + 1 < runs.len()).then_some(k + 1))
+}
+
+/// The local maxima of `g` as sample indices (a plateau at its middle), in order.
+fn local_maxima(g: &[f64]) -> Vec<usize> {
+    let runs = runs_of(g);
+    (0..runs.len())
+        .filter(|&k| runs.len() > 1 && is_maximum(&runs, k))
+        .map(|k| (runs[k].0 + runs[k].1) / 2)
+        .collect()
+}
+
 /// The value of the local maximum nearest to run `r` (a local minimum) among the runs: on each
 /// side, the first run higher than both its neighbours (or than its one neighbour, at an end);
 /// the nearer of the two by sample index, the higher when they are as near.
 fn nearest_maximum(runs: &[(usize, usize, f64)], r: usize) -> f64 {
-    let is_max = |k: usize| {
-        let higher_than = |i: Option<usize>| i.map_or(true, |i| runs[k].2 > runs[i].2);
-        higher_than(k.checked_sub(1)) && higher_than((k + 1 < runs.len()).then_some(k + 1))
-    };
+    let is_max = |k: usize| is_maximum(runs, k);
     let mid = |k: usize| (runs[k].0 + runs[k].1) as f64 / 2.0;
     let left = (0..r).rev().find(|&k| is_max(k));
     let right = (r + 1..runs.len()).find(|&k| is_max(k));
@@ -312,6 +489,62 @@ fn nearest_maximum(runs: &[(usize, usize, f64)], r: usize) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::stages::tree::build_tree;
+    use crate::stages::voxel::{voxelize, VoxelParams, VoxelSize};
+    use crate::testshapes::boxes;
+
+    #[test]
+    fn node_sections_show_the_neck_the_root_was_cut_at() {
+        // A dumbbell along x: two 2-cubes joined by a thin bar; f dips across the bar.
+        let model = boxes(&[
+            ([0.0, 0.0, 0.0], [2.0, 2.0, 2.0]),
+            ([1.9, 0.8, 0.8], [4.1, 1.2, 1.2]),
+            ([4.0, 0.0, 0.0], [6.0, 2.0, 2.0]),
+        ]);
+        let voxels = voxelize(
+            &model,
+            &VoxelParams {
+                size: VoxelSize::Resolution(30),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let vertices: Vec<DVec3> = model
+            .positions()
+            .iter()
+            .map(|&p| DVec3::from_array(p))
+            .collect();
+        let params = TreeParams::default();
+        let tree = build_tree(&voxels, &vertices, &params).unwrap();
+        let root = node_sections(&voxels, &vertices, &tree, &params, 0).unwrap();
+        let cut = root.cut.expect("the root is split");
+        assert_eq!(cut.axis, 0, "{cut:?}");
+        let (sample, jump) = cut.jump.expect("at a jump, not the barycentre");
+        let along = &root.axes[0];
+        assert_eq!(along.raw.len(), along.smooth.len());
+        assert_eq!(along.raw.len(), along.positions.len());
+        assert!(along
+            .minima
+            .iter()
+            .any(|m| m.sample == sample && m.jump == jump));
+        // The neck is in the bar's middle third, and the cut half a voxel beside it.
+        assert!(
+            along.positions[sample].abs() < 0.7,
+            "{}",
+            along.positions[sample]
+        );
+        assert!((cut.position - along.positions[sample]).abs() <= 0.5 * voxels.size + 1e-12);
+        assert!(along.smooth[sample] < 0.2 * along.smooth.iter().cloned().fold(0.0, f64::max));
+        assert!(!along.maxima.is_empty());
+        // A child is found again by replaying the cut: its f spans only its half.
+        let child = tree.nodes[0].children[0];
+        let half = node_sections(&voxels, &vertices, &tree, &params, child).unwrap();
+        assert!(half.axes[0].raw.len() < along.raw.len());
+        assert!(matches!(
+            node_sections(&voxels, &vertices, &tree, &params, tree.nodes.len()),
+            Err(TreeError::UnknownNode { .. })
+        ));
+    }
 
     #[test]
     fn a_least_squares_fit_keeps_a_cubic_and_smooths_noise() {
