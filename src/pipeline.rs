@@ -180,8 +180,9 @@ impl CageParams {
     /// least-squares B-spline fit of f, the jump against the nearest maximum), the merge test
     /// ([`MergeParams::paper`]: a merged solid that meets the model or another box is
     /// discarded) and the improvement ([`ImproveParams::paper`]: caps split at the midpoint of
-    /// the opposite edge, needles merged only where the new faces lie outside the cage, one
-    /// sweep of each operation). Two things of ours remain: T1 is read over f's interior
+    /// the opposite edge and the halves taken as needles, needles merged where the exact guard
+    /// finds no contact with the model, swept until none collapses, then one sweep of flips).
+    /// Two things of ours remain: T1 is read over f's interior
     /// minima, as in ours, because min f over every sample never lets a box end (the readings
     /// the text allows were measured, README "The paper profile"), and the guards against
     /// endless splitting, `min_share` above all, also decide where a box may be cut; the box

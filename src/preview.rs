@@ -153,6 +153,19 @@ pub struct Image {
 }
 
 impl Image {
+    /// An image of `width * height` pixels given row by row from the top (for pictures drawn
+    /// elsewhere, such as the plots of `examples/fplot.rs`, to reuse the PNG writer). `None`
+    /// when the count does not match or a side is 0.
+    pub fn from_pixels(width: u32, height: u32, pixels: Vec<[u8; 3]>) -> Option<Image> {
+        (width > 0 && height > 0 && pixels.len() == width as usize * height as usize).then_some(
+            Image {
+                width,
+                height,
+                pixels,
+            },
+        )
+    }
+
     /// Width in pixels.
     pub fn width(&self) -> u32 {
         self.width
