@@ -2,8 +2,10 @@
 //! build, this machine).
 //!
 //! ```text
-//! cargo run --release --example bench [-- --runs 5 --models DIR --only NAME]
+//! cargo run --release --example bench [-- --runs 5 --models DIR --only NAME --profile P]
 //! ```
+//!
+//! `--profile paper` times the paper profile (`CageParams::paper()`) instead of ours.
 //!
 //! Per model: the median over the runs of each stage's time (`Timings`), of our end-to-end time
 //! and of one alpha wrap at the alpha matched to our vertex count (search not timed), and the
@@ -110,12 +112,27 @@ fn stage_peaks(model: &Mesh, params: &CageParams) -> Result<[f64; 6], String> {
 }
 
 fn main() {
-    let options = Options::parse(5, "--runs N, --models DIR, --only NAME", |_, _| false);
+    let mut params = CageParams::default();
+    let options = Options::parse(
+        5,
+        "--runs N, --models DIR, --only NAME, --profile ours|paper",
+        |flag, value| match (flag, value.as_str()) {
+            ("--profile", "ours") => true,
+            ("--profile", "paper") => {
+                params = CageParams::paper();
+                true
+            }
+            _ => false,
+        },
+    );
     let runs = options.runs;
-    let params = CageParams::default();
     let mut stage_rows = Vec::new();
     println!(
-        "median of {runs} runs, seconds; peak resident memory in MiB (base = after the reset)"
+        "{}median of {runs} runs, seconds; peak resident memory in MiB (base = after the reset)",
+        match params.profile {
+            obbcage::Profile::Ours => "",
+            obbcage::Profile::Paper => "paper profile; ",
+        }
     );
     println!(
         "{:<22} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>7} {:>6} {:>6} {:>5} {:>5} {:>7} {:>6} {:>7}",

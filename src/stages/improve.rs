@@ -32,8 +32,9 @@ pub struct ImproveParams {
     pub flip_angle_deg: f64,
     /// Sweeps over the mesh per operation, each until one changes nothing. Default 3 (ours: the
     /// paper does not say how often; on Homer one sweep leaves 63 vertices and a volume ratio
-    /// of 2.47, three leave 55 and 2.19). [`CapRemoval::PaperSplit`] sweeps once whatever this
-    /// says.
+    /// of 2.47, three leave 55 and 2.19). The paper's cap splits ([`CapRemoval::PaperSplit`],
+    /// [`CapRemoval::PaperSplitNeedles`]) sweep once whatever this says, and the needle step
+    /// sweeps as `needle_sweeps` says. [`ImproveParams::paper`] takes 1.
     pub passes: u32,
     /// How a cap is removed. Default [`CapRemoval::Ours`]; [`ImproveParams::paper`] takes
     /// [`CapRemoval::PaperSplitNeedles`].
@@ -103,9 +104,9 @@ pub enum CapRemoval {
     /// The same split, with "taken as two needle triangles" read as it says: the next needle
     /// step takes the two halves ACO and BCO beside each new edge CO as needles, whatever their
     /// edge ratio, before its sweep over the other needles (each half's shortest edge collapsed
-    /// as `needle_test` decides). On Homer in the paper profile this removes 7 to 8 more
-    /// vertices than [`CapRemoval::PaperSplit`] with the needle tests that let crossings go
-    /// (README, "The paper profile").
+    /// as `needle_test` decides). On Homer in the paper profile this leaves 80 cage vertices
+    /// where [`CapRemoval::PaperSplit`] leaves 86, with [`NeedleTest::PaperPurpose`] (README,
+    /// "The paper profile").
     PaperSplitNeedles,
 }
 
@@ -126,7 +127,8 @@ pub enum NeedleTest {
     /// adds volume. This replaces our two rules; the guard (no model contact, no
     /// self-intersection, probes inside) still runs after it. Strict: where two boxes cross,
     /// every collapse along their crossing edge shaves a sliver off one box, so this refuses
-    /// nearly all collapses between crossing vertices (on Homer 110 cage vertices are left).
+    /// nearly all collapses between crossing vertices (on Homer in the paper profile, 110 to
+    /// 113 cage vertices are left, against 80 with [`NeedleTest::PaperPurpose`]).
     PaperOutside,
     /// The paper's sentence read on the surface: "the fixed point lies outside all the newly
     /// generated triangles" as B covered by none of the faces that C's move makes, i.e. no face
