@@ -310,8 +310,8 @@ mod paper;
 
 #[test]
 fn the_paper_profile_gets_homer_near_table_1() {
-    // Homer is the paper's own file: the profile should come within 3 boxes of Table 1's and
-    // within a tenth of its max scaled distance.
+    // Homer is the paper's own file: the profile should come within 3 boxes of Table 1's, within
+    // a quarter of its cage vertex count and within a tenth of its max scaled distance.
     let row = paper::TABLE_1
         .iter()
         .find(|r| r.file == "homer.off")
@@ -329,6 +329,12 @@ fn the_paper_profile_gets_homer_near_table_1() {
         "{} OBBs, Table 1 {}",
         m.obbs,
         row.obbs
+    );
+    assert!(
+        m.cage_vertices.abs_diff(row.cage_vertices) * 4 <= row.cage_vertices,
+        "{} cage vertices, Table 1 {}",
+        m.cage_vertices,
+        row.cage_vertices
     );
     assert!(
         m.scaled_distance_max <= 1.1 * row.max,

@@ -121,7 +121,8 @@ pub(crate) enum NeedleTestArg {
     PaperOutside,
     /// Only collapses that turn no face over [paper 2.5]
     PaperNoFold,
-    /// The guard alone: no contact with the model or the cage itself [paper 2.5]
+    /// The guard alone: no contact with the model or the cage itself [paper 2.5: what its test
+    /// is for]
     PaperPurpose,
 }
 
