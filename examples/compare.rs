@@ -16,6 +16,10 @@
 //! at most 0.002 below the true value). Times are medians over the runs; the wrap's time is one
 //! wrap at the matched alpha, without the search. Both results go through `verify::verify`.
 //! `genus` is the surface's genus (`-` when it has several parts): a large alpha closes holes.
+//! `before` is our previous release's method on the same model (the defaults with
+//! `improve.shrink = false`, which `--no-shrink` gives byte for byte), at its own vertex count
+//! (the same as ours where the flow kept the count it started from). `angle` is the smallest
+//! triangle angle in degrees.
 
 use obbcage::distance::hausdorff;
 use obbcage::mesh::Mesh;
@@ -69,6 +73,20 @@ fn genus(mesh: &Mesh) -> Option<i64> {
     (parts == 1).then_some((2 - euler) / 2)
 }
 
+/// The smallest angle of any triangle of `mesh`, in degrees.
+fn min_angle(mesh: &Mesh) -> f64 {
+    let p = |i: u32| glam::DVec3::from_array(mesh.positions()[i as usize]);
+    let angle = |a: glam::DVec3, b: glam::DVec3, c: glam::DVec3| (b - a).angle_between(c - a);
+    mesh.triangles()
+        .iter()
+        .map(|t| {
+            let (a, b, c) = (p(t[0]), p(t[1]), p(t[2]));
+            angle(a, b, c).min(angle(b, c, a)).min(angle(c, a, b))
+        })
+        .fold(f64::INFINITY, f64::min)
+        .to_degrees()
+}
+
 fn main() {
     let mut pictures: Option<PathBuf> = None;
     let options = Options::parse(
@@ -84,13 +102,15 @@ fn main() {
     );
     let runs = options.runs;
     let params = CageParams::default();
+    let mut before_params = CageParams::default();
+    before_params.improve.shrink = false;
     let search = MatchParams::default();
     println!(
         "ours = obbcage defaults, wrap = CGAL alpha wrap at the matched vertex count (offset = alpha/30); \
          median of {runs} runs; distances scaled by the initial box diagonal"
     );
     println!(
-        "{:<22} {:>11} {:>5} {:>7} {:>7} {:>13} {:>13} {:>13} {:>13}  {:<5} {:<13}",
+        "{:<22} {:>11} {:>5} {:>7} {:>7} {:>13} {:>13} {:>13} {:>13}  {:<5} {:<13} {:>4} {:>5} {:>5} {:>5} {:>6}",
         "model",
         "#V ours/wr",
         "tries",
@@ -101,7 +121,12 @@ fn main() {
         "c->m ours/wr",
         "t(s) ours/wr",
         "ours",
-        "wrap verified"
+        "wrap verified",
+        "angle ours/wr",
+        "before: V",
+        "vol",
+        "angle",
+        "genus t(s)"
     );
     let (mut tighter, mut with_volume, mut closer, mut compared) = (0, 0, 0, 0);
     for name in MODELS.iter().filter(|n| options.selected(n)) {
@@ -124,6 +149,9 @@ fn main() {
             }
         }
         let Some(cage) = cage else { continue };
+        let t = Instant::now();
+        let before = generate_cage(&model, &before_params);
+        let before_time = t.elapsed().as_secs_f64();
         let target = cage.mesh.positions().len();
         let matched = match wrap_to_vertex_count(&model, target, &search) {
             Ok(m) => m,
@@ -170,8 +198,21 @@ fn main() {
         }
         let fmt_genus = |g: Option<i64>| g.map_or("-".to_string(), |g| g.to_string());
         let fmt_vol = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2}"));
+        let before_columns = match &before {
+            Ok(b) => format!(
+                "{:>5.1}/{:<5.1} {:>4} {:>5} {:>5.1} {:>3} {:>6.3}",
+                min_angle(&cage.mesh),
+                min_angle(wrap),
+                b.mesh.positions().len(),
+                fmt_vol(volume_ratio(&b.mesh, &model)),
+                min_angle(&b.mesh),
+                fmt_genus(genus(&b.mesh)),
+                before_time
+            ),
+            Err(e) => format!("before: no cage ({e})"),
+        };
         println!(
-            "{:<22} {:>5}/{:<5} {:>4}{} {:>7.4} {:>3}/{:<3} {:>6}/{:<6} {:>6.3}/{:<6.3} {:>6.3}/{:<6.3} {:>6.3}/{:<6.3}  {:<5} {}",
+            "{:<22} {:>5}/{:<5} {:>4}{} {:>7.4} {:>3}/{:<3} {:>6}/{:<6} {:>6.3}/{:<6.3} {:>6.3}/{:<6.3} {:>6.3}/{:<6.3}  {:<5} {:<13} {}",
             name,
             target,
             wrap.positions().len(),
@@ -190,6 +231,7 @@ fn main() {
             median(wrap_times),
             verdict(&cage.verification),
             verdict(&wrap_check),
+            before_columns,
         );
     }
     println!(
