@@ -368,8 +368,10 @@ const SHRINK_REFINE: f64 = 2.0;
 /// Most sweeps of the shrink flow (ours: a bound; the gain rule stops it first on the catalogue).
 const SHRINK_SWEEPS: u32 = 40;
 
-/// The shrink flow stops when a sweep removes less than this fraction of the cage's volume (ours).
-const SHRINK_MIN_GAIN: f64 = 1e-3;
+/// The shrink flow stops when a sweep removes less than this fraction of the cage's volume (ours:
+/// against 0.001, the same cages within 0.1% of volume on Homer, the armadillo, the horse and the
+/// cow, and the octopus's improvement 1.6 s -> 1.0 s; 0.01 loosens the armadillo by 1.5%).
+const SHRINK_MIN_GAIN: f64 = 3e-3;
 
 /// A cap's last resort splits the opposite edge at the foot of the apex only where the foot is
 /// farther than this fraction of the edge from both ends: nearer, the split leaves a needle
