@@ -60,8 +60,9 @@
 //! model ([`RunInfo::parts`] says how each cluster was handled), instead of one box around all.
 //!
 //! Known limitations: the cage of an open model is not that of the model closed by hand: a
-//! horse with a quarter of its triangles cut away gets a cage 6% smaller than the closed
-//! horse's, and a fan across a hole at the tip of a thin part cuts the tip off; filled, the
+//! horse with a quarter of its triangles cut away gets a cage 1.8% larger than the closed
+//! horse's at the default resolution but 5.7% smaller at the median of resolutions 40 to 56,
+//! with fewer boxes; filled, the
 //! open shark gets fewer boxes and a looser cage than when its inside leaked
 //! (`VoxelParams::fill_holes` off gives that one); a model nested inside a cavity of another
 //! part of itself gets a cage for each; a point cloud is voxelized on one grid, however far

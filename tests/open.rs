@@ -49,14 +49,19 @@ fn a_horse_cut_open_gets_nearly_the_closed_horses_cage() {
         "the closed horse has no hole"
     );
     assert_eq!((h.boundary_loops, h.filled), (11, true), "{h:?}");
-    assert_eq!(h.filled_triangles, h.boundary_edges);
+    // A least-area fill gives n - 2 triangles for a closed walk of n vertices.
+    assert_eq!(h.filled_triangles, h.boundary_edges - 2 * h.boundary_loops);
     assert!(!leaky.info.holes.filled && leaky.info.holes.boundary_loops == 11);
-    // The volume of each cage against the closed horse's: measured -6.1% filled, -32.3% not.
+    // The volume of each cage against the closed horse's: measured +1.8% filled, -34.5% not.
+    // The issue's target is 4%. The figure scatters with the tree, not only with the fill:
+    // the same comparison at resolutions 40 to 56 ranges over -19% to +2% (README, "Open
+    // models", `cargo run --release --example cut -- --measure`), so a change to the tree can
+    // move it.
     let v = whole.mesh.signed_volume();
     let off = |c: &Cage| c.mesh.signed_volume() / v - 1.0;
     let (f, l) = (off(&filled), off(&leaky));
     assert!(
-        f.abs() < 0.08,
+        f.abs() < 0.04,
         "filled: {:+.2}% of the closed horse's cage",
         100.0 * f
     );
@@ -86,8 +91,8 @@ fn a_closed_model_is_not_touched() {
 #[test]
 fn the_open_shark_gets_an_inside() {
     // The shark's holes leak the flood fill: as given it has no inner voxel at all. Filled, it
-    // has; its cage has fewer boxes (9 against 20) and is looser by volume (README, "Open
-    // models"), and `fill_holes: false` still gives the cage of before.
+    // has (227, measured); its cage has fewer boxes (13 against 20) and is looser by volume
+    // (README, "Open models"), and `fill_holes: false` still gives the cage of before.
     let shark = model("shark_b.off");
     let filled = verified(&shark, &CageParams::default(), "shark");
     let mut off = CageParams::default();

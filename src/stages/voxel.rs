@@ -79,13 +79,14 @@ pub struct VoxelParams {
     /// and adds no cell farther than `r` from a point cell. Default 1, ours (the paper does
     /// not say how it finds a cloud's inside); 0 turns it off. Range: 0 to 8.
     pub cloud_closing: u32,
-    /// Meshes only (2.1, 3.7): fill the model's boundary loops ([`holes::fill`], a fan from each
-    /// loop's centre) and let the fill wall the flood fill, so an open model gets an inside.
-    /// Default `true` in both profiles: the paper closes an open model before voxelizing it
-    /// ("an open model should be repaired to be closed in advance", 2.1; 3.7); the fan is our
-    /// choice of repair, the paper refers to a survey (Ref. \[14\]). `false` voxelizes the model
-    /// as given, where the inside leaks out through the holes and the boxes follow the surface
-    /// only. A closed model has no loop: this changes nothing for it.
+    /// Meshes only (2.1, 3.7): fill the model's boundary loops ([`holes::fill`], the
+    /// triangulation of least area over each loop's vertices) and let the fill wall the flood
+    /// fill, so an open model gets an inside. Default `true` in both profiles: the paper closes
+    /// an open model before voxelizing it ("an open model should be repaired to be closed in
+    /// advance", 2.1; 3.7); the least-area fill is our choice of repair, the paper refers to a
+    /// survey (Ref. \[14\]). `false` voxelizes the model as given, where the inside leaks out
+    /// through the holes and the boxes follow the surface only. A closed model has no loop:
+    /// this changes nothing for it.
     pub fill_holes: bool,
     /// Meshes only: one grid over the whole model, or one per cluster of its connected parts
     /// ([`parts`]), each cluster run through the whole pipeline and the cages joined into one.
@@ -177,8 +178,8 @@ pub struct Holes {
     /// The loops were filled for the flood fill ([`VoxelParams::fill_holes`] and at least one
     /// loop).
     pub filled: bool,
-    /// Triangles of the fill ([`holes::fill`]: one per boundary edge, and one more closing
-    /// each open chain); 0 when not filled.
+    /// Triangles of the fill ([`holes::fill`]: n - 2 for a loop of n >= 3 vertices, an open
+    /// chain counted with its missing edge); 0 when not filled.
     pub filled_triangles: usize,
     /// Cells the fill meets that no model triangle meets: inner voxels now (cells of a hole
     /// that the feature cells sealed already were inner before too).
@@ -756,7 +757,7 @@ mod tests {
         );
         assert_eq!(
             (filled.holes.boundary_loops, filled.holes.filled_triangles),
-            (1, 4)
+            (1, 2)
         );
     }
 

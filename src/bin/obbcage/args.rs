@@ -340,8 +340,8 @@ pub(crate) struct PipelineArgs {
 
     /// Voxelize an open model as given, without filling its boundary loops first: the inside
     /// then leaks out through the holes and the boxes follow the surface only (by default the
-    /// loops are filled for the flood fill, as the paper closes open models, 2.1, 3.7; the fan
-    /// fill is ours)
+    /// loops are filled for the flood fill, as the paper closes open models, 2.1, 3.7; the
+    /// least-area fill of each loop is ours)
     #[arg(long)]
     pub(crate) no_fill_holes: bool,
 
