@@ -907,6 +907,7 @@ fn joined_info(
                 refused_collapses: count(|r| r.refused_collapses),
                 refused_flips: count(|r| r.refused_flips),
                 refused_moves: count(|r| r.refused_moves),
+                shrink: reports.iter().any(|r| r.shrink),
             }
         });
     RunInfo {
