@@ -916,18 +916,7 @@ class Improver {
         const VH d = m_.to_vertex_handle(m_.next_halfedge_handle(m_.opposite_halfedge_handle(h)));
         if (m_.valence(c) >= params_.max_valence || m_.valence(d) >= params_.max_valence) continue;
         const OpenMesh::Vec3d mid = 0.5 * (m_.point(m_.from_vertex_handle(h)) + m_.point(m_.to_vertex_handle(h)));
-        if (model.distance(to_cgal(mid)) < params_.tighten_gap_length) continue;
-        const TriMesh backup = m_;
-        const VH w = m_.add_vertex(mid);
-        m_.property(corner_of_, w) = -1;
-        m_.split_edge(e, w);
-        if (guard_.accepts(m_, {w})) {
-          ++counts_.splits;
-          any = true;
-        } else {
-          m_ = backup;
-          ++counts_.refused_splits;
-        }
+        any |= split_at(e, mid, model);
       }
       if (!any) return;
     }
@@ -1236,18 +1225,24 @@ class Improver {
       if (std::min({smallest_angle(pa, mid, pc), smallest_angle(mid, pb, pc), smallest_angle(pb, mid, pd),
                     smallest_angle(mid, pa, pd)}) < quality)
         continue;
-      if (model.distance(to_cgal(mid)) < params_.tighten_gap_length) continue;
-      const TriMesh backup = m_;
-      const VH w = m_.add_vertex(mid);
-      m_.property(corner_of_, w) = -1;
-      m_.split_edge(e, w);
-      if (guard_.accepts(m_, {w})) {
-        ++counts_.splits;
-        return true;
-      }
-      m_ = backup;
-      ++counts_.refused_splits;
+      if (split_at(e, mid, model)) return true;
     }
+    return false;
+  }
+
+  // Splits edge `e` at `mid` (its midpoint) if that keeps the floor and the guard accepts.
+  bool split_at(TriMesh::EdgeHandle e, const OpenMesh::Vec3d& mid, const ModelSurface& model) {
+    if (model.distance(to_cgal(mid)) < params_.tighten_gap_length) return false;
+    const TriMesh backup = m_;
+    const VH w = m_.add_vertex(mid);
+    m_.property(corner_of_, w) = -1;
+    m_.split_edge(e, w);
+    if (guard_.accepts(m_, {w})) {
+      ++counts_.splits;
+      return true;
+    }
+    m_ = backup;
+    ++counts_.refused_splits;
     return false;
   }
 

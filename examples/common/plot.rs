@@ -1,9 +1,7 @@
 //! Line plots for the examples: an RGB canvas with lines, markers and a 5x7 bitmap font, panels
-//! with ticked axes and a legend, and a PNG writer with fixed settings (the same picture always
-//! gives the same bytes). Include it with `#[path = "common/plot.rs"] mod plot;`.
-//!
-//! The PNG goes through the `png` crate the library already uses, with the settings of
-//! `obbcage::preview::Image::encode_png`, and is written atomically by `obbcage::io::write_atomic`.
+//! with ticked axes and a legend, written as PNG through the library's `preview::Image` (fixed
+//! settings: the same picture always gives the same bytes; written atomically). Include it with
+//! `#[path = "common/plot.rs"] mod plot;`.
 #![allow(dead_code)]
 
 use std::path::Path;
@@ -126,26 +124,16 @@ impl Canvas {
         }
     }
 
-    /// The PNG file's bytes: RGB, 8 bits, fixed settings.
-    pub fn encode_png(&self) -> Vec<u8> {
-        let mut bytes = Vec::new();
-        let mut encoder = png::Encoder::new(&mut bytes, self.width as u32, self.height as u32);
-        encoder.set_color(png::ColorType::Rgb);
-        encoder.set_depth(png::BitDepth::Eight);
-        encoder.set_compression(png::Compression::Balanced);
-        encoder.set_filter(png::Filter::Adaptive);
-        let data: Vec<u8> = self.pixels.iter().flatten().copied().collect();
-        let mut writer = encoder.write_header().expect("PNG header into memory");
-        writer
-            .write_image_data(&data)
-            .expect("PNG data of the header's size into memory");
-        writer.finish().expect("PNG end into memory");
-        bytes
-    }
-
-    /// Writes the PNG file atomically (a file already there is replaced whole or not at all).
+    /// Writes the PNG file atomically, through the library's image type (the preview's
+    /// encoder and fixed settings).
     pub fn write_png(&self, path: &Path) -> Result<(), String> {
-        obbcage::io::write_atomic(path, &self.encode_png()).map_err(|e| e.to_string())
+        let image = obbcage::preview::Image::from_pixels(
+            self.width as u32,
+            self.height as u32,
+            self.pixels.clone(),
+        )
+        .ok_or("an empty canvas")?;
+        image.write_png(path).map_err(|e| e.to_string())
     }
 }
 
