@@ -38,7 +38,13 @@ fn the_papers_octopus_cloud_gets_a_verified_cage() {
 #[test]
 fn a_cloud_of_the_horse_gets_the_volume_of_the_horse_meshs_cage() {
     let mesh = read_mesh(&repo_model("horse.off")).unwrap();
-    let of_mesh = generate_cage(&mesh, &CageParams::default()).unwrap();
+    // A cloud's cage is made without the shrink flow (every point would be a probe of each of
+    // its trial moves: the 149 671-point octopus 5.2 s against 2 s), so the mesh's cage to
+    // compare with is made without it too (with it, the mesh's cage is 18% smaller than the
+    // cloud's: 0.0706 against 0.0859).
+    let mut same_moves = CageParams::default();
+    same_moves.improve.shrink = false;
+    let of_mesh = generate_cage(&mesh, &same_moves).unwrap();
     let points = Mesh::new(surface_points(&mesh, 50_000, 1), Vec::new()).unwrap();
     let of_cloud = generate_cage(&points, &CageParams::default()).unwrap();
     assert!(of_cloud.verification.passed());
