@@ -12,7 +12,6 @@
 
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 
-#include <CGAL/Polygon_mesh_processing/self_intersections.h>
 #include <CGAL/Side_of_triangle_mesh.h>
 #include <CGAL/Surface_mesh.h>
 
@@ -262,19 +261,6 @@ class Guard {
       if (b[j] != a[(ic + 1) % 3] && b[j] != a[(ic + 2) % 3]) d = q[j];
     if (CGAL::orientation(s, t, c, d) != CGAL::COPLANAR) return false;
     return CGAL::coplanar_orientation(s, t, c, d) != CGAL::NEGATIVE;
-  }
-
-  // No self-intersection among the faces of the whole cage that meet the region.
-  static bool whole_passes(const TriMesh& m, const CGAL::Bbox_3& region) {
-    SurfaceMesh sm;
-    if (!whole(m, sm)) return false;
-    std::vector<SurfaceMesh::Face_index> nearby;
-    for (auto f : sm.faces()) {
-      CGAL::Bbox_3 box;
-      for (auto v : vertices_around_face(sm.halfedge(f), sm)) box += sm.point(v).bbox();
-      if (CGAL::do_overlap(box, region)) nearby.push_back(f);
-    }
-    return !CGAL::Polygon_mesh_processing::does_self_intersect(nearby, sm);
   }
 
   // How far `p` is outside `box` (0 inside or on it): the largest gap along an axis.
