@@ -246,6 +246,21 @@ pub struct Cage {
     pub info: RunInfo,
 }
 
+impl Cage {
+    /// The cage if it passed its verification; else [`Error::Unverified`] holding it, with the
+    /// repairs that were tried (`info.repairs`) and the checks that failed.
+    pub(crate) fn checked(self) -> Result<Cage, Error> {
+        if self.verification.passed() {
+            return Ok(self);
+        }
+        Err(Error::Unverified {
+            attempts: self.info.repairs,
+            failures: self.verification.failures(),
+            cage: Box::new(self),
+        })
+    }
+}
+
 impl CageParams {
     /// This project's best pipeline (the default): every stage's `Default`.
     pub fn ours() -> CageParams {
@@ -672,9 +687,7 @@ impl Grid {
             initial_box_diagonal: diagonal,
             parts: None,
         };
-        let passed = verification.passed();
-        let failures = verification.failures();
-        let cage = Cage {
+        Cage {
             provenance,
             mesh,
             tree,
@@ -683,16 +696,8 @@ impl Grid {
             metrics,
             timings,
             info,
-        };
-        if passed {
-            Ok(cage)
-        } else {
-            Err(Error::Unverified {
-                attempts: repairs,
-                failures,
-                cage: Box::new(cage),
-            })
         }
+        .checked()
     }
 }
 

@@ -792,9 +792,7 @@ fn join(
             clusters,
         },
     );
-    let passed = verification.passed();
-    let failures = verification.failures();
-    let cage = Cage {
+    Cage {
         mesh,
         tree,
         solids,
@@ -803,16 +801,8 @@ fn join(
         metrics,
         timings,
         info,
-    };
-    if passed {
-        Ok(cage)
-    } else {
-        Err(Error::Unverified {
-            attempts: cage.info.repairs,
-            failures,
-            cage: Box::new(cage),
-        })
     }
+    .checked()
 }
 
 /// Adds each stage's time of `b` to `a`'s (not the voxelization and the total, which the
