@@ -51,23 +51,14 @@ pub(crate) fn print_voxelize(cage: &Cage, say: &impl Fn(String)) {
     let (i, t) = (&cage.info, &cage.timings);
     print_parts(cage, say);
     let grids = i.parts.as_ref().map_or(1, |p| p.clusters.len());
-    if grids > 1 {
-        say(format!(
-            "voxelize  {grids} grids, the finest {} x {} x {} cells of {:.4}{}: {} feature, {} inner in all{}  ({:.3} s)",
-            i.grid[0],
-            i.grid[1],
-            i.grid[2],
-            i.voxel_size,
-            coarsened(i.voxel_size_coarsened_from),
-            i.feature_voxels,
-            i.inner_voxels,
-            holes(&i.holes),
-            t.voxelize
-        ));
-        return;
-    }
+    // Several grids: the finest one's size, and the voxels counted over all.
+    let (finest, in_all) = if grids > 1 {
+        (format!("{grids} grids, the finest "), " in all")
+    } else {
+        (String::new(), "")
+    };
     say(format!(
-        "voxelize  {} x {} x {} cells of {:.4}{}: {} feature, {} inner{}  ({:.3} s)",
+        "voxelize  {finest}{} x {} x {} cells of {:.4}{}: {} feature, {} inner{in_all}{}  ({:.3} s)",
         i.grid[0],
         i.grid[1],
         i.grid[2],
