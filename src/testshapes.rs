@@ -3,6 +3,7 @@
 use crate::mesh::Mesh;
 use crate::obb::Obb;
 use crate::stages::merge::HEX_TRIANGLES;
+use crate::stages::voxel::{voxelize, VoxelParams, VoxelSize, Voxels};
 use glam::DVec3;
 
 /// The axis-aligned box from `lo` to `hi` as an [`Obb`].
@@ -34,4 +35,20 @@ pub fn boxes(parts: &[([f64; 3], [f64; 3])]) -> Mesh {
         triangles.extend(b.triangles().iter().map(|t| t.map(|i| i + base)));
     }
     Mesh::new(positions, triangles).expect("valid boxes")
+}
+
+/// `model` voxelized at `resolution` cells along its longest side, and its vertices: what the
+/// tree takes (as `pipeline::Grid::new` makes them).
+pub fn voxelized(model: &Mesh, resolution: u32) -> (Voxels, Vec<DVec3>) {
+    let params = VoxelParams {
+        size: VoxelSize::Resolution(resolution),
+        ..Default::default()
+    };
+    let voxels = voxelize(model, &params).unwrap();
+    let vertices = model
+        .positions()
+        .iter()
+        .map(|&p| DVec3::from_array(p))
+        .collect();
+    (voxels, vertices)
 }

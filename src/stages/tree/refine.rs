@@ -250,8 +250,7 @@ pub fn refine_tree(
 mod tests {
     use super::*;
     use crate::stages::tree::build_tree;
-    use crate::stages::voxel::{voxelize, VoxelParams, VoxelSize};
-    use crate::testshapes::boxes;
+    use crate::testshapes::{boxes, voxelized};
 
     /// An L of two bars (6x1x1 along x, 1x5x1 along y), voxelized at 32 cells.
     fn l_tree() -> (Voxels, Vec<DVec3>, ObbTree) {
@@ -259,19 +258,7 @@ mod tests {
             ([0.0, 0.0, 0.0], [6.0, 1.0, 1.0]),
             ([0.0, 0.0, 0.0], [1.0, 5.0, 1.0]),
         ]);
-        let voxels = voxelize(
-            &model,
-            &VoxelParams {
-                size: VoxelSize::Resolution(32),
-                ..Default::default()
-            },
-        )
-        .unwrap();
-        let vertices: Vec<DVec3> = model
-            .positions()
-            .iter()
-            .map(|&p| DVec3::from_array(p))
-            .collect();
+        let (voxels, vertices) = voxelized(&model, 32);
         let tree = build_tree(&voxels, &vertices, &TreeParams::default()).unwrap();
         (voxels, vertices, tree)
     }

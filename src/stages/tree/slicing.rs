@@ -490,8 +490,7 @@ fn nearest_maximum(runs: &[(usize, usize, f64)], r: usize) -> f64 {
 mod tests {
     use super::*;
     use crate::stages::tree::build_tree;
-    use crate::stages::voxel::{voxelize, VoxelParams, VoxelSize};
-    use crate::testshapes::boxes;
+    use crate::testshapes::{boxes, voxelized};
 
     #[test]
     fn node_sections_show_the_neck_the_root_was_cut_at() {
@@ -501,19 +500,7 @@ mod tests {
             ([1.9, 0.8, 0.8], [4.1, 1.2, 1.2]),
             ([4.0, 0.0, 0.0], [6.0, 2.0, 2.0]),
         ]);
-        let voxels = voxelize(
-            &model,
-            &VoxelParams {
-                size: VoxelSize::Resolution(30),
-                ..Default::default()
-            },
-        )
-        .unwrap();
-        let vertices: Vec<DVec3> = model
-            .positions()
-            .iter()
-            .map(|&p| DVec3::from_array(p))
-            .collect();
+        let (voxels, vertices) = voxelized(&model, 30);
         let params = TreeParams::default();
         let tree = build_tree(&voxels, &vertices, &params).unwrap();
         let root = node_sections(&voxels, &vertices, &tree, &params, 0).unwrap();
