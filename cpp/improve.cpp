@@ -843,6 +843,15 @@ class Improver {
     return normals;
   }
 
+  // Whether no face around `v` has turned over since its fan had the normals `before`
+  // (`fan_normals`, same order).
+  bool none_turned(VH v, const std::vector<OpenMesh::Vec3d>& before) const {
+    const std::vector<OpenMesh::Vec3d> now = fan_normals(v);
+    for (std::size_t i = 0; i < before.size(); ++i)
+      if (!(OpenMesh::dot(before[i], now[i]) > 0.0)) return false;
+    return true;
+  }
+
   // The shrink flow at a vertex count: the cage is refined (its longest edges split, which
   // keeps its shape) to `shrink_refine` times the count it is to have, the fine cage shrinks
   // (`flow`), the edges whose collapse adds the least volume are collapsed back down to that
@@ -1082,10 +1091,7 @@ class Improver {
     const auto move_to = [&](const OpenMesh::Vec3d& x) {
       const OpenMesh::Vec3d was = m_.point(v);
       m_.set_point(v, x);
-      const std::vector<OpenMesh::Vec3d> moved = fan_normals(v);
-      bool upright = true;
-      for (std::size_t i = 0; i < normals.size(); ++i) upright &= OpenMesh::dot(normals[i], moved[i]) > 0.0;
-      if (upright && fan_min_angle(v) >= fan_quality && !has_cap_around(v, cap_) && guard_.accepts(m_, {v}, {was})) {
+      if (none_turned(v, normals) && fan_min_angle(v) >= fan_quality && !has_cap_around(v, cap_) && guard_.accepts(m_, {v}, {was})) {
         ++counts_.moves;
         return true;
       }
@@ -1255,10 +1261,7 @@ class Improver {
         const OpenMesh::Vec3d x = p + step * d;
         if (model.distance(to_cgal(x)) < floor) continue;
         m_.set_point(v, x);
-        const std::vector<OpenMesh::Vec3d> moved = fan_normals(v);
-        bool upright = true;
-        for (std::size_t i = 0; i < normals.size(); ++i) upright &= OpenMesh::dot(normals[i], moved[i]) > 0.0;
-        if (upright && fan_min_angle(v) > before && !has_cap_around(v, cap_) && guard_.accepts(m_, {v}, {p})) {
+        if (none_turned(v, normals) && fan_min_angle(v) > before && !has_cap_around(v, cap_) && guard_.accepts(m_, {v}, {p})) {
           ++counts_.moves;
           any = true;
           break;
