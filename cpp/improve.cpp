@@ -119,20 +119,79 @@ class Guard {
     for (std::size_t i = 0; i < keyed.size(); ++i) probes_[i] = keyed[i].second;
   }
 
+  // A change to the cage before it is made: the faces it replaces (by index) with the triangles
+  // it adds (by corners), and at most one vertex moved. Positions are the cage's but for it.
+  struct Proposal {
+    explicit Proposal(const TriMesh& mesh) : m(mesh) {}
+    OpenMesh::Vec3d at(VH v) const { return v == moved ? to : m.point(v); }
+    Point point(VH v) const { return to_cgal(at(v)); }
+    const TriMesh& m;
+    std::unordered_set<int> replaced;
+    std::vector<std::array<VH, 3>> added;
+    VH moved;
+    OpenMesh::Vec3d to;
+    std::vector<OpenMesh::Vec3d> gone;
+  };
+
   // `changed`: the vertices whose incident faces are new. Faces elsewhere were good before and
   // are unchanged, so only pairs with a new face can intersect. `gone`: where vertices were
   // that the change moved or removed, so that the region the change swept is the box around
   // the new faces and these points.
   bool accepts(const TriMesh& m, const std::vector<VH>& changed, const std::vector<OpenMesh::Vec3d>& gone = {}) const {
-    CGAL::Bbox_3 region;
-    for (const auto& p : gone) region += to_cgal(p).bbox();
-    for (VH v : changed) {
-      for (auto f : m.vf_range(v)) {
-        const auto c = corners(m, f);
-        const Triangle t(to_cgal(m.point(c[0])), to_cgal(m.point(c[1])), to_cgal(m.point(c[2])));
-        if (t.is_degenerate() || model_.meets(t)) return false;
-        region += t.bbox();
+    Proposal change(m);
+    for (VH v : changed)
+      for (auto f : m.vf_range(v))
+        if (change.replaced.insert(f.idx()).second) change.added.push_back(corners(m, f));
+    change.gone = gone;
+    return judge(change);
+  }
+
+  // The change a collapse makes: the faces around its two ends are replaced by those that do not
+  // hold both, the from-vertex `a` becoming the to-vertex `b`, which goes to `x`.
+  static Proposal collapsed(const TriMesh& m, TriMesh::HalfedgeHandle h, const OpenMesh::Vec3d& x,
+                            const std::vector<OpenMesh::Vec3d>& gone) {
+    const VH a = m.from_vertex_handle(h), b = m.to_vertex_handle(h);
+    Proposal change(m);
+    change.moved = b;
+    change.to = x;
+    change.gone = gone;
+    for (VH end : {a, b}) {
+      for (auto f : m.vf_range(end)) {
+        if (!change.replaced.insert(f.idx()).second) continue;
+        auto c = corners(m, f);
+        const bool has_a = c[0] == a || c[1] == a || c[2] == a, has_b = c[0] == b || c[1] == b || c[2] == b;
+        if (has_a && has_b) continue;  // the two faces along the edge vanish
+        for (VH& v : c)
+          if (v == a) v = b;
+        change.added.push_back(c);
       }
+    }
+    return change;
+  }
+
+  // Whether the cage after `change` is still good.
+  bool judge(const Proposal& change) const {
+    const TriMesh& m = change.m;
+    // A triangle of the changed cage: its corners and their points.
+    struct Tri {
+      std::array<VH, 3> c;
+      std::array<Point, 3> p;
+      CGAL::Bbox_3 box;
+    };
+    const auto tri = [&](const std::array<VH, 3>& c) {
+      Tri t{c, {change.point(c[0]), change.point(c[1]), change.point(c[2])}, {}};
+      t.box = t.p[0].bbox() + t.p[1].bbox() + t.p[2].bbox();
+      return t;
+    };
+    CGAL::Bbox_3 region;
+    for (const auto& p : change.gone) region += to_cgal(p).bbox();
+    std::vector<Tri> fresh;
+    fresh.reserve(change.added.size());
+    for (const auto& c : change.added) {
+      fresh.push_back(tri(c));
+      const Triangle t(fresh.back().p[0], fresh.back().p[1], fresh.back().p[2]);
+      if (t.is_degenerate() || model_.meets(t)) return false;
+      region += fresh.back().box;
     }
     // Self-intersection: pairs of a new face and a face near the region (a face beyond the
     // region cannot meet a new face; two old faces were apart before and are unchanged), by
@@ -142,27 +201,25 @@ class Guard {
     // vertex's sides are found once, as six bits.
     std::vector<unsigned> beyond(m.n_vertices(), 0);
     for (auto v : m.vertices()) {
-      const auto& p = m.point(v);
+      const auto p = change.at(v);
       unsigned bits = 0;
       for (int k = 0; k < 3; ++k) bits |= (p[k] < region.min(k) ? 1u : 0u) << (2 * k) | (p[k] > region.max(k) ? 2u : 0u) << (2 * k);
       beyond[v.idx()] = bits;
     }
-    std::vector<std::pair<TriMesh::FaceHandle, CGAL::Bbox_3>> nearby;
+    std::vector<Tri> nearby;
     for (auto f : m.faces()) {
+      if (change.replaced.count(f.idx())) continue;
       const auto c = corners(m, f);
       if (beyond[c[0].idx()] & beyond[c[1].idx()] & beyond[c[2].idx()]) continue;
-      const CGAL::Bbox_3 box = to_cgal(m.point(c[0])).bbox() + to_cgal(m.point(c[1])).bbox() + to_cgal(m.point(c[2])).bbox();
-      if (CGAL::do_overlap(box, region)) nearby.emplace_back(f, box);
+      Tri t = tri(c);
+      if (CGAL::do_overlap(t.box, region)) nearby.push_back(std::move(t));
     }
-    std::unordered_set<int> fresh;
-    for (VH v : changed)
-      for (auto f : m.vf_range(v)) fresh.insert(f.idx());
-    for (const auto& [f, fbox] : nearby) {
-      if (!fresh.count(f.idx())) continue;
-      for (const auto& [g, gbox] : nearby) {
-        if (g == f || (fresh.count(g.idx()) && g.idx() < f.idx()) || !CGAL::do_overlap(fbox, gbox)) continue;
-        if (faces_meet(m, f, g)) return false;
-      }
+    for (std::size_t i = 0; i < fresh.size(); ++i) {
+      const Tri& f = fresh[i];
+      for (std::size_t j = i + 1; j < fresh.size(); ++j)
+        if (CGAL::do_overlap(f.box, fresh[j].box) && faces_meet(f.c, f.p, fresh[j].c, fresh[j].p)) return false;
+      for (const Tri& g : nearby)
+        if (CGAL::do_overlap(f.box, g.box) && faces_meet(f.c, f.p, g.c, g.p)) return false;
     }
     // The surface moved only within the region; the model meets no face, so a model part can
     // have left the inside only if the region swept all of it, its probe included. Collect the
@@ -197,12 +254,13 @@ class Guard {
     if (anchor) {
       const CGAL::Bbox_3 reach = region + anchor->bbox();
       std::vector<Face> faces;
-      for (auto f : m.faces()) {
-        const auto c = corners(m, f);
-        Triangle t(to_cgal(m.point(c[0])), to_cgal(m.point(c[1])), to_cgal(m.point(c[2])));
-        if (CGAL::do_overlap(t.bbox(), reach))
-          faces.push_back({t, t.bbox(), CGAL::orientation(t.vertex(0), t.vertex(1), t.vertex(2), *anchor)});
-      }
+      const auto near = [&](const Tri& t) {
+        if (CGAL::do_overlap(t.box, reach))
+          faces.push_back({Triangle(t.p[0], t.p[1], t.p[2]), t.box, CGAL::orientation(t.p[0], t.p[1], t.p[2], *anchor)});
+      };
+      for (const Tri& t : fresh) near(t);
+      for (auto f : m.faces())
+        if (!change.replaced.count(f.idx())) near(tri(corners(m, f)));
       for (const Point& q : swept) {
         switch (crossings(Segment(q, *anchor), faces)) {
           case Parity::Even: break;
@@ -215,31 +273,30 @@ class Guard {
     }
     if (unsure.empty()) return true;
     SurfaceMesh sm;
-    if (!whole(m, sm)) return false;
+    if (!whole(change, sm)) return false;
     CGAL::Side_of_triangle_mesh<SurfaceMesh, Kernel> inside(sm);
     return std::all_of(unsure.begin(), unsure.end(), [&](const Point& p) { return inside(p) == CGAL::ON_BOUNDED_SIDE; });
   }
 
  private:
-  // The whole cage as a CGAL mesh; false if it is not an oriented 2-manifold.
-  static bool whole(const TriMesh& m, SurfaceMesh& sm) {
+  // The whole cage after `change` as a CGAL mesh; false if it is not an oriented 2-manifold.
+  static bool whole(const Proposal& change, SurfaceMesh& sm) {
+    const TriMesh& m = change.m;
     std::vector<SurfaceMesh::Vertex_index> index(m.n_vertices());
-    for (auto v : m.vertices()) index[v.idx()] = sm.add_vertex(to_cgal(m.point(v)));
-    for (auto f : m.faces()) {
-      const auto c = corners(m, f);
-      if (sm.add_face(index[c[0].idx()], index[c[1].idx()], index[c[2].idx()]) == SurfaceMesh::null_face())
-        return false;
-    }
-    return true;
+    for (auto v : m.vertices()) index[v.idx()] = sm.add_vertex(change.point(v));
+    const auto add = [&](const std::array<VH, 3>& c) {
+      return sm.add_face(index[c[0].idx()], index[c[1].idx()], index[c[2].idx()]) != SurfaceMesh::null_face();
+    };
+    for (auto f : m.faces())
+      if (!change.replaced.count(f.idx()) && !add(corners(m, f))) return false;
+    return std::all_of(change.added.begin(), change.added.end(), add);
   }
 
-  // Whether faces `f` and `g` of `m` meet anywhere but where the mesh joins them: beyond a
-  // shared vertex (an edge opposite it meets the other face), or across a shared edge (the two
-  // lie in one plane on one side of it), decided exactly.
-  static bool faces_meet(const TriMesh& m, TriMesh::FaceHandle f, TriMesh::FaceHandle g) {
-    const auto a = corners(m, f), b = corners(m, g);
-    std::array<Point, 3> p, q;
-    for (int k = 0; k < 3; ++k) p[k] = to_cgal(m.point(a[k])), q[k] = to_cgal(m.point(b[k]));
+  // Whether triangles `a` (points `p`) and `b` (points `q`) of the cage meet anywhere but where
+  // the mesh joins them: beyond a shared vertex (an edge opposite it meets the other face), or
+  // across a shared edge (the two lie in one plane on one side of it), decided exactly.
+  static bool faces_meet(const std::array<VH, 3>& a, const std::array<Point, 3>& p, const std::array<VH, 3>& b,
+                         const std::array<Point, 3>& q) {
     int shared = 0, ia = -1, ib = -1;  // with one shared vertex: its place in each
     std::array<bool, 3> in_b{false, false, false};
     for (int i = 0; i < 3; ++i)
@@ -823,6 +880,31 @@ class Improver {
     return g / 6.0;
   }
 
+  // The model's distance and nearest point from where a vertex is, kept while it stays there:
+  // the flow asks for them at every sweep, and most vertices have not moved since the last.
+  struct Near {
+    OpenMesh::Vec3d at;
+    double distance = -1.0;
+    bool has_closest = false;
+    Point nearest;
+    Point closest(const ModelSurface& model) {
+      if (!has_closest) nearest = model.closest(to_cgal(at)), has_closest = true;
+      return nearest;
+    }
+  };
+
+  // `near_` for `v` where it is now: the distance found, the nearest point when asked.
+  Near& near_of(VH v, const ModelSurface& model) {
+    if (near_.size() < m_.n_vertices()) near_.resize(m_.n_vertices());
+    Near& n = near_[v.idx()];
+    if (n.distance < 0.0 || n.at != m_.point(v)) {
+      n = Near{};
+      n.at = m_.point(v);
+      n.distance = model.distance(to_cgal(n.at));
+    }
+    return n;
+  }
+
   // The smallest angle of the faces around `v` (radians).
   double fan_min_angle(VH v) const {
     double worst = M_PI;
@@ -982,10 +1064,13 @@ class Improver {
   void collapse_least_volume(std::size_t count, double quality, const ModelSurface& model) {
     for (const double rule : {quality, 0.0}) {
       std::vector<std::uint32_t> stamp(m_.n_vertices(), 0);
+      // `clear`: whether the merged vertex keeps the floor, found only when the collapse is
+      // tried (most are never tried), -1 until then.
       struct Known {
         std::uint32_t stamp_a, stamp_b;
         double change;
         bool ok, refused;
+        int clear;
       };
       std::unordered_map<std::uint64_t, Known> known;
       const auto key = [](VH a, VH b, int where) {
@@ -1012,10 +1097,9 @@ class Improver {
               if (fresh || k.stamp_a != stamp[a.idx()] || k.stamp_b != stamp[b.idx()]) {
                 const OpenMesh::Vec3d x = collapse_point(h, where);
                 const auto [change, ok] = collapse_effect(h, x, rule);
-                const bool clear = where == 0 || model.distance(to_cgal(x)) >= params_.tighten_gap_length;
-                k = {stamp[a.idx()], stamp[b.idx()], change, ok && clear, false};
+                k = {stamp[a.idx()], stamp[b.idx()], change, ok, false, where == 0 ? 1 : -1};
               }
-              if (k.ok && !k.refused) options.push_back({k.change, h, where});
+              if (k.ok && !k.refused && k.clear != 0) options.push_back({k.change, h, where});
             }
           }
         }
@@ -1024,21 +1108,21 @@ class Improver {
         for (const Option& o : options) {
           if (!m_.is_collapse_ok(o.h)) continue;
           const VH a = m_.from_vertex_handle(o.h), b = m_.to_vertex_handle(o.h);
-          const OpenMesh::Vec3d was_a = m_.point(a), was_b = m_.point(b);
-          const TriMesh backup = m_;
           const OpenMesh::Vec3d x = collapse_point(o.h, o.where);
-          m_.collapse(o.h);
-          m_.set_point(b, x);
-          if (guard_.accepts(m_, {b}, {was_a, was_b})) {
+          Known& k = known[key(a, b, o.where)];
+          if (k.clear < 0) k.clear = model.distance(to_cgal(x)) >= params_.tighten_gap_length;
+          if (!k.clear) continue;
+          if (guard_.judge(Guard::collapsed(m_, o.h, x, {m_.point(a), m_.point(b)}))) {
+            m_.collapse(o.h);
+            m_.set_point(b, x);
             ++counts_.collapses;
             ++stamp[b.idx()];
             for (VH w : m_.vv_range(b)) ++stamp[w.idx()];
             done = true;
             break;
           }
-          m_ = backup;
           ++counts_.refused_collapses;
-          known[key(a, b, o.where)].refused = true;
+          k.refused = true;
         }
         if (!done) break;
       }
@@ -1055,7 +1139,7 @@ class Improver {
     std::vector<char> stuck(m_.n_vertices(), 0);
     for (std::uint32_t sweep = 0; sweep < params_.shrink_sweeps; ++sweep) {
       std::vector<std::pair<double, VH>> order;
-      for (auto v : m_.vertices()) order.emplace_back(model.distance(to_cgal(m_.point(v))), v);
+      for (auto v : m_.vertices()) order.emplace_back(near_of(v, model).distance, v);
       std::stable_sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
       double gained = 0.0;
       for (const auto& [d, v] : order) {
@@ -1080,7 +1164,7 @@ class Improver {
   // angle under `quality` that it did not have. Returns the volume removed (0 when it stays).
   double shrink_vertex(VH v, const ModelSurface& model, double floor, double quality) {
     const OpenMesh::Vec3d p = m_.point(v);
-    const Point nearest = model.closest(to_cgal(p));
+    const Point nearest = near_of(v, model).closest(model);
     const OpenMesh::Vec3d toward = OpenMesh::Vec3d(nearest.x(), nearest.y(), nearest.z()) - p;
     const double room = toward.norm() - floor;
     const OpenMesh::Vec3d g = volume_gradient(v);
@@ -1305,15 +1389,16 @@ class Improver {
       return false;
     }
     const std::size_t valence_limit = std::max<std::size_t>({params_.max_valence, m_.valence(from), m_.valence(kept)});
-    const TriMesh backup = m_;
-    const OpenMesh::Vec3d was = m_.point(from);
-    m_.collapse(h);
-    const bool rules_accept = paper || (m_.valence(kept) <= valence_limit && !has_cap_around(kept, cap_));
-    if (rules_accept && guard_.accepts(m_, {kept}, {was})) {
+    // Judged before it is made: the merged vertex has the edges of both ends but the one between
+    // them and the two that the vanishing faces share.
+    const Guard::Proposal change = Guard::collapsed(m_, h, m_.point(kept), {m_.point(from)});
+    const bool rules_accept =
+        paper || (m_.valence(from) + m_.valence(kept) - 4 <= valence_limit && !adds_cap(change));
+    if (rules_accept && guard_.judge(change)) {
+      m_.collapse(h);
       ++counts_.collapses;
       return true;
     }
-    m_ = backup;
     ++counts_.refused_collapses;
     return false;
   }
@@ -1366,6 +1451,16 @@ class Improver {
     for (auto g : {h, m_.opposite_halfedge_handle(h)})
       if (!m_.is_boundary(g)) n += is_cap(largest_angle(m_.face_handle(g)).first, cap);
     return n;
+  }
+
+  // Whether a face that `change` adds is a cap (the angles as `largest_angle` finds them).
+  bool adds_cap(const Guard::Proposal& change) const {
+    for (const auto& c : change.added) {
+      const OpenMesh::Vec3d p0 = change.at(c[0]), p1 = change.at(c[1]), p2 = change.at(c[2]);
+      if (is_cap(std::max({corner_angle(p2, p0, p1), corner_angle(p0, p1, p2), corner_angle(p1, p2, p0)}), cap_))
+        return true;
+    }
+    return false;
   }
 
   bool has_cap_around(VH v, double cap) const {
@@ -1460,6 +1555,8 @@ class Improver {
   // `CapRemoval::PaperSplitNeedles`: each midpoint O a cap split made, with the cap's apex C;
   // the next needle step takes the halves beside OC as needles.
   std::vector<std::pair<VH, VH>> halves_;
+  // The flow's `near_of`, by vertex index.
+  std::vector<Near> near_;
 };
 
 }  // namespace

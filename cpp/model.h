@@ -13,6 +13,8 @@
 #include <CGAL/Orthogonal_k_neighbor_search.h>
 #include <CGAL/Search_traits_3.h>
 
+#include <algorithm>
+#include <array>
 #include <memory>
 
 #include <cmath>
@@ -81,8 +83,13 @@ class ModelSurface {
     return n;
   }
 
+  // Whether `t` meets a model triangle (or degenerate-triangle segment), touching included.
   bool meets(const Triangle& t) const {
-    if (!triangles_.empty() && tree_.do_intersect(t)) return true;
+    if (!triangles_.empty()) {
+      Meeting meeting(t);
+      tree_.traversal(t, meeting);
+      if (meeting.found) return true;
+    }
     for (const Segment& s : slivers_)
       if (CGAL::do_overlap(t.bbox(), s.bbox()) && CGAL::do_intersect(t, s)) return true;
     return false;
@@ -106,6 +113,48 @@ class ModelSurface {
   using TriangleList = std::vector<Triangle>;
   using Primitive = CGAL::AABB_triangle_primitive<Kernel, TriangleList::const_iterator>;
   using Tree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
+
+  // The traversal of `meets`: the same answer as the tree's own `do_intersect`, faster. The tree
+  // tests a node's box against the triangle exactly, building the triangle's plane again at every
+  // node; here the plane is built once, and a node is passed over only when its box lies
+  // beyond one side of the triangle's box or of its plane by more than a margin far above the
+  // rounding error, so no node that meets the triangle is ever passed over. Each model triangle
+  // reached is then tested exactly.
+  struct Meeting {
+    explicit Meeting(const Triangle& t) : box(t.bbox()) {
+      const Point &a = t.vertex(0), &b = t.vertex(1), &c = t.vertex(2);
+      const double u[3] = {b.x() - a.x(), b.y() - a.y(), b.z() - a.z()};
+      const double v[3] = {c.x() - a.x(), c.y() - a.y(), c.z() - a.z()};
+      normal = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+      origin = {a.x(), a.y(), a.z()};
+      // The normal's rounding error is relative to |u| |v|, not to its own length (which is small
+      // for a thin triangle).
+      size = std::sqrt((u[0] * u[0] + u[1] * u[1] + u[2] * u[2]) * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]));
+    }
+    bool go_further() const { return !found; }
+    template <class Primitive>
+    void intersection(const Triangle& t, const Primitive& primitive) {
+      const Triangle& u = primitive.datum();
+      if (CGAL::do_overlap(box, u.bbox()) && CGAL::do_intersect(t, u)) found = true;
+    }
+    template <class Node>
+    bool do_intersect(const Triangle&, const Node& node) const {
+      const CGAL::Bbox_3& b = node.bbox();
+      if (!CGAL::do_overlap(box, b)) return false;
+      double offset = 0.0, reach = 0.0, scale = 0.0;
+      for (int k = 0; k < 3; ++k) {
+        const double centre = 0.5 * (b.min(k) + b.max(k)), half = 0.5 * (b.max(k) - b.min(k));
+        offset += normal[k] * (centre - origin[k]);
+        reach += std::abs(normal[k]) * half;
+        scale = std::max({scale, std::abs(b.min(k)), std::abs(b.max(k)), std::abs(box.min(k)), std::abs(box.max(k))});
+      }
+      return std::abs(offset) <= reach + 1e-6 * size * scale;
+    }
+    CGAL::Bbox_3 box;
+    std::array<double, 3> normal{}, origin{};
+    double size = 0.0;
+    bool found = false;
+  };
 
   using PointTraits = CGAL::Search_traits_3<Kernel>;
   using PointSearch = CGAL::Orthogonal_k_neighbor_search<PointTraits>;
