@@ -169,6 +169,9 @@ class Guard {
     return change;
   }
 
+  // From now on a new face must also keep this far from the model (0: no contact is enough).
+  void set_clearance(double clearance) { clearance_ = clearance; }
+
   // Whether the cage after `change` is still good.
   bool judge(const Proposal& change) const {
     const TriMesh& m = change.m;
@@ -190,7 +193,7 @@ class Guard {
     for (const auto& c : change.added) {
       fresh.push_back(tri(c));
       const Triangle t(fresh.back().p[0], fresh.back().p[1], fresh.back().p[2]);
-      if (t.is_degenerate() || model_.meets(t)) return false;
+      if (t.is_degenerate() || model_.meets(t, clearance_)) return false;
       region += fresh.back().box;
     }
     // Self-intersection: pairs of a new face and a face near the region (a face beyond the
@@ -375,6 +378,7 @@ class Guard {
   }
 
   const ModelSurface& model_;
+  double clearance_ = 0.0;
   std::vector<Point> probes_;
   CGAL::Bbox_3 bounds_;
   int side_ = 1;
@@ -384,7 +388,7 @@ class Guard {
 
 class Improver {
  public:
-  Improver(TriMesh& mesh, OpenMesh::VPropHandleT<int> corner_of, const Guard& guard, const ImproveParams& params,
+  Improver(TriMesh& mesh, OpenMesh::VPropHandleT<int> corner_of, Guard& guard, const ImproveParams& params,
            ImprovedCage& counts)
       : m_(mesh), corner_of_(corner_of), guard_(guard), params_(params), counts_(counts), cap_(cap_angle(params)) {}
 
@@ -934,16 +938,16 @@ class Improver {
     return true;
   }
 
-  // The shrink flow at a vertex count: the cage is refined (its longest edges split, which
-  // keeps its shape) to `shrink_refine` times the count it is to have, the fine cage shrinks
-  // (`flow`), the edges whose collapse adds the least volume are collapsed back down to that
-  // count (`collapse_least_volume`), and the cage shrinks again; then up to three rounds of
-  // flips and tangential relaxation for the angles, each followed by the flow. The count is
+  // The shrink flow at a vertex count, in rounds (`shrink_round`): the cage is refined (its
+  // longest edges split, which keeps its shape) to `shrink_refine` times the count it is to
+  // have, the fine cage shrinks (`flow`), the edges whose collapse adds the least volume are
+  // collapsed back down to that count (`collapse_least_volume`), and the cage shrinks again;
+  // then flips and tangential relaxation for the angles, each followed by the flow. Up to
+  // `shrink_rounds` more rounds refine to `shrink_round_refine` times the count. The count is
   // the budget, or the count reached when there is none, and at least the minimum count.
   void shrink(const ModelSurface& model) {
     const std::size_t target = std::max<std::size_t>(
         params_.max_vertices ? params_.max_vertices : live_vertices(), params_.min_vertices);
-    const double quality = params_.quality_angle_deg * M_PI / 180.0;
     // The baseline first, from the same start.
     const TriMesh start = m_;
     const ImprovedCage counted = counts_;
@@ -954,24 +958,53 @@ class Improver {
     const std::size_t baseline_vertices = live_vertices();
     m_ = start;
     counts_ = counted;
+    // The flow's faces may come as near the model as they like but for this margin from its
+    // vertices, a small part of the floor: a face that grazes a model vertex passes the exact
+    // test, but a deformer's own inside test (Green coordinates) would take it as on the cage.
+    guard_.set_clearance(kFaceClearance * params_.tighten_gap_length);
 
-    split_longest_edges(static_cast<std::size_t>(params_.shrink_refine * target), model);
-    flow(model);
-    collapse_least_volume(target, quality, model);
-    flow(model);
-    for (int round = 0; round < 3; ++round) {
-      const bool any = flip_for_angles(quality) | relax(model, quality) | trade_for_angles(quality, model);
-      if (!any) break;
-      flow(model);
+    shrink_round(target, params_.shrink_refine, model);
+    // Later rounds, each kept only if the cage lost volume, kept the count and lost no angle
+    // under the rule.
+    for (std::uint32_t r = 0; r < params_.shrink_rounds; ++r) {
+      const TriMesh before = m_;
+      const ImprovedCage before_counts = counts_;
+      const double v0 = volume();
+      const double a0 = measure(m_, params_).min_angle_deg;
+      shrink_round(target, params_.shrink_round_refine, model);
+      const double a1 = measure(m_, params_).min_angle_deg;
+      if (!(volume() < v0) || live_vertices() > target || a1 < std::min(a0, params_.quality_angle_deg)) {
+        m_ = before;
+        counts_ = before_counts;
+        break;
+      }
+      if (volume() > (1.0 - params_.shrink_round_gain) * v0) break;
     }
     // The flow's cage is kept when it has at most the count, at least the minimum count
     // wherever the baseline reached it, and less volume than the baseline's.
     const std::size_t n = live_vertices();
     const bool counted_right =
         n <= target && (n >= params_.min_vertices || baseline_vertices < params_.min_vertices);
+    guard_.set_clearance(0.0);
     if (!counted_right || !(volume() < baseline_volume)) {
       m_ = baseline;
       counts_ = baseline_counts;
+    }
+  }
+
+  // One round of the shrink flow: the cage refined to `refine` times `count`, shrunk, the
+  // least-volume edges collapsed back to `count`, shrunk again, then up to three rounds of
+  // flips, relaxation and trades for the angles, each followed by the flow.
+  void shrink_round(std::size_t count, double refine, const ModelSurface& model) {
+    const double quality = params_.quality_angle_deg * M_PI / 180.0;
+    split_longest_edges(static_cast<std::size_t>(refine * count), model);
+    flow(model);
+    collapse_least_volume(count, quality, model);
+    flow(model);
+    for (int round = 0; round < 3; ++round) {
+      const bool any = flip_for_angles(quality) | relax(model, quality) | trade_for_angles(quality, model);
+      if (!any) break;
+      flow(model);
     }
   }
 
@@ -1059,10 +1092,14 @@ class Improver {
   // Collapses edges, the one that adds the least volume first (the merged vertex at either end
   // or the midpoint), until the cage has `count` vertices or the guard refuses every collapse
   // left: first under the angle rule of `collapse_effect`, then, if that leaves the cage above
-  // the count, with no angle rule (the cage's count is the user's to choose). A refused collapse
-  // is tried again only after the fans of its ends have changed.
+  // the count, under the same rule with the merged vertex also above the midpoint, and last
+  // with no angle rule (the cage's count is the user's to choose). A refused collapse is tried
+  // again only after the fans of its ends have changed.
   void collapse_least_volume(std::size_t count, double quality, const ModelSurface& model) {
-    for (const double rule : {quality, 0.0}) {
+    // (angle rule, placements per edge): the end and the midpoint first; then the points above
+    // the midpoint too, still under the angle rule; then with no angle rule.
+    const std::array<std::pair<double, int>, 3> passes = {{{quality, 2}, {quality, 4}, {0.0, 4}}};
+    for (const auto& [rule, most_places] : passes) {
       std::vector<std::uint32_t> stamp(m_.n_vertices(), 0);
       // `clear`: whether the merged vertex keeps the floor, found only when the collapse is
       // tried (most are never tried), -1 until then.
@@ -1088,9 +1125,8 @@ class Improver {
           for (int side = 0; side < 2; ++side) {
             const auto h = m_.halfedge_handle(e, side);
             const VH a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
-            // The midpoint and the points above it once per edge; the points above it only
-            // when the angle rule is off (the last resort to reach the count).
-            const int places = side == 1 ? 1 : rule > 0.0 ? 2 : 4;
+            // The midpoint and the points above it once per edge.
+            const int places = side == 1 ? 1 : most_places;
             for (int where = 0; where < places; ++where) {
               auto [it, fresh] = known.try_emplace(key(a, b, where));
               Known& k = it->second;
@@ -1156,12 +1192,13 @@ class Improver {
     }
   }
 
-  // Moves `v` down the volume gradient, or else toward its nearest model point, by the largest
-  // step the rules and the guard accept among the whole room it has above the floor (its
-  // distance to the model less the floor, so that the floor holds wherever it lands), a half, a
-  // quarter and an eighth of it. The eighth is tried first: where even that is refused, the
-  // longer steps are not tried. The rules: no face of its fan turns over, and none gets an
-  // angle under `quality` that it did not have. Returns the volume removed (0 when it stays).
+  // Moves `v` down the volume gradient, or else toward its nearest model point, or else down
+  // the gradient within the plane of one of its faces (`slides`), by the largest step the rules
+  // and the guard accept among the whole room it has above the floor (its distance to the model
+  // less the floor, so that the floor holds wherever it lands), a half, a quarter and an eighth
+  // of it. The eighth is tried first: where even that is refused, the longer steps are not
+  // tried. The rules: no face of its fan turns over, and none gets an angle under `quality` that
+  // it did not have. Returns the volume removed (0 when it stays).
   double shrink_vertex(VH v, const ModelSurface& model, double floor, double quality) {
     const OpenMesh::Vec3d p = m_.point(v);
     const Point nearest = near_of(v, model).closest(model);
@@ -1183,7 +1220,10 @@ class Improver {
       ++counts_.refused_moves;
       return false;
     };
-    for (const OpenMesh::Vec3d& u : {OpenMesh::Vec3d(-g / g.norm()), OpenMesh::Vec3d(toward / toward.norm())}) {
+    std::vector<OpenMesh::Vec3d> ways = {-g / g.norm(), toward / toward.norm()};
+    const std::vector<OpenMesh::Vec3d> along = slides(g, normals);
+    ways.insert(ways.end(), along.begin(), along.end());
+    for (const OpenMesh::Vec3d& u : ways) {
       if (!(OpenMesh::dot(g, u) < 0.0) || !move_to(p + room / 8 * u)) continue;
       double step = room / 8;
       for (const double longer : {room, room / 2, room / 4}) {
@@ -1195,6 +1235,34 @@ class Improver {
       return -OpenMesh::dot(g, step * u);
     }
     return 0.0;
+  }
+
+  // A slide moves a vertex within the plane of one face of its fan, so that this face keeps
+  // its plane and cannot tilt into the model, while the others tilt: the way out for a vertex
+  // whose faces touch the model near their far edges, where any move down the gradient tilts
+  // one of them into it. Slides that remove volume at less than this fraction of the
+  // gradient's rate are not worth a guard call (ours).
+  static constexpr double kSlideMinRate = 0.1;
+
+  // The flow's faces keep this fraction of the floor from the model's vertices (`shrink`; ours).
+  static constexpr double kFaceClearance = 0.001;
+
+  // The unit directions down the gradient `g` within the plane of each face of a fan (`normals`,
+  // as `fan_normals`), fastest first, among those of at least `kSlideMinRate`.
+  static std::vector<OpenMesh::Vec3d> slides(const OpenMesh::Vec3d& g, const std::vector<OpenMesh::Vec3d>& normals) {
+    std::vector<std::pair<double, OpenMesh::Vec3d>> rated;
+    for (const OpenMesh::Vec3d& n : normals) {
+      if (!(n.norm() > 0.0)) continue;
+      const OpenMesh::Vec3d k = n / n.norm();
+      const OpenMesh::Vec3d d = -g + OpenMesh::dot(g, k) * k;
+      if (!(d.norm() > 0.0)) continue;
+      const double rate = d.norm() / g.norm();  // -g . (d / |d|) / |g|
+      if (rate > kSlideMinRate) rated.emplace_back(rate, d / d.norm());
+    }
+    std::stable_sort(rated.begin(), rated.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+    std::vector<OpenMesh::Vec3d> out;
+    for (const auto& r : rated) out.push_back(r.second);
+    return out;
   }
 
   // Flips each edge beside a triangle with an angle under `quality` where the flip raises the
@@ -1324,8 +1392,9 @@ class Improver {
 
   // Tangential relaxation: each vertex with an angle under `quality` around it moves toward the
   // centre of its neighbours, in its tangent plane (across the volume gradient), the whole way
-  // or half of it, where that raises the smallest angle around it, keeps it at the floor or
-  // farther from the model, turns no face over and the guard accepts. True if any moved.
+  // or part of it, or so and a little outward, where that raises the smallest angle around it,
+  // keeps it at the floor or farther from the model, turns no face over and the guard accepts.
+  // True if any moved.
   bool relax(const ModelSurface& model, double quality) {
     const double floor = params_.tighten_gap_length;
     bool any = false;
@@ -1341,8 +1410,13 @@ class Improver {
       OpenMesh::Vec3d d = centre / k - p;
       d -= OpenMesh::dot(d, n) * n;
       const std::vector<OpenMesh::Vec3d> normals = fan_normals(v);
-      for (const double step : {1.0, 0.5}) {
-        const OpenMesh::Vec3d x = p + step * d;
+      // (step toward the centre, lift outward along the gradient), both in units of the whole
+      // way: a vertex whose faces would cut the model on the way may still go part of it, or go
+      // a little outward.
+      static constexpr std::array<std::pair<double, double>, 7> tries = {
+          {{1.0, 0.0}, {0.5, 0.0}, {0.25, 0.0}, {1.0, 0.5}, {0.5, 0.5}, {0.25, 0.5}, {0.125, 0.5}}};
+      for (const auto& [step, lift] : tries) {
+        const OpenMesh::Vec3d x = p + step * d + lift * d.norm() * n;
         if (model.distance(to_cgal(x)) < floor) continue;
         m_.set_point(v, x);
         if (none_turned(v, normals) && fan_min_angle(v) > before && !has_cap_around(v, cap_) && guard_.accepts(m_, {v}, {p})) {
@@ -1547,7 +1621,7 @@ class Improver {
 
   TriMesh& m_;
   OpenMesh::VPropHandleT<int> corner_of_;
-  const Guard& guard_;
+  Guard& guard_;
   const ImproveParams& params_;
   ImprovedCage& counts_;
   // The cap angle in radians.
@@ -1596,7 +1670,7 @@ ImprovedCage improve_cage(rust::Slice<const double> cage_positions, rust::Slice<
     if (v >= model_positions.size() / 3) throw std::invalid_argument("improve: probe index out of range");
     probes.push_back(point_at(model_positions, v));
   }
-  const Guard guard(model, probes);
+  Guard guard(model, probes);
 
   ImprovedCage out;
   out.splits = out.collapses = out.flips = out.moves = 0;

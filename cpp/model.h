@@ -83,15 +83,23 @@ class ModelSurface {
     return n;
   }
 
-  // Whether `t` meets a model triangle (or degenerate-triangle segment), touching included.
-  bool meets(const Triangle& t) const {
+  // Whether `t` meets a model triangle (or degenerate-triangle segment), touching included, or
+  // comes nearer than `clearance` to a model vertex (0: contact only). The nearness is measured
+  // in doubles (it is a margin, not a decision of contact, which stays exact).
+  bool meets(const Triangle& t, double clearance = 0.0) const {
     if (!triangles_.empty()) {
-      Meeting meeting(t);
+      Meeting meeting(t, clearance);
       tree_.traversal(t, meeting);
       if (meeting.found) return true;
     }
-    for (const Segment& s : slivers_)
-      if (CGAL::do_overlap(t.bbox(), s.bbox()) && CGAL::do_intersect(t, s)) return true;
+    const CGAL::Bbox_3 box = widened(t.bbox(), clearance);
+    for (const Segment& s : slivers_) {
+      if (!CGAL::do_overlap(box, s.bbox())) continue;
+      if (CGAL::do_intersect(t, s)) return true;
+      if (clearance > 0.0 && std::min(CGAL::squared_distance(s.source(), t), CGAL::squared_distance(s.target(), t)) <
+                                 clearance * clearance)
+        return true;
+    }
     return false;
   }
 
@@ -120,8 +128,14 @@ class ModelSurface {
   // beyond one side of the triangle's box or of its plane by more than a margin far above the
   // rounding error, so no node that meets the triangle is ever passed over. Each model triangle
   // reached is then tested exactly.
+  // `box` grown by `by` on every side.
+  static CGAL::Bbox_3 widened(const CGAL::Bbox_3& box, double by) {
+    if (!(by > 0.0)) return box;
+    return CGAL::Bbox_3(box.xmin() - by, box.ymin() - by, box.zmin() - by, box.xmax() + by, box.ymax() + by, box.zmax() + by);
+  }
+
   struct Meeting {
-    explicit Meeting(const Triangle& t) : box(t.bbox()) {
+    Meeting(const Triangle& t, double clearance) : box(widened(t.bbox(), clearance)), clearance(clearance) {
       const Point &a = t.vertex(0), &b = t.vertex(1), &c = t.vertex(2);
       const double u[3] = {b.x() - a.x(), b.y() - a.y(), b.z() - a.z()};
       const double v[3] = {c.x() - a.x(), c.y() - a.y(), c.z() - a.z()};
@@ -130,12 +144,24 @@ class ModelSurface {
       // The normal's rounding error is relative to |u| |v|, not to its own length (which is small
       // for a thin triangle).
       size = std::sqrt((u[0] * u[0] + u[1] * u[1] + u[2] * u[2]) * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]));
+      norm = std::sqrt(normal[0] * normal[0] + normal[1] * normal[1] + normal[2] * normal[2]);
     }
     bool go_further() const { return !found; }
     template <class Primitive>
     void intersection(const Triangle& t, const Primitive& primitive) {
       const Triangle& u = primitive.datum();
-      if (CGAL::do_overlap(box, u.bbox()) && CGAL::do_intersect(t, u)) found = true;
+      if (!CGAL::do_overlap(box, u.bbox())) return;
+      if (CGAL::do_intersect(t, u)) {
+        found = true;
+        return;
+      }
+      // The clearance is kept from the model's vertices: a corner near the plane of `t` is
+      // measured to `t` itself.
+      for (int k = 0; k < 3 && clearance > 0.0; ++k) {
+        const Point& w = u.vertex(k);
+        const double off = normal[0] * (w.x() - origin[0]) + normal[1] * (w.y() - origin[1]) + normal[2] * (w.z() - origin[2]);
+        if (std::abs(off) < clearance * norm && CGAL::squared_distance(w, t) < clearance * clearance) found = true;
+      }
     }
     template <class Node>
     bool do_intersect(const Triangle&, const Node& node) const {
@@ -148,11 +174,11 @@ class ModelSurface {
         reach += std::abs(normal[k]) * half;
         scale = std::max({scale, std::abs(b.min(k)), std::abs(b.max(k)), std::abs(box.min(k)), std::abs(box.max(k))});
       }
-      return std::abs(offset) <= reach + 1e-6 * size * scale;
+      return std::abs(offset) <= reach + 1e-6 * size * scale + clearance * norm;
     }
     CGAL::Bbox_3 box;
     std::array<double, 3> normal{}, origin{};
-    double size = 0.0;
+    double size = 0.0, norm = 0.0, clearance = 0.0;
     bool found = false;
   };
 

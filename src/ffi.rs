@@ -132,6 +132,13 @@ pub(crate) mod bridge {
         shrink_sweeps: u32,
         /// The shrink flow stops when a sweep gains less than this fraction of the volume.
         shrink_min_gain: f64,
+        /// Rounds of the shrink flow after the first (refine, shrink, simplify, clean), each
+        /// kept only if the cage lost volume and kept its angles.
+        shrink_rounds: u32,
+        /// The later rounds refine the cage to this many times its count.
+        shrink_round_refine: f64,
+        /// A round that gains less than this fraction of the volume is the last.
+        shrink_round_gain: f64,
         /// No move of the shrink flow leaves a triangle of the vertex's fan with an angle under
         /// this (degrees), unless the fan already had a smaller one (then not smaller than that).
         quality_angle_deg: f64,

@@ -93,6 +93,13 @@ pub struct ImproveParams {
     /// triangles around the vertex already had a smaller one. Range [0, 60). Default 15 (ours:
     /// triangles clean enough to edit, tetrahedralize and deform).
     pub quality_angle_deg: f64,
+    /// Rounds of the shrink flow after the first: the cage is refined again (to
+    /// `SHRINK_ROUND_REFINE` times its count), shrunk, simplified back and cleaned as in the
+    /// first, and the round is kept only if the cage lost volume and kept its angles; the rounds
+    /// stop when one gains less than `SHRINK_ROUND_GAIN` of the volume. Each round finds room
+    /// the one before was stuck without (the greedy flow stops where any single move is
+    /// refused). Default 3 (ours; 0 is faster and looser).
+    pub shrink_rounds: u32,
 }
 
 /// How the cap step removes a cap triangle ABC, its largest angle at C over the edge AB, ABD
@@ -188,6 +195,7 @@ impl Default for ImproveParams {
             tighten_gap_of_diagonal: 0.01,
             shrink: true,
             quality_angle_deg: 15.0,
+            shrink_rounds: 3,
         }
     }
 }
@@ -373,6 +381,14 @@ const SHRINK_SWEEPS: u32 = 40;
 /// cow, and the octopus's improvement 1.6 s -> 1.0 s; 0.01 loosens the armadillo by 1.5%).
 const SHRINK_MIN_GAIN: f64 = 3e-3;
 
+/// The shrink flow's later rounds refine the cage to this many times its count (ours: 1.5 and 2
+/// gave the same cages within the flow's spread; 1.5 is cheaper).
+const SHRINK_ROUND_REFINE: f64 = 1.5;
+
+/// A round of the shrink flow that gains less than this fraction of the volume is the last
+/// (ours).
+const SHRINK_ROUND_GAIN: f64 = 0.02;
+
 /// A cap's last resort splits the opposite edge at the foot of the apex only where the foot is
 /// farther than this fraction of the edge from both ends: nearer, the split leaves a needle
 /// (ours).
@@ -534,6 +550,9 @@ pub fn improve(
         },
         shrink_sweeps: SHRINK_SWEEPS,
         shrink_min_gain: SHRINK_MIN_GAIN,
+        shrink_rounds: params.shrink_rounds,
+        shrink_round_refine: SHRINK_ROUND_REFINE,
+        shrink_round_gain: SHRINK_ROUND_GAIN,
         quality_angle_deg: params.quality_angle_deg,
     };
     let out = bridge::improve_cage(&cp, &ct, &corner, &mp, &mt, &probe_ids, &bp)

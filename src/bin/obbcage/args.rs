@@ -548,6 +548,12 @@ pub(crate) struct PipelineArgs {
     #[arg(long)]
     pub(crate) no_shrink: bool,
 
+    /// Improvement: rounds of the shrink flow after the first (each refines the cage again,
+    /// shrinks it, simplifies it back, and is kept only if the cage lost volume); 0 is faster
+    /// and looser [ours]
+    #[arg(long, value_name = "N", default_value_t = ImproveParams::default().shrink_rounds)]
+    pub(crate) shrink_rounds: u32,
+
     /// Improvement: no move of the shrink flow makes a triangle angle under this, degrees [ours]
     #[arg(long, value_name = "DEG", default_value_t = ImproveParams::default().quality_angle_deg)]
     pub(crate) quality_angle: f64,
@@ -740,6 +746,7 @@ pub(crate) fn params(args: &PipelineArgs, matches: &ArgMatches) -> Result<CagePa
         "no_tighten" => i.tighten, false;
         "no_shrink" => i.shrink, false;
         "quality_angle" => i.quality_angle_deg, args.quality_angle;
+        "shrink_rounds" => i.shrink_rounds, args.shrink_rounds;
         "tighten_gap" => i.tighten_gap_of_diagonal, args.tighten_gap;
         "repair_attempts" => p.repair.attempts, args.repair_attempts;
         "repair_growth" => p.repair.growth, args.repair_growth;
