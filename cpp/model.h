@@ -151,17 +151,29 @@ class ModelSurface {
     void intersection(const Triangle& t, const Primitive& primitive) {
       const Triangle& u = primitive.datum();
       if (!CGAL::do_overlap(box, u.bbox())) return;
+      // Each corner's offset from the plane of `t` (in units of |normal|), and a bound far
+      // above its rounding error (as for the nodes). Corners all beyond one side by more than
+      // the bound and the clearance: `u` neither meets `t` nor comes near it, with no exact test.
+      std::array<double, 3> off;
+      double scale = 0.0;
+      for (int k = 0; k < 3; ++k) {
+        const Point& w = u.vertex(k);
+        off[k] = normal[0] * (w.x() - origin[0]) + normal[1] * (w.y() - origin[1]) + normal[2] * (w.z() - origin[2]);
+        scale = std::max({scale, std::abs(w.x()), std::abs(w.y()), std::abs(w.z())});
+      }
+      for (int k = 0; k < 3; ++k) scale = std::max(scale, std::abs(origin[k]));
+      const double apart = 1e-6 * size * scale + clearance * norm;
+      if ((off[0] > apart && off[1] > apart && off[2] > apart) || (off[0] < -apart && off[1] < -apart && off[2] < -apart))
+        return;
       if (CGAL::do_intersect(t, u)) {
         found = true;
         return;
       }
       // The clearance is kept from the model's vertices: a corner near the plane of `t` is
       // measured to `t` itself.
-      for (int k = 0; k < 3 && clearance > 0.0; ++k) {
-        const Point& w = u.vertex(k);
-        const double off = normal[0] * (w.x() - origin[0]) + normal[1] * (w.y() - origin[1]) + normal[2] * (w.z() - origin[2]);
-        if (std::abs(off) < clearance * norm && CGAL::squared_distance(w, t) < clearance * clearance) found = true;
-      }
+      for (int k = 0; k < 3 && clearance > 0.0; ++k)
+        if (std::abs(off[k]) < clearance * norm && CGAL::squared_distance(u.vertex(k), t) < clearance * clearance)
+          found = true;
     }
     template <class Node>
     bool do_intersect(const Triangle&, const Node& node) const {
