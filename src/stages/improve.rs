@@ -377,9 +377,10 @@ const SHRINK_REFINE: f64 = 2.0;
 const SHRINK_SWEEPS: u32 = 40;
 
 /// The shrink flow stops when a sweep removes less than this fraction of the cage's volume (ours:
-/// against 0.001, the same cages within 0.1% of volume on Homer, the armadillo, the horse and the
-/// cow, and the octopus's improvement 1.6 s -> 1.0 s; 0.01 loosens the armadillo by 1.5%).
-const SHRINK_MIN_GAIN: f64 = 3e-3;
+/// measured on 15 runs, ten catalogue models at the defaults and five at budgets, against 0.003
+/// the volume ratios' geometric mean 0.3% larger and the improvement 20% faster; 0.012: 0.9%
+/// larger, 28% faster).
+const SHRINK_MIN_GAIN: f64 = 6e-3;
 
 /// The shrink flow's later rounds refine the cage to this many times its count (ours: 1.5 and 2
 /// gave the same cages within the flow's spread; 1.5 is cheaper).
