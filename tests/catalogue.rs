@@ -132,9 +132,9 @@ fn check(file: &str) {
         let cage = check_with(&model, entry, &format!("{file} ({variant})"), &params);
         volumes.push((variant, cage.mesh.signed_volume()));
         if variant == "default" {
-            // Clean triangles (issue 14): 15 degrees at least, but where the shrink flow's
-            // clean-up is known to stop short (measured: the cow 13.2).
-            let floor = if file == "cow.obj" { 13.0 } else { 15.0 - 1e-9 };
+            // Clean triangles (issue 14): 15 degrees at least (measured: 15.0 to 21.1 on the
+            // catalogue).
+            let floor = 15.0 - 1e-9;
             let angle = cage
                 .info
                 .improve
@@ -373,11 +373,23 @@ fn every_other_shipped_model_keeps_the_genus_bound_at_every_level() {
     for path in files {
         let model = read_mesh(&path).unwrap();
         let run = generate_levels(&model, &defaults, &levels).unwrap();
-        for (level, cage) in levels.iter().zip(&run.cages) {
+        for (k, (level, cage)) in levels.iter().zip(&run.cages).enumerate() {
             let what = format!("{} level {level:?}", path.display());
             let cage = cage.as_ref().unwrap_or_else(|e| panic!("{what}: {e}"));
             assert!(cage.verification.passed(), "{what}");
             assert_genus_bound(cage, &what);
+            if k == 0 {
+                // Clean triangles at the defaults here too (measured: 15.0 to 15.1; polygirl
+                // was 8.0 before the flow's slides and later rounds).
+                let angle = cage
+                    .info
+                    .improve
+                    .as_ref()
+                    .expect("improved")
+                    .after
+                    .min_angle_deg;
+                assert!(angle >= 15.0 - 1e-9, "{what}: smallest angle {angle}");
+            }
         }
     }
 }
