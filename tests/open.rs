@@ -52,11 +52,11 @@ fn a_horse_cut_open_gets_nearly_the_closed_horses_cage() {
     // A least-area fill gives n - 2 triangles for a closed walk of n vertices.
     assert_eq!(h.filled_triangles, h.boundary_edges - 2 * h.boundary_loops);
     assert!(!leaky.info.holes.filled && leaky.info.holes.boundary_loops == 11);
-    // The volume of each cage against the closed horse's: measured +1.8% filled, -34.5% not.
-    // The issue's target is 4%. The figure scatters with the tree, not only with the fill:
-    // the same comparison at resolutions 40 to 56 ranges over -19% to +2% (README, "Open
-    // models", `cargo run --release --example cut -- --measure`), so a change to the tree can
-    // move it.
+    // The volume of each cage against the closed horse's: measured +2.3% filled, -35.9% not.
+    // The issue's target is 4%. The figure scatters with the tree and the shrink flow, not
+    // only with the fill: the same comparison at resolutions 40 to 56 ranges over -17% to +2%
+    // (README, "Open models", `cargo run --release --example cut -- --measure`), so a change
+    // to either can move it.
     let v = whole.mesh.signed_volume();
     let off = |c: &Cage| c.mesh.signed_volume() / v - 1.0;
     let (f, l) = (off(&filled), off(&leaky));
@@ -91,8 +91,10 @@ fn a_closed_model_is_not_touched() {
 #[test]
 fn the_open_shark_gets_an_inside() {
     // The shark's holes leak the flood fill: as given it has no inner voxel at all. Filled, it
-    // has (227, measured); its cage has fewer boxes (13 against 20) and is looser by volume
-    // (README, "Open models"), and `fill_holes: false` still gives the cage of before.
+    // has (227, measured); its cage has fewer boxes (13 against 20), and `fill_holes: false`
+    // still gives the voxels of before. Issue 11 asks for a cage at least as tight as on the
+    // issue's day, when the holes leaked and there was no shrink flow: that method is the fill
+    // and the flow off (measured 2.21e13 against 1.70e13 now).
     let shark = model("shark_b.off");
     let filled = verified(&shark, &CageParams::default(), "shark");
     let mut off = CageParams::default();
@@ -105,6 +107,14 @@ fn the_open_shark_gets_an_inside() {
         filled.info.inner_voxels > 200,
         "{}",
         filled.info.inner_voxels
+    );
+    let mut then = off.clone();
+    then.improve.shrink = false;
+    let then = verified(&shark, &then, "shark, as on the issue's day");
+    let (now, before) = (filled.mesh.signed_volume(), then.mesh.signed_volume());
+    assert!(
+        now <= before,
+        "the filled shark's cage {now:e} against {before:e}"
     );
 }
 
