@@ -132,20 +132,8 @@ fn check(file: &str) {
         let cage = check_with(&model, entry, &format!("{file} ({variant})"), &params);
         volumes.push((variant, cage.mesh.signed_volume()));
         if variant == "default" {
-            // Clean triangles (issue 14): 15 degrees at least (measured: 15.0 to 21.1 on the
-            // catalogue).
-            let floor = 15.0 - 1e-9;
-            let angle = cage
-                .info
-                .improve
-                .as_ref()
-                .expect("improved")
-                .after
-                .min_angle_deg;
-            assert!(
-                angle >= floor,
-                "{file}: smallest angle {angle} under {floor}"
-            );
+            // Measured: 15.0 to 21.1 on the catalogue.
+            assert_clean_angles(&cage, file);
         }
     }
     // Every level of a hierarchy keeps the genus bound too.
@@ -306,6 +294,21 @@ fn check_with(
     cage
 }
 
+/// Clean triangles (issue 14): every angle of the cage 15 degrees or more.
+fn assert_clean_angles(cage: &obbcage::Cage, what: &str) {
+    let angle = cage
+        .info
+        .improve
+        .as_ref()
+        .expect("improved")
+        .after
+        .min_angle_deg;
+    assert!(
+        angle >= 15.0 - 1e-9,
+        "{what}: smallest angle {angle} under 15"
+    );
+}
+
 /// The cage has no handle the model has not: its genus, as reported and as its Euler
 /// characteristic gives it (2 per component minus V - E + F, halved), is at most the model's.
 fn assert_genus_bound(cage: &obbcage::Cage, what: &str) {
@@ -379,16 +382,9 @@ fn every_other_shipped_model_keeps_the_genus_bound_at_every_level() {
             assert!(cage.verification.passed(), "{what}");
             assert_genus_bound(cage, &what);
             if k == 0 {
-                // Clean triangles at the defaults here too (measured: 15.0 to 15.1; polygirl
-                // was 8.0 before the flow's slides and later rounds).
-                let angle = cage
-                    .info
-                    .improve
-                    .as_ref()
-                    .expect("improved")
-                    .after
-                    .min_angle_deg;
-                assert!(angle >= 15.0 - 1e-9, "{what}: smallest angle {angle}");
+                // At the defaults here too (measured: 15.0 to 15.1; polygirl was 8.0 before
+                // the flow's slides and later rounds).
+                assert_clean_angles(cage, &what);
             }
         }
     }
