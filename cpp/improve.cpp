@@ -53,6 +53,11 @@ std::array<VH, 3> corners(const TriMesh& m, TriMesh::FaceHandle f) {
   return {m.from_vertex_handle(h), m.to_vertex_handle(h), m.to_vertex_handle(m.next_halfedge_handle(h))};
 }
 
+// The largest angle of triangle (a, b, c), in radians.
+double largest_corner_angle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c) {
+  return std::max({corner_angle(a, b, c), corner_angle(b, c, a), corner_angle(c, a, b)});
+}
+
 double min_angle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c) {
   return std::min({corner_angle(a, b, c), corner_angle(b, c, a), corner_angle(c, a, b)});
 }
@@ -70,6 +75,9 @@ double smallest_angle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const 
 
 // The cap angle of `params` in radians: the one conversion from Rust's degrees.
 double cap_angle(const ImproveParams& params) { return params.cap_angle_deg * M_PI / 180.0; }
+
+// The shrink flow's angle rule in radians: the one conversion from Rust's degrees.
+double quality_angle(const ImproveParams& params) { return params.quality_angle_deg * M_PI / 180.0; }
 
 // A triangle whose largest angle (radians) is above the cap angle is a cap.
 bool is_cap(double largest_angle, double cap_angle) { return largest_angle > cap_angle; }
@@ -169,8 +177,19 @@ class Guard {
     return change;
   }
 
-  // From now on a new face must also keep this far from the model (0: no contact is enough).
-  void set_clearance(double clearance) { clearance_ = clearance; }
+  // While it lives, a new face must also keep `clearance` from the model's vertices (without
+  // one, no contact is enough).
+  class Clearance {
+   public:
+    Clearance(Guard& guard, double clearance) : guard_(guard), was_(guard.clearance_) { guard.clearance_ = clearance; }
+    ~Clearance() { guard_.clearance_ = was_; }
+    Clearance(const Clearance&) = delete;
+    Clearance& operator=(const Clearance&) = delete;
+
+   private:
+    Guard& guard_;
+    double was_;
+  };
 
   // Whether the cage after `change` is still good.
   bool judge(const Proposal& change) const {
@@ -938,12 +957,12 @@ class Improver {
     return true;
   }
 
-  // The shrink flow at a vertex count, in rounds (`shrink_round`): the cage is refined (its
-  // longest edges split, which keeps its shape) to `shrink_refine` times the count it is to
-  // have, the fine cage shrinks (`flow`), the edges whose collapse adds the least volume are
-  // collapsed back down to that count (`collapse_least_volume`), and the cage shrinks again;
-  // then flips and tangential relaxation for the angles, each followed by the flow. Up to
-  // `shrink_rounds` more rounds refine to `shrink_round_refine` times the count. The count is
+  // The shrink flow at a vertex count, in rounds (`shrink_round`: refine, shrink, simplify back,
+  // shrink again, repair the angles), the first refining to `shrink_refine` times the count, up
+  // to `shrink_rounds` more to `shrink_round_refine` times it, each of those kept only if the
+  // cage lost volume, kept the count and lost no angle under the rule. Throughout, new faces
+  // keep `shrink_face_clearance` floors from the model's vertices. The result is kept only if it
+  // has less volume than the baseline (`shrink_baseline`, run from the same start). The count is
   // the budget, or the count reached when there is none, and at least the minimum count.
   void shrink(const ModelSurface& model) {
     const std::size_t target = std::max<std::size_t>(
@@ -961,11 +980,10 @@ class Improver {
     // The flow's faces may come as near the model as they like but for this margin from its
     // vertices, a small part of the floor: a face that grazes a model vertex passes the exact
     // test, but a deformer's own inside test (Green coordinates) would take it as on the cage.
-    guard_.set_clearance(kFaceClearance * params_.tighten_gap_length);
-
+    const Guard::Clearance clear(guard_, params_.shrink_face_clearance * params_.tighten_gap_length);
     shrink_round(target, params_.shrink_refine, model);
     // Later rounds, each kept only if the cage lost volume, kept the count and lost no angle
-    // under the rule.
+    // under the rule; a round not kept, or gaining under `shrink_round_gain`, is the last.
     for (std::uint32_t r = 0; r < params_.shrink_rounds; ++r) {
       const TriMesh before = m_;
       const ImprovedCage before_counts = counts_;
@@ -985,7 +1003,6 @@ class Improver {
     const std::size_t n = live_vertices();
     const bool counted_right =
         n <= target && (n >= params_.min_vertices || baseline_vertices < params_.min_vertices);
-    guard_.set_clearance(0.0);
     if (!counted_right || !(volume() < baseline_volume)) {
       m_ = baseline;
       counts_ = baseline_counts;
@@ -996,7 +1013,7 @@ class Improver {
   // least-volume edges collapsed back to `count`, shrunk again, then up to three rounds of
   // flips, relaxation and trades for the angles, each followed by the flow.
   void shrink_round(std::size_t count, double refine, const ModelSurface& model) {
-    const double quality = params_.quality_angle_deg * M_PI / 180.0;
+    const double quality = quality_angle(params_);
     split_longest_edges(static_cast<std::size_t>(refine * count), model);
     flow(model);
     collapse_least_volume(count, quality, model);
@@ -1041,9 +1058,8 @@ class Improver {
     const VH a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
     const int ca = m_.property(corner_of_, a), cb = m_.property(corner_of_, b);
     if (ca >= 0 && ca == cb) return {0.0, false};
-    // The merged vertex has the edges of both ends but the one between them and the two that
-    // the vanishing faces share; the limit holds unless an end was over it already.
-    const std::size_t merged = m_.valence(a) + m_.valence(b) - 4;
+    // The limit holds unless an end was over it already.
+    const std::size_t merged = merged_valence(a, b);
     if (valence_rule && merged > std::max<std::size_t>({params_.max_valence, m_.valence(a), m_.valence(b)}))
       return {0.0, false};
     const OpenMesh::Vec3d origin = m_.point(b);
@@ -1068,7 +1084,7 @@ class Improver {
         before = std::min(before, smallest_angle(p[0], p[1], p[2]));
         if (both) continue;  // the two faces along the edge vanish
         after = std::min(after, smallest_angle(q[0], q[1], q[2]));
-        capped |= is_cap(std::max({corner_angle(q[0], q[1], q[2]), corner_angle(q[1], q[2], q[0]), corner_angle(q[2], q[0], q[1])}), cap_);
+        capped |= is_cap(largest_corner_angle(q[0], q[1], q[2]), cap_);
         upright &= OpenMesh::dot(OpenMesh::cross(p[1] - p[0], p[2] - p[0]), OpenMesh::cross(q[1] - q[0], q[2] - q[0])) > 0.0;
       }
     }
@@ -1102,7 +1118,7 @@ class Improver {
     for (const auto& [rule, most_places] : passes) {
       std::vector<std::uint32_t> stamp(m_.n_vertices(), 0);
       // `clear`: whether the merged vertex keeps the floor, found only when the collapse is
-      // tried (most are never tried), -1 until then.
+      // tried (most are never tried): -1 until then, 1 from the start at an end (where = 0).
       struct Known {
         std::uint32_t stamp_a, stamp_b;
         double change;
@@ -1171,7 +1187,7 @@ class Improver {
   // could not move is not tried again until a neighbour has moved.
   void flow(const ModelSurface& model) {
     const double floor = params_.tighten_gap_length;
-    const double quality = params_.quality_angle_deg * M_PI / 180.0;
+    const double quality = quality_angle(params_);
     std::vector<char> stuck(m_.n_vertices(), 0);
     for (std::uint32_t sweep = 0; sweep < params_.shrink_sweeps; ++sweep) {
       std::vector<std::pair<double, VH>> order;
@@ -1240,16 +1256,12 @@ class Improver {
   // A slide moves a vertex within the plane of one face of its fan, so that this face keeps
   // its plane and cannot tilt into the model, while the others tilt: the way out for a vertex
   // whose faces touch the model near their far edges, where any move down the gradient tilts
-  // one of them into it. Slides that remove volume at less than this fraction of the
-  // gradient's rate are not worth a guard call (ours).
-  static constexpr double kSlideMinRate = 0.1;
-
-  // The flow's faces keep this fraction of the floor from the model's vertices (`shrink`; ours).
-  static constexpr double kFaceClearance = 0.001;
-
+  // one of them into it.
+  //
   // The unit directions down the gradient `g` within the plane of each face of a fan (`normals`,
-  // as `fan_normals`), fastest first, among those of at least `kSlideMinRate`.
-  static std::vector<OpenMesh::Vec3d> slides(const OpenMesh::Vec3d& g, const std::vector<OpenMesh::Vec3d>& normals) {
+  // as `fan_normals`), fastest first, among those that remove volume at `shrink_slide_min_rate`
+  // of the gradient's rate or more.
+  std::vector<OpenMesh::Vec3d> slides(const OpenMesh::Vec3d& g, const std::vector<OpenMesh::Vec3d>& normals) const {
     std::vector<std::pair<double, OpenMesh::Vec3d>> rated;
     for (const OpenMesh::Vec3d& n : normals) {
       if (!(n.norm() > 0.0)) continue;
@@ -1257,7 +1269,7 @@ class Improver {
       const OpenMesh::Vec3d d = -g + OpenMesh::dot(g, k) * k;
       if (!(d.norm() > 0.0)) continue;
       const double rate = d.norm() / g.norm();  // -g . (d / |d|) / |g|
-      if (rate > kSlideMinRate) rated.emplace_back(rate, d / d.norm());
+      if (rate > params_.shrink_slide_min_rate) rated.emplace_back(rate, d / d.norm());
     }
     std::stable_sort(rated.begin(), rated.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
     std::vector<OpenMesh::Vec3d> out;
@@ -1392,7 +1404,7 @@ class Improver {
 
   // Tangential relaxation: each vertex with an angle under `quality` around it moves toward the
   // centre of its neighbours, in its tangent plane (across the volume gradient), the whole way
-  // or part of it, or so and a little outward, where that raises the smallest angle around it,
+  // or part of it, or the same lifted outward along the gradient, where that raises the smallest angle around it,
   // keeps it at the floor or farther from the model, turns no face over and the guard accepts.
   // True if any moved.
   bool relax(const ModelSurface& model, double quality) {
@@ -1463,11 +1475,9 @@ class Improver {
       return false;
     }
     const std::size_t valence_limit = std::max<std::size_t>({params_.max_valence, m_.valence(from), m_.valence(kept)});
-    // Judged before it is made: the merged vertex has the edges of both ends but the one between
-    // them and the two that the vanishing faces share.
+    // Judged before it is made.
     const Guard::Proposal change = Guard::collapsed(m_, h, m_.point(kept), {m_.point(from)});
-    const bool rules_accept =
-        paper || (m_.valence(from) + m_.valence(kept) - 4 <= valence_limit && !adds_cap(change));
+    const bool rules_accept = paper || (merged_valence(from, kept) <= valence_limit && !adds_cap(change));
     if (rules_accept && guard_.judge(change)) {
       m_.collapse(h);
       ++counts_.collapses;
@@ -1527,13 +1537,15 @@ class Improver {
     return n;
   }
 
+  // The valence of the vertex that collapsing the edge between `a` and `b` leaves: the edges of
+  // both ends but the one between them and the two that the vanishing faces share (the
+  // collapse allowed: `is_collapse_ok`).
+  std::size_t merged_valence(VH a, VH b) const { return m_.valence(a) + m_.valence(b) - 4; }
+
   // Whether a face that `change` adds is a cap (the angles as `largest_angle` finds them).
   bool adds_cap(const Guard::Proposal& change) const {
-    for (const auto& c : change.added) {
-      const OpenMesh::Vec3d p0 = change.at(c[0]), p1 = change.at(c[1]), p2 = change.at(c[2]);
-      if (is_cap(std::max({corner_angle(p2, p0, p1), corner_angle(p0, p1, p2), corner_angle(p1, p2, p0)}), cap_))
-        return true;
-    }
+    for (const auto& c : change.added)
+      if (is_cap(largest_corner_angle(change.at(c[0]), change.at(c[1]), change.at(c[2])), cap_)) return true;
     return false;
   }
 

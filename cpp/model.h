@@ -122,18 +122,20 @@ class ModelSurface {
   using Primitive = CGAL::AABB_triangle_primitive<Kernel, TriangleList::const_iterator>;
   using Tree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
 
-  // The traversal of `meets`: the same answer as the tree's own `do_intersect`, faster. The tree
-  // tests a node's box against the triangle exactly, building the triangle's plane again at every
-  // node; here the plane is built once, and a node is passed over only when its box lies
-  // beyond one side of the triangle's box or of its plane by more than a margin far above the
-  // rounding error, so no node that meets the triangle is ever passed over. Each model triangle
-  // reached is then tested exactly.
   // `box` grown by `by` on every side.
   static CGAL::Bbox_3 widened(const CGAL::Bbox_3& box, double by) {
     if (!(by > 0.0)) return box;
     return CGAL::Bbox_3(box.xmin() - by, box.ymin() - by, box.zmin() - by, box.xmax() + by, box.ymax() + by, box.zmax() + by);
   }
 
+  // The traversal of `meets`: the same answer as the tree's own `do_intersect`, faster. The tree
+  // tests a node's box against the triangle exactly, building the triangle's plane again at every
+  // node; here the plane is built once, and a node is passed over only when its box lies
+  // beyond one side of the triangle's box or of its plane by more than a margin far above the
+  // rounding error, so no node that meets the triangle is ever passed over. A model triangle
+  // reached is passed over the same way when its corners lie beyond one side of the plane,
+  // and tested exactly otherwise. With a clearance, the boxes and the plane's slab are widened
+  // by it, and a model vertex nearer to the triangle than it counts as a meeting.
   struct Meeting {
     Meeting(const Triangle& t, double clearance) : box(widened(t.bbox(), clearance)), clearance(clearance) {
       const Point &a = t.vertex(0), &b = t.vertex(1), &c = t.vertex(2);

@@ -133,12 +133,19 @@ pub(crate) mod bridge {
         /// The shrink flow stops when a sweep gains less than this fraction of the volume.
         shrink_min_gain: f64,
         /// Rounds of the shrink flow after the first (refine, shrink, simplify, clean), each
-        /// kept only if the cage lost volume and kept its angles.
+        /// kept only if the cage lost volume, kept its count and lost no angle under the rule;
+        /// a round not kept, or gaining under `shrink_round_gain`, is the last.
         shrink_rounds: u32,
         /// The later rounds refine the cage to this many times its count.
         shrink_round_refine: f64,
         /// A round that gains less than this fraction of the volume is the last.
         shrink_round_gain: f64,
+        /// The shrink flow's faces keep this fraction of `tighten_gap_length` from the
+        /// model's vertices.
+        shrink_face_clearance: f64,
+        /// A slide (a move down the gradient within the plane of a face of the vertex's fan)
+        /// is tried only if it removes volume at this fraction of the gradient's rate or more.
+        shrink_slide_min_rate: f64,
         /// No move of the shrink flow leaves a triangle of the vertex's fan with an angle under
         /// this (degrees), unless the fan already had a smaller one (then not smaller than that).
         quality_angle_deg: f64,

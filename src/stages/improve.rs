@@ -93,12 +93,12 @@ pub struct ImproveParams {
     /// triangles around the vertex already had a smaller one. Range [0, 60). Default 15 (ours:
     /// triangles clean enough to edit, tetrahedralize and deform).
     pub quality_angle_deg: f64,
-    /// Rounds of the shrink flow after the first: the cage is refined again (to
-    /// `SHRINK_ROUND_REFINE` times its count), shrunk, simplified back and cleaned as in the
-    /// first, and the round is kept only if the cage lost volume and kept its angles; the rounds
-    /// stop when one gains less than `SHRINK_ROUND_GAIN` of the volume. Each round finds room
-    /// the one before was stuck without (the greedy flow stops where any single move is
-    /// refused). Default 3 (ours; 0 is faster and looser).
+    /// Rounds of the shrink flow after the first: the cage is refined again (to 1.5 times its
+    /// count), shrunk, simplified back and cleaned as in the first, and the round is kept only
+    /// if the cage lost volume, kept its count and lost no angle under `quality_angle_deg`; the
+    /// rounds stop at a round that is not kept or that gains less than 2% of the volume. Each
+    /// round finds room the one before was stuck without (the greedy flow stops where every
+    /// single move is refused). Default 3 (ours; 0 is faster and looser).
     pub shrink_rounds: u32,
 }
 
@@ -390,6 +390,18 @@ const SHRINK_ROUND_REFINE: f64 = 1.5;
 /// (ours).
 const SHRINK_ROUND_GAIN: f64 = 0.02;
 
+/// The shrink flow's faces keep this fraction of the floor (`tighten_gap_of_diagonal`) from the
+/// model's vertices (ours: a face that grazes a model vertex passes the exact inside test, but
+/// Green coordinates' inside test, at 1e-10 of the diagonal, takes the vertex as on the cage;
+/// 0.01 of the floor, tested against whole model triangles, made the flow slower and its cages
+/// 2% larger on 15 runs).
+const SHRINK_FACE_CLEARANCE: f64 = 0.001;
+
+/// A slide of the shrink flow (a vertex moved down the gradient within the plane of one face of
+/// its fan) is tried only if it removes volume at this fraction of the gradient's rate or more
+/// (ours: a slide nearly across the gradient is not worth a guard call).
+const SHRINK_SLIDE_MIN_RATE: f64 = 0.1;
+
 /// A cap's last resort splits the opposite edge at the foot of the apex only where the foot is
 /// farther than this fraction of the edge from both ends: nearer, the split leaves a needle
 /// (ours).
@@ -554,6 +566,8 @@ pub fn improve(
         shrink_rounds: params.shrink_rounds,
         shrink_round_refine: SHRINK_ROUND_REFINE,
         shrink_round_gain: SHRINK_ROUND_GAIN,
+        shrink_face_clearance: SHRINK_FACE_CLEARANCE,
+        shrink_slide_min_rate: SHRINK_SLIDE_MIN_RATE,
         quality_angle_deg: params.quality_angle_deg,
     };
     let out = bridge::improve_cage(&cp, &ct, &corner, &mp, &mt, &probe_ids, &bp)
