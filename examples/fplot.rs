@@ -23,7 +23,6 @@
 //! the axis, relative to the box centre, in model units (its two ends labelled).
 
 use glam::DVec3;
-use obbcage::preview::Image;
 use obbcage::stages::tree::slicing::{node_sections, AxisSections, NodeSections};
 use obbcage::stages::tree::{build_tree, Outcome};
 use obbcage::{CageParams, Voxelized};
@@ -32,6 +31,9 @@ use std::path::PathBuf;
 #[path = "common/mod.rs"]
 mod common;
 use common::Options;
+#[path = "common/plot.rs"]
+mod plot;
+use plot::{Canvas, Rgb, WHITE};
 
 const USAGE: &str = "cargo run --release --example fplot [-- --profile paper|ours|both --only NAME --depth D --models DIR --out DIR]";
 
@@ -39,24 +41,23 @@ const USAGE: &str = "cargo run --release --example fplot [-- --profile paper|our
 const PLOTTED: &[&str] = &["homer.off", "horse.off"];
 
 // Layout, in pixels.
-const PANEL_W: usize = 420;
-const PANEL_H: usize = 200;
-const GAP: usize = 16;
-const ROW_LABEL: usize = 26;
-const AXIS_LABEL: usize = 18;
-const HEADER: usize = 70;
-const TEXT_SCALE: usize = 2;
+const PANEL_W: i64 = 420;
+const PANEL_H: i64 = 200;
+const GAP: i64 = 16;
+const ROW_LABEL: i64 = 26;
+const AXIS_LABEL: i64 = 18;
+const HEADER: i64 = 70;
+const TEXT_SCALE: i64 = 2;
 
-const WHITE: [u8; 3] = [255, 255, 255];
-const PANEL_BG: [u8; 3] = [246, 246, 246];
-const FRAME: [u8; 3] = [150, 150, 150];
-const TEXT: [u8; 3] = [30, 30, 30];
-const RAW: [u8; 3] = [140, 140, 140];
-const SMOOTH: [u8; 3] = [30, 80, 200];
-const MINIMUM: [u8; 3] = [20, 150, 40];
-const MAXIMUM: [u8; 3] = [230, 130, 0];
-const NO_CUT: [u8; 3] = [250, 222, 226];
-const CUT: [u8; 3] = [215, 20, 30];
+const PANEL_BG: Rgb = [246, 246, 246];
+const FRAME: Rgb = [150, 150, 150];
+const TEXT: Rgb = [30, 30, 30];
+const RAW: Rgb = [140, 140, 140];
+const SMOOTH: Rgb = [30, 80, 200];
+const MINIMUM: Rgb = [20, 150, 40];
+const MAXIMUM: Rgb = [230, 130, 0];
+const NO_CUT: Rgb = [250, 222, 226];
+const CUT: Rgb = [215, 20, 30];
 
 fn main() {
     let mut profiles = vec!["paper", "ours"];
@@ -169,15 +170,15 @@ fn describe(s: &NodeSections, outcome: &Outcome) {
 }
 
 /// The picture: a header with the title and a legend, then one row of three panels per node.
-fn plot(title: &str, nodes: &[NodeSections], tree: &[obbcage::stages::tree::TreeNode]) -> Image {
+fn plot(title: &str, nodes: &[NodeSections], tree: &[obbcage::stages::tree::TreeNode]) -> Canvas {
     let width = GAP + 3 * (PANEL_W + GAP);
     let row = ROW_LABEL + PANEL_H + AXIS_LABEL + GAP;
-    let height = HEADER + nodes.len() * row;
-    let mut c = Canvas::new(width, height);
-    c.text(GAP, 10, title, TEXT);
+    let height = HEADER + nodes.len() as i64 * row;
+    let mut c = Canvas::new(width as usize, height as usize, WHITE);
+    text(&mut c, GAP, 10, title, TEXT);
     legend(&mut c, GAP, 40);
     for (r, s) in nodes.iter().enumerate() {
-        let top = HEADER + r * row;
+        let top = HEADER + r as i64 * row;
         let node = &tree[s.node];
         let state = match node.outcome {
             Outcome::SplitAtJump { .. } => "SPLIT AT A JUMP",
@@ -186,7 +187,8 @@ fn plot(title: &str, nodes: &[NodeSections], tree: &[obbcage::stages::tree::Tree
             Outcome::Guard { .. } => "LEAF: A GUARD STOPPED IT",
             Outcome::RefineDepthReached => "LEAF",
         };
-        c.text(
+        text(
+            &mut c,
             GAP,
             top + 4,
             &format!(
@@ -196,27 +198,47 @@ fn plot(title: &str, nodes: &[NodeSections], tree: &[obbcage::stages::tree::Tree
             TEXT,
         );
         for (k, axis) in s.axes.iter().enumerate() {
-            let left = GAP + k * (PANEL_W + GAP);
+            let left = GAP + k as i64 * (PANEL_W + GAP);
             let cut = s.cut.filter(|c| c.axis == k);
             panel(&mut c, left, top + ROW_LABEL, k, axis, cut);
         }
     }
-    c.image()
+    c
 }
 
-fn legend(c: &mut Canvas, x: usize, y: usize) {
+/// Text at the plots' scale.
+fn text(c: &mut Canvas, x: i64, y: i64, text: &str, colour: Rgb) {
+    c.text(x, y, text, TEXT_SCALE, colour);
+}
+
+/// A filled square of side `2 r + 1` centred at (x, y).
+fn square(c: &mut Canvas, x: i64, y: i64, r: i64, colour: Rgb) {
+    c.fill(x - r, y - r, 2 * r + 1, 2 * r + 1, colour);
+}
+
+/// The smoothed curve's line, two pixels thick.
+fn thick_line(c: &mut Canvas, a: (i64, i64), b: (i64, i64), colour: Rgb) {
+    c.line(
+        (a.0 as f64, a.1 as f64),
+        (b.0 as f64, b.1 as f64),
+        2,
+        colour,
+    );
+}
+
+fn legend(c: &mut Canvas, x: i64, y: i64) {
     let mut x = x;
-    let mut item = |c: &mut Canvas, label: &str, draw: &dyn Fn(&mut Canvas, usize, usize)| {
+    let mut item = |c: &mut Canvas, label: &str, draw: &dyn Fn(&mut Canvas, i64, i64)| {
         draw(c, x, y + 7);
-        c.text(x + 20, y, label, TEXT);
-        x += 20 + label.len() * 6 * TEXT_SCALE + 18;
+        text(c, x + 20, y, label, TEXT);
+        x += 20 + label.len() as i64 * 6 * TEXT_SCALE + 18;
     };
-    item(c, "RAW F", &|c, x, y| c.square(x + 7, y, 2, RAW));
+    item(c, "RAW F", &|c, x, y| square(c, x + 7, y, 2, RAW));
     item(c, "SMOOTHED", &|c, x, y| {
-        c.thick_line(x, y, x + 14, y, SMOOTH)
+        thick_line(c, (x, y), (x + 14, y), SMOOTH)
     });
-    item(c, "MINIMA", &|c, x, y| c.square(x + 7, y, 3, MINIMUM));
-    item(c, "MAXIMA", &|c, x, y| c.square(x + 7, y, 3, MAXIMUM));
+    item(c, "MINIMA", &|c, x, y| square(c, x + 7, y, 3, MINIMUM));
+    item(c, "MAXIMA", &|c, x, y| square(c, x + 7, y, 3, MAXIMUM));
     item(c, "NO CUT HERE", &|c, x, y| {
         c.fill(x, y - 6, 14, 13, NO_CUT)
     });
@@ -228,8 +250,8 @@ fn legend(c: &mut Canvas, x: usize, y: usize) {
 /// One axis of one node.
 fn panel(
     c: &mut Canvas,
-    left: usize,
-    top: usize,
+    left: i64,
+    top: i64,
     k: usize,
     a: &AxisSections,
     cut: Option<obbcage::stages::tree::slicing::Cut>,
@@ -240,8 +262,8 @@ fn panel(
     let max = a.raw.iter().cloned().fold(1.0, f64::max);
     let (x0, x1) = (a.positions[0], a.positions[n - 1]);
     let span = if x1 > x0 { x1 - x0 } else { 1.0 };
-    let px = |x: f64| left + 4 + (((x - x0) / span) * (w - 9) as f64).round() as usize;
-    let py = |v: f64| top + h - 4 - ((v / max).clamp(0.0, 1.0) * (h - 9) as f64).round() as usize;
+    let px = |x: f64| left + 4 + (((x - x0) / span) * (w - 9) as f64).round() as i64;
+    let py = |v: f64| top + h - 4 - ((v / max).clamp(0.0, 1.0) * (h - 9) as f64).round() as i64;
     // A plane's band reaches halfway to its neighbours, so that bands of neighbours touch.
     let mid = |j: usize, k: usize| 0.5 * (a.positions[j.min(n - 1)] + a.positions[k.min(n - 1)]);
     for (j, &ok) in a.cuttable.iter().enumerate() {
@@ -256,22 +278,21 @@ fn panel(
         }
     }
     for (j, &v) in a.raw.iter().enumerate() {
-        c.square(px(a.positions[j]), py(v), 1, RAW);
+        square(c, px(a.positions[j]), py(v), 1, RAW);
     }
     for j in 1..n {
-        c.thick_line(
-            px(a.positions[j - 1]),
-            py(a.smooth[j - 1]),
-            px(a.positions[j]),
-            py(a.smooth[j]),
+        thick_line(
+            c,
+            (px(a.positions[j - 1]), py(a.smooth[j - 1])),
+            (px(a.positions[j]), py(a.smooth[j])),
             SMOOTH,
         );
     }
     for m in &a.minima {
-        c.square(px(a.positions[m.sample]), py(m.value), 3, MINIMUM);
+        square(c, px(a.positions[m.sample]), py(m.value), 3, MINIMUM);
     }
     for &j in &a.maxima {
-        c.square(px(a.positions[j]), py(a.smooth[j]), 3, MAXIMUM);
+        square(c, px(a.positions[j]), py(a.smooth[j]), 3, MAXIMUM);
     }
     if let Some(cut) = cut {
         let x = px(cut.position.clamp(x0, x1));
@@ -279,29 +300,25 @@ fn panel(
         if let Some((sample, jump)) = cut.jump {
             let v = a.smooth[sample];
             let (ya, yb) = (py(v + jump), py(v));
-            c.fill(
-                px(a.positions[sample]).saturating_sub(2),
-                ya,
-                5,
-                yb - ya + 1,
-                CUT,
-            );
+            c.fill(px(a.positions[sample]) - 2, ya, 5, yb - ya + 1, CUT);
         }
     }
     c.frame(left, top, w, h, FRAME);
     let name = ["AXIS 0 (LONGEST)", "AXIS 1", "AXIS 2 (SHORTEST)"][k];
-    c.text(left + 6, top + 6, name, TEXT);
+    text(c, left + 6, top + 6, name, TEXT);
     let label = format!("MAX {max:.0}");
-    c.text(
-        left + w - 6 - label.len() * 6 * TEXT_SCALE,
+    text(
+        c,
+        left + w - 6 - label.len() as i64 * 6 * TEXT_SCALE,
         top + 6,
         &label,
         TEXT,
     );
-    c.text(left, top + h + 3, &format!("{x0:+.2}"), TEXT);
+    text(c, left, top + h + 3, &format!("{x0:+.2}"), TEXT);
     let end = format!("{x1:+.2}");
-    c.text(
-        left + w - end.len() * 6 * TEXT_SCALE,
+    text(
+        c,
+        left + w - end.len() as i64 * 6 * TEXT_SCALE,
         top + h + 3,
         &end,
         TEXT,
@@ -311,245 +328,7 @@ fn panel(
             Some((_, jump)) => format!("CUT {:+.2}, JUMP {jump:.0}", cut.position),
             None => format!("CUT {:+.2} (BARYCENTRE)", cut.position),
         };
-        let x = left + (w - label.len() * 6 * TEXT_SCALE) / 2;
-        c.text(x, top + h + 3, &label, CUT);
+        let x = left + (w - label.len() as i64 * 6 * TEXT_SCALE) / 2;
+        text(c, x, top + h + 3, &label, CUT);
     }
-}
-
-/// A white RGB canvas with the few drawing operations the plots need.
-struct Canvas {
-    width: usize,
-    height: usize,
-    pixels: Vec<[u8; 3]>,
-}
-
-impl Canvas {
-    fn new(width: usize, height: usize) -> Canvas {
-        Canvas {
-            width,
-            height,
-            pixels: vec![WHITE; width * height],
-        }
-    }
-
-    fn set(&mut self, x: usize, y: usize, colour: [u8; 3]) {
-        if x < self.width && y < self.height {
-            self.pixels[y * self.width + x] = colour;
-        }
-    }
-
-    fn fill(&mut self, x: usize, y: usize, w: usize, h: usize, colour: [u8; 3]) {
-        for yy in y..y + h {
-            for xx in x..x + w {
-                self.set(xx, yy, colour);
-            }
-        }
-    }
-
-    fn frame(&mut self, x: usize, y: usize, w: usize, h: usize, colour: [u8; 3]) {
-        self.fill(x, y, w, 1, colour);
-        self.fill(x, y + h - 1, w, 1, colour);
-        self.fill(x, y, 1, h, colour);
-        self.fill(x + w - 1, y, 1, h, colour);
-    }
-
-    /// A filled square of side `2 r + 1` centred at (x, y).
-    fn square(&mut self, x: usize, y: usize, r: usize, colour: [u8; 3]) {
-        self.fill(
-            x.saturating_sub(r),
-            y.saturating_sub(r),
-            2 * r + 1,
-            2 * r + 1,
-            colour,
-        );
-    }
-
-    /// A line two pixels thick, by steps along its longer extent.
-    fn thick_line(&mut self, xa: usize, ya: usize, xb: usize, yb: usize, colour: [u8; 3]) {
-        let (dx, dy) = (xb as f64 - xa as f64, yb as f64 - ya as f64);
-        let steps = dx.abs().max(dy.abs()).max(1.0) as usize;
-        for s in 0..=steps {
-            let t = s as f64 / steps as f64;
-            let x = (xa as f64 + t * dx).round() as usize;
-            let y = (ya as f64 + t * dy).round() as usize;
-            self.fill(x, y, 2, 2, colour);
-        }
-    }
-
-    /// Text in capitals, digits and a little punctuation, `TEXT_SCALE` times the 5 x 7 glyphs;
-    /// (x, y) is the top left corner. A character without a glyph is left blank.
-    fn text(&mut self, x: usize, y: usize, text: &str, colour: [u8; 3]) {
-        for (i, ch) in text.chars().enumerate() {
-            let Some(rows) = glyph(ch.to_ascii_uppercase()) else {
-                continue;
-            };
-            let left = x + i * 6 * TEXT_SCALE;
-            for (r, line) in rows.iter().enumerate() {
-                for (col, bit) in line.bytes().enumerate() {
-                    if bit == b'#' {
-                        self.fill(
-                            left + col * TEXT_SCALE,
-                            y + r * TEXT_SCALE,
-                            TEXT_SCALE,
-                            TEXT_SCALE,
-                            colour,
-                        );
-                    }
-                }
-            }
-        }
-    }
-
-    fn image(self) -> Image {
-        Image::from_pixels(self.width as u32, self.height as u32, self.pixels)
-            .expect("the canvas has width * height pixels")
-    }
-}
-
-/// The 5 x 7 glyph of `ch`, row by row from the top (`#` set, `.` not).
-fn glyph(ch: char) -> Option<[&'static str; 7]> {
-    Some(match ch {
-        'A' => [
-            ".###.", "#...#", "#...#", "#####", "#...#", "#...#", "#...#",
-        ],
-        'B' => [
-            "####.", "#...#", "#...#", "####.", "#...#", "#...#", "####.",
-        ],
-        'C' => [
-            ".###.", "#...#", "#....", "#....", "#....", "#...#", ".###.",
-        ],
-        'D' => [
-            "####.", "#...#", "#...#", "#...#", "#...#", "#...#", "####.",
-        ],
-        'E' => [
-            "#####", "#....", "#....", "####.", "#....", "#....", "#####",
-        ],
-        'F' => [
-            "#####", "#....", "#....", "####.", "#....", "#....", "#....",
-        ],
-        'G' => [
-            ".###.", "#...#", "#....", "#.###", "#...#", "#...#", ".####",
-        ],
-        'H' => [
-            "#...#", "#...#", "#...#", "#####", "#...#", "#...#", "#...#",
-        ],
-        'I' => [
-            ".###.", "..#..", "..#..", "..#..", "..#..", "..#..", ".###.",
-        ],
-        'J' => [
-            "..###", "...#.", "...#.", "...#.", "...#.", "#..#.", ".##..",
-        ],
-        'K' => [
-            "#...#", "#..#.", "#.#..", "##...", "#.#..", "#..#.", "#...#",
-        ],
-        'L' => [
-            "#....", "#....", "#....", "#....", "#....", "#....", "#####",
-        ],
-        'M' => [
-            "#...#", "##.##", "#.#.#", "#.#.#", "#...#", "#...#", "#...#",
-        ],
-        'N' => [
-            "#...#", "#...#", "##..#", "#.#.#", "#..##", "#...#", "#...#",
-        ],
-        'O' => [
-            ".###.", "#...#", "#...#", "#...#", "#...#", "#...#", ".###.",
-        ],
-        'P' => [
-            "####.", "#...#", "#...#", "####.", "#....", "#....", "#....",
-        ],
-        'Q' => [
-            ".###.", "#...#", "#...#", "#...#", "#.#.#", "#..#.", ".##.#",
-        ],
-        'R' => [
-            "####.", "#...#", "#...#", "####.", "#.#..", "#..#.", "#...#",
-        ],
-        'S' => [
-            ".####", "#....", "#....", ".###.", "....#", "....#", "####.",
-        ],
-        'T' => [
-            "#####", "..#..", "..#..", "..#..", "..#..", "..#..", "..#..",
-        ],
-        'U' => [
-            "#...#", "#...#", "#...#", "#...#", "#...#", "#...#", ".###.",
-        ],
-        'V' => [
-            "#...#", "#...#", "#...#", "#...#", "#...#", ".#.#.", "..#..",
-        ],
-        'W' => [
-            "#...#", "#...#", "#...#", "#.#.#", "#.#.#", "#.#.#", ".#.#.",
-        ],
-        'X' => [
-            "#...#", "#...#", ".#.#.", "..#..", ".#.#.", "#...#", "#...#",
-        ],
-        'Y' => [
-            "#...#", "#...#", ".#.#.", "..#..", "..#..", "..#..", "..#..",
-        ],
-        'Z' => [
-            "#####", "....#", "...#.", "..#..", ".#...", "#....", "#####",
-        ],
-        '0' => [
-            ".###.", "#...#", "#..##", "#.#.#", "##..#", "#...#", ".###.",
-        ],
-        '1' => [
-            "..#..", ".##..", "..#..", "..#..", "..#..", "..#..", ".###.",
-        ],
-        '2' => [
-            ".###.", "#...#", "....#", "...#.", "..#..", ".#...", "#####",
-        ],
-        '3' => [
-            "####.", "....#", "....#", ".###.", "....#", "....#", "####.",
-        ],
-        '4' => [
-            "...#.", "..##.", ".#.#.", "#..#.", "#####", "...#.", "...#.",
-        ],
-        '5' => [
-            "#####", "#....", "####.", "....#", "....#", "#...#", ".###.",
-        ],
-        '6' => [
-            ".###.", "#....", "#....", "####.", "#...#", "#...#", ".###.",
-        ],
-        '7' => [
-            "#####", "....#", "...#.", "..#..", ".#...", ".#...", ".#...",
-        ],
-        '8' => [
-            ".###.", "#...#", "#...#", ".###.", "#...#", "#...#", ".###.",
-        ],
-        '9' => [
-            ".###.", "#...#", "#...#", ".####", "....#", "....#", ".###.",
-        ],
-        '.' => [
-            ".....", ".....", ".....", ".....", ".....", ".##..", ".##..",
-        ],
-        ',' => [
-            ".....", ".....", ".....", ".....", ".##..", "..#..", ".#...",
-        ],
-        ':' => [
-            ".....", ".##..", ".##..", ".....", ".##..", ".##..", ".....",
-        ],
-        '-' => [
-            ".....", ".....", ".....", "#####", ".....", ".....", ".....",
-        ],
-        '+' => [
-            ".....", "..#..", "..#..", "#####", "..#..", "..#..", ".....",
-        ],
-        '=' => [
-            ".....", ".....", "#####", ".....", "#####", ".....", ".....",
-        ],
-        '(' => [
-            "...#.", "..#..", ".#...", ".#...", ".#...", "..#..", "...#.",
-        ],
-        ')' => [
-            ".#...", "..#..", "...#.", "...#.", "...#.", "..#..", ".#...",
-        ],
-        '/' => [
-            "....#", "....#", "...#.", "..#..", ".#...", "#....", "#....",
-        ],
-        '>' => [
-            ".#...", "..#..", "...#.", "....#", "...#.", "..#..", ".#...",
-        ],
-        '<' => [
-            "...#.", "..#..", ".#...", "#....", ".#...", "..#..", "...#.",
-        ],
-        _ => return None,
-    })
 }
