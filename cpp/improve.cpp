@@ -114,7 +114,8 @@ class Guard {
  public:
   // The probes are bucketed in a grid over x and y, so that those near a region are found
   // without looking at the others (a point cloud has every point as a probe).
-  Guard(const ModelSurface& model, std::vector<Point> probes) : model_(model), probes_(std::move(probes)) {
+  Guard(const ModelSurface& model, std::vector<Point> probes)
+      : model_(model), probes_(std::move(probes)), hierarchy_(probes_) {
     for (const Point& p : probes_) bounds_ += p.bbox();
     side_ = std::clamp(static_cast<int>(std::sqrt(probes_.size() / 16.0)), 1, 512);
     std::vector<std::pair<int, Point>> keyed;
@@ -129,6 +130,8 @@ class Guard {
 
   // A change to the cage before it is made: the faces it replaces (by index) with the triangles
   // it adds (by corners), and at most one vertex moved. Positions are the cage's but for it.
+  // `before`: the faces it replaces as they were, where known, each with a corner that goes to
+  // `to` (see `keeps_probes`).
   struct Proposal {
     explicit Proposal(const TriMesh& mesh) : m(mesh) {}
     OpenMesh::Vec3d at(VH v) const { return v == moved ? to : m.point(v); }
@@ -139,6 +142,7 @@ class Guard {
     VH moved;
     OpenMesh::Vec3d to;
     std::vector<OpenMesh::Vec3d> gone;
+    std::vector<std::array<Point, 3>> before;
   };
 
   // `changed`: the vertices whose incident faces are new. Faces elsewhere were good before and
@@ -151,6 +155,24 @@ class Guard {
       for (auto f : m.vf_range(v))
         if (change.replaced.insert(f.idx()).second) change.added.push_back(corners(m, f));
     change.gone = gone;
+    return judge(change);
+  }
+
+  // A move of `v` alone, already made, from `was`: the same as `accepts(m, {v}, {was})`, with the
+  // faces before the move known.
+  bool accepts_move(const TriMesh& m, VH v, const OpenMesh::Vec3d& was) const {
+    Proposal change(m);
+    change.gone = {was};
+    change.moved = v;
+    change.to = m.point(v);
+    for (auto f : m.vf_range(v)) {
+      const auto c = corners(m, f);
+      change.replaced.insert(f.idx());
+      change.added.push_back(c);
+      std::array<Point, 3> old;
+      for (int k = 0; k < 3; ++k) old[k] = to_cgal(c[k] == v ? was : m.point(c[k]));
+      change.before.push_back(old);
+    }
     return judge(change);
   }
 
@@ -167,6 +189,7 @@ class Guard {
       for (auto f : m.vf_range(end)) {
         if (!change.replaced.insert(f.idx()).second) continue;
         auto c = corners(m, f);
+        change.before.push_back({to_cgal(m.point(c[0])), to_cgal(m.point(c[1])), to_cgal(m.point(c[2]))});
         const bool has_a = c[0] == a || c[1] == a || c[2] == a, has_b = c[0] == b || c[1] == b || c[2] == b;
         if (has_a && has_b) continue;  // the two faces along the edge vanish
         for (VH& v : c)
@@ -194,12 +217,6 @@ class Guard {
   // Whether the cage after `change` is still good.
   bool judge(const Proposal& change) const {
     const TriMesh& m = change.m;
-    // A triangle of the changed cage: its corners and their points.
-    struct Tri {
-      std::array<VH, 3> c;
-      std::array<Point, 3> p;
-      CGAL::Bbox_3 box;
-    };
     const auto tri = [&](const std::array<VH, 3>& c) {
       Tri t{c, {change.point(c[0]), change.point(c[1]), change.point(c[2])}, {}};
       t.box = t.p[0].bbox() + t.p[1].bbox() + t.p[2].bbox();
@@ -230,9 +247,8 @@ class Guard {
     }
     std::vector<Tri> nearby;
     for (auto f : m.faces()) {
-      if (change.replaced.count(f.idx())) continue;
       const auto c = corners(m, f);
-      if (beyond[c[0].idx()] & beyond[c[1].idx()] & beyond[c[2].idx()]) continue;
+      if ((beyond[c[0].idx()] & beyond[c[1].idx()] & beyond[c[2].idx()]) || change.replaced.count(f.idx())) continue;
       Tri t = tri(c);
       if (CGAL::do_overlap(t.box, region)) nearby.push_back(std::move(t));
     }
@@ -243,6 +259,7 @@ class Guard {
       for (const Tri& g : nearby)
         if (CGAL::do_overlap(f.box, g.box) && faces_meet(f.c, f.p, g.c, g.p)) return false;
     }
+    if (!change.before.empty()) return keeps_probes(change, fresh);
     // The surface moved only within the region; the model meets no face, so a model part can
     // have left the inside only if the region swept all of it, its probe included. Collect the
     // probes in the region, and the probe nearest to the region outside it among the grid cells
@@ -293,14 +310,147 @@ class Guard {
     } else {
       unsure = swept;
     }
-    if (unsure.empty()) return true;
-    SurfaceMesh sm;
-    if (!whole(change, sm)) return false;
-    CGAL::Side_of_triangle_mesh<SurfaceMesh, Kernel> inside(sm);
-    return std::all_of(unsure.begin(), unsure.end(), [&](const Point& p) { return inside(p) == CGAL::ON_BOUNDED_SIDE; });
+    return all_inside(change, unsure);
   }
 
  private:
+  // A triangle of the changed cage: its corners and their points.
+  struct Tri {
+    std::array<VH, 3> c;
+    std::array<Point, 3> p;
+    CGAL::Bbox_3 box;
+  };
+
+  // Whether every probe is still strictly inside after `change`, its new faces `fresh`, when its
+  // faces before it are known. As the change is made, each old face goes to its new place
+  // within the tetrahedron it spans with `to` (the one new position its corners go to), so a
+  // probe outside all these tetrahedra is never crossed and stays inside. For a probe within
+  // one: the old faces and the new ones make a closed surface (they share their rim), and the
+  // probe is inside the changed cage when that surface winds around it zero times (it was
+  // inside before, and the changed cage does not meet itself): when a ray from it crosses the
+  // surface an even number of times. The walk of the probes' hierarchy passes over the boxes
+  // that lie beyond a face of each tetrahedron; unsure rays go to `all_inside`.
+  bool keeps_probes(const Proposal& change, const std::vector<Tri>& fresh) const {
+    struct Piece {
+      Triangle t;
+      CGAL::Bbox_3 box;
+      Plane plane;
+      double scale;
+    };
+    std::vector<Piece> surface;
+    const auto add = [&](const Point& a, const Point& b, const Point& c) {
+      const Triangle t(a, b, c);
+      surface.push_back({t, t.bbox(), Plane(t), Plane::largest(t.bbox())});
+    };
+    for (const Tri& t : fresh) add(t.p[0], t.p[1], t.p[2]);
+    for (const auto& p : change.before) add(p[0], p[1], p[2]);
+    // A tetrahedron: its box, its faces' planes and, for each, the side its fourth corner is on
+    // (0 where the four corners are too near one plane to tell: that plane passes over nothing).
+    struct Swept {
+      CGAL::Bbox_3 box;
+      std::array<Plane, 4> planes;
+      std::array<int, 4> inside;
+      double scale;
+    };
+    const Point to = to_cgal(change.to);
+    std::vector<Swept> swept;
+    CGAL::Bbox_3 box;
+    for (const auto& p : change.before) {
+      const std::array<Point, 4> c = {p[0], p[1], p[2], to};
+      const CGAL::Bbox_3 b = c[0].bbox() + c[1].bbox() + c[2].bbox() + c[3].bbox();
+      const double scale = Plane::largest(b);
+      Swept t{b, {Plane(Triangle(c[1], c[2], c[3])), Plane(Triangle(c[0], c[2], c[3])), Plane(Triangle(c[0], c[1], c[3])),
+                  Plane(Triangle(c[0], c[1], c[2]))},
+              {}, scale};
+      for (int k = 0; k < 4; ++k) {
+        const double off = t.planes[k].offset(c[k]);
+        const double margin = t.planes[k].margin(scale);
+        t.inside[k] = off > margin ? 1 : off < -margin ? -1 : 0;
+      }
+      swept.push_back(t);
+      box += b;
+    }
+    // Whether box `b` certainly misses every tetrahedron.
+    const auto missed = [&](const CGAL::Bbox_3& b) {
+      return std::none_of(swept.begin(), swept.end(), [&](const Swept& t) {
+        if (!CGAL::do_overlap(t.box, b)) return false;
+        for (int k = 0; k < 4; ++k)
+          if (t.inside[k] != 0 && t.planes[k].beyond(b, t.scale, -t.inside[k])) return false;
+        return true;
+      });
+    };
+    // The rays: straight up from the probe past the surface's box, or else straight down.
+    const double past = std::max({1.0, box.zmax() - box.zmin(), std::abs(box.zmin()), std::abs(box.zmax())});
+    const auto parity = [&](const Point& q) {
+      for (const double end : {box.zmax() + past, box.zmin() - past}) {
+        const Segment s(q, Point(q.x(), q.y(), end));
+        const CGAL::Bbox_3 reach = s.bbox();
+        bool odd = false, sure = true;
+        for (const Piece& f : surface) {
+          if (!CGAL::do_overlap(reach, f.box) || beside(f.t, q)) continue;
+          const Triangle& t = f.t;
+          const Crossing c = crossing(s, t, CGAL::orientation(t[0], t[1], t[2], q), CGAL::orientation(t[0], t[1], t[2], s.target()));
+          if (c == Crossing::Unsure) {
+            sure = false;
+            break;
+          }
+          odd ^= c == Crossing::Through;
+        }
+        if (sure) return odd ? Parity::Odd : Parity::Even;
+      }
+      return Parity::Unsure;
+    };
+    std::vector<Point> unsure;
+    bool out = false;
+    using Step = PointHierarchy::Step;
+    hierarchy_.walk([&](const CGAL::Bbox_3& b, const Point* first, const Point* last, bool leaf) {
+      if (!CGAL::do_overlap(b, box) || missed(b)) return Step::Skip;
+      // All the probes of a box that the surface does not reach have one answer.
+      const bool reached = std::any_of(surface.begin(), surface.end(), [&](const Piece& f) {
+        return CGAL::do_overlap(f.box, b) && f.plane.may_reach(b, f.scale, 0.0);
+      });
+      if (reached && !leaf) return Step::Descend;
+      for (const Point* q = first; q != (reached ? last : first + 1); ++q) {
+        if (reached && missed(q->bbox())) continue;
+        switch (parity(*q)) {
+          case Parity::Even: break;
+          case Parity::Odd: out = true; return Step::Stop;
+          case Parity::Unsure: unsure.push_back(*q); break;
+        }
+      }
+      return Step::Skip;
+    });
+    return !out && all_inside(change, unsure);
+  }
+
+  // Whether the vertical line through `q` certainly misses triangle `t`: `q` lies beyond an
+  // edge of the triangle's shadow on the xy plane and within another's, each by more than a
+  // margin far above the rounding error (in doubles; what it does not pass over is decided
+  // exactly).
+  static bool beside(const Triangle& t, const Point& q) {
+    double scale = std::max(std::abs(q.x()), std::abs(q.y()));
+    for (int k = 0; k < 3; ++k) scale = std::max({scale, std::abs(t[k].x()), std::abs(t[k].y())});
+    const double margin = 1e-9 * scale * scale;
+    bool left = false, right = false;
+    for (int k = 0; k < 3; ++k) {
+      const Point &a = t[k], &b = t[(k + 1) % 3];
+      const double side = (b.x() - a.x()) * (q.y() - a.y()) - (b.y() - a.y()) * (q.x() - a.x());
+      left |= side > margin;
+      right |= side < -margin;
+    }
+    return left && right;
+  }
+
+  // Whether each of `points` is strictly inside the whole cage after `change`, by CGAL's side
+  // test (false if that cage is not an oriented 2-manifold).
+  static bool all_inside(const Proposal& change, const std::vector<Point>& points) {
+    if (points.empty()) return true;
+    SurfaceMesh sm;
+    if (!whole(change, sm)) return false;
+    CGAL::Side_of_triangle_mesh<SurfaceMesh, Kernel> inside(sm);
+    return std::all_of(points.begin(), points.end(), [&](const Point& p) { return inside(p) == CGAL::ON_BOUNDED_SIDE; });
+  }
+
   // The whole cage after `change` as a CGAL mesh; false if it is not an oriented 2-manifold.
   static bool whole(const Proposal& change, SurfaceMesh& sm) {
     const TriMesh& m = change.m;
@@ -366,31 +516,37 @@ class Guard {
     CGAL::Orientation anchor_side;
   };
 
-  // How many of `faces` the segment from a probe to the anchor crosses, by exact orientation
-  // tests: a crossing is a proper one, through the inside of a face; a segment that touches a
-  // face's plane at an end, or passes through an edge or a vertex, leaves the count unsure.
+  enum class Crossing { Not, Through, Unsure };
+
+  // Whether segment `s` crosses triangle `t`, its ends on sides `op` and `oq` of the plane of
+  // `t`, by exact orientation tests: a crossing is a proper one, through the inside of the
+  // triangle; a segment that touches the plane at an end, or passes through an edge or a
+  // vertex, leaves it unsure.
+  static Crossing crossing(const Segment& s, const Triangle& t, CGAL::Orientation op, CGAL::Orientation oq) {
+    if (op == CGAL::COPLANAR || oq == CGAL::COPLANAR) return CGAL::do_intersect(s, t) ? Crossing::Unsure : Crossing::Not;
+    if (op == oq) return Crossing::Not;  // both ends on one side of the plane
+    const Point &p = s.source(), &q = s.target(), &a = t.vertex(0), &b = t.vertex(1), &c = t.vertex(2);
+    const auto e0 = CGAL::orientation(p, q, a, b), e1 = CGAL::orientation(p, q, b, c), e2 = CGAL::orientation(p, q, c, a);
+    const bool all_positive = e0 == CGAL::POSITIVE && e1 == CGAL::POSITIVE && e2 == CGAL::POSITIVE;
+    const bool all_negative = e0 == CGAL::NEGATIVE && e1 == CGAL::NEGATIVE && e2 == CGAL::NEGATIVE;
+    if (all_positive || all_negative) return Crossing::Through;
+    if ((e0 != CGAL::NEGATIVE && e1 != CGAL::NEGATIVE && e2 != CGAL::NEGATIVE) ||
+        (e0 != CGAL::POSITIVE && e1 != CGAL::POSITIVE && e2 != CGAL::POSITIVE))
+      return Crossing::Unsure;  // through an edge or a vertex
+    return Crossing::Not;
+  }
+
+  // How many of `faces` the segment from a probe to the anchor crosses (as `crossing`).
   static Parity crossings(const Segment& s, const std::vector<Face>& faces) {
-    const Point &p = s.source(), &q = s.target();
     const CGAL::Bbox_3 box = s.bbox();
     bool odd = false;
     for (const Face& f : faces) {
       if (!CGAL::do_overlap(box, f.box)) continue;
-      const Point &a = f.t.vertex(0), &b = f.t.vertex(1), &c = f.t.vertex(2);
-      const auto op = CGAL::orientation(a, b, c, p), oq = f.anchor_side;
-      if (op == CGAL::COPLANAR || oq == CGAL::COPLANAR) {
-        if (CGAL::do_intersect(s, f.t)) return Parity::Unsure;
-        continue;
-      }
-      if (op == oq) continue;  // both ends on one side of the plane
-      const auto e0 = CGAL::orientation(p, q, a, b), e1 = CGAL::orientation(p, q, b, c),
-                 e2 = CGAL::orientation(p, q, c, a);
-      const bool all_positive = e0 == CGAL::POSITIVE && e1 == CGAL::POSITIVE && e2 == CGAL::POSITIVE;
-      const bool all_negative = e0 == CGAL::NEGATIVE && e1 == CGAL::NEGATIVE && e2 == CGAL::NEGATIVE;
-      if (all_positive || all_negative) {
-        odd = !odd;
-      } else if ((e0 != CGAL::NEGATIVE && e1 != CGAL::NEGATIVE && e2 != CGAL::NEGATIVE) ||
-                 (e0 != CGAL::POSITIVE && e1 != CGAL::POSITIVE && e2 != CGAL::POSITIVE)) {
-        return Parity::Unsure;  // through an edge or a vertex
+      const Triangle& t = f.t;
+      switch (crossing(s, t, CGAL::orientation(t[0], t[1], t[2], s.source()), f.anchor_side)) {
+        case Crossing::Not: break;
+        case Crossing::Through: odd = !odd; break;
+        case Crossing::Unsure: return Parity::Unsure;
       }
     }
     return odd ? Parity::Odd : Parity::Even;
@@ -403,6 +559,7 @@ class Guard {
   int side_ = 1;
   // Probes of grid cell c are probes_[start_[c]] to probes_[start_[c + 1] - 1].
   std::vector<int> start_;
+  PointHierarchy hierarchy_;  // the same probes
 };
 
 class Improver {
@@ -733,7 +890,7 @@ class Improver {
       const OpenMesh::Vec3d x = target + keep * (p - target);
       if (!allowed(keep, x)) continue;
       m_.set_point(v, x);
-      if (!has_cap_around(v, cap_) && guard_.accepts(m_, {v}, {p})) {
+      if (!has_cap_around(v, cap_) && guard_.accepts_move(m_, v, p)) {
         ++counts_.moves;
         return true;
       }
@@ -773,7 +930,7 @@ class Improver {
       if (!clear && out.norm() > 0.0) {
         const OpenMesh::Vec3d mid = m_.point(w);
         m_.set_point(w, mid + (floor / out.norm() - 1.0) * out);
-        clear = !has_cap_around(w, cap) && guard_.accepts(m_, {w}, {mid});
+        clear = !has_cap_around(w, cap) && guard_.accepts_move(m_, w, mid);
       }
       if (!clear) {
         m_ = backup;
@@ -1228,7 +1385,7 @@ class Improver {
     const auto move_to = [&](const OpenMesh::Vec3d& x) {
       const OpenMesh::Vec3d was = m_.point(v);
       m_.set_point(v, x);
-      if (none_turned(v, normals) && fan_min_angle(v) >= fan_quality && !has_cap_around(v, cap_) && guard_.accepts(m_, {v}, {was})) {
+      if (none_turned(v, normals) && fan_min_angle(v) >= fan_quality && !has_cap_around(v, cap_) && guard_.accepts_move(m_, v, was)) {
         ++counts_.moves;
         return true;
       }
@@ -1431,7 +1588,7 @@ class Improver {
         const OpenMesh::Vec3d x = p + step * d + lift * d.norm() * n;
         if (model.distance(to_cgal(x)) < floor) continue;
         m_.set_point(v, x);
-        if (none_turned(v, normals) && fan_min_angle(v) > before && !has_cap_around(v, cap_) && guard_.accepts(m_, {v}, {p})) {
+        if (none_turned(v, normals) && fan_min_angle(v) > before && !has_cap_around(v, cap_) && guard_.accepts_move(m_, v, p)) {
           ++counts_.moves;
           any = true;
           break;

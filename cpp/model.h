@@ -50,6 +50,134 @@ void read_flat_mesh(rust::Slice<const double> positions, rust::Slice<const uint3
   }
 }
 
+// `box` grown by `by` on every side.
+inline CGAL::Bbox_3 widened(const CGAL::Bbox_3& box, double by) {
+  if (!(by > 0.0)) return box;
+  return CGAL::Bbox_3(box.xmin() - by, box.ymin() - by, box.zmin() - by, box.xmax() + by, box.ymax() + by, box.zmax() + by);
+}
+
+// The plane of a triangle in doubles, for passing over what lies beyond one side of it by more
+// than a margin far above the rounding error (a pass over is certain; what is not passed over
+// is decided exactly by the caller).
+struct Plane {
+  explicit Plane(const Triangle& t) {
+    const Point &a = t.vertex(0), &b = t.vertex(1), &c = t.vertex(2);
+    const double u[3] = {b.x() - a.x(), b.y() - a.y(), b.z() - a.z()};
+    const double v[3] = {c.x() - a.x(), c.y() - a.y(), c.z() - a.z()};
+    normal = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+    origin = {a.x(), a.y(), a.z()};
+    // The normal's rounding error is relative to |u| |v|, not to its own length (which is small
+    // for a thin triangle).
+    size = std::sqrt((u[0] * u[0] + u[1] * u[1] + u[2] * u[2]) * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]));
+    norm = std::sqrt(normal[0] * normal[0] + normal[1] * normal[1] + normal[2] * normal[2]);
+  }
+  // The offset of `w` from the plane, in units of |normal|.
+  double offset(const Point& w) const {
+    return normal[0] * (w.x() - origin[0]) + normal[1] * (w.y() - origin[1]) + normal[2] * (w.z() - origin[2]);
+  }
+  // A bound far above the rounding error of an offset, for coordinates up to `scale` in size.
+  double margin(double scale) const { return 1e-6 * size * scale; }
+  // Whether box `b` may come within `by` of the plane (false: it certainly does not). `scale`:
+  // the largest coordinate, in size, of what is tested against it (`largest`).
+  bool may_reach(const CGAL::Bbox_3& b, double scale, double by) const {
+    double off = 0.0, reach = 0.0;
+    for (int k = 0; k < 3; ++k) {
+      const double centre = 0.5 * (b.min(k) + b.max(k)), half = 0.5 * (b.max(k) - b.min(k));
+      off += normal[k] * (centre - origin[k]);
+      reach += std::abs(normal[k]) * half;
+    }
+    return std::abs(off) <= reach + margin(std::max(scale, largest(b))) + by * norm;
+  }
+  // Whether box `b` lies certainly beyond the plane on side `side` (1: positive offsets, -1:
+  // negative), as `may_reach` measures.
+  bool beyond(const CGAL::Bbox_3& b, double scale, int side) const {
+    double off = 0.0, reach = 0.0;
+    for (int k = 0; k < 3; ++k) {
+      const double centre = 0.5 * (b.min(k) + b.max(k)), half = 0.5 * (b.max(k) - b.min(k));
+      off += normal[k] * (centre - origin[k]);
+      reach += std::abs(normal[k]) * half;
+    }
+    return side * off > reach + margin(std::max(scale, largest(b)));
+  }
+  // The largest coordinate of `b` in size.
+  static double largest(const CGAL::Bbox_3& b) {
+    return std::max({std::abs(b.xmin()), std::abs(b.ymin()), std::abs(b.zmin()), std::abs(b.xmax()), std::abs(b.ymax()),
+                     std::abs(b.zmax())});
+  }
+  std::array<double, 3> normal{}, origin{};
+  double size = 0.0, norm = 0.0;
+};
+
+// A bounding-box hierarchy over points (split at the median of the longest side, down to a few
+// points a leaf), for finding the points of a region without looking at the others.
+class PointHierarchy {
+ public:
+  // What a walk does at a node: pass over it, go into its children, or stop the walk.
+  enum class Step { Skip, Descend, Stop };
+
+  explicit PointHierarchy(std::vector<Point> points) : points_(std::move(points)) {
+    if (points_.empty()) return;
+    nodes_.push_back({});
+    fill(0, 0, points_.size());
+  }
+
+  // Visits the nodes depth first from the root: `at(box, first, last, leaf)` for a node with its
+  // points' box and its points [first, last), whose answer says what to do next (a leaf's
+  // Descend is a Skip).
+  template <class At>
+  void walk(At&& at) const {
+    if (nodes_.empty()) return;
+    std::vector<std::uint32_t> stack{0};
+    while (!stack.empty()) {
+      const Node& n = nodes_[stack.back()];
+      stack.pop_back();
+      const bool leaf = n.left == 0;
+      const Step step = at(n.box, points_.data() + n.first, points_.data() + n.last, leaf);
+      if (step == Step::Stop) return;
+      if (step == Step::Descend && !leaf) {
+        stack.push_back(n.left + 1);
+        stack.push_back(n.left);
+      }
+    }
+  }
+
+  const std::vector<Point>& points() const { return points_; }
+
+ private:
+  static constexpr std::size_t kLeaf = 8;
+  struct Node {
+    CGAL::Bbox_3 box;
+    std::uint32_t first, last;
+    std::uint32_t left = 0;  // its children are nodes left and left + 1; 0 for a leaf
+  };
+
+  // Node `id` over points [first, last), and below it its children, each made with its sibling
+  // so that the two sit side by side.
+  void fill(std::uint32_t id, std::size_t first, std::size_t last) {
+    CGAL::Bbox_3 box;
+    for (std::size_t i = first; i < last; ++i) box += points_[i].bbox();
+    nodes_[id].box = box;
+    nodes_[id].first = static_cast<std::uint32_t>(first);
+    nodes_[id].last = static_cast<std::uint32_t>(last);
+    if (last - first <= kLeaf) return;
+    int axis = 0;
+    for (int k = 1; k < 3; ++k)
+      if (box.max(k) - box.min(k) > box.max(axis) - box.min(axis)) axis = k;
+    const std::size_t mid = first + (last - first) / 2;
+    std::nth_element(points_.begin() + first, points_.begin() + mid, points_.begin() + last,
+                     [axis](const Point& a, const Point& b) { return a[axis] < b[axis]; });
+    const std::uint32_t left = static_cast<std::uint32_t>(nodes_.size());
+    nodes_.push_back({});
+    nodes_.push_back({});
+    nodes_[id].left = left;
+    fill(left, first, mid);
+    fill(left + 1, mid, last);
+  }
+
+  std::vector<Point> points_;
+  std::vector<Node> nodes_;
+};
+
 class ModelSurface {
  public:
   ModelSurface(rust::Slice<const double> positions, rust::Slice<const uint32_t> triangles) {
@@ -71,8 +199,10 @@ class ModelSurface {
     // A point cloud (no face at all): its points are the model, in a k-d tree for the
     // distances. Nothing can meet a point but a triangle through it, and that the inside test
     // of every point (each is its own probe) already refuses.
-    if (triangles_.empty() && slivers_.empty() && !points.empty())
+    if (triangles_.empty() && slivers_.empty() && !points.empty()) {
       cloud_ = std::make_unique<PointTree>(points.begin(), points.end());
+      spread_ = std::make_unique<PointHierarchy>(points);
+    }
   }
 
   // Number of model triangles (and degenerate-triangle segments) that `t` meets, touching included.
@@ -84,9 +214,11 @@ class ModelSurface {
   }
 
   // Whether `t` meets a model triangle (or degenerate-triangle segment), touching included, or
-  // comes nearer than `clearance` to a model vertex (0: contact only). The nearness is measured
-  // in doubles (it is a margin, not a decision of contact, which stays exact).
+  // comes nearer than `clearance` to a model vertex or a point of a point cloud (0: contact
+  // only). The nearness is measured in doubles (it is a margin, not a decision of contact, which
+  // stays exact).
   bool meets(const Triangle& t, double clearance = 0.0) const {
+    if (spread_ && clearance > 0.0 && near_cloud(t, clearance)) return true;
     if (!triangles_.empty()) {
       Meeting meeting(t, clearance);
       tree_.traversal(t, meeting);
@@ -122,12 +254,6 @@ class ModelSurface {
   using Primitive = CGAL::AABB_triangle_primitive<Kernel, TriangleList::const_iterator>;
   using Tree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
 
-  // `box` grown by `by` on every side.
-  static CGAL::Bbox_3 widened(const CGAL::Bbox_3& box, double by) {
-    if (!(by > 0.0)) return box;
-    return CGAL::Bbox_3(box.xmin() - by, box.ymin() - by, box.zmin() - by, box.xmax() + by, box.ymax() + by, box.zmax() + by);
-  }
-
   // The traversal of `meets`: the same answer as the tree's own `do_intersect`, faster. The tree
   // tests a node's box against the triangle exactly, building the triangle's plane again at every
   // node; here the plane is built once, and a node is passed over only when its box lies
@@ -137,17 +263,8 @@ class ModelSurface {
   // and tested exactly otherwise. With a clearance, the boxes and the plane's slab are widened
   // by it, and a model vertex nearer to the triangle than it counts as a meeting.
   struct Meeting {
-    Meeting(const Triangle& t, double clearance) : box(widened(t.bbox(), clearance)), clearance(clearance) {
-      const Point &a = t.vertex(0), &b = t.vertex(1), &c = t.vertex(2);
-      const double u[3] = {b.x() - a.x(), b.y() - a.y(), b.z() - a.z()};
-      const double v[3] = {c.x() - a.x(), c.y() - a.y(), c.z() - a.z()};
-      normal = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
-      origin = {a.x(), a.y(), a.z()};
-      // The normal's rounding error is relative to |u| |v|, not to its own length (which is small
-      // for a thin triangle).
-      size = std::sqrt((u[0] * u[0] + u[1] * u[1] + u[2] * u[2]) * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]));
-      norm = std::sqrt(normal[0] * normal[0] + normal[1] * normal[1] + normal[2] * normal[2]);
-    }
+    Meeting(const Triangle& t, double clearance)
+        : box(widened(t.bbox(), clearance)), plane(t), scale(Plane::largest(box)), clearance(clearance) {}
     bool go_further() const { return !found; }
     template <class Primitive>
     void intersection(const Triangle& t, const Primitive& primitive) {
@@ -157,14 +274,14 @@ class ModelSurface {
       // above its rounding error (as for the nodes). Corners all beyond one side by more than
       // the bound and the clearance: `u` neither meets `t` nor comes near it, with no exact test.
       std::array<double, 3> off;
-      double scale = 0.0;
+      double extent = 0.0;
       for (int k = 0; k < 3; ++k) {
         const Point& w = u.vertex(k);
-        off[k] = normal[0] * (w.x() - origin[0]) + normal[1] * (w.y() - origin[1]) + normal[2] * (w.z() - origin[2]);
-        scale = std::max({scale, std::abs(w.x()), std::abs(w.y()), std::abs(w.z())});
+        off[k] = plane.offset(w);
+        extent = std::max({extent, std::abs(w.x()), std::abs(w.y()), std::abs(w.z())});
       }
-      for (int k = 0; k < 3; ++k) scale = std::max(scale, std::abs(origin[k]));
-      const double apart = 1e-6 * size * scale + clearance * norm;
+      for (int k = 0; k < 3; ++k) extent = std::max(extent, std::abs(plane.origin[k]));
+      const double apart = plane.margin(extent) + clearance * plane.norm;
       if ((off[0] > apart && off[1] > apart && off[2] > apart) || (off[0] < -apart && off[1] < -apart && off[2] < -apart))
         return;
       if (CGAL::do_intersect(t, u)) {
@@ -174,31 +291,44 @@ class ModelSurface {
       // The clearance is kept from the model's vertices: a corner near the plane of `t` is
       // measured to `t` itself.
       for (int k = 0; k < 3 && clearance > 0.0; ++k)
-        if (std::abs(off[k]) < clearance * norm && CGAL::squared_distance(u.vertex(k), t) < clearance * clearance)
+        if (std::abs(off[k]) < clearance * plane.norm && CGAL::squared_distance(u.vertex(k), t) < clearance * clearance)
           found = true;
     }
     template <class Node>
     bool do_intersect(const Triangle&, const Node& node) const {
       const CGAL::Bbox_3& b = node.bbox();
-      if (!CGAL::do_overlap(box, b)) return false;
-      double offset = 0.0, reach = 0.0, scale = 0.0;
-      for (int k = 0; k < 3; ++k) {
-        const double centre = 0.5 * (b.min(k) + b.max(k)), half = 0.5 * (b.max(k) - b.min(k));
-        offset += normal[k] * (centre - origin[k]);
-        reach += std::abs(normal[k]) * half;
-        scale = std::max({scale, std::abs(b.min(k)), std::abs(b.max(k)), std::abs(box.min(k)), std::abs(box.max(k))});
-      }
-      return std::abs(offset) <= reach + 1e-6 * size * scale + clearance * norm;
+      return CGAL::do_overlap(box, b) && plane.may_reach(b, scale, clearance);
     }
     CGAL::Bbox_3 box;
-    std::array<double, 3> normal{}, origin{};
-    double size = 0.0, norm = 0.0, clearance = 0.0;
+    Plane plane;
+    double scale = 0.0, clearance = 0.0;
     bool found = false;
   };
 
   using PointTraits = CGAL::Search_traits_3<Kernel>;
   using PointSearch = CGAL::Orthogonal_k_neighbor_search<PointTraits>;
   using PointTree = PointSearch::Tree;
+
+  // Whether a point of the cloud lies nearer to `t` than `clearance`.
+  bool near_cloud(const Triangle& t, double clearance) const {
+    const CGAL::Bbox_3 box = widened(t.bbox(), clearance);
+    const Plane plane(t);
+    const double scale = Plane::largest(box);
+    bool found = false;
+    spread_->walk([&](const CGAL::Bbox_3& b, const Point* first, const Point* last, bool leaf) {
+      using Step = PointHierarchy::Step;
+      if (!CGAL::do_overlap(box, b) || !plane.may_reach(b, scale, clearance)) return Step::Skip;
+      if (!leaf) return Step::Descend;
+      for (const Point* p = first; p != last; ++p) {
+        if (CGAL::do_overlap(box, p->bbox()) && CGAL::squared_distance(*p, t) < clearance * clearance) {
+          found = true;
+          return Step::Stop;
+        }
+      }
+      return Step::Skip;
+    });
+    return found;
+  }
 
   // The cloud's point nearest to `p`, and its squared distance.
   std::pair<Point, double> nearest(const Point& p) const {
@@ -219,6 +349,7 @@ class ModelSurface {
   std::vector<Segment> slivers_;
   Tree tree_;
   std::unique_ptr<PointTree> cloud_;
+  std::unique_ptr<PointHierarchy> spread_;  // the same points, for `near_cloud`
 };
 
 }  // namespace obbcage

@@ -720,15 +720,9 @@ fn improve_shell(
     if !params.improve.enabled {
         return Ok((shell.mesh.clone(), None));
     }
-    let mut improve_params: ImproveParams = params
+    let improve_params: ImproveParams = params
         .improve
         .kept_clear(params.verify.min_clearance_model_units, diagonal);
-    // A point cloud's every point is a probe of the guard, so each trial move of the shrink flow
-    // tests thousands (the 149 671-point octopus: 4.6 s of flow against 0.5 s without); its
-    // cage keeps the previous moves (`ImproveReport::shrink` says which ran).
-    if model.is_point_cloud() {
-        improve_params.shrink = false;
-    }
     let improved = improve::improve(
         &shell.mesh,
         &shell.vertex_corner_of,

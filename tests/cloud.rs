@@ -38,14 +38,9 @@ fn the_papers_octopus_cloud_gets_a_verified_cage() {
 #[test]
 fn a_cloud_of_the_horse_gets_the_volume_of_the_horse_meshs_cage() {
     let mesh = read_mesh(&repo_model("horse.off")).unwrap();
-    // A cloud's cage is made without the shrink flow (every point would be a probe of each of
-    // its trial moves: with the flow, the 149 671-point octopus takes 29 s against 1.8 s, and
-    // this horse cloud 10.4 s), so the mesh's cage to compare with is made without it too
-    // (with it, the mesh's cage is 26% smaller than the cloud's: 0.0632 against 0.0859; the
-    // cloud's with the flow would be 0.0673).
-    let mut same_moves = CageParams::default();
-    same_moves.improve.shrink = false;
-    let of_mesh = generate_cage(&mesh, &same_moves).unwrap();
+    // Both at the defaults, the shrink flow included (measured: the cloud's cage 0.0676, the
+    // mesh's 0.0632, +7%).
+    let of_mesh = generate_cage(&mesh, &CageParams::default()).unwrap();
     let points = Mesh::new(surface_points(&mesh, 50_000, 1), Vec::new()).unwrap();
     let of_cloud = generate_cage(&points, &CageParams::default()).unwrap();
     assert!(of_cloud.verification.passed());

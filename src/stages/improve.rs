@@ -81,7 +81,7 @@ pub struct ImproveParams {
     /// (ours: room between cage and model for deformation methods; 0.02 gives Homer a volume
     /// ratio of 2.27 instead of 2.19).
     pub tighten_gap_of_diagonal: f64,
-    /// The shrink flow (meshes only: point clouds keep the moves below), in place of `tighten`'s moves, the refinement and the rebalancing (which
+    /// The shrink flow, in place of `tighten`'s moves, the refinement and the rebalancing (which
     /// run when it is off): the cage is refined to a few times its vertex count, every vertex in
     /// turn moves down the gradient of the cage's volume (or toward its nearest model point) by
     /// the largest step the guard accepts, never nearer to the model than the tightening's
@@ -483,8 +483,8 @@ pub struct ImproveReport {
     pub refused_flips: usize,
     /// Moves undone, likewise.
     pub refused_moves: usize,
-    /// Whether the shrink flow ran (it is off for point clouds, and with `shrink` or `tighten`
-    /// off); its cage may still have been given up for its baseline's.
+    /// Whether the shrink flow ran (it is off with `shrink` or `tighten` off); its cage may
+    /// still have been given up for its baseline's.
     pub shrink: bool,
 }
 
