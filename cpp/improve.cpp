@@ -20,6 +20,7 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <optional>
 #include <unordered_map>
 #include <unordered_set>
 #include <stdexcept>
@@ -228,9 +229,23 @@ class Guard {
     fresh.reserve(change.added.size());
     for (const auto& c : change.added) {
       fresh.push_back(tri(c));
-      const Triangle t(fresh.back().p[0], fresh.back().p[1], fresh.back().p[2]);
-      if (t.is_degenerate() || model_.meets(t, clearance_)) return false;
+      if (CGAL::collinear(fresh.back().p[0], fresh.back().p[1], fresh.back().p[2])) return false;
       region += fresh.back().box;
+    }
+    // The cage face and the model triangle that met the last new faces refused are tried first
+    // against each new face (the flow's next candidates are often refused by the same ones).
+    if (const auto crossed = still_there(change, last_crossed_)) {
+      const Tri g = tri(*crossed);
+      for (const Tri& f : fresh)
+        if (CGAL::do_overlap(f.box, g.box) && faces_meet(f.c, f.p, g.c, g.p)) return false;
+    }
+    for (int pass = 0; pass < 2; ++pass) {
+      for (const Tri& f : fresh) {
+        const Triangle t(f.p[0], f.p[1], f.p[2]);
+        if (pass == 0 ? last_contact_ && model_.meets_triangle(t, *last_contact_, clearance_)
+                      : model_.meets(t, clearance_, &last_contact_))
+          return false;
+      }
     }
     // Self-intersection: pairs of a new face and a face near the region (a face beyond the
     // region cannot meet a new face; two old faces were apart before and are unchanged), by
@@ -256,8 +271,12 @@ class Guard {
       const Tri& f = fresh[i];
       for (std::size_t j = i + 1; j < fresh.size(); ++j)
         if (CGAL::do_overlap(f.box, fresh[j].box) && faces_meet(f.c, f.p, fresh[j].c, fresh[j].p)) return false;
-      for (const Tri& g : nearby)
-        if (CGAL::do_overlap(f.box, g.box) && faces_meet(f.c, f.p, g.c, g.p)) return false;
+      for (const Tri& g : nearby) {
+        if (CGAL::do_overlap(f.box, g.box) && faces_meet(f.c, f.p, g.c, g.p)) {
+          last_crossed_ = g.c;
+          return false;
+        }
+      }
     }
     if (!change.before.empty()) return keeps_probes(change, fresh);
     // The surface moved only within the region; the model meets no face, so a model part can
@@ -320,6 +339,18 @@ class Guard {
     std::array<Point, 3> p;
     CGAL::Bbox_3 box;
   };
+
+  // Face `c` (by corners, in order) if the cage has it and `change` keeps it.
+  static std::optional<std::array<VH, 3>> still_there(const Proposal& change, const std::array<VH, 3>& c) {
+    const TriMesh& m = change.m;
+    for (VH v : c)
+      if (!v.is_valid() || v.idx() >= static_cast<int>(m.n_vertices()) || m.status(v).deleted()) return std::nullopt;
+    const auto h = m.find_halfedge(c[0], c[1]);
+    if (!h.is_valid() || m.is_boundary(h) || m.to_vertex_handle(m.next_halfedge_handle(h)) != c[2] ||
+        change.replaced.count(m.face_handle(h).idx()))
+      return std::nullopt;
+    return c;
+  }
 
   // Whether every probe is still strictly inside after `change`, its new faces `fresh`, when its
   // faces before it are known. As the change is made, each old face goes to its new place
@@ -554,6 +585,8 @@ class Guard {
 
   const ModelSurface& model_;
   double clearance_ = 0.0;
+  mutable const Triangle* last_contact_ = nullptr;  // a model triangle, as `ModelSurface::meets`
+  mutable std::array<VH, 3> last_crossed_ = {VH(), VH(), VH()};  // a cage face, by corners
   std::vector<Point> probes_;
   CGAL::Bbox_3 bounds_;
   int side_ = 1;

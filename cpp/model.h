@@ -205,6 +205,12 @@ class ModelSurface {
     }
   }
 
+  // Whether model triangle `u` meets `t` or comes nearer to it than `clearance`, as `meets`
+  // decides for each model triangle.
+  static bool meets_triangle(const Triangle& t, const Triangle& u, double clearance) {
+    return Meeting(t, clearance).meets(t, u);
+  }
+
   // Number of model triangles (and degenerate-triangle segments) that `t` meets, touching included.
   std::size_t count_meeting(const Triangle& t) const {
     std::size_t n = triangles_.empty() ? 0 : tree_.number_of_intersected_primitives(t);
@@ -217,12 +223,20 @@ class ModelSurface {
   // comes nearer than `clearance` to a model vertex or a point of a point cloud (0: contact
   // only). The nearness is measured in doubles (it is a margin, not a decision of contact, which
   // stays exact).
-  bool meets(const Triangle& t, double clearance = 0.0) const {
+  //
+  // `contact`, if given: a model triangle to try first (or null), and where the model triangle
+  // found goes. A caller that keeps it finds the next meeting sooner when it is with the same
+  // triangle, with the same answer.
+  bool meets(const Triangle& t, double clearance = 0.0, const Triangle** contact = nullptr) const {
     if (spread_ && clearance > 0.0 && near_cloud(t, clearance)) return true;
     if (!triangles_.empty()) {
       Meeting meeting(t, clearance);
+      if (contact && *contact && meeting.meets(t, **contact)) return true;
       tree_.traversal(t, meeting);
-      if (meeting.found) return true;
+      if (meeting.found) {
+        if (contact) *contact = meeting.contact;
+        return true;
+      }
     }
     const CGAL::Bbox_3 box = widened(t.bbox(), clearance);
     for (const Segment& s : slivers_) {
@@ -269,7 +283,12 @@ class ModelSurface {
     template <class Primitive>
     void intersection(const Triangle& t, const Primitive& primitive) {
       const Triangle& u = primitive.datum();
-      if (!CGAL::do_overlap(box, u.bbox())) return;
+      if (meets(t, u)) found = true, contact = &u;
+    }
+    // Whether model triangle `u` meets `t` (the triangle of this meeting) or comes nearer to it
+    // than the clearance.
+    bool meets(const Triangle& t, const Triangle& u) const {
+      if (!CGAL::do_overlap(box, u.bbox())) return false;
       // Each corner's offset from the plane of `t` (in units of |normal|), and a bound far
       // above its rounding error (as for the nodes). Corners all beyond one side by more than
       // the bound and the clearance: `u` neither meets `t` nor comes near it, with no exact test.
@@ -283,16 +302,14 @@ class ModelSurface {
       for (int k = 0; k < 3; ++k) extent = std::max(extent, std::abs(plane.origin[k]));
       const double apart = plane.margin(extent) + clearance * plane.norm;
       if ((off[0] > apart && off[1] > apart && off[2] > apart) || (off[0] < -apart && off[1] < -apart && off[2] < -apart))
-        return;
-      if (CGAL::do_intersect(t, u)) {
-        found = true;
-        return;
-      }
+        return false;
+      if (CGAL::do_intersect(t, u)) return true;
       // The clearance is kept from the model's vertices: a corner near the plane of `t` is
       // measured to `t` itself.
       for (int k = 0; k < 3 && clearance > 0.0; ++k)
         if (std::abs(off[k]) < clearance * plane.norm && CGAL::squared_distance(u.vertex(k), t) < clearance * clearance)
-          found = true;
+          return true;
+      return false;
     }
     template <class Node>
     bool do_intersect(const Triangle&, const Node& node) const {
@@ -303,6 +320,7 @@ class ModelSurface {
     Plane plane;
     double scale = 0.0, clearance = 0.0;
     bool found = false;
+    const Triangle* contact = nullptr;  // the model triangle found
   };
 
   using PointTraits = CGAL::Search_traits_3<Kernel>;
