@@ -1014,10 +1014,10 @@ class Improver {
   }
 
   // Vertices farther from the model than `far_gaps` floors, farthest first.
-  std::vector<std::pair<double, VH>> far_vertices(const ModelSurface& model) const {
+  std::vector<std::pair<double, VH>> far_vertices(const ModelSurface& model) {
     std::vector<std::pair<double, VH>> far;
     for (auto v : m_.vertices()) {
-      const double d = model.distance(to_cgal(m_.point(v)));
+      const double d = near_of(v, model).distance;
       if (d > params_.far_gaps * params_.tighten_gap_length) far.emplace_back(d, v);
     }
     std::stable_sort(far.begin(), far.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
