@@ -113,8 +113,9 @@ MeshQuality measure(const TriMesh& m, const ImproveParams& params) {
 // Decides whether a changed cage is still good.
 class Guard {
  public:
-  // The probes are bucketed in a grid over x and y, so that those near a region are found
-  // without looking at the others (a point cloud has every point as a probe).
+  // The probes are bucketed in a grid over x and y, and held in a bounding-box hierarchy
+  // (`keeps_probes`), so that those near a region are found without looking at the others (a
+  // point cloud has every point as a probe).
   Guard(const ModelSurface& model, std::vector<Point> probes)
       : model_(model), probes_(std::move(probes)), hierarchy_(probes_) {
     for (const Point& p : probes_) bounds_ += p.bbox();

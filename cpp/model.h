@@ -20,6 +20,7 @@
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace obbcage {
@@ -80,24 +81,25 @@ struct Plane {
   // Whether box `b` may come within `by` of the plane (false: it certainly does not). `scale`:
   // the largest coordinate, in size, of what is tested against it (`largest`).
   bool may_reach(const CGAL::Bbox_3& b, double scale, double by) const {
-    double off = 0.0, reach = 0.0;
-    for (int k = 0; k < 3; ++k) {
-      const double centre = 0.5 * (b.min(k) + b.max(k)), half = 0.5 * (b.max(k) - b.min(k));
-      off += normal[k] * (centre - origin[k]);
-      reach += std::abs(normal[k]) * half;
-    }
+    const auto [off, reach] = spread(b);
     return std::abs(off) <= reach + margin(std::max(scale, largest(b))) + by * norm;
   }
   // Whether box `b` lies certainly beyond the plane on side `side` (1: positive offsets, -1:
   // negative), as `may_reach` measures.
   bool beyond(const CGAL::Bbox_3& b, double scale, int side) const {
+    const auto [off, reach] = spread(b);
+    return side * off > reach + margin(std::max(scale, largest(b)));
+  }
+  // The offset of the centre of `b` from the plane and how far the box reaches either side of
+  // it, in units of |normal|.
+  std::pair<double, double> spread(const CGAL::Bbox_3& b) const {
     double off = 0.0, reach = 0.0;
     for (int k = 0; k < 3; ++k) {
       const double centre = 0.5 * (b.min(k) + b.max(k)), half = 0.5 * (b.max(k) - b.min(k));
       off += normal[k] * (centre - origin[k]);
       reach += std::abs(normal[k]) * half;
     }
-    return side * off > reach + margin(std::max(scale, largest(b)));
+    return {off, reach};
   }
   // The largest coordinate of `b` in size.
   static double largest(const CGAL::Bbox_3& b) {
