@@ -20,7 +20,6 @@
 #include <cmath>
 #include <limits>
 #include <map>
-#include <optional>
 #include <unordered_map>
 #include <unordered_set>
 #include <stdexcept>
@@ -160,8 +159,8 @@ class Guard {
     return judge(change);
   }
 
-  // A move of `v` alone, already made, from `was`: the same as `accepts(m, {v}, {was})`, with the
-  // faces before the move known.
+  // A move of `v` alone, already made, from `was`: the same as `accepts(m, {v}, {was})` where the
+  // cage before the move was judged good, with the faces before the move known.
   bool accepts_move(const TriMesh& m, VH v, const OpenMesh::Vec3d& was) const {
     Proposal change(m);
     change.gone = {was};
@@ -202,8 +201,8 @@ class Guard {
     return change;
   }
 
-  // While it lives, a new face must also keep `clearance` from the model's vertices (without
-  // one, no contact is enough).
+  // While it lives, a new face must also keep `clearance` from the model's vertices, or a point
+  // cloud's points (without one, no contact is enough).
   class Clearance {
    public:
     Clearance(Guard& guard, double clearance) : guard_(guard), was_(guard.clearance_) { guard.clearance_ = clearance; }
@@ -233,10 +232,10 @@ class Guard {
       if (CGAL::collinear(fresh.back().p[0], fresh.back().p[1], fresh.back().p[2])) return false;
       region += fresh.back().box;
     }
-    // The cage face and the model triangle that met the last new faces refused are tried first
+    // The cage face and the model triangle that refused the last change are tried first
     // against each new face (the flow's next candidates are often refused by the same ones).
-    if (const auto crossed = still_there(change, last_crossed_)) {
-      const Tri g = tri(*crossed);
+    if (still_there(change, last_crossed_)) {
+      const Tri g = tri(last_crossed_);
       for (const Tri& f : fresh)
         if (CGAL::do_overlap(f.box, g.box) && faces_meet(f.c, f.p, g.c, g.p)) return false;
     }
@@ -341,16 +340,14 @@ class Guard {
     CGAL::Bbox_3 box;
   };
 
-  // Face `c` (by corners, in order) if the cage has it and `change` keeps it.
-  static std::optional<std::array<VH, 3>> still_there(const Proposal& change, const std::array<VH, 3>& c) {
+  // Whether the cage has face `c` (by corners, in order) and `change` keeps it.
+  static bool still_there(const Proposal& change, const std::array<VH, 3>& c) {
     const TriMesh& m = change.m;
     for (VH v : c)
-      if (!v.is_valid() || v.idx() >= static_cast<int>(m.n_vertices()) || m.status(v).deleted()) return std::nullopt;
+      if (!v.is_valid() || v.idx() >= static_cast<int>(m.n_vertices()) || m.status(v).deleted()) return false;
     const auto h = m.find_halfedge(c[0], c[1]);
-    if (!h.is_valid() || m.is_boundary(h) || m.to_vertex_handle(m.next_halfedge_handle(h)) != c[2] ||
-        change.replaced.count(m.face_handle(h).idx()))
-      return std::nullopt;
-    return c;
+    return h.is_valid() && !m.is_boundary(h) && m.to_vertex_handle(m.next_halfedge_handle(h)) == c[2] &&
+           !change.replaced.count(m.face_handle(h).idx());
   }
 
   // Whether every probe is still strictly inside after `change`, its new faces `fresh`, when its
@@ -458,7 +455,8 @@ class Guard {
   // Whether the vertical line through `q` certainly misses triangle `t`: `q` lies beyond an
   // edge of the triangle's shadow on the xy plane and within another's, each by more than a
   // margin far above the rounding error (in doubles; what it does not pass over is decided
-  // exactly).
+  // exactly). The margin is in squared units of the coordinates' size, as the edge tests are
+  // products of two differences.
   static bool beside(const Triangle& t, const Point& q) {
     double scale = std::max(std::abs(q.x()), std::abs(q.y()));
     for (int k = 0; k < 3; ++k) scale = std::max({scale, std::abs(t[k].x()), std::abs(t[k].y())});
@@ -953,15 +951,21 @@ class Improver {
       const VH d = m_.to_vertex_handle(m_.next_halfedge_handle(m_.opposite_halfedge_handle(h)));
       const TriMesh backup = m_;
       const ImprovedCage counted = counts_;
-      const VH w = m_.add_vertex(0.5 * (m_.point(m_.from_vertex_handle(h)) + m_.point(m_.to_vertex_handle(h))));
+      const OpenMesh::Vec3d ends[2] = {m_.point(m_.from_vertex_handle(h)), m_.point(m_.to_vertex_handle(h))};
+      const VH w = m_.add_vertex(0.5 * (ends[0] + ends[1]));
       m_.property(corner_of_, w) = -1;
       m_.split_edge(e, w);
+      // A midpoint rounded off the edge leaves a sliver between the cage before and after the
+      // split, which the later moves' checks take as their start: so such a split is judged
+      // first (one on the edge leaves the surface as it was).
+      const bool on_edge = CGAL::collinear(to_cgal(ends[0]), to_cgal(m_.point(w)), to_cgal(ends[1]));
       // The midpoint of an edge that runs near the model starts near it: it goes out to the
       // tightening's floor first.
       const Point near = model.closest(to_cgal(m_.point(w)));
       const OpenMesh::Vec3d out = m_.point(w) - OpenMesh::Vec3d(near.x(), near.y(), near.z());
-      bool clear = out.norm() >= floor;
-      if (!clear && out.norm() > 0.0) {
+      const bool split_ok = on_edge || guard_.accepts(m_, {w});
+      bool clear = split_ok && out.norm() >= floor;
+      if (split_ok && !clear && out.norm() > 0.0) {
         const OpenMesh::Vec3d mid = m_.point(w);
         m_.set_point(w, mid + (floor / out.norm() - 1.0) * out);
         clear = !has_cap_around(w, cap) && guard_.accepts_move(m_, w, mid);
@@ -1152,9 +1156,10 @@ class Improver {
   // shrink again, repair the angles), the first refining to `shrink_refine` times the count, up
   // to `shrink_rounds` more to `shrink_round_refine` times it, each of those kept only if the
   // cage lost volume, kept the count and lost no angle under the rule. Throughout, new faces
-  // keep `shrink_face_clearance` floors from the model's vertices. The result is kept only if it
-  // has less volume than the baseline (`shrink_baseline`, run from the same start). The count is
-  // the budget, or the count reached when there is none, and at least the minimum count.
+  // keep `shrink_face_clearance` floors from the model's vertices (or a cloud's points). The
+  // result is kept only if it has less volume than the baseline (`shrink_baseline`, run from the
+  // same start). The count is the budget, or the count reached when there is none, and at least
+  // the minimum count.
   void shrink(const ModelSurface& model) {
     const std::size_t target = std::max<std::size_t>(
         params_.max_vertices ? params_.max_vertices : live_vertices(), params_.min_vertices);
@@ -1169,7 +1174,7 @@ class Improver {
     m_ = start;
     counts_ = counted;
     // The flow's faces may come as near the model as they like but for this margin from its
-    // vertices, a small part of the floor: a face that grazes a model vertex passes the exact
+    // vertices (or a cloud's points), a small part of the floor: a face that grazes a model vertex passes the exact
     // test, but a deformer's own inside test (Green coordinates) would take it as on the cage.
     const Guard::Clearance clear(guard_, params_.shrink_face_clearance * params_.tighten_gap_length);
     shrink_round(target, params_.shrink_refine, model);

@@ -199,11 +199,12 @@ class ModelSurface {
     tree_.build();
     if (!triangles_.empty()) tree_.accelerate_distance_queries();
     // A point cloud (no face at all): its points are the model, in a k-d tree for the
-    // distances. Nothing can meet a point but a triangle through it, and that the inside test
-    // of every point (each is its own probe) already refuses.
+    // distances and a box hierarchy for the clearance (`near_cloud`). Nothing can meet a point
+    // but a triangle through it, and that the inside test of every point (each is its own
+    // probe) already refuses.
     if (triangles_.empty() && slivers_.empty() && !points.empty()) {
       cloud_ = std::make_unique<PointTree>(points.begin(), points.end());
-      spread_ = std::make_unique<PointHierarchy>(points);
+      cloud_hierarchy_ = std::make_unique<PointHierarchy>(points);
     }
   }
 
@@ -226,14 +227,12 @@ class ModelSurface {
   // only). The nearness is measured in doubles (it is a margin, not a decision of contact, which
   // stays exact).
   //
-  // `contact`, if given: a model triangle to try first (or null), and where the model triangle
-  // found goes. A caller that keeps it finds the next meeting sooner when it is with the same
-  // triangle, with the same answer.
+  // `contact`, if given: where the model triangle found goes (for a caller that tries it first
+  // next time, by `meets_triangle`).
   bool meets(const Triangle& t, double clearance = 0.0, const Triangle** contact = nullptr) const {
-    if (spread_ && clearance > 0.0 && near_cloud(t, clearance)) return true;
+    if (cloud_hierarchy_ && clearance > 0.0 && near_cloud(t, clearance)) return true;
     if (!triangles_.empty()) {
       Meeting meeting(t, clearance);
-      if (contact && *contact && meeting.meets(t, **contact)) return true;
       tree_.traversal(t, meeting);
       if (meeting.found) {
         if (contact) *contact = meeting.contact;
@@ -335,7 +334,7 @@ class ModelSurface {
     const Plane plane(t);
     const double scale = Plane::largest(box);
     bool found = false;
-    spread_->walk([&](const CGAL::Bbox_3& b, const Point* first, const Point* last, bool leaf) {
+    cloud_hierarchy_->walk([&](const CGAL::Bbox_3& b, const Point* first, const Point* last, bool leaf) {
       using Step = PointHierarchy::Step;
       if (!CGAL::do_overlap(box, b) || !plane.may_reach(b, scale, clearance)) return Step::Skip;
       if (!leaf) return Step::Descend;
@@ -369,7 +368,7 @@ class ModelSurface {
   std::vector<Segment> slivers_;
   Tree tree_;
   std::unique_ptr<PointTree> cloud_;
-  std::unique_ptr<PointHierarchy> spread_;  // the same points, for `near_cloud`
+  std::unique_ptr<PointHierarchy> cloud_hierarchy_;  // the same points, for `near_cloud`
 };
 
 }  // namespace obbcage
