@@ -5,8 +5,11 @@
 
 #include "rust/cxx.h"
 
+#include <memory>
+
 namespace obbcage {
 
+class ModelSurface;
 struct ShellMesh;
 struct CageCheck;
 struct ImproveParams;
@@ -23,19 +26,34 @@ ShellMesh union_solids(rust::Slice<const double> boxes, rust::Slice<const uint32
                        rust::Slice<const double> points, rust::Slice<const uint32_t> triangles,
                        rust::Slice<const uint32_t> sizes);
 
-// Exact-predicate checks of a cage against a model; see CageCheck in src/ffi.rs.
+// A model's surface as the checks see it (`ModelSurface`, cpp/model.h: its triangles in an
+// AABB tree), built once for the improvement and the verification of a run.
+class Model {
+ public:
+  explicit Model(std::unique_ptr<ModelSurface> surface);
+  ~Model();
+  const ModelSurface& surface() const { return *surface_; }
+
+ private:
+  std::unique_ptr<ModelSurface> surface_;
+};
+
+// The model of `positions` (3 doubles per vertex) and `triangles` (3 indices each).
+std::unique_ptr<Model> model_surface(rust::Slice<const double> positions, rust::Slice<const uint32_t> triangles);
+
+// Exact-predicate checks of a cage against a model (`model_positions` are its vertices, for the
+// probes); see CageCheck in src/ffi.rs.
 CageCheck check_cage(rust::Slice<const double> cage_positions,
-                     rust::Slice<const uint32_t> cage_triangles,
+                     rust::Slice<const uint32_t> cage_triangles, const Model& model,
                      rust::Slice<const double> model_positions,
-                     rust::Slice<const uint32_t> model_triangles,
                      rust::Slice<const uint32_t> probe_vertices);
 
 // Mesh improvement: the operations of params.schedule in order (the paper's cap splits, needle
 // collapses and high-valence flips of 2.5, and this project's additions), each kept only if the
 // cage still passes the checks of check_cage (probes as there).
 ImprovedCage improve_cage(rust::Slice<const double> cage_positions, rust::Slice<const uint32_t> cage_triangles,
-                          rust::Slice<const int32_t> vertex_corner_of, rust::Slice<const double> model_positions,
-                          rust::Slice<const uint32_t> model_triangles, rust::Slice<const uint32_t> probe_vertices,
+                          rust::Slice<const int32_t> vertex_corner_of, const Model& model,
+                          rust::Slice<const double> model_positions, rust::Slice<const uint32_t> probe_vertices,
                           const ImproveParams& params);
 
 // CGAL's alpha wrap of the triangle soup (alpha and offset are absolute lengths, checked by Rust):

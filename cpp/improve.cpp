@@ -1844,8 +1844,8 @@ class Improver {
 }  // namespace
 
 ImprovedCage improve_cage(rust::Slice<const double> cage_positions, rust::Slice<const uint32_t> cage_triangles,
-                          rust::Slice<const int32_t> vertex_corner_of, rust::Slice<const double> model_positions,
-                          rust::Slice<const uint32_t> model_triangles, rust::Slice<const uint32_t> probe_vertices,
+                          rust::Slice<const int32_t> vertex_corner_of, const Model& surface,
+                          rust::Slice<const double> model_positions, rust::Slice<const uint32_t> probe_vertices,
                           const ImproveParams& params) {
   if (vertex_corner_of.size() != cage_positions.size() / 3)
     throw std::invalid_argument("improve: one corner id per cage vertex expected");
@@ -1872,7 +1872,7 @@ ImprovedCage improve_cage(rust::Slice<const double> cage_positions, rust::Slice<
       },
       [&](std::uint32_t a, std::uint32_t b, std::uint32_t c) { return mesh.add_face(vh[a], vh[b], vh[c]).is_valid(); });
 
-  const ModelSurface model(model_positions, model_triangles);
+  const ModelSurface& model = surface.surface();
   std::vector<Point> probes;
   for (std::uint32_t v : probe_vertices) {
     if (v >= model_positions.size() / 3) throw std::invalid_argument("improve: probe index out of range");

@@ -47,8 +47,15 @@ double intersection_extent(const Triangle& a, const Triangle& b) {
 
 }  // namespace
 
+Model::Model(std::unique_ptr<ModelSurface> surface) : surface_(std::move(surface)) {}
+Model::~Model() = default;
+
+std::unique_ptr<Model> model_surface(rust::Slice<const double> positions, rust::Slice<const uint32_t> triangles) {
+  return std::make_unique<Model>(std::make_unique<ModelSurface>(positions, triangles));
+}
+
 CageCheck check_cage(rust::Slice<const double> cage_positions, rust::Slice<const uint32_t> cage_triangles,
-                     rust::Slice<const double> model_positions, rust::Slice<const uint32_t> model_triangles,
+                     const Model& surface, rust::Slice<const double> model_positions,
                      rust::Slice<const uint32_t> probe_vertices) {
   const std::size_t n_cage = cage_positions.size() / 3, n_model = model_positions.size() / 3;
   SurfaceMesh cage;
@@ -82,7 +89,7 @@ CageCheck check_cage(rust::Slice<const double> cage_positions, rust::Slice<const
     }
   }
 
-  const ModelSurface model(model_positions, model_triangles);
+  const ModelSurface& model = surface.surface();
   out.cage_model_pairs = 0;
   for (auto f : cage.faces()) out.cage_model_pairs += model.count_meeting(triangle(f));
 

@@ -213,22 +213,31 @@ pub(crate) mod bridge {
             sizes: &[u32],
         ) -> Result<ShellMesh>;
 
+        /// A model's surface in CGAL's AABB tree, as the checks see it: built once per run for
+        /// `improve_cage` and `check_cage`.
+        type Model;
+
+        /// The model of `positions` (3 numbers per vertex) and `triangles` (3 indices each).
+        fn model_surface(positions: &[f64], triangles: &[u32]) -> Result<UniquePtr<Model>>;
+
+        /// `model_positions`: the vertices of `model`, which `probe_vertices` index.
         #[allow(clippy::too_many_arguments)]
         fn improve_cage(
             cage_positions: &[f64],
             cage_triangles: &[u32],
             vertex_corner_of: &[i32],
+            model: &Model,
             model_positions: &[f64],
-            model_triangles: &[u32],
             probe_vertices: &[u32],
             params: &ImproveParams,
         ) -> Result<ImprovedCage>;
 
+        /// `model_positions`: the vertices of `model`, which `probe_vertices` index.
         fn check_cage(
             cage_positions: &[f64],
             cage_triangles: &[u32],
+            model: &Model,
             model_positions: &[f64],
-            model_triangles: &[u32],
             probe_vertices: &[u32],
         ) -> Result<CageCheck>;
 

@@ -631,6 +631,9 @@ impl Grid {
         });
         solids.extend(filler_solids(&fillers, &tree));
         let mut repairs = 0;
+        // The model's AABB tree, for the improvement and the verification of every attempt.
+        let surface = timed(&mut t.improve, || verify::ModelSurface::new(model))
+            .map_err(|e| verify::VerifyError::Cgal(e.what().to_string()))?;
         let (shell, mesh, improve_report, verification) = loop {
             // 2.4: unite the solids exactly and keep the outer shell of each solid part.
             let shell = timed(&mut t.union, || {
@@ -638,11 +641,11 @@ impl Grid {
             })?;
             // 2.5: split caps, collapse needles, flip at high valence, and our additions.
             let (mesh, improve_report) = timed(&mut t.improve, || {
-                improve_shell(&shell, model, params, diagonal)
+                improve_shell(&shell, model, &surface, params, diagonal)
             })?;
             // Ours: check the rounded cage exactly; on failure undo the merges, then grow.
             let verification = timed(&mut t.verify, || {
-                verify::verify_with(&mesh, model, &params.verify)
+                verify::verify_on(&mesh, model, Some(&surface), &params.verify)
             })?;
             if verification.passed() || repairs == params.repair.attempts {
                 break (shell, mesh, improve_report, verification);
@@ -714,6 +717,7 @@ fn timed<T>(slot: &mut f64, stage: impl FnOnce() -> T) -> T {
 fn improve_shell(
     shell: &Shell,
     model: &Mesh,
+    surface: &verify::ModelSurface,
     params: &CageParams,
     diagonal: f64,
 ) -> Result<(Mesh, Option<ImproveReport>), Error> {
@@ -723,10 +727,11 @@ fn improve_shell(
     let improve_params: ImproveParams = params
         .improve
         .kept_clear(params.verify.min_clearance_model_units, diagonal);
-    let improved = improve::improve(
+    let improved = improve::improve_on(
         &shell.mesh,
         &shell.vertex_corner_of,
         model,
+        Some(surface),
         &improve_params,
         diagonal,
     )?;

@@ -6,7 +6,7 @@
 
 use crate::ffi::bridge;
 use crate::mesh::Mesh;
-use crate::stages::verify::probes;
+use crate::stages::verify::{probes, ModelSurface};
 use serde::Serialize;
 use thiserror::Error;
 
@@ -511,6 +511,18 @@ pub fn improve(
     params: &ImproveParams,
     diagonal: f64,
 ) -> Result<Improved, ImproveError> {
+    improve_on(cage, vertex_corner_of, model, None, params, diagonal)
+}
+
+/// As [`improve`], on the surface of `model` that `surface` holds (built here if `None`).
+pub(crate) fn improve_on(
+    cage: &Mesh,
+    vertex_corner_of: &[Option<usize>],
+    model: &Mesh,
+    surface: Option<&ModelSurface>,
+    params: &ImproveParams,
+    diagonal: f64,
+) -> Result<Improved, ImproveError> {
     params.validate()?;
     if !(diagonal.is_finite() && diagonal > 0.0) {
         return Err(ImproveError::BadParam {
@@ -520,7 +532,19 @@ pub fn improve(
         });
     }
     let (cp, ct) = (cage.flat_positions(), cage.flat_triangles());
-    let (mp, mt) = (model.flat_positions(), model.flat_triangles());
+    let mp = model.flat_positions();
+    let internal = |e: cxx::Exception| ImproveError::Internal(e.what().to_string());
+    let built;
+    let surface = match surface {
+        Some(s) => s,
+        None => {
+            built = ModelSurface::new(model).map_err(internal)?;
+            &built
+        }
+    };
+    let surface = surface
+        .get()
+        .ok_or_else(|| ImproveError::Internal("no model surface".into()))?;
     let corner: Vec<i32> = vertex_corner_of
         .iter()
         .map(|c| c.map_or(-1, |c| c as i32))
@@ -570,8 +594,8 @@ pub fn improve(
         shrink_slide_min_rate: SHRINK_SLIDE_MIN_RATE,
         quality_angle_deg: params.quality_angle_deg,
     };
-    let out = bridge::improve_cage(&cp, &ct, &corner, &mp, &mt, &probe_ids, &bp)
-        .map_err(|e| ImproveError::Internal(e.what().to_string()))?;
+    let out =
+        bridge::improve_cage(&cp, &ct, &corner, surface, &mp, &probe_ids, &bp).map_err(internal)?;
     let mesh = Mesh::from_flat(&out.positions, &out.triangles)
         .map_err(|e| ImproveError::Internal(e.to_string()))?;
     Ok(Improved {

@@ -331,10 +331,36 @@ pub fn verify(cage: &Mesh, model: &Mesh) -> Result<Verification, VerifyError> {
     verify_with(cage, model, &VerifyParams::default())
 }
 
+/// The model's surface as the exact checks see it (its triangles in CGAL's AABB tree), built
+/// once for the improvement and the verification of a run.
+pub(crate) struct ModelSurface(cxx::UniquePtr<bridge::Model>);
+
+impl ModelSurface {
+    pub(crate) fn new(model: &Mesh) -> Result<Self, cxx::Exception> {
+        let (mp, mt) = (model.flat_positions(), model.flat_triangles());
+        bridge::model_surface(&mp, &mt).map(Self)
+    }
+
+    /// The C++ side; `None` never happens (the bridge returns no null pointer).
+    pub(crate) fn get(&self) -> Option<&bridge::Model> {
+        self.0.as_ref()
+    }
+}
+
 /// Runs every check of `cage` against `model`, with the requirements of `params`.
 pub fn verify_with(
     cage: &Mesh,
     model: &Mesh,
+    params: &VerifyParams,
+) -> Result<Verification, VerifyError> {
+    verify_on(cage, model, None, params)
+}
+
+/// As [`verify_with`], on the surface of `model` that `surface` holds (built here if `None`).
+pub(crate) fn verify_on(
+    cage: &Mesh,
+    model: &Mesh,
+    surface: Option<&ModelSurface>,
     params: &VerifyParams,
 ) -> Result<Verification, VerifyError> {
     params.validate()?;
@@ -369,10 +395,21 @@ pub fn verify_with(
         });
     }
     let (cp, ct) = (cage.flat_positions(), cage.flat_triangles());
-    let (mp, mt) = (model.flat_positions(), model.flat_triangles());
+    let mp = model.flat_positions();
+    let built;
+    let surface = match surface {
+        Some(s) => s,
+        None => {
+            built = ModelSurface::new(model).map_err(cgal)?;
+            &built
+        }
+    };
+    let surface = surface
+        .get()
+        .ok_or_else(|| VerifyError::Cgal("no model surface".into()))?;
     let probes = probes(model);
     let probe_ids: Vec<u32> = probes.iter().map(|p| p.0).collect();
-    let check = bridge::check_cage(&cp, &ct, &mp, &mt, &probe_ids).map_err(cgal)?;
+    let check = bridge::check_cage(&cp, &ct, surface, &mp, &probe_ids).map_err(cgal)?;
     let outside_weight: usize = check
         .outside_probes
         .iter()
@@ -414,7 +451,7 @@ pub fn verify_with(
         } else {
             // One probe no longer decides a part that the cage cuts: test every vertex.
             let all: Vec<u32> = (0..total as u32).collect();
-            bridge::check_cage(&cp, &ct, &mp, &mt, &all)
+            bridge::check_cage(&cp, &ct, surface, &mp, &all)
                 .map_err(cgal)?
                 .outside_probes
         };
