@@ -533,18 +533,9 @@ pub(crate) fn improve_on(
     }
     let (cp, ct) = (cage.flat_positions(), cage.flat_triangles());
     let mp = model.flat_positions();
-    let internal = |e: cxx::Exception| ImproveError::Internal(e.what().to_string());
-    let built;
-    let surface = match surface {
-        Some(s) => s,
-        None => {
-            built = ModelSurface::new(model).map_err(internal)?;
-            &built
-        }
-    };
-    let surface = surface
-        .get()
-        .ok_or_else(|| ImproveError::Internal("no model surface".into()))?;
+    let mut built = None;
+    let surface =
+        ModelSurface::given_or_built(surface, model, &mut built).map_err(ImproveError::Internal)?;
     let corner: Vec<i32> = vertex_corner_of
         .iter()
         .map(|c| c.map_or(-1, |c| c as i32))
@@ -594,8 +585,8 @@ pub(crate) fn improve_on(
         shrink_slide_min_rate: SHRINK_SLIDE_MIN_RATE,
         quality_angle_deg: params.quality_angle_deg,
     };
-    let out =
-        bridge::improve_cage(&cp, &ct, &corner, surface, &mp, &probe_ids, &bp).map_err(internal)?;
+    let out = bridge::improve_cage(&cp, &ct, &corner, surface, &mp, &probe_ids, &bp)
+        .map_err(|e| ImproveError::Internal(e.what().to_string()))?;
     let mesh = Mesh::from_flat(&out.positions, &out.triangles)
         .map_err(|e| ImproveError::Internal(e.to_string()))?;
     Ok(Improved {

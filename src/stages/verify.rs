@@ -341,9 +341,22 @@ impl ModelSurface {
         bridge::model_surface(&mp, &mt).map(Self)
     }
 
-    /// The C++ side; `None` never happens (the bridge returns no null pointer).
-    pub(crate) fn get(&self) -> Option<&bridge::Model> {
-        self.0.as_ref()
+    /// The C++ side of `given`, or else of a surface of `model` built into `slot`; an error
+    /// says what CGAL threw.
+    pub(crate) fn given_or_built<'a>(
+        given: Option<&'a ModelSurface>,
+        model: &Mesh,
+        slot: &'a mut Option<ModelSurface>,
+    ) -> Result<&'a bridge::Model, String> {
+        let surface = match given {
+            Some(s) => s,
+            None => slot.insert(ModelSurface::new(model).map_err(|e| e.what().to_string())?),
+        };
+        // Never null: the bridge makes the model with `make_unique`.
+        surface
+            .0
+            .as_ref()
+            .ok_or_else(|| "no model surface".to_string())
     }
 }
 
@@ -396,17 +409,9 @@ pub(crate) fn verify_on(
     }
     let (cp, ct) = (cage.flat_positions(), cage.flat_triangles());
     let mp = model.flat_positions();
-    let built;
-    let surface = match surface {
-        Some(s) => s,
-        None => {
-            built = ModelSurface::new(model).map_err(cgal)?;
-            &built
-        }
-    };
-    let surface = surface
-        .get()
-        .ok_or_else(|| VerifyError::Cgal("no model surface".into()))?;
+    let mut built = None;
+    let surface =
+        ModelSurface::given_or_built(surface, model, &mut built).map_err(VerifyError::Cgal)?;
     let probes = probes(model);
     let probe_ids: Vec<u32> = probes.iter().map(|p| p.0).collect();
     let check = bridge::check_cage(&cp, &ct, surface, &mp, &probe_ids).map_err(cgal)?;
