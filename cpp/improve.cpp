@@ -239,14 +239,14 @@ class Guard {
       for (const Tri& f : fresh)
         if (CGAL::do_overlap(f.box, g.box) && faces_meet(f.c, f.p, g.c, g.p)) return false;
     }
-    for (int pass = 0; pass < 2; ++pass) {
-      for (const Tri& f : fresh) {
-        const Triangle t(f.p[0], f.p[1], f.p[2]);
-        if (pass == 0 ? last_contact_ && model_.meets_triangle(t, *last_contact_, clearance_)
-                      : model_.meets(t, clearance_, &last_contact_))
-          return false;
-      }
-    }
+    std::vector<Triangle> faces;
+    faces.reserve(fresh.size());
+    for (const Tri& f : fresh) faces.emplace_back(f.p[0], f.p[1], f.p[2]);
+    if (last_contact_)
+      for (const Triangle& t : faces)
+        if (model_.meets_triangle(t, *last_contact_, clearance_)) return false;
+    for (const Triangle& t : faces)
+      if (model_.meets(t, clearance_, &last_contact_)) return false;
     // Self-intersection: pairs of a new face and a face near the region (a face beyond the
     // region cannot meet a new face; two old faces were apart before and are unchanged), by
     // exact predicates. OpenMesh's own checks before each operation keep the cage an oriented
@@ -320,7 +320,8 @@ class Guard {
       for (auto f : m.faces())
         if (!change.replaced.count(f.idx())) near(tri(corners(m, f)));
       for (const Point& q : swept) {
-        switch (crossings(Segment(q, *anchor), faces)) {
+        const auto anchor_side = [](const Face& f) { return f.anchor_side; };
+        switch (crossings(Segment(q, *anchor), faces, anchor_side, [](const Face&) { return false; })) {
           case Parity::Even: break;
           case Parity::Odd: return false;
           case Parity::Unsure: unsure.push_back(q); break;
@@ -413,19 +414,10 @@ class Guard {
     const auto parity = [&](const Point& q) {
       for (const double end : {box.zmax() + past, box.zmin() - past}) {
         const Segment s(q, Point(q.x(), q.y(), end));
-        const CGAL::Bbox_3 reach = s.bbox();
-        bool odd = false, sure = true;
-        for (const Piece& f : surface) {
-          if (!CGAL::do_overlap(reach, f.box) || beside(f.t, q)) continue;
-          const Triangle& t = f.t;
-          const Crossing c = crossing(s, t, CGAL::orientation(t[0], t[1], t[2], q), CGAL::orientation(t[0], t[1], t[2], s.target()));
-          if (c == Crossing::Unsure) {
-            sure = false;
-            break;
-          }
-          odd ^= c == Crossing::Through;
-        }
-        if (sure) return odd ? Parity::Odd : Parity::Even;
+        const Parity p = crossings(
+            s, surface, [&](const Piece& f) { return CGAL::orientation(f.t[0], f.t[1], f.t[2], s.target()); },
+            [&](const Piece& f) { return beside(f.t, q); });
+        if (p != Parity::Unsure) return p;
       }
       return Parity::Unsure;
     };
@@ -566,14 +558,17 @@ class Guard {
     return Crossing::Not;
   }
 
-  // How many of `faces` the segment from a probe to the anchor crosses (as `crossing`).
-  static Parity crossings(const Segment& s, const std::vector<Face>& faces) {
+  // How many of `faces` (each with its triangle `t` and box `box`) segment `s` crosses, as
+  // `crossing`: `far_side(f)` is the side of the plane of face `f` the segment's target is on,
+  // and `misses(f)` may say that the segment certainly misses `f`.
+  template <class Faces, class FarSide, class Misses>
+  static Parity crossings(const Segment& s, const Faces& faces, FarSide&& far_side, Misses&& misses) {
     const CGAL::Bbox_3 box = s.bbox();
     bool odd = false;
-    for (const Face& f : faces) {
-      if (!CGAL::do_overlap(box, f.box)) continue;
+    for (const auto& f : faces) {
+      if (!CGAL::do_overlap(box, f.box) || misses(f)) continue;
       const Triangle& t = f.t;
-      switch (crossing(s, t, CGAL::orientation(t[0], t[1], t[2], s.source()), f.anchor_side)) {
+      switch (crossing(s, t, CGAL::orientation(t[0], t[1], t[2], s.source()), far_side(f))) {
         case Crossing::Not: break;
         case Crossing::Through: odd = !odd; break;
         case Crossing::Unsure: return Parity::Unsure;
@@ -1174,8 +1169,9 @@ class Improver {
     m_ = start;
     counts_ = counted;
     // The flow's faces may come as near the model as they like but for this margin from its
-    // vertices (or a cloud's points), a small part of the floor: a face that grazes a model vertex passes the exact
-    // test, but a deformer's own inside test (Green coordinates) would take it as on the cage.
+    // vertices (or a cloud's points), a small part of the floor: a face that grazes a model
+    // vertex passes the exact test, but a deformer's own inside test (Green coordinates) would
+    // take it as on the cage.
     const Guard::Clearance clear(guard_, params_.shrink_face_clearance * params_.tighten_gap_length);
     shrink_round(target, params_.shrink_refine, model);
     // Later rounds, each kept only if the cage lost volume, kept the count and lost no angle
@@ -1600,9 +1596,9 @@ class Improver {
 
   // Tangential relaxation: each vertex with an angle under `quality` around it moves toward the
   // centre of its neighbours, in its tangent plane (across the volume gradient), the whole way
-  // or part of it, or the same lifted outward along the gradient, where that raises the smallest angle around it,
-  // keeps it at the floor or farther from the model, turns no face over and the guard accepts.
-  // True if any moved.
+  // or part of it, or the same lifted outward along the gradient, where that raises the smallest
+  // angle around it, keeps it at the floor or farther from the model, turns no face over and the
+  // guard accepts. True if any moved.
   bool relax(const ModelSurface& model, double quality) {
     const double floor = params_.tighten_gap_length;
     bool any = false;

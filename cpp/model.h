@@ -143,8 +143,6 @@ class PointHierarchy {
     }
   }
 
-  const std::vector<Point>& points() const { return points_; }
-
  private:
   static constexpr std::size_t kLeaf = 8;
   struct Node {

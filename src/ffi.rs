@@ -141,7 +141,7 @@ pub(crate) mod bridge {
         /// A round that gains less than this fraction of the volume is the last.
         shrink_round_gain: f64,
         /// The shrink flow's faces keep this fraction of `tighten_gap_length` from the
-        /// model's vertices.
+        /// model's vertices (or a point cloud's points).
         shrink_face_clearance: f64,
         /// A slide (a move down the gradient within the plane of a face of the vertex's fan)
         /// is tried only if it removes volume at this fraction of the gradient's rate or more.

@@ -631,8 +631,14 @@ impl Grid {
         });
         solids.extend(filler_solids(&fillers, &tree));
         let mut repairs = 0;
-        // The model's AABB tree, for the improvement and the verification of every attempt.
-        let surface = timed(&mut t.improve, || verify::ModelSurface::new(model))
+        // The model's AABB tree, for the improvement and the verification of every attempt,
+        // timed with the first stage that uses it.
+        let first_user = if params.improve.enabled {
+            &mut t.improve
+        } else {
+            &mut t.verify
+        };
+        let surface = timed(first_user, || verify::ModelSurface::new(model))
             .map_err(|e| verify::VerifyError::Cgal(e.what().to_string()))?;
         let (shell, mesh, improve_report, verification) = loop {
             // 2.4: unite the solids exactly and keep the outer shell of each solid part.

@@ -391,10 +391,10 @@ const SHRINK_ROUND_REFINE: f64 = 1.5;
 const SHRINK_ROUND_GAIN: f64 = 0.02;
 
 /// The shrink flow's faces keep this fraction of the floor (`tighten_gap_of_diagonal`) from the
-/// model's vertices, or a point cloud's points (ours: a face that grazes a model vertex passes the exact inside test, but
-/// Green coordinates' inside test, at 1e-10 of the diagonal, takes the vertex as on the cage;
-/// 0.01 of the floor, tested against whole model triangles, made the flow slower and its cages
-/// 2% larger on 15 runs).
+/// model's vertices, or a point cloud's points (ours: a face that grazes a model vertex passes
+/// the exact inside test, but Green coordinates' inside test, at 1e-10 of the diagonal, takes
+/// the vertex as on the cage; 0.01 of the floor, tested against whole model triangles, made the
+/// flow slower and its cages 2% larger on 15 runs).
 const SHRINK_FACE_CLEARANCE: f64 = 0.001;
 
 /// A slide of the shrink flow (a vertex moved down the gradient within the plane of one face of
