@@ -53,21 +53,67 @@ std::array<VH, 3> corners(const TriMesh& m, TriMesh::FaceHandle f) {
   return {m.from_vertex_handle(h), m.to_vertex_handle(h), m.to_vertex_handle(m.next_halfedge_handle(h))};
 }
 
-// The largest angle of triangle (a, b, c), in radians.
-double largest_corner_angle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c) {
-  return std::max({corner_angle(a, b, c), corner_angle(b, c, a), corner_angle(c, a, b)});
-}
-
 double min_angle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c) {
   return std::min({corner_angle(a, b, c), corner_angle(b, c, a), corner_angle(c, a, b)});
 }
 
-// The same, by one angle: the smallest angle is the one opposite the shortest edge.
-double smallest_angle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c) {
+// Which corner of triangle (a, b, c) has the smallest angle: the one opposite the shortest edge
+// (0: a, 1: b, 2: c).
+int smallest_corner(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c) {
   const double ab = (b - a).sqrnorm(), bc = (c - b).sqrnorm(), ca = (a - c).sqrnorm();
-  if (bc <= ab && bc <= ca) return corner_angle(a, b, c);
-  if (ca <= ab) return corner_angle(b, c, a);
-  return corner_angle(c, a, b);
+  if (bc <= ab && bc <= ca) return 0;
+  return ca <= ab ? 1 : 2;
+}
+
+// The same, by one angle.
+double smallest_angle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c) {
+  switch (smallest_corner(a, b, c)) {
+    case 0: return corner_angle(a, b, c);
+    case 1: return corner_angle(b, c, a);
+    default: return corner_angle(c, a, b);
+  }
+}
+
+// An angle (radians) to compare corner angles with, and its cosine.
+struct AngleBound {
+  explicit AngleBound(double radians) : angle(radians), cosine(std::cos(radians)) {}
+  double angle, cosine;
+};
+
+// The sign of `corner_angle(a, b, c) - bound.angle`, as those doubles compare: by the cosine
+// where that decides by far more than the rounding error of either (both are within a few units
+// in the last place of the true angle, and a cosine moves no faster than its angle), else by
+// `corner_angle` itself. The same answers, mostly without the arc tangent.
+int compare_corner_angle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c,
+                         const AngleBound& bound) {
+  const OpenMesh::Vec3d u = b - a, v = c - a;
+  const double sine = OpenMesh::cross(u, v).norm(), dot = OpenMesh::dot(u, v);
+  const double size = std::sqrt(sine * sine + dot * dot);
+  if (size > 0.0) {
+    const double cosine = dot / size;
+    if (cosine < bound.cosine - 1e-9) return 1;
+    if (cosine > bound.cosine + 1e-9) return -1;
+  }
+  const double angle = std::atan2(sine, dot);
+  return angle > bound.angle ? 1 : angle < bound.angle ? -1 : 0;
+}
+
+// Whether triangle (a, b, c) is a cap, one of its corner angles above `cap`, as
+// `compare_corner_angle` decides for each.
+bool is_cap_triangle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c,
+                     const AngleBound& cap) {
+  return compare_corner_angle(a, b, c, cap) > 0 || compare_corner_angle(b, c, a, cap) > 0 ||
+         compare_corner_angle(c, a, b, cap) > 0;
+}
+
+// The sign of `smallest_angle(a, b, c) - bound.angle`, as `compare_corner_angle` finds it.
+int compare_smallest_angle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c,
+                           const AngleBound& bound) {
+  switch (smallest_corner(a, b, c)) {
+    case 0: return compare_corner_angle(a, b, c, bound);
+    case 1: return compare_corner_angle(b, c, a, bound);
+    default: return compare_corner_angle(c, a, b, bound);
+  }
 }
 
 // The classification of 2.5, the one place it is made: the operations act on it, and the
@@ -133,12 +179,27 @@ class Guard {
   // it adds (by corners), and at most one vertex moved. Positions are the cage's but for it.
   // `before`: the faces it replaces as they were, where known, each with a corner that goes to
   // `to` (see `keeps_probes`).
+  // A few faces by index (a change replaces the faces around one or two vertices).
+  class FaceSet {
+   public:
+    // Adds `f`; false if it was there.
+    bool insert(int f) {
+      if (count(f)) return false;
+      faces_.push_back(f);
+      return true;
+    }
+    bool count(int f) const { return std::find(faces_.begin(), faces_.end(), f) != faces_.end(); }
+
+   private:
+    std::vector<int> faces_;
+  };
+
   struct Proposal {
     explicit Proposal(const TriMesh& mesh) : m(mesh) {}
     OpenMesh::Vec3d at(VH v) const { return v == moved ? to : m.point(v); }
     Point point(VH v) const { return to_cgal(at(v)); }
     const TriMesh& m;
-    std::unordered_set<int> replaced;
+    FaceSet replaced;
     std::vector<std::array<VH, 3>> added;
     VH moved;
     OpenMesh::Vec3d to;
@@ -154,7 +215,7 @@ class Guard {
     Proposal change(m);
     for (VH v : changed)
       for (auto f : m.vf_range(v))
-        if (change.replaced.insert(f.idx()).second) change.added.push_back(corners(m, f));
+        if (change.replaced.insert(f.idx())) change.added.push_back(corners(m, f));
     change.gone = gone;
     return judge(change);
   }
@@ -188,7 +249,7 @@ class Guard {
     change.gone = gone;
     for (VH end : {a, b}) {
       for (auto f : m.vf_range(end)) {
-        if (!change.replaced.insert(f.idx()).second) continue;
+        if (!change.replaced.insert(f.idx())) continue;
         auto c = corners(m, f);
         change.before.push_back({to_cgal(m.point(c[0])), to_cgal(m.point(c[1])), to_cgal(m.point(c[2]))});
         const bool has_a = c[0] == a || c[1] == a || c[2] == a, has_b = c[0] == b || c[1] == b || c[2] == b;
@@ -220,7 +281,7 @@ class Guard {
     const TriMesh& m = change.m;
     const auto tri = [&](const std::array<VH, 3>& c) {
       Tri t{c, {change.point(c[0]), change.point(c[1]), change.point(c[2])}, {}};
-      t.box = t.p[0].bbox() + t.p[1].bbox() + t.p[2].bbox();
+      t.box = box_of(t.p);
       return t;
     };
     CGAL::Bbox_3 region;
@@ -253,14 +314,16 @@ class Guard {
     // 2-manifold, and the final verification checks that again.
     // A face's box misses the region when its three corners lie beyond one side of it: each
     // vertex's sides are found once, as six bits.
-    std::vector<unsigned> beyond(m.n_vertices(), 0);
+    std::vector<unsigned>& beyond = beyond_;
+    beyond.assign(m.n_vertices(), 0);
     for (auto v : m.vertices()) {
       const auto p = change.at(v);
       unsigned bits = 0;
       for (int k = 0; k < 3; ++k) bits |= (p[k] < region.min(k) ? 1u : 0u) << (2 * k) | (p[k] > region.max(k) ? 2u : 0u) << (2 * k);
       beyond[v.idx()] = bits;
     }
-    std::vector<Tri> nearby;
+    std::vector<Tri>& nearby = nearby_;
+    nearby.clear();
     for (auto f : m.faces()) {
       const auto c = corners(m, f);
       if ((beyond[c[0].idx()] & beyond[c[1].idx()] & beyond[c[2].idx()]) || change.replaced.count(f.idx())) continue;
@@ -340,6 +403,13 @@ class Guard {
     std::array<Point, 3> p;
     CGAL::Bbox_3 box;
   };
+
+  // The box of three points (their coordinates as they are).
+  static CGAL::Bbox_3 box_of(const std::array<Point, 3>& p) {
+    return CGAL::Bbox_3(std::min({p[0].x(), p[1].x(), p[2].x()}), std::min({p[0].y(), p[1].y(), p[2].y()}),
+                        std::min({p[0].z(), p[1].z(), p[2].z()}), std::max({p[0].x(), p[1].x(), p[2].x()}),
+                        std::max({p[0].y(), p[1].y(), p[2].y()}), std::max({p[0].z(), p[1].z(), p[2].z()}));
+  }
 
   // Whether the cage has face `c` (by corners, in order) and `change` keeps it.
   static bool still_there(const Proposal& change, const std::array<VH, 3>& c) {
@@ -579,6 +649,9 @@ class Guard {
 
   const ModelSurface& model_;
   double clearance_ = 0.0;
+  // Room `judge` reuses from call to call: each vertex's sides of the region, the faces near it.
+  mutable std::vector<unsigned> beyond_;
+  mutable std::vector<Tri> nearby_;
   mutable const Triangle* last_contact_ = nullptr;  // a model triangle, as `ModelSurface::meets`
   mutable std::array<VH, 3> last_crossed_ = {VH(), VH(), VH()};  // a cage face, by corners
   std::vector<Point> probes_;
@@ -1118,6 +1191,17 @@ class Improver {
     return n;
   }
 
+  // Whether every face around `v` has its smallest angle above `bound` (or at it, with
+  // `or_at`): `fan_min_angle(v) > bound.angle` (or >=), as `compare_smallest_angle` decides.
+  bool fan_angles_above(VH v, const AngleBound& bound, bool or_at) const {
+    for (auto f : m_.vf_range(v)) {
+      const auto c = corners(m_, f);
+      const int sign = compare_smallest_angle(m_.point(c[0]), m_.point(c[1]), m_.point(c[2]), bound);
+      if (sign < 0 || (sign == 0 && !or_at)) return false;
+    }
+    return true;
+  }
+
   // The smallest angle of the faces around `v` (radians).
   double fan_min_angle(VH v) const {
     double worst = M_PI;
@@ -1257,6 +1341,7 @@ class Improver {
     const OpenMesh::Vec3d origin = m_.point(b);
     double change = 0.0, before = M_PI, after = M_PI;
     bool upright = true, capped = false;
+    const AngleBound cap(cap_);
     std::unordered_set<int> seen;
     for (VH end : {a, b}) {
       for (auto f : m_.vf_range(end)) {
@@ -1276,7 +1361,7 @@ class Improver {
         before = std::min(before, smallest_angle(p[0], p[1], p[2]));
         if (both) continue;  // the two faces along the edge vanish
         after = std::min(after, smallest_angle(q[0], q[1], q[2]));
-        capped |= is_cap(largest_corner_angle(q[0], q[1], q[2]), cap_);
+        capped = capped || is_cap_triangle(q[0], q[1], q[2], cap);
         upright &= OpenMesh::dot(OpenMesh::cross(p[1] - p[0], p[2] - p[0]), OpenMesh::cross(q[1] - q[0], q[2] - q[0])) > 0.0;
       }
     }
@@ -1414,13 +1499,14 @@ class Improver {
     const double room = toward.norm() - floor;
     const OpenMesh::Vec3d g = volume_gradient(v);
     if (!(room > 0.0) || !(g.norm() > 0.0)) return 0.0;
-    const double fan_quality = std::min(quality, fan_min_angle(v));
+    const AngleBound fan_quality(std::min(quality, fan_min_angle(v)));
     const std::vector<OpenMesh::Vec3d> normals = fan_normals(v);
     // Moves `v` from where it is to `x` if the rules and the guard accept; else it stays.
     const auto move_to = [&](const OpenMesh::Vec3d& x) {
       const OpenMesh::Vec3d was = m_.point(v);
       m_.set_point(v, x);
-      if (none_turned(v, normals) && fan_min_angle(v) >= fan_quality && !has_cap_around(v, cap_) && guard_.accepts_move(m_, v, was)) {
+      if (none_turned(v, normals) && fan_angles_above(v, fan_quality, true) && !has_cap_around(v, cap_) &&
+          guard_.accepts_move(m_, v, was)) {
         ++counts_.moves;
         return true;
       }
@@ -1605,6 +1691,7 @@ class Improver {
     for (auto v : m_.vertices()) {
       const double before = fan_min_angle(v);
       if (before >= quality) continue;
+      const AngleBound above(before);
       const OpenMesh::Vec3d p = m_.point(v), g = volume_gradient(v);
       if (!(g.norm() > 0.0)) continue;
       const OpenMesh::Vec3d n = g / g.norm();
@@ -1623,7 +1710,8 @@ class Improver {
         const OpenMesh::Vec3d x = p + step * d + lift * d.norm() * n;
         if (model.distance(to_cgal(x)) < floor) continue;
         m_.set_point(v, x);
-        if (none_turned(v, normals) && fan_min_angle(v) > before && !has_cap_around(v, cap_) && guard_.accepts_move(m_, v, p)) {
+        if (none_turned(v, normals) && fan_angles_above(v, above, false) && !has_cap_around(v, cap_) &&
+            guard_.accepts_move(m_, v, p)) {
           ++counts_.moves;
           any = true;
           break;
@@ -1736,14 +1824,20 @@ class Improver {
 
   // Whether a face that `change` adds is a cap (the angles as `largest_angle` finds them).
   bool adds_cap(const Guard::Proposal& change) const {
+    const AngleBound cap(cap_);
     for (const auto& c : change.added)
-      if (is_cap(largest_corner_angle(change.at(c[0]), change.at(c[1]), change.at(c[2])), cap_)) return true;
+      if (is_cap_triangle(change.at(c[0]), change.at(c[1]), change.at(c[2]), cap)) return true;
     return false;
   }
 
+  // Whether a face around `v` is a cap: `is_cap(largest_angle(f).first, cap)` for one of them,
+  // as `is_cap_triangle` decides.
   bool has_cap_around(VH v, double cap) const {
-    for (auto f : m_.vf_range(v))
-      if (is_cap(largest_angle(f).first, cap)) return true;
+    const AngleBound bound(cap);
+    for (auto f : m_.vf_range(v)) {
+      const auto c = corners(m_, f);
+      if (is_cap_triangle(m_.point(c[0]), m_.point(c[1]), m_.point(c[2]), bound)) return true;
+    }
     return false;
   }
 
