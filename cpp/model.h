@@ -270,14 +270,33 @@ class ModelSurface {
   // The traversal of `meets`: the same answer as the tree's own `do_intersect`, faster. The tree
   // tests a node's box against the triangle exactly, building the triangle's plane again at every
   // node; here the plane is built once, and a node is passed over only when its box lies
-  // beyond one side of the triangle's box or of its plane by more than a margin far above the
-  // rounding error, so no node that meets the triangle is ever passed over. A model triangle
-  // reached is passed over the same way when its corners lie beyond one side of the plane, or
-  // when its box lies beside the triangle (beyond it along a direction across an edge of the
-  // triangle and a coordinate axis), and tested exactly otherwise. With a clearance, the boxes
-  // and the plane's slab are widened by it, and a model vertex nearer to the triangle than it
-  // counts as a meeting.
+  // beyond one side of the triangle's box, of its plane or of an edge within the plane by more
+  // than a margin far above the rounding error, so no node that meets the triangle is ever
+  // passed over. A model triangle reached is passed over the same way when its corners lie
+  // beyond one side of the plane, or when its box lies beside the triangle (beyond it along a
+  // direction across an edge of the triangle and a coordinate axis), and tested exactly
+  // otherwise. With a clearance, the boxes and the plane's slab are widened by it, and a model
+  // vertex nearer to the triangle than it counts as a meeting.
   struct Meeting {
+    // A direction across an edge of the triangle (not of unit length), with the span of the
+    // triangle along it widened by the clearance, and the sum of its components in size (for
+    // the margin).
+    struct Across {
+      Across() = default;
+      Across(const std::array<double, 3>& direction, const Triangle& t, double clearance) : axis(direction) {
+        for (int c = 0; c < 3; ++c) {
+          const Point& w = t.vertex(c);
+          const double at = axis[0] * w.x() + axis[1] * w.y() + axis[2] * w.z();
+          lo = std::min(lo, at), hi = std::max(hi, at);
+        }
+        const double length = std::sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]);
+        lo -= clearance * length, hi += clearance * length;
+        size = std::abs(axis[0]) + std::abs(axis[1]) + std::abs(axis[2]);
+      }
+      std::array<double, 3> axis{};
+      double lo = INFINITY, hi = -INFINITY, size = 0.0;
+    };
+
     Meeting(const Triangle& t, double clearance)
         : box(widened(t.bbox(), clearance)), plane(t), scale(Plane::largest(box)), clearance(clearance) {
       for (int e = 0; e < 3; ++e) {
@@ -285,20 +304,14 @@ class ModelSurface {
         const double d[3] = {q.x() - p.x(), q.y() - p.y(), q.z() - p.z()};
         for (int k = 0; k < 3; ++k) {
           // Edge `e` crossed with coordinate axis `k`.
-          Across& a = across[3 * e + k];
-          a.axis = {0.0, 0.0, 0.0};
-          a.axis[(k + 1) % 3] = d[(k + 2) % 3];
-          a.axis[(k + 2) % 3] = -d[(k + 1) % 3];
-          a.lo = INFINITY, a.hi = -INFINITY;
-          for (int c = 0; c < 3; ++c) {
-            const Point& w = t.vertex(c);
-            const double at = a.axis[0] * w.x() + a.axis[1] * w.y() + a.axis[2] * w.z();
-            a.lo = std::min(a.lo, at), a.hi = std::max(a.hi, at);
-          }
-          const double length = std::sqrt(a.axis[0] * a.axis[0] + a.axis[1] * a.axis[1] + a.axis[2] * a.axis[2]);
-          a.lo -= clearance * length, a.hi += clearance * length;
-          a.size = std::abs(a.axis[0]) + std::abs(a.axis[1]) + std::abs(a.axis[2]);
+          std::array<double, 3> axis{0.0, 0.0, 0.0};
+          axis[(k + 1) % 3] = d[(k + 2) % 3];
+          axis[(k + 2) % 3] = -d[(k + 1) % 3];
+          across[3 * e + k] = Across(axis, t, clearance);
         }
+        // The normal crossed with edge `e`: across the edge within the plane.
+        const auto& n = plane.normal;
+        rims[e] = Across({n[1] * d[2] - n[2] * d[1], n[2] * d[0] - n[0] * d[2], n[0] * d[1] - n[1] * d[0]}, t, clearance);
       }
     }
     bool go_further() const { return !found; }
@@ -325,7 +338,7 @@ class ModelSurface {
       const double apart = plane.margin(extent) + clearance * plane.norm;
       if ((off[0] > apart && off[1] > apart && off[2] > apart) || (off[0] < -apart && off[1] < -apart && off[2] < -apart))
         return false;
-      if (beside(u.bbox())) return false;
+      if (beside(u.bbox(), across)) return false;
       if (CGAL::do_intersect(t, u)) return true;
       // The clearance is kept from the model's vertices: a corner near the plane of `t` is
       // measured to `t` itself.
@@ -335,13 +348,16 @@ class ModelSurface {
       return false;
     }
     // Whether box `b` lies beside the triangle of this meeting, beyond the clearance: beyond
-    // its span along one of the directions `across` by more than a margin far above the
-    // rounding error (in doubles; what it does not pass over is decided exactly).
-    bool beside(const CGAL::Bbox_3& b) const {
+    // its span along one of the directions `axes` by more than a margin far above the
+    // rounding error (in doubles; what it does not pass over is decided exactly). Any
+    // direction will do for that, so the rounding of the directions themselves does not
+    // matter, only that of the offsets along them.
+    template <std::size_t N>
+    bool beside(const CGAL::Bbox_3& b, const std::array<Across, N>& axes) const {
       const double extent = 1e-6 * std::max(scale, Plane::largest(b));
       const double centre[3] = {0.5 * (b.xmin() + b.xmax()), 0.5 * (b.ymin() + b.ymax()), 0.5 * (b.zmin() + b.zmax())};
       const double half[3] = {0.5 * (b.xmax() - b.xmin()), 0.5 * (b.ymax() - b.ymin()), 0.5 * (b.zmax() - b.zmin())};
-      for (const Across& a : across) {
+      for (const Across& a : axes) {
         const double at = a.axis[0] * centre[0] + a.axis[1] * centre[1] + a.axis[2] * centre[2];
         const double reach = std::abs(a.axis[0]) * half[0] + std::abs(a.axis[1]) * half[1] + std::abs(a.axis[2]) * half[2];
         const double margin = extent * a.size;
@@ -352,19 +368,13 @@ class ModelSurface {
     template <class Node>
     bool do_intersect(const Triangle&, const Node& node) const {
       const CGAL::Bbox_3& b = node.bbox();
-      return CGAL::do_overlap(box, b) && plane.may_reach(b, scale, clearance);
+      return CGAL::do_overlap(box, b) && plane.may_reach(b, scale, clearance) && !beside(b, rims);
     }
-    // A direction across an edge of the triangle and a coordinate axis (not of unit length),
-    // with the span of the triangle along it widened by the clearance, and the sum of its
-    // components in size (for the margin).
-    struct Across {
-      std::array<double, 3> axis;
-      double lo, hi, size;
-    };
     CGAL::Bbox_3 box;
     Plane plane;
     double scale = 0.0, clearance = 0.0;
-    std::array<Across, 9> across;
+    std::array<Across, 9> across;  // across an edge and a coordinate axis (for model triangles)
+    std::array<Across, 3> rims;    // across an edge within the plane (for the tree's nodes)
     bool found = false;
     const Triangle* contact = nullptr;  // the model triangle found
   };
