@@ -81,8 +81,12 @@ struct Plane {
   // Whether box `b` may come within `by` of the plane (false: it certainly does not). `scale`:
   // the largest coordinate, in size, of what is tested against it (`largest`).
   bool may_reach(const CGAL::Bbox_3& b, double scale, double by) const {
+    return may_reach_within(b, std::max(scale, largest(b)), by);
+  }
+  // The same, where `scale` is known to be at least the largest coordinate of `b` in size.
+  bool may_reach_within(const CGAL::Bbox_3& b, double scale, double by) const {
     const auto [off, reach] = spread(b);
-    return std::abs(off) <= reach + margin(std::max(scale, largest(b))) + by * norm;
+    return std::abs(off) <= reach + margin(scale) + by * norm;
   }
   // Whether box `b` lies certainly beyond the plane on side `side` (1: positive offsets, -1:
   // negative), as `may_reach` measures.
@@ -195,7 +199,10 @@ class ModelSurface {
         });
     tree_.insert(triangles_.begin(), triangles_.end());
     tree_.build();
-    if (!triangles_.empty()) tree_.accelerate_distance_queries();
+    if (!triangles_.empty()) {
+      tree_.accelerate_distance_queries();
+      extent_ = Plane::largest(tree_.bbox());
+    }
     // A point cloud (no face at all): its points are the model, in a k-d tree for the
     // distances and a box hierarchy for the clearance (`near_cloud`). Nothing can meet a point
     // but a triangle through it, and that the inside test of every point (each is its own
@@ -230,7 +237,7 @@ class ModelSurface {
   bool meets(const Triangle& t, double clearance = 0.0, const Triangle** contact = nullptr) const {
     if (cloud_hierarchy_ && clearance > 0.0 && near_cloud(t, clearance)) return true;
     if (!triangles_.empty()) {
-      Meeting meeting(t, clearance);
+      Meeting meeting(t, clearance, extent_);
       tree_.traversal(t, meeting);
       if (meeting.found) {
         if (contact) *contact = meeting.contact;
@@ -297,8 +304,25 @@ class ModelSurface {
       double lo = INFINITY, hi = -INFINITY, size = 0.0;
     };
 
-    Meeting(const Triangle& t, double clearance)
-        : box(widened(t.bbox(), clearance)), plane(t), scale(Plane::largest(box)), clearance(clearance) {
+    // `bound`: the largest coordinate of the model in size, which bounds every node's box (0
+    // for a meeting that tests model triangles only, as `meets_triangle`).
+    Meeting(const Triangle& t, double clearance, double bound = 0.0)
+        : box(widened(t.bbox(), clearance)),
+          plane(t),
+          scale(std::max(Plane::largest(box), bound)),
+          clearance(clearance) {
+      for (int e = 0; e < 3; ++e) {
+        const Point &p = t.vertex(e), &q = t.vertex((e + 1) % 3);
+        const double d[3] = {q.x() - p.x(), q.y() - p.y(), q.z() - p.z()};
+        // The normal crossed with edge `e`: across the edge within the plane.
+        const auto& n = plane.normal;
+        rims[e] = Across({n[1] * d[2] - n[2] * d[1], n[2] * d[0] - n[0] * d[2], n[0] * d[1] - n[1] * d[0]}, t, clearance);
+      }
+    }
+    // The directions across an edge of `t` (the triangle of this meeting) and a coordinate
+    // axis, made when first asked for.
+    const std::array<Across, 9>& edge_axes(const Triangle& t) const {
+      if (across_made) return across;
       for (int e = 0; e < 3; ++e) {
         const Point &p = t.vertex(e), &q = t.vertex((e + 1) % 3);
         const double d[3] = {q.x() - p.x(), q.y() - p.y(), q.z() - p.z()};
@@ -309,10 +333,9 @@ class ModelSurface {
           axis[(k + 2) % 3] = -d[(k + 1) % 3];
           across[3 * e + k] = Across(axis, t, clearance);
         }
-        // The normal crossed with edge `e`: across the edge within the plane.
-        const auto& n = plane.normal;
-        rims[e] = Across({n[1] * d[2] - n[2] * d[1], n[2] * d[0] - n[0] * d[2], n[0] * d[1] - n[1] * d[0]}, t, clearance);
       }
+      across_made = true;
+      return across;
     }
     bool go_further() const { return !found; }
     template <class Primitive>
@@ -338,7 +361,7 @@ class ModelSurface {
       const double apart = plane.margin(extent) + clearance * plane.norm;
       if ((off[0] > apart && off[1] > apart && off[2] > apart) || (off[0] < -apart && off[1] < -apart && off[2] < -apart))
         return false;
-      if (beside(u.bbox(), across)) return false;
+      if (beside(u.bbox(), edge_axes(t), std::max(scale, Plane::largest(u.bbox())))) return false;
       if (CGAL::do_intersect(t, u)) return true;
       // The clearance is kept from the model's vertices: a corner near the plane of `t` is
       // measured to `t` itself.
@@ -351,10 +374,11 @@ class ModelSurface {
     // its span along one of the directions `axes` by more than a margin far above the
     // rounding error (in doubles; what it does not pass over is decided exactly). Any
     // direction will do for that, so the rounding of the directions themselves does not
-    // matter, only that of the offsets along them.
+    // matter, only that of the offsets along them. `size`: at least the largest coordinate
+    // in size of the triangle's box and of `b`.
     template <std::size_t N>
-    bool beside(const CGAL::Bbox_3& b, const std::array<Across, N>& axes) const {
-      const double extent = 1e-6 * std::max(scale, Plane::largest(b));
+    bool beside(const CGAL::Bbox_3& b, const std::array<Across, N>& axes, double size) const {
+      const double extent = 1e-6 * size;
       const double centre[3] = {0.5 * (b.xmin() + b.xmax()), 0.5 * (b.ymin() + b.ymax()), 0.5 * (b.zmin() + b.zmax())};
       const double half[3] = {0.5 * (b.xmax() - b.xmin()), 0.5 * (b.ymax() - b.ymin()), 0.5 * (b.zmax() - b.zmin())};
       for (const Across& a : axes) {
@@ -368,13 +392,15 @@ class ModelSurface {
     template <class Node>
     bool do_intersect(const Triangle&, const Node& node) const {
       const CGAL::Bbox_3& b = node.bbox();
-      return CGAL::do_overlap(box, b) && plane.may_reach(b, scale, clearance) && !beside(b, rims);
+      return CGAL::do_overlap(box, b) && plane.may_reach_within(b, scale, clearance) && !beside(b, rims, scale);
     }
     CGAL::Bbox_3 box;
     Plane plane;
-    double scale = 0.0, clearance = 0.0;
-    std::array<Across, 9> across;  // across an edge and a coordinate axis (for model triangles)
-    std::array<Across, 3> rims;    // across an edge within the plane (for the tree's nodes)
+    double scale = 0.0;  // the largest coordinate in size of `box` and of the model (`bound`)
+    double clearance = 0.0;
+    std::array<Across, 3> rims;  // across an edge within the plane (for the tree's nodes)
+    mutable std::array<Across, 9> across;  // across an edge and a coordinate axis (`edge_axes`)
+    mutable bool across_made = false;
     bool found = false;
     const Triangle* contact = nullptr;  // the model triangle found
   };
@@ -420,6 +446,7 @@ class ModelSurface {
   }
 
   TriangleList triangles_;
+  double extent_ = 0.0;  // the largest coordinate of `triangles_` in size
   std::vector<Segment> slivers_;
   Tree tree_;
   std::unique_ptr<PointTree> cloud_;
