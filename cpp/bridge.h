@@ -41,6 +41,8 @@ class Model {
 // The model of `positions` (3 doubles per vertex) and `triangles` (3 indices each).
 std::unique_ptr<Model> model_surface(rust::Slice<const double> positions, rust::Slice<const uint32_t> triangles);
 
+rust::Vec<uint8_t> model_meets_both_ways(const Model& model, rust::Slice<const double> triangles, double clearance);
+
 // Exact-predicate checks of a cage against a model (`model_positions` are its vertices, for the
 // probes); see CageCheck in src/ffi.rs.
 CageCheck check_cage(rust::Slice<const double> cage_positions,

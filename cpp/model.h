@@ -255,6 +255,23 @@ class ModelSurface {
     return false;
   }
 
+  // What `meets` answers (for the model's triangles and degenerate-triangle segments), found by
+  // exact tests of every one of them with no pre-filter: for the tests of `meets`.
+  bool meets_exhaustively(const Triangle& t, double clearance) const {
+    for (const Triangle& u : triangles_) {
+      if (CGAL::do_intersect(t, u)) return true;
+      for (int k = 0; k < 3 && clearance > 0.0; ++k)
+        if (CGAL::squared_distance(u.vertex(k), t) < clearance * clearance) return true;
+    }
+    for (const Segment& s : slivers_) {
+      if (CGAL::do_intersect(t, s)) return true;
+      if (clearance > 0.0 && std::min(CGAL::squared_distance(s.source(), t), CGAL::squared_distance(s.target(), t)) <
+                                 clearance * clearance)
+        return true;
+    }
+    return false;
+  }
+
   // The nearest point of the model's (non-degenerate) triangles, or of a point cloud's points;
   // `p` itself if there are neither.
   Point closest(const Point& p) const {

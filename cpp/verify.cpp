@@ -54,6 +54,19 @@ std::unique_ptr<Model> model_surface(rust::Slice<const double> positions, rust::
   return std::make_unique<Model>(std::make_unique<ModelSurface>(positions, triangles));
 }
 
+rust::Vec<uint8_t> model_meets_both_ways(const Model& model, rust::Slice<const double> triangles, double clearance) {
+  if (triangles.size() % 9 != 0) throw std::invalid_argument("model_meets_both_ways: expected 9 numbers per triangle");
+  rust::Vec<uint8_t> out;
+  for (std::size_t i = 0; i < triangles.size(); i += 9) {
+    const Triangle t(point_at(triangles, static_cast<std::uint32_t>(i / 3)),
+                     point_at(triangles, static_cast<std::uint32_t>(i / 3 + 1)),
+                     point_at(triangles, static_cast<std::uint32_t>(i / 3 + 2)));
+    out.push_back(static_cast<uint8_t>((model.surface().meets(t, clearance) ? 1 : 0) |
+                                       (model.surface().meets_exhaustively(t, clearance) ? 2 : 0)));
+  }
+  return out;
+}
+
 CageCheck check_cage(rust::Slice<const double> cage_positions, rust::Slice<const uint32_t> cage_triangles,
                      const Model& surface, rust::Slice<const double> model_positions,
                      rust::Slice<const uint32_t> probe_vertices) {

@@ -250,6 +250,17 @@ pub(crate) mod bridge {
             offset: f64,
         ) -> Result<WrapMesh>;
 
+        /// For the tests of the guard's model contact: for each triangle (9 numbers each), 1 if
+        /// the guard's test (the tree walk with its float pre-filters) finds it meets `model` or
+        /// comes nearer than `clearance` to a model vertex, plus 2 if an exact test of every
+        /// model triangle, with no pre-filter, finds so.
+        #[allow(dead_code)]
+        fn model_meets_both_ways(
+            model: &Model,
+            triangles: &[f64],
+            clearance: f64,
+        ) -> Result<Vec<u8>>;
+
         /// Distance from each point (3 numbers each) to the surface's triangles.
         fn distances_to_surface(
             surface_positions: &[f64],

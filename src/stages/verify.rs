@@ -632,4 +632,61 @@ mod tests {
         let flipped = Mesh::new(cage.positions().to_vec(), tris).unwrap();
         assert!(!verify(&flipped, &model).unwrap().oriented);
     }
+
+    #[test]
+    fn the_guards_contact_test_agrees_with_an_exhaustive_one() {
+        // Triangles of every size and turn around points near a real model's surface, some
+        // meeting it, some just clear of it: the tree walk with its float pre-filters must answer
+        // as exact tests of every model triangle do, with and without a clearance.
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models/tsttorusmodel.off");
+        let model = crate::io::read_mesh(&path).unwrap();
+        let surface = ModelSurface::new(&model).unwrap();
+        let (lo, hi) = model.positions().iter().fold(
+            ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]),
+            |(lo, hi), p| {
+                (
+                    std::array::from_fn(|k| lo[k].min(p[k])),
+                    std::array::from_fn(|k| hi[k].max(p[k])),
+                )
+            },
+        );
+        let diagonal = (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt();
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut unit = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut triangles = Vec::new();
+        for _ in 0..3000 {
+            let p = model.positions()[(unit() * model.positions().len() as f64) as usize];
+            let size = diagonal * (0.005 + 0.3 * unit() * unit());
+            let off = diagonal * 0.05 * unit() * unit();
+            let centre: [f64; 3] = std::array::from_fn(|k| p[k] + off * (2.0 * unit() - 1.0));
+            for _ in 0..3 {
+                triangles.extend((0..3).map(|k| centre[k] + size * (2.0 * unit() - 1.0)));
+            }
+        }
+        let mut slot = None;
+        let model_surface =
+            ModelSurface::given_or_built(Some(&surface), &model, &mut slot).unwrap();
+        for clearance in [0.0, 0.004 * diagonal] {
+            let answers =
+                bridge::model_meets_both_ways(model_surface, &triangles, clearance).unwrap();
+            let meets = answers.iter().filter(|&&a| a == 3).count();
+            let clear = answers.iter().filter(|&&a| a == 0).count();
+            assert_eq!(
+                meets + clear,
+                answers.len(),
+                "clearance {clearance}: the two tests disagree"
+            );
+            // Both answers come up often enough for the agreement to mean something.
+            assert!(
+                meets > 300 && clear > 300,
+                "clearance {clearance}: {meets} meet, {clear} clear"
+            );
+        }
+    }
 }
