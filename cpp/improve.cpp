@@ -1396,17 +1396,18 @@ class Improver {
       std::vector<std::uint32_t> stamp(m_.n_vertices(), 0);
       // `clear`: whether the merged vertex keeps the floor, found only when the collapse is
       // tried (most are never tried): -1 until then, 1 from the start at an end (where = 0).
+      // What is known of each collapse, by halfedge and placement: found for the halfedge's
+      // ends as they were then (`a`, `b`, with their stamps), so found again when those change.
+      // No collapse adds a halfedge, and one from a to b is the only one.
       struct Known {
+        int a = -1, b = -1;
         std::uint32_t stamp_a, stamp_b;
         double change;
         bool ok, refused;
         int clear;
       };
-      std::unordered_map<std::uint64_t, Known> known;
-      const auto key = [](VH a, VH b, int where) {
-        return (static_cast<std::uint64_t>(a.idx()) << 34) | (static_cast<std::uint64_t>(b.idx()) << 2) |
-               static_cast<std::uint64_t>(where);
-      };
+      std::vector<Known> known(4 * m_.n_halfedges());
+      const auto at = [&](TriMesh::HalfedgeHandle h, int where) -> Known& { return known[4 * h.idx() + where]; };
       while (live_vertices() > count) {
         struct Option {
           double change;
@@ -1421,12 +1422,11 @@ class Improver {
             // The midpoint and the points above it once per edge.
             const int places = side == 1 ? 1 : most_places;
             for (int where = 0; where < places; ++where) {
-              auto [it, fresh] = known.try_emplace(key(a, b, where));
-              Known& k = it->second;
-              if (fresh || k.stamp_a != stamp[a.idx()] || k.stamp_b != stamp[b.idx()]) {
+              Known& k = at(h, where);
+              if (k.a != a.idx() || k.b != b.idx() || k.stamp_a != stamp[a.idx()] || k.stamp_b != stamp[b.idx()]) {
                 const OpenMesh::Vec3d x = collapse_point(h, where);
                 const auto [change, ok] = collapse_effect(h, x, rule);
-                k = {stamp[a.idx()], stamp[b.idx()], change, ok, false, where == 0 ? 1 : -1};
+                k = {a.idx(), b.idx(), stamp[a.idx()], stamp[b.idx()], change, ok, false, where == 0 ? 1 : -1};
               }
               if (k.ok && !k.refused && k.clear != 0) options.push_back({k.change, h, where});
             }
@@ -1438,7 +1438,7 @@ class Improver {
           if (!m_.is_collapse_ok(o.h)) continue;
           const VH a = m_.from_vertex_handle(o.h), b = m_.to_vertex_handle(o.h);
           const OpenMesh::Vec3d x = collapse_point(o.h, o.where);
-          Known& k = known[key(a, b, o.where)];
+          Known& k = at(o.h, o.where);
           if (k.clear < 0) k.clear = model.distance(to_cgal(x)) >= params_.tighten_gap_length;
           if (!k.clear) continue;
           if (guard_.judge(Guard::collapsed(m_, o.h, x, {m_.point(a), m_.point(b)}))) {
