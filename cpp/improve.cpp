@@ -65,7 +65,7 @@ int smallest_corner(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const Op
   return ca <= ab ? 1 : 2;
 }
 
-// The same, by one angle.
+// The smallest angle of triangle (a, b, c), in radians: the one at `smallest_corner`.
 double smallest_angle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c) {
   switch (smallest_corner(a, b, c)) {
     case 0: return corner_angle(a, b, c);
@@ -80,10 +80,11 @@ struct AngleBound {
   double angle, cosine;
 };
 
-// The sign of `corner_angle(a, b, c) - bound.angle`, as those doubles compare: by the cosine
-// where that decides by far more than the rounding error of either (both are within a few units
-// in the last place of the true angle, and a cosine moves no faster than its angle), else by
-// `corner_angle` itself. The same answers, mostly without the arc tangent.
+// The sign of `corner_angle(a, b, c) - bound.angle` (a bound in [0, pi]; coordinates far from
+// overflow when squared twice), as those doubles compare: by the cosine where that decides by
+// far more than the rounding error of either (both are within a few units in the last place of
+// the true angle, and a cosine moves no faster than its angle), else by `corner_angle` itself.
+// The same answers, mostly without the arc tangent.
 int compare_corner_angle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c,
                          const AngleBound& bound) {
   const OpenMesh::Vec3d u = b - a, v = c - a;
@@ -175,10 +176,6 @@ class Guard {
     for (std::size_t i = 0; i < keyed.size(); ++i) probes_[i] = keyed[i].second;
   }
 
-  // A change to the cage before it is made: the faces it replaces (by index) with the triangles
-  // it adds (by corners), and at most one vertex moved. Positions are the cage's but for it.
-  // `before`: the faces it replaces as they were, where known, each with a corner that goes to
-  // `to` (see `keeps_probes`).
   // A few faces by index (a change replaces the faces around one or two vertices).
   class FaceSet {
    public:
@@ -194,6 +191,10 @@ class Guard {
     std::vector<int> faces_;
   };
 
+  // A change to the cage before it is made: the faces it replaces (by index) with the triangles
+  // it adds (by corners), and at most one vertex moved. Positions are the cage's but for it.
+  // `before`: the faces it replaces as they were, where known, each with a corner that goes to
+  // `to` (see `keeps_probes`).
   struct Proposal {
     explicit Proposal(const TriMesh& mesh) : m(mesh) {}
     OpenMesh::Vec3d at(VH v) const { return v == moved ? to : m.point(v); }
@@ -649,7 +650,8 @@ class Guard {
 
   const ModelSurface& model_;
   double clearance_ = 0.0;
-  // Room `judge` reuses from call to call: each vertex's sides of the region, the faces near it.
+  // Room `judge` reuses from call to call (so it must not run twice at once, on one thread or
+  // two): each vertex's sides of the region, the faces near it.
   mutable std::vector<unsigned> beyond_;
   mutable std::vector<Tri> nearby_;
   mutable const Triangle* last_contact_ = nullptr;  // a model triangle, as `ModelSurface::meets`
@@ -1394,11 +1396,11 @@ class Improver {
     const std::array<std::pair<double, int>, 3> passes = {{{quality, 2}, {quality, 4}, {0.0, 4}}};
     for (const auto& [rule, most_places] : passes) {
       std::vector<std::uint32_t> stamp(m_.n_vertices(), 0);
-      // `clear`: whether the merged vertex keeps the floor, found only when the collapse is
-      // tried (most are never tried): -1 until then, 1 from the start at an end (where = 0).
       // What is known of each collapse, by halfedge and placement: found for the halfedge's
       // ends as they were then (`a`, `b`, with their stamps), so found again when those change.
-      // No collapse adds a halfedge, and one from a to b is the only one.
+      // No collapse adds a halfedge, and one from a to b is the only one. `clear`: whether the
+      // merged vertex keeps the floor, found only when the collapse is tried (most are never
+      // tried): -1 until then, 1 from the start at an end (where = 0).
       struct Known {
         int a = -1, b = -1;
         std::uint32_t stamp_a, stamp_b;
@@ -1822,7 +1824,7 @@ class Improver {
   // collapse allowed: `is_collapse_ok`).
   std::size_t merged_valence(VH a, VH b) const { return m_.valence(a) + m_.valence(b) - 4; }
 
-  // Whether a face that `change` adds is a cap (the angles as `largest_angle` finds them).
+  // Whether a face that `change` adds is a cap (as `is_cap_triangle` decides).
   bool adds_cap(const Guard::Proposal& change) const {
     const AngleBound cap(cap_);
     for (const auto& c : change.added)

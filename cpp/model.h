@@ -255,13 +255,18 @@ class ModelSurface {
     return false;
   }
 
-  // What `meets` answers (for the model's triangles and degenerate-triangle segments), found by
-  // exact tests of every one of them with no pre-filter: for the tests of `meets`.
+  // What `meets` answers for a mesh (its triangles and degenerate-triangle segments), found by
+  // the exact test of every one of them with none of the pre-filters of the tree walk: for the
+  // tests of `meets`. The clearance is screened as `Meeting::meets` screens it, by a model
+  // vertex's offset from the plane in doubles, then measured.
   bool meets_exhaustively(const Triangle& t, double clearance) const {
+    const Plane plane(t);
     for (const Triangle& u : triangles_) {
       if (CGAL::do_intersect(t, u)) return true;
       for (int k = 0; k < 3 && clearance > 0.0; ++k)
-        if (CGAL::squared_distance(u.vertex(k), t) < clearance * clearance) return true;
+        if (std::abs(plane.offset(u.vertex(k))) < clearance * plane.norm &&
+            CGAL::squared_distance(u.vertex(k), t) < clearance * clearance)
+          return true;
     }
     for (const Segment& s : slivers_) {
       if (CGAL::do_intersect(t, s)) return true;
@@ -324,7 +329,8 @@ class ModelSurface {
     // `bound`: the largest coordinate of the model in size, which bounds every node's box (0
     // for a meeting that tests model triangles only, as `meets_triangle`).
     Meeting(const Triangle& t, double clearance, double bound = 0.0)
-        : box(widened(t.bbox(), clearance)),
+        : triangle(t),
+          box(widened(t.bbox(), clearance)),
           plane(t),
           scale(std::max(Plane::largest(box), bound)),
           clearance(clearance) {
@@ -336,10 +342,11 @@ class ModelSurface {
         rims[e] = Across({n[1] * d[2] - n[2] * d[1], n[2] * d[0] - n[0] * d[2], n[0] * d[1] - n[1] * d[0]}, t, clearance);
       }
     }
-    // The directions across an edge of `t` (the triangle of this meeting) and a coordinate
-    // axis, made when first asked for.
-    const std::array<Across, 9>& edge_axes(const Triangle& t) const {
+    // The directions across an edge of the triangle of this meeting and a coordinate axis,
+    // made when first asked for.
+    const std::array<Across, 9>& edge_axes() const {
       if (across_made) return across;
+      const Triangle& t = triangle;
       for (int e = 0; e < 3; ++e) {
         const Point &p = t.vertex(e), &q = t.vertex((e + 1) % 3);
         const double d[3] = {q.x() - p.x(), q.y() - p.y(), q.z() - p.z()};
@@ -378,7 +385,7 @@ class ModelSurface {
       const double apart = plane.margin(extent) + clearance * plane.norm;
       if ((off[0] > apart && off[1] > apart && off[2] > apart) || (off[0] < -apart && off[1] < -apart && off[2] < -apart))
         return false;
-      if (beside(u.bbox(), edge_axes(t), std::max(scale, Plane::largest(u.bbox())))) return false;
+      if (beside(u.bbox(), edge_axes(), std::max(scale, Plane::largest(u.bbox())))) return false;
       if (CGAL::do_intersect(t, u)) return true;
       // The clearance is kept from the model's vertices: a corner near the plane of `t` is
       // measured to `t` itself.
@@ -411,6 +418,7 @@ class ModelSurface {
       const CGAL::Bbox_3& b = node.bbox();
       return CGAL::do_overlap(box, b) && plane.may_reach_within(b, scale, clearance) && !beside(b, rims, scale);
     }
+    const Triangle& triangle;  // the triangle of this meeting (the caller's)
     CGAL::Bbox_3 box;
     Plane plane;
     double scale = 0.0;  // the largest coordinate in size of `box` and of the model (`bound`)

@@ -253,7 +253,7 @@ pub(crate) mod bridge {
         /// For the tests of the guard's model contact: for each triangle (9 numbers each), 1 if
         /// the guard's test (the tree walk with its float pre-filters) finds it meets `model` or
         /// comes nearer than `clearance` to a model vertex, plus 2 if an exact test of every
-        /// model triangle, with no pre-filter, finds so.
+        /// model triangle, with no pre-filter, finds so. Called by the tests only.
         #[allow(dead_code)]
         fn model_meets_both_ways(
             model: &Model,

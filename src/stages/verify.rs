@@ -636,8 +636,9 @@ mod tests {
     #[test]
     fn the_guards_contact_test_agrees_with_an_exhaustive_one() {
         // Triangles of every size and turn around points near a real model's surface, some
-        // meeting it, some just clear of it: the tree walk with its float pre-filters must answer
-        // as exact tests of every model triangle do, with and without a clearance.
+        // meeting it, some just clear of it, and some on a knife edge: the tree walk with its
+        // float pre-filters must answer as exact tests of every model triangle do, with and
+        // without a clearance.
         let path =
             std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models/tsttorusmodel.off");
         let model = crate::io::read_mesh(&path).unwrap();
@@ -667,6 +668,37 @@ mod tests {
             let centre: [f64; 3] = std::array::from_fn(|k| p[k] + off * (2.0 * unit() - 1.0));
             for _ in 0..3 {
                 triangles.extend((0..3).map(|k| centre[k] + size * (2.0 * unit() - 1.0)));
+            }
+        }
+        // Knife edges: through a model vertex, in a model face's plane half an edge along it,
+        // and a face grown by half and lifted off it by a trillionth to a millionth of the
+        // diagonal, either way.
+        let (p, tris) = (model.positions(), model.triangles());
+        let sub = |a: [f64; 3], b: [f64; 3]| -> [f64; 3] { std::array::from_fn(|k| a[k] - b[k]) };
+        for t in tris.iter().step_by(3) {
+            let [a, b, c] = t.map(|i| p[i as usize]);
+            let (u, v) = (sub(b, a), sub(c, a));
+            let n = [
+                u[1] * v[2] - u[2] * v[1],
+                u[2] * v[0] - u[0] * v[2],
+                u[0] * v[1] - u[1] * v[0],
+            ];
+            let length = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+            let size = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
+            triangles.extend(a);
+            for _ in 0..2 {
+                triangles.extend((0..3).map(|k| a[k] + size * (2.0 * unit() - 1.0)));
+            }
+            for w in [a, b, c] {
+                triangles.extend((0..3).map(|k| w[k] + 0.5 * u[k]));
+            }
+            let lift = diagonal * [1e-12, 1e-9, 1e-6][(unit() * 3.0) as usize];
+            let side = if unit() < 0.5 { -1.0 } else { 1.0 };
+            let g: [f64; 3] = std::array::from_fn(|k| (a[k] + b[k] + c[k]) / 3.0);
+            for w in [a, b, c] {
+                triangles.extend(
+                    (0..3).map(|k| g[k] + 1.5 * (w[k] - g[k]) + side * lift * n[k] / length),
+                );
             }
         }
         let mut slot = None;
