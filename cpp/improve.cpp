@@ -57,21 +57,18 @@ double min_angle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenM
   return std::min({corner_angle(a, b, c), corner_angle(b, c, a), corner_angle(c, a, b)});
 }
 
-// Which corner of triangle (a, b, c) has the smallest angle: the one opposite the shortest edge
-// (0: a, 1: b, 2: c).
-int smallest_corner(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c) {
+// `at(x, y, z)` for the corner x of triangle (a, b, c) with the smallest angle, the one opposite
+// the shortest edge, and the other two in turn.
+template <class At>
+auto at_smallest_corner(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c, At&& at) {
   const double ab = (b - a).sqrnorm(), bc = (c - b).sqrnorm(), ca = (a - c).sqrnorm();
-  if (bc <= ab && bc <= ca) return 0;
-  return ca <= ab ? 1 : 2;
+  if (bc <= ab && bc <= ca) return at(a, b, c);
+  return ca <= ab ? at(b, c, a) : at(c, a, b);
 }
 
-// The smallest angle of triangle (a, b, c), in radians: the one at `smallest_corner`.
+// The smallest angle of triangle (a, b, c), in radians.
 double smallest_angle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c) {
-  switch (smallest_corner(a, b, c)) {
-    case 0: return corner_angle(a, b, c);
-    case 1: return corner_angle(b, c, a);
-    default: return corner_angle(c, a, b);
-  }
+  return at_smallest_corner(a, b, c, corner_angle);
 }
 
 // An angle (radians) to compare corner angles with, and its cosine.
@@ -99,22 +96,12 @@ int compare_corner_angle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, con
   return angle > bound.angle ? 1 : angle < bound.angle ? -1 : 0;
 }
 
-// Whether triangle (a, b, c) is a cap, one of its corner angles above `cap`, as
-// `compare_corner_angle` decides for each.
-bool is_cap_triangle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c,
-                     const AngleBound& cap) {
-  return compare_corner_angle(a, b, c, cap) > 0 || compare_corner_angle(b, c, a, cap) > 0 ||
-         compare_corner_angle(c, a, b, cap) > 0;
-}
-
 // The sign of `smallest_angle(a, b, c) - bound.angle`, as `compare_corner_angle` finds it.
 int compare_smallest_angle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c,
                            const AngleBound& bound) {
-  switch (smallest_corner(a, b, c)) {
-    case 0: return compare_corner_angle(a, b, c, bound);
-    case 1: return compare_corner_angle(b, c, a, bound);
-    default: return compare_corner_angle(c, a, b, bound);
-  }
+  return at_smallest_corner(a, b, c, [&](const auto& x, const auto& y, const auto& z) {
+    return compare_corner_angle(x, y, z, bound);
+  });
 }
 
 // The classification of 2.5, the one place it is made: the operations act on it, and the
@@ -128,6 +115,14 @@ double quality_angle(const ImproveParams& params) { return params.quality_angle_
 
 // A triangle whose largest angle (radians) is above the cap angle is a cap.
 bool is_cap(double largest_angle, double cap_angle) { return largest_angle > cap_angle; }
+
+// The same rule for triangle (a, b, c) itself, without its largest angle: a corner angle above
+// `cap`, as `compare_corner_angle` decides for each.
+bool is_cap_triangle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c,
+                     const AngleBound& cap) {
+  return compare_corner_angle(a, b, c, cap) > 0 || compare_corner_angle(b, c, a, cap) > 0 ||
+         compare_corner_angle(c, a, b, cap) > 0;
+}
 
 // A triangle whose shortest edge is below `ratio` times its longest is a needle.
 bool is_needle(double shortest, double longest, double ratio) { return shortest < ratio * longest; }

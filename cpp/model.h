@@ -245,13 +245,8 @@ class ModelSurface {
       }
     }
     const CGAL::Bbox_3 box = widened(t.bbox(), clearance);
-    for (const Segment& s : slivers_) {
-      if (!CGAL::do_overlap(box, s.bbox())) continue;
-      if (CGAL::do_intersect(t, s)) return true;
-      if (clearance > 0.0 && std::min(CGAL::squared_distance(s.source(), t), CGAL::squared_distance(s.target(), t)) <
-                                 clearance * clearance)
-        return true;
-    }
+    for (const Segment& s : slivers_)
+      if (CGAL::do_overlap(box, s.bbox()) && sliver_meets(t, s, clearance)) return true;
     return false;
   }
 
@@ -263,18 +258,11 @@ class ModelSurface {
     const Plane plane(t);
     for (const Triangle& u : triangles_) {
       if (CGAL::do_intersect(t, u)) return true;
-      for (int k = 0; k < 3 && clearance > 0.0; ++k)
-        if (std::abs(plane.offset(u.vertex(k))) < clearance * plane.norm &&
-            CGAL::squared_distance(u.vertex(k), t) < clearance * clearance)
-          return true;
+      for (int k = 0; k < 3; ++k)
+        if (near_vertex(t, plane, plane.offset(u.vertex(k)), u.vertex(k), clearance)) return true;
     }
-    for (const Segment& s : slivers_) {
-      if (CGAL::do_intersect(t, s)) return true;
-      if (clearance > 0.0 && std::min(CGAL::squared_distance(s.source(), t), CGAL::squared_distance(s.target(), t)) <
-                                 clearance * clearance)
-        return true;
-    }
-    return false;
+    return std::any_of(slivers_.begin(), slivers_.end(),
+                       [&](const Segment& s) { return sliver_meets(t, s, clearance); });
   }
 
   // The nearest point of the model's (non-degenerate) triangles, or of a point cloud's points;
@@ -292,6 +280,22 @@ class ModelSurface {
   }
 
  private:
+  // Whether model vertex `w`, at `offset` from the plane of `t` (in units of |normal|, as
+  // `Plane::offset`), is nearer to `t` than a clearance above 0: the clearance is kept from the
+  // model's vertices, and a vertex near the plane is measured to `t` itself.
+  static bool near_vertex(const Triangle& t, const Plane& plane, double offset, const Point& w, double clearance) {
+    return clearance > 0.0 && std::abs(offset) < clearance * plane.norm &&
+           CGAL::squared_distance(w, t) < clearance * clearance;
+  }
+
+  // Whether degenerate-triangle segment `s` meets `t` or an end of it is nearer to `t` than
+  // `clearance`.
+  static bool sliver_meets(const Triangle& t, const Segment& s, double clearance) {
+    if (CGAL::do_intersect(t, s)) return true;
+    return clearance > 0.0 &&
+           std::min(CGAL::squared_distance(s.source(), t), CGAL::squared_distance(s.target(), t)) < clearance * clearance;
+  }
+
   using TriangleList = std::vector<Triangle>;
   using Primitive = CGAL::AABB_triangle_primitive<Kernel, TriangleList::const_iterator>;
   using Tree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
@@ -387,11 +391,8 @@ class ModelSurface {
         return false;
       if (beside(u.bbox(), edge_axes(), std::max(scale, Plane::largest(u.bbox())))) return false;
       if (CGAL::do_intersect(t, u)) return true;
-      // The clearance is kept from the model's vertices: a corner near the plane of `t` is
-      // measured to `t` itself.
-      for (int k = 0; k < 3 && clearance > 0.0; ++k)
-        if (std::abs(off[k]) < clearance * plane.norm && CGAL::squared_distance(u.vertex(k), t) < clearance * clearance)
-          return true;
+      for (int k = 0; k < 3; ++k)
+        if (near_vertex(t, plane, off[k], u.vertex(k), clearance)) return true;
       return false;
     }
     // Whether box `b` lies beside the triangle of this meeting, beyond the clearance: beyond
