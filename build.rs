@@ -2,7 +2,8 @@
 //!
 //! CGAL translation units are slow to compile (about a minute and 2 GB each), so every bridge and
 //! C++ file is listed in `rerun-if-changed`: a Rust-only edit never recompiles them. The C++ is
-//! optimized (`-O2`) in every profile, because unoptimized Nef unions are far too slow to test.
+//! optimized (`-O3`) in every profile, because unoptimized Nef unions are far too slow to test;
+//! `-O3` makes the same cages as `-O2`, a few percent sooner (README, "What it costs").
 
 use std::path::Path;
 
@@ -47,7 +48,7 @@ fn main() {
     cxx_build::bridge(BRIDGE)
         .files(CPP_FILES)
         .std("c++17")
-        .opt_level(2)
+        .opt_level(3)
         .debug(false)
         // CGAL's interval arithmetic needs the rounding mode honoured by the compiler.
         .flag("-frounding-math")

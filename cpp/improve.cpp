@@ -272,6 +272,31 @@ class Guard {
     double was_;
   };
 
+  // While it lives, the cage's connectivity is as it was when it began (its vertices may move,
+  // nothing else changes): the judge scans a list of the cage's faces by corners, made once,
+  // not the mesh. In the same order, so its answers are the same.
+  // The live vertices, and the live faces by index with their corners.
+  struct Connectivity {
+    std::vector<VH> vertices;
+    std::vector<std::pair<int, std::array<VH, 3>>> faces;
+  };
+  class FixedConnectivity {
+   public:
+    FixedConnectivity(Guard& guard, const TriMesh& m) : guard_(guard), was_(std::move(guard.fixed_)) {
+      auto fixed = std::make_unique<Connectivity>();
+      for (auto v : m.vertices()) fixed->vertices.push_back(v);
+      for (auto f : m.faces()) fixed->faces.emplace_back(f.idx(), corners(m, f));
+      guard.fixed_ = std::move(fixed);
+    }
+    ~FixedConnectivity() { guard_.fixed_ = std::move(was_); }
+    FixedConnectivity(const FixedConnectivity&) = delete;
+    FixedConnectivity& operator=(const FixedConnectivity&) = delete;
+
+   private:
+    Guard& guard_;
+    std::unique_ptr<Connectivity> was_;
+  };
+
   // Whether the cage after `change` is still good.
   bool judge(const Proposal& change) const {
     const TriMesh& m = change.m;
@@ -312,19 +337,25 @@ class Guard {
     // vertex's sides are found once, as six bits.
     std::vector<unsigned>& beyond = beyond_;
     beyond.assign(m.n_vertices(), 0);
-    for (auto v : m.vertices()) {
+    const auto sides = [&](VH v) {
       const auto p = change.at(v);
       unsigned bits = 0;
       for (int k = 0; k < 3; ++k) bits |= (p[k] < region.min(k) ? 1u : 0u) << (2 * k) | (p[k] > region.max(k) ? 2u : 0u) << (2 * k);
       beyond[v.idx()] = bits;
-    }
+    };
     std::vector<Tri>& nearby = nearby_;
     nearby.clear();
-    for (auto f : m.faces()) {
-      const auto c = corners(m, f);
-      if ((beyond[c[0].idx()] & beyond[c[1].idx()] & beyond[c[2].idx()]) || change.replaced.count(f.idx())) continue;
+    const auto scan = [&](int f, const std::array<VH, 3>& c) {
+      if ((beyond[c[0].idx()] & beyond[c[1].idx()] & beyond[c[2].idx()]) || change.replaced.count(f)) return;
       Tri t = tri(c);
       if (CGAL::do_overlap(t.box, region)) nearby.push_back(std::move(t));
+    };
+    if (fixed_) {
+      for (VH v : fixed_->vertices) sides(v);
+      for (const auto& [f, c] : fixed_->faces) scan(f, c);
+    } else {
+      for (auto v : m.vertices()) sides(v);
+      for (auto f : m.faces()) scan(f.idx(), corners(m, f));
     }
     for (std::size_t i = 0; i < fresh.size(); ++i) {
       const Tri& f = fresh[i];
@@ -645,6 +676,7 @@ class Guard {
 
   const ModelSurface& model_;
   double clearance_ = 0.0;
+  std::unique_ptr<Connectivity> fixed_;  // while a `FixedConnectivity` lives
   // Room `judge` reuses from call to call (so it must not run twice at once, on one thread or
   // two): each vertex's sides of the region, the faces near it.
   mutable std::vector<unsigned> beyond_;
@@ -1460,6 +1492,7 @@ class Improver {
   // gains less than `shrink_min_gain` of the volume or `shrink_sweeps` are done. A vertex that
   // could not move is not tried again until a neighbour has moved.
   void flow(const ModelSurface& model) {
+    const Guard::FixedConnectivity fixed(guard_, m_);  // the flow only moves vertices
     const double floor = params_.tighten_gap_length;
     const double quality = quality_angle(params_);
     std::vector<char> stuck(m_.n_vertices(), 0);

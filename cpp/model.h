@@ -114,72 +114,105 @@ struct Plane {
   double size = 0.0, norm = 0.0;
 };
 
-// A bounding-box hierarchy over points (split at the median of the longest side, down to a few
-// points a leaf), for finding the points of a region without looking at the others.
-class PointHierarchy {
+// The box of an item of a `BoxHierarchy`.
+inline CGAL::Bbox_3 box_of(const Point& p) { return p.bbox(); }
+inline CGAL::Bbox_3 box_of(const Triangle& t) { return t.bbox(); }
+
+// A bounding-box hierarchy over points or triangles (split at the median of the box centres
+// along the longest side, down to a few items a leaf), for finding the items near a region
+// without looking at the others. The items are held in the hierarchy's own order, those of a
+// node side by side.
+template <class Item>
+class BoxHierarchy {
  public:
   // What a walk does at a node: pass over it, go into its children, or stop the walk.
   enum class Step { Skip, Descend, Stop };
 
-  explicit PointHierarchy(std::vector<Point> points) : points_(std::move(points)) {
-    if (points_.empty()) return;
+  // `leaf`: the most items a leaf holds (at least 1).
+  BoxHierarchy(std::vector<Item> items, std::size_t leaf) : leaf_(std::max<std::size_t>(leaf, 1)) {
+    if (items.empty()) return;
+    // The hierarchy is made over item numbers, each item's box and centre found once.
+    std::vector<std::uint32_t> order(items.size());
+    for (std::size_t i = 0; i < items.size(); ++i) order[i] = static_cast<std::uint32_t>(i);
+    std::vector<CGAL::Bbox_3> boxes;
+    boxes.reserve(items.size());
+    for (const Item& item : items) boxes.push_back(box_of(item));
+    std::vector<std::array<double, 3>> centres;
+    centres.reserve(items.size());
+    for (const CGAL::Bbox_3& b : boxes)
+      centres.push_back({0.5 * b.xmin() + 0.5 * b.xmax(), 0.5 * b.ymin() + 0.5 * b.ymax(), 0.5 * b.zmin() + 0.5 * b.zmax()});
     nodes_.push_back({});
-    fill(0, 0, points_.size());
+    fill(0, 0, items.size(), order, boxes, centres);
+    items_.reserve(items.size());
+    for (std::uint32_t i : order) items_.push_back(std::move(items[i]));
   }
 
   // Visits the nodes depth first from the root: `at(box, first, last, leaf)` for a node with its
-  // points' box and its points [first, last), whose answer says what to do next (a leaf's
+  // items' box and its items [first, last), whose answer says what to do next (a leaf's
   // Descend is a Skip).
   template <class At>
   void walk(At&& at) const {
     if (nodes_.empty()) return;
-    std::vector<std::uint32_t> stack{0};
-    while (!stack.empty()) {
-      const Node& n = nodes_[stack.back()];
-      stack.pop_back();
+    // Each node halves its items, so a path from the root has at most 32 nodes below it for
+    // fewer than 2^32 items, and the stack holds at most one sibling for each.
+    std::array<std::uint32_t, 64> stack;
+    std::size_t size = 0;
+    stack[size++] = 0;
+    while (size > 0) {
+      const Node& n = nodes_[stack[--size]];
       const bool leaf = n.left == 0;
-      const Step step = at(n.box, points_.data() + n.first, points_.data() + n.last, leaf);
+      const Step step = at(n.box, items_.data() + n.first, items_.data() + n.last, leaf);
       if (step == Step::Stop) return;
       if (step == Step::Descend && !leaf) {
-        stack.push_back(n.left + 1);
-        stack.push_back(n.left);
+        stack[size++] = n.left + 1;
+        stack[size++] = n.left;
       }
     }
   }
 
+  // The box of all items (empty with no item).
+  CGAL::Bbox_3 bbox() const { return nodes_.empty() ? CGAL::Bbox_3() : nodes_[0].box; }
+
  private:
-  static constexpr std::size_t kLeaf = 8;
   struct Node {
     CGAL::Bbox_3 box;
     std::uint32_t first, last;
     std::uint32_t left = 0;  // its children are nodes left and left + 1; 0 for a leaf
   };
 
-  // Node `id` over points [first, last), and below it its children, each made with its sibling
-  // so that the two sit side by side.
-  void fill(std::uint32_t id, std::size_t first, std::size_t last) {
+  // Node `id` over items order[first, last), and below it its children, each made with its
+  // sibling so that the two sit side by side.
+  void fill(std::uint32_t id, std::size_t first, std::size_t last, std::vector<std::uint32_t>& order,
+            const std::vector<CGAL::Bbox_3>& boxes, const std::vector<std::array<double, 3>>& centres) {
     CGAL::Bbox_3 box;
-    for (std::size_t i = first; i < last; ++i) box += points_[i].bbox();
+    for (std::size_t i = first; i < last; ++i) box += boxes[order[i]];
     nodes_[id].box = box;
     nodes_[id].first = static_cast<std::uint32_t>(first);
     nodes_[id].last = static_cast<std::uint32_t>(last);
-    if (last - first <= kLeaf) return;
+    if (last - first <= leaf_) return;
     int axis = 0;
     for (int k = 1; k < 3; ++k)
       if (box.max(k) - box.min(k) > box.max(axis) - box.min(axis)) axis = k;
     const std::size_t mid = first + (last - first) / 2;
-    std::nth_element(points_.begin() + first, points_.begin() + mid, points_.begin() + last,
-                     [axis](const Point& a, const Point& b) { return a[axis] < b[axis]; });
+    std::nth_element(order.begin() + first, order.begin() + mid, order.begin() + last,
+                     [&](std::uint32_t a, std::uint32_t b) { return centres[a][axis] < centres[b][axis]; });
     const std::uint32_t left = static_cast<std::uint32_t>(nodes_.size());
     nodes_.push_back({});
     nodes_.push_back({});
     nodes_[id].left = left;
-    fill(left, first, mid);
-    fill(left + 1, mid, last);
+    fill(left, first, mid, order, boxes, centres);
+    fill(left + 1, mid, last, order, boxes, centres);
   }
 
-  std::vector<Point> points_;
+  std::vector<Item> items_;
+  std::size_t leaf_;
   std::vector<Node> nodes_;
+};
+
+// A hierarchy of points, 8 a leaf.
+class PointHierarchy : public BoxHierarchy<Point> {
+ public:
+  explicit PointHierarchy(std::vector<Point> points) : BoxHierarchy<Point>(std::move(points), 8) {}
 };
 
 class ModelSurface {
@@ -203,6 +236,7 @@ class ModelSurface {
       tree_.accelerate_distance_queries();
       extent_ = Plane::largest(tree_.bbox());
     }
+    faces_ = TriangleHierarchy(triangles_, kFacesLeaf);
     // A point cloud (no face at all): its points are the model, in a k-d tree for the
     // distances and a box hierarchy for the clearance (`near_cloud`). Nothing can meet a point
     // but a triangle through it, and that the inside test of every point (each is its own
@@ -237,10 +271,21 @@ class ModelSurface {
   bool meets(const Triangle& t, double clearance = 0.0, const Triangle** contact = nullptr) const {
     if (cloud_hierarchy_ && clearance > 0.0 && near_cloud(t, clearance)) return true;
     if (!triangles_.empty()) {
-      Meeting meeting(t, clearance, extent_);
-      tree_.traversal(t, meeting);
-      if (meeting.found) {
-        if (contact) *contact = meeting.contact;
+      const Meeting meeting(t, clearance, extent_);
+      const Triangle* found = nullptr;
+      faces_.walk([&](const CGAL::Bbox_3& b, const Triangle* first, const Triangle* last, bool leaf) {
+        using Step = TriangleHierarchy::Step;
+        if (!meeting.reaches(b)) return Step::Skip;
+        if (!leaf) return Step::Descend;
+        for (const Triangle* u = first; u != last; ++u)
+          if (meeting.meets(t, *u)) {
+            found = u;
+            return Step::Stop;
+          }
+        return Step::Skip;
+      });
+      if (found) {
+        if (contact) *contact = found;
         return true;
       }
     }
@@ -300,16 +345,15 @@ class ModelSurface {
   using Primitive = CGAL::AABB_triangle_primitive<Kernel, TriangleList::const_iterator>;
   using Tree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
 
-  // The traversal of `meets`: the same answer as the tree's own `do_intersect`, faster. The tree
-  // tests a node's box against the triangle exactly, building the triangle's plane again at every
-  // node; here the plane is built once, and a node is passed over only when its box lies
-  // beyond one side of the triangle's box, of its plane or of an edge within the plane by more
-  // than a margin far above the rounding error, so no node that meets the triangle is ever
-  // passed over. A model triangle reached is passed over the same way when its corners lie
-  // beyond one side of the plane, or when its box lies beside the triangle (beyond it along a
-  // direction across an edge of the triangle and a coordinate axis), and tested exactly
-  // otherwise. With a clearance, the boxes and the plane's slab are widened by it, and a model
-  // vertex nearer to the triangle than it counts as a meeting.
+  // The walk of `meets` over the hierarchy of the model's triangles: the same answer as the
+  // exact test of every triangle, faster. The triangle's plane is built once, and a node is
+  // passed over only when its box lies beyond one side of the triangle's box, of its plane or of
+  // an edge within the plane by more than a margin far above the rounding error, so no node
+  // that meets the triangle is ever passed over. A model triangle reached is passed over the
+  // same way when its corners lie beyond one side of the plane, or when its box lies beside the
+  // triangle (beyond it along a direction across an edge of the triangle and a coordinate axis),
+  // and tested exactly otherwise. With a clearance, the boxes and the plane's slab are widened
+  // by it, and a model vertex nearer to the triangle than it counts as a meeting.
   struct Meeting {
     // A direction across an edge of the triangle (not of unit length), with the span of the
     // triangle along it widened by the clearance, and the sum of its components in size (for
@@ -365,12 +409,6 @@ class ModelSurface {
       across_made = true;
       return across;
     }
-    bool go_further() const { return !found; }
-    template <class Primitive>
-    void intersection(const Triangle& t, const Primitive& primitive) {
-      const Triangle& u = primitive.datum();
-      if (meets(t, u)) found = true, contact = &u;
-    }
     // Whether model triangle `u` meets `t` (the triangle of this meeting) or comes nearer to it
     // than the clearance.
     bool meets(const Triangle& t, const Triangle& u) const {
@@ -414,9 +452,9 @@ class ModelSurface {
       }
       return false;
     }
-    template <class Node>
-    bool do_intersect(const Triangle&, const Node& node) const {
-      const CGAL::Bbox_3& b = node.bbox();
+    // Whether a node's box `b` may hold a model triangle that meets the triangle of this
+    // meeting or comes near it (false: certainly none does).
+    bool reaches(const CGAL::Bbox_3& b) const {
       return CGAL::do_overlap(box, b) && plane.may_reach_within(b, scale, clearance) && !beside(b, rims, scale);
     }
     const Triangle& triangle;  // the triangle of this meeting (the caller's)
@@ -427,8 +465,6 @@ class ModelSurface {
     std::array<Across, 3> rims;  // across an edge within the plane (for the tree's nodes)
     mutable std::array<Across, 9> across;  // across an edge and a coordinate axis (`edge_axes`)
     mutable bool across_made = false;
-    bool found = false;
-    const Triangle* contact = nullptr;  // the model triangle found
   };
 
   using PointTraits = CGAL::Search_traits_3<Kernel>;
@@ -471,8 +507,14 @@ class ModelSurface {
     return Segment(c, a);
   }
 
+  using TriangleHierarchy = BoxHierarchy<Triangle>;
+  static constexpr std::size_t kFacesLeaf = 4;
+
   TriangleList triangles_;
   double extent_ = 0.0;  // the largest coordinate of `triangles_` in size
+  // The same triangles in a hierarchy of their own, for `meets` (the tree's walks build the
+  // triangle's plane again at every node, and reach the triangles out of order).
+  TriangleHierarchy faces_{{}, kFacesLeaf};
   std::vector<Segment> slivers_;
   Tree tree_;
   std::unique_ptr<PointTree> cloud_;
