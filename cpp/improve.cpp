@@ -23,6 +23,7 @@
 #include <unordered_map>
 #include <unordered_set>
 #include <stdexcept>
+#include <tuple>
 #include <vector>
 
 namespace obbcage {
@@ -1200,12 +1201,7 @@ class Improver {
   struct Near {
     OpenMesh::Vec3d at;
     double distance = -1.0;
-    bool has_closest = false;
     Point nearest;
-    Point closest(const ModelSurface& model) {
-      if (!has_closest) nearest = model.closest(to_cgal(at)), has_closest = true;
-      return nearest;
-    }
   };
 
   // `near_` for `v` where it is now: the distance found, the nearest point when asked.
@@ -1213,9 +1209,8 @@ class Improver {
     if (near_.size() < m_.n_vertices()) near_.resize(m_.n_vertices());
     Near& n = near_[v.idx()];
     if (n.distance < 0.0 || n.at != m_.point(v)) {
-      n = Near{};
       n.at = m_.point(v);
-      n.distance = model.distance(to_cgal(n.at));
+      std::tie(n.nearest, n.distance) = model.closest_and_distance(to_cgal(n.at));
     }
     return n;
   }
@@ -1524,7 +1519,7 @@ class Improver {
   // it did not have. Returns the volume removed (0 when it stays).
   double shrink_vertex(VH v, const ModelSurface& model, double floor, double quality) {
     const OpenMesh::Vec3d p = m_.point(v);
-    const Point nearest = near_of(v, model).closest(model);
+    const Point nearest = near_of(v, model).nearest;
     const OpenMesh::Vec3d toward = OpenMesh::Vec3d(nearest.x(), nearest.y(), nearest.z()) - p;
     const double room = toward.norm() - floor;
     const OpenMesh::Vec3d g = volume_gradient(v);

@@ -317,11 +317,19 @@ class ModelSurface {
     return triangles_.empty() ? p : tree_.closest_point(p);
   }
 
-  double distance(const Point& p) const {
-    if (cloud_) return std::sqrt(nearest(p).second);
-    double d2 = triangles_.empty() ? INFINITY : tree_.squared_distance(p);
+  double distance(const Point& p) const { return closest_and_distance(p).second; }
+
+  // `closest(p)` and `distance(p)` from one search (the distance is that of the closest point,
+  // or of a nearer degenerate-triangle segment).
+  std::pair<Point, double> closest_and_distance(const Point& p) const {
+    if (cloud_) {
+      const auto [q, d2] = nearest(p);
+      return {q, std::sqrt(d2)};
+    }
+    const Point q = closest(p);
+    double d2 = triangles_.empty() ? INFINITY : CGAL::squared_distance(p, q);
     for (const Segment& s : slivers_) d2 = std::min(d2, CGAL::squared_distance(p, s));
-    return std::sqrt(d2);
+    return {q, std::sqrt(d2)};
   }
 
  private:
