@@ -273,14 +273,15 @@ class Guard {
     double was_;
   };
 
-  // While it lives, the cage's connectivity is as it was when it began (its vertices may move,
-  // nothing else changes): the judge scans a list of the cage's faces by corners, made once,
-  // not the mesh. In the same order, so its answers are the same.
   // The live vertices, and the live faces by index with their corners.
   struct Connectivity {
     std::vector<VH> vertices;
     std::vector<std::pair<int, std::array<VH, 3>>> faces;
   };
+
+  // While it lives, the cage's connectivity must stay as it was when it began (its vertices may
+  // move, nothing else may change): the judge scans a list of the cage's faces by corners, made
+  // once, not the mesh. In the mesh's order, so its answers are the same.
   class FixedConnectivity {
    public:
     FixedConnectivity(Guard& guard, const TriMesh& m) : guard_(guard), was_(std::move(guard.fixed_)) {

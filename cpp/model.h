@@ -1,7 +1,8 @@
 // What the checks share: the one reader of the bridge's flat mesh arrays, and the model surface
-// as the checks see it: its triangles in an AABB tree, with degenerate triangles kept apart as
-// segments, all under exact predicates (Epick: filtered, exact on doubles). Used by the
-// verification, the guards of the mesh improvement and the alpha wrap.
+// as the checks see it: its triangles in CGAL's AABB tree (for distances) and in a box hierarchy
+// of our own (for contact), with degenerate triangles kept apart as segments, all under exact
+// predicates (Epick: filtered, exact on doubles). Used by the verification, the guards of the
+// mesh improvement and the alpha wrap.
 #pragma once
 
 #include "rust/cxx.h"
@@ -118,10 +119,10 @@ struct Plane {
 inline CGAL::Bbox_3 box_of(const Point& p) { return p.bbox(); }
 inline CGAL::Bbox_3 box_of(const Triangle& t) { return t.bbox(); }
 
-// A bounding-box hierarchy over points or triangles (split at the median of the box centres
-// along the longest side, down to a few items a leaf), for finding the items near a region
-// without looking at the others. The items are held in the hierarchy's own order, those of a
-// node side by side.
+// A bounding-box hierarchy over points or triangles (split at the median of the items' box
+// centres along the longest side of the centres' box, down to a few items a leaf), for finding
+// the items near a region without looking at the others. The items are held in the
+// hierarchy's own order, those of a node side by side.
 template <class Item>
 class BoxHierarchy {
  public:
@@ -129,22 +130,20 @@ class BoxHierarchy {
   enum class Step { Skip, Descend, Stop };
 
   // `leaf`: the most items a leaf holds (at least 1).
-  BoxHierarchy(std::vector<Item> items, std::size_t leaf) : leaf_(std::max<std::size_t>(leaf, 1)) {
+  BoxHierarchy(const std::vector<Item>& items, std::size_t leaf) : leaf_(std::max<std::size_t>(leaf, 1)) {
     if (items.empty()) return;
-    // The hierarchy is made over item numbers, each item's box and centre found once.
-    std::vector<std::uint32_t> order(items.size());
-    for (std::size_t i = 0; i < items.size(); ++i) order[i] = static_cast<std::uint32_t>(i);
-    std::vector<CGAL::Bbox_3> boxes;
-    boxes.reserve(items.size());
-    for (const Item& item : items) boxes.push_back(box_of(item));
-    std::vector<std::array<double, 3>> centres;
-    centres.reserve(items.size());
-    for (const CGAL::Bbox_3& b : boxes)
-      centres.push_back({0.5 * b.xmin() + 0.5 * b.xmax(), 0.5 * b.ymin() + 0.5 * b.ymax(), 0.5 * b.zmin() + 0.5 * b.zmax()});
+    // The hierarchy is made over the items' centres, side by side with their numbers.
+    std::vector<Key> keys;
+    keys.reserve(items.size());
+    for (std::size_t i = 0; i < items.size(); ++i) {
+      const CGAL::Bbox_3 b = box_of(items[i]);
+      keys.push_back({{0.5 * b.xmin() + 0.5 * b.xmax(), 0.5 * b.ymin() + 0.5 * b.ymax(), 0.5 * b.zmin() + 0.5 * b.zmax()},
+                      static_cast<std::uint32_t>(i)});
+    }
     nodes_.push_back({});
-    fill(0, 0, items.size(), order, boxes, centres);
+    fill(0, 0, keys.size(), keys, items);
     items_.reserve(items.size());
-    for (std::uint32_t i : order) items_.push_back(std::move(items[i]));
+    for (const Key& k : keys) items_.push_back(items[k.item]);
   }
 
   // Visits the nodes depth first from the root: `at(box, first, last, leaf)` for a node with its
@@ -170,9 +169,6 @@ class BoxHierarchy {
     }
   }
 
-  // The box of all items (empty with no item).
-  CGAL::Bbox_3 bbox() const { return nodes_.empty() ? CGAL::Bbox_3() : nodes_[0].box; }
-
  private:
   struct Node {
     CGAL::Bbox_3 box;
@@ -180,28 +176,42 @@ class BoxHierarchy {
     std::uint32_t left = 0;  // its children are nodes left and left + 1; 0 for a leaf
   };
 
-  // Node `id` over items order[first, last), and below it its children, each made with its
-  // sibling so that the two sit side by side.
-  void fill(std::uint32_t id, std::size_t first, std::size_t last, std::vector<std::uint32_t>& order,
-            const std::vector<CGAL::Bbox_3>& boxes, const std::vector<std::array<double, 3>>& centres) {
-    CGAL::Bbox_3 box;
-    for (std::size_t i = first; i < last; ++i) box += boxes[order[i]];
-    nodes_[id].box = box;
+  // An item's centre and number.
+  struct Key {
+    std::array<double, 3> centre;
+    std::uint32_t item;
+  };
+
+  // Node `id` over the items of keys[first, last), and below it its children, each made with
+  // its sibling so that the two sit side by side: split at the median along the longest side of
+  // the centres' box. Returns the node's box, that of its items.
+  CGAL::Bbox_3 fill(std::uint32_t id, std::size_t first, std::size_t last, std::vector<Key>& keys,
+                    const std::vector<Item>& items) {
     nodes_[id].first = static_cast<std::uint32_t>(first);
     nodes_[id].last = static_cast<std::uint32_t>(last);
-    if (last - first <= leaf_) return;
+    CGAL::Bbox_3 box;
+    if (last - first <= leaf_) {
+      for (std::size_t i = first; i < last; ++i) box += box_of(items[keys[i].item]);
+      nodes_[id].box = box;
+      return box;
+    }
+    std::array<double, 3> lo = keys[first].centre, hi = lo;
+    for (std::size_t i = first + 1; i < last; ++i)
+      for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], keys[i].centre[k]), hi[k] = std::max(hi[k], keys[i].centre[k]);
     int axis = 0;
     for (int k = 1; k < 3; ++k)
-      if (box.max(k) - box.min(k) > box.max(axis) - box.min(axis)) axis = k;
+      if (hi[k] - lo[k] > hi[axis] - lo[axis]) axis = k;
     const std::size_t mid = first + (last - first) / 2;
-    std::nth_element(order.begin() + first, order.begin() + mid, order.begin() + last,
-                     [&](std::uint32_t a, std::uint32_t b) { return centres[a][axis] < centres[b][axis]; });
+    std::nth_element(keys.begin() + first, keys.begin() + mid, keys.begin() + last,
+                     [axis](const Key& a, const Key& b) { return a.centre[axis] < b.centre[axis]; });
     const std::uint32_t left = static_cast<std::uint32_t>(nodes_.size());
     nodes_.push_back({});
     nodes_.push_back({});
     nodes_[id].left = left;
-    fill(left, first, mid, order, boxes, centres);
-    fill(left + 1, mid, last, order, boxes, centres);
+    box = fill(left, first, mid, keys, items);
+    box += fill(left + 1, mid, last, keys, items);
+    nodes_[id].box = box;
+    return box;
   }
 
   std::vector<Item> items_;
@@ -212,7 +222,7 @@ class BoxHierarchy {
 // A hierarchy of points, 8 a leaf.
 class PointHierarchy : public BoxHierarchy<Point> {
  public:
-  explicit PointHierarchy(std::vector<Point> points) : BoxHierarchy<Point>(std::move(points), 8) {}
+  explicit PointHierarchy(const std::vector<Point>& points) : BoxHierarchy<Point>(points, 8) {}
 };
 
 class ModelSurface {
