@@ -17,6 +17,7 @@
 #include <algorithm>
 #include <array>
 #include <memory>
+#include <mutex>
 
 #include <cmath>
 #include <stdexcept>
@@ -246,7 +247,6 @@ class ModelSurface {
       tree_.accelerate_distance_queries();
       extent_ = Plane::largest(tree_.bbox());
     }
-    faces_ = TriangleHierarchy(triangles_, kFacesLeaf);
     // A point cloud (no face at all): its points are the model, in a k-d tree for the
     // distances and a box hierarchy for the clearance (`near_cloud`). Nothing can meet a point
     // but a triangle through it, and that the inside test of every point (each is its own
@@ -283,7 +283,7 @@ class ModelSurface {
     if (!triangles_.empty()) {
       const Meeting meeting(t, clearance, extent_);
       const Triangle* found = nullptr;
-      faces_.walk([&](const CGAL::Bbox_3& b, const Triangle* first, const Triangle* last, bool leaf) {
+      faces().walk([&](const CGAL::Bbox_3& b, const Triangle* first, const Triangle* last, bool leaf) {
         using Step = TriangleHierarchy::Step;
         if (!meeting.reaches(b)) return Step::Skip;
         if (!leaf) return Step::Descend;
@@ -528,11 +528,18 @@ class ModelSurface {
   using TriangleHierarchy = BoxHierarchy<Triangle>;
   static constexpr std::size_t kFacesLeaf = 4;
 
+  // `faces_`, made at the first call (a surface asked only for distances never makes it).
+  const TriangleHierarchy& faces() const {
+    std::call_once(faces_made_, [this] { faces_ = TriangleHierarchy(triangles_, kFacesLeaf); });
+    return faces_;
+  }
+
   TriangleList triangles_;
   double extent_ = 0.0;  // the largest coordinate of `triangles_` in size
   // The same triangles in a hierarchy of their own, for `meets` (the tree's walks build the
   // triangle's plane again at every node, and reach the triangles out of order).
-  TriangleHierarchy faces_{{}, kFacesLeaf};
+  mutable std::once_flag faces_made_;
+  mutable TriangleHierarchy faces_{{}, kFacesLeaf};
   std::vector<Segment> slivers_;
   Tree tree_;
   std::unique_ptr<PointTree> cloud_;
