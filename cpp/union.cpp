@@ -1,7 +1,9 @@
 // Exact union of boxes and merged solids with CGAL's Nef polyhedra (paper 2.4), outer shells only.
 //
-// Every solid enters as triangles, so a distorted merged solid still has planar facets; all of
-// them go into one Nef_nary_union_3 (a balanced binary merge, much faster than sequential +=).
+// Every solid enters as triangles, so a distorted merged solid still has planar facets. Solids
+// that lie pairwise apart enter together as one Nef polyhedron (their union needs no Boolean
+// operation), and these groups go into one Nef_nary_union_3 (a balanced binary merge, much
+// faster than sequential +=).
 // The stock Nef-to-mesh converter also emits the walls of inner voids, because it visits the
 // first shell of every bounded volume, marked or not. Here only marked (solid) volumes are
 // visited, and only their first shell, which CGAL makes the outer boundary of the volume.
@@ -37,17 +39,6 @@ using Vector = Kernel::Vector_3;
 using Nef = CGAL::Nef_polyhedron_3<Kernel>;
 using SolidMesh = CGAL::Surface_mesh<Point>;
 
-// A box as a Nef polyhedron: its 8 corners and the outward triangles of `hex_triangles` (36
-// corner indices, from Rust, which owns the table).
-Nef hexahedron(const std::array<Point, 8>& corners, rust::Slice<const uint32_t> hex_triangles) {
-  SolidMesh mesh;
-  std::array<SolidMesh::Vertex_index, 8> v;
-  for (int i = 0; i < 8; ++i) v[i] = mesh.add_vertex(corners[i]);
-  for (std::size_t t = 0; t < hex_triangles.size(); t += 3)
-    mesh.add_face(v[hex_triangles[t]], v[hex_triangles[t + 1]], v[hex_triangles[t + 2]]);
-  return Nef(mesh);
-}
-
 // The point t0 a0 + t1 a1 + t2 a2 of a frame `a` (9 doubles), exactly.
 Point framed(const double* a, double t0, double t1, double t2) {
   Vector p = CGAL::NULL_VECTOR;
@@ -65,18 +56,52 @@ std::array<Point, 8> box_corners(const double* b) {
   return corners;
 }
 
-// A closed polyhedron from Rust (a merged pair of boxes): points and outward triangles.
-Nef polyhedron(const std::vector<Point>& points, const std::uint32_t* triangles, std::size_t n_triangles) {
+// A solid on its way into the union: its points and outward triangles (corner indices), and
+// the box of its exact points (the bounds of their intervals, so it holds them).
+struct Solid {
+  std::vector<Point> points;
+  std::vector<std::array<std::uint32_t, 3>> triangles;
+  CGAL::Bbox_3 box;
+};
+
+Solid solid_of(std::vector<Point> points, std::vector<std::array<std::uint32_t, 3>> triangles) {
+  Solid s{std::move(points), std::move(triangles), {}};
+  for (const Point& p : s.points) s.box += p.bbox();
+  return s;
+}
+
+// Solids whose boxes do not meet (touching counts as meeting) lie apart, and the union of solids
+// that lie pairwise apart is the solids side by side: one Nef polyhedron made from all their
+// triangles at once is that union, with no Boolean operation. The solids go into such groups
+// greedily, in order, each into the first group whose solids it lies apart from.
+std::vector<std::vector<std::size_t>> groups_apart(const std::vector<Solid>& solids) {
+  std::vector<std::vector<std::size_t>> groups;
+  for (std::size_t i = 0; i < solids.size(); ++i) {
+    const auto apart = [&](const std::vector<std::size_t>& group) {
+      return std::none_of(group.begin(), group.end(),
+                          [&](std::size_t j) { return CGAL::do_overlap(solids[i].box, solids[j].box); });
+    };
+    auto group = std::find_if(groups.begin(), groups.end(), apart);
+    if (group == groups.end()) group = groups.insert(groups.end(), std::vector<std::size_t>{});
+    group->push_back(i);
+  }
+  return groups;
+}
+
+// The solids `group` of `solids` (lying pairwise apart) as one Nef polyhedron.
+Nef side_by_side(const std::vector<Solid>& solids, const std::vector<std::size_t>& group) {
   SolidMesh mesh;
-  const std::size_t n_points = points.size();
-  for (const Point& p : points) mesh.add_vertex(p);
-  for (std::size_t t = 0; t < n_triangles; ++t) {
-    const std::uint32_t* f = &triangles[3 * t];
-    if (f[0] >= n_points || f[1] >= n_points || f[2] >= n_points)
-      throw std::invalid_argument("union: polyhedron triangle index out of range");
-    if (mesh.add_face(SolidMesh::Vertex_index(f[0]), SolidMesh::Vertex_index(f[1]), SolidMesh::Vertex_index(f[2])) ==
-        SolidMesh::null_face())
-      throw std::invalid_argument("union: polyhedron is not an oriented 2-manifold");
+  for (std::size_t i : group) {
+    const Solid& s = solids[i];
+    const std::size_t base = mesh.number_of_vertices();
+    for (const Point& p : s.points) mesh.add_vertex(p);
+    for (const auto& t : s.triangles) {
+      if (t[0] >= s.points.size() || t[1] >= s.points.size() || t[2] >= s.points.size())
+        throw std::invalid_argument("union: polyhedron triangle index out of range");
+      const auto v = [&](std::uint32_t k) { return SolidMesh::Vertex_index(static_cast<std::uint32_t>(base + k)); };
+      if (mesh.add_face(v(t[0]), v(t[1]), v(t[2])) == SolidMesh::null_face())
+        throw std::invalid_argument("union: polyhedron is not an oriented 2-manifold");
+    }
   }
   if (!CGAL::is_closed(mesh)) throw std::invalid_argument("union: polyhedron is not closed");
   return Nef(mesh);
@@ -198,7 +223,7 @@ struct LessXyz {
 };
 using CornerMap = std::map<Point, std::int32_t, LessXyz>;
 
-// All solids in one n-ary union (a balanced binary merge, much faster than sequential +=).
+// All solids in one n-ary union of the groups of solids lying apart (`groups_apart`).
 // Solids are numbered boxes first, then polyhedra; `corners` learns every solid's corners.
 Nef unite(rust::Slice<const double> boxes, rust::Slice<const uint32_t> hex_triangles, rust::Slice<const double> points,
           rust::Slice<const uint32_t> triangles, rust::Slice<const uint32_t> sizes, CornerMap& corners) {
@@ -212,23 +237,31 @@ Nef unite(rust::Slice<const double> boxes, rust::Slice<const uint32_t> hex_trian
   exact_points.reserve(points.size() / 12);
   for (std::size_t i = 0; i < points.size(); i += 12)
     exact_points.push_back(framed(&points[i], points[i + 9], points[i + 10], points[i + 11]));
-  CGAL::Nef_nary_union_3<Nef> nary;
+  std::vector<Solid> solids;
+  std::vector<std::array<std::uint32_t, 3>> hex;
+  for (std::size_t t = 0; t < hex_triangles.size(); t += 3)
+    hex.push_back({hex_triangles[t], hex_triangles[t + 1], hex_triangles[t + 2]});
   const std::int32_t n_boxes = static_cast<std::int32_t>(boxes.size() / 15);
   for (std::int32_t s = 0; s < n_boxes; ++s) {
     const std::array<Point, 8> c = box_corners(&boxes[15 * s]);
     for (const Point& p : c) corners.emplace(p, s);
-    nary.add_polyhedron(hexahedron(c, hex_triangles));
+    solids.push_back(solid_of({c.begin(), c.end()}, hex));
   }
   std::size_t point = 0, triangle = 0;
   for (std::size_t k = 0; k < sizes.size(); k += 2) {
     if (point + sizes[k] > exact_points.size() || 3 * (triangle + sizes[k + 1]) > triangles.size())
       throw std::invalid_argument("union: polyhedron sizes exceed the arrays");
-    const std::vector<Point> solid(exact_points.begin() + point, exact_points.begin() + point + sizes[k]);
+    std::vector<Point> solid(exact_points.begin() + point, exact_points.begin() + point + sizes[k]);
     for (const Point& p : solid) corners.emplace(p, n_boxes + static_cast<std::int32_t>(k / 2));
-    nary.add_polyhedron(polyhedron(solid, &triangles[3 * triangle], sizes[k + 1]));
+    std::vector<std::array<std::uint32_t, 3>> faces;
+    for (std::size_t t = triangle; t < triangle + sizes[k + 1]; ++t)
+      faces.push_back({triangles[3 * t], triangles[3 * t + 1], triangles[3 * t + 2]});
+    solids.push_back(solid_of(std::move(solid), std::move(faces)));
     point += sizes[k];
     triangle += sizes[k + 1];
   }
+  CGAL::Nef_nary_union_3<Nef> nary;
+  for (const auto& group : groups_apart(solids)) nary.add_polyhedron(side_by_side(solids, group));
   return nary.get_union();
 }
 

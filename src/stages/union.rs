@@ -411,6 +411,32 @@ mod tests {
     }
 
     #[test]
+    fn solids_apart_and_touching_unite_alike() {
+        // A row of four unit cubes, each touching the next by a face, in the order 0, 2, 1, 3
+        // (so the first two lie apart and go into the union side by side), and a fifth cube
+        // apart from all: the row is one 4 x 1 x 1 box, the fifth a second volume.
+        let cube = |x: f64, y: f64| aabb([x, y, 0.0], [x + 1.0, y + 1.0, 1.0]);
+        let s = union_boxes(&[
+            cube(0.0, 0.0),
+            cube(2.0, 0.0),
+            cube(1.0, 0.0),
+            cube(3.0, 0.0),
+            cube(0.0, 3.0),
+        ])
+        .unwrap();
+        assert_eq!(s.solid_volumes, 2);
+        assert_eq!(s.mesh.positions().len(), 16, "two boxes' corners, nothing between");
+        assert!(
+            (s.mesh.signed_volume() - 5.0).abs() < 1e-12,
+            "volume {}",
+            s.mesh.signed_volume()
+        );
+        // Cubes touching at one corner only are not apart: the union shares that corner.
+        let s = union_boxes(&[cube(0.0, 0.0), aabb([1.0; 3], [2.0; 3])]).unwrap();
+        assert_eq!(s.mesh.positions().len(), 15);
+    }
+
+    #[test]
     fn bad_solids_are_refused_before_cgal() {
         let mut b = aabb([0.0; 3], [1.0; 3]);
         b.hi[1] = f64::NAN;
