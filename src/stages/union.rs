@@ -425,7 +425,11 @@ mod tests {
         ])
         .unwrap();
         assert_eq!(s.solid_volumes, 2);
-        assert_eq!(s.mesh.positions().len(), 16, "two boxes' corners, nothing between");
+        assert_eq!(
+            s.mesh.positions().len(),
+            16,
+            "two boxes' corners, nothing between"
+        );
         assert!(
             (s.mesh.signed_volume() - 5.0).abs() < 1e-12,
             "volume {}",
