@@ -359,12 +359,19 @@ class Guard {
       for (auto v : m.vertices()) sides(v);
       for (auto f : m.faces()) scan(f.idx(), corners(m, f));
     }
+    std::vector<Flat>& flats = flats_;
+    flats.clear();
+    for (const Tri& t : fresh) flats.emplace_back(t.p);
+    for (const Tri& t : nearby) flats.emplace_back(t.p);
+    const Flat* nearby_flats = flats.data() + fresh.size();
     for (std::size_t i = 0; i < fresh.size(); ++i) {
       const Tri& f = fresh[i];
       for (std::size_t j = i + 1; j < fresh.size(); ++j)
-        if (CGAL::do_overlap(f.box, fresh[j].box) && faces_meet(f.c, f.p, fresh[j].c, fresh[j].p)) return false;
-      for (const Tri& g : nearby) {
-        if (CGAL::do_overlap(f.box, g.box) && faces_meet(f.c, f.p, g.c, g.p)) {
+        if (CGAL::do_overlap(f.box, fresh[j].box) && faces_meet(f.c, f.p, fresh[j].c, fresh[j].p, &flats[i], &flats[j]))
+          return false;
+      for (std::size_t j = 0; j < nearby.size(); ++j) {
+        const Tri& g = nearby[j];
+        if (CGAL::do_overlap(f.box, g.box) && faces_meet(f.c, f.p, g.c, g.p, &flats[i], &nearby_flats[j])) {
           last_crossed_ = g.c;
           return false;
         }
@@ -585,21 +592,55 @@ class Guard {
     return std::all_of(change.added.begin(), change.added.end(), add);
   }
 
+  // A face's plane in doubles and the largest of its coordinates in size: `faces_meet` passes
+  // over a pair of faces whose points lie beyond one side of the other's plane by more than a
+  // margin far above the rounding error, where the exact test would find them apart too.
+  struct Flat {
+    explicit Flat(const std::array<Point, 3>& p) : plane(Triangle(p[0], p[1], p[2])) {
+      for (const Point& w : p) extent = std::max({extent, std::abs(w.x()), std::abs(w.y()), std::abs(w.z())});
+    }
+    // Whether the points `w` all lie beyond one side of the plane, certainly, for coordinates up
+    // to `scale` in size.
+    template <std::size_t N>
+    bool beyond(const std::array<const Point*, N>& w, double scale) const {
+      const double margin = plane.margin(scale);
+      bool above = true, below = true;
+      for (const Point* x : w) {
+        const double off = plane.offset(*x);
+        above = above && off > margin;
+        below = below && off < -margin;
+      }
+      return above || below;
+    }
+    Plane plane;
+    double extent = 0.0;
+  };
+
   // Whether triangles `a` (points `p`) and `b` (points `q`) of the cage meet anywhere but where
   // the mesh joins them: beyond a shared vertex (an edge opposite it meets the other face), or
-  // across a shared edge (the two lie in one plane on one side of it), decided exactly.
+  // across a shared edge (the two lie in one plane on one side of it), decided exactly. `fa`,
+  // `fb`: their planes, if known, to pass over faces certainly apart before the exact tests.
   static bool faces_meet(const std::array<VH, 3>& a, const std::array<Point, 3>& p, const std::array<VH, 3>& b,
-                         const std::array<Point, 3>& q) {
+                         const std::array<Point, 3>& q, const Flat* fa = nullptr, const Flat* fb = nullptr) {
     int shared = 0, ia = -1, ib = -1;  // with one shared vertex: its place in each
     std::array<bool, 3> in_b{false, false, false};
     for (int i = 0; i < 3; ++i)
       for (int j = 0; j < 3; ++j)
         if (a[i] == b[j]) ++shared, ia = i, ib = j, in_b[i] = true;
-    const Triangle tf(p[0], p[1], p[2]), tg(q[0], q[1], q[2]);
-    if (shared == 0) return CGAL::do_intersect(tf, tg);
+    const bool flats = fa && fb;
+    const double scale = flats ? std::max(fa->extent, fb->extent) : 0.0;
+    if (shared == 0) {
+      if (flats && (fa->beyond<3>({&q[0], &q[1], &q[2]}, scale) || fb->beyond<3>({&p[0], &p[1], &p[2]}, scale)))
+        return false;
+      return CGAL::do_intersect(Triangle(p[0], p[1], p[2]), Triangle(q[0], q[1], q[2]));
+    }
     if (shared == 1) {
-      const Segment opposite_f(p[(ia + 1) % 3], p[(ia + 2) % 3]), opposite_g(q[(ib + 1) % 3], q[(ib + 2) % 3]);
-      return CGAL::do_intersect(opposite_f, tg) || CGAL::do_intersect(opposite_g, tf);
+      const Point &f1 = p[(ia + 1) % 3], &f2 = p[(ia + 2) % 3], &g1 = q[(ib + 1) % 3], &g2 = q[(ib + 2) % 3];
+      // An edge with both ends beyond one side of the other face's plane does not meet it.
+      const bool f_apart = flats && fb->beyond<2>({&f1, &f2}, scale);
+      const bool g_apart = flats && fa->beyond<2>({&g1, &g2}, scale);
+      return (!f_apart && CGAL::do_intersect(Segment(f1, f2), Triangle(q[0], q[1], q[2]))) ||
+             (!g_apart && CGAL::do_intersect(Segment(g1, g2), Triangle(p[0], p[1], p[2])));
     }
     if (shared == 3) return true;
     // One shared edge (s, t); c and d the corners off it.
@@ -609,6 +650,7 @@ class Guard {
     Point d = q[0];
     for (int j = 0; j < 3; ++j)
       if (b[j] != a[(ic + 1) % 3] && b[j] != a[(ic + 2) % 3]) d = q[j];
+    if (flats && fa->beyond<1>({&d}, scale)) return false;  // off the plane of `a`
     if (CGAL::orientation(s, t, c, d) != CGAL::COPLANAR) return false;
     return CGAL::coplanar_orientation(s, t, c, d) != CGAL::NEGATIVE;
   }
@@ -683,6 +725,7 @@ class Guard {
   // two): each vertex's sides of the region, the faces near it.
   mutable std::vector<unsigned> beyond_;
   mutable std::vector<Tri> nearby_;
+  mutable std::vector<Flat> flats_;  // the planes of the new faces, then of those nearby
   mutable const Triangle* last_contact_ = nullptr;  // a model triangle, as `ModelSurface::meets`
   mutable std::array<VH, 3> last_crossed_ = {VH(), VH(), VH()};  // a cage face, by corners
   std::vector<Point> probes_;
