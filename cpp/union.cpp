@@ -39,12 +39,16 @@ using Vector = Kernel::Vector_3;
 using Nef = CGAL::Nef_polyhedron_3<Kernel>;
 using SolidMesh = CGAL::Surface_mesh<Point>;
 
-// The point t0 a0 + t1 a1 + t2 a2 of a frame `a` (9 doubles), exactly.
+// The point t0 a0 + t1 a1 + t2 a2 of a frame `a` (9 doubles), exactly. Its coordinates are
+// summed in exact numbers here, not as a lazy sum: the point then carries its exact value and
+// the tightest interval around it, so Nef's predicates need fewer exact evaluations later.
 Point framed(const double* a, double t0, double t1, double t2) {
-  Vector p = CGAL::NULL_VECTOR;
+  using Exact = Kernel::FT::ET;
   const double t[3] = {t0, t1, t2};
-  for (int k = 0; k < 3; ++k) p = p + Vector(a[3 * k], a[3 * k + 1], a[3 * k + 2]) * Kernel::FT(t[k]);
-  return CGAL::ORIGIN + p;
+  std::array<Exact, 3> p;
+  for (int k = 0; k < 3; ++k)
+    for (int c = 0; c < 3; ++c) p[c] += Exact(a[3 * k + c]) * Exact(t[k]);
+  return Point(Kernel::FT(p[0]), Kernel::FT(p[1]), Kernel::FT(p[2]));
 }
 
 // Corners computed exactly from the frame and intervals, so boxes that share an axis and an
