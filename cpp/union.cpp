@@ -2,8 +2,8 @@
 //
 // Every solid enters as triangles, so a distorted merged solid still has planar facets. Solids
 // that lie pairwise apart enter together as one Nef polyhedron (their union needs no Boolean
-// operation), and these groups go into one Nef_nary_union_3 (a balanced binary merge, much
-// faster than sequential +=).
+// operation), and these groups are united two at a time, the two smallest first (a balanced
+// merge by size, much faster than sequential +=).
 // The stock Nef-to-mesh converter also emits the walls of inner voids, because it visits the
 // first shell of every bounded volume, marked or not. Here only marked (solid) volumes are
 // visited, and only their first shell, which CGAL makes the outer boundary of the volume.
@@ -13,7 +13,6 @@
 
 #include <CGAL/Constrained_Delaunay_triangulation_2.h>
 #include <CGAL/Exact_predicates_exact_constructions_kernel.h>
-#include <CGAL/Nef_nary_union_3.h>
 #include <CGAL/Nef_polyhedron_3.h>
 #include <CGAL/Projection_traits_3.h>
 #include <CGAL/Surface_mesh.h>
@@ -227,7 +226,34 @@ struct LessXyz {
 };
 using CornerMap = std::map<Point, std::int32_t, LessXyz>;
 
-// All solids in one n-ary union of the groups of solids lying apart (`groups_apart`).
+// The union of `operands`, always of the two with the fewest vertices (a Huffman merge): the
+// cost of a Boolean operation grows with the sizes of its operands, and this order keeps the
+// large ones out of the early operations. It was faster than CGAL's Nef_nary_union_3, which
+// unites in the order given (a binary counter), on the groups below (README, "What it costs").
+Nef smallest_first_union(std::vector<Nef> operands) {
+  if (operands.empty()) return Nef();
+  using Sized = std::pair<std::size_t, Nef>;
+  // A heap with the smallest on top; equal sizes in any order, since the union is the same.
+  const auto larger = [](const Sized& a, const Sized& b) { return a.first > b.first; };
+  std::vector<Sized> heap;
+  for (Nef& n : operands) heap.emplace_back(n.number_of_vertices(), std::move(n));
+  std::make_heap(heap.begin(), heap.end(), larger);
+  const auto pop = [&] {
+    std::pop_heap(heap.begin(), heap.end(), larger);
+    Nef n = std::move(heap.back().second);
+    heap.pop_back();
+    return n;
+  };
+  while (heap.size() > 1) {
+    const Nef a = pop(), b = pop();
+    Nef u = a + b;
+    heap.emplace_back(u.number_of_vertices(), std::move(u));
+    std::push_heap(heap.begin(), heap.end(), larger);
+  }
+  return std::move(heap.front().second);
+}
+
+// All solids in one union of the groups of solids lying apart (`groups_apart`), smallest first.
 // Solids are numbered boxes first, then polyhedra; `corners` learns every solid's corners.
 Nef unite(rust::Slice<const double> boxes, rust::Slice<const uint32_t> hex_triangles, rust::Slice<const double> points,
           rust::Slice<const uint32_t> triangles, rust::Slice<const uint32_t> sizes, CornerMap& corners) {
@@ -264,9 +290,9 @@ Nef unite(rust::Slice<const double> boxes, rust::Slice<const uint32_t> hex_trian
     point += sizes[k];
     triangle += sizes[k + 1];
   }
-  CGAL::Nef_nary_union_3<Nef> nary;
-  for (const auto& group : groups_apart(solids)) nary.add_polyhedron(side_by_side(solids, group));
-  return nary.get_union();
+  std::vector<Nef> operands;
+  for (const auto& group : groups_apart(solids)) operands.push_back(side_by_side(solids, group));
+  return smallest_first_union(std::move(operands));
 }
 
 // The first (outer) shell of every marked volume, triangulated; unmarked bounded volumes are
