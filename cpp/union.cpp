@@ -233,7 +233,8 @@ using CornerMap = std::map<Point, std::int32_t, LessXyz>;
 Nef smallest_first_union(std::vector<Nef> operands) {
   if (operands.empty()) return Nef();
   using Sized = std::pair<std::size_t, Nef>;
-  // A heap with the smallest on top; equal sizes in any order, since the union is the same.
+  // A heap with the smallest on top. Ties go in the heap's own (deterministic) order; any order
+  // gives the same point set, and the shell is put in a canonical order in Rust afterwards.
   const auto larger = [](const Sized& a, const Sized& b) { return a.first > b.first; };
   std::vector<Sized> heap;
   for (Nef& n : operands) heap.emplace_back(n.number_of_vertices(), std::move(n));
