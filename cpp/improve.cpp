@@ -599,19 +599,6 @@ class Guard {
     explicit Flat(const std::array<Point, 3>& p) : plane(Triangle(p[0], p[1], p[2])) {
       for (const Point& w : p) extent = std::max({extent, std::abs(w.x()), std::abs(w.y()), std::abs(w.z())});
     }
-    // Whether the points `w` all lie beyond one side of the plane, certainly, for coordinates up
-    // to `scale` in size.
-    template <std::size_t N>
-    bool beyond(const std::array<const Point*, N>& w, double scale) const {
-      const double margin = plane.margin(scale);
-      bool above = true, below = true;
-      for (const Point* x : w) {
-        const double off = plane.offset(*x);
-        above = above && off > margin;
-        below = below && off < -margin;
-      }
-      return above || below;
-    }
     Plane plane;
     double extent = 0.0;
   };
@@ -630,15 +617,15 @@ class Guard {
     const bool flats = fa && fb;
     const double scale = flats ? std::max(fa->extent, fb->extent) : 0.0;
     if (shared == 0) {
-      if (flats && (fa->beyond<3>({&q[0], &q[1], &q[2]}, scale) || fb->beyond<3>({&p[0], &p[1], &p[2]}, scale)))
+      if (flats && (fa->plane.beyond<3>({&q[0], &q[1], &q[2]}, scale) || fb->plane.beyond<3>({&p[0], &p[1], &p[2]}, scale)))
         return false;
       return CGAL::do_intersect(Triangle(p[0], p[1], p[2]), Triangle(q[0], q[1], q[2]));
     }
     if (shared == 1) {
       const Point &f1 = p[(ia + 1) % 3], &f2 = p[(ia + 2) % 3], &g1 = q[(ib + 1) % 3], &g2 = q[(ib + 2) % 3];
       // An edge with both ends beyond one side of the other face's plane does not meet it.
-      const bool f_apart = flats && fb->beyond<2>({&f1, &f2}, scale);
-      const bool g_apart = flats && fa->beyond<2>({&g1, &g2}, scale);
+      const bool f_apart = flats && fb->plane.beyond<2>({&f1, &f2}, scale);
+      const bool g_apart = flats && fa->plane.beyond<2>({&g1, &g2}, scale);
       return (!f_apart && CGAL::do_intersect(Segment(f1, f2), Triangle(q[0], q[1], q[2]))) ||
              (!g_apart && CGAL::do_intersect(Segment(g1, g2), Triangle(p[0], p[1], p[2])));
     }
@@ -650,7 +637,7 @@ class Guard {
     Point d = q[0];
     for (int j = 0; j < 3; ++j)
       if (b[j] != a[(ic + 1) % 3] && b[j] != a[(ic + 2) % 3]) d = q[j];
-    if (flats && fa->beyond<1>({&d}, scale)) return false;  // off the plane of `a`
+    if (flats && fa->plane.beyond<1>({&d}, scale)) return false;  // off the plane of `a`
     if (CGAL::orientation(s, t, c, d) != CGAL::COPLANAR) return false;
     return CGAL::coplanar_orientation(s, t, c, d) != CGAL::NEGATIVE;
   }
@@ -1039,7 +1026,7 @@ class Improver {
   // its neighbours where that brings it nearer to the model (a corner whose faces would touch
   // the model on the way to it can often still be cut). False if neither move was accepted.
   bool tighten_vertex(VH v, const ModelSurface& model, double floor) {
-    const Point c = model.closest(to_cgal(m_.point(v)));
+    const Point c = near_of(v, model).nearest;
     const OpenMesh::Vec3d nearest(c.x(), c.y(), c.z());
     const double d = (m_.point(v) - nearest).norm();
     // Toward the nearest model point the distance left is `keep * d`.
@@ -1103,7 +1090,7 @@ class Improver {
       const bool on_edge = CGAL::collinear(to_cgal(ends[0]), to_cgal(m_.point(w)), to_cgal(ends[1]));
       // The midpoint of an edge that runs near the model starts near it: it goes out to the
       // tightening's floor first.
-      const Point near = model.closest(to_cgal(m_.point(w)));
+      const Point near = near_of(w, model).nearest;
       const OpenMesh::Vec3d out = m_.point(w) - OpenMesh::Vec3d(near.x(), near.y(), near.z());
       const bool split_ok = on_edge || guard_.accepts(m_, {w});
       bool clear = split_ok && out.norm() >= floor;
@@ -1248,7 +1235,8 @@ class Improver {
     Point nearest;
   };
 
-  // `near_` for `v` where it is now: the distance found, the nearest point when asked.
+  // `near_` for `v` where it is now: its distance to the model and its nearest model point, found
+  // again only once it has moved.
   Near& near_of(VH v, const ModelSurface& model) {
     if (near_.size() < m_.n_vertices()) near_.resize(m_.n_vertices());
     Near& n = near_[v.idx()];

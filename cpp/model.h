@@ -96,6 +96,19 @@ struct Plane {
     const auto [off, reach] = spread(b);
     return side * off > reach + margin(std::max(scale, largest(b)));
   }
+  // Whether the points `w` all lie certainly beyond one side of the plane, for coordinates up to
+  // `scale` in size.
+  template <std::size_t N>
+  bool beyond(const std::array<const Point*, N>& w, double scale) const {
+    const double bound = margin(scale);
+    bool above = true, below = true;
+    for (const Point* x : w) {
+      const double off = offset(*x);
+      above = above && off > bound;
+      below = below && off < -bound;
+    }
+    return above || below;
+  }
   // The offset of the centre of `b` from the plane and how far the box reaches either side of
   // it, in units of |normal|.
   std::pair<double, double> spread(const CGAL::Bbox_3& b) const {
