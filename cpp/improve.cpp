@@ -17,12 +17,18 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <exception>
 #include <cmath>
 #include <limits>
 #include <map>
+#include <mutex>
 #include <unordered_map>
 #include <unordered_set>
 #include <stdexcept>
+#include <thread>
 #include <tuple>
 #include <vector>
 
@@ -153,6 +159,131 @@ MeshQuality measure(const TriMesh& m, const ImproveParams& params) {
 }
 
 // Decides whether a changed cage is still good.
+// A second thread for two independent pieces of work at once (the shrink flow plans the moves
+// of two vertices side by side, `Improver::flow`). Between jobs the helper spins for a while
+// (the flow hands it one every few tens of microseconds, far less than waking a sleeping
+// thread takes), then sleeps until the next. Without a helper (`Helper(false)`), or when it is
+// not there in time, the caller does both pieces itself, in order.
+class Helper {
+ public:
+  explicit Helper(bool start) {
+    if (start) thread_ = std::thread([this] { serve(); });
+  }
+  ~Helper() {
+    if (!thread_.joinable()) return;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      quit_.store(true);
+    }
+    wake_.notify_one();
+    thread_.join();
+  }
+  Helper(const Helper&) = delete;
+  Helper& operator=(const Helper&) = delete;
+
+  bool running() const { return thread_.joinable(); }
+
+  // Runs `work(0)` here and `work(1)` on the helper, at once, and returns when both are done;
+  // an exception from either is thrown here once both are. They must not write anything the
+  // other reads.
+  template <class Work>
+  void both(const Work& work) {
+    if (!running()) {
+      work(0);
+      work(1);
+      return;
+    }
+    Job job;
+    job.work = &work;
+    job.run = [](const void* w) { (*static_cast<const Work*>(w))(1); };
+    job_ = &job;
+    const std::uint64_t epoch = ++epoch_ << 2;
+    slot_.store(epoch | kOpen);
+    if (sleeping_.load()) {
+      std::lock_guard<std::mutex> lock(mutex_);
+      wake_.notify_one();
+    }
+    std::exception_ptr mine;
+    try {
+      work(0);
+    } catch (...) {
+      mine = std::current_exception();
+    }
+    // Taken back if the helper has not come for it, or else waited for.
+    std::uint64_t open = epoch | kOpen;
+    if (slot_.compare_exchange_strong(open, epoch | kClosed)) {
+      if (!mine) work(1);
+    } else {
+      while (slot_.load(std::memory_order_acquire) != (epoch | kDone)) pause();
+    }
+    if (mine) std::rethrow_exception(mine);
+    if (job.error) std::rethrow_exception(job.error);
+  }
+
+ private:
+  struct Job {
+    const void* work = nullptr;
+    void (*run)(const void*) = nullptr;
+    std::exception_ptr error;  // the helper's
+  };
+  // The slot's two low bits: the job of the epoch above them is open to the helper, taken by
+  // it, done by it, or taken back by the caller.
+  static constexpr std::uint64_t kClosed = 0, kOpen = 1, kTaken = 2, kDone = 3;
+  // How long the helper spins after a job before it sleeps.
+  static constexpr std::chrono::microseconds kSpin{500};
+
+  static void pause() {
+#if defined(__x86_64__) || defined(__i386__)
+    __builtin_ia32_pause();
+#else
+    std::this_thread::yield();
+#endif
+  }
+
+  // The helper's loop: takes each open job once, spinning between jobs, sleeping after `kSpin`
+  // without one.
+  void serve() {
+    std::uint64_t seen = 0;  // the last epoch looked at
+    const auto fresh = [&](std::uint64_t s) { return (s & 3) == kOpen && (s >> 2) != seen; };
+    auto idle_since = std::chrono::steady_clock::now();
+    for (std::uint32_t spins = 0; !quit_.load(std::memory_order_relaxed); ++spins) {
+      std::uint64_t s = slot_.load(std::memory_order_acquire);
+      if (fresh(s)) {
+        seen = s >> 2;
+        const std::uint64_t epoch = s & ~std::uint64_t{3};
+        if (slot_.compare_exchange_strong(s, epoch | kTaken, std::memory_order_acq_rel)) {
+          try {
+            job_->run(job_->work);
+          } catch (...) {
+            job_->error = std::current_exception();
+          }
+          slot_.store(epoch | kDone, std::memory_order_release);
+        }
+        idle_since = std::chrono::steady_clock::now();
+        continue;
+      }
+      if (spins % 64 != 0 || std::chrono::steady_clock::now() - idle_since < kSpin) {
+        pause();
+        continue;
+      }
+      std::unique_lock<std::mutex> lock(mutex_);
+      sleeping_.store(true);
+      wake_.wait(lock, [&] { return quit_.load() || fresh(slot_.load()); });
+      sleeping_.store(false);
+      idle_since = std::chrono::steady_clock::now();
+    }
+  }
+
+  std::thread thread_;
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  std::atomic<bool> quit_{false};
+  std::atomic<bool> sleeping_{false};
+  std::atomic<std::uint64_t> slot_{kClosed};
+  std::uint64_t epoch_ = 0;  // the caller's count of jobs
+  Job* job_ = nullptr;       // the open job, published by `slot_`
+};
+
 class Guard {
  public:
   // The probes are bucketed in a grid over x and y, and held in a bounding-box hierarchy
@@ -171,6 +302,8 @@ class Guard {
     for (std::size_t c = 1; c < start_.size(); ++c) start_[c] += start_[c - 1];
     for (std::size_t i = 0; i < keyed.size(); ++i) probes_[i] = keyed[i].second;
   }
+
+  struct Scratch;  // below
 
   // A few faces by index (a change replaces the faces around one or two vertices).
   class FaceSet {
@@ -220,19 +353,30 @@ class Guard {
   // A move of `v` alone, already made, from `was`: the same as `accepts(m, {v}, {was})` where the
   // cage before the move was judged good, with the faces before the move known.
   bool accepts_move(const TriMesh& m, VH v, const OpenMesh::Vec3d& was) const {
+    return judge(move_of(m, v, was, m.point(v)));
+  }
+
+  // A move of `v` alone to `x`, not made: as `accepts_move` after the move. Two of these may run
+  // at once, each with its own `scratch`.
+  bool accepts_move_to(const TriMesh& m, VH v, const OpenMesh::Vec3d& x, Scratch& scratch) const {
+    return judge(move_of(m, v, m.point(v), x), scratch);
+  }
+
+  // The change a move of `v` from `from` to `to` makes, the mesh's other vertices where they are.
+  static Proposal move_of(const TriMesh& m, VH v, const OpenMesh::Vec3d& from, const OpenMesh::Vec3d& to) {
     Proposal change(m);
-    change.gone = {was};
+    change.gone = {from};
     change.moved = v;
-    change.to = m.point(v);
+    change.to = to;
     for (auto f : m.vf_range(v)) {
       const auto c = corners(m, f);
       change.replaced.insert(f.idx());
       change.added.push_back(c);
       std::array<Point, 3> old;
-      for (int k = 0; k < 3; ++k) old[k] = to_cgal(c[k] == v ? was : m.point(c[k]));
+      for (int k = 0; k < 3; ++k) old[k] = to_cgal(c[k] == v ? from : m.point(c[k]));
       change.before.push_back(old);
     }
-    return judge(change);
+    return change;
   }
 
   // The change a collapse makes: the faces around its two ends are replaced by those that do not
@@ -300,7 +444,14 @@ class Guard {
   };
 
   // Whether the cage after `change` is still good.
-  bool judge(const Proposal& change) const {
+  bool judge(const Proposal& change) const { return judge(change, scratch_); }
+
+  // The scratch of `judge(change)`.
+  Scratch& scratch() const { return scratch_; }
+
+  // As `judge(change)`, with `s` for its room and its memory of earlier refusals; it also adds
+  // to `s.reach` the region it looked at (see `Scratch`).
+  bool judge(const Proposal& change, Scratch& s) const {
     const TriMesh& m = change.m;
     const auto tri = [&](const std::array<VH, 3>& c) {
       Tri t{c, {change.point(c[0]), change.point(c[1]), change.point(c[2])}, {}};
@@ -316,28 +467,29 @@ class Guard {
       if (CGAL::collinear(fresh.back().p[0], fresh.back().p[1], fresh.back().p[2])) return false;
       region += fresh.back().box;
     }
+    s.reach += region;
     // The cage face and the model triangle that refused the last change are tried first
     // against each new face (the flow's next candidates are often refused by the same ones).
-    if (still_there(change, last_crossed_)) {
-      const Tri g = tri(last_crossed_);
+    if (still_there(change, s.last_crossed)) {
+      const Tri g = tri(s.last_crossed);
       for (const Tri& f : fresh)
         if (CGAL::do_overlap(f.box, g.box) && faces_meet(f.c, f.p, g.c, g.p)) return false;
     }
     std::vector<Triangle> faces;
     faces.reserve(fresh.size());
     for (const Tri& f : fresh) faces.emplace_back(f.p[0], f.p[1], f.p[2]);
-    if (last_contact_)
+    if (s.last_contact)
       for (const Triangle& t : faces)
-        if (model_.meets_triangle(t, *last_contact_, clearance_)) return false;
+        if (model_.meets_triangle(t, *s.last_contact, clearance_)) return false;
     for (const Triangle& t : faces)
-      if (model_.meets(t, clearance_, &last_contact_)) return false;
+      if (model_.meets(t, clearance_, &s.last_contact)) return false;
     // Self-intersection: pairs of a new face and a face near the region (a face beyond the
     // region cannot meet a new face; two old faces were apart before and are unchanged), by
     // exact predicates. OpenMesh's own checks before each operation keep the cage an oriented
     // 2-manifold, and the final verification checks that again.
     // A face's box misses the region when its three corners lie beyond one side of it: each
     // vertex's sides are found once, as six bits.
-    std::vector<unsigned>& beyond = beyond_;
+    std::vector<unsigned>& beyond = s.beyond;
     beyond.assign(m.n_vertices(), 0);
     const auto sides = [&](VH v) {
       const auto p = change.at(v);
@@ -345,7 +497,7 @@ class Guard {
       for (int k = 0; k < 3; ++k) bits |= (p[k] < region.min(k) ? 1u : 0u) << (2 * k) | (p[k] > region.max(k) ? 2u : 0u) << (2 * k);
       beyond[v.idx()] = bits;
     };
-    std::vector<Tri>& nearby = nearby_;
+    std::vector<Tri>& nearby = s.nearby;
     nearby.clear();
     const auto scan = [&](int f, const std::array<VH, 3>& c) {
       if ((beyond[c[0].idx()] & beyond[c[1].idx()] & beyond[c[2].idx()]) || change.replaced.count(f)) return;
@@ -359,7 +511,7 @@ class Guard {
       for (auto v : m.vertices()) sides(v);
       for (auto f : m.faces()) scan(f.idx(), corners(m, f));
     }
-    std::vector<Flat>& flats = flats_;
+    std::vector<Flat>& flats = s.flats;
     flats.clear();
     for (const Tri& t : fresh) flats.emplace_back(t.p);
     for (const Tri& t : nearby) flats.emplace_back(t.p);
@@ -372,12 +524,12 @@ class Guard {
       for (std::size_t j = 0; j < nearby.size(); ++j) {
         const Tri& g = nearby[j];
         if (CGAL::do_overlap(f.box, g.box) && faces_meet(f.c, f.p, g.c, g.p, &flats[i], &nearby_flats[j])) {
-          last_crossed_ = g.c;
+          s.last_crossed = g.c;
           return false;
         }
       }
     }
-    if (!change.before.empty()) return keeps_probes(change, fresh);
+    if (!change.before.empty()) return keeps_probes(change, fresh, s);
     // The surface moved only within the region; the model meets no face, so a model part can
     // have left the inside only if the region swept all of it, its probe included. Collect the
     // probes in the region, and the probe nearest to the region outside it among the grid cells
@@ -429,6 +581,7 @@ class Guard {
     } else {
       unsure = swept;
     }
+    s.whole |= !unsure.empty();
     return all_inside(change, unsure);
   }
 
@@ -466,7 +619,7 @@ class Guard {
   // inside before, and the changed cage does not meet itself): when a ray from it crosses the
   // surface an even number of times. The walk of the probes' hierarchy passes over the boxes
   // that lie beyond a face of each tetrahedron; unsure rays go to `all_inside`.
-  bool keeps_probes(const Proposal& change, const std::vector<Tri>& fresh) const {
+  bool keeps_probes(const Proposal& change, const std::vector<Tri>& fresh, Scratch& s) const {
     struct Piece {
       Triangle t;
       CGAL::Bbox_3 box;
@@ -547,6 +700,7 @@ class Guard {
       }
       return Step::Skip;
     });
+    s.whole |= !out && !unsure.empty();
     return !out && all_inside(change, unsure);
   }
 
@@ -602,6 +756,23 @@ class Guard {
     Plane plane;
     double extent = 0.0;
   };
+
+ public:
+  // What `judge` reuses from call to call (so one judges at a time with it), what it remembers
+  // of the last refusal, and what its answers depended on: no face of the cage beyond `reach`
+  // (the regions its changes swept, since the caller last emptied it) could have changed one,
+  // unless `whole`: one looked at the whole cage.
+  struct Scratch {
+    std::vector<unsigned> beyond;  // each vertex's sides of the region
+    std::vector<Tri> nearby;       // the faces near it
+    std::vector<Flat> flats;       // the planes of the new faces, then of those nearby
+    const Triangle* last_contact = nullptr;                 // a model triangle, as `ModelSurface::meets`
+    std::array<VH, 3> last_crossed = {VH(), VH(), VH()};  // a cage face, by corners
+    CGAL::Bbox_3 reach;
+    bool whole = false;
+  };
+
+ private:
 
   // Whether triangles `a` (points `p`) and `b` (points `q`) of the cage meet anywhere but where
   // the mesh joins them: beyond a shared vertex (an edge opposite it meets the other face), or
@@ -708,13 +879,7 @@ class Guard {
   const ModelSurface& model_;
   double clearance_ = 0.0;
   std::unique_ptr<Connectivity> fixed_;  // while a `FixedConnectivity` lives
-  // Room `judge` reuses from call to call (so it must not run twice at once, on one thread or
-  // two): each vertex's sides of the region, the faces near it.
-  mutable std::vector<unsigned> beyond_;
-  mutable std::vector<Tri> nearby_;
-  mutable std::vector<Flat> flats_;  // the planes of the new faces, then of those nearby
-  mutable const Triangle* last_contact_ = nullptr;  // a model triangle, as `ModelSurface::meets`
-  mutable std::array<VH, 3> last_crossed_ = {VH(), VH(), VH()};  // a cage face, by corners
+  mutable Scratch scratch_;  // for `judge(change)`
   std::vector<Point> probes_;
   CGAL::Bbox_3 bounds_;
   int side_ = 1;
@@ -725,9 +890,15 @@ class Guard {
 
 class Improver {
  public:
-  Improver(TriMesh& mesh, OpenMesh::VPropHandleT<int> corner_of, Guard& guard, const ImproveParams& params,
-           ImprovedCage& counts)
-      : m_(mesh), corner_of_(corner_of), guard_(guard), params_(params), counts_(counts), cap_(cap_angle(params)) {}
+  Improver(TriMesh& mesh, OpenMesh::VPropHandleT<int> corner_of, Guard& guard, Helper& helper,
+           const ImproveParams& params, ImprovedCage& counts)
+      : m_(mesh),
+        corner_of_(corner_of),
+        guard_(guard),
+        helper_(helper),
+        params_(params),
+        counts_(counts),
+        cap_(cap_angle(params)) {}
 
   // Runs one operation of the schedule.
   void run(ImproveStep step, const ModelSurface& model) {
@@ -1247,12 +1418,17 @@ class Improver {
     return n;
   }
 
-  // Whether every face around `v` has its smallest angle above `bound` (or at it, with
-  // `or_at`): `fan_min_angle(v) > bound.angle` (or >=), as `compare_smallest_angle` decides.
-  bool fan_angles_above(VH v, const AngleBound& bound, bool or_at) const {
+  // Where `w` is, or `*x` for `v` when `x` is given: the rules of a move of `v` to `*x` are
+  // checked on the fan as it would be, without making the move.
+  const OpenMesh::Vec3d& at(VH w, VH v, const OpenMesh::Vec3d* x) const { return x && w == v ? *x : m_.point(w); }
+
+  // Whether every face around `v` (at `*x` if given) has its smallest angle above `bound` (or
+  // at it, with `or_at`): `fan_min_angle(v) > bound.angle` (or >=), as `compare_smallest_angle`
+  // decides.
+  bool fan_angles_above(VH v, const AngleBound& bound, bool or_at, const OpenMesh::Vec3d* x = nullptr) const {
     for (auto f : m_.vf_range(v)) {
       const auto c = corners(m_, f);
-      const int sign = compare_smallest_angle(m_.point(c[0]), m_.point(c[1]), m_.point(c[2]), bound);
+      const int sign = compare_smallest_angle(at(c[0], v, x), at(c[1], v, x), at(c[2], v, x), bound);
       if (sign < 0 || (sign == 0 && !or_at)) return false;
     }
     return true;
@@ -1268,20 +1444,22 @@ class Improver {
     return worst;
   }
 
-  // The (area-weighted) normals of the faces around `v`, in the order of `vf_range`.
-  std::vector<OpenMesh::Vec3d> fan_normals(VH v) const {
+  // The (area-weighted) normals of the faces around `v` (at `*x` if given), in the order of
+  // `vf_range`.
+  std::vector<OpenMesh::Vec3d> fan_normals(VH v, const OpenMesh::Vec3d* x = nullptr) const {
     std::vector<OpenMesh::Vec3d> normals;
     for (auto f : m_.vf_range(v)) {
       const auto c = corners(m_, f);
-      normals.push_back(OpenMesh::cross(m_.point(c[1]) - m_.point(c[0]), m_.point(c[2]) - m_.point(c[0])));
+      const OpenMesh::Vec3d &p = at(c[0], v, x), &q = at(c[1], v, x), &r = at(c[2], v, x);
+      normals.push_back(OpenMesh::cross(q - p, r - p));
     }
     return normals;
   }
 
-  // Whether no face around `v` has turned over since its fan had the normals `before`
-  // (`fan_normals`, same order).
-  bool none_turned(VH v, const std::vector<OpenMesh::Vec3d>& before) const {
-    const std::vector<OpenMesh::Vec3d> now = fan_normals(v);
+  // Whether no face around `v` (at `*x` if given) has turned over since its fan had the normals
+  // `before` (`fan_normals`, same order).
+  bool none_turned(VH v, const std::vector<OpenMesh::Vec3d>& before, const OpenMesh::Vec3d* x = nullptr) const {
+    const std::vector<OpenMesh::Vec3d> now = fan_normals(v, x);
     for (std::size_t i = 0; i < before.size(); ++i)
       if (!(OpenMesh::dot(before[i], now[i]) > 0.0)) return false;
     return true;
@@ -1515,9 +1693,16 @@ class Improver {
     }
   }
 
-  // Sweeps of `shrink_vertex` over the vertices, farthest from the model first, until a sweep
-  // gains less than `shrink_min_gain` of the volume or `shrink_sweeps` are done. A vertex that
-  // could not move is not tried again until a neighbour has moved.
+  // Sweeps of `shrink_plan`'s moves over the vertices, farthest from the model first, until a
+  // sweep gains less than `shrink_min_gain` of the volume or `shrink_sweeps` are done. A vertex
+  // that could not move is not tried again until a neighbour has moved.
+  //
+  // With a helper thread, the moves of a vertex and of the next one in the sweep are planned at
+  // once against the cage as it is. The second plan is kept when the first move cannot have
+  // changed it: no move, or a move of a vertex not beside it whose faces (before and after)
+  // stay beyond every region its judgements looked at, with none of them looking at the whole
+  // cage, and the second vertex still next in the sweep. Otherwise it is planned again after the
+  // first move, so the flow makes the same moves, in the same order, as on one thread.
   void flow(const ModelSurface& model) {
     const Guard::FixedConnectivity fixed(guard_, m_);  // the flow only moves vertices
     const double floor = params_.tighten_gap_length;
@@ -1527,20 +1712,68 @@ class Improver {
       std::vector<std::pair<double, VH>> order;
       for (auto v : m_.vertices()) order.emplace_back(near_of(v, model).distance, v);
       std::stable_sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+      const auto next_after = [&](std::size_t i) {
+        while (i < order.size() && stuck[order[i].second.idx()]) ++i;
+        return i;
+      };
       double gained = 0.0;
-      for (const auto& [d, v] : order) {
-        if (stuck[v.idx()]) continue;
-        const double dv = shrink_vertex(v, model, floor, quality);
-        if (dv > 0.0) {
-          gained += dv;
+      // Makes the move `plan` of `v` (none if it gains nothing), and marks who may move next.
+      const auto make = [&](VH v, const Plan& plan) {
+        counts_.moves += plan.moves;
+        counts_.refused_moves += plan.refused;
+        if (plan.gain > 0.0) {
+          m_.set_point(v, plan.to);
+          gained += plan.gain;
           for (VH w : m_.vv_range(v)) stuck[w.idx()] = 0;
         } else {
           stuck[v.idx()] = 1;
         }
+      };
+      for (std::size_t i = next_after(0); i < order.size(); i = next_after(i + 1)) {
+        const VH a = order[i].second;
+        const std::size_t j = helper_.running() ? next_after(i + 1) : order.size();
+        if (j == order.size()) {
+          make(a, shrink_plan(a, model, floor, quality, guard_scratch()));
+          continue;
+        }
+        const VH b = order[j].second;
+        std::array<Plan, 2> plans;
+        spare_.reach = CGAL::Bbox_3();
+        spare_.whole = false;
+        helper_.both([&](int k) {
+          plans[k] = k == 0 ? shrink_plan(a, model, floor, quality, guard_scratch())
+                            : shrink_plan(b, model, floor, quality, spare_);
+        });
+        const CGAL::Bbox_3 swept = plans[0].gain > 0.0 ? fan_box(a, plans[0].to) : CGAL::Bbox_3();
+        make(a, plans[0]);
+        if (next_after(i + 1) != j) continue;
+        if (plans[0].gain > 0.0 &&
+            (spare_.whole || CGAL::do_overlap(swept, spare_.reach) || m_.find_halfedge(a, b).is_valid()))
+          continue;
+        make(b, plans[1]);
+        i = j;
       }
       if (gained <= params_.shrink_min_gain * volume()) break;
     }
   }
+
+  // The scratch of the guard's own judgements.
+  Guard::Scratch& guard_scratch() { return guard_.scratch(); }
+
+  // The box of the faces around `v` where they are and with `v` at `x`.
+  CGAL::Bbox_3 fan_box(VH v, const OpenMesh::Vec3d& x) const {
+    CGAL::Bbox_3 box = to_cgal(x).bbox() + to_cgal(m_.point(v)).bbox();
+    for (VH w : m_.vv_range(v)) box += to_cgal(m_.point(w)).bbox();
+    return box;
+  }
+
+  // A move `shrink_plan` chose, not made: where to (if `gain` > 0: the volume it removes), and
+  // how many moves the rules and the guard accepted and refused on the way.
+  struct Plan {
+    OpenMesh::Vec3d to;
+    double gain = 0.0;
+    std::uint32_t moves = 0, refused = 0;
+  };
 
   // Moves `v` down the volume gradient, or else toward its nearest model point, or else down
   // the gradient within the plane of one of its faces (`slides`), by the largest step the rules
@@ -1548,44 +1781,45 @@ class Improver {
   // less the floor, so that the floor holds wherever it lands), a half, a quarter and an eighth
   // of it. The eighth is tried first: where even that is refused, the longer steps are not
   // tried. The rules: no face of its fan turns over, and none gets an angle under `quality` that
-  // it did not have. Returns the volume removed (0 when it stays).
-  double shrink_vertex(VH v, const ModelSurface& model, double floor, double quality) {
+  // it did not have. Plans the move without making it: each step is judged as a move from where
+  // `v` is, the guard using `scratch` (so that two plans can be made at once, each with its own).
+  Plan shrink_plan(VH v, const ModelSurface& model, double floor, double quality, Guard::Scratch& scratch) {
+    Plan plan;
     const OpenMesh::Vec3d p = m_.point(v);
     const Point nearest = near_of(v, model).nearest;
     const OpenMesh::Vec3d toward = OpenMesh::Vec3d(nearest.x(), nearest.y(), nearest.z()) - p;
     const double room = toward.norm() - floor;
     const OpenMesh::Vec3d g = volume_gradient(v);
-    if (!(room > 0.0) || !(g.norm() > 0.0)) return 0.0;
+    if (!(room > 0.0) || !(g.norm() > 0.0)) return plan;
     const AngleBound fan_quality(std::min(quality, fan_min_angle(v)));
     const std::vector<OpenMesh::Vec3d> normals = fan_normals(v);
-    // Moves `v` from where it is to `x` if the rules and the guard accept; else it stays.
-    const auto move_to = [&](const OpenMesh::Vec3d& x) {
-      const OpenMesh::Vec3d was = m_.point(v);
-      m_.set_point(v, x);
-      if (none_turned(v, normals) && fan_angles_above(v, fan_quality, true) && !has_cap_around(v, cap_) &&
-          guard_.accepts_move(m_, v, was)) {
-        ++counts_.moves;
+    // Whether the rules and the guard accept a move of `v` to `x`.
+    const auto accepted = [&](const OpenMesh::Vec3d& x) {
+      if (none_turned(v, normals, &x) && fan_angles_above(v, fan_quality, true, &x) && !has_cap_around(v, cap_, &x) &&
+          guard_.accepts_move_to(m_, v, x, scratch)) {
+        ++plan.moves;
         return true;
       }
-      m_.set_point(v, was);
-      ++counts_.refused_moves;
+      ++plan.refused;
       return false;
     };
     std::vector<OpenMesh::Vec3d> ways = {-g / g.norm(), toward / toward.norm()};
     const std::vector<OpenMesh::Vec3d> along = slides(g, normals);
     ways.insert(ways.end(), along.begin(), along.end());
     for (const OpenMesh::Vec3d& u : ways) {
-      if (!(OpenMesh::dot(g, u) < 0.0) || !move_to(p + room / 8 * u)) continue;
+      if (!(OpenMesh::dot(g, u) < 0.0) || !accepted(p + room / 8 * u)) continue;
       double step = room / 8;
       for (const double longer : {room, room / 2, room / 4}) {
-        if (move_to(p + longer * u)) {
+        if (accepted(p + longer * u)) {
           step = longer;
           break;
         }
       }
-      return -OpenMesh::dot(g, step * u);
+      plan.to = p + step * u;
+      plan.gain = -OpenMesh::dot(g, step * u);
+      return plan;
     }
-    return 0.0;
+    return plan;
   }
 
   // A slide moves a vertex within the plane of one face of its fan, so that this face keeps
@@ -1887,13 +2121,13 @@ class Improver {
     return false;
   }
 
-  // Whether a face around `v` is a cap: `is_cap(largest_angle(f).first, cap)` for one of them,
-  // as `is_cap_triangle` decides.
-  bool has_cap_around(VH v, double cap) const {
+  // Whether a face around `v` (at `*x` if given) is a cap: `is_cap(largest_angle(f).first, cap)`
+  // for one of them, as `is_cap_triangle` decides.
+  bool has_cap_around(VH v, double cap, const OpenMesh::Vec3d* x = nullptr) const {
     const AngleBound bound(cap);
     for (auto f : m_.vf_range(v)) {
       const auto c = corners(m_, f);
-      if (is_cap_triangle(m_.point(c[0]), m_.point(c[1]), m_.point(c[2]), bound)) return true;
+      if (is_cap_triangle(at(c[0], v, x), at(c[1], v, x), at(c[2], v, x), bound)) return true;
     }
     return false;
   }
@@ -1977,6 +2211,8 @@ class Improver {
   TriMesh& m_;
   OpenMesh::VPropHandleT<int> corner_of_;
   Guard& guard_;
+  Helper& helper_;
+  Guard::Scratch spare_;  // the guard's scratch for the flow's second plan
   const ImproveParams& params_;
   ImprovedCage& counts_;
   // The cap angle in radians.
@@ -2031,7 +2267,8 @@ ImprovedCage improve_cage(rust::Slice<const double> cage_positions, rust::Slice<
   out.splits = out.collapses = out.flips = out.moves = 0;
   out.refused_splits = out.refused_collapses = out.refused_flips = out.refused_moves = 0;
   out.before = measure(mesh, params);
-  Improver improver(mesh, corner_of, guard, params, out);
+  Helper helper(params.threads > 1);
+  Improver improver(mesh, corner_of, guard, helper, params, out);
   for (ImproveStep step : params.schedule) improver.run(step, model);
 
   mesh.garbage_collection();

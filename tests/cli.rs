@@ -151,6 +151,44 @@ fn the_same_input_gives_the_same_bytes() {
 }
 
 #[test]
+fn one_thread_and_two_give_the_same_bytes() {
+    // The shrink flow on two threads plans two moves at once and keeps the second only where
+    // the first cannot have changed it: the cage must be the one of a single thread.
+    let dir = scratch("threads");
+    let model = repo_model("homer.off");
+    let m = model.to_str().unwrap();
+    for (name, threads) in [("one.obj", "1"), ("two.obj", "2")] {
+        let out = run(
+            &dir,
+            &[
+                "generate",
+                m,
+                "-o",
+                name,
+                "-q",
+                "--min-vertices",
+                "100",
+                "--max-vertices",
+                "100",
+                "--threads",
+                threads,
+            ],
+        );
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let one = fs::read(dir.join("one.obj")).unwrap();
+    assert!(one.len() > 1000, "no cage written");
+    assert!(
+        one == fs::read(dir.join("two.obj")).unwrap(),
+        "one thread and two wrote different cages"
+    );
+}
+
+#[test]
 fn the_default_output_name_follows_the_model() {
     let dir = scratch("default-name");
     let out = run(

@@ -100,6 +100,12 @@ pub struct ImproveParams {
     /// round finds room the one before was stuck without (the greedy flow stops where every
     /// single move is refused). Default 3 (ours; 0 is faster and looser).
     pub shrink_rounds: u32,
+    /// Threads the shrink flow runs on: with 2, the moves of two vertices are planned at once,
+    /// and the second plan is kept only where the first move cannot have changed it, so the cage
+    /// is the same byte for byte with 1 or 2 (more are not used). Not part of the method, so not
+    /// in the report. Default 2 where the machine has two cores or more, else 1 (ours).
+    #[serde(skip)]
+    pub threads: u32,
 }
 
 /// How the cap step removes a cap triangle ABC, its largest angle at C over the edge AB, ABD
@@ -196,6 +202,7 @@ impl Default for ImproveParams {
             shrink: true,
             quality_angle_deg: 15.0,
             shrink_rounds: 3,
+            threads: std::thread::available_parallelism().map_or(1, |n| n.get().min(2) as u32),
         }
     }
 }
@@ -326,6 +333,12 @@ impl ImproveParams {
             self.quality_angle_deg,
             self.quality_angle_deg >= 0.0 && self.quality_angle_deg < 60.0,
             "[0, 60)",
+        )?;
+        check(
+            "thread count",
+            self.threads as f64,
+            self.threads >= 1,
+            "[1, inf)",
         )?;
         Ok(())
     }
@@ -583,6 +596,7 @@ pub(crate) fn improve_on(
         shrink_round_gain: SHRINK_ROUND_GAIN,
         shrink_face_clearance: SHRINK_FACE_CLEARANCE,
         shrink_slide_min_rate: SHRINK_SLIDE_MIN_RATE,
+        threads: params.threads.clamp(1, 2),
         quality_angle_deg: params.quality_angle_deg,
     };
     let out = bridge::improve_cage(&cp, &ct, &corner, surface, &mp, &probe_ids, &bp)

@@ -554,6 +554,12 @@ pub(crate) struct PipelineArgs {
     #[arg(long, value_name = "N", default_value_t = ImproveParams::default().shrink_rounds)]
     pub(crate) shrink_rounds: u32,
 
+    /// Threads for the shrink flow: 2 plans two vertices' moves at once; the cage is the same,
+    /// byte for byte, with any count (at most 2 are used). `batch` gives each model 1 when it
+    /// runs several at once [ours]
+    #[arg(long, value_name = "N", default_value_t = ImproveParams::default().threads)]
+    pub(crate) threads: u32,
+
     /// Improvement: no move of the shrink flow makes a triangle angle under this, degrees [ours]
     #[arg(long, value_name = "DEG", default_value_t = ImproveParams::default().quality_angle_deg)]
     pub(crate) quality_angle: f64,
@@ -747,6 +753,7 @@ pub(crate) fn params(args: &PipelineArgs, matches: &ArgMatches) -> Result<CagePa
         "no_shrink" => i.shrink, false;
         "quality_angle" => i.quality_angle_deg, args.quality_angle;
         "shrink_rounds" => i.shrink_rounds, args.shrink_rounds;
+        "threads" => i.threads, args.threads;
         "tighten_gap" => i.tighten_gap_of_diagonal, args.tighten_gap;
         "repair_attempts" => p.repair.attempts, args.repair_attempts;
         "repair_growth" => p.repair.growth, args.repair_growth;

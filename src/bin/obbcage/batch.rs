@@ -160,13 +160,18 @@ pub(crate) fn batch(args: &BatchArgs, matches: &ArgMatches) -> Result<(), Failur
         size(b).cmp(&size(a)).then(a.0.path.cmp(&b.0.path))
     });
 
+    let mut forwarded = forwarded(matches);
+    // Several models at once keep the cores busy already: each gets one thread, unless asked.
+    if jobs > 1 && matches.value_source("threads") != Some(ValueSource::CommandLine) {
+        forwarded.extend(["--threads".into(), "1".into()]);
+    }
     let runner = Runner {
         exe: std::env::var_os(CHILD_VARIABLE).map_or_else(
             || std::env::current_exe().expect("the running program has a path"),
             PathBuf::from,
         ),
         out_dir: out_dir.clone(),
-        forwarded: forwarded(matches),
+        forwarded,
         limits: Limits {
             timeout: Duration::from_secs_f64(args.timeout),
             memory_bytes: args.max_memory.map(|m| m * 1024 * 1024),
