@@ -1717,12 +1717,15 @@ class Improver {
         return i;
       };
       double gained = 0.0;
-      // Makes the move `plan` of `v` (none if it gains nothing), and marks who may move next.
+      // Makes the move `plan` of `v`, if any, and marks who may move next.
       const auto make = [&](VH v, const Plan& plan) {
         counts_.moves += plan.moves;
         counts_.refused_moves += plan.refused;
-        if (plan.gain > 0.0) {
+        if (plan.moved) {
           m_.set_point(v, plan.to);
+          near_[v.idx()] = plan.near;
+        }
+        if (plan.gain > 0.0) {
           gained += plan.gain;
           for (VH w : m_.vv_range(v)) stuck[w.idx()] = 0;
         } else {
@@ -1744,10 +1747,10 @@ class Improver {
           plans[k] = k == 0 ? shrink_plan(a, model, floor, quality, guard_scratch())
                             : shrink_plan(b, model, floor, quality, spare_);
         });
-        const CGAL::Bbox_3 swept = plans[0].gain > 0.0 ? fan_box(a, plans[0].to) : CGAL::Bbox_3();
+        const CGAL::Bbox_3 swept = plans[0].moved ? fan_box(a, plans[0].to) : CGAL::Bbox_3();
         make(a, plans[0]);
         if (next_after(i + 1) != j) continue;
-        if (plans[0].gain > 0.0 &&
+        if (plans[0].moved &&
             (spare_.whole || CGAL::do_overlap(swept, spare_.reach) || m_.find_halfedge(a, b).is_valid()))
           continue;
         make(b, plans[1]);
@@ -1767,11 +1770,15 @@ class Improver {
     return box;
   }
 
-  // A move `shrink_plan` chose, not made: where to (if `gain` > 0: the volume it removes), and
-  // how many moves the rules and the guard accepted and refused on the way.
+  // A move `shrink_plan` chose, not made: whether and where to, the volume it removes, the
+  // model's distance and nearest point from there (for `near_`, found where the plan is made,
+  // which may be the helper thread), and how many moves the rules and the guard accepted and
+  // refused on the way.
   struct Plan {
+    bool moved = false;
     OpenMesh::Vec3d to;
     double gain = 0.0;
+    Near near;
     std::uint32_t moves = 0, refused = 0;
   };
 
@@ -1815,8 +1822,11 @@ class Improver {
           break;
         }
       }
+      plan.moved = true;
       plan.to = p + step * u;
       plan.gain = -OpenMesh::dot(g, step * u);
+      plan.near.at = plan.to;
+      std::tie(plan.near.nearest, plan.near.distance) = model.closest_and_distance(to_cgal(plan.to));
       return plan;
     }
     return plan;
