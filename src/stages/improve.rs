@@ -103,7 +103,11 @@ pub struct ImproveParams {
     /// Threads the shrink flow runs on: with 2, the moves of two vertices are planned at once,
     /// and the second plan is kept only where the first move cannot have changed it, so the cage
     /// is the same byte for byte with 1 or 2 (more are not used). Not part of the method, so not
-    /// in the report. Default 2 where the machine has two cores or more, else 1 (ours).
+    /// in the report. Default 1 (ours): once a process has had a second thread, glibc's
+    /// allocator and CGAL's reference counts take their locks for good, and every later exact
+    /// union in it is slower (the catalogue example's octopus union 0.329 s against 0.289 s), so
+    /// a program that makes many cages in one process gains nothing. The command line, one model
+    /// per process, passes 2 where the machine has two cores (`--threads`).
     #[serde(skip)]
     pub threads: u32,
 }
@@ -202,7 +206,7 @@ impl Default for ImproveParams {
             shrink: true,
             quality_angle_deg: 15.0,
             shrink_rounds: 3,
-            threads: std::thread::available_parallelism().map_or(1, |n| n.get().min(2) as u32),
+            threads: 1,
         }
     }
 }

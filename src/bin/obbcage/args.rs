@@ -555,9 +555,9 @@ pub(crate) struct PipelineArgs {
     pub(crate) shrink_rounds: u32,
 
     /// Threads for the shrink flow: 2 plans two vertices' moves at once; the cage is the same,
-    /// byte for byte, with any count (at most 2 are used). `batch` gives each model 1 when it
-    /// runs several at once [ours]
-    #[arg(long, value_name = "N", default_value_t = ImproveParams::default().threads)]
+    /// byte for byte, with any count (at most 2 are used). Default 2 where the machine has two
+    /// cores or more; `batch` gives each model 1 when it runs several at once [ours]
+    #[arg(long, value_name = "N", default_value_t = default_threads())]
     pub(crate) threads: u32,
 
     /// Improvement: no move of the shrink flow makes a triangle angle under this, degrees [ours]
@@ -753,14 +753,20 @@ pub(crate) fn params(args: &PipelineArgs, matches: &ArgMatches) -> Result<CagePa
         "no_shrink" => i.shrink, false;
         "quality_angle" => i.quality_angle_deg, args.quality_angle;
         "shrink_rounds" => i.shrink_rounds, args.shrink_rounds;
-        "threads" => i.threads, args.threads;
         "tighten_gap" => i.tighten_gap_of_diagonal, args.tighten_gap;
         "repair_attempts" => p.repair.attempts, args.repair_attempts;
         "repair_growth" => p.repair.growth, args.repair_growth;
         "min_clearance" => p.verify.min_clearance_model_units, args.min_clearance;
         "hausdorff" => p.verify.hausdorff, true;
     }
+    // Not a method parameter: the default is the machine's, not the profile's.
+    p.improve.threads = args.threads;
     Ok(p)
+}
+
+/// Two threads for the shrink flow where the machine has two cores or more, else one.
+fn default_threads() -> u32 {
+    std::thread::available_parallelism().map_or(1, |n| n.get().min(2) as u32)
 }
 
 /// Parses `--levels` (ETA,VARSIGMA pairs separated by ':') and checks each level's thresholds
