@@ -159,11 +159,11 @@ MeshQuality measure(const TriMesh& m, const ImproveParams& params) {
 }
 
 // Decides whether a changed cage is still good.
-// A second thread for two independent pieces of work at once (the shrink flow plans the moves
-// of two vertices side by side, `Improver::flow`). Between jobs the helper spins for a while
-// (the flow hands it one every few tens of microseconds, far less than waking a sleeping
-// thread takes), then sleeps until the next. Without a helper (`Helper(false)`), or when it is
-// not there in time, the caller does both pieces itself, in order.
+// A second thread for independent pieces of work (the shrink flow plans the moves of a few
+// vertices side by side, `Improver::flow`). Between jobs the helper spins for a while (the flow
+// hands it one every few tens of microseconds, far less than waking a sleeping thread takes),
+// then sleeps until the next. Without a helper (`Helper(false)`), or when it is not there in
+// time, the caller does all the pieces itself, in order.
 class Helper {
  public:
   explicit Helper(bool start) {
@@ -183,19 +183,20 @@ class Helper {
 
   bool running() const { return thread_.joinable(); }
 
-  // Runs `work(0)` here and `work(1)` on the helper, at once, and returns when both are done;
-  // an exception from either is thrown here once both are. They must not write anything the
-  // other reads.
+  // Runs `work(i, t)` for every i < n, `t` 0 on this thread, which takes them from the first
+  // up, and 1 on the helper, which takes them from the last down, at once; returns when all are
+  // done (an exception from either thread is thrown here then). Two pieces of work must not
+  // write anything that another reads.
   template <class Work>
-  void both(const Work& work) {
+  void share(std::size_t n, const Work& work) {
     if (!running()) {
-      work(0);
-      work(1);
+      for (std::size_t i = 0; i < n; ++i) work(i, 0);
       return;
     }
     Job job;
     job.work = &work;
-    job.run = [](const void* w) { (*static_cast<const Work*>(w))(1); };
+    job.left.store(std::uint64_t{n} << 32);
+    job.run = [](const void* w, std::size_t i) { (*static_cast<const Work*>(w))(i, 1); };
     job_ = &job;
     const std::uint64_t epoch = ++epoch_ << 2;
     slot_.store(epoch | kOpen);
@@ -205,17 +206,14 @@ class Helper {
     }
     std::exception_ptr mine;
     try {
-      work(0);
+      for (std::size_t i; take(job, false, i);) work(i, 0);
     } catch (...) {
       mine = std::current_exception();
     }
     // Taken back if the helper has not come for it, or else waited for.
     std::uint64_t open = epoch | kOpen;
-    if (slot_.compare_exchange_strong(open, epoch | kClosed)) {
-      if (!mine) work(1);
-    } else {
+    if (!slot_.compare_exchange_strong(open, epoch | kClosed))
       while (slot_.load(std::memory_order_acquire) != (epoch | kDone)) pause();
-    }
     if (mine) std::rethrow_exception(mine);
     if (job.error) std::rethrow_exception(job.error);
   }
@@ -223,9 +221,23 @@ class Helper {
  private:
   struct Job {
     const void* work = nullptr;
-    void (*run)(const void*) = nullptr;
-    std::exception_ptr error;  // the helper's
+    void (*run)(const void*, std::size_t) = nullptr;
+    std::atomic<std::uint64_t> left{0};  // the pieces not taken yet: from the low half to the high
+    std::exception_ptr error;            // the helper's
   };
+
+  // Takes the first piece of `job` left (the last, `from_back`) into `i`; false if none is.
+  static bool take(Job& job, bool from_back, std::size_t& i) {
+    std::uint64_t left = job.left.load(std::memory_order_relaxed), taken;
+    do {
+      const std::uint32_t first = static_cast<std::uint32_t>(left), end = static_cast<std::uint32_t>(left >> 32);
+      if (first == end) return false;
+      i = from_back ? end - 1 : first;
+      taken = from_back ? left - (std::uint64_t{1} << 32) : left + 1;
+    } while (!job.left.compare_exchange_weak(left, taken, std::memory_order_relaxed));
+    return true;
+  }
+
   // The slot's two low bits: the job of the epoch above them is open to the helper, taken by
   // it, done by it, or taken back by the caller.
   static constexpr std::uint64_t kClosed = 0, kOpen = 1, kTaken = 2, kDone = 3;
@@ -253,7 +265,7 @@ class Helper {
         const std::uint64_t epoch = s & ~std::uint64_t{3};
         if (slot_.compare_exchange_strong(s, epoch | kTaken, std::memory_order_acq_rel)) {
           try {
-            job_->run(job_->work);
+            for (std::size_t i; take(*job_, true, i);) job_->run(job_->work, i);
           } catch (...) {
             job_->error = std::current_exception();
           }
@@ -1697,12 +1709,13 @@ class Improver {
   // sweep gains less than `shrink_min_gain` of the volume or `shrink_sweeps` are done. A vertex
   // that could not move is not tried again until a neighbour has moved.
   //
-  // With a helper thread, the moves of a vertex and of the next one in the sweep are planned at
-  // once against the cage as it is. The second plan is kept when the first move cannot have
-  // changed it: no move, or a move of a vertex not beside it whose faces (before and after)
-  // stay beyond every region its judgements looked at, with none of them looking at the whole
-  // cage, and the second vertex still next in the sweep. Otherwise it is planned again after the
-  // first move, so the flow makes the same moves, in the same order, as on one thread.
+  // With a helper thread, the moves of the next few vertices in the sweep are planned at once,
+  // the two threads sharing them, against the cage as it is; they are then made in order while
+  // each plan still holds: no move made since it was planned was beside its vertex or had
+  // faces (before and after) within a region its judgements looked at, none of which looked at
+  // the whole cage, and its vertex is still the next in the sweep. At the first that does not
+  // hold, the sweep goes on from there, planning again. So the flow makes the same moves, in
+  // the same order, as on one thread.
   void flow(const ModelSurface& model) {
     const Guard::FixedConnectivity fixed(guard_, m_);  // the flow only moves vertices
     const double floor = params_.tighten_gap_length;
@@ -1732,33 +1745,46 @@ class Improver {
           stuck[v.idx()] = 1;
         }
       };
-      for (std::size_t i = next_after(0); i < order.size(); i = next_after(i + 1)) {
-        const VH a = order[i].second;
-        const std::size_t j = helper_.running() ? next_after(i + 1) : order.size();
-        if (j == order.size()) {
-          make(a, shrink_plan(a, model, floor, quality, guard_scratch()));
-          continue;
-        }
-        const VH b = order[j].second;
-        std::array<Plan, 2> plans;
-        spare_.reach = CGAL::Bbox_3();
-        spare_.whole = false;
-        helper_.both([&](int k) {
-          plans[k] = k == 0 ? shrink_plan(a, model, floor, quality, guard_scratch())
-                            : shrink_plan(b, model, floor, quality, spare_);
+      // The vertices next in the sweep (positions in `order`), planned at once, made in order
+      // while each plan still holds; the sweep goes on after the last made.
+      std::vector<std::size_t> next;
+      std::vector<Plan> plans;
+      std::vector<std::pair<VH, CGAL::Bbox_3>> made;  // the moves made of these, with their fans' boxes
+      for (std::size_t i = next_after(0); i < order.size();) {
+        next = {i};
+        while (next.size() < (helper_.running() ? kPlannedAtOnce : 1) && next_after(next.back() + 1) < order.size())
+          next.push_back(next_after(next.back() + 1));
+        plans.assign(next.size(), Plan());
+        helper_.share(next.size(), [&](std::size_t k, int thread) {
+          plans[k] = shrink_plan(order[next[k]].second, model, floor, quality, thread == 0 ? guard_scratch() : spare_);
         });
-        const CGAL::Bbox_3 swept = plans[0].moved ? fan_box(a, plans[0].to) : CGAL::Bbox_3();
-        make(a, plans[0]);
-        if (next_after(i + 1) != j) continue;
-        if (plans[0].moved &&
-            (spare_.whole || CGAL::do_overlap(swept, spare_.reach) || m_.find_halfedge(a, b).is_valid()))
-          continue;
-        make(b, plans[1]);
-        i = j;
+        made.clear();
+        std::size_t last = i;
+        for (std::size_t k = 0; k < next.size(); ++k) {
+          const VH v = order[next[k]].second;
+          const Plan& plan = plans[k];
+          if (k > 0) {
+            // Still the next in the sweep (a move lets its neighbours move again), and not
+            // changed by a move made since it was planned.
+            if (next_after(last + 1) != next[k]) break;
+            const bool changed = std::any_of(made.begin(), made.end(), [&](const auto& m) {
+              return plan.whole || CGAL::do_overlap(m.second, plan.reach) || m_.find_halfedge(m.first, v).is_valid();
+            });
+            if (changed) break;
+          }
+          if (plan.moved) made.emplace_back(v, fan_box(v, plan.to));
+          make(v, plan);
+          last = next[k];
+        }
+        i = next_after(last + 1);
       }
       if (gained <= params_.shrink_min_gain * volume()) break;
     }
   }
+
+  // How many vertices the flow plans at once with a helper thread (ours: 4 gave the
+  // octopus's improvement 0.97 of the time of 2, medians of 15; 6 was slower).
+  static constexpr std::size_t kPlannedAtOnce = 4;
 
   // The scratch of the guard's own judgements.
   Guard::Scratch& guard_scratch() { return guard_.scratch(); }
@@ -1780,6 +1806,10 @@ class Improver {
     double gain = 0.0;
     Near near;
     std::uint32_t moves = 0, refused = 0;
+    // The regions its judgements looked at, and whether one looked at the whole cage (as
+    // `Guard::Scratch`): a move elsewhere cannot have changed the plan.
+    CGAL::Bbox_3 reach;
+    bool whole = false;
   };
 
   // Moves `v` down the volume gradient, or else toward its nearest model point, or else down
@@ -1792,12 +1822,20 @@ class Improver {
   // `v` is, the guard using `scratch` (so that two plans can be made at once, each with its own).
   Plan shrink_plan(VH v, const ModelSurface& model, double floor, double quality, Guard::Scratch& scratch) {
     Plan plan;
+    scratch.reach = CGAL::Bbox_3();
+    scratch.whole = false;
+    // The plan, with what its judgements looked at.
+    const auto planned = [&] {
+      plan.reach = scratch.reach;
+      plan.whole = scratch.whole;
+      return plan;
+    };
     const OpenMesh::Vec3d p = m_.point(v);
     const Point nearest = near_of(v, model).nearest;
     const OpenMesh::Vec3d toward = OpenMesh::Vec3d(nearest.x(), nearest.y(), nearest.z()) - p;
     const double room = toward.norm() - floor;
     const OpenMesh::Vec3d g = volume_gradient(v);
-    if (!(room > 0.0) || !(g.norm() > 0.0)) return plan;
+    if (!(room > 0.0) || !(g.norm() > 0.0)) return planned();
     const AngleBound fan_quality(std::min(quality, fan_min_angle(v)));
     const std::vector<OpenMesh::Vec3d> normals = fan_normals(v);
     // Whether the rules and the guard accept a move of `v` to `x`.
@@ -1827,9 +1865,9 @@ class Improver {
       plan.gain = -OpenMesh::dot(g, step * u);
       plan.near.at = plan.to;
       std::tie(plan.near.nearest, plan.near.distance) = model.closest_and_distance(to_cgal(plan.to));
-      return plan;
+      return planned();
     }
-    return plan;
+    return planned();
   }
 
   // A slide moves a vertex within the plane of one face of its fan, so that this face keeps
