@@ -158,7 +158,6 @@ MeshQuality measure(const TriMesh& m, const ImproveParams& params) {
   return q;
 }
 
-// Decides whether a changed cage is still good.
 // A second thread for independent pieces of work (the shrink flow plans the moves of a few
 // vertices side by side, `Improver::flow`). Between jobs the helper spins for a while (the flow
 // hands it one every few tens of microseconds, far less than waking a sleeping thread takes),
@@ -296,6 +295,7 @@ class Helper {
   Job* job_ = nullptr;       // the open job, published by `slot_`
 };
 
+// Decides whether a changed cage is still good.
 class Guard {
  public:
   // The probes are bucketed in a grid over x and y, and held in a bounding-box hierarchy
@@ -476,7 +476,10 @@ class Guard {
     fresh.reserve(change.added.size());
     for (const auto& c : change.added) {
       fresh.push_back(tri(c));
-      if (CGAL::collinear(fresh.back().p[0], fresh.back().p[1], fresh.back().p[2])) return false;
+      if (CGAL::collinear(fresh.back().p[0], fresh.back().p[1], fresh.back().p[2])) {
+        s.reach += region;
+        return false;
+      }
       region += fresh.back().box;
     }
     s.reach += region;
@@ -574,6 +577,7 @@ class Guard {
     std::vector<Point> unsure;
     if (anchor) {
       const CGAL::Bbox_3 reach = region + anchor->bbox();
+      s.reach += reach;
       std::vector<Face> faces;
       const auto near = [&](const Tri& t) {
         if (CGAL::do_overlap(t.box, reach))
@@ -773,7 +777,9 @@ class Guard {
   // What `judge` reuses from call to call (so one judges at a time with it), what it remembers
   // of the last refusal, and what its answers depended on: no face of the cage beyond `reach`
   // (the regions its changes swept, since the caller last emptied it) could have changed one,
-  // unless `whole`: one looked at the whole cage.
+  // unless `whole`: one looked at the whole cage. The remembered refusals are hints only (a
+  // hint refuses only what the full test refuses), so which scratch judged what before, which
+  // with two threads depends on timing, never changes an answer.
   struct Scratch {
     std::vector<unsigned> beyond;  // each vertex's sides of the region
     std::vector<Tri> nearby;       // the faces near it
@@ -1430,6 +1436,20 @@ class Improver {
     return n;
   }
 
+  // `near_of(v)` without keeping it: what `near_` holds for `v` where it is, else found here.
+  // Safe on two threads at once (the flow keeps every vertex's entry from the start of each
+  // sweep, and its moves keep them).
+  Near near_now(VH v, const ModelSurface& model) const {
+    if (v.idx() < static_cast<int>(near_.size())) {
+      const Near& n = near_[v.idx()];
+      if (n.distance >= 0.0 && n.at == m_.point(v)) return n;
+    }
+    Near n;
+    n.at = m_.point(v);
+    std::tie(n.nearest, n.distance) = model.closest_and_distance(to_cgal(n.at));
+    return n;
+  }
+
   // Where `w` is, or `*x` for `v` when `x` is given: the rules of a move of `v` to `*x` are
   // checked on the fan as it would be, without making the move.
   const OpenMesh::Vec3d& at(VH w, VH v, const OpenMesh::Vec3d* x) const { return x && w == v ? *x : m_.point(w); }
@@ -1831,7 +1851,7 @@ class Improver {
       return plan;
     };
     const OpenMesh::Vec3d p = m_.point(v);
-    const Point nearest = near_of(v, model).nearest;
+    const Point nearest = near_now(v, model).nearest;
     const OpenMesh::Vec3d toward = OpenMesh::Vec3d(nearest.x(), nearest.y(), nearest.z()) - p;
     const double room = toward.norm() - floor;
     const OpenMesh::Vec3d g = volume_gradient(v);
@@ -2315,7 +2335,9 @@ ImprovedCage improve_cage(rust::Slice<const double> cage_positions, rust::Slice<
   out.splits = out.collapses = out.flips = out.moves = 0;
   out.refused_splits = out.refused_collapses = out.refused_flips = out.refused_moves = 0;
   out.before = measure(mesh, params);
-  Helper helper(params.threads > 1);
+  // The helper thread only serves the shrink flow.
+  const bool flows = std::find(params.schedule.begin(), params.schedule.end(), ImproveStep::Shrink) != params.schedule.end();
+  Helper helper(params.threads > 1 && flows);
   Improver improver(mesh, corner_of, guard, helper, params, out);
   for (ImproveStep step : params.schedule) improver.run(step, model);
 

@@ -266,6 +266,7 @@ class ModelSurface {
     // probe) already refuses.
     if (triangles_.empty() && slivers_.empty() && !points.empty()) {
       cloud_ = std::make_unique<PointTree>(points.begin(), points.end());
+      cloud_->build();  // now, not at the first search, which may run on two threads at once
       cloud_hierarchy_ = std::make_unique<PointHierarchy>(points);
     }
   }

@@ -143,8 +143,8 @@ pub(crate) mod bridge {
         /// The shrink flow's faces keep this fraction of `tighten_gap_length` from the
         /// model's vertices (or a point cloud's points).
         shrink_face_clearance: f64,
-        /// 2: the shrink flow plans two moves at once on two threads; 1: on the caller's. The
-        /// cage is the same either way.
+        /// 2: the shrink flow plans a few moves at once on two threads; 1: on the caller's.
+        /// The cage is the same either way.
         threads: u32,
         /// A slide (a move down the gradient within the plane of a face of the vertex's fan)
         /// is tried only if it removes volume at this fraction of the gradient's rate or more.

@@ -554,8 +554,8 @@ pub(crate) struct PipelineArgs {
     #[arg(long, value_name = "N", default_value_t = ImproveParams::default().shrink_rounds)]
     pub(crate) shrink_rounds: u32,
 
-    /// Threads for the shrink flow: 2 plans two vertices' moves at once; the cage is the same,
-    /// byte for byte, with any count (at most 2 are used). Default 2 where the machine has two
+    /// Threads for the shrink flow: 2 plans the moves of four vertices at once on two threads;
+    /// the cage is the same, byte for byte, with any count (at most 2 are used). Default 2 where the machine has two
     /// cores or more; `batch` gives each model 1 when it runs several at once [ours]
     #[arg(long, value_name = "N", default_value_t = default_threads())]
     pub(crate) threads: u32,
