@@ -354,3 +354,62 @@ fn the_batchs_own_outputs_are_never_its_inputs() {
     let lines = results(&dir.join("models/out"));
     assert_eq!(lines.keys().collect::<Vec<_>>(), ["eight.off"]);
 }
+
+/// A stand-in child that writes its arguments, one run a line, to `args.log` beside it, then
+/// runs the real tool.
+fn recorder(dir: &Path) -> PathBuf {
+    let path = dir.join("record.sh");
+    let log = dir.join("args.log");
+    fs::write(
+        &path,
+        format!(
+            "#!/bin/sh\necho \"$*\" >> '{}'\nexec {BIN} \"$@\"\n",
+            log.display()
+        ),
+    )
+    .unwrap();
+    fs::set_permissions(&path, fs::Permissions::from_mode(0o755)).unwrap();
+    path
+}
+
+#[test]
+fn several_runs_at_once_get_one_thread_each() {
+    // Two models at once keep both cores busy, so each run's shrink flow gets one thread; one
+    // at a time keeps the default, and a --threads given is passed on as it is.
+    for (jobs, given, expected) in [
+        ("2", None, Some("--threads 1")),
+        ("1", None, None),
+        ("2", Some("2"), Some("--threads 2")),
+    ] {
+        let dir = scratch(&format!("threads-{jobs}-{}", given.unwrap_or("none")));
+        let models = dir.join("models");
+        fs::create_dir_all(&models).unwrap();
+        fs::write(models.join("a.obj"), CUBE).unwrap();
+        fs::write(models.join("b.obj"), CUBE).unwrap();
+        let child = recorder(&dir);
+        let mut args = vec!["models", "--out-dir", "out", "--jobs", jobs];
+        if let Some(threads) = given {
+            args.extend(["--threads", threads]);
+        }
+        let out = batch(&dir, Some(&child), &args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let log = fs::read_to_string(dir.join("args.log")).unwrap();
+        let runs: Vec<&str> = log.lines().collect();
+        assert_eq!(runs.len(), 2, "{log}");
+        for run in runs {
+            assert!(run.starts_with("generate "), "{run}");
+            assert_eq!(
+                run.matches("--threads").count(),
+                expected.is_some() as usize,
+                "{run}"
+            );
+            if let Some(flag) = expected {
+                assert!(run.contains(flag), "{run}");
+            }
+        }
+    }
+}
