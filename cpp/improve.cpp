@@ -1429,10 +1429,7 @@ class Improver {
   Near& near_of(VH v, const ModelSurface& model) {
     if (near_.size() < m_.n_vertices()) near_.resize(m_.n_vertices());
     Near& n = near_[v.idx()];
-    if (n.distance < 0.0 || n.at != m_.point(v)) {
-      n.at = m_.point(v);
-      std::tie(n.nearest, n.distance) = model.closest_and_distance(to_cgal(n.at));
-    }
+    if (n.distance < 0.0 || n.at != m_.point(v)) n = near_at(m_.point(v), model);
     return n;
   }
 
@@ -1444,9 +1441,14 @@ class Improver {
       const Near& n = near_[v.idx()];
       if (n.distance >= 0.0 && n.at == m_.point(v)) return n;
     }
+    return near_at(m_.point(v), model);
+  }
+
+  // The model's distance and nearest point from `x`.
+  static Near near_at(const OpenMesh::Vec3d& x, const ModelSurface& model) {
     Near n;
-    n.at = m_.point(v);
-    std::tie(n.nearest, n.distance) = model.closest_and_distance(to_cgal(n.at));
+    n.at = x;
+    std::tie(n.nearest, n.distance) = model.closest_and_distance(to_cgal(x));
     return n;
   }
 
@@ -1776,7 +1778,7 @@ class Improver {
           next.push_back(next_after(next.back() + 1));
         plans.assign(next.size(), Plan());
         helper_.share(next.size(), [&](std::size_t k, int thread) {
-          plans[k] = shrink_plan(order[next[k]].second, model, floor, quality, thread == 0 ? guard_scratch() : spare_);
+          plans[k] = shrink_plan(order[next[k]].second, model, floor, quality, thread == 0 ? guard_.scratch() : spare_);
         });
         made.clear();
         std::size_t last = i;
@@ -1805,9 +1807,6 @@ class Improver {
   // How many vertices the flow plans at once with a helper thread (ours: 4 gave the
   // octopus's improvement 0.97 of the time of 2, medians of 15; 6 was slower).
   static constexpr std::size_t kPlannedAtOnce = 4;
-
-  // The scratch of the guard's own judgements.
-  Guard::Scratch& guard_scratch() { return guard_.scratch(); }
 
   // The box of the faces around `v` where they are and with `v` at `x`.
   CGAL::Bbox_3 fan_box(VH v, const OpenMesh::Vec3d& x) const {
@@ -1883,8 +1882,7 @@ class Improver {
       plan.moved = true;
       plan.to = p + step * u;
       plan.gain = -OpenMesh::dot(g, step * u);
-      plan.near.at = plan.to;
-      std::tie(plan.near.nearest, plan.near.distance) = model.closest_and_distance(to_cgal(plan.to));
+      plan.near = near_at(plan.to, model);
       return planned();
     }
     return planned();
@@ -2280,7 +2278,7 @@ class Improver {
   OpenMesh::VPropHandleT<int> corner_of_;
   Guard& guard_;
   Helper& helper_;
-  Guard::Scratch spare_;  // the guard's scratch for the flow's second plan
+  Guard::Scratch spare_;  // the guard's scratch for the flow's plans on the helper thread
   const ImproveParams& params_;
   ImprovedCage& counts_;
   // The cap angle in radians.

@@ -152,8 +152,8 @@ fn the_same_input_gives_the_same_bytes() {
 
 #[test]
 fn one_thread_and_two_give_the_same_bytes() {
-    // The shrink flow on two threads plans two moves at once and keeps the second only where
-    // the first cannot have changed it: the cage must be the one of a single thread.
+    // The shrink flow on two threads plans four moves at once and keeps each only where the
+    // moves made before it cannot have changed it: the cage must be the one of a single thread.
     let dir = scratch("threads");
     let model = repo_model("homer.off");
     let m = model.to_str().unwrap();
