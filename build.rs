@@ -14,7 +14,9 @@ const CPP_FILES: &[&str] = &[
     "cpp/improve.cpp",
     "cpp/wrap.cpp",
 ];
-const HEADERS: &[&str] = &["cpp/bridge.h", "cpp/model.h"];
+const HEADERS: &[&str] = &["cpp/bridge.h", "cpp/cgal.h", "cpp/model.h"];
+/// What every C++ file includes first (CGAL configured alike in all of them; see the file).
+const FIRST_INCLUDE: &str = "#include \"obbcage/cpp/cgal.h\"";
 
 /// A header of each Debian package the C++ part needs.
 const REQUIRED_HEADERS: &[(&str, &str)] = &[
@@ -43,6 +45,14 @@ fn main() {
              (missing: {}; CGAL brings GMP, MPFR and Boost with it)\n",
             missing.join(", ")
         );
+    }
+
+    for file in CPP_FILES {
+        let text = std::fs::read_to_string(file).unwrap_or_else(|e| panic!("{file}: {e}"));
+        let first = text.lines().find(|line| line.starts_with("#include"));
+        if !first.is_some_and(|line| line.starts_with(FIRST_INCLUDE)) {
+            panic!("{file}: its first #include must be {FIRST_INCLUDE} (see cpp/cgal.h)");
+        }
     }
 
     cxx_build::bridge(BRIDGE)

@@ -6,6 +6,7 @@
 // operation is undone unless the cage still meets no model triangle, does not intersect itself
 // and holds every probe strictly inside; those checks use CGAL's exact predicates.
 
+#include "obbcage/cpp/cgal.h"  // first: see there
 #include "obbcage/cpp/bridge.h"
 #include "obbcage/cpp/model.h"
 #include "obbcage/src/ffi.rs.h"

@@ -5,6 +5,7 @@
 // mesh improvement and the alpha wrap.
 #pragma once
 
+#include "obbcage/cpp/cgal.h"  // first: see there
 #include "rust/cxx.h"
 
 #include <CGAL/AABB_traits.h>

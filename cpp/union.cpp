@@ -8,6 +8,7 @@
 // first shell of every bounded volume, marked or not. Here only marked (solid) volumes are
 // visited, and only their first shell, which CGAL makes the outer boundary of the volume.
 
+#include "obbcage/cpp/cgal.h"  // first: see there
 #include "obbcage/cpp/bridge.h"
 #include "obbcage/src/ffi.rs.h"
 

@@ -4,6 +4,7 @@
 // Predicates are exact (Epick: filtered, exact on doubles), so a reported zero is a proof for
 // the rounded cage as written, not an estimate.
 
+#include "obbcage/cpp/cgal.h"  // first: see there
 #include "obbcage/cpp/bridge.h"
 #include "obbcage/cpp/model.h"
 #include "obbcage/src/ffi.rs.h"

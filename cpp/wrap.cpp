@@ -4,6 +4,7 @@
 // Both live in this one translation unit: a CGAL file costs about a minute and 2 GB to compile.
 // Rust validates alpha and offset before calling (NDEBUG is defined, CGAL checks nothing).
 
+#include "obbcage/cpp/cgal.h"  // first: see there
 #include "obbcage/cpp/bridge.h"
 #include "obbcage/cpp/model.h"
 #include "obbcage/src/ffi.rs.h"
