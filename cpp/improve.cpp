@@ -1611,10 +1611,13 @@ class Improver {
     double change = 0.0, before = M_PI, after = M_PI;
     bool upright = true, capped = false;
     const AngleBound cap(cap_);
-    std::unordered_set<int> seen;
+    // The faces of the two fans, each once (those along the edge are in both).
+    std::vector<int> seen;
+    seen.reserve(32);
     for (VH end : {a, b}) {
       for (auto f : m_.vf_range(end)) {
-        if (!seen.insert(f.idx()).second) continue;
+        if (std::find(seen.begin(), seen.end(), f.idx()) != seen.end()) continue;
+        seen.push_back(f.idx());
         auto c = corners(m_, f);
         std::array<OpenMesh::Vec3d, 3> p, q;
         bool both = true;

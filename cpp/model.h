@@ -17,6 +17,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <memory>
 #include <mutex>
 
@@ -543,9 +544,15 @@ class ModelSurface {
   using TriangleHierarchy = BoxHierarchy<Triangle>;
   static constexpr std::size_t kFacesLeaf = 4;
 
-  // `faces_`, made at the first call (a surface asked only for distances never makes it).
+  // `faces_`, made at the first call (a surface asked only for distances never makes it). Once
+  // made, a load of `faces_ready_` is all a call costs (`std::call_once` is a library call and
+  // two thread-local writes each time, and the contact tests ask for it at every face).
   const TriangleHierarchy& faces() const {
-    std::call_once(faces_made_, [this] { faces_ = TriangleHierarchy(triangles_, kFacesLeaf); });
+    if (!faces_ready_.load(std::memory_order_acquire))
+      std::call_once(faces_made_, [this] {
+        faces_ = TriangleHierarchy(triangles_, kFacesLeaf);
+        faces_ready_.store(true, std::memory_order_release);
+      });
     return faces_;
   }
 
@@ -554,6 +561,7 @@ class ModelSurface {
   // The same triangles in a hierarchy of their own, for `meets` (the tree's walks build the
   // triangle's plane again at every node, and reach the triangles out of order).
   mutable std::once_flag faces_made_;
+  mutable std::atomic<bool> faces_ready_{false};
   mutable TriangleHierarchy faces_{{}, kFacesLeaf};
   std::vector<Segment> slivers_;
   Tree tree_;

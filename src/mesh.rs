@@ -134,15 +134,26 @@ impl Mesh {
     /// Each undirected edge `(a, b)`, `a <= b`, with how many triangles run it from `a` to `b`
     /// and how many from `b` to `a`, in edge order. A triangle that repeats a vertex gives an
     /// edge `(a, a)`, counted as run from `a` to `a`.
-    pub(crate) fn edge_uses(&self) -> std::collections::BTreeMap<(u32, u32), [usize; 2]> {
-        let mut uses = std::collections::BTreeMap::new();
-        for t in &self.triangles {
-            for k in 0..3 {
-                let (a, b) = (t[k], t[(k + 1) % 3]);
-                uses.entry((a.min(b), a.max(b))).or_insert([0; 2])[usize::from(a > b)] += 1;
-            }
-        }
-        uses
+    pub(crate) fn edge_uses(&self) -> Vec<((u32, u32), [usize; 2])> {
+        // The uses sorted, so that each edge's are a run (several times faster than a map on
+        // a dense model).
+        let mut runs: Vec<(u32, u32, bool)> = self
+            .triangles
+            .iter()
+            .flat_map(|t| {
+                (0..3).map(move |k| {
+                    let (a, b) = (t[k], t[(k + 1) % 3]);
+                    (a.min(b), a.max(b), a > b)
+                })
+            })
+            .collect();
+        runs.sort_unstable();
+        runs.chunk_by(|x, y| (x.0, x.1) == (y.0, y.1))
+            .map(|run| {
+                let backward = run.iter().filter(|u| u.2).count();
+                ((run[0].0, run[0].1), [run.len() - backward, backward])
+            })
+            .collect()
     }
 
     /// For each vertex, the smallest vertex index of its connected component (vertices joined
@@ -304,6 +315,28 @@ impl Forest {
 mod tests {
     use super::*;
     use crate::testshapes::cuboid;
+
+    #[test]
+    fn edge_uses_count_each_edge_both_ways_in_edge_order() {
+        // Two triangles on edge (1, 2), one of them the wrong way round, and a degenerate one.
+        let mesh = Mesh::new(vec![[0.0; 3]; 4], vec![[0, 1, 2], [3, 1, 2], [3, 3, 0]]).unwrap();
+        assert_eq!(
+            mesh.edge_uses(),
+            [
+                ((0, 1), [1, 0]),
+                ((0, 2), [0, 1]),
+                ((0, 3), [1, 1]),
+                ((1, 2), [2, 0]),
+                ((1, 3), [0, 1]),
+                ((2, 3), [1, 0]),
+                ((3, 3), [1, 0]),
+            ]
+        );
+        // A closed outward box: every edge once each way.
+        let uses = cuboid([0.0; 3], [1.0; 3]).edge_uses();
+        assert_eq!(uses.len(), 18);
+        assert!(uses.iter().all(|(_, u)| *u == [1, 1]));
+    }
 
     #[test]
     fn components_are_named_by_their_smallest_vertex() {

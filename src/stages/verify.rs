@@ -303,10 +303,10 @@ fn nonmanifold_vertices(tris: &[[u32; 3]]) -> usize {
 /// How a surface fails the topology checks, edge by edge and vertex by vertex.
 fn topology_defects(mesh: &Mesh) -> (usize, usize, Option<usize>) {
     let uses = mesh.edge_uses();
-    let open = uses.values().filter(|u| u[0] + u[1] != 2).count();
+    let open = uses.iter().filter(|(_, u)| u[0] + u[1] != 2).count();
     let misoriented = uses
-        .values()
-        .filter(|u| u[0] + u[1] == 2 && u[0] != 1)
+        .iter()
+        .filter(|(_, u)| u[0] + u[1] == 2 && u[0] != 1)
         .count();
     let edges = edge_topology(mesh);
     let fans = (edges.closed && edges.oriented && !edges.repeats_vertex)
