@@ -1503,7 +1503,8 @@ class Improver {
   // The shrink flow at a vertex count, in rounds (`shrink_round`: refine, shrink, simplify back,
   // shrink again, repair the angles), the first refining to `shrink_refine` times the count, up
   // to `shrink_rounds` more to `shrink_round_refine` times it, each of those kept only if the
-  // cage lost volume, kept the count and lost no angle under the rule. Throughout, new faces
+  // cage lost volume, kept the count and lost no angle under the rule (one that gained at the
+  // count but lost an angle is run once more with angle-keeping splits first). Throughout, new faces
   // keep `shrink_face_clearance` floors from the model's vertices (or a cloud's points). The
   // result is kept only if it has less volume than the baseline (`shrink_baseline`, run from the
   // same start). The count is the budget, or the count reached when there is none, and at least
@@ -1535,7 +1536,18 @@ class Improver {
       const double v0 = volume();
       const double a0 = measure(m_, params_).min_angle_deg;
       shrink_round(target, params_.shrink_round_refine, model);
-      const double a1 = measure(m_, params_).min_angle_deg;
+      double a1 = measure(m_, params_).min_angle_deg;
+      // A round that gained at the count but left an angle under the rule (its midpoint splits
+      // thin the triangles beside them, and the collapses back and the repairs do not always
+      // mend that) is run again from where it began, with only the splits that keep every
+      // angle at the rule or at what it was: a narrower refinement, and a cage the repairs end
+      // at the rule more often.
+      if (volume() < v0 && live_vertices() <= target && a1 < std::min(a0, params_.quality_angle_deg)) {
+        m_ = before;
+        counts_ = before_counts;
+        shrink_round(target, params_.shrink_round_refine, model, true);
+        a1 = measure(m_, params_).min_angle_deg;
+      }
       if (!(volume() < v0) || live_vertices() > target || a1 < std::min(a0, params_.quality_angle_deg)) {
         m_ = before;
         counts_ = before_counts;
@@ -1556,10 +1568,11 @@ class Improver {
 
   // One round of the shrink flow: the cage refined to `refine` times `count`, shrunk, the
   // least-volume edges collapsed back to `count`, shrunk again, then up to three rounds of
-  // flips, relaxation and trades for the angles, each followed by the flow.
-  void shrink_round(std::size_t count, double refine, const ModelSurface& model) {
+  // flips, relaxation and trades for the angles, each followed by the flow. `keep_angles`: as
+  // `split_longest_edges`.
+  void shrink_round(std::size_t count, double refine, const ModelSurface& model, bool keep_angles = false) {
     const double quality = quality_angle(params_);
-    split_longest_edges(static_cast<std::size_t>(refine * count), model);
+    split_longest_edges(static_cast<std::size_t>(refine * count), model, keep_angles);
     flow(model);
     collapse_least_volume(count, quality, model);
     flow(model);
@@ -1571,8 +1584,10 @@ class Improver {
   }
 
   // Splits the longest edges at their midpoints, longest first, until the cage has `count`
-  // vertices (a split leaves the surface as it was; the guard still checks it).
-  void split_longest_edges(std::size_t count, const ModelSurface& model) {
+  // vertices (a split leaves the surface as it was; the guard still checks it). `keep_angles`:
+  // only splits whose four triangles keep their smallest angle at the rule, or at the smallest
+  // of the two they replace where that was under it.
+  void split_longest_edges(std::size_t count, const ModelSurface& model, bool keep_angles = false) {
     while (live_vertices() < count) {
       std::vector<std::pair<double, TriMesh::EdgeHandle>> edges;
       for (auto e : m_.edges()) edges.emplace_back(m_.calc_edge_length(e), e);
@@ -1587,7 +1602,15 @@ class Improver {
         const VH c = m_.to_vertex_handle(m_.next_halfedge_handle(h));
         const VH d = m_.to_vertex_handle(m_.next_halfedge_handle(m_.opposite_halfedge_handle(h)));
         if (m_.valence(c) >= params_.max_valence || m_.valence(d) >= params_.max_valence) continue;
-        const OpenMesh::Vec3d mid = 0.5 * (m_.point(m_.from_vertex_handle(h)) + m_.point(m_.to_vertex_handle(h)));
+        const OpenMesh::Vec3d pa = m_.point(m_.from_vertex_handle(h)), pb = m_.point(m_.to_vertex_handle(h));
+        const OpenMesh::Vec3d mid = 0.5 * (pa + pb);
+        if (keep_angles) {
+          const OpenMesh::Vec3d pc = m_.point(c), pd = m_.point(d);
+          const double was = std::min({quality_angle(params_), smallest_angle(pa, pb, pc), smallest_angle(pb, pa, pd)});
+          if (std::min({smallest_angle(pa, mid, pc), smallest_angle(mid, pb, pc), smallest_angle(pb, mid, pd),
+                        smallest_angle(mid, pa, pd)}) < was)
+            continue;
+        }
         any |= split_at(e, mid, model);
       }
       if (!any) return;

@@ -479,3 +479,36 @@ fn the_paper_profile_gets_homer_near_table_1() {
         .expect("the paper improves the mesh");
     assert_eq!(improve.moves, 0);
 }
+
+#[test]
+fn a_later_round_that_loses_an_angle_is_run_again_and_kept() {
+    // The dancer without merging: its first later round gains volume at the count but leaves a
+    // triangle under 15 degrees, so it used to be thrown away, and the rounds stopped there
+    // (the same cage as with no later round). Run again with angle-keeping splits, it is kept.
+    let model = read_mesh(&models().join("dancer2_decimated.off")).unwrap();
+    let mut params = CageParams::default();
+    params.merge.enabled = false;
+    let rounds = generate_cage(&model, &params).unwrap();
+    params.improve.shrink_rounds = 0;
+    let first_only = generate_cage(&model, &params).unwrap();
+    for cage in [&rounds, &first_only] {
+        assert!(
+            cage.verification.passed(),
+            "{:?}",
+            cage.verification.failures()
+        );
+        assert_clean_angles(cage, "dancer, no merge");
+    }
+    let (with, without) = (
+        rounds.metrics.volume_ratio.unwrap(),
+        first_only.metrics.volume_ratio.unwrap(),
+    );
+    assert_eq!(
+        rounds.metrics.cage_vertices,
+        first_only.metrics.cage_vertices
+    );
+    assert!(
+        with < 0.99 * without,
+        "the later rounds gained nothing: {with} against {without} with the first round only"
+    );
+}
