@@ -798,6 +798,11 @@ pub struct Levels<'m> {
 /// bad level fails the whole call. Each level's cage is the one [`generate_cage`] gives with
 /// that level's thresholds, and its `timings.voxelize` is the shared voxelization's time (in
 /// every level, so count it once when summing over levels).
+///
+/// With `improve.threads` 2 or more and several levels, two levels are made at once, each on
+/// its own thread with a one-thread flow (ours): the cages are the same, byte for byte, since
+/// the flow's moves do not depend on its threads, and the octopus's two levels of Fig. 12 take
+/// about the time of the slower one instead of the sum.
 pub fn generate_levels<'m>(
     model: &'m Mesh,
     params: &CageParams,
@@ -808,8 +813,44 @@ pub fn generate_levels<'m>(
         p.validate()?;
     }
     let voxelized = Voxelized::new(model, &params.voxel)?;
-    let cages = per_level.iter().map(|p| voxelized.cage(p)).collect();
+    let cages = if per_level.len() > 1 && params.improve.threads >= 2 {
+        side_by_side(&voxelized, &per_level)
+    } else {
+        per_level.iter().map(|p| voxelized.cage(p)).collect()
+    };
     Ok(Levels { voxelized, cages })
+}
+
+/// Each level's cage from `voxelized`, two at a time: two threads take the levels in order,
+/// each the next one left, each level's flow on one thread.
+fn side_by_side(voxelized: &Voxelized, per_level: &[CageParams]) -> Vec<Result<Cage, Error>> {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::Mutex;
+    let next = AtomicUsize::new(0);
+    let results: Vec<Mutex<Option<Result<Cage, Error>>>> =
+        per_level.iter().map(|_| Mutex::new(None)).collect();
+    std::thread::scope(|scope| {
+        for _ in 0..2 {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, Ordering::Relaxed);
+                let Some(params) = per_level.get(k) else {
+                    break;
+                };
+                let mut one = params.clone();
+                one.improve.threads = 1;
+                let cage = voxelized.cage(&one);
+                *results[k].lock().expect("no level panics holding it") = Some(cage);
+            });
+        }
+    });
+    results
+        .into_iter()
+        .map(|r| {
+            r.into_inner()
+                .expect("no level panics holding it")
+                .expect("every level is taken")
+        })
+        .collect()
 }
 
 #[cfg(test)]

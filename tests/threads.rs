@@ -1,10 +1,11 @@
 //! The library on several threads at once: each call makes its own exact numbers (see
-//! cpp/cgal.h), so cages and alpha wraps made side by side are those made one after another.
+//! cpp/cgal.h), so cages and alpha wraps made side by side are those made one after another,
+//! and so are the levels of a hierarchy made two at a time.
 
 use obbcage::io::read_mesh;
 use obbcage::mesh::Mesh;
 use obbcage::wrap::alpha_wrap;
-use obbcage::{generate_cage, CageParams};
+use obbcage::{generate_cage, generate_levels, CageParams};
 use std::path::PathBuf;
 
 fn model(name: &str) -> Mesh {
@@ -47,4 +48,30 @@ fn cages_and_wraps_made_side_by_side_are_those_made_in_turn() {
         assert_eq!(together.1, alone.1, "spot's cage");
         assert_eq!(together.2, alone.2, "spot's wrap");
     }
+}
+
+#[test]
+fn levels_made_two_at_a_time_are_those_made_in_turn() {
+    // Three levels, so that one thread takes two of them; two threads allowed makes them side by
+    // side (see `generate_levels`), one makes them in turn.
+    let spot = model("spot.obj");
+    let levels = [(0.75, 0.3), (0.8, 0.6), (0.85, 0.5)];
+    let run = |threads: u32| {
+        let mut params = CageParams::default();
+        params.improve.threads = threads;
+        generate_levels(&spot, &params, &levels)
+            .unwrap()
+            .cages
+            .into_iter()
+            .map(|c| c.unwrap().mesh)
+            .collect::<Vec<_>>()
+    };
+    let in_turn = run(1);
+    let side_by_side = run(2);
+    assert_eq!(in_turn.len(), levels.len());
+    for (k, (a, b)) in in_turn.iter().zip(&side_by_side).enumerate() {
+        assert_eq!(a, b, "level {k}");
+    }
+    // The levels differ, so a mix-up of their order would show.
+    assert_ne!(in_turn[0], in_turn[1]);
 }

@@ -108,7 +108,8 @@ pub struct ImproveParams {
     /// allocator and CGAL's reference counts take their locks for good, and every later exact
     /// union in it is slower (the catalogue example's octopus union 0.329 s against 0.289 s), so
     /// a program that makes many cages in one process gains nothing. The command line, one model
-    /// per process, passes 2 where the machine has two cores (`--threads`).
+    /// per process, passes 2 where the machine has two cores (`--threads`). With 2,
+    /// [`crate::generate_levels`] makes two levels at once instead, each flow on one thread.
     #[serde(skip)]
     pub threads: u32,
 }

@@ -554,10 +554,11 @@ pub(crate) struct PipelineArgs {
     #[arg(long, value_name = "N", default_value_t = ImproveParams::default().shrink_rounds)]
     pub(crate) shrink_rounds: u32,
 
-    /// Threads for the shrink flow: 2 plans the moves of four vertices at once on two threads;
-    /// the cage is the same, byte for byte, with any count (at most 2 are used). Default 2
-    /// where the machine has two cores or more; `batch` gives each model 1 when it runs several
-    /// at once [ours]
+    /// Threads for the shrink flow: 2 plans the moves of four vertices at once on two threads
+    /// (with `--levels`, two levels are made at once instead, each flow on one); the cage is
+    /// the same, byte for byte, with any count (at most 2 are used). Default 2 where the
+    /// machine has two cores or more; `batch` gives each model 1 when it runs several at once
+    /// [ours]
     #[arg(long, value_name = "N", default_value_t = default_threads())]
     pub(crate) threads: u32,
 
