@@ -26,6 +26,7 @@
 #include <limits>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <unordered_map>
 #include <unordered_set>
 #include <stdexcept>
@@ -1763,8 +1764,9 @@ class Improver {
   // each plan still holds: no move made since it was planned was beside its vertex or had
   // faces (before and after) within a region its judgements looked at, none of which looked at
   // the whole cage, and its vertex is still the next in the sweep. At the first that does not
-  // hold, the sweep goes on from there, planning again. So the flow makes the same moves, in
-  // the same order, as on one thread.
+  // hold, the sweep goes on from there, planning again those of the next few whose plans no
+  // longer hold (the others are kept). So the flow makes the same moves, in the same order, as
+  // on one thread.
   void flow(const ModelSurface& model) {
     const Guard::FixedConnectivity fixed(guard_, m_);  // the flow only moves vertices
     const double floor = params_.tighten_gap_length;
@@ -1795,35 +1797,45 @@ class Improver {
         }
       };
       // The vertices next in the sweep (positions in `order`), planned at once, made in order
-      // while each plan still holds; the sweep goes on after the last made.
-      std::vector<std::size_t> next;
-      std::vector<Plan> plans;
-      std::vector<std::pair<VH, CGAL::Bbox_3>> made;  // the moves made of these, with their fans' boxes
+      // while each plan still holds; the sweep goes on after the last made. A plan not made
+      // yet is kept (`ahead`, with the count of moves made in the sweep when it was made; `log`,
+      // those moves with their fans' boxes), and used when its turn comes if it still holds.
+      std::vector<std::optional<std::pair<Plan, std::size_t>>> ahead(order.size());
+      std::vector<std::pair<VH, CGAL::Bbox_3>> log;
+      // Whether the plan at `at` still holds: no move made since it was planned was beside its
+      // vertex or had faces within a region its judgements looked at.
+      const auto holds = [&](std::size_t at) {
+        const auto& [plan, since] = *ahead[at];
+        const VH v = order[at].second;
+        return std::none_of(log.begin() + since, log.end(), [&](const auto& m) {
+          return plan.whole || CGAL::do_overlap(m.second, plan.reach) || m_.find_halfedge(m.first, v).is_valid();
+        });
+      };
+      std::vector<std::size_t> next, wanted;
       for (std::size_t i = next_after(0); i < order.size();) {
         next = {i};
         while (next.size() < (helper_.running() ? kPlannedAtOnce : 1) && next_after(next.back() + 1) < order.size())
           next.push_back(next_after(next.back() + 1));
-        plans.assign(next.size(), Plan());
-        helper_.share(next.size(), [&](std::size_t k, int thread) {
-          plans[k] = shrink_plan(order[next[k]].second, model, floor, quality, thread == 0 ? guard_.scratch() : spare_);
+        wanted.clear();
+        for (std::size_t at : next)
+          if (!ahead[at] || !holds(at)) wanted.push_back(at);
+        helper_.share(wanted.size(), [&](std::size_t k, int thread) {
+          const std::size_t at = wanted[k];
+          ahead[at].emplace(shrink_plan(order[at].second, model, floor, quality, thread == 0 ? guard_.scratch() : spare_),
+                            log.size());
         });
-        made.clear();
         std::size_t last = i;
         for (std::size_t k = 0; k < next.size(); ++k) {
-          const VH v = order[next[k]].second;
-          const Plan& plan = plans[k];
-          if (k > 0) {
-            // Still the next in the sweep (a move lets its neighbours move again), and not
-            // changed by a move made since it was planned.
-            if (next_after(last + 1) != next[k]) break;
-            const bool changed = std::any_of(made.begin(), made.end(), [&](const auto& m) {
-              return plan.whole || CGAL::do_overlap(m.second, plan.reach) || m_.find_halfedge(m.first, v).is_valid();
-            });
-            if (changed) break;
-          }
-          if (plan.moved) made.emplace_back(v, fan_box(v, plan.to));
+          const std::size_t at = next[k];
+          // Still the next in the sweep (a move lets its neighbours move again), and not changed
+          // by a move made since it was planned (the first was planned on the cage as it is).
+          if (k > 0 && (next_after(last + 1) != at || !holds(at))) break;
+          const VH v = order[at].second;
+          const Plan plan = std::move(ahead[at]->first);
+          ahead[at].reset();
+          if (plan.moved) log.emplace_back(v, fan_box(v, plan.to));
           make(v, plan);
-          last = next[k];
+          last = at;
         }
         i = next_after(last + 1);
       }
