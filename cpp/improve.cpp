@@ -1540,9 +1540,9 @@ class Improver {
       double a1 = measure(m_, params_).min_angle_deg;
       // A round that gained at the count but left an angle under the rule (its midpoint splits
       // thin the triangles beside them, and the collapses back and the repairs do not always
-      // mend that) is run again from where it began, with only the splits that keep every
-      // angle at the rule or at what it was: a narrower refinement, and a cage the repairs end
-      // at the rule more often.
+      // mend that) is run again from where it began, with only the splits that keep the angles
+      // (`split_longest_edges`): a narrower refinement, and a cage the repairs end at the rule
+      // more often.
       if (volume() < v0 && live_vertices() <= target && a1 < std::min(a0, params_.quality_angle_deg)) {
         m_ = before;
         counts_ = before_counts;
@@ -1586,8 +1586,8 @@ class Improver {
 
   // Splits the longest edges at their midpoints, longest first, until the cage has `count`
   // vertices (a split leaves the surface as it was; the guard still checks it). `keep_angles`:
-  // only splits whose four triangles keep their smallest angle at the rule, or at the smallest
-  // of the two they replace where that was under it.
+  // only splits whose four triangles have no angle under the rule, or under the smaller of the
+  // two replaced faces' smallest angles where that was under it already.
   void split_longest_edges(std::size_t count, const ModelSurface& model, bool keep_angles = false) {
     while (live_vertices() < count) {
       std::vector<std::pair<double, TriMesh::EdgeHandle>> edges;

@@ -830,17 +830,25 @@ fn side_by_side(voxelized: &Voxelized, per_level: &[CageParams]) -> Vec<Result<C
     let results: Vec<Mutex<Option<Result<Cage, Error>>>> =
         per_level.iter().map(|_| Mutex::new(None)).collect();
     std::thread::scope(|scope| {
-        for _ in 0..2 {
-            scope.spawn(|| loop {
-                let k = next.fetch_add(1, Ordering::Relaxed);
-                let Some(params) = per_level.get(k) else {
-                    break;
-                };
-                let mut one = params.clone();
-                one.improve.threads = 1;
-                let cage = voxelized.cage(&one);
-                *results[k].lock().expect("no level panics holding it") = Some(cage);
-            });
+        let workers: Vec<_> = (0..2)
+            .map(|_| {
+                scope.spawn(|| loop {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(params) = per_level.get(k) else {
+                        break;
+                    };
+                    let mut one = params.clone();
+                    one.improve.threads = 1;
+                    let cage = voxelized.cage(&one);
+                    *results[k].lock().expect("no level panics holding it") = Some(cage);
+                })
+            })
+            .collect();
+        // A level that panicked panics here, with its own message, as it would in turn.
+        for worker in workers {
+            if let Err(panic) = worker.join() {
+                std::panic::resume_unwind(panic);
+            }
         }
     });
     results

@@ -55,7 +55,7 @@ fn levels_made_two_at_a_time_are_those_made_in_turn() {
     // Three levels, so that one thread takes two of them; two threads allowed makes them side by
     // side (see `generate_levels`), one makes them in turn.
     let spot = model("spot.obj");
-    let levels = [(0.75, 0.3), (0.8, 0.6), (0.85, 0.5)];
+    let levels = [(0.75, 0.3), (0.8, 0.6), (0.9, 0.7)];
     let run = |threads: u32| {
         let mut params = CageParams::default();
         params.improve.threads = threads;
@@ -73,5 +73,7 @@ fn levels_made_two_at_a_time_are_those_made_in_turn() {
         assert_eq!(a, b, "level {k}");
     }
     // The levels differ, so a mix-up of their order would show.
-    assert_ne!(in_turn[0], in_turn[1]);
+    for (a, b) in [(0, 1), (0, 2), (1, 2)] {
+        assert_ne!(in_turn[a], in_turn[b], "levels {a} and {b}");
+    }
 }
