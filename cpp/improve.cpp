@@ -1543,7 +1543,8 @@ class Improver {
       // mend that) is run again from where it began, with only the splits that keep the angles
       // (`split_longest_edges`): a narrower refinement, and a cage the repairs end at the rule
       // more often.
-      if (volume() < v0 && live_vertices() <= target && a1 < std::min(a0, params_.quality_angle_deg)) {
+      const bool rerun = volume() < v0 && live_vertices() <= target && a1 < std::min(a0, params_.quality_angle_deg);
+      if (rerun) {
         m_ = before;
         counts_ = before_counts;
         shrink_round(target, params_.shrink_round_refine, model, true);
@@ -1554,6 +1555,8 @@ class Improver {
         counts_ = before_counts;
         break;
       }
+      ++counts_.later_rounds_kept;
+      counts_.later_rounds_rerun += rerun;
       if (volume() > (1.0 - params_.shrink_round_gain) * v0) break;
     }
     // The flow's cage is kept when it has at most the count, at least the minimum count
@@ -2371,6 +2374,7 @@ ImprovedCage improve_cage(rust::Slice<const double> cage_positions, rust::Slice<
   ImprovedCage out;
   out.splits = out.collapses = out.flips = out.moves = 0;
   out.refused_splits = out.refused_collapses = out.refused_flips = out.refused_moves = 0;
+  out.later_rounds_kept = out.later_rounds_rerun = 0;
   out.before = measure(mesh, params);
   // The helper thread only serves the shrink flow.
   const bool flows = std::find(params.schedule.begin(), params.schedule.end(), ImproveStep::Shrink) != params.schedule.end();

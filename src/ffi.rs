@@ -185,6 +185,10 @@ pub(crate) mod bridge {
         refused_collapses: usize,
         refused_flips: usize,
         refused_moves: usize,
+        /// Later rounds of the shrink flow in the cage, and how many of those were run again
+        /// with angle-keeping splits.
+        later_rounds_kept: usize,
+        later_rounds_rerun: usize,
         /// The cage as it came in, and as it goes out.
         before: MeshQuality,
         after: MeshQuality,

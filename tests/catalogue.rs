@@ -507,6 +507,13 @@ fn a_later_round_that_loses_an_angle_is_run_again_and_kept() {
         rounds.metrics.cage_vertices,
         first_only.metrics.cage_vertices
     );
+    let report = |cage: &obbcage::Cage| {
+        let r = cage.info.improve.as_ref().expect("improved");
+        (r.later_rounds_kept, r.later_rounds_rerun)
+    };
+    let (kept, rerun) = report(&rounds);
+    assert!(kept >= 1 && rerun >= 1, "kept {kept}, run again {rerun}");
+    assert_eq!(report(&first_only), (0, 0));
     assert!(
         with < 0.99 * without,
         "the later rounds gained nothing: {with} against {without} with the first round only"

@@ -897,6 +897,8 @@ fn joined_info(
                 refused_collapses: count(|r| r.refused_collapses),
                 refused_flips: count(|r| r.refused_flips),
                 refused_moves: count(|r| r.refused_moves),
+                later_rounds_kept: count(|r| r.later_rounds_kept),
+                later_rounds_rerun: count(|r| r.later_rounds_rerun),
                 shrink: reports.iter().any(|r| r.shrink),
             }
         });

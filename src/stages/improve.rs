@@ -502,6 +502,12 @@ pub struct ImproveReport {
     pub refused_flips: usize,
     /// Moves undone, likewise.
     pub refused_moves: usize,
+    /// Later rounds of the shrink flow in the cage (kept for their volume, and the flow's cage
+    /// kept over its baseline's; 0 where the flow did not run), at most `shrink_rounds`.
+    pub later_rounds_kept: usize,
+    /// Of those, the rounds run again with angle-keeping splits after their first try left an
+    /// angle under the rule (ours).
+    pub later_rounds_rerun: usize,
     /// Whether the shrink flow ran (it is off with `shrink` or `tighten` off); its cage may
     /// still have been given up for its baseline's.
     pub shrink: bool,
@@ -626,6 +632,8 @@ pub(crate) fn improve_on(
             refused_collapses: out.refused_collapses,
             refused_flips: out.refused_flips,
             refused_moves: out.refused_moves,
+            later_rounds_kept: out.later_rounds_kept,
+            later_rounds_rerun: out.later_rounds_rerun,
             shrink: params.shrink && params.tighten,
         },
         mesh,
