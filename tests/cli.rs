@@ -618,6 +618,12 @@ fn a_failed_cage_gets_no_preview_unless_it_is_kept() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(files_in(&dir).is_empty(), "written: {:?}", files_in(&dir));
+    // It failed only for the clearance, and the one line says what may pass.
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("closer than the required clearance") && stderr.contains("--enlarge"),
+        "{stderr}"
+    );
     let out = run(&dir, &[&args[..], &["--keep-failed"]].concat());
     assert_eq!(out.status.code(), Some(1));
     assert_eq!(files_in(&dir), ["h.FAILED.obj", "h.FAILED.png"]);

@@ -24,6 +24,7 @@ use clap::{CommandFactory, FromArgMatches};
 use lines::{coarsened, holes, print_parts, print_stages, print_voxelize, print_wrote};
 use obbcage::io;
 use obbcage::preview;
+use obbcage::stages::verify::Verification;
 use obbcage::voxel_cage::voxel_cage;
 use obbcage::{generate_cage, generate_levels, CageParams, Error};
 use outputs::{
@@ -298,8 +299,9 @@ fn generate_one(
             print_voxelize(&cage, say);
             print_stages(&cage, params, say);
             let mut message = format!(
-                "the cage failed verification after {attempts} repair attempts ({}); no cage was written",
-                failures.join(", ")
+                "the cage failed verification after {attempts} repair attempts ({}); no cage was written{}",
+                failures.join(", "),
+                clearance_hint(&cage.verification)
             );
             if args.keep_failed {
                 let kept = keep_failed(&cage, targets, sources)?;
@@ -336,6 +338,18 @@ fn emit_report(args: &GenerateArgs, report: &impl serde::Serialize) -> Result<()
         println!("{text}");
     }
     Ok(())
+}
+
+/// What to try when a cage failed only for coming nearer to the model than `--min-clearance`:
+/// the improvement keeps its moves at the clearance, but the union's own vertices and the
+/// clean-up's merges can lie nearer, and larger boxes move them out.
+fn clearance_hint(v: &Verification) -> &'static str {
+    let too_near = v.vertex_distances.iter().any(|&d| d < v.min_clearance);
+    if too_near && v.failures().len() == 1 {
+        " (a smaller --min-clearance, or larger boxes with --enlarge, may pass)"
+    } else {
+        ""
+    }
 }
 
 /// Hierarchical cages (`--levels`): one voxelization, one cage per level. Each verified level
@@ -414,8 +428,9 @@ fn generate_hierarchy(
                 print_parts(cage, say);
                 print_stages(cage, &level_params[k], say);
                 let mut message = format!(
-                    "level {k} (eta {eta}, varsigma {varsigma}) failed verification after {attempts} repair attempts ({}), not written",
-                    failures.join(", ")
+                    "level {k} (eta {eta}, varsigma {varsigma}) failed verification after {attempts} repair attempts ({}), not written{}",
+                    failures.join(", "),
+                    clearance_hint(&cage.verification)
                 );
                 if args.keep_failed {
                     let kept = keep_failed(cage, &targets[k], sources)?;
