@@ -80,6 +80,13 @@ double smallest_angle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const 
   return at_smallest_corner(a, b, c, corner_angle);
 }
 
+// The smallest angle (radians) of the four triangles that a split of edge (a, b) of triangles
+// (a, b, c) and (b, a, d) at `mid` makes.
+double smallest_angle_after_split(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c,
+                                  const OpenMesh::Vec3d& d, const OpenMesh::Vec3d& mid) {
+  return std::min({smallest_angle(a, mid, c), smallest_angle(mid, b, c), smallest_angle(b, mid, d), smallest_angle(mid, a, d)});
+}
+
 // An angle (radians) to compare corner angles with, and its cosine.
 struct AngleBound {
   explicit AngleBound(double radians) : angle(radians), cosine(std::cos(radians)) {}
@@ -1536,6 +1543,9 @@ class Improver {
       const ImprovedCage before_counts = counts_;
       const double v0 = volume();
       const double a0 = measure(m_, params_).min_angle_deg;
+      // The round's gain at the count, and the angle rule it must keep.
+      const auto gained = [&] { return volume() < v0 && live_vertices() <= target; };
+      const double rule = std::min(a0, params_.quality_angle_deg);
       shrink_round(target, params_.shrink_round_refine, model);
       double a1 = measure(m_, params_).min_angle_deg;
       // A round that gained at the count but left an angle under the rule (its midpoint splits
@@ -1543,14 +1553,14 @@ class Improver {
       // mend that) is run again from where it began, with only the splits that keep the angles
       // (`split_longest_edges`): a narrower refinement, and a cage the repairs end at the rule
       // more often.
-      const bool rerun = volume() < v0 && live_vertices() <= target && a1 < std::min(a0, params_.quality_angle_deg);
+      const bool rerun = gained() && a1 < rule;
       if (rerun) {
         m_ = before;
         counts_ = before_counts;
         shrink_round(target, params_.shrink_round_refine, model, true);
         a1 = measure(m_, params_).min_angle_deg;
       }
-      if (!(volume() < v0) || live_vertices() > target || a1 < std::min(a0, params_.quality_angle_deg)) {
+      if (!gained() || a1 < rule) {
         m_ = before;
         counts_ = before_counts;
         break;
@@ -1611,9 +1621,7 @@ class Improver {
         if (keep_angles) {
           const OpenMesh::Vec3d pc = m_.point(c), pd = m_.point(d);
           const double was = std::min({quality_angle(params_), smallest_angle(pa, pb, pc), smallest_angle(pb, pa, pd)});
-          if (std::min({smallest_angle(pa, mid, pc), smallest_angle(mid, pb, pc), smallest_angle(pb, mid, pd),
-                        smallest_angle(mid, pa, pd)}) < was)
-            continue;
+          if (smallest_angle_after_split(pa, pb, pc, pd, mid) < was) continue;
         }
         any |= split_at(e, mid, model);
       }
@@ -2055,9 +2063,7 @@ class Improver {
       if (m_.valence(c) >= params_.max_valence || m_.valence(d) >= params_.max_valence) continue;
       const OpenMesh::Vec3d pa = m_.point(a), pb = m_.point(b), pc = m_.point(c), pd = m_.point(d);
       const OpenMesh::Vec3d mid = 0.5 * (pa + pb);
-      if (std::min({smallest_angle(pa, mid, pc), smallest_angle(mid, pb, pc), smallest_angle(pb, mid, pd),
-                    smallest_angle(mid, pa, pd)}) < quality)
-        continue;
+      if (smallest_angle_after_split(pa, pb, pc, pd, mid) < quality) continue;
       if (split_at(e, mid, model)) return true;
     }
     return false;

@@ -825,40 +825,33 @@ pub fn generate_levels<'m>(
 /// each the next one left, each level's flow on one thread.
 fn side_by_side(voxelized: &Voxelized, per_level: &[CageParams]) -> Vec<Result<Cage, Error>> {
     use std::sync::atomic::{AtomicUsize, Ordering};
-    use std::sync::Mutex;
     let next = AtomicUsize::new(0);
-    let results: Vec<Mutex<Option<Result<Cage, Error>>>> =
-        per_level.iter().map(|_| Mutex::new(None)).collect();
-    std::thread::scope(|scope| {
-        let workers: Vec<_> = (0..2)
-            .map(|_| {
-                scope.spawn(|| loop {
-                    let k = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(params) = per_level.get(k) else {
-                        break;
-                    };
-                    let mut one = params.clone();
-                    one.improve.threads = 1;
-                    let cage = voxelized.cage(&one);
-                    *results[k].lock().expect("no level panics holding it") = Some(cage);
-                })
-            })
-            .collect();
-        // A level that panicked panics here, with its own message, as it would in turn.
-        for worker in workers {
-            if let Err(panic) = worker.join() {
-                std::panic::resume_unwind(panic);
-            }
+    // The levels one thread made, by index.
+    let take_levels = || {
+        let mut made = Vec::new();
+        loop {
+            let k = next.fetch_add(1, Ordering::Relaxed);
+            let Some(params) = per_level.get(k) else {
+                return made;
+            };
+            let mut one = params.clone();
+            one.improve.threads = 1;
+            made.push((k, voxelized.cage(&one)));
         }
+    };
+    let mut made: Vec<(usize, Result<Cage, Error>)> = std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..2).map(|_| scope.spawn(take_levels)).collect();
+        // A level that panicked panics here, with its own message, as it would in turn.
+        workers
+            .into_iter()
+            .flat_map(|w| {
+                w.join()
+                    .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+            })
+            .collect()
     });
-    results
-        .into_iter()
-        .map(|r| {
-            r.into_inner()
-                .expect("no level panics holding it")
-                .expect("every level is taken")
-        })
-        .collect()
+    made.sort_by_key(|&(k, _)| k);
+    made.into_iter().map(|(_, cage)| cage).collect()
 }
 
 #[cfg(test)]

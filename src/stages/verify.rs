@@ -77,6 +77,19 @@ impl Verification {
         self.failures().is_empty()
     }
 
+    /// The smallest distance of a cage vertex to the model (infinite for a cage without one).
+    pub fn nearest_vertex(&self) -> f64 {
+        self.vertex_distances
+            .iter()
+            .cloned()
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Whether a cage vertex is nearer to the model than the clearance asked for.
+    pub fn too_near(&self) -> bool {
+        self.nearest_vertex() < self.min_clearance
+    }
+
     /// One phrase per failed check, with the amount (and, from the diagnosis, where).
     pub fn failures(&self) -> Vec<String> {
         let d = self.diagnosis.as_ref();
@@ -137,14 +150,10 @@ impl Verification {
         if !(self.cage_volume > 0.0) {
             f.push(format!("cage volume {} is not positive", self.cage_volume));
         }
-        let nearest = self
-            .vertex_distances
-            .iter()
-            .cloned()
-            .fold(f64::INFINITY, f64::min);
-        if nearest < self.min_clearance {
+        if self.too_near() {
             f.push(format!(
-                "a cage vertex is {nearest} from the model, closer than the required clearance {}",
+                "a cage vertex is {} from the model, closer than the required clearance {}",
+                self.nearest_vertex(),
                 self.min_clearance
             ));
         }

@@ -344,8 +344,7 @@ fn emit_report(args: &GenerateArgs, report: &impl serde::Serialize) -> Result<()
 /// the improvement keeps its moves at the clearance, but the union's own vertices and the
 /// clean-up's merges can lie nearer, and larger boxes move them out.
 fn clearance_hint(v: &Verification) -> &'static str {
-    let too_near = v.vertex_distances.iter().any(|&d| d < v.min_clearance);
-    if too_near && v.failures().len() == 1 {
+    if v.too_near() && v.failures().len() == 1 {
         " (a smaller --min-clearance, or larger boxes with --enlarge, may pass)"
     } else {
         ""
