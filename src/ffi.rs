@@ -130,7 +130,8 @@ pub(crate) mod bridge {
         shrink_baseline: Vec<ImproveStep>,
         /// Most sweeps of the shrink flow.
         shrink_sweeps: u32,
-        /// The shrink flow stops when a sweep gains less than this fraction of the volume.
+        /// The shrink flow stops when a sweep gains less than this fraction of the volume; a
+        /// vertex that could gain less than this fraction of the volume per vertex is not moved.
         shrink_min_gain: f64,
         /// Rounds of the shrink flow after the first (refine, shrink, simplify, clean), each
         /// kept only if the cage lost volume, kept its count and lost no angle under the rule;

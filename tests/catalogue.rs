@@ -482,12 +482,13 @@ fn the_paper_profile_gets_homer_near_table_1() {
 
 #[test]
 fn a_later_round_that_loses_an_angle_is_run_again_and_kept() {
-    // The dancer without merging: its first later round gains volume at the count but leaves a
-    // triangle under 15 degrees, so it used to be thrown away, and the rounds stopped there
-    // (the same cage as with no later round). Run again with angle-keeping splits, it is kept.
+    // The dancer at 250 vertices: two of its later rounds gain volume at the count but leave a
+    // triangle under 15 degrees, so they used to be thrown away, and the rounds stopped at the
+    // first. Run again with angle-keeping splits, they are kept.
     let model = read_mesh(&models().join("dancer2_decimated.off")).unwrap();
     let mut params = CageParams::default();
-    params.merge.enabled = false;
+    params.improve.min_vertices = Some(250);
+    params.improve.max_vertices = Some(250);
     let rounds = generate_cage(&model, &params).unwrap();
     params.improve.shrink_rounds = 0;
     let first_only = generate_cage(&model, &params).unwrap();
@@ -497,7 +498,7 @@ fn a_later_round_that_loses_an_angle_is_run_again_and_kept() {
             "{:?}",
             cage.verification.failures()
         );
-        assert_clean_angles(cage, "dancer, no merge");
+        assert_clean_angles(cage, "dancer at 250 vertices");
     }
     let (with, without) = (
         rounds.metrics.volume_ratio.unwrap(),

@@ -398,7 +398,13 @@ const SHRINK_SWEEPS: u32 = 40;
 /// The shrink flow stops when a sweep removes less than this fraction of the cage's volume (ours:
 /// measured on 15 runs, ten catalogue models at the defaults and five at budgets, against 0.003
 /// the volume ratios' geometric mean 0.3% larger and the improvement 20% faster; 0.012: 0.9%
-/// larger, 28% faster).
+/// larger, 28% faster). The same fraction of the volume per vertex is the least a vertex must be
+/// able to gain (its room times the gradient's length) to be tried at all: were every vertex
+/// under it, the sweep would stop anyway (ours: on the octopus, 27% of the tries had less, gained
+/// nothing and cost 9% of the trial moves; on 30 runs, the 18 models of `models/` at the
+/// defaults and 12 at budgets, the improvement took 0.83 of the time, with the volume ratios'
+/// geometric mean 0.998 of before, each run within -7% and +5%, and the farthest vertices 0.96 as
+/// far).
 const SHRINK_MIN_GAIN: f64 = 6e-3;
 
 /// The shrink flow's later rounds refine the cage to this many times its count (ours: 1.5 and 2
