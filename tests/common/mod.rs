@@ -17,8 +17,31 @@ pub fn repo_model(name: &str) -> PathBuf {
         .join(name)
 }
 
-/// A fresh empty directory for one test of one test crate.
-pub fn scratch(test: &str) -> PathBuf {
+/// A fresh empty directory for one test of one test crate, removed with all it holds when the
+/// test ends (passed or failed), so that test runs leave nothing behind in the system's temporary
+/// folder.
+pub struct Scratch(PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for Scratch {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = fs::remove_dir_all(&self.0);
+    }
+}
+
+pub fn scratch(test: &str) -> Scratch {
     let dir = std::env::temp_dir().join(format!(
         "obbcage-{}-{}-{test}",
         env!("CARGO_CRATE_NAME"),
@@ -26,7 +49,7 @@ pub fn scratch(test: &str) -> PathBuf {
     ));
     let _ = fs::remove_dir_all(&dir);
     fs::create_dir_all(&dir).unwrap();
-    dir
+    Scratch(dir)
 }
 
 /// Runs the binary in `dir` with `args`, to the end.
