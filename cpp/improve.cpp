@@ -1783,10 +1783,12 @@ class Improver {
     const double floor = params_.tighten_gap_length;
     const double quality = quality_angle(params_);
     std::vector<char> stuck(m_.n_vertices(), 0);
+    const double vertices = static_cast<double>(live_vertices());  // the flow keeps the count
+    double cage_volume = volume();
     for (std::uint32_t sweep = 0; sweep < params_.shrink_sweeps; ++sweep) {
       // The least gain worth a try this sweep (`shrink_plan`): under it at every vertex, the
       // sweep would gain under `shrink_min_gain` of the volume.
-      least_gain_ = params_.shrink_min_gain * volume() / static_cast<double>(live_vertices());
+      const double least_gain = params_.shrink_min_gain * cage_volume / vertices;
       std::vector<std::pair<double, VH>> order;
       for (auto v : m_.vertices()) order.emplace_back(near_of(v, model).distance, v);
       std::stable_sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
@@ -1835,7 +1837,8 @@ class Improver {
           if (!ahead[at] || !holds(at)) wanted.push_back(at);
         helper_.share(wanted.size(), [&](std::size_t k, int thread) {
           const std::size_t at = wanted[k];
-          ahead[at].emplace(shrink_plan(order[at].second, model, floor, quality, thread == 0 ? guard_.scratch() : spare_),
+          ahead[at].emplace(shrink_plan(order[at].second, model, floor, quality, least_gain,
+                                        thread == 0 ? guard_.scratch() : spare_),
                             log.size());
         });
         std::size_t last = i;
@@ -1853,17 +1856,14 @@ class Improver {
         }
         i = next_after(last + 1);
       }
-      if (gained <= params_.shrink_min_gain * volume()) break;
+      cage_volume = volume();
+      if (gained <= params_.shrink_min_gain * cage_volume) break;
     }
   }
 
   // How many vertices the flow plans at once with a helper thread (ours: 4 gave the
   // octopus's improvement 0.97 of the time of 2, medians of 15; 6 was slower).
   static constexpr std::size_t kPlannedAtOnce = 4;
-
-  // The least a vertex must be able to gain in this sweep of the flow to be tried (set by
-  // `flow` before the sweep's plans, read by them on either thread).
-  double least_gain_ = 0.0;
 
   // The box of the faces around `v` where they are and with `v` at `x`.
   CGAL::Bbox_3 fan_box(VH v, const OpenMesh::Vec3d& x) const {
@@ -1896,9 +1896,10 @@ class Improver {
   // tried. The rules: no face of its fan turns over, and none gets an angle under `quality` that
   // it did not have. Plans the move without making it: each step is judged as a move from where
   // `v` is, the guard using `scratch` (so that two plans can be made at once, each with its own).
-  // A vertex that could not gain `least_gain_` (its room times the gradient's length) is not
+  // A vertex that could not gain `least_gain` (its room times the gradient's length) is not
   // tried.
-  Plan shrink_plan(VH v, const ModelSurface& model, double floor, double quality, Guard::Scratch& scratch) {
+  Plan shrink_plan(VH v, const ModelSurface& model, double floor, double quality, double least_gain,
+                   Guard::Scratch& scratch) {
     Plan plan;
     scratch.reach = CGAL::Bbox_3();
     scratch.whole = false;
@@ -1913,8 +1914,9 @@ class Improver {
     const OpenMesh::Vec3d toward = OpenMesh::Vec3d(nearest.x(), nearest.y(), nearest.z()) - p;
     const double room = toward.norm() - floor;
     const OpenMesh::Vec3d g = volume_gradient(v);
+    const double slope = g.norm();
     // No step gains more than the room times the gradient's length.
-    if (!(room * g.norm() >= least_gain_) || !(room > 0.0) || !(g.norm() > 0.0)) return planned();
+    if (!(room > 0.0) || !(slope > 0.0) || !(room * slope >= least_gain)) return planned();
     const AngleBound fan_quality(std::min(quality, fan_min_angle(v)));
     const std::vector<OpenMesh::Vec3d> normals = fan_normals(v);
     // Whether the rules and the guard accept a move of `v` to `x`.
@@ -1927,7 +1929,7 @@ class Improver {
       ++plan.refused;
       return false;
     };
-    std::vector<OpenMesh::Vec3d> ways = {-g / g.norm(), toward / toward.norm()};
+    std::vector<OpenMesh::Vec3d> ways = {-g / slope, toward / toward.norm()};
     const std::vector<OpenMesh::Vec3d> along = slides(g, normals);
     ways.insert(ways.end(), along.begin(), along.end());
     for (const OpenMesh::Vec3d& u : ways) {
