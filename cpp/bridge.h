@@ -42,6 +42,7 @@ class Model {
 std::unique_ptr<Model> model_surface(rust::Slice<const double> positions, rust::Slice<const uint32_t> triangles);
 
 rust::Vec<uint8_t> model_meets_both_ways(const Model& model, rust::Slice<const double> triangles, double clearance);
+rust::Vec<uint8_t> model_nearer_both_ways(const Model& model, rust::Slice<const double> points, double radius);
 
 // Exact-predicate checks of a cage against a model (`model_positions` are its vertices, for the
 // probes); see CageCheck in src/ffi.rs.

@@ -424,6 +424,24 @@ class Guard {
     return change;
   }
 
+  // The change a split of `e` at `x` makes, before it is made: the two faces beside `e` are
+  // replaced by four around a vertex at `x` that the mesh does not have yet (a handle past its
+  // last vertex, which nothing else names).
+  static Proposal split(const TriMesh& m, TriMesh::EdgeHandle e, const OpenMesh::Vec3d& x) {
+    Proposal change(m);
+    change.moved = VH(static_cast<int>(m.n_vertices()));
+    change.to = x;
+    for (int side = 0; side < 2; ++side) {
+      const auto h = m.halfedge_handle(e, side);
+      if (m.is_boundary(h)) continue;
+      const VH a = m.from_vertex_handle(h), b = m.to_vertex_handle(h), c = m.to_vertex_handle(m.next_halfedge_handle(h));
+      change.replaced.insert(m.face_handle(h).idx());
+      change.added.push_back({a, change.moved, c});
+      change.added.push_back({change.moved, b, c});
+    }
+    return change;
+  }
+
   // While it lives, a new face must also keep `clearance` from the model's vertices, or a point
   // cloud's points (without one, no contact is enough).
   class Clearance {
@@ -763,6 +781,11 @@ class Guard {
     const TriMesh& m = change.m;
     std::vector<SurfaceMesh::Vertex_index> index(m.n_vertices());
     for (auto v : m.vertices()) index[v.idx()] = sm.add_vertex(change.point(v));
+    // A vertex the change adds (`split`).
+    if (change.moved.idx() >= static_cast<int>(m.n_vertices())) {
+      index.resize(change.moved.idx() + 1);
+      index[change.moved.idx()] = sm.add_vertex(change.point(change.moved));
+    }
     const auto add = [&](const std::array<VH, 3>& c) {
       return sm.add_face(index[c[0].idx()], index[c[1].idx()], index[c[2].idx()]) != SurfaceMesh::null_face();
     };
@@ -1630,32 +1653,52 @@ class Improver {
   }
 
   // What collapsing the from-vertex of `h` into its to-vertex, the merged vertex put at `x`,
-  // does before the guard: the volume it adds (negative: removes), and whether it keeps the
-  // rules (no face of the two fans turns over, none gets an angle under `quality` unless the
-  // fans had one as small, never two corners of one solid).
+  // does before the guard: the volume it adds (negative: removes), and whether it is allowed
+  // (`collapse_allowed`) and keeps the shape (`collapse_keeps_shape`).
   std::pair<double, bool> collapse_effect(TriMesh::HalfedgeHandle h, const OpenMesh::Vec3d& x, double quality,
                                           bool valence_rule = true) const {
+    if (!collapse_allowed(h, valence_rule)) return {0.0, false};
+    return {collapse_volume(h, x), collapse_keeps_shape(h, x, quality)};
+  }
+
+  // Whether the collapse of the from-vertex of `h` into its to-vertex may be tried at all: never
+  // two corners of one solid, and (`valence_rule`) the valence limit holds unless an end was
+  // over it already.
+  bool collapse_allowed(TriMesh::HalfedgeHandle h, bool valence_rule = true) const {
     const VH a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
     const int ca = m_.property(corner_of_, a), cb = m_.property(corner_of_, b);
-    if (ca >= 0 && ca == cb) return {0.0, false};
-    // The limit holds unless an end was over it already.
-    const std::size_t merged = merged_valence(a, b);
-    if (valence_rule && merged > std::max<std::size_t>({params_.max_valence, m_.valence(a), m_.valence(b)}))
-      return {0.0, false};
+    if (ca >= 0 && ca == cb) return false;
+    return !valence_rule ||
+           merged_valence(a, b) <= std::max<std::size_t>({params_.max_valence, m_.valence(a), m_.valence(b)});
+  }
+
+  // Calls `face(p, q, both)` for each face of the two fans of the collapse of `h`, each once
+  // (those along the edge are in both): its corners before (`p`) and after the collapse (`q`,
+  // the merged vertex at `x`), both relative to the to-vertex, and whether it held both ends
+  // (it vanishes).
+  template <class Face>
+  void each_fan_face(TriMesh::HalfedgeHandle h, const OpenMesh::Vec3d& x, Face&& face) const {
+    const VH a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
     const OpenMesh::Vec3d origin = m_.point(b);
-    double change = 0.0, before = M_PI, after = M_PI;
-    bool upright = true, capped = false;
-    const AngleBound cap(cap_);
-    // The faces of the two fans, each once (those along the edge are in both).
-    std::vector<int> seen;
-    seen.reserve(32);
+    std::array<int, 32> seen;
+    std::size_t n_seen = 0;
+    std::vector<int> more;  // past 32 faces (two fans of high valence)
+    const auto first_time = [&](int f) {
+      if (std::find(seen.begin(), seen.begin() + n_seen, f) != seen.begin() + n_seen ||
+          std::find(more.begin(), more.end(), f) != more.end())
+        return false;
+      if (n_seen < seen.size()) {
+        seen[n_seen++] = f;
+      } else {
+        more.push_back(f);
+      }
+      return true;
+    };
     for (VH end : {a, b}) {
       for (auto f : m_.vf_range(end)) {
-        if (std::find(seen.begin(), seen.end(), f.idx()) != seen.end()) continue;
-        seen.push_back(f.idx());
-        auto c = corners(m_, f);
+        if (!first_time(f.idx())) continue;
+        const auto c = corners(m_, f);
         std::array<OpenMesh::Vec3d, 3> p, q;
-        bool both = true;
         int hits = 0;
         for (int k = 0; k < 3; ++k) {
           p[k] = m_.point(c[k]) - origin;
@@ -1663,16 +1706,35 @@ class Improver {
           hits += merged;
           q[k] = merged ? x - origin : p[k];
         }
-        both = hits == 2;
-        change += (OpenMesh::dot(q[0], OpenMesh::cross(q[1], q[2])) - OpenMesh::dot(p[0], OpenMesh::cross(p[1], p[2]))) / 6.0;
-        before = std::min(before, smallest_angle(p[0], p[1], p[2]));
-        if (both) continue;  // the two faces along the edge vanish
-        after = std::min(after, smallest_angle(q[0], q[1], q[2]));
-        capped = capped || is_cap_triangle(q[0], q[1], q[2], cap);
-        upright &= OpenMesh::dot(OpenMesh::cross(p[1] - p[0], p[2] - p[0]), OpenMesh::cross(q[1] - q[0], q[2] - q[0])) > 0.0;
+        face(p, q, hits == 2);
       }
     }
-    return {change, upright && !capped && after >= std::min(quality, before)};
+  }
+
+  // The volume the collapse of `h` adds with the merged vertex at `x` (negative: removes).
+  double collapse_volume(TriMesh::HalfedgeHandle h, const OpenMesh::Vec3d& x) const {
+    double change = 0.0;
+    each_fan_face(h, x, [&](const auto& p, const auto& q, bool) {
+      change += (OpenMesh::dot(q[0], OpenMesh::cross(q[1], q[2])) - OpenMesh::dot(p[0], OpenMesh::cross(p[1], p[2]))) / 6.0;
+    });
+    return change;
+  }
+
+  // Whether the collapse of `h` with the merged vertex at `x` keeps the shape: no face of the
+  // two fans turns over or becomes a cap, and none gets an angle under `quality` unless the
+  // fans had one as small.
+  bool collapse_keeps_shape(TriMesh::HalfedgeHandle h, const OpenMesh::Vec3d& x, double quality) const {
+    double before = M_PI, after = M_PI;
+    bool upright = true, capped = false;
+    const AngleBound cap(cap_);
+    each_fan_face(h, x, [&](const auto& p, const auto& q, bool both) {
+      before = std::min(before, smallest_angle(p[0], p[1], p[2]));
+      if (both) return;  // the two faces along the edge vanish
+      after = std::min(after, smallest_angle(q[0], q[1], q[2]));
+      capped = capped || is_cap_triangle(q[0], q[1], q[2], cap);
+      upright &= OpenMesh::dot(OpenMesh::cross(p[1] - p[0], p[2] - p[0]), OpenMesh::cross(q[1] - q[0], q[2] - q[0])) > 0.0;
+    });
+    return upright && !capped && after >= std::min(quality, before);
   }
 
   // Where collapsing the from-vertex of `h` into its to-vertex puts the merged vertex: 0 at the
@@ -1691,7 +1753,7 @@ class Improver {
 
   // Collapses edges, the one that adds the least volume first (the merged vertex at either end
   // or the midpoint), until the cage has `count` vertices or the guard refuses every collapse
-  // left: first under the angle rule of `collapse_effect`, then, if that leaves the cage above
+  // left: first under the angle rule of `collapse_keeps_shape`, then, if that leaves the cage above
   // the count, under the same rule with the merged vertex also above the midpoint, and last
   // with no angle rule (the cage's count is the user's to choose). A refused collapse is tried
   // again only after the fans of its ends have changed.
@@ -1703,15 +1765,17 @@ class Improver {
       std::vector<std::uint32_t> stamp(m_.n_vertices(), 0);
       // What is known of each collapse, by halfedge and placement: found for the halfedge's
       // ends as they were then (`a`, `b`, with their stamps), so found again when those change.
-      // No collapse adds a halfedge, and one from a to b is the only one. `clear`: whether the
-      // merged vertex keeps the floor, found only when the collapse is tried (most are never
-      // tried): -1 until then, 1 from the start at an end (where = 0).
+      // No collapse adds a halfedge, and one from a to b is the only one. Its volume change is
+      // found for every collapse allowed (`collapse_allowed`), the rest only when it is tried
+      // (most never are), each -1 until then: `shape`, whether it keeps the shape
+      // (`collapse_keeps_shape`), and `clear`, whether the merged vertex keeps the floor (1 from
+      // the start at an end, where = 0).
       struct Known {
         int a = -1, b = -1;
         std::uint32_t stamp_a, stamp_b;
         double change;
-        bool ok, refused;
-        int clear;
+        bool allowed, refused;
+        int shape, clear;
       };
       std::vector<Known> known(4 * m_.n_halfedges());
       const auto at = [&](TriMesh::HalfedgeHandle h, int where) -> Known& { return known[4 * h.idx() + where]; };
@@ -1731,11 +1795,11 @@ class Improver {
             for (int where = 0; where < places; ++where) {
               Known& k = at(h, where);
               if (k.a != a.idx() || k.b != b.idx() || k.stamp_a != stamp[a.idx()] || k.stamp_b != stamp[b.idx()]) {
-                const OpenMesh::Vec3d x = collapse_point(h, where);
-                const auto [change, ok] = collapse_effect(h, x, rule);
-                k = {a.idx(), b.idx(), stamp[a.idx()], stamp[b.idx()], change, ok, false, where == 0 ? 1 : -1};
+                const bool allowed = collapse_allowed(h);
+                const double change = allowed ? collapse_volume(h, collapse_point(h, where)) : 0.0;
+                k = {a.idx(), b.idx(), stamp[a.idx()], stamp[b.idx()], change, allowed, false, -1, where == 0 ? 1 : -1};
               }
-              if (k.ok && !k.refused && k.clear != 0) options.push_back({k.change, h, where});
+              if (k.allowed && !k.refused && k.shape != 0 && k.clear != 0) options.push_back({k.change, h, where});
             }
           }
         }
@@ -1746,7 +1810,9 @@ class Improver {
           const VH a = m_.from_vertex_handle(o.h), b = m_.to_vertex_handle(o.h);
           const OpenMesh::Vec3d x = collapse_point(o.h, o.where);
           Known& k = at(o.h, o.where);
-          if (k.clear < 0) k.clear = model.distance(to_cgal(x)) >= params_.tighten_gap_length;
+          if (k.shape < 0) k.shape = collapse_keeps_shape(o.h, x, rule);
+          if (!k.shape) continue;
+          if (k.clear < 0) k.clear = !model.nearer_than(to_cgal(x), params_.tighten_gap_length);
           if (!k.clear) continue;
           if (guard_.judge(Guard::collapsed(m_, o.h, x, {m_.point(a), m_.point(b)}))) {
             m_.collapse(o.h);
@@ -2031,7 +2097,7 @@ class Improver {
           if (!m_.is_collapse_ok(g)) continue;
           const OpenMesh::Vec3d x = collapse_point(g, where);
           const auto [change, ok] = collapse_effect(g, x, 0.0, false);
-          if (!ok || (where > 0 && model.distance(to_cgal(x)) < params_.tighten_gap_length)) continue;
+          if (!ok || (where > 0 && model.nearer_than(to_cgal(x), params_.tighten_gap_length))) continue;
           const VH a = m_.from_vertex_handle(g), b = m_.to_vertex_handle(g);
           const OpenMesh::Vec3d was_a = m_.point(a), was_b = m_.point(b);
           const TriMesh before = m_;
@@ -2083,18 +2149,17 @@ class Improver {
 
   // Splits edge `e` at `mid` (its midpoint) if that keeps the floor and the guard accepts.
   bool split_at(TriMesh::EdgeHandle e, const OpenMesh::Vec3d& mid, const ModelSurface& model) {
-    if (model.distance(to_cgal(mid)) < params_.tighten_gap_length) return false;
-    const TriMesh backup = m_;
+    if (model.nearer_than(to_cgal(mid), params_.tighten_gap_length)) return false;
+    // Judged before it is made, so a refusal costs no copy of the cage.
+    if (!guard_.judge(Guard::split(m_, e, mid))) {
+      ++counts_.refused_splits;
+      return false;
+    }
     const VH w = m_.add_vertex(mid);
     m_.property(corner_of_, w) = -1;
     m_.split_edge(e, w);
-    if (guard_.accepts(m_, {w})) {
-      ++counts_.splits;
-      return true;
-    }
-    m_ = backup;
-    ++counts_.refused_splits;
-    return false;
+    ++counts_.splits;
+    return true;
   }
 
   // Tangential relaxation: each vertex with an angle under `quality` around it moves toward the
@@ -2125,7 +2190,7 @@ class Improver {
           {{1.0, 0.0}, {0.5, 0.0}, {0.25, 0.0}, {1.0, 0.5}, {0.5, 0.5}, {0.25, 0.5}, {0.125, 0.5}}};
       for (const auto& [step, lift] : tries) {
         const OpenMesh::Vec3d x = p + step * d + lift * d.norm() * n;
-        if (model.distance(to_cgal(x)) < floor) continue;
+        if (model.nearer_than(to_cgal(x), floor)) continue;
         m_.set_point(v, x);
         if (none_turned(v, normals) && fan_angles_above(v, above, false) && !has_cap_around(v, cap_) &&
             guard_.accepts_move(m_, v, p)) {

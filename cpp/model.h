@@ -345,6 +345,32 @@ class ModelSurface {
 
   double distance(const Point& p) const { return closest_and_distance(p).second; }
 
+  // Whether the model comes nearer to `p` than `r`: `distance(p) < r`, without finding the
+  // nearest point. The walk stops at the first triangle (or degenerate-triangle segment) nearer
+  // than `r`, and passes over a node only when its box is farther than `r` by a relative hair
+  // above the rounding of the box distance, so no triangle nearer than `r` is passed over.
+  bool nearer_than(const Point& p, double r) const {
+    if (cloud_ || !(r > 0.0)) return distance(p) < r;
+    const double r2 = r * r;
+    bool found = false;
+    if (!triangles_.empty()) {
+      const double far = r2 * (1.0 + 1e-9);
+      faces().walk([&](const CGAL::Bbox_3& b, const Triangle* first, const Triangle* last, bool leaf) {
+        using Step = TriangleHierarchy::Step;
+        if (squared_gap(p, b) > far) return Step::Skip;
+        if (!leaf) return Step::Descend;
+        for (const Triangle* u = first; u != last; ++u)
+          if (CGAL::squared_distance(p, *u) < r2) {
+            found = true;
+            return Step::Stop;
+          }
+        return Step::Skip;
+      });
+    }
+    return found || std::any_of(slivers_.begin(), slivers_.end(),
+                                [&](const Segment& s) { return CGAL::squared_distance(p, s) < r2; });
+  }
+
   // `closest(p)` and `distance(p)` from one search (the distance is that of the closest point,
   // or of a nearer degenerate-triangle segment).
   std::pair<Point, double> closest_and_distance(const Point& p) const {
@@ -359,6 +385,17 @@ class ModelSurface {
   }
 
  private:
+  // The squared distance from `p` to box `b` (0 inside it), in doubles.
+  static double squared_gap(const Point& p, const CGAL::Bbox_3& b) {
+    const double x[3] = {p.x(), p.y(), p.z()};
+    double d2 = 0.0;
+    for (int k = 0; k < 3; ++k) {
+      const double gap = std::max({b.min(k) - x[k], x[k] - b.max(k), 0.0});
+      d2 += gap * gap;
+    }
+    return d2;
+  }
+
   // Whether model vertex `w`, at `offset` from the plane of `t` (in units of |normal|, as
   // `Plane::offset`), is nearer to `t` than a clearance above 0: the clearance is kept from the
   // model's vertices, and a vertex near the plane is measured to `t` itself.

@@ -68,6 +68,17 @@ rust::Vec<uint8_t> model_meets_both_ways(const Model& model, rust::Slice<const d
   return out;
 }
 
+rust::Vec<uint8_t> model_nearer_both_ways(const Model& model, rust::Slice<const double> points, double radius) {
+  if (points.size() % 3 != 0) throw std::invalid_argument("model_nearer_both_ways: expected 3 numbers per point");
+  rust::Vec<uint8_t> out;
+  for (std::size_t i = 0; i < points.size(); i += 3) {
+    const Point p = point_at(points, static_cast<std::uint32_t>(i / 3));
+    out.push_back(static_cast<uint8_t>((model.surface().nearer_than(p, radius) ? 1 : 0) |
+                                       (model.surface().distance(p) < radius ? 2 : 0)));
+  }
+  return out;
+}
+
 CageCheck check_cage(rust::Slice<const double> cage_positions, rust::Slice<const uint32_t> cage_triangles,
                      const Model& surface, rust::Slice<const double> model_positions,
                      rust::Slice<const uint32_t> probe_vertices) {

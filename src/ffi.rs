@@ -269,6 +269,12 @@ pub(crate) mod bridge {
             clearance: f64,
         ) -> Result<Vec<u8>>;
 
+        /// For the tests of the floor test: for each point (3 numbers each), 1 if the walk that
+        /// stops at the first model triangle nearer than `radius` finds one, plus 2 if the
+        /// nearest point's distance is under `radius`. Called by the tests only.
+        #[allow(dead_code)]
+        fn model_nearer_both_ways(model: &Model, points: &[f64], radius: f64) -> Result<Vec<u8>>;
+
         /// Distance from each point (3 numbers each) to the surface's triangles.
         fn distances_to_surface(
             surface_positions: &[f64],

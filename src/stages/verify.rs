@@ -643,6 +643,59 @@ mod tests {
     }
 
     #[test]
+    fn the_floor_test_agrees_with_the_nearest_points_distance() {
+        // Points around a real model's surface, from on it to far off, and a radius on either
+        // side of each one's distance by a millionth to a tenth of it: the walk that stops at
+        // the first triangle nearer than the radius must answer as the nearest point's distance
+        // does.
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models/tsttorusmodel.off");
+        let model = crate::io::read_mesh(&path).unwrap();
+        let surface = ModelSurface::new(&model).unwrap();
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut unit = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let positions = model.positions();
+        let mut points = Vec::new();
+        for _ in 0..4000 {
+            let p = positions[(unit() * positions.len() as f64) as usize];
+            let off = 0.5 * unit() * unit() * unit();
+            points.extend((0..3).map(|k| p[k] + off * (2.0 * unit() - 1.0)));
+        }
+        let distances = bridge::distances_to_surface(
+            &positions.iter().flatten().copied().collect::<Vec<_>>(),
+            &model.triangles().iter().flatten().copied().collect::<Vec<_>>(),
+            &points,
+        )
+        .unwrap();
+        let (mut nearer, mut farther) = (0, 0);
+        for (i, d) in distances.iter().enumerate() {
+            for factor in [1.1, 1.0 + 1e-6, 1.0 - 1e-6, 0.9] {
+                let radius = d * factor;
+                let answers =
+                    bridge::model_nearer_both_ways(&surface.0, &points[3 * i..3 * i + 3], radius)
+                        .unwrap();
+                assert!(
+                    answers[0] == 0 || answers[0] == 3,
+                    "point {i} at {d}, radius {radius}: the two tests disagree ({})",
+                    answers[0]
+                );
+                if answers[0] == 3 {
+                    nearer += 1;
+                } else {
+                    farther += 1;
+                }
+            }
+        }
+        // Both answers come up, as the radii on either side of each distance make them.
+        assert!(nearer > 7000 && farther > 7000, "{nearer} nearer, {farther} farther");
+    }
+
+    #[test]
     fn the_guards_contact_test_agrees_with_an_exhaustive_one() {
         // Triangles of every size and turn around points near a real model's surface, some
         // meeting it, some just clear of it, and some on a knife edge: the tree walk with its
