@@ -1723,18 +1723,25 @@ class Improver {
   // Whether the collapse of `h` with the merged vertex at `x` keeps the shape: no face of the
   // two fans turns over or becomes a cap, and none gets an angle under `quality` unless the
   // fans had one as small.
+  //
+  // The angles are compared with the rule by their cosines (`compare_smallest_angle`, the same
+  // answers): the fans' smallest angle is needed only where it is under `quality`.
   bool collapse_keeps_shape(TriMesh::HalfedgeHandle h, const OpenMesh::Vec3d& x, double quality) const {
-    double before = M_PI, after = M_PI;
+    const AngleBound rule(quality), cap(cap_);
+    double before = quality;  // the smaller of the rule and the fans' smallest angle
     bool upright = true, capped = false;
-    const AngleBound cap(cap_);
-    each_fan_face(h, x, [&](const auto& p, const auto& q, bool both) {
-      before = std::min(before, smallest_angle(p[0], p[1], p[2]));
-      if (both) return;  // the two faces along the edge vanish
-      after = std::min(after, smallest_angle(q[0], q[1], q[2]));
-      capped = capped || is_cap_triangle(q[0], q[1], q[2], cap);
-      upright &= OpenMesh::dot(OpenMesh::cross(p[1] - p[0], p[2] - p[0]), OpenMesh::cross(q[1] - q[0], q[2] - q[0])) > 0.0;
+    each_fan_face(h, x, [&](const auto& p, const auto&, bool) {
+      if (compare_smallest_angle(p[0], p[1], p[2], rule) < 0) before = std::min(before, smallest_angle(p[0], p[1], p[2]));
     });
-    return upright && !capped && after >= std::min(quality, before);
+    const AngleBound floor(before);
+    bool above = true;
+    each_fan_face(h, x, [&](const auto& p, const auto& q, bool both) {
+      if (both || !above || capped || !upright) return;  // the two faces along the edge vanish
+      above = compare_smallest_angle(q[0], q[1], q[2], floor) >= 0;
+      capped = is_cap_triangle(q[0], q[1], q[2], cap);
+      upright = OpenMesh::dot(OpenMesh::cross(p[1] - p[0], p[2] - p[0]), OpenMesh::cross(q[1] - q[0], q[2] - q[0])) > 0.0;
+    });
+    return upright && !capped && above;
   }
 
   // Where collapsing the from-vertex of `h` into its to-vertex puts the merged vertex: 0 at the
@@ -1779,32 +1786,45 @@ class Improver {
       };
       std::vector<Known> known(4 * m_.n_halfedges());
       const auto at = [&](TriMesh::HalfedgeHandle h, int where) -> Known& { return known[4 * h.idx() + where]; };
-      while (live_vertices() > count) {
-        struct Option {
-          double change;
-          TriMesh::HalfedgeHandle h;
-          int where;  // as `collapse_point`
-        };
-        std::vector<Option> options;
-        for (auto e : m_.edges()) {
-          for (int side = 0; side < 2; ++side) {
-            const auto h = m_.halfedge_handle(e, side);
-            const VH a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
-            // The midpoint and the points above it once per edge.
-            const int places = side == 1 ? 1 : most_places;
-            for (int where = 0; where < places; ++where) {
-              Known& k = at(h, where);
-              if (k.a != a.idx() || k.b != b.idx() || k.stamp_a != stamp[a.idx()] || k.stamp_b != stamp[b.idx()]) {
-                const bool allowed = collapse_allowed(h);
-                const double change = allowed ? collapse_volume(h, collapse_point(h, where)) : 0.0;
-                k = {a.idx(), b.idx(), stamp[a.idx()], stamp[b.idx()], change, allowed, false, -1, where == 0 ? 1 : -1};
-              }
-              if (k.allowed && !k.refused && k.shape != 0 && k.clear != 0) options.push_back({k.change, h, where});
-            }
+      const auto stale = [&](const Known& k, TriMesh::HalfedgeHandle h) {
+        const VH a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
+        return k.a != a.idx() || k.b != b.idx() || k.stamp_a != stamp[a.idx()] || k.stamp_b != stamp[b.idx()];
+      };
+      struct Option {
+        double change;
+        TriMesh::HalfedgeHandle h;
+        int where;  // as `collapse_point`
+      };
+      // The options in the order they are tried: by the volume they add, then by halfedge and
+      // placement.
+      const auto before = [](const Option& p, const Option& q) {
+        return p.change != q.change ? p.change < q.change : p.h.idx() != q.h.idx() ? p.h.idx() < q.h.idx() : p.where < q.where;
+      };
+      // Appends to `into` the collapses along `h` that may be tried (the midpoint and the points
+      // above it once per edge), each found again where what is known of it is stale.
+      const auto offer = [&](TriMesh::HalfedgeHandle h, std::vector<Option>& into) {
+        const VH a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
+        const int places = h.idx() % 2 == 1 ? 1 : most_places;
+        for (int where = 0; where < places; ++where) {
+          Known& k = at(h, where);
+          if (stale(k, h)) {
+            const bool allowed = collapse_allowed(h);
+            const double change = allowed ? collapse_volume(h, collapse_point(h, where)) : 0.0;
+            k = {a.idx(), b.idx(), stamp[a.idx()], stamp[b.idx()], change, allowed, false, -1, where == 0 ? 1 : -1};
           }
+          if (k.allowed && !k.refused && k.shape != 0 && k.clear != 0) into.push_back({k.change, h, where});
         }
-        std::stable_sort(options.begin(), options.end(), [](const Option& p, const Option& q) { return p.change < q.change; });
-        bool done = false;
+      };
+      // Every collapse that may be tried, kept in order: after each collapse, those it made
+      // stale (along the halfedges at the merged vertex and its neighbours, whose stamps it
+      // moves) and those found out since are dropped, and the first are offered again.
+      std::vector<Option> options, fresh;
+      for (auto h : m_.halfedges()) offer(h, options);
+      std::sort(options.begin(), options.end(), before);
+      std::vector<std::uint32_t> offered(m_.n_halfedges(), 0);
+      std::uint32_t round = 0;
+      while (live_vertices() > count) {
+        VH merged;
         for (const Option& o : options) {
           if (!m_.is_collapse_ok(o.h)) continue;
           const VH a = m_.from_vertex_handle(o.h), b = m_.to_vertex_handle(o.h);
@@ -1818,15 +1838,36 @@ class Improver {
             m_.collapse(o.h);
             m_.set_point(b, x);
             ++counts_.collapses;
-            ++stamp[b.idx()];
-            for (VH w : m_.vv_range(b)) ++stamp[w.idx()];
-            done = true;
+            merged = b;
             break;
           }
           ++counts_.refused_collapses;
           k.refused = true;
         }
-        if (!done) break;
+        if (!merged.is_valid()) break;
+        std::vector<VH> touched = {merged};
+        for (VH w : m_.vv_range(merged)) touched.push_back(w);
+        for (VH w : touched) ++stamp[w.idx()];
+        options.erase(std::remove_if(options.begin(), options.end(),
+                                     [&](const Option& o) {
+                                       if (m_.status(m_.edge_handle(o.h)).deleted()) return true;
+                                       const Known& k = at(o.h, o.where);
+                                       return stale(k, o.h) || k.refused || k.shape == 0 || k.clear == 0;
+                                     }),
+                      options.end());
+        ++round;
+        fresh.clear();
+        for (VH w : touched)
+          for (auto h : m_.voh_range(w))
+            for (auto g : {h, m_.opposite_halfedge_handle(h)})
+              if (offered[g.idx()] != round) {
+                offered[g.idx()] = round;
+                offer(g, fresh);
+              }
+        std::sort(fresh.begin(), fresh.end(), before);
+        const std::size_t kept = options.size();
+        options.insert(options.end(), fresh.begin(), fresh.end());
+        std::inplace_merge(options.begin(), options.begin() + kept, options.end(), before);
       }
       if (live_vertices() <= count) return;
     }
