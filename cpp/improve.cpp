@@ -1730,18 +1730,26 @@ class Improver {
     const AngleBound rule(quality), cap(cap_);
     double before = quality;  // the smaller of the rule and the fans' smallest angle
     bool upright = true, capped = false;
-    each_fan_face(h, x, [&](const auto& p, const auto&, bool) {
+    // The faces that stay, after the collapse (past 16, in two fans of high valence, in `more`).
+    using Corners = std::array<OpenMesh::Vec3d, 3>;
+    std::array<Corners, 16> stay;
+    std::size_t n_stay = 0;
+    std::vector<Corners> more;
+    each_fan_face(h, x, [&](const Corners& p, const Corners& q, bool both) {
       if (compare_smallest_angle(p[0], p[1], p[2], rule) < 0) before = std::min(before, smallest_angle(p[0], p[1], p[2]));
-    });
-    const AngleBound floor(before);
-    bool above = true;
-    each_fan_face(h, x, [&](const auto& p, const auto& q, bool both) {
-      if (both || !above || capped || !upright) return;  // the two faces along the edge vanish
-      above = compare_smallest_angle(q[0], q[1], q[2], floor) >= 0;
+      if (both || capped || !upright) return;  // the two faces along the edge vanish
       capped = is_cap_triangle(q[0], q[1], q[2], cap);
       upright = OpenMesh::dot(OpenMesh::cross(p[1] - p[0], p[2] - p[0]), OpenMesh::cross(q[1] - q[0], q[2] - q[0])) > 0.0;
+      if (n_stay < stay.size()) {
+        stay[n_stay++] = q;
+      } else {
+        more.push_back(q);
+      }
     });
-    return upright && !capped && above;
+    if (capped || !upright) return false;
+    const AngleBound floor(before);
+    const auto above = [&](const Corners& q) { return compare_smallest_angle(q[0], q[1], q[2], floor) >= 0; };
+    return std::all_of(stay.begin(), stay.begin() + n_stay, above) && std::all_of(more.begin(), more.end(), above);
   }
 
   // Where collapsing the from-vertex of `h` into its to-vertex puts the merged vertex: 0 at the
@@ -1790,10 +1798,17 @@ class Improver {
         const VH a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
         return k.a != a.idx() || k.b != b.idx() || k.stamp_a != stamp[a.idx()] || k.stamp_b != stamp[b.idx()];
       };
+      // A collapse that may be tried, with the ends of its halfedge and their stamps when it was
+      // offered (it is stale once either stamp has moved: a collapse moves those of the merged
+      // vertex and its neighbours, and every halfedge it changes or deletes has an end among
+      // them), and whether it has been found out since (refused, or breaking a rule).
       struct Option {
         double change;
         TriMesh::HalfedgeHandle h;
         int where;  // as `collapse_point`
+        int a, b;
+        std::uint32_t stamp_a, stamp_b;
+        bool out;
       };
       // The options in the order they are tried: by the volume they add, then by halfedge and
       // placement.
@@ -1812,7 +1827,8 @@ class Improver {
             const double change = allowed ? collapse_volume(h, collapse_point(h, where)) : 0.0;
             k = {a.idx(), b.idx(), stamp[a.idx()], stamp[b.idx()], change, allowed, false, -1, where == 0 ? 1 : -1};
           }
-          if (k.allowed && !k.refused && k.shape != 0 && k.clear != 0) into.push_back({k.change, h, where});
+          if (k.allowed && !k.refused && k.shape != 0 && k.clear != 0)
+            into.push_back({k.change, h, where, k.a, k.b, k.stamp_a, k.stamp_b, false});
         }
       };
       // Every collapse that may be tried, kept in order: after each collapse, those it made
@@ -1825,15 +1841,17 @@ class Improver {
       std::uint32_t round = 0;
       while (live_vertices() > count) {
         VH merged;
-        for (const Option& o : options) {
+        for (Option& o : options) {
           if (!m_.is_collapse_ok(o.h)) continue;
           const VH a = m_.from_vertex_handle(o.h), b = m_.to_vertex_handle(o.h);
           const OpenMesh::Vec3d x = collapse_point(o.h, o.where);
           Known& k = at(o.h, o.where);
           if (k.shape < 0) k.shape = collapse_keeps_shape(o.h, x, rule);
-          if (!k.shape) continue;
-          if (k.clear < 0) k.clear = !model.nearer_than(to_cgal(x), params_.tighten_gap_length);
-          if (!k.clear) continue;
+          if (k.shape && k.clear < 0) k.clear = !model.nearer_than(to_cgal(x), params_.tighten_gap_length);
+          if (!k.shape || !k.clear) {
+            o.out = true;
+            continue;
+          }
           if (guard_.judge(Guard::collapsed(m_, o.h, x, {m_.point(a), m_.point(b)}))) {
             m_.collapse(o.h);
             m_.set_point(b, x);
@@ -1842,7 +1860,7 @@ class Improver {
             break;
           }
           ++counts_.refused_collapses;
-          k.refused = true;
+          k.refused = o.out = true;
         }
         if (!merged.is_valid()) break;
         std::vector<VH> touched = {merged};
@@ -1850,9 +1868,7 @@ class Improver {
         for (VH w : touched) ++stamp[w.idx()];
         options.erase(std::remove_if(options.begin(), options.end(),
                                      [&](const Option& o) {
-                                       if (m_.status(m_.edge_handle(o.h)).deleted()) return true;
-                                       const Known& k = at(o.h, o.where);
-                                       return stale(k, o.h) || k.refused || k.shape == 0 || k.clear == 0;
+                                       return o.out || stamp[o.a] != o.stamp_a || stamp[o.b] != o.stamp_b;
                                      }),
                       options.end());
         ++round;
