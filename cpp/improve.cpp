@@ -456,10 +456,17 @@ class Guard {
     double was_;
   };
 
-  // The live vertices, and the live faces by index with their corners.
+  // The live vertices, and the live faces by index with their corners (a face a collapse
+  // deleted since has index -1); `at`, where tracked: each face's place in `faces` by index.
   struct Connectivity {
     std::vector<VH> vertices;
     std::vector<std::pair<int, std::array<VH, 3>>> faces;
+    std::vector<int> at;
+
+    explicit Connectivity(const TriMesh& m) {
+      for (auto v : m.vertices()) vertices.push_back(v);
+      for (auto f : m.faces()) faces.emplace_back(f.idx(), corners(m, f));
+    }
   };
 
   // While it lives, the cage's connectivity must stay as it was when it began (its vertices may
@@ -468,10 +475,7 @@ class Guard {
   class FixedConnectivity {
    public:
     FixedConnectivity(Guard& guard, const TriMesh& m) : guard_(guard), was_(std::move(guard.fixed_)) {
-      auto fixed = std::make_unique<Connectivity>();
-      for (auto v : m.vertices()) fixed->vertices.push_back(v);
-      for (auto f : m.faces()) fixed->faces.emplace_back(f.idx(), corners(m, f));
-      guard.fixed_ = std::move(fixed);
+      guard.fixed_ = std::make_unique<Connectivity>(m);
     }
     ~FixedConnectivity() { guard_.fixed_ = std::move(was_); }
     FixedConnectivity(const FixedConnectivity&) = delete;
@@ -481,6 +485,44 @@ class Guard {
     Guard& guard_;
     std::unique_ptr<Connectivity> was_;
   };
+
+  // While it lives, the cage may change only by vertex moves and by collapses that the guard is
+  // told of (`collapsed_at`), which it follows in its list of the faces, as `FixedConnectivity`
+  // (the steps of collapses alone: needles, short edges, the budget).
+  class TrackedConnectivity {
+   public:
+    TrackedConnectivity(Guard& guard, const TriMesh& m) : guard_(guard), was_(std::move(guard.fixed_)) {
+      auto tracked = std::make_unique<Connectivity>(m);
+      tracked->at.assign(m.n_faces(), -1);
+      for (std::size_t i = 0; i < tracked->faces.size(); ++i) tracked->at[tracked->faces[i].first] = static_cast<int>(i);
+      guard.fixed_ = std::move(tracked);
+    }
+    ~TrackedConnectivity() { guard_.fixed_ = std::move(was_); }
+    TrackedConnectivity(const TrackedConnectivity&) = delete;
+    TrackedConnectivity& operator=(const TrackedConnectivity&) = delete;
+
+   private:
+    Guard& guard_;
+    std::unique_ptr<Connectivity> was_;
+  };
+
+  // Whether the guard follows the collapses (a `TrackedConnectivity` lives).
+  bool tracks() const { return fixed_ && !fixed_->at.empty(); }
+
+  // A collapse was made: `around`, the faces around its two ends before it, are deleted or have
+  // their corners found again (every face a collapse deletes or changes is among them).
+  void collapsed_at(const TriMesh& m, const std::vector<int>& around) {
+    if (!tracks()) return;
+    for (int f : around) {
+      auto& [index, c] = fixed_->faces[fixed_->at[f]];
+      const TriMesh::FaceHandle face(f);
+      if (m.status(face).deleted()) {
+        index = -1;
+      } else {
+        c = corners(m, face);
+      }
+    }
+  }
 
   // Whether the cage after `change` is still good.
   bool judge(const Proposal& change) const { return judge(change, scratch_); }
@@ -548,7 +590,8 @@ class Guard {
     };
     if (fixed_) {
       for (VH v : fixed_->vertices) sides(v);
-      for (const auto& [f, c] : fixed_->faces) scan(f, c);
+      for (const auto& [f, c] : fixed_->faces)
+        if (f >= 0) scan(f, c);
     } else {
       for (auto v : m.vertices()) sides(v);
       for (auto f : m.faces()) scan(f.idx(), corners(m, f));
@@ -1105,6 +1148,7 @@ class Improver {
   // of one solid; decided as `needle_test` says (`try_collapse`). The halves of the cap splits
   // in `halves_` go first, as needles whatever their ratio.
   void collapse_needles() {
+    const Guard::TrackedConnectivity tracked(guard_, m_);  // only collapses below
     for (const auto& [o, c] : halves_) {
       const auto h = m_.find_halfedge(o, c);
       if (m_.status(o).deleted() || m_.status(c).deleted() || !h.is_valid()) continue;
@@ -1214,6 +1258,7 @@ class Improver {
   // accept; until a sweep collapses nothing, `passes` sweeps are done, or the cage is down to
   // `budget` vertices (0: no budget).
   void collapse_shortest(double limit, std::size_t budget, std::uint32_t passes) {
+    const Guard::TrackedConnectivity tracked(guard_, m_);  // only collapses below
     for (std::uint32_t pass = 0; pass < passes; ++pass) {
       std::vector<std::pair<double, TriMesh::HalfedgeHandle>> edges;
       for (auto e : m_.edges()) {
@@ -2298,7 +2343,13 @@ class Improver {
     const Guard::Proposal change = Guard::collapsed(m_, h, m_.point(kept), {m_.point(from)});
     const bool rules_accept = paper || (merged_valence(from, kept) <= valence_limit && !adds_cap(change));
     if (rules_accept && guard_.judge(change)) {
+      std::vector<int> around;
+      if (guard_.tracks())
+        for (VH end : {from, kept})
+          for (auto f : m_.vf_range(end))
+            if (std::find(around.begin(), around.end(), f.idx()) == around.end()) around.push_back(f.idx());
       m_.collapse(h);
+      guard_.collapsed_at(m_, around);
       ++counts_.collapses;
       return true;
     }
