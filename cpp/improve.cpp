@@ -471,11 +471,20 @@ class Guard {
 
   // While it lives, the cage's connectivity must stay as it was when it began (its vertices may
   // move, nothing else may change): the judge scans a list of the cage's faces by corners, made
-  // once, not the mesh. In the mesh's order, so its answers are the same.
+  // once, not the mesh. In the mesh's order, so its answers are the same. With
+  // `follows_collapses`, the cage may also change by collapses that the guard is told of
+  // (`collapsed_at`), which it follows in the list (the steps of collapses alone: needles, short
+  // edges, the budget).
   class FixedConnectivity {
    public:
-    FixedConnectivity(Guard& guard, const TriMesh& m) : guard_(guard), was_(std::move(guard.fixed_)) {
-      guard.fixed_ = std::make_unique<Connectivity>(m);
+    FixedConnectivity(Guard& guard, const TriMesh& m, bool follows_collapses = false)
+        : guard_(guard), was_(std::move(guard.fixed_)) {
+      auto fixed = std::make_unique<Connectivity>(m);
+      if (follows_collapses) {
+        fixed->at.assign(m.n_faces(), -1);
+        for (std::size_t i = 0; i < fixed->faces.size(); ++i) fixed->at[fixed->faces[i].first] = static_cast<int>(i);
+      }
+      guard.fixed_ = std::move(fixed);
     }
     ~FixedConnectivity() { guard_.fixed_ = std::move(was_); }
     FixedConnectivity(const FixedConnectivity&) = delete;
@@ -486,27 +495,7 @@ class Guard {
     std::unique_ptr<Connectivity> was_;
   };
 
-  // While it lives, the cage may change only by vertex moves and by collapses that the guard is
-  // told of (`collapsed_at`), which it follows in its list of the faces, as `FixedConnectivity`
-  // (the steps of collapses alone: needles, short edges, the budget).
-  class TrackedConnectivity {
-   public:
-    TrackedConnectivity(Guard& guard, const TriMesh& m) : guard_(guard), was_(std::move(guard.fixed_)) {
-      auto tracked = std::make_unique<Connectivity>(m);
-      tracked->at.assign(m.n_faces(), -1);
-      for (std::size_t i = 0; i < tracked->faces.size(); ++i) tracked->at[tracked->faces[i].first] = static_cast<int>(i);
-      guard.fixed_ = std::move(tracked);
-    }
-    ~TrackedConnectivity() { guard_.fixed_ = std::move(was_); }
-    TrackedConnectivity(const TrackedConnectivity&) = delete;
-    TrackedConnectivity& operator=(const TrackedConnectivity&) = delete;
-
-   private:
-    Guard& guard_;
-    std::unique_ptr<Connectivity> was_;
-  };
-
-  // Whether the guard follows the collapses (a `TrackedConnectivity` lives).
+  // Whether the guard follows the collapses (a `FixedConnectivity` that follows them lives).
   bool tracks() const { return fixed_ && !fixed_->at.empty(); }
 
   // A collapse was made: `around`, the faces around its two ends before it, are deleted or have
@@ -1148,7 +1137,7 @@ class Improver {
   // of one solid; decided as `needle_test` says (`try_collapse`). The halves of the cap splits
   // in `halves_` go first, as needles whatever their ratio.
   void collapse_needles() {
-    const Guard::TrackedConnectivity tracked(guard_, m_);  // only collapses below
+    const Guard::FixedConnectivity listed(guard_, m_, true);  // only collapses below
     for (const auto& [o, c] : halves_) {
       const auto h = m_.find_halfedge(o, c);
       if (m_.status(o).deleted() || m_.status(c).deleted() || !h.is_valid()) continue;
@@ -1258,7 +1247,7 @@ class Improver {
   // accept; until a sweep collapses nothing, `passes` sweeps are done, or the cage is down to
   // `budget` vertices (0: no budget).
   void collapse_shortest(double limit, std::size_t budget, std::uint32_t passes) {
-    const Guard::TrackedConnectivity tracked(guard_, m_);  // only collapses below
+    const Guard::FixedConnectivity listed(guard_, m_, true);  // only collapses below
     for (std::uint32_t pass = 0; pass < passes; ++pass) {
       std::vector<std::pair<double, TriMesh::HalfedgeHandle>> edges;
       for (auto e : m_.edges()) {

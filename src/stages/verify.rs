@@ -642,23 +642,34 @@ mod tests {
         assert!(!verify(&flipped, &model).unwrap().oriented);
     }
 
+    /// The shipped torus model and its surface as the checks see it.
+    fn torus_surface() -> (Mesh, ModelSurface) {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models/tsttorusmodel.off");
+        let model = crate::io::read_mesh(&path).unwrap();
+        let surface = ModelSurface::new(&model).unwrap();
+        (model, surface)
+    }
+
+    /// Numbers in [0, 1) from a xorshift generator started at `seed` (the same each run).
+    fn uniform(seed: u64) -> impl FnMut() -> f64 {
+        let mut state = seed;
+        move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
     #[test]
     fn the_floor_test_agrees_with_the_nearest_points_distance() {
         // Points around a real model's surface, from on it to far off, and a radius on either
         // side of each one's distance by a millionth to a tenth of it: the walk that stops at
         // the first triangle nearer than the radius must answer as the nearest point's distance
         // does.
-        let path =
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models/tsttorusmodel.off");
-        let model = crate::io::read_mesh(&path).unwrap();
-        let surface = ModelSurface::new(&model).unwrap();
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut unit = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let (model, surface) = torus_surface();
+        let mut unit = uniform(0x9e37_79b9_7f4a_7c15);
         let positions = model.positions();
         let mut points = Vec::new();
         for _ in 0..4000 {
@@ -701,10 +712,7 @@ mod tests {
         // meeting it, some just clear of it, and some on a knife edge: the tree walk with its
         // float pre-filters must answer as exact tests of every model triangle do, with and
         // without a clearance.
-        let path =
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models/tsttorusmodel.off");
-        let model = crate::io::read_mesh(&path).unwrap();
-        let surface = ModelSurface::new(&model).unwrap();
+        let (model, surface) = torus_surface();
         let (lo, hi) = model.positions().iter().fold(
             ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]),
             |(lo, hi), p| {
@@ -715,13 +723,7 @@ mod tests {
             },
         );
         let diagonal = (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt();
-        let mut state = 0x2545_f491_4f6c_dd1du64;
-        let mut unit = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut unit = uniform(0x2545_f491_4f6c_dd1d);
         let mut triangles = Vec::new();
         for _ in 0..3000 {
             let p = model.positions()[(unit() * model.positions().len() as f64) as usize];
