@@ -336,6 +336,7 @@ class Guard {
       return true;
     }
     bool count(int f) const { return std::find(faces_.begin(), faces_.end(), f) != faces_.end(); }
+    const std::vector<int>& faces() const { return faces_; }
 
    private:
     std::vector<int> faces_;
@@ -498,8 +499,9 @@ class Guard {
   // Whether the guard follows the collapses (a `FixedConnectivity` that follows them lives).
   bool tracks() const { return fixed_ && !fixed_->at.empty(); }
 
-  // A collapse was made: `around`, the faces around its two ends before it, are deleted or have
-  // their corners found again (every face a collapse deletes or changes is among them).
+  // A collapse was made: `around`, the faces around its two ends before it (those its proposal
+  // replaced), are deleted or have their corners found again (every face a collapse deletes or
+  // changes is among them).
   void collapsed_at(const TriMesh& m, const std::vector<int>& around) {
     if (!tracks()) return;
     for (int f : around) {
@@ -1714,23 +1716,12 @@ class Improver {
   void each_fan_face(TriMesh::HalfedgeHandle h, const OpenMesh::Vec3d& x, Face&& face) const {
     const VH a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
     const OpenMesh::Vec3d origin = m_.point(b);
-    std::array<int, 32> seen;
-    std::size_t n_seen = 0;
-    std::vector<int> more;  // past 32 faces (two fans of high valence)
-    const auto first_time = [&](int f) {
-      if (std::find(seen.begin(), seen.begin() + n_seen, f) != seen.begin() + n_seen ||
-          std::find(more.begin(), more.end(), f) != more.end())
-        return false;
-      if (n_seen < seen.size()) {
-        seen[n_seen++] = f;
-      } else {
-        more.push_back(f);
-      }
-      return true;
-    };
+    std::vector<int> seen;
+    seen.reserve(32);
     for (VH end : {a, b}) {
       for (auto f : m_.vf_range(end)) {
-        if (!first_time(f.idx())) continue;
+        if (std::find(seen.begin(), seen.end(), f.idx()) != seen.end()) continue;
+        seen.push_back(f.idx());
         const auto c = corners(m_, f);
         std::array<OpenMesh::Vec3d, 3> p, q;
         int hits = 0;
@@ -1764,26 +1755,21 @@ class Improver {
     const AngleBound rule(quality), cap(cap_);
     double before = quality;  // the smaller of the rule and the fans' smallest angle
     bool upright = true, capped = false;
-    // The faces that stay, after the collapse (past 16, in two fans of high valence, in `more`).
+    // The faces that stay, after the collapse.
     using Corners = std::array<OpenMesh::Vec3d, 3>;
-    std::array<Corners, 16> stay;
-    std::size_t n_stay = 0;
-    std::vector<Corners> more;
+    std::vector<Corners> stay;
+    stay.reserve(16);
     each_fan_face(h, x, [&](const Corners& p, const Corners& q, bool both) {
       if (compare_smallest_angle(p[0], p[1], p[2], rule) < 0) before = std::min(before, smallest_angle(p[0], p[1], p[2]));
       if (both || capped || !upright) return;  // the two faces along the edge vanish
       capped = is_cap_triangle(q[0], q[1], q[2], cap);
       upright = OpenMesh::dot(OpenMesh::cross(p[1] - p[0], p[2] - p[0]), OpenMesh::cross(q[1] - q[0], q[2] - q[0])) > 0.0;
-      if (n_stay < stay.size()) {
-        stay[n_stay++] = q;
-      } else {
-        more.push_back(q);
-      }
+      stay.push_back(q);
     });
     if (capped || !upright) return false;
     const AngleBound floor(before);
     const auto above = [&](const Corners& q) { return compare_smallest_angle(q[0], q[1], q[2], floor) >= 0; };
-    return std::all_of(stay.begin(), stay.begin() + n_stay, above) && std::all_of(more.begin(), more.end(), above);
+    return std::all_of(stay.begin(), stay.end(), above);
   }
 
   // Where collapsing the from-vertex of `h` into its to-vertex puts the merged vertex: 0 at the
@@ -1832,17 +1818,10 @@ class Improver {
         const VH a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
         return k.a != a.idx() || k.b != b.idx() || k.stamp_a != stamp[a.idx()] || k.stamp_b != stamp[b.idx()];
       };
-      // A collapse that may be tried, with the ends of its halfedge and their stamps when it was
-      // offered (it is stale once either stamp has moved: a collapse moves those of the merged
-      // vertex and its neighbours, and every halfedge it changes or deletes has an end among
-      // them), and whether it has been found out since (refused, or breaking a rule).
       struct Option {
         double change;
         TriMesh::HalfedgeHandle h;
         int where;  // as `collapse_point`
-        int a, b;
-        std::uint32_t stamp_a, stamp_b;
-        bool out;
       };
       // The options in the order they are tried: by the volume they add, then by halfedge and
       // placement.
@@ -1861,8 +1840,7 @@ class Improver {
             const double change = allowed ? collapse_volume(h, collapse_point(h, where)) : 0.0;
             k = {a.idx(), b.idx(), stamp[a.idx()], stamp[b.idx()], change, allowed, false, -1, where == 0 ? 1 : -1};
           }
-          if (k.allowed && !k.refused && k.shape != 0 && k.clear != 0)
-            into.push_back({k.change, h, where, k.a, k.b, k.stamp_a, k.stamp_b, false});
+          if (k.allowed && !k.refused && k.shape != 0 && k.clear != 0) into.push_back({k.change, h, where});
         }
       };
       // Every collapse that may be tried, kept in order: after each collapse, those it made
@@ -1875,17 +1853,14 @@ class Improver {
       std::uint32_t round = 0;
       while (live_vertices() > count) {
         VH merged;
-        for (Option& o : options) {
+        for (const Option& o : options) {
           if (!m_.is_collapse_ok(o.h)) continue;
           const VH a = m_.from_vertex_handle(o.h), b = m_.to_vertex_handle(o.h);
           const OpenMesh::Vec3d x = collapse_point(o.h, o.where);
           Known& k = at(o.h, o.where);
           if (k.shape < 0) k.shape = collapse_keeps_shape(o.h, x, rule);
           if (k.shape && k.clear < 0) k.clear = !model.nearer_than(to_cgal(x), params_.tighten_gap_length);
-          if (!k.shape || !k.clear) {
-            o.out = true;
-            continue;
-          }
+          if (!k.shape || !k.clear) continue;
           if (guard_.judge(Guard::collapsed(m_, o.h, x, {m_.point(a), m_.point(b)}))) {
             m_.collapse(o.h);
             m_.set_point(b, x);
@@ -1894,7 +1869,7 @@ class Improver {
             break;
           }
           ++counts_.refused_collapses;
-          k.refused = o.out = true;
+          k.refused = true;
         }
         if (!merged.is_valid()) break;
         std::vector<VH> touched = {merged};
@@ -1902,7 +1877,9 @@ class Improver {
         for (VH w : touched) ++stamp[w.idx()];
         options.erase(std::remove_if(options.begin(), options.end(),
                                      [&](const Option& o) {
-                                       return o.out || stamp[o.a] != o.stamp_a || stamp[o.b] != o.stamp_b;
+                                       if (m_.status(m_.edge_handle(o.h)).deleted()) return true;
+                                       const Known& k = at(o.h, o.where);
+                                       return stale(k, o.h) || k.refused || k.shape == 0 || k.clear == 0;
                                      }),
                       options.end());
         ++round;
@@ -2332,13 +2309,8 @@ class Improver {
     const Guard::Proposal change = Guard::collapsed(m_, h, m_.point(kept), {m_.point(from)});
     const bool rules_accept = paper || (merged_valence(from, kept) <= valence_limit && !adds_cap(change));
     if (rules_accept && guard_.judge(change)) {
-      std::vector<int> around;
-      if (guard_.tracks())
-        for (VH end : {from, kept})
-          for (auto f : m_.vf_range(end))
-            if (std::find(around.begin(), around.end(), f.idx()) == around.end()) around.push_back(f.idx());
       m_.collapse(h);
-      guard_.collapsed_at(m_, around);
+      guard_.collapsed_at(m_, change.replaced.faces());
       ++counts_.collapses;
       return true;
     }

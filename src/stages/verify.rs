@@ -679,7 +679,12 @@ mod tests {
         }
         let distances = bridge::distances_to_surface(
             &positions.iter().flatten().copied().collect::<Vec<_>>(),
-            &model.triangles().iter().flatten().copied().collect::<Vec<_>>(),
+            &model
+                .triangles()
+                .iter()
+                .flatten()
+                .copied()
+                .collect::<Vec<_>>(),
             &points,
         )
         .unwrap();
@@ -703,7 +708,10 @@ mod tests {
             }
         }
         // Both answers come up, as the radii on either side of each distance make them.
-        assert!(nearer > 7000 && farther > 7000, "{nearer} nearer, {farther} farther");
+        assert!(
+            nearer > 7000 && farther > 7000,
+            "{nearer} nearer, {farther} farther"
+        );
     }
 
     #[test]
