@@ -24,7 +24,7 @@ struct WrapMesh;
 // doubles), evaluated exactly.
 ShellMesh union_solids(rust::Slice<const double> boxes, rust::Slice<const uint32_t> hex_triangles,
                        rust::Slice<const double> points, rust::Slice<const uint32_t> triangles,
-                       rust::Slice<const uint32_t> sizes);
+                       rust::Slice<const uint32_t> sizes, uint32_t threads);
 
 // A model's surface as the checks see it (`ModelSurface`, cpp/model.h: its triangles in an
 // AABB tree), built once for the improvement and the verification of a run.

@@ -3,7 +3,8 @@
 // Every solid enters as triangles, so a distorted merged solid still has planar facets. Solids
 // that lie pairwise apart enter together as one Nef polyhedron (their union needs no Boolean
 // operation), and these groups are united two at a time, the two smallest first (a balanced
-// merge by size, much faster than sequential +=).
+// merge by size, much faster than sequential +=), in two halves that two threads may make at
+// once.
 // The stock Nef-to-mesh converter also emits the walls of inner voids, because it visits the
 // first shell of every bounded volume, marked or not. Here only marked (solid) volumes are
 // visited, and only their first shell, which CGAL makes the outer boundary of the volume.
@@ -23,6 +24,7 @@
 
 #include <algorithm>
 #include <array>
+#include <future>
 #include <list>
 #include <map>
 #include <stdexcept>
@@ -255,10 +257,48 @@ Nef smallest_first_union(std::vector<Nef> operands) {
   return std::move(heap.front().second);
 }
 
+// The union of the `groups` of `solids` in two halves of about as many vertices each (the
+// largest group first, each into the half with fewer so far), each half smallest first, then
+// the two halves. With two threads the halves are made at once, one on a thread of its own: the
+// exact numbers of the two halves are made apart (each from its own solids' doubles) and meet
+// only in the last union, after the helper has finished, so no exact number is worked on by two
+// threads at once, as the Lazy kernel, read as for a program without threads (cgal.h), needs.
+// The same union is made with one thread, in the same order.
+Nef unite_groups(const std::vector<Solid>& solids, const std::vector<std::vector<std::size_t>>& groups,
+                 unsigned threads) {
+  std::vector<std::size_t> order(groups.size()), vertices(groups.size(), 0);
+  for (std::size_t g = 0; g < groups.size(); ++g) {
+    order[g] = g;
+    for (std::size_t i : groups[g]) vertices[g] += solids[i].points.size();
+  }
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return vertices[a] > vertices[b]; });
+  std::array<std::vector<std::size_t>, 2> halves;
+  std::array<std::size_t, 2> load = {0, 0};
+  for (std::size_t g : order) {
+    const int h = load[1] < load[0] ? 1 : 0;
+    halves[h].push_back(g);
+    load[h] += vertices[g];
+  }
+  const auto half = [&](int h) {
+    std::vector<Nef> operands;
+    for (std::size_t g : halves[h]) operands.push_back(side_by_side(solids, groups[g]));
+    return smallest_first_union(std::move(operands));
+  };
+  if (halves[1].empty()) return half(0);
+  if (threads < 2) {
+    const Nef first = half(0), second = half(1);
+    return first + second;
+  }
+  std::future<Nef> second = std::async(std::launch::async, half, 1);
+  const Nef first = half(0);
+  return first + second.get();
+}
+
 // All solids in one union of the groups of solids lying apart (`groups_apart`), smallest first.
 // Solids are numbered boxes first, then polyhedra; `corners` learns every solid's corners.
 Nef unite(rust::Slice<const double> boxes, rust::Slice<const uint32_t> hex_triangles, rust::Slice<const double> points,
-          rust::Slice<const uint32_t> triangles, rust::Slice<const uint32_t> sizes, CornerMap& corners) {
+          rust::Slice<const uint32_t> triangles, rust::Slice<const uint32_t> sizes, unsigned threads,
+          CornerMap& corners) {
   if (hex_triangles.size() != 36 ||
       std::any_of(hex_triangles.begin(), hex_triangles.end(), [](std::uint32_t i) { return i >= 8; }))
     throw std::invalid_argument("union: expected 12 box triangles of corner indices below 8");
@@ -292,9 +332,7 @@ Nef unite(rust::Slice<const double> boxes, rust::Slice<const uint32_t> hex_trian
     point += sizes[k];
     triangle += sizes[k + 1];
   }
-  std::vector<Nef> operands;
-  for (const auto& group : groups_apart(solids)) operands.push_back(side_by_side(solids, group));
-  return smallest_first_union(std::move(operands));
+  return unite_groups(solids, groups_apart(solids), threads);
 }
 
 // The first (outer) shell of every marked volume, triangulated; unmarked bounded volumes are
@@ -334,9 +372,9 @@ ShellMesh outer_shells(const Nef& solid, const CornerMap& corners) {
 
 ShellMesh union_solids(rust::Slice<const double> boxes, rust::Slice<const uint32_t> hex_triangles,
                        rust::Slice<const double> points, rust::Slice<const uint32_t> triangles,
-                       rust::Slice<const uint32_t> sizes) {
+                       rust::Slice<const uint32_t> sizes, uint32_t threads) {
   CornerMap corners;
-  const Nef solid = unite(boxes, hex_triangles, points, triangles, sizes, corners);
+  const Nef solid = unite(boxes, hex_triangles, points, triangles, sizes, threads, corners);
   return outer_shells(solid, corners);
 }
 

@@ -86,7 +86,7 @@ fn stage_peaks(model: &Mesh, params: &CageParams) -> Result<[f64; 6], String> {
     let tree = tree.map_err(|x| e(&x))?;
     let ((solids, _), merge_mib) = peak_of(|| register_and_merge(&tree, &voxels, &params.merge));
     let shapes: Vec<Shape> = solids.iter().map(|s| s.shape.clone()).collect();
-    let (shell, union_mib) = peak_of(|| union::union_solids(&shapes));
+    let (shell, union_mib) = peak_of(|| union::union_solids(&shapes, 1));
     let shell = shell.map_err(|x| e(&x))?;
     let diagonal = voxels.initial_box.diagonal();
     let (improved, improve_mib) = peak_of(|| {

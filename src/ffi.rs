@@ -212,13 +212,15 @@ pub(crate) mod bridge {
         /// Polyhedron `k` has `sizes[2k]` points (in `points`, 12 numbers
         /// each: 3 axes a0, a1, a2 and coordinates t0, t1, t2, the point being sum t_i a_i,
         /// evaluated exactly) and `sizes[2k + 1]` outward triangles (3 local indices each, in
-        /// `triangles`).
+        /// `triangles`). With `threads` 2 or more, two halves of the solids are united at
+        /// once; the union is the same with any count.
         fn union_solids(
             boxes: &[f64],
             hex_triangles: &[u32],
             points: &[f64],
             triangles: &[u32],
             sizes: &[u32],
+            threads: u32,
         ) -> Result<ShellMesh>;
 
         /// A model's surface in CGAL's AABB tree, as the checks see it: built once per run for
@@ -283,3 +285,8 @@ pub(crate) mod bridge {
         ) -> Result<Vec<f64>>;
     }
 }
+
+// The C++ model surface is made once from doubles (the inexact kernel: no reference counts, no
+// lazy exact numbers, no thread-local state) and only read after, so it may be built on one
+// thread and used on another; the shrink flow already reads it from two at once.
+unsafe impl Send for bridge::Model {}

@@ -620,31 +620,51 @@ impl Grid {
         let voxels = &self.voxels;
         let diagonal = voxels.initial_box.diagonal();
         let t = &mut timings;
-        // 2.4, Alg. 2: register and merge adjacent boxes of similar orientation and size.
-        let (mut solids, merge_report) = timed(&mut t.merge, || {
-            merge::register_and_merge(&tree, voxels, &params.merge)
-        });
-        // Ours: fill the tunnels the union of the boxes has beyond the model's genus.
-        let (fillers, handle_report) = timed(&mut t.handles, || {
-            let allowed = self.model_genus.unwrap_or(0);
-            handles::fill_handles(&tree.boxes, allowed, voxels.size, &params.handles)
-        });
-        solids.extend(filler_solids(&fillers, &tree));
-        let mut repairs = 0;
-        // The model's AABB tree, for the improvement and the verification of every attempt,
-        // timed with the first stage that uses it.
+        let threads = params.improve.threads;
+        // The model's AABB tree, for the improvement and the verification of every attempt.
+        // With two threads it is built on the second while the boxes are merged and united
+        // (the union's own second thread shares the cores with it), and the first stage that
+        // uses it is timed with the wait for it; with one, it is built then, in that stage.
         let first_user = if params.improve.enabled {
             &mut t.improve
         } else {
             &mut t.verify
         };
-        let surface = timed(first_user, || verify::ModelSurface::new(model))
-            .map_err(|e| verify::VerifyError::Cgal(e.what().to_string()))?;
+        let (mut solids, merge_report, handle_report, first_shell, surface) =
+            std::thread::scope(|scope| {
+                let building =
+                    (threads >= 2).then(|| scope.spawn(|| verify::ModelSurface::new(model)));
+                // 2.4, Alg. 2: register and merge adjacent boxes of similar orientation and size.
+                let (mut solids, merge_report) = timed(&mut t.merge, || {
+                    merge::register_and_merge(&tree, voxels, &params.merge)
+                });
+                // Ours: fill the tunnels the union of the boxes has beyond the model's genus.
+                let (fillers, handle_report) = timed(&mut t.handles, || {
+                    let allowed = self.model_genus.unwrap_or(0);
+                    handles::fill_handles(&tree.boxes, allowed, voxels.size, &params.handles)
+                });
+                solids.extend(filler_solids(&fillers, &tree));
+                // 2.4: unite the solids exactly and keep the outer shell of each solid part.
+                let shell = timed(&mut t.union, || {
+                    union::union_solids(&merge::shapes(&solids), threads)
+                });
+                let surface = timed(first_user, || match building {
+                    Some(b) => b.join().unwrap_or_else(|p| std::panic::resume_unwind(p)),
+                    None => verify::ModelSurface::new(model),
+                });
+                (solids, merge_report, handle_report, shell, surface)
+            });
+        let surface = surface.map_err(|e| verify::VerifyError::Cgal(e.what().to_string()))?;
+        let mut first_shell = Some(first_shell?);
+        let mut repairs = 0;
         let (shell, mesh, improve_report, verification) = loop {
-            // 2.4: unite the solids exactly and keep the outer shell of each solid part.
-            let shell = timed(&mut t.union, || {
-                union::union_solids(&merge::shapes(&solids))
-            })?;
+            // 2.4 again after a repair.
+            let shell = match first_shell.take() {
+                Some(shell) => shell,
+                None => timed(&mut t.union, || {
+                    union::union_solids(&merge::shapes(&solids), threads)
+                })?,
+            };
             // 2.5: split caps, collapse needles, flip at high valence, and our additions.
             let (mesh, improve_report) = timed(&mut t.improve, || {
                 improve_shell(&shell, model, &surface, params, diagonal)

@@ -42,7 +42,7 @@ pub struct VoxelCage {
 pub fn voxel_cage(model: &Mesh, params: &VoxelParams) -> Result<VoxelCage, Error> {
     let voxels = voxelize(model, params)?;
     let runs = runs(&voxels);
-    let shell = union_solids(&runs)?;
+    let shell = union_solids(&runs, 1)?;
     let verification = verify(&shell.mesh, model)?;
     Ok(VoxelCage {
         mesh: shell.mesh,

@@ -321,7 +321,7 @@ fn load(dir: &Path, row: &PaperRow) -> Result<Mesh, String> {
 fn boxes_volume_ratio(cage: &Cage, model: &Mesh) -> Option<f64> {
     let boxes: Vec<Shape> = cage.tree.boxes.iter().map(|&b| Shape::Box(b)).collect();
     let model_volume = model.signed_volume();
-    let shell = union_solids(&boxes).ok()?;
+    let shell = union_solids(&boxes, 1).ok()?;
     (cage.metrics.volume_ratio.is_some() && model_volume > 0.0)
         .then(|| shell.mesh.signed_volume() / model_volume)
 }

@@ -103,8 +103,9 @@ pub struct ImproveParams {
     /// Threads the shrink flow runs on: with 2, the moves of the next four vertices of a sweep
     /// are planned at once, shared by the two threads, and made in order while each plan holds
     /// (no move made since it was planned can have changed it), so the cage is the same byte
-    /// for byte with 1 or 2 (more are not used). Not part of the method, so not in the
-    /// report. Default 1 (ours): once a process has had a second thread, glibc's
+    /// for byte with 1 or 2 (more are not used). The pipeline's union takes the same count
+    /// (two halves of the boxes at once, the model's search tree built beside them). Not part
+    /// of the method, so not in the report. Default 1 (ours): once a process has had a second thread, glibc's
     /// allocator and CGAL's reference counts take their locks for good, and every later exact
     /// union in it is slower (the catalogue example's octopus union 0.329 s against 0.289 s), so
     /// a program that makes many cages in one process gains nothing. The command line, one model

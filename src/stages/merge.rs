@@ -1012,7 +1012,7 @@ mod tests {
         assert!(matches!(solids[0].shape, Shape::Merged { .. }));
         assert_eq!(solids[0].leaves, tree.leaves);
         // The merged solid unites to a valid closed shell that still holds the bar.
-        let shell = crate::stages::union::union_solids(&[solids[0].shape.clone()]).unwrap();
+        let shell = crate::stages::union::union_solids(&[solids[0].shape.clone()], 1).unwrap();
         let v = crate::stages::verify::verify(&shell.mesh, &model).unwrap();
         assert!(v.passed(), "{:?}", v.failures());
     }

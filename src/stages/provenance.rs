@@ -155,7 +155,7 @@ mod tests {
             })
             .collect();
         let shapes: Vec<Shape> = solids.iter().map(|s| s.shape.clone()).collect();
-        let shell = union_solids(&shapes).unwrap();
+        let shell = union_solids(&shapes, 1).unwrap();
         let p = provenance(&shell.mesh, &solids, 1e-9);
         for (f, t) in shell.mesh.triangles().iter().enumerate() {
             let c = t.iter().fold(DVec3::ZERO, |s, &i| {

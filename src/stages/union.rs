@@ -176,13 +176,15 @@ fn frames(boxes: &[Obb]) -> Vec<f64> {
 #[cfg(test)]
 pub(crate) fn union_boxes(boxes: &[Obb]) -> Result<Shell, UnionError> {
     let solids: Vec<Shape> = boxes.iter().map(|&b| Shape::Box(b)).collect();
-    union_solids(&solids)
+    union_solids(&solids, 1)
 }
 
 /// Unites the solids exactly and returns the outer shell of every solid part, triangulated.
 /// Box intervals are first rounded outward slightly (see `snap_outward`); the points of merged
 /// solids, after `validate_polyhedron`, go in the frames of their boxes (see `framed_point`).
-pub fn union_solids(solids: &[Shape]) -> Result<Shell, UnionError> {
+/// With `threads` 2 or more, two halves of the solids are united at once, then the halves: the
+/// same union in the same order as with 1, so the same shell, byte for byte.
+pub fn union_solids(solids: &[Shape], threads: u32) -> Result<Shell, UnionError> {
     if solids.is_empty() {
         return Err(UnionError::Empty);
     }
@@ -238,6 +240,7 @@ pub fn union_solids(solids: &[Shape]) -> Result<Shell, UnionError> {
         &points,
         &triangles,
         &sizes,
+        threads,
     )
     .map_err(|e| UnionError::Cgal(e.what().to_string()))?;
     let raw = Mesh::from_flat(&out.positions, &out.triangles)
@@ -338,6 +341,46 @@ mod tests {
             "volume {}",
             s.mesh.signed_volume()
         );
+    }
+
+    #[test]
+    fn two_threads_unite_to_the_same_shell_as_one() {
+        // Ten bars turned about z, all through the origin (each meets every other, so each is
+        // a group of its own and both halves get some), and a hollow cube far off: two solid
+        // parts and a void.
+        let mut solids: Vec<Shape> = (0..10)
+            .map(|k| {
+                let a = k as f64 * 0.314;
+                let t = 0.2 + 0.01 * k as f64;
+                Shape::Box(Obb {
+                    axes: [
+                        DVec3::new(a.cos(), a.sin(), 0.0),
+                        DVec3::new(-a.sin(), a.cos(), 0.0),
+                        DVec3::Z,
+                    ],
+                    lo: [-1.0, -0.2, -t],
+                    hi: [1.0 + 0.1 * k as f64, 0.2, t],
+                })
+            })
+            .collect();
+        for (axis, side) in [(0, 0.0), (0, 2.0), (1, 0.0), (1, 2.0), (2, 0.0), (2, 2.0)] {
+            let (mut lo, mut hi) = ([10.0; 3], [13.0; 3]);
+            lo[axis] += side;
+            hi[axis] = lo[axis] + 1.0;
+            solids.push(Shape::Box(aabb(lo, hi)));
+        }
+        let one = union_solids(&solids, 1).unwrap();
+        let two = union_solids(&solids, 2).unwrap();
+        assert_eq!((one.solid_volumes, one.voids_dropped), (2, 1));
+        assert!(
+            one.mesh.positions().len() > 40,
+            "the bars cross: {}",
+            one.mesh.positions().len()
+        );
+        assert_eq!(one.mesh.positions(), two.mesh.positions());
+        assert_eq!(one.mesh.triangles(), two.mesh.triangles());
+        assert_eq!(one.vertex_corner_of, two.vertex_corner_of);
+        assert_eq!((two.solid_volumes, two.voids_dropped), (2, 1));
     }
 
     #[test]

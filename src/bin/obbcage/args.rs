@@ -554,9 +554,10 @@ pub(crate) struct PipelineArgs {
     #[arg(long, value_name = "N", default_value_t = ImproveParams::default().shrink_rounds)]
     pub(crate) shrink_rounds: u32,
 
-    /// Threads for the shrink flow: 2 plans the moves of four vertices at once on two threads
-    /// (with two or more `--levels`, two levels are made at once instead, each flow on one);
-    /// the cage is the same, byte for byte, with any count (at most 2 are used). Default 2
+    /// Threads for the union and the shrink flow: 2 unites two halves of the boxes at once
+    /// while the model's search tree is built, and plans the moves of four vertices at once
+    /// (with two or more `--levels`, two levels are made at once instead, each on one); the
+    /// cage is the same, byte for byte, with any count (at most 2 are used). Default 2
     /// where the machine has two cores or more; `batch` gives each model 1 when it runs
     /// several at once [ours]
     #[arg(long, value_name = "N", default_value_t = default_threads())]
