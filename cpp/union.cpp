@@ -155,16 +155,25 @@ void mark_nesting(Cdt& cdt) {
   }
 }
 
+// One facet of an outer shell, as its triangulation needs it, with no handle into the Nef
+// polyhedron: its outward normal, the solid volume it bounds, its vertices in sorted order and
+// its cycles, as indices into the shell's points.
+struct ShellFacet {
+  Vector normal;
+  std::uint32_t volume;
+  std::vector<std::uint32_t> sorted;
+  std::vector<std::vector<std::uint32_t>> cycles;
+};
+
 class ShellCollector {
  public:
-  ShellCollector(ShellMesh& out, std::unordered_map<Nef::Vertex_const_handle, std::uint32_t>& index,
+  ShellCollector(std::vector<ShellFacet>& facets, std::unordered_map<Nef::Vertex_const_handle, std::uint32_t>& index,
                  std::vector<Point>& points, std::uint32_t volume)
-      : out_(out), index_(index), points_(points), volume_(volume) {}
+      : facets_(facets), index_(index), points_(points), volume_(volume) {}
 
   // The shell visit hands us the halffacets that face into the volume; their twins face out.
   void visit(Nef::Halffacet_const_handle inward) {
     Nef::Halffacet_const_handle facet = inward->twin();
-    const Vector normal = facet->plane().orthogonal_vector();
     // Points go in sorted, not in circulator order: that order depends on memory layout, and a
     // rectangle's four cocircular corners triangulate differently for different orders, which
     // would make the output differ from run to run.
@@ -182,27 +191,13 @@ class ShellCollector {
       return CGAL::compare_xyz(a->point(), b->point()) == CGAL::SMALLER;
     });
     sorted.erase(std::unique(sorted.begin(), sorted.end()), sorted.end());
-    Cdt cdt{Projection(normal)};
-    std::unordered_map<Nef::Vertex_const_handle, Cdt::Vertex_handle> in_cdt;
-    for (Nef::Vertex_const_handle v : sorted) {
-      Cdt::Vertex_handle cv = cdt.insert(v->point());
-      cv->info() = vertex_index(v);
-      in_cdt.emplace(v, cv);
+    ShellFacet out{facet->plane().orthogonal_vector(), volume_, {}, {}};
+    for (Nef::Vertex_const_handle v : sorted) out.sorted.push_back(vertex_index(v));
+    for (const auto& ring : cycles) {
+      out.cycles.emplace_back();
+      for (Nef::Vertex_const_handle v : ring) out.cycles.back().push_back(index_.at(v));
     }
-    for (const auto& ring : cycles)
-      for (std::size_t i = 0; i < ring.size(); ++i)
-        cdt.insert_constraint(in_cdt.at(ring[i]), in_cdt.at(ring[(i + 1) % ring.size()]));
-    mark_nesting(cdt);
-    for (auto f = cdt.finite_faces_begin(); f != cdt.finite_faces_end(); ++f) {
-      if (f->info() % 2 != 1) continue;
-      std::array<std::uint32_t, 3> t = {static_cast<std::uint32_t>(f->vertex(0)->info()),
-                                        static_cast<std::uint32_t>(f->vertex(1)->info()),
-                                        static_cast<std::uint32_t>(f->vertex(2)->info())};
-      const Vector n = CGAL::cross_product(points_[t[1]] - points_[t[0]], points_[t[2]] - points_[t[0]]);
-      if (CGAL::is_negative(n * normal)) std::swap(t[1], t[2]);
-      for (auto i : t) out_.triangles.push_back(i);
-      out_.triangle_volume.push_back(volume_);
-    }
+    facets_.push_back(std::move(out));
   }
   void visit(Nef::Vertex_const_handle) {}
   void visit(Nef::Halfedge_const_handle) {}
@@ -217,11 +212,36 @@ class ShellCollector {
     return it->second;
   }
 
-  ShellMesh& out_;
+  std::vector<ShellFacet>& facets_;
   std::unordered_map<Nef::Vertex_const_handle, std::uint32_t>& index_;
   std::vector<Point>& points_;
   std::uint32_t volume_;
 };
+
+// Triangulates `facet` (outer cycle plus hole cycles) in its own plane into `out`, outward.
+void triangulate(const ShellFacet& facet, const std::vector<Point>& points, ShellMesh& out) {
+  Cdt cdt{Projection(facet.normal)};
+  std::unordered_map<std::uint32_t, Cdt::Vertex_handle> in_cdt;
+  for (std::uint32_t i : facet.sorted) {
+    Cdt::Vertex_handle cv = cdt.insert(points[i]);
+    cv->info() = i;
+    in_cdt.emplace(i, cv);
+  }
+  for (const auto& ring : facet.cycles)
+    for (std::size_t i = 0; i < ring.size(); ++i)
+      cdt.insert_constraint(in_cdt.at(ring[i]), in_cdt.at(ring[(i + 1) % ring.size()]));
+  mark_nesting(cdt);
+  for (auto f = cdt.finite_faces_begin(); f != cdt.finite_faces_end(); ++f) {
+    if (f->info() % 2 != 1) continue;
+    std::array<std::uint32_t, 3> t = {static_cast<std::uint32_t>(f->vertex(0)->info()),
+                                      static_cast<std::uint32_t>(f->vertex(1)->info()),
+                                      static_cast<std::uint32_t>(f->vertex(2)->info())};
+    const Vector n = CGAL::cross_product(points[t[1]] - points[t[0]], points[t[2]] - points[t[0]]);
+    if (CGAL::is_negative(n * facet.normal)) std::swap(t[1], t[2]);
+    for (auto i : t) out.triangles.push_back(i);
+    out.triangle_volume.push_back(facet.volume);
+  }
+}
 
 // Which input solid each corner point belongs to (the first one, by exact comparison).
 struct LessXyz {
@@ -265,7 +285,7 @@ Nef smallest_first_union(std::vector<Nef> operands) {
 // threads at once, as the Lazy kernel, read as for a program without threads (cgal.h), needs.
 // The same union is made with one thread, in the same order.
 Nef unite_groups(const std::vector<Solid>& solids, const std::vector<std::vector<std::size_t>>& groups,
-                 unsigned threads) {
+                 unsigned threads, std::vector<Nef>& spent) {
   std::vector<std::size_t> order(groups.size()), vertices(groups.size(), 0);
   for (std::size_t g = 0; g < groups.size(); ++g) {
     order[g] = g;
@@ -289,16 +309,19 @@ Nef unite_groups(const std::vector<Solid>& solids, const std::vector<std::vector
     const Nef first = half(0), second = half(1);
     return first + second;
   }
-  std::future<Nef> second = std::async(std::launch::async, half, 1);
-  const Nef first = half(0);
-  return first + second.get();
+  std::future<Nef> later = std::async(std::launch::async, half, 1);
+  Nef first = half(0), second = later.get();
+  Nef both = first + second;
+  spent.push_back(std::move(first));
+  spent.push_back(std::move(second));
+  return both;
 }
 
 // All solids in one union of the groups of solids lying apart (`groups_apart`), smallest first.
 // Solids are numbered boxes first, then polyhedra; `corners` learns every solid's corners.
 Nef unite(rust::Slice<const double> boxes, rust::Slice<const uint32_t> hex_triangles, rust::Slice<const double> points,
           rust::Slice<const uint32_t> triangles, rust::Slice<const uint32_t> sizes, unsigned threads,
-          CornerMap& corners) {
+          CornerMap& corners, std::vector<Nef>& spent) {
   if (hex_triangles.size() != 36 ||
       std::any_of(hex_triangles.begin(), hex_triangles.end(), [](std::uint32_t i) { return i >= 8; }))
     throw std::invalid_argument("union: expected 12 box triangles of corner indices below 8");
@@ -332,17 +355,21 @@ Nef unite(rust::Slice<const double> boxes, rust::Slice<const uint32_t> hex_trian
     point += sizes[k];
     triangle += sizes[k + 1];
   }
-  return unite_groups(solids, groups_apart(solids), threads);
+  return unite_groups(solids, groups_apart(solids), threads, spent);
 }
 
-// The first (outer) shell of every marked volume, triangulated; unmarked bounded volumes are
-// the voids, and are skipped.
-ShellMesh outer_shells(const Nef& solid, const CornerMap& corners) {
-  ShellMesh out;
-  out.solid_volumes = 0;
-  out.voids_dropped = 0;
-  std::unordered_map<Nef::Vertex_const_handle, std::uint32_t> index;
+// The first (outer) shell of every marked volume: its facets and points, with no handle into
+// `solid`, so that `solid` may go while they are triangulated. Unmarked bounded volumes are the
+// voids, and are skipped.
+struct Shells {
+  std::vector<ShellFacet> facets;
   std::vector<Point> points;
+  std::size_t solid_volumes = 0, voids_dropped = 0;
+};
+
+Shells outer_shells(const Nef& solid) {
+  Shells out;
+  std::unordered_map<Nef::Vertex_const_handle, std::uint32_t> index;
   auto volume = solid.volumes_begin();
   ++volume;  // the unbounded outer volume comes first
   for (; volume != solid.volumes_end(); ++volume) {
@@ -350,14 +377,22 @@ ShellMesh outer_shells(const Nef& solid, const CornerMap& corners) {
       ++out.voids_dropped;
       continue;
     }
-    ShellCollector collector(out, index, points, static_cast<std::uint32_t>(out.solid_volumes));
+    ShellCollector collector(out.facets, index, out.points, static_cast<std::uint32_t>(out.solid_volumes));
     solid.visit_shell_objects(Nef::SFace_const_handle(volume->shells_begin()), collector);
     ++out.solid_volumes;
   }
+  return out;
+}
+
+// The shells triangulated, each point rounded and given the solid it is a corner of.
+ShellMesh triangulated(const Shells& shells, const CornerMap& corners) {
+  ShellMesh out;
+  out.solid_volumes = shells.solid_volumes;
+  out.voids_dropped = shells.voids_dropped;
   // Round from the exact value: to_double of a lazy number uses whatever interval the
   // computation history left, which differs between runs.
-  out.positions.reserve(3 * points.size());
-  for (const Point& p : points) {
+  out.positions.reserve(3 * shells.points.size());
+  for (const Point& p : shells.points) {
     auto c = corners.find(p);
     out.vertex_corner_of.push_back(c == corners.end() ? -1 : c->second);
     const auto exact = CGAL::exact(p);
@@ -365,6 +400,7 @@ ShellMesh outer_shells(const Nef& solid, const CornerMap& corners) {
     out.positions.push_back(CGAL::to_double(exact.y()));
     out.positions.push_back(CGAL::to_double(exact.z()));
   }
+  for (const ShellFacet& facet : shells.facets) triangulate(facet, shells.points, out);
   return out;
 }
 
@@ -374,8 +410,19 @@ ShellMesh union_solids(rust::Slice<const double> boxes, rust::Slice<const uint32
                        rust::Slice<const double> points, rust::Slice<const uint32_t> triangles,
                        rust::Slice<const uint32_t> sizes, uint32_t threads) {
   CornerMap corners;
-  const Nef solid = unite(boxes, hex_triangles, points, triangles, sizes, threads, corners);
-  return outer_shells(solid, corners);
+  std::vector<Nef> spent;
+  Nef solid = unite(boxes, hex_triangles, points, triangles, sizes, threads, corners, spent);
+  const Shells shells = outer_shells(solid);
+  if (threads < 2) return triangulated(shells, corners);
+  // The Nef polyhedra (the union and its two halves) go on a second thread while the shells
+  // are triangulated (a sixth of the octopus's union went into freeing them). That thread only
+  // lets go of their exact numbers: a number the shells hold stays, and the other thread never
+  // reads or works out its value, so no number is worked on by two threads at once.
+  spent.push_back(std::move(solid));
+  std::future<void> freed = std::async(std::launch::async, [gone = std::move(spent)]() mutable { gone.clear(); });
+  ShellMesh out = triangulated(shells, corners);
+  freed.get();
+  return out;
 }
 
 }  // namespace obbcage
