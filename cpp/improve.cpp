@@ -22,6 +22,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <exception>
+#include <functional>
 #include <cmath>
 #include <limits>
 #include <map>
@@ -325,6 +326,11 @@ class Guard {
   }
 
   struct Scratch;  // below
+
+  // A guard of the same model and probes with nothing of this one's state (no clearance, no
+  // fixed connectivity, a scratch of its own), for a cage made on another thread beside the one
+  // this guard judges.
+  std::unique_ptr<Guard> fresh() const { return std::make_unique<Guard>(model_, probes_); }
 
   // A few faces by index (a change replaces the faces around one or two vertices).
   class FaceSet {
@@ -1579,22 +1585,27 @@ class Improver {
   void shrink(const ModelSurface& model) {
     const std::size_t target = std::max<std::size_t>(
         params_.max_vertices ? params_.max_vertices : live_vertices(), params_.min_vertices);
-    // The baseline first, from the same start.
-    const TriMesh start = m_;
-    const ImprovedCage counted = counts_;
-    for (ImproveStep step : params_.shrink_baseline) run(step, model);
-    const TriMesh baseline = m_;
-    const ImprovedCage baseline_counts = counts_;
-    const double baseline_volume = volume();
-    const std::size_t baseline_vertices = live_vertices();
-    m_ = start;
-    counts_ = counted;
+    // The baseline, from the same start, on a copy of the cage with a guard of its own, made
+    // beside the first round's collapses (on the helper thread where there is one: those
+    // collapses are the first long stretch the flow's helper has nothing to do).
+    TriMesh baseline = m_;
+    ImprovedCage baseline_counts = counts_;
+    double baseline_volume = 0.0;
+    std::size_t baseline_vertices = 0;
+    const auto make_baseline = [&] {
+      const std::unique_ptr<Guard> guard = guard_.fresh();
+      Helper none(false);
+      Improver other(baseline, corner_of_, *guard, none, params_, baseline_counts);
+      for (ImproveStep step : params_.shrink_baseline) other.run(step, model);
+      baseline_volume = other.volume();
+      baseline_vertices = other.live_vertices();
+    };
     // The flow's faces may come as near the model as they like but for this margin from its
     // vertices (or a cloud's points), a small part of the floor: a face that grazes a model
     // vertex passes the exact test, but a deformer's own inside test (Green coordinates) would
     // take it as on the cage.
     const Guard::Clearance clear(guard_, params_.shrink_face_clearance * params_.tighten_gap_length);
-    shrink_round(target, params_.shrink_refine, model);
+    shrink_round(target, params_.shrink_refine, model, false, make_baseline);
     // Later rounds, each kept only if the cage lost volume, kept the count and lost no angle
     // under the rule; a round not kept, or gaining under `shrink_round_gain`, is the last.
     for (std::uint32_t r = 0; r < params_.shrink_rounds; ++r) {
@@ -1642,12 +1653,25 @@ class Improver {
   // One round of the shrink flow: the cage refined to `refine` times `count`, shrunk, the
   // least-volume edges collapsed back to `count`, shrunk again, then up to three rounds of
   // flips, relaxation and trades for the angles, each followed by the flow. `keep_angles`: as
-  // `split_longest_edges`.
-  void shrink_round(std::size_t count, double refine, const ModelSurface& model, bool keep_angles = false) {
+  // `split_longest_edges`. `beside`, if given, is run beside the collapses (on the helper
+  // thread where there is one, and on this one after them otherwise); it must not touch this
+  // cage or its guard.
+  void shrink_round(std::size_t count, double refine, const ModelSurface& model, bool keep_angles = false,
+                    const std::function<void()>& beside = {}) {
     const double quality = quality_angle(params_);
     split_longest_edges(static_cast<std::size_t>(refine * count), model, keep_angles);
     flow(model);
-    collapse_least_volume(count, quality, model);
+    if (beside) {
+      helper_.share(2, [&](std::size_t k, int) {
+        if (k == 0) {
+          collapse_least_volume(count, quality, model);
+        } else {
+          beside();
+        }
+      });
+    } else {
+      collapse_least_volume(count, quality, model);
+    }
     flow(model);
     for (int round = 0; round < 3; ++round) {
       const bool any = flip_for_angles(quality) | relax(model, quality) | trade_for_angles(quality, model);
