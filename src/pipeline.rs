@@ -621,19 +621,25 @@ impl Grid {
         let diagonal = voxels.initial_box.diagonal();
         let t = &mut timings;
         let threads = params.improve.threads;
-        // The model's AABB tree, for the improvement and the verification of every attempt.
-        // With two threads it is built on the second while the boxes are merged and united
-        // (the union's own second thread shares the cores with it), and the first stage that
-        // uses it is timed with the wait for it; with one, it is built then, in that stage.
+        // The model's AABB tree, for the improvement and the verification of every attempt, and
+        // its volume, for the metrics. With two threads they are made on the second while the
+        // boxes are merged and united (the union's own second thread shares the cores with
+        // it), and the first stage that uses the tree is timed with the wait for them; with
+        // one, they are made then, in that stage.
         let first_user = if params.improve.enabled {
             &mut t.improve
         } else {
             &mut t.verify
         };
-        let (mut solids, merge_report, handle_report, first_shell, surface) =
+        let model_facts = || {
+            (
+                verify::ModelSurface::new(model),
+                metrics::model_volume(model),
+            )
+        };
+        let (mut solids, merge_report, handle_report, first_shell, (surface, model_volume)) =
             std::thread::scope(|scope| {
-                let building =
-                    (threads >= 2).then(|| scope.spawn(|| verify::ModelSurface::new(model)));
+                let building = (threads >= 2).then(|| scope.spawn(model_facts));
                 // 2.4, Alg. 2: register and merge adjacent boxes of similar orientation and size.
                 let (mut solids, merge_report) = timed(&mut t.merge, || {
                     merge::register_and_merge(&tree, voxels, &params.merge)
@@ -650,7 +656,7 @@ impl Grid {
                 });
                 let surface = timed(first_user, || match building {
                     Some(b) => b.join().unwrap_or_else(|p| std::panic::resume_unwind(p)),
-                    None => verify::ModelSurface::new(model),
+                    None => model_facts(),
                 });
                 (solids, merge_report, handle_report, shell, surface)
             });
@@ -685,6 +691,7 @@ impl Grid {
                 &mesh,
                 model,
                 self.model_genus,
+                model_volume,
                 tree.leaves.len(),
                 &verification.vertex_distances,
                 diagonal,

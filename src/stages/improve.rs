@@ -6,7 +6,7 @@
 
 use crate::ffi::bridge;
 use crate::mesh::Mesh;
-use crate::stages::verify::{probes, ModelSurface};
+use crate::stages::verify::ModelSurface;
 use serde::Serialize;
 use thiserror::Error;
 
@@ -566,13 +566,13 @@ pub(crate) fn improve_on(
     let (cp, ct) = (cage.flat_positions(), cage.flat_triangles());
     let mp = model.flat_positions();
     let mut built = None;
-    let surface =
+    let (surface, probes) =
         ModelSurface::given_or_built(surface, model, &mut built).map_err(ImproveError::Internal)?;
     let corner: Vec<i32> = vertex_corner_of
         .iter()
         .map(|c| c.map_or(-1, |c| c as i32))
         .collect();
-    let probe_ids: Vec<u32> = probes(model).iter().map(|p| p.0).collect();
+    let probe_ids: Vec<u32> = probes.iter().map(|p| p.0).collect();
     let bp = bridge::ImproveParams {
         schedule: schedule(params),
         cap_angle_deg: params.cap_angle_deg,

@@ -53,12 +53,17 @@ pub struct Metrics {
 /// `vol(cage) / vol(model)` (ours, not in Table 1), or `None` when the model is not a closed
 /// oriented surface with volume.
 pub fn volume_ratio(cage: &Mesh, model: &Mesh) -> Option<f64> {
+    model_volume(model).map(|v| cage.signed_volume() / v)
+}
+
+/// The model's volume, or `None` when it is not a closed oriented surface with volume: what
+/// [`volume_ratio`] divides by.
+pub(crate) fn model_volume(model: &Mesh) -> Option<f64> {
     // Only the edges matter here: the manifold walk of `topology` would be wasted on a dense
     // model.
     let edges = edge_topology(model);
-    let model_volume = model.signed_volume().abs();
-    (edges.closed && edges.oriented && model_volume > 0.0)
-        .then(|| cage.signed_volume() / model_volume)
+    let volume = model.signed_volume().abs();
+    (edges.closed && edges.oriented && volume > 0.0).then_some(volume)
 }
 
 /// Sample spacing of the Hausdorff distances, as a fraction of the diagonal: every surface point
@@ -81,6 +86,7 @@ pub fn measure(
         cage,
         model,
         genus,
+        model_volume(model),
         obbs,
         distances,
         diagonal,
@@ -89,11 +95,14 @@ pub fn measure(
 }
 
 /// [`measure`], given the model's genus ([`Mesh::genus`]), which the pipeline has computed
-/// once for all the cages of a voxelization.
+/// once for all the cages of a voxelization, and its volume ([`model_volume`]), which the
+/// pipeline finds beside the union.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn measure_with_genus(
     cage: &Mesh,
     model: &Mesh,
     model_genus: Option<usize>,
+    model_volume: Option<f64>,
     obbs: usize,
     distances: &[f64],
     diagonal: f64,
@@ -118,7 +127,7 @@ pub(crate) fn measure_with_genus(
         model_to_cage: sampled.map(|h| h.b_to_a / diagonal),
         hausdorff: sampled.map(|h| h.distance() / diagonal),
         hausdorff_error: error_bound(HAUSDORFF_SPACING),
-        volume_ratio: volume_ratio(cage, model),
+        volume_ratio: model_volume.map(|v| cage.signed_volume() / v),
         cage_genus: cage.genus().unwrap_or(0),
         model_genus,
     }

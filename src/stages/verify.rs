@@ -340,32 +340,41 @@ pub fn verify(cage: &Mesh, model: &Mesh) -> Result<Verification, VerifyError> {
     verify_with(cage, model, &VerifyParams::default())
 }
 
-/// The model's surface as the exact checks see it (its triangles in CGAL's AABB tree), built
-/// once for the improvement and the verification of a run.
-pub(crate) struct ModelSurface(cxx::UniquePtr<bridge::Model>);
+/// The model's surface as the exact checks see it (its triangles in CGAL's AABB tree) and the
+/// inside test's probes of it ([`probes`]), built once for the improvement and the verification
+/// of a run.
+pub(crate) struct ModelSurface {
+    cpp: cxx::UniquePtr<bridge::Model>,
+    probes: Vec<(u32, usize)>,
+}
 
 impl ModelSurface {
     pub(crate) fn new(model: &Mesh) -> Result<Self, cxx::Exception> {
         let (mp, mt) = (model.flat_positions(), model.flat_triangles());
-        bridge::model_surface(&mp, &mt).map(Self)
+        let cpp = bridge::model_surface(&mp, &mt)?;
+        Ok(Self {
+            cpp,
+            probes: probes(model),
+        })
     }
 
-    /// The C++ side of `given`, or else of a surface of `model` built into `slot`; an error
-    /// says what CGAL threw.
+    /// The C++ side of `given`, or else of a surface of `model` built into `slot`, with its
+    /// probes; an error says what CGAL threw.
     pub(crate) fn given_or_built<'a>(
         given: Option<&'a ModelSurface>,
         model: &Mesh,
         slot: &'a mut Option<ModelSurface>,
-    ) -> Result<&'a bridge::Model, String> {
+    ) -> Result<(&'a bridge::Model, &'a [(u32, usize)]), String> {
         let surface = match given {
             Some(s) => s,
             None => slot.insert(ModelSurface::new(model).map_err(|e| e.what().to_string())?),
         };
         // Never null: the bridge makes the model with `make_unique`.
-        surface
-            .0
+        let cpp = surface
+            .cpp
             .as_ref()
-            .ok_or_else(|| "no model surface".to_string())
+            .ok_or_else(|| "no model surface".to_string())?;
+        Ok((cpp, &surface.probes))
     }
 }
 
@@ -419,9 +428,8 @@ pub(crate) fn verify_on(
     let (cp, ct) = (cage.flat_positions(), cage.flat_triangles());
     let mp = model.flat_positions();
     let mut built = None;
-    let surface =
+    let (surface, probes) =
         ModelSurface::given_or_built(surface, model, &mut built).map_err(VerifyError::Cgal)?;
-    let probes = probes(model);
     let probe_ids: Vec<u32> = probes.iter().map(|p| p.0).collect();
     let check = bridge::check_cage(&cp, &ct, surface, &mp, &probe_ids).map_err(cgal)?;
     let outside_weight: usize = check
@@ -693,7 +701,7 @@ mod tests {
             for factor in [1.1, 1.0 + 1e-6, 1.0 - 1e-6, 0.9] {
                 let radius = d * factor;
                 let answers =
-                    bridge::model_nearer_both_ways(&surface.0, &points[3 * i..3 * i + 3], radius)
+                    bridge::model_nearer_both_ways(&surface.cpp, &points[3 * i..3 * i + 3], radius)
                         .unwrap();
                 assert!(
                     answers[0] == 0 || answers[0] == 3,
@@ -774,7 +782,7 @@ mod tests {
             }
         }
         let mut slot = None;
-        let model_surface =
+        let (model_surface, _) =
             ModelSurface::given_or_built(Some(&surface), &model, &mut slot).unwrap();
         for clearance in [0.0, 0.004 * diagonal] {
             let answers =
