@@ -105,12 +105,13 @@ pub struct ImproveParams {
     /// (no move made since it was planned can have changed it), so the cage is the same byte
     /// for byte with 1 or 2 (more are not used). The pipeline's union takes the same count
     /// (two halves of the boxes at once, the model's search tree built beside them). Not part
-    /// of the method, so not in the report. Default 1 (ours): once a process has had a second thread, glibc's
-    /// allocator and CGAL's reference counts take their locks for good, and every later exact
-    /// union in it is slower (the catalogue example's octopus union 0.329 s against 0.289 s), so
-    /// a program that makes many cages in one process gains nothing. The command line, one model
-    /// per process, passes 2 where the machine has two cores (`--threads`). With 2,
-    /// [`crate::generate_levels`] makes two levels at once instead, each flow on one thread.
+    /// of the method, so not in the report. Default 1 (ours): once a process has had a second
+    /// thread, glibc's allocator and CGAL's reference counts take their locks for good, and
+    /// every later exact union in it is slower (the catalogue example's octopus union 0.329 s
+    /// against 0.289 s), so a program that makes many cages in one process gains nothing. The
+    /// command line, one model per process, passes 2 where the machine has two cores
+    /// (`--threads`). With 2, [`crate::generate_levels`] makes two levels at once instead,
+    /// each flow on one thread.
     #[serde(skip)]
     pub threads: u32,
 }
