@@ -323,11 +323,14 @@ fn topology_defects(mesh: &Mesh) -> (usize, usize, Option<usize>) {
     (open, misoriented, fans)
 }
 
+/// A probe of the inside test and its weight (see [`probes`]).
+pub(crate) type Probe = (u32, usize);
+
 /// Probes for the inside test: one vertex per connected component of the model's triangles
 /// (with no cage-model contact, a connected surface cannot cross the cage, so one probe decides
 /// the whole component), and every vertex used by no triangle. Returns (probe, weight) pairs,
 /// the weight being the number of vertices the probe speaks for.
-pub(crate) fn probes(model: &Mesh) -> Vec<(u32, usize)> {
+pub(crate) fn probes(model: &Mesh) -> Vec<Probe> {
     let mut groups: BTreeMap<u32, usize> = BTreeMap::new();
     for root in model.vertex_components() {
         *groups.entry(root).or_insert(0) += 1;
@@ -345,7 +348,7 @@ pub fn verify(cage: &Mesh, model: &Mesh) -> Result<Verification, VerifyError> {
 /// of a run.
 pub(crate) struct ModelSurface {
     cpp: cxx::UniquePtr<bridge::Model>,
-    probes: Vec<(u32, usize)>,
+    probes: Vec<Probe>,
 }
 
 impl ModelSurface {
@@ -364,7 +367,7 @@ impl ModelSurface {
         given: Option<&'a ModelSurface>,
         model: &Mesh,
         slot: &'a mut Option<ModelSurface>,
-    ) -> Result<(&'a bridge::Model, &'a [(u32, usize)]), String> {
+    ) -> Result<(&'a bridge::Model, &'a [Probe]), String> {
         let surface = match given {
             Some(s) => s,
             None => slot.insert(ModelSurface::new(model).map_err(|e| e.what().to_string())?),
