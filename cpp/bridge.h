@@ -21,7 +21,8 @@ struct WrapMesh;
 // box's faces are the 12 triangles of `hex_triangles`) and of closed polyhedra (see src/ffi.rs
 // for the layout). Returns the outer shell of every solid volume, triangulated, rounded to
 // double once at the end. Polyhedron points come as 3 axes and 3 coordinates along them (12
-// doubles), evaluated exactly.
+// doubles), evaluated exactly. With `threads` 2 or more, two halves of the solids are united at
+// once and the Nef polyhedra freed beside the triangulation; the same union with any count.
 ShellMesh union_solids(rust::Slice<const double> boxes, rust::Slice<const uint32_t> hex_triangles,
                        rust::Slice<const double> points, rust::Slice<const uint32_t> triangles,
                        rust::Slice<const uint32_t> sizes, uint32_t threads);

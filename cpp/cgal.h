@@ -5,12 +5,15 @@
 // constructions) works out a number's exact value at most once, when a predicate first needs it.
 // Where CGAL is built for threads, Lazy.h guards that with a std::call_once per number, and each
 // first call on glibc ends in a system call (a futex wake), even with one thread. No exact
-// number of ours is worked on by two threads at once: each union and each wrap makes its own
-// from doubles, a union on two threads makes its two halves apart and unites them only after
-// the helper is done with its half (union.cpp), and the flow's second thread uses the inexact
-// kernel only. So Lazy.h alone is read as for a program without threads. Everything else stays as CGAL ships it, its thread-local statics too: each
-// thread still has its own shared zero of each exact type, so two unions on two threads stay
-// apart. Same cages; the octopus's union took 0.92 of its time (medians of 9).
+// number of ours is read or worked on by one thread while another works on it (works out its
+// value, which also rewrites its interval): each union and each wrap makes its own from
+// doubles; a union on two threads makes its two halves apart, each from its own solids' points,
+// and unites them only after the helper is done with its half, and the thread that frees its
+// Nef polyhedra only lets go of numbers (union.cpp); the flow's second thread uses the inexact
+// kernel only. So Lazy.h alone is read as for a program without threads. Everything else stays
+// as CGAL ships it, its thread-local statics too: each thread still has its own shared zero of
+// each exact type, so two unions on two threads stay apart, and its reference counts, atomic
+// once a process has a second thread. Same cages; the octopus's union took 0.92 of its time (medians of 9).
 #ifndef OBBCAGE_CPP_CGAL_H
 #define OBBCAGE_CPP_CGAL_H
 

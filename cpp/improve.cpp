@@ -169,9 +169,10 @@ MeshQuality measure(const TriMesh& m, const ImproveParams& params) {
 }
 
 // A second thread for independent pieces of work (the shrink flow plans the moves of a few
-// vertices side by side, `Improver::flow`). Between jobs the helper spins for a while (the flow
-// hands it one every few tens of microseconds, far less than waking a sleeping thread takes),
-// then sleeps until the next. Without a helper (`Helper(false)`), or when it is not there in
+// vertices side by side, `Improver::flow`; the shrink makes its baseline beside the first
+// collapses, `Improver::shrink`). Between jobs the helper spins for a while (the flow hands it
+// one every few tens of microseconds, far less than waking a sleeping thread takes), then
+// sleeps until the next. Without a helper (`Helper(false)`), or when it is not there in
 // time, the caller does all the pieces itself, in order.
 class Helper {
  public:

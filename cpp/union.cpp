@@ -29,6 +29,7 @@
 #include <map>
 #include <stdexcept>
 #include <string>
+#include <system_error>
 #include <unordered_map>
 #include <vector>
 
@@ -279,11 +280,12 @@ Nef smallest_first_union(std::vector<Nef> operands) {
 
 // The union of the `groups` of `solids` in two halves of about as many vertices each (the
 // largest group first, each into the half with fewer so far), each half smallest first, then
-// the two halves. With two threads the halves are made at once, one on a thread of its own: the
-// exact numbers of the two halves are made apart (each from its own solids' doubles) and meet
-// only in the last union, after the helper has finished, so no exact number is worked on by two
-// threads at once, as the Lazy kernel, read as for a program without threads (cgal.h), needs.
-// The same union is made with one thread, in the same order.
+// the two halves. With two threads the halves are made at once, one on a thread of its own:
+// the solids' exact points are all made on this thread before it starts, each solid's its own,
+// and the two halves' numbers meet only in the last union, after the helper has finished, so
+// no exact number is read or worked on by one thread while another works on it, as the Lazy
+// kernel, read as for a program without threads (cgal.h), needs. The same union is made with
+// one thread, in the same order; `spent` receives the two halves, for the caller to free.
 Nef unite_groups(const std::vector<Solid>& solids, const std::vector<std::vector<std::size_t>>& groups,
                  unsigned threads, std::vector<Nef>& spent) {
   std::vector<std::size_t> order(groups.size()), vertices(groups.size(), 0);
@@ -309,7 +311,12 @@ Nef unite_groups(const std::vector<Solid>& solids, const std::vector<std::vector
     const Nef first = half(0), second = half(1);
     return first + second;
   }
-  std::future<Nef> later = std::async(std::launch::async, half, 1);
+  std::future<Nef> later;
+  try {
+    later = std::async(std::launch::async, half, 1);
+  } catch (const std::system_error&) {
+    later = std::async(std::launch::deferred, half, 1);  // no thread to be had: made here
+  }
   Nef first = half(0), second = later.get();
   Nef both = first + second;
   spent.push_back(std::move(first));
@@ -317,7 +324,8 @@ Nef unite_groups(const std::vector<Solid>& solids, const std::vector<std::vector
   return both;
 }
 
-// All solids in one union of the groups of solids lying apart (`groups_apart`), smallest first.
+// All solids in one union of the groups of solids lying apart (`groups_apart`), in two halves
+// (`unite_groups`).
 // Solids are numbered boxes first, then polyhedra; `corners` learns every solid's corners.
 Nef unite(rust::Slice<const double> boxes, rust::Slice<const uint32_t> hex_triangles, rust::Slice<const double> points,
           rust::Slice<const uint32_t> triangles, rust::Slice<const uint32_t> sizes, unsigned threads,
@@ -411,17 +419,27 @@ ShellMesh union_solids(rust::Slice<const double> boxes, rust::Slice<const uint32
                        rust::Slice<const uint32_t> sizes, uint32_t threads) {
   CornerMap corners;
   std::vector<Nef> spent;
-  Nef solid = unite(boxes, hex_triangles, points, triangles, sizes, threads, corners, spent);
-  const Shells shells = outer_shells(solid);
-  if (threads < 2) return triangulated(shells, corners);
+  Shells shells;
+  {
+    const Nef solid = unite(boxes, hex_triangles, points, triangles, sizes, threads, corners, spent);
+    shells = outer_shells(solid);
+    // A Nef polyhedron is a shared handle with no move: `spent` holds the last one once
+    // `solid` goes.
+    if (threads >= 2) spent.push_back(solid);
+  }
+  if (spent.empty()) return triangulated(shells, corners);
   // The Nef polyhedra (the union and its two halves) go on a second thread while the shells
   // are triangulated (a sixth of the octopus's union went into freeing them). That thread only
   // lets go of their exact numbers: a number the shells hold stays, and the other thread never
-  // reads or works out its value, so no number is worked on by two threads at once.
-  spent.push_back(std::move(solid));
-  std::future<void> freed = std::async(std::launch::async, [gone = std::move(spent)]() mutable { gone.clear(); });
+  // reads it or works out its value. Where no thread can be had, they go here.
+  std::future<void> freed;
+  try {
+    freed = std::async(std::launch::async, [gone = std::move(spent)]() mutable { gone.clear(); });
+  } catch (const std::system_error&) {
+    spent.clear();
+  }
   ShellMesh out = triangulated(shells, corners);
-  freed.get();
+  if (freed.valid()) freed.get();
   return out;
 }
 

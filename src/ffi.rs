@@ -144,8 +144,9 @@ pub(crate) mod bridge {
         /// The shrink flow's faces keep this fraction of `tighten_gap_length` from the
         /// model's vertices (or a point cloud's points).
         shrink_face_clearance: f64,
-        /// 2: the shrink flow plans a few moves at once on two threads; 1: on the caller's.
-        /// The cage is the same either way.
+        /// 2: the shrink flow plans a few moves at once on two threads, and the shrink makes
+        /// its baseline beside the first collapses; 1: all on the caller's. The cage is the
+        /// same either way.
         threads: u32,
         /// A slide (a move down the gradient within the plane of a face of the vertex's fan)
         /// is tried only if it removes volume at this fraction of the gradient's rate or more.
@@ -287,6 +288,7 @@ pub(crate) mod bridge {
 }
 
 // The C++ model surface is made once from doubles (the inexact kernel: no reference counts, no
-// lazy exact numbers, no thread-local state) and only read after, so it may be built on one
-// thread and used on another; the shrink flow already reads it from two at once.
+// lazy exact numbers, no thread-local state) and only read after, but for its contact
+// hierarchy, made at the first contact test under a `std::call_once`; so it may be built on one
+// thread and used on another, and the shrink flow already reads it from two at once.
 unsafe impl Send for bridge::Model {}

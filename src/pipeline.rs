@@ -639,7 +639,14 @@ impl Grid {
         };
         let (mut solids, merge_report, handle_report, first_shell, (surface, model_volume)) =
             std::thread::scope(|scope| {
-                let building = (threads >= 2).then(|| scope.spawn(model_facts));
+                // Where no thread can be had, they are made here after the union.
+                let building = (threads >= 2)
+                    .then(|| {
+                        std::thread::Builder::new()
+                            .spawn_scoped(scope, model_facts)
+                            .ok()
+                    })
+                    .flatten();
                 // 2.4, Alg. 2: register and merge adjacent boxes of similar orientation and size.
                 let (mut solids, merge_report) = timed(&mut t.merge, || {
                     merge::register_and_merge(&tree, voxels, &params.merge)
