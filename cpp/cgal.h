@@ -13,7 +13,8 @@
 // kernel only. So Lazy.h alone is read as for a program without threads. Everything else stays
 // as CGAL ships it, its thread-local statics too: each thread still has its own shared zero of
 // each exact type, so two unions on two threads stay apart, and its reference counts, atomic
-// once a process has a second thread. Same cages; the octopus's union took 0.92 of its time (medians of 9).
+// once a process has a second thread. Same cages; the octopus's union took 0.92 of its time
+// (medians of 9).
 #ifndef OBBCAGE_CPP_CGAL_H
 #define OBBCAGE_CPP_CGAL_H
 

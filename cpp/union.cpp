@@ -307,15 +307,13 @@ Nef unite_groups(const std::vector<Solid>& solids, const std::vector<std::vector
     return smallest_first_union(std::move(operands));
   };
   if (halves[1].empty()) return half(0);
-  if (threads < 2) {
-    const Nef first = half(0), second = half(1);
-    return first + second;
-  }
+  // Half 1 on a thread of its own, or here after half 0 (with one thread, or where no thread
+  // can be had).
   std::future<Nef> later;
   try {
-    later = std::async(std::launch::async, half, 1);
+    later = std::async(threads >= 2 ? std::launch::async : std::launch::deferred, half, 1);
   } catch (const std::system_error&) {
-    later = std::async(std::launch::deferred, half, 1);  // no thread to be had: made here
+    later = std::async(std::launch::deferred, half, 1);
   }
   Nef first = half(0), second = later.get();
   Nef both = first + second;
@@ -425,19 +423,22 @@ ShellMesh union_solids(rust::Slice<const double> boxes, rust::Slice<const uint32
     shells = outer_shells(solid);
     // A Nef polyhedron is a shared handle with no move: `spent` holds the last one once
     // `solid` goes.
-    if (threads >= 2) spent.push_back(solid);
+    spent.push_back(solid);
   }
-  if (spent.empty()) return triangulated(shells, corners);
-  // The Nef polyhedra (the union and its two halves) go on a second thread while the shells
-  // are triangulated (a sixth of the octopus's union went into freeing them). That thread only
-  // lets go of their exact numbers: a number the shells hold stays, and the other thread never
-  // reads it or works out its value. Where no thread can be had, they go here.
+  // With two threads the Nef polyhedra (the union and its two halves) go on the second while
+  // the shells are triangulated (a sixth of the octopus's union went into freeing them). That
+  // thread only lets go of their exact numbers: a number the shells hold stays, and the other
+  // thread never reads it or works out its value. With one, or where no thread can be had,
+  // they go here, first.
   std::future<void> freed;
-  try {
-    freed = std::async(std::launch::async, [gone = std::move(spent)]() mutable { gone.clear(); });
-  } catch (const std::system_error&) {
-    spent.clear();
+  if (threads >= 2) {
+    try {
+      freed = std::async(std::launch::async, [gone = std::move(spent)]() mutable { gone.clear(); });
+    } catch (const std::system_error&) {
+      // No thread to be had: they go here.
+    }
   }
+  spent.clear();
   ShellMesh out = triangulated(shells, corners);
   if (freed.valid()) freed.get();
   return out;
