@@ -69,6 +69,10 @@
 //! apart its points lie; cages have more boxes than the paper's (README).
 
 #![warn(missing_docs)]
+#![allow(
+    clippy::neg_cmp_op_on_partial_ord,
+    reason = "`!(x > 0.0)` is how this crate says \"not positive, or NaN\": the NaN is the point"
+)]
 
 pub mod check;
 pub mod deform;

@@ -194,6 +194,13 @@ pub(crate) fn principal_axes(points: impl Iterator<Item = DVec3> + Clone) -> Opt
     })
 }
 
+/// Rows `p` and `q` of `m` rotated by the angle of cosine `c` and sine `s`.
+fn rotate_rows(m: &mut [[f64; 3]; 3], p: usize, q: usize, c: f64, s: f64) {
+    let (rp, rq) = (m[p], m[q]);
+    m[p] = std::array::from_fn(|k| c * rp[k] - s * rq[k]);
+    m[q] = std::array::from_fn(|k| s * rp[k] + c * rq[k]);
+}
+
 /// Eigen-decomposition of a symmetric 3x3 matrix by cyclic Jacobi rotations (converges to full
 /// double precision in a handful of sweeps; no external linear-algebra crate needed).
 fn symmetric_eigen(m: [[f64; 3]; 3]) -> ([f64; 3], [DVec3; 3]) {
@@ -214,22 +221,14 @@ fn symmetric_eigen(m: [[f64; 3]; 3]) -> ([f64; 3], [DVec3; 3]) {
             let t = if theta == 0.0 { 1.0 } else { t };
             let c = 1.0 / (t * t + 1.0).sqrt();
             let s = t * c;
-            for k in 0..3 {
-                let (akp, akq) = (a[k][p], a[k][q]);
-                a[k][p] = c * akp - s * akq;
-                a[k][q] = s * akp + c * akq;
+            for row in &mut a {
+                let (akp, akq) = (row[p], row[q]);
+                row[p] = c * akp - s * akq;
+                row[q] = s * akp + c * akq;
             }
-            for k in 0..3 {
-                let (apk, aqk) = (a[p][k], a[q][k]);
-                a[p][k] = c * apk - s * aqk;
-                a[q][k] = s * apk + c * aqk;
-            }
+            rotate_rows(&mut a, p, q, c, s);
             // v holds eigenvectors as columns: v[col][row].
-            for row in 0..3 {
-                let (vp, vq) = (v[p][row], v[q][row]);
-                v[p][row] = c * vp - s * vq;
-                v[q][row] = s * vp + c * vq;
-            }
+            rotate_rows(&mut v, p, q, c, s);
         }
     }
     ([a[0][0], a[1][1], a[2][2]], v.map(DVec3::from_array))

@@ -341,6 +341,10 @@ pub struct Voxelized<'m> {
 
 /// The grid of the whole model, or one per cluster of its parts.
 #[derive(Debug, Clone)]
+#[allow(
+    clippy::large_enum_variant,
+    reason = "one per voxelization, moved rarely: a box would only add an indirection"
+)]
 enum Grids {
     One(Grid),
     Clusters(Vec<Arc<ClusterGrid>>, clusters::ClusterVoxels),

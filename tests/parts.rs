@@ -199,13 +199,7 @@ fn budgets_levels_and_refinement_work_across_clusters() {
     let run = generate_levels(&model, &CageParams::default(), &levels).unwrap();
     assert_eq!(run.voxelized.grids().len(), 3);
     for (level, result) in levels.iter().zip(&run.cages) {
-        let cage = verified(
-            result
-                .as_ref()
-                .map(|c| c.clone())
-                .map_err(|e| panic!("{e}")),
-            "level",
-        );
+        let cage = verified(result.as_ref().cloned().map_err(|e| panic!("{e}")), "level");
         let single = generate_cage(&model, &CageParams::default().with_level(*level)).unwrap();
         assert_eq!(
             encode_mesh(&cage.mesh, Format::Obj),

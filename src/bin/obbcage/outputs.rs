@@ -16,10 +16,11 @@ pub(crate) fn check_output(
     what: &str,
     json_ok: bool,
 ) -> Result<(), Failure> {
-    let is_json = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("json"));
-    if !(json_ok && is_json) && !Format::from_path(path).is_ok_and(Format::has_faces) {
+    let json = json_ok
+        && path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("json"));
+    if !(json || Format::from_path(path).is_ok_and(Format::has_faces)) {
         let expected = if json_ok {
             ".json, .obj, .off, .ply or .stl"
         } else {

@@ -125,8 +125,9 @@ impl<'a> Context<'a> {
             if last < 0.0 {
                 continue;
             }
-            for j in first..=(last as usize).min(n - 1) {
-                planes[j].push(c);
+            let last = (last as usize).min(n - 1);
+            for plane in planes.iter_mut().take(last + 1).skip(first) {
+                plane.push(c);
             }
         }
         planes

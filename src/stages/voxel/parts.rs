@@ -292,8 +292,8 @@ pub fn clusters(mesh: &Mesh, gap: f64) -> Vec<Cluster> {
         })
         .collect();
     // A vertex no triangle uses goes with the nearest cluster.
-    for v in 0..roots.len() {
-        if vertex_slot[v].is_none() {
+    for (v, slot) in vertex_slot.iter_mut().enumerate() {
+        if slot.is_none() {
             let p = DVec3::from_array(mesh.positions()[v]);
             let nearest = (0..out.len())
                 .min_by(|&a, &b| {
@@ -301,7 +301,7 @@ pub fn clusters(mesh: &Mesh, gap: f64) -> Vec<Cluster> {
                     d(&out[a]).total_cmp(&d(&out[b])).then(a.cmp(&b))
                 })
                 .expect("at least two clusters");
-            vertex_slot[v] = Some(nearest);
+            *slot = Some(nearest);
             out[nearest].vertices.push(v as u32);
         }
     }
