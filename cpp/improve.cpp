@@ -1608,7 +1608,9 @@ class Improver {
     const Guard::Clearance clear(guard_, params_.shrink_face_clearance * params_.tighten_gap_length);
     shrink_round(target, params_.shrink_refine, model, false, make_baseline);
     // Later rounds, each kept only if the cage lost volume, kept the count and lost no angle
-    // under the rule; a round not kept, or gaining under `shrink_round_gain`, is the last.
+    // under the rule, or kept the count and mended the rule where the cage broke it (clean
+    // triangles before volume, as for the baseline below); a round not kept, or gaining under
+    // `shrink_round_gain`, is the last.
     for (std::uint32_t r = 0; r < params_.shrink_rounds; ++r) {
       const TriMesh before = m_;
       const ImprovedCage before_counts = counts_;
@@ -1631,7 +1633,9 @@ class Improver {
         shrink_round(target, params_.shrink_round_refine, model, true);
         a1 = measure(m_, params_).min_angle_deg;
       }
-      if (!gained() || a1 < rule) {
+      const bool mended = a0 < params_.quality_angle_deg && a1 >= params_.quality_angle_deg &&
+                          live_vertices() <= target;
+      if (!(gained() && a1 >= rule) && !mended) {
         m_ = before;
         counts_ = before_counts;
         break;
@@ -1641,11 +1645,17 @@ class Improver {
       if (volume() > (1.0 - params_.shrink_round_gain) * v0) break;
     }
     // The flow's cage is kept when it has at most the count, at least the minimum count
-    // wherever the baseline reached it, and less volume than the baseline's.
+    // wherever the baseline reached it, and either less volume than the baseline's with the
+    // angle rule kept as well as the baseline keeps it, or the rule kept where the baseline
+    // breaks it (clean triangles before volume: a cage with an angle under the rule is what
+    // the flow is there to mend).
     const std::size_t n = live_vertices();
     const bool counted_right =
         n <= target && (n >= params_.min_vertices || baseline_vertices < params_.min_vertices);
-    if (!counted_right || !(volume() < baseline_volume)) {
+    const bool clean = measure(m_, params_).min_angle_deg >= params_.quality_angle_deg;
+    const bool baseline_clean = measure(baseline, params_).min_angle_deg >= params_.quality_angle_deg;
+    const bool better = clean == baseline_clean ? volume() < baseline_volume : clean;
+    if (!counted_right || !better) {
       m_ = baseline;
       counts_ = baseline_counts;
     }

@@ -130,7 +130,7 @@ fn check(file: &str) {
     let mut volumes = Vec::new();
     for (variant, params) in variants() {
         let cage = check_with(&model, entry, &format!("{file} ({variant})"), &params);
-        volumes.push((variant, cage.mesh.signed_volume()));
+        volumes.push((variant, cage.mesh.signed_volume(), smallest_angle(&cage)));
         if variant == "default" {
             // Measured: 15.0 to 21.1 on the catalogue.
             assert_clean_angles(&cage, file);
@@ -150,9 +150,14 @@ fn check(file: &str) {
         volume("default") < volume("no-tighten"),
         "{file}: tightening did not shrink the cage: {volumes:?}"
     );
-    // The shrink flow keeps its cage only when it is smaller than the previous method's.
+    // The shrink flow keeps its cage only when it is smaller than the previous method's, or
+    // clean (every angle at the rule, asserted above) where that one is not.
+    let clean = |name: &str| {
+        let angle = volumes.iter().find(|v| v.0 == name).expect("variant").2;
+        angle.is_some_and(|a| a >= 15.0 - 1e-9)
+    };
     assert!(
-        volume("default") <= volume("no-shrink"),
+        volume("default") <= volume("no-shrink") || !clean("no-shrink"),
         "{file}: the shrink flow grew the cage: {volumes:?}"
     );
 }
@@ -294,15 +299,14 @@ fn check_with(
     cage
 }
 
+/// The smallest triangle angle of an improved cage, degrees (its report's).
+fn smallest_angle(cage: &obbcage::Cage) -> Option<f64> {
+    cage.info.improve.as_ref().map(|i| i.after.min_angle_deg)
+}
+
 /// Clean triangles (issue 14): every angle of the cage 15 degrees or more.
 fn assert_clean_angles(cage: &obbcage::Cage, what: &str) {
-    let angle = cage
-        .info
-        .improve
-        .as_ref()
-        .expect("improved")
-        .after
-        .min_angle_deg;
+    let angle = smallest_angle(cage).expect("improved");
     assert!(
         angle >= 15.0 - 1e-9,
         "{what}: smallest angle {angle} under 15"
@@ -480,24 +484,36 @@ fn the_paper_profile_gets_homer_near_table_1() {
     assert_eq!(improve.moves, 0);
 }
 
+/// Model `file` of `models/`, the default parameters at a budget of `n` vertices
+/// (`--min-vertices n --max-vertices n`) and its cage there, verified.
+fn at_budget(file: &str, n: u32) -> (obbcage::mesh::Mesh, CageParams, obbcage::Cage) {
+    let model = read_mesh(&models().join(file)).unwrap();
+    let mut params = CageParams::default();
+    params.improve.min_vertices = Some(n);
+    params.improve.max_vertices = Some(n);
+    let cage = generate_cage(&model, &params).unwrap();
+    assert_verified(&cage);
+    (model, params, cage)
+}
+
+fn assert_verified(cage: &obbcage::Cage) {
+    assert!(
+        cage.verification.passed(),
+        "{:?}",
+        cage.verification.failures()
+    );
+}
+
 #[test]
 fn a_later_round_that_loses_an_angle_is_run_again_and_kept() {
     // The dancer at 250 vertices: two of its later rounds gain volume at the count but leave a
     // triangle under 15 degrees, so they used to be thrown away, and the rounds stopped at the
     // first. Run again with angle-keeping splits, they are kept.
-    let model = read_mesh(&models().join("dancer2_decimated.off")).unwrap();
-    let mut params = CageParams::default();
-    params.improve.min_vertices = Some(250);
-    params.improve.max_vertices = Some(250);
-    let rounds = generate_cage(&model, &params).unwrap();
+    let (model, mut params, rounds) = at_budget("dancer2_decimated.off", 250);
     params.improve.shrink_rounds = 0;
     let first_only = generate_cage(&model, &params).unwrap();
+    assert_verified(&first_only);
     for cage in [&rounds, &first_only] {
-        assert!(
-            cage.verification.passed(),
-            "{:?}",
-            cage.verification.failures()
-        );
         assert_clean_angles(cage, "dancer at 250 vertices");
     }
     let (with, without) = (
@@ -519,4 +535,20 @@ fn a_later_round_that_loses_an_angle_is_run_again_and_kept() {
         with < 0.99 * without,
         "the later rounds gained nothing: {with} against {without} with the first round only"
     );
+}
+
+#[test]
+fn a_clean_flow_cage_wins_over_a_baseline_that_breaks_the_angle_rule() {
+    // The octopus at 40 vertices: the previous method's moves stop at 52 vertices with a
+    // triangle of 4 degrees, and with a little less volume than the flow's 40-vertex cage, whose
+    // angles are all at the rule. Clean triangles come before volume: the flow's cage is kept.
+    let (model, mut params, cage) = at_budget("octopus.off", 40);
+    assert_eq!(cage.metrics.cage_vertices, 40);
+    assert_clean_angles(&cage, "octopus at 40 vertices");
+    assert_genus_bound(&cage, "octopus at 40 vertices");
+    // The previous method alone, from the same start, breaks the rule there.
+    params.improve.shrink = false;
+    let before = generate_cage(&model, &params).unwrap();
+    let angle = smallest_angle(&before).expect("improved");
+    assert!(angle < 15.0, "the previous method reached {angle} degrees");
 }
