@@ -1608,9 +1608,9 @@ class Improver {
     const Guard::Clearance clear(guard_, params_.shrink_face_clearance * params_.tighten_gap_length);
     shrink_round(target, params_.shrink_refine, model, false, make_baseline);
     // Later rounds, each kept only if the cage lost volume, kept the count and lost no angle
-    // under the rule, or kept the count and mended the rule where the cage broke it (clean
-    // triangles before volume, as for the baseline below); a round not kept, or gaining under
-    // `shrink_round_gain`, is the last.
+    // under the rule, or kept the count and mended the rule where the cage broke it, at a cost
+    // of at most `kCleanVolumeCost` in volume (clean triangles before volume, as for the
+    // baseline below); a round not kept, or gaining under `shrink_round_gain`, is the last.
     for (std::uint32_t r = 0; r < params_.shrink_rounds; ++r) {
       const TriMesh before = m_;
       const ImprovedCage before_counts = counts_;
@@ -1634,7 +1634,7 @@ class Improver {
         a1 = measure(m_, params_).min_angle_deg;
       }
       const bool mended = a0 < params_.quality_angle_deg && a1 >= params_.quality_angle_deg &&
-                          live_vertices() <= target;
+                          live_vertices() <= target && volume() <= (1.0 + kCleanVolumeCost) * v0;
       if (!(gained() && a1 >= rule) && !mended) {
         m_ = before;
         counts_ = before_counts;
@@ -1644,22 +1644,32 @@ class Improver {
       counts_.later_rounds_rerun += rerun;
       if (volume() > (1.0 - params_.shrink_round_gain) * v0) break;
     }
-    // The flow's cage is kept when it has at most the count, at least the minimum count
-    // wherever the baseline reached it, and either less volume than the baseline's with the
-    // angle rule kept as well as the baseline keeps it, or the rule kept where the baseline
-    // breaks it (clean triangles before volume: a cage with an angle under the rule is what
-    // the flow is there to mend).
+    // The flow's cage is kept when it has at most the count and at least the minimum count
+    // wherever the baseline reached it, and then: where the baseline has not the count; else
+    // where only the flow's cage keeps the angle rule and it has at most `kCleanVolumeCost`
+    // more volume (clean triangles before volume: an angle under the rule is what the flow is
+    // there to mend); else where it has less volume, unless only the baseline keeps the rule
+    // and has at most that much more.
     const std::size_t n = live_vertices();
-    const bool counted_right =
-        n <= target && (n >= params_.min_vertices || baseline_vertices < params_.min_vertices);
+    const auto counted = [&](std::size_t k, std::size_t other) {
+      return k <= target && (k >= params_.min_vertices || other < params_.min_vertices);
+    };
+    const double v = volume(), cost = 1.0 + kCleanVolumeCost;
     const bool clean = measure(m_, params_).min_angle_deg >= params_.quality_angle_deg;
     const bool baseline_clean = measure(baseline, params_).min_angle_deg >= params_.quality_angle_deg;
-    const bool better = clean == baseline_clean ? volume() < baseline_volume : clean;
-    if (!counted_right || !better) {
+    const bool by_angles = clean != baseline_clean && (clean ? v <= cost * baseline_volume : baseline_volume <= cost * v);
+    const bool better = !counted(baseline_vertices, n) || (by_angles ? clean : v < baseline_volume);
+    if (!counted(n, baseline_vertices) || !better) {
       m_ = baseline;
       counts_ = baseline_counts;
     }
   }
+
+  // How much more volume (a fraction) a cage whose triangles all keep the angle rule may have
+  // and still be kept over one that breaks it (ours, a judgement, not fitted to a model: a
+  // tenth more volume for clean triangles; where the rule can be kept only by growing many
+  // times, as around two spheres far apart in one box of 8 vertices, the smaller cage stays).
+  static constexpr double kCleanVolumeCost = 0.1;
 
   // One round of the shrink flow: the cage refined to `refine` times `count`, shrunk, the
   // least-volume edges collapsed back to `count`, shrunk again, then up to three rounds of

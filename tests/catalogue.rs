@@ -151,13 +151,15 @@ fn check(file: &str) {
         "{file}: tightening did not shrink the cage: {volumes:?}"
     );
     // The shrink flow keeps its cage only when it is smaller than the previous method's, or
-    // clean (every angle at the rule, asserted above) where that one is not.
+    // clean (every angle at the rule, asserted above) where that one is not, and at most a
+    // tenth larger.
     let clean = |name: &str| {
         let angle = volumes.iter().find(|v| v.0 == name).expect("variant").2;
         angle.is_some_and(|a| a >= 15.0 - 1e-9)
     };
     assert!(
-        volume("default") <= volume("no-shrink") || !clean("no-shrink"),
+        volume("default") <= volume("no-shrink")
+            || (!clean("no-shrink") && volume("default") <= 1.1 * volume("no-shrink")),
         "{file}: the shrink flow grew the cage: {volumes:?}"
     );
 }

@@ -65,6 +65,13 @@ fn two_unit_spheres_600_apart_get_a_tight_cage_each() {
     one.voxel.parts = Parts::OneGrid;
     let loose = verified(generate_cage(&model, &one), "one grid");
     assert!(loose.metrics.volume_ratio.unwrap() > 100.0);
+    // There the flow could keep the angle rule at 8 vertices only by growing a hundredfold:
+    // its cage is not kept over the previous method's thin box, which breaks the rule. Clean
+    // triangles may cost at most a tenth more volume.
+    one.improve.shrink = false;
+    let thin = verified(generate_cage(&model, &one), "one grid, no flow");
+    let (flow, before) = (loose.mesh.signed_volume(), thin.mesh.signed_volume());
+    assert!(flow <= 1.1 * before, "{flow} against {before}");
     // The same input gives the same bytes.
     let again = generate_cage(&model, &CageParams::default()).unwrap();
     assert_eq!(
