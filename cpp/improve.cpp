@@ -1577,12 +1577,14 @@ class Improver {
   // The shrink flow at a vertex count, in rounds (`shrink_round`: refine, shrink, simplify back,
   // shrink again, repair the angles), the first refining to `shrink_refine` times the count, up
   // to `shrink_rounds` more to `shrink_round_refine` times it, each of those kept only if the
-  // cage lost volume, kept the count and lost no angle under the rule (one that gained at the
-  // count but lost an angle is run once more with angle-keeping splits first). Throughout, new faces
+  // cage lost volume, kept the count and lost no angle under the rule, or kept the count and
+  // mended the rule for at most `kCleanVolumeCost` more volume (one that gained at the count
+  // but lost an angle is run once more with angle-keeping splits first). Throughout, new faces
   // keep `shrink_face_clearance` floors from the model's vertices (or a cloud's points). The
-  // result is kept only if it has less volume than the baseline (`shrink_baseline`, run from the
-  // same start). The count is the budget, or the count reached when there is none, and at least
-  // the minimum count.
+  // result is measured against the baseline (`shrink_baseline`, run from the same start): the
+  // count first, then the angle rule within that volume cost, then the volume (see the end).
+  // The count is the budget, or the count reached when there is none, and at least the
+  // minimum count.
   void shrink(const ModelSurface& model) {
     const std::size_t target = std::max<std::size_t>(
         params_.max_vertices ? params_.max_vertices : live_vertices(), params_.min_vertices);
@@ -1633,8 +1635,8 @@ class Improver {
         shrink_round(target, params_.shrink_round_refine, model, true);
         a1 = measure(m_, params_).min_angle_deg;
       }
-      const bool mended = a0 < params_.quality_angle_deg && a1 >= params_.quality_angle_deg &&
-                          live_vertices() <= target && volume() <= (1.0 + kCleanVolumeCost) * v0;
+      const bool mended = !keeps_rule(a0) && keeps_rule(a1) && live_vertices() <= target &&
+                          volume() <= (1.0 + kCleanVolumeCost) * v0;
       if (!(gained() && a1 >= rule) && !mended) {
         m_ = before;
         counts_ = before_counts;
@@ -1644,22 +1646,24 @@ class Improver {
       counts_.later_rounds_rerun += rerun;
       if (volume() > (1.0 - params_.shrink_round_gain) * v0) break;
     }
-    // The flow's cage is kept when it has at most the count and at least the minimum count
-    // wherever the baseline reached it, and then: where the baseline has not the count; else
-    // where only the flow's cage keeps the angle rule and it has at most `kCleanVolumeCost`
-    // more volume (clean triangles before volume: an angle under the rule is what the flow is
-    // there to mend); else where it has less volume, unless only the baseline keeps the rule
-    // and has at most that much more.
+    // The flow's cage is kept over the baseline's where it has the count (at most the count,
+    // and at least the minimum count wherever the other reached it) and the other has not;
+    // else, where both have it or neither has, where only the flow's cage keeps the angle rule
+    // and it has at most `kCleanVolumeCost` more volume (clean triangles before volume: an
+    // angle under the rule is what the flow is there to mend); else where it has less volume,
+    // unless only the baseline keeps the rule and has at most that much more.
     const std::size_t n = live_vertices();
     const auto counted = [&](std::size_t k, std::size_t other) {
       return k <= target && (k >= params_.min_vertices || other < params_.min_vertices);
     };
     const double v = volume(), cost = 1.0 + kCleanVolumeCost;
-    const bool clean = measure(m_, params_).min_angle_deg >= params_.quality_angle_deg;
-    const bool baseline_clean = measure(baseline, params_).min_angle_deg >= params_.quality_angle_deg;
+    const bool clean = keeps_rule(measure(m_, params_).min_angle_deg);
+    const bool baseline_clean = keeps_rule(measure(baseline, params_).min_angle_deg);
     const bool by_angles = clean != baseline_clean && (clean ? v <= cost * baseline_volume : baseline_volume <= cost * v);
-    const bool better = !counted(baseline_vertices, n) || (by_angles ? clean : v < baseline_volume);
-    if (!counted(n, baseline_vertices) || !better) {
+    const bool has_count = counted(n, baseline_vertices), baseline_has_count = counted(baseline_vertices, n);
+    const bool better = std::isfinite(v) &&
+                        (has_count != baseline_has_count ? has_count : by_angles ? clean : v < baseline_volume);
+    if (!better) {
       m_ = baseline;
       counts_ = baseline_counts;
     }
@@ -1670,6 +1674,10 @@ class Improver {
   // tenth more volume for clean triangles; where the rule can be kept only by growing many
   // times, as around two spheres far apart in one box of 8 vertices, the smaller cage stays).
   static constexpr double kCleanVolumeCost = 0.1;
+
+  // Whether a smallest angle of `degrees` (as `measure` gives it) keeps the angle rule, to
+  // within the rounding of its measure.
+  bool keeps_rule(double degrees) const { return degrees >= params_.quality_angle_deg - 1e-9; }
 
   // One round of the shrink flow: the cage refined to `refine` times `count`, shrunk, the
   // least-volume edges collapsed back to `count`, shrunk again, then up to three rounds of

@@ -125,8 +125,9 @@ pub(crate) mod bridge {
         /// before it shrinks and simplifies it back.
         shrink_refine: f64,
         /// The steps the shrink flow is measured against: run on the cage as it came, and kept
-        /// instead of the flow's cage when theirs has less volume or the flow's missed the count.
-        /// Never `Shrink` itself.
+        /// instead of the flow's cage where only theirs has the count, or only theirs keeps the
+        /// angle rule at up to a tenth more volume, or theirs has less volume (unless only the
+        /// flow's keeps the rule at up to a tenth more). Never `Shrink` itself.
         shrink_baseline: Vec<ImproveStep>,
         /// Most sweeps of the shrink flow.
         shrink_sweeps: u32,
@@ -134,8 +135,9 @@ pub(crate) mod bridge {
         /// vertex that could gain less than this fraction of the volume per vertex is not moved.
         shrink_min_gain: f64,
         /// Rounds of the shrink flow after the first (refine, shrink, simplify, clean), each
-        /// kept only if the cage lost volume, kept its count and lost no angle under the rule;
-        /// a round not kept, or gaining under `shrink_round_gain`, is the last.
+        /// kept only if the cage lost volume, kept its count and lost no angle under the rule,
+        /// or kept its count and mended the rule at up to a tenth more volume; a round not
+        /// kept, or gaining under `shrink_round_gain`, is the last.
         shrink_rounds: u32,
         /// The later rounds refine the cage to this many times its count.
         shrink_round_refine: f64,

@@ -152,7 +152,7 @@ fn check(file: &str) {
     );
     // The shrink flow keeps its cage only when it is smaller than the previous method's, or
     // clean (every angle at the rule, asserted above) where that one is not, and at most a
-    // tenth larger.
+    // tenth larger (at the defaults both have the count: there is no budget to miss).
     let clean = |name: &str| {
         let angle = volumes.iter().find(|v| v.0 == name).expect("variant").2;
         angle.is_some_and(|a| a >= 15.0 - 1e-9)
@@ -540,17 +540,38 @@ fn a_later_round_that_loses_an_angle_is_run_again_and_kept() {
 }
 
 #[test]
-fn a_clean_flow_cage_wins_over_a_baseline_that_breaks_the_angle_rule() {
-    // The octopus at 40 vertices: the previous method's moves stop at 52 vertices with a
-    // triangle of 4 degrees, and with a little less volume than the flow's 40-vertex cage, whose
-    // angles are all at the rule. Clean triangles come before volume: the flow's cage is kept.
+fn the_flow_cage_that_meets_the_budget_wins_over_one_that_misses_it() {
+    // The octopus at 40 vertices: the previous method's moves stop at 52 vertices (the guards
+    // refuse every further collapse), the flow reaches the 40 with every angle at the rule.
     let (model, mut params, cage) = at_budget("octopus.off", 40);
     assert_eq!(cage.metrics.cage_vertices, 40);
     assert_clean_angles(&cage, "octopus at 40 vertices");
     assert_genus_bound(&cage, "octopus at 40 vertices");
-    // The previous method alone, from the same start, breaks the rule there.
     params.improve.shrink = false;
     let before = generate_cage(&model, &params).unwrap();
+    assert!(
+        before.metrics.cage_vertices > 40,
+        "the previous method reached {} vertices",
+        before.metrics.cage_vertices
+    );
+}
+
+#[test]
+fn a_clean_flow_cage_wins_over_a_slightly_smaller_one_that_breaks_the_angle_rule() {
+    // The eight at 16 vertices: both methods reach the count; the previous method's cage has a
+    // little less volume (about 1.4%) and an angle under 15 degrees, the flow's has every angle
+    // at the rule. Clean triangles come first, for at most a tenth more volume.
+    let (model, mut params, cage) = at_budget("eight.off", 16);
+    assert_eq!(cage.metrics.cage_vertices, 16);
+    assert_clean_angles(&cage, "eight at 16 vertices");
+    params.improve.shrink = false;
+    let before = generate_cage(&model, &params).unwrap();
+    assert_eq!(before.metrics.cage_vertices, 16);
     let angle = smallest_angle(&before).expect("improved");
     assert!(angle < 15.0, "the previous method reached {angle} degrees");
+    let (flow, previous) = (cage.mesh.signed_volume(), before.mesh.signed_volume());
+    assert!(
+        previous < flow && flow <= 1.1 * previous,
+        "{flow} against {previous}"
+    );
 }

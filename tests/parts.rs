@@ -70,6 +70,14 @@ fn two_unit_spheres_600_apart_get_a_tight_cage_each() {
     // triangles may cost at most a tenth more volume.
     one.improve.shrink = false;
     let thin = verified(generate_cage(&model, &one), "one grid, no flow");
+    let angle = thin
+        .info
+        .improve
+        .as_ref()
+        .expect("improved")
+        .after
+        .min_angle_deg;
+    assert!(angle < 15.0, "the thin box's smallest angle {angle}");
     let (flow, before) = (loose.mesh.signed_volume(), thin.mesh.signed_volume());
     assert!(flow <= 1.1 * before, "{flow} against {before}");
     // The same input gives the same bytes.

@@ -95,7 +95,8 @@ pub struct ImproveParams {
     pub quality_angle_deg: f64,
     /// Rounds of the shrink flow after the first: the cage is refined again (to 1.5 times its
     /// count), shrunk, simplified back and cleaned as in the first, and the round is kept only
-    /// if the cage lost volume, kept its count and lost no angle under `quality_angle_deg`; the
+    /// if the cage lost volume, kept its count and lost no angle under `quality_angle_deg`, or
+    /// kept its count and brought an angle under it up to it at up to a tenth more volume; the
     /// rounds stop at a round that is not kept or that gains less than 2% of the volume. Each
     /// round finds room the one before was stuck without (the greedy flow stops where every
     /// single move is refused). Default 3 (ours; 0 is faster and looser).
@@ -474,7 +475,9 @@ pub(crate) fn schedule(params: &ImproveParams) -> Vec<bridge::ImproveStep> {
 
 /// The moves toward the model of our releases before the shrink flow: tighten, refine to the
 /// minimum count, rebalance. They run in its place when it is off, and are its baseline when on
-/// (the flow's cage is kept only when it has less volume).
+/// (the flow's cage is kept where only it has the count, or only it keeps the angle rule at up
+/// to a tenth more volume, or it has less volume unless only the baseline keeps the rule at up
+/// to a tenth more).
 fn tightening(params: &ImproveParams) -> Vec<bridge::ImproveStep> {
     use bridge::ImproveStep as Step;
     let mut steps = vec![Step::Tighten];
@@ -510,8 +513,9 @@ pub struct ImproveReport {
     pub refused_flips: usize,
     /// Moves undone, likewise.
     pub refused_moves: usize,
-    /// Later rounds of the shrink flow in the cage (kept for their volume, and the flow's cage
-    /// kept over its baseline's; 0 where the flow did not run), at most `shrink_rounds`.
+    /// Later rounds of the shrink flow in the cage (kept for their volume or for mending the
+    /// angle rule, and the flow's cage kept over its baseline's; 0 where the flow did not run),
+    /// at most `shrink_rounds`.
     pub later_rounds_kept: usize,
     /// Of those, the rounds run again with angle-keeping splits after their first try left an
     /// angle under the rule (ours).

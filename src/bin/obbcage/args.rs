@@ -549,8 +549,9 @@ pub(crate) struct PipelineArgs {
     pub(crate) no_shrink: bool,
 
     /// Improvement: rounds of the shrink flow after the first (each refines the cage again,
-    /// shrinks it, simplifies it back, and is kept only if the cage lost volume); 0 is faster
-    /// and looser [ours]
+    /// shrinks it, simplifies it back, and is kept only if the cage lost volume, or brought an
+    /// angle under --quality-angle up to it for at most a tenth more volume); 0 is faster and
+    /// looser [ours]
     #[arg(long, value_name = "N", default_value_t = ImproveParams::default().shrink_rounds)]
     pub(crate) shrink_rounds: u32,
 
