@@ -145,7 +145,8 @@ fn check(file: &str) {
         assert_genus_bound(cage, &format!("{file} level {level:?}"));
     }
     // Tightening only ever moves vertices inward: the default cage is smaller.
-    let volume = |name: &str| volumes.iter().find(|v| v.0 == name).expect("variant").1;
+    let variant = |name: &str| volumes.iter().find(|v| v.0 == name).expect("variant");
+    let volume = |name: &str| variant(name).1;
     assert!(
         volume("default") < volume("no-tighten"),
         "{file}: tightening did not shrink the cage: {volumes:?}"
@@ -153,10 +154,7 @@ fn check(file: &str) {
     // The shrink flow keeps its cage only when it is smaller than the previous method's, or
     // clean (every angle at the rule, asserted above) where that one is not, and at most a
     // tenth larger (at the defaults both have the count: there is no budget to miss).
-    let clean = |name: &str| {
-        let angle = volumes.iter().find(|v| v.0 == name).expect("variant").2;
-        angle.is_some_and(|a| a >= 15.0 - 1e-9)
-    };
+    let clean = |name: &str| variant(name).2.is_some_and(keeps_rule);
     assert!(
         volume("default") <= volume("no-shrink")
             || (!clean("no-shrink") && volume("default") <= 1.1 * volume("no-shrink")),
@@ -306,13 +304,16 @@ fn smallest_angle(cage: &obbcage::Cage) -> Option<f64> {
     cage.info.improve.as_ref().map(|i| i.after.min_angle_deg)
 }
 
+/// Whether a smallest angle of `degrees` keeps the rule of issue 14: 15 degrees or more (to
+/// within the rounding of its measure, as the improvement reads it).
+fn keeps_rule(degrees: f64) -> bool {
+    degrees >= 15.0 - 1e-9
+}
+
 /// Clean triangles (issue 14): every angle of the cage 15 degrees or more.
 fn assert_clean_angles(cage: &obbcage::Cage, what: &str) {
     let angle = smallest_angle(cage).expect("improved");
-    assert!(
-        angle >= 15.0 - 1e-9,
-        "{what}: smallest angle {angle} under 15"
-    );
+    assert!(keeps_rule(angle), "{what}: smallest angle {angle} under 15");
 }
 
 /// The cage has no handle the model has not: its genus, as reported and as its Euler
