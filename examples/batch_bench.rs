@@ -14,9 +14,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Instant;
 
-#[path = "common/mod.rs"]
-mod common;
-use common::{median, Options};
+use obbcage_support::examples::{median, Options};
 
 /// The `obbcage` binary beside this example's folder (target/release/examples/..).
 fn binary() -> PathBuf {

@@ -28,9 +28,8 @@ use obbcage::wrap::{alpha_wrap, wrap_to_vertex_count, MatchParams};
 use obbcage::{generate_cage, CageParams, Error, Timings};
 use std::time::Instant;
 
-#[path = "common/mod.rs"]
-mod common;
-use common::{median, Options, MODELS};
+use obbcage_support::catalogue;
+use obbcage_support::examples::{median, Options};
 
 /// A field of /proc/self/status in MiB, 0 when unavailable.
 fn status_mib(field: &str) -> f64 {
@@ -139,7 +138,10 @@ fn main() {
         "model", "voxel", "tree", "merge", "union", "improv", "verify", "total", "cageV", "wrapV",
         "base", "peak", "wrap", "peak", "ours/wr"
     );
-    for name in MODELS.iter().filter(|n| options.selected(n)) {
+    for name in catalogue::examples()
+        .into_iter()
+        .filter(|n| options.selected(n))
+    {
         let Some(model) = options.load(name) else {
             continue;
         };

@@ -34,13 +34,9 @@ use obbcage::{generate_cage, CageParams, Error};
 use std::path::PathBuf;
 use std::time::Instant;
 
-#[path = "common/mod.rs"]
-mod common;
-use common::{median, Options};
+use obbcage_support::examples::{median, Options};
 
-#[path = "common/plot.rs"]
-mod plot;
-use plot::{Axes, Canvas, Marker, Series};
+use obbcage_support::plot::{self, Axes, Canvas, Marker, Series};
 
 /// The models plotted, with their panel titles.
 const PLOTTED: &[(&str, &str)] = &[

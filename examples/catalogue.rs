@@ -18,9 +18,8 @@ use obbcage::stages::voxel::VoxelSize;
 use obbcage::{generate_cage, CageParams, Timings};
 use std::time::Instant;
 
-#[path = "common/mod.rs"]
-mod common;
-use common::{median, Options, MODELS};
+use obbcage_support::catalogue;
+use obbcage_support::examples::{median, Options};
 
 fn main() {
     let mut params = CageParams::default();
@@ -43,7 +42,10 @@ fn main() {
     );
     let mut totals = Vec::new();
     let mut quality_rows = Vec::new();
-    for name in MODELS.iter().filter(|n| options.selected(n)) {
+    for name in catalogue::examples()
+        .into_iter()
+        .filter(|n| options.selected(n))
+    {
         let t = Instant::now();
         let Some(model) = options.load(name) else {
             continue;

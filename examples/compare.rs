@@ -31,9 +31,8 @@ use obbcage::{generate_cage, CageParams, Error};
 use std::path::PathBuf;
 use std::time::Instant;
 
-#[path = "common/mod.rs"]
-mod common;
-use common::{median, Options, MODELS};
+use obbcage_support::catalogue;
+use obbcage_support::examples::{median, Options};
 
 /// Sample spacing of the Hausdorff distance, as a fraction of the diagonal: error <= 0.0019.
 const SPACING: f64 = 1.0 / 300.0;
@@ -129,7 +128,10 @@ fn main() {
         "genus t(s)"
     );
     let (mut tighter, mut with_volume, mut closer, mut compared) = (0, 0, 0, 0);
-    for name in MODELS.iter().filter(|n| options.selected(n)) {
+    for name in catalogue::examples()
+        .into_iter()
+        .filter(|n| options.selected(n))
+    {
         let Some(model) = options.load(name) else {
             continue;
         };

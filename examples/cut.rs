@@ -1,5 +1,5 @@
-//! Cuts holes into a closed model, for the open-model test (`tests/open.rs`, which includes
-//! this file) and the README's "Open models": the horse with the 11 holes of [`HORSE_HOLES`],
+//! Cuts holes into a closed model, as the open-model test (`tests/open.rs`) does, for the
+//! README's "Open models": the horse with the 11 holes of `obbcage_support::holes::HORSE_HOLES`,
 //! a quarter of its triangles gone.
 //!
 //!     cargo run --release --example cut -- models/horse.off horse.cut.off
@@ -15,67 +15,10 @@ use obbcage::io;
 use obbcage::mesh::Mesh;
 use obbcage::stages::voxel::holes;
 use obbcage::{generate_cage, Cage, CageParams, VoxelSize};
+use obbcage_support::holes::{all_horse_holes, cut, horse_holes};
 use std::path::PathBuf;
 
-/// Where the horse is cut, each hole the triangles whose centroid is within [`HORSE_RADIUS`]
-/// of a vertex (the cut horse's voxel is 0.023 at the default resolution, so a hole is about 8
-/// voxels across): the ears and the muzzle (its head is at -z), the four hooves (y minimum),
-/// the tail's tip (+z), and both flanks, the back and the belly of its barrel. A quarter of the
-/// triangles go, in 11 boundary loops.
-pub const HORSE_HOLES: [[f64; 3]; 11] = [
-    [-0.0508, 0.4163, -0.4595],
-    [-0.1925, 0.1990, -0.5000],
-    [-0.0245, -0.4163, -0.2352],
-    [-0.0410, -0.4145, 0.4477],
-    [0.1565, -0.4130, -0.0689],
-    [0.1578, -0.4083, 0.3366],
-    [-0.0126, -0.3248, 0.5000],
-    [0.2290, 0.0661, 0.2585],
-    [-0.0705, 0.0229, 0.2764],
-    [0.1090, 0.2049, 0.2321],
-    [0.0603, -0.1028, 0.0096],
-];
-
-/// How far from each of [`HORSE_HOLES`] a triangle's centroid must be to stay, in the horse's
-/// units.
-pub const HORSE_RADIUS: f64 = 0.095;
-
-/// `mesh` without the triangles whose centroid lies within a hole (a centre and a radius), and
-/// without the vertices no triangle uses any more.
-pub fn cut(mesh: &Mesh, holes: &[([f64; 3], f64)]) -> Mesh {
-    let p = mesh.positions();
-    let near = |q: [f64; 3]| {
-        holes
-            .iter()
-            .any(|(c, r)| (0..3).map(|k| (q[k] - c[k]).powi(2)).sum::<f64>() < r * r)
-    };
-    let kept: Vec<[u32; 3]> = mesh
-        .triangles()
-        .iter()
-        .copied()
-        .filter(|t| {
-            let c = [0, 1, 2].map(|k| t.iter().map(|&v| p[v as usize][k]).sum::<f64>() / 3.0);
-            !near(c)
-        })
-        .collect();
-    let mut new_index = vec![u32::MAX; p.len()];
-    let mut positions = Vec::new();
-    for t in &kept {
-        for &v in t {
-            if new_index[v as usize] == u32::MAX {
-                new_index[v as usize] = positions.len() as u32;
-                positions.push(p[v as usize]);
-            }
-        }
-    }
-    let triangles = kept
-        .iter()
-        .map(|t| t.map(|v| new_index[v as usize]))
-        .collect();
-    Mesh::new(positions, triangles).unwrap()
-}
-
-/// The horse's holes by where they are, indices into [`HORSE_HOLES`].
+/// The horse's holes by where they are, indices into `HORSE_HOLES`.
 const GROUPS: [(&str, &[usize]); 5] = [
     ("head (ears, muzzle)", &[0, 1]),
     ("hooves", &[2, 3, 4, 5]),
@@ -92,13 +35,6 @@ fn verified(mesh: &Mesh, params: &CageParams) -> Result<Cage, Error> {
         return Err(format!("verification failed: {:?}", cage.verification.failures()).into());
     }
     Ok(cage)
-}
-
-fn holes(indices: &[usize]) -> Vec<([f64; 3], f64)> {
-    indices
-        .iter()
-        .map(|&i| (HORSE_HOLES[i], HORSE_RADIUS))
-        .collect()
 }
 
 /// The volume `mesh` bounds once its boundary loops are closed by their fill
@@ -144,7 +80,7 @@ fn measure() -> Result<(), Error> {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models");
     let horse = io::read_mesh(&root.join("horse.off"))?;
     let shark = io::read_mesh(&root.join("shark_b.off"))?;
-    let open = cut(&horse, &holes(&(0..11).collect::<Vec<_>>()));
+    let open = cut(&horse, &all_horse_holes());
     let filled = CageParams::default();
     let mut as_given = filled.clone();
     as_given.voxel.fill_holes = false;
@@ -204,7 +140,7 @@ fn measure() -> Result<(), Error> {
     println!("\n| holes cut | triangles gone | filled, against the closed horse | not filled |");
     println!("|---|---|---|---|");
     for (name, group) in GROUPS {
-        let open = cut(&horse, &holes(group));
+        let open = cut(&horse, &horse_holes(group.iter().copied()));
         let gone = 1.0 - open.triangles().len() as f64 / horse.triangles().len() as f64;
         let off = |p: &CageParams| -> Result<String, Error> {
             let v = verified(&open, p)?.mesh.signed_volume();
@@ -244,7 +180,6 @@ fn measure() -> Result<(), Error> {
     Ok(())
 }
 
-#[allow(dead_code)]
 fn main() -> Result<(), Error> {
     if std::env::args().nth(1).as_deref() == Some("--measure") {
         return measure();
@@ -253,8 +188,7 @@ fn main() -> Result<(), Error> {
     let input = args.next().unwrap_or_else(|| "models/horse.off".into());
     let output = args.next().unwrap_or_else(|| "horse.cut.off".into());
     let model = io::read_mesh(&input)?;
-    let holes: Vec<([f64; 3], f64)> = HORSE_HOLES.iter().map(|&c| (c, HORSE_RADIUS)).collect();
-    let open = cut(&model, &holes);
+    let open = cut(&model, &all_horse_holes());
     io::write_mesh(&output, &open)?;
     println!(
         "{}: {} of {} triangles kept",

@@ -22,9 +22,7 @@ use obbcage::preview::{render_pose, PreviewParams, View};
 use obbcage::{generate_cage, CageParams, Weights};
 use std::path::PathBuf;
 
-#[path = "common/mod.rs"]
-mod common;
-use common::Options;
+use obbcage_support::examples::Options;
 
 /// 0 below 0, 1 above 1, smooth between.
 fn smoothstep(t: f64) -> f64 {

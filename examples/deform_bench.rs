@@ -19,9 +19,7 @@ use obbcage::mesh::Mesh;
 use obbcage::{generate_cage, CageParams, Coordinates, DeformParams, Precision, Weights};
 use std::time::Instant;
 
-#[path = "common/mod.rs"]
-mod common;
-use common::{median, Options};
+use obbcage_support::examples::{median, Options};
 
 /// The models of the figures (19-21): Homer, the horse, the octopus, and the catalogue's
 /// armadillo.

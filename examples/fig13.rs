@@ -20,9 +20,7 @@ use obbcage::{generate_cage, CageParams, Mesh, VoxelParams};
 use std::path::PathBuf;
 use std::time::Instant;
 
-#[path = "common/mod.rs"]
-mod common;
-use common::Options;
+use obbcage_support::examples::Options;
 
 fn row(
     name: &str,
@@ -89,10 +87,9 @@ fn main() {
     if options.only.is_none() {
         options.only = Some("dino.off".into());
     }
-    let files: Vec<&str> = common::MODELS
-        .iter()
-        .chain(&["dino.off"])
-        .copied()
+    let files: Vec<&str> = obbcage_support::catalogue::examples()
+        .into_iter()
+        .chain(["dino.off"])
         .filter(|f| options.selected(f))
         .collect();
     println!(

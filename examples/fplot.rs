@@ -28,12 +28,8 @@ use obbcage::stages::tree::{build_tree, Outcome};
 use obbcage::{CageParams, Voxelized};
 use std::path::PathBuf;
 
-#[path = "common/mod.rs"]
-mod common;
-use common::Options;
-#[path = "common/plot.rs"]
-mod plot;
-use plot::{Canvas, Rgb, WHITE};
+use obbcage_support::examples::Options;
+use obbcage_support::plot::{Canvas, Rgb, WHITE};
 
 const USAGE: &str = "cargo run --release --example fplot [-- --profile paper|ours|both --only NAME --depth D --models DIR --out DIR]";
 

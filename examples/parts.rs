@@ -11,15 +11,11 @@
 //! and 8 diameters, either side of the clustering rule's gap of 1. `--preview DIR` writes each
 //! clustered cage's picture to DIR/NAME.png.
 
-#[path = "common/mod.rs"]
-mod common;
-#[path = "../tests/common/spheres.rs"]
-mod spheres;
-
-use common::{median, Options};
 use obbcage::preview::{render_cage, PreviewParams};
 use obbcage::stages::voxel::parts::Parts;
 use obbcage::{generate_cage, CageParams, Mesh};
+use obbcage_support::examples::{median, Options};
+use obbcage_support::spheres;
 use std::path::PathBuf;
 use std::time::Instant;
 

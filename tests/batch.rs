@@ -1,6 +1,8 @@
 //! `obbcage batch`: each model in its own process, each end a line at once. A garbage file, a
 //! child that crashes and one that hangs cost only themselves; a killed batch keeps its lines;
 //! `--resume` redoes nothing that is done; shards cover every input exactly once.
+//!
+//! Tier: fast (about 6 s in a release build on two cores).
 
 mod common;
 

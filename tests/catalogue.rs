@@ -2,105 +2,21 @@
 //! exact verification (closed, oriented 2-manifold, no self-intersection, no contact with the
 //! model, model strictly inside), stay within a vertex budget and have no handle the model has
 //! not (its genus at most the model's, on every level of a hierarchy too).
+//!
+//! Tier: catalogue, the slow one (about 80 s in a release build on two cores, as long as the
+//! fast tier's crates together). The models and what is known of each are listed once, in
+//! `models/catalogue.txt`. `cargo test --release` runs both tiers, `cargo test-fast` all but
+//! this crate.
 
 use obbcage::io::read_mesh;
 use obbcage::stages::verify::verify;
 use obbcage::{generate_cage, generate_levels, CageParams};
+use obbcage_support::catalogue::{self, Model};
+use obbcage_support::models;
 use std::path::PathBuf;
-
-/// What is known of a model (from models/SOURCES.md).
-struct Entry {
-    file: &'static str,
-    parts: usize,
-    /// Closed and manifold as given.
-    watertight: bool,
-    /// Handles, summed over the parts (models/SOURCES.md; the cow's pinched vertex is no
-    /// handle).
-    genus: usize,
-}
-
-const CATALOGUE: &[Entry] = &[
-    Entry {
-        file: "homer.off",
-        parts: 1,
-        watertight: true,
-        genus: 0,
-    },
-    Entry {
-        file: "horse.off",
-        parts: 1,
-        watertight: true,
-        genus: 0,
-    },
-    Entry {
-        file: "fertility.off",
-        parts: 1,
-        watertight: true,
-        genus: 4,
-    },
-    Entry {
-        file: "tsttorusmodel.off",
-        parts: 1,
-        watertight: true,
-        genus: 1,
-    },
-    Entry {
-        file: "octopus.off",
-        parts: 4,
-        watertight: true,
-        genus: 0,
-    },
-    Entry {
-        file: "cow.obj",
-        parts: 1,
-        watertight: false,
-        genus: 0,
-    },
-    Entry {
-        file: "armadillo.obj",
-        parts: 1,
-        watertight: true,
-        genus: 0,
-    },
-    Entry {
-        file: "spot.obj",
-        parts: 1,
-        watertight: true,
-        genus: 0,
-    },
-    Entry {
-        file: "elephant.obj",
-        parts: 1,
-        watertight: true,
-        genus: 0,
-    },
-    Entry {
-        file: "bunny.off",
-        parts: 1,
-        watertight: true,
-        genus: 0,
-    },
-    Entry {
-        file: "dancer2_decimated.off",
-        parts: 1,
-        watertight: true,
-        genus: 1,
-    },
-    Entry {
-        file: "eight.off",
-        parts: 1,
-        watertight: true,
-        genus: 2,
-    },
-];
 
 /// A coarse cage: more than this many vertices is a regression.
 const VERTEX_BUDGET: usize = 2000;
-
-/// The models shipped in the repository (`models/`, provenance in `models/SOURCES.md`).
-fn models() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models")
-}
 
 /// The levels every model must pass too (the paper's horse levels, Fig. 12).
 const LEVELS: [(f64, f64); 2] = [(0.75, 0.3), (0.8, 0.6)];
@@ -125,11 +41,13 @@ fn variants() -> Vec<(&'static str, CageParams)> {
 }
 
 fn check(file: &str) {
-    let entry = CATALOGUE.iter().find(|e| e.file == file).expect("listed");
+    let entry = catalogue::find(file)
+        .filter(|e| e.catalogue)
+        .expect("in the catalogue");
     let model = read_mesh(&models().join(entry.file)).unwrap_or_else(|e| panic!("{e}"));
     let mut volumes = Vec::new();
     for (variant, params) in variants() {
-        let cage = check_with(&model, entry, &format!("{file} ({variant})"), &params);
+        let cage = check_with(&model, &entry, &format!("{file} ({variant})"), &params);
         volumes.push((variant, cage.mesh.signed_volume(), smallest_angle(&cage)));
         if variant == "default" {
             // Measured: 15.0 to 21.1 on the catalogue.
@@ -164,7 +82,7 @@ fn check(file: &str) {
 
 fn check_with(
     model: &obbcage::mesh::Mesh,
-    entry: &Entry,
+    entry: &Model,
     file: &str,
     params: &CageParams,
 ) -> obbcage::Cage {
@@ -336,9 +254,12 @@ fn assert_genus_bound(cage: &obbcage::Cage, what: &str) {
     );
 }
 
+/// One test per model tagged `catalogue` in `models/catalogue.txt`, and the files they check
+/// ([`TESTED`], held against the file by `every_catalogue_model_has_its_test`).
 macro_rules! catalogue_tests {
     ($($name:ident => $file:literal),* $(,)?) => {
         $(#[test] fn $name() { check($file); })*
+        const TESTED: &[&str] = &[$($file),*];
     };
 }
 
@@ -369,7 +290,7 @@ fn every_other_shipped_model_keeps_the_genus_bound_at_every_level() {
             let mesh = [".off", ".obj", ".stl", ".ply"]
                 .iter()
                 .any(|x| name.ends_with(x));
-            mesh && !CATALOGUE.iter().any(|e| e.file == name)
+            mesh && !catalogue::catalogue().iter().any(|e| e.file == name)
         })
         .collect();
     files.sort();
@@ -383,6 +304,7 @@ fn every_other_shipped_model_keeps_the_genus_bound_at_every_level() {
     for path in files {
         let model = read_mesh(&path).unwrap();
         let run = generate_levels(&model, &defaults, &levels).unwrap();
+        let listed = catalogue::find(path.file_name().unwrap().to_str().unwrap());
         for (k, (level, cage)) in levels.iter().zip(&run.cages).enumerate() {
             let what = format!("{} level {level:?}", path.display());
             let cage = cage.as_ref().unwrap_or_else(|e| panic!("{what}: {e}"));
@@ -393,16 +315,32 @@ fn every_other_shipped_model_keeps_the_genus_bound_at_every_level() {
                 // the flow's slides and later rounds).
                 assert_clean_angles(cage, &what);
             }
+            // A model that models/catalogue.txt lists for the examples only: what it says of
+            // the model holds.
+            if let Some(entry) = &listed {
+                let parts = cage.info.parts.as_ref().map_or(1, |p| p.parts);
+                assert_eq!(parts, entry.parts, "{what}: parts");
+                assert_eq!(cage.metrics.model_genus, Some(entry.genus), "{what}: genus");
+                if entry.watertight {
+                    assert!(
+                        cage.metrics.volume_ratio.is_some(),
+                        "{what}: no volume ratio"
+                    );
+                }
+            }
         }
     }
 }
 
 #[test]
-fn the_catalogue_lists_each_model_once() {
-    let mut files: Vec<&str> = CATALOGUE.iter().map(|e| e.file).collect();
-    files.sort();
-    files.dedup();
-    assert_eq!(files.len(), CATALOGUE.len());
+fn every_catalogue_model_has_its_test() {
+    // Each model tagged `catalogue` in models/catalogue.txt has one test above, and each test
+    // one such model.
+    let mut listed: Vec<&str> = catalogue::catalogue().iter().map(|e| e.file).collect();
+    let mut tested = TESTED.to_vec();
+    listed.sort_unstable();
+    tested.sort_unstable();
+    assert_eq!(tested, listed);
 }
 
 /// The smallest fill (voxel volume over box volume) of the boxes that T1 and T2 ended.
@@ -439,16 +377,11 @@ fn no_box_ends_mostly_empty() {
     );
 }
 
-/// The paper's Table 1, as the `table1` example holds it.
-#[allow(dead_code)]
-#[path = "../examples/table1/paper.rs"]
-mod paper;
-
 #[test]
 fn the_paper_profile_gets_homer_near_table_1() {
     // Homer is the paper's own file: the profile should come within 3 boxes of Table 1's, within
     // a quarter of its cage vertex count and within a tenth of its max scaled distance.
-    let row = paper::TABLE_1
+    let row = obbcage_support::paper::TABLE_1
         .iter()
         .find(|r| r.file == "homer.off")
         .expect("Homer's row");

@@ -1,6 +1,8 @@
 //! `obbcage check`: any cage judged by the checks and figures `generate` gives its own. It
 //! agrees with `generate` on our cages, and refuses a cage that cuts into the model and a cage
 //! that intersects itself, saying where.
+//!
+//! Tier: fast (about 4 s in a release build on two cores).
 
 mod common;
 

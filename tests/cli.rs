@@ -1,6 +1,8 @@
 //! The `obbcage` command as a user meets it: a good run writes a verified cage, deterministically;
 //! every kind of bad input gets one line naming the file and the problem, exit code 2, no output
 //! file, and the input untouched.
+//!
+//! Tier: fast (about 30 s in a release build on two cores).
 
 mod common;
 

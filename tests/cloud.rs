@@ -2,6 +2,8 @@
 //! sampled here from the catalogue octopus with a fixed seed) gets a verified cage; a cloud
 //! sampled from the horse gets a cage of about the volume of the horse mesh's cage; the CLI
 //! takes clouds in every format, and `check` takes a cloud model.
+//!
+//! Tier: fast (about 12 s in a release build on two cores).
 
 mod common;
 

@@ -2,6 +2,8 @@
 //! coordinates promise (rest pose, affine maps for mean value coordinates, similarities for
 //! Green coordinates) on our cages and on cages made elsewhere, and the `bind` / `deform`
 //! commands as a user meets them.
+//!
+//! Tier: fast (about 8 s in a release build on two cores).
 
 use glam::{DMat3, DQuat, DVec3};
 use obbcage::io::{read_mesh, write_mesh};

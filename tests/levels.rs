@@ -1,5 +1,7 @@
 //! Hierarchical cages (paper 3.5, Fig. 12) on a real mesh: the levels of one run share one
 //! voxelization, each is the cage a single run gives, and larger thresholds give finer cages.
+//!
+//! Tier: fast (about 2 s in a release build on two cores).
 
 use obbcage::io::{encode_mesh, read_mesh, Format};
 use obbcage::{generate_cage, generate_levels, CageParams};

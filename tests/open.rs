@@ -1,22 +1,15 @@
 //! Open models (paper 2.1, 3.7): a closed catalogue model with holes cut into it gets nearly the
 //! cage of the closed one, once its boundary loops are filled for the voxelization.
+//!
+//! Tier: fast (about 10 s in a release build on two cores).
 
 use obbcage::io::read_mesh;
 use obbcage::mesh::Mesh;
 use obbcage::{generate_cage, Cage, CageParams};
-use std::path::PathBuf;
-
-/// The holes and the cutting, shared with the example that writes the cut horse.
-#[allow(dead_code)]
-#[path = "../examples/cut.rs"]
-mod cut;
-use cut::{cut, HORSE_HOLES, HORSE_RADIUS};
+use obbcage_support::holes::{all_horse_holes, cut};
 
 fn model(name: &str) -> Mesh {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("models")
-        .join(name);
-    read_mesh(&path).unwrap_or_else(|e| panic!("{name}: {e}"))
+    read_mesh(&obbcage_support::models().join(name)).unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
 fn verified(mesh: &Mesh, params: &CageParams, what: &str) -> Cage {
@@ -32,8 +25,7 @@ fn verified(mesh: &Mesh, params: &CageParams, what: &str) -> Cage {
 #[test]
 fn a_horse_cut_open_gets_nearly_the_closed_horses_cage() {
     let closed = model("horse.off");
-    let holes: Vec<([f64; 3], f64)> = HORSE_HOLES.iter().map(|&c| (c, HORSE_RADIUS)).collect();
-    let open = cut(&closed, &holes);
+    let open = cut(&closed, &all_horse_holes());
     let gone = 1.0 - open.triangles().len() as f64 / closed.triangles().len() as f64;
     assert!((0.24..0.26).contains(&gone), "{gone} of the triangles cut");
     let params = CageParams::default();
@@ -123,8 +115,7 @@ mod common;
 #[test]
 fn the_cli_says_what_it_did_with_the_holes() {
     let dir = common::scratch("holes");
-    let holes: Vec<([f64; 3], f64)> = HORSE_HOLES.iter().map(|&c| (c, HORSE_RADIUS)).collect();
-    let open = cut(&model("horse.off"), &holes);
+    let open = cut(&model("horse.off"), &all_horse_holes());
     obbcage::io::write_mesh(&dir.join("cut.off"), &open).unwrap();
     for (flags, says, filled) in [
         (&[][..], "11 boundary loop(s) filled", true),

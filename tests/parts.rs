@@ -1,14 +1,17 @@
 //! Parts far apart (ours): a model whose connected parts lie far apart gets one grid, and one
 //! pipeline run, per cluster of parts, and a joined cage that follows each part, verified as
-//! one. Models are made here of icospheres (`common::spheres`), each in a fraction of a second.
+//! one. Models are made here of icospheres (`obbcage_support::spheres`), each in a fraction of
+//! a second.
+//!
+//! Tier: fast (about 7 s in a release build on two cores).
 
 mod common;
 
-use common::spheres::{icosphere, joined, spheres};
 use common::{error_lines, run, scratch};
 use obbcage::io::{encode_mesh, Format};
 use obbcage::stages::voxel::parts::Parts;
 use obbcage::{generate_cage, generate_levels, Cage, CageParams, Error, Mesh, Voxelized};
+use obbcage_support::spheres::{icosphere, joined, spheres};
 
 fn verified(result: Result<Cage, Error>, what: &str) -> Cage {
     match result {

@@ -1,6 +1,8 @@
 //! Robustness to rigid motion (paper 3.4, Fig. 11): a rotated and moved model gets nearly the
 //! same boxes (count within 15%) and cage (volume ratio within 10%, mean distance within 15%, max distance within 40%,
 //! vertex count within 25%), moved with it.
+//!
+//! Tier: fast (about 2 s in a release build on two cores).
 
 use glam::{DMat3, DVec3};
 use obbcage::io::read_mesh;

@@ -1,6 +1,8 @@
 //! The library on several threads at once: each call makes its own exact numbers (see
 //! cpp/cgal.h), so cages and alpha wraps made side by side are those made one after another,
 //! and so are the levels of a hierarchy made two at a time.
+//!
+//! Tier: fast (about 5 s in a release build on two cores).
 
 use obbcage::io::read_mesh;
 use obbcage::mesh::Mesh;

@@ -25,14 +25,11 @@ use obbcage::stages::merge::Shape;
 use obbcage::stages::tree::SplitRule;
 use obbcage::stages::union::union_solids;
 use obbcage::{generate_cage, Cage, CageParams, Profile};
-use paper::{PaperRow, TABLE_1};
+use obbcage_support::paper::{PaperRow, TABLE_1};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-#[path = "../common/mod.rs"]
-mod common;
-mod paper;
-use common::median;
+use obbcage_support::examples::median;
 
 /// The cage of one row and the median time, or why there is none.
 fn run(
@@ -167,7 +164,7 @@ fn main() {
     let mut motions = 6usize;
     let mut budget = true;
     let mut rules = vec![SplitRule::Improved, SplitRule::Original];
-    let mut dir = common::models();
+    let mut dir = obbcage_support::models();
     let mut base = CageParams::default();
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {

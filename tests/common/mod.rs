@@ -2,8 +2,6 @@
 //! scratch folder per test, and a run.
 #![allow(dead_code)]
 
-pub mod spheres;
-
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

@@ -1,22 +1,26 @@
 //! Line plots for the examples: an RGB canvas with lines, markers and a 5x7 bitmap font, panels
 //! with ticked axes and a legend, written as PNG through the library's `preview::Image` (fixed
-//! settings: the same picture always gives the same bytes; written atomically). Include it with
-//! `#[path = "common/plot.rs"] mod plot;`.
-#![allow(dead_code)]
+//! settings: the same picture always gives the same bytes; written atomically).
 
 use std::path::Path;
 
 /// An RGB colour.
 pub type Rgb = [u8; 3];
 
+/// The background.
 pub const WHITE: Rgb = [255, 255, 255];
+/// Axes, ticks and text.
 pub const BLACK: Rgb = [25, 25, 25];
+/// Tick marks.
 pub const GREY: Rgb = [150, 150, 150];
+/// The grid lines behind the series.
 pub const GRID: Rgb = [228, 228, 228];
 
 /// An 8-bit RGB picture, rows top to bottom; coordinates outside it are clipped.
 pub struct Canvas {
+    /// Width in pixels.
     pub width: usize,
+    /// Height in pixels.
     pub height: usize,
     pixels: Vec<Rgb>,
 }
@@ -24,9 +28,13 @@ pub struct Canvas {
 /// How a series marks its points.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Marker {
+    /// A filled square.
     Square,
+    /// A filled disc.
     Disc,
+    /// A filled triangle, point up.
     Triangle,
+    /// A filled diamond.
     Diamond,
 }
 
@@ -149,8 +157,11 @@ pub fn text_height(scale: i64) -> i64 {
 
 /// One polyline with markers and its legend label.
 pub struct Series {
+    /// Its legend label.
     pub label: String,
+    /// The colour of its line and markers.
     pub colour: Rgb,
+    /// How it marks its points.
     pub marker: Marker,
     /// Points in data units; drawn in this order.
     pub points: Vec<(f64, f64)>,
@@ -158,12 +169,19 @@ pub struct Series {
 
 /// A panel's axes: ranges in data units and the tick values labelled on each.
 pub struct Axes {
+    /// The panel's title, above it.
     pub title: String,
+    /// The label under the x axis.
     pub x_label: String,
+    /// The label beside the y axis.
     pub y_label: String,
+    /// The x range shown, data units.
     pub x_range: (f64, f64),
+    /// The y range shown, data units.
     pub y_range: (f64, f64),
+    /// The labelled x ticks.
     pub x_ticks: Vec<f64>,
+    /// The labelled y ticks.
     pub y_ticks: Vec<f64>,
     /// Decimals of the y tick labels (the x labels are whole numbers).
     pub y_decimals: usize,

@@ -14,16 +14,24 @@ pub struct PaperRow {
     pub file: &'static str,
     /// How the stand-in differs (from `models/SOURCES.md`).
     pub note: &'static str,
+    /// The paper's model's vertices.
     pub vertices: usize,
+    /// The paper's cage's vertices.
     pub cage_vertices: usize,
+    /// The paper's boxes (the tree's leaves).
     pub obbs: usize,
-    /// Scaled distances (over the diagonal of the initial box).
+    /// The smallest distance of a cage vertex to the model, scaled (over the diagonal of the
+    /// initial box).
     pub min: f64,
+    /// The mean scaled distance of the cage vertices.
     pub mean: f64,
+    /// The largest scaled distance of a cage vertex.
     pub max: f64,
+    /// The paper's time, seconds.
     pub seconds: f64,
-    /// The termination thresholds the paper used for this row (3.5, Fig. 12).
+    /// The termination thresholds the paper used for this row (3.5, Fig. 12): eta...
     pub eta: f64,
+    /// ... and varsigma.
     pub varsigma: f64,
     /// For a point-cloud row (3.3, Fig. 10): the model is this many points sampled from the
     /// surface of `file` (`obbcage::sample::surface_points`, seed 1), the paper's point count.
@@ -154,17 +162,3 @@ pub const TABLE_1: &[PaperRow] = &[
         DEFAULT,
     ),
 ];
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_swapped_headings_are_undone() {
-        // In every row of the printed table the "Ave." column exceeds the "Max" column; here
-        // max >= mean >= min must hold.
-        for r in TABLE_1 {
-            assert!(r.min <= r.mean && r.mean <= r.max, "{}", r.model);
-        }
-    }
-}

@@ -1,6 +1,5 @@
 //! Models made of spheres, for the tests and examples on parts far apart: an icosphere, and
 //! several of them in one mesh (their vertices and triangles one after the other).
-#![allow(dead_code)]
 
 use obbcage::Mesh;
 use std::collections::HashMap;

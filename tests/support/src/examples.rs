@@ -1,29 +1,9 @@
-//! What the examples share: the models they run on and the median they report. Each example
-//! uses what it needs of it.
-#![allow(dead_code)]
+//! What the examples share: their command line, the models they load and the median they report
+//! (the models they run are [`crate::catalogue::examples`]). Each example uses what it needs of
+//! it.
 
-/// The test catalogue's models (`tests/catalogue.rs`), with the paper's dino after Homer.
-/// They are read from the repository's `models/` unless an example is given `--models DIR`.
-pub const MODELS: &[&str] = &[
-    "homer.off",
-    "dino_decimated.off",
-    "tsttorusmodel.off",
-    "octopus.off",
-    "horse.off",
-    "armadillo.obj",
-    "fertility.off",
-    "cow.obj",
-    "spot.obj",
-    "elephant.obj",
-    "bunny.off",
-    "dancer2_decimated.off",
-    "eight.off",
-];
-
-/// The models shipped in the repository (`models/`, provenance in `models/SOURCES.md`).
-pub fn models() -> std::path::PathBuf {
-    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models")
-}
+use crate::models;
+use std::path::PathBuf;
 
 /// The median (the mean of the middle two for an even count); NaN for none.
 pub fn median(mut v: Vec<f64>) -> f64 {
@@ -41,7 +21,7 @@ pub struct Options {
     /// `--runs N`: runs per model, at least 1.
     pub runs: usize,
     /// `--models DIR`: where the models are (default [`models`]).
-    pub dir: std::path::PathBuf,
+    pub dir: PathBuf,
     /// `--only NAME`: only the models whose file name starts with NAME.
     pub only: Option<String>,
 }
