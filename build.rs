@@ -8,12 +8,10 @@
 use std::path::Path;
 
 const BRIDGE: &str = "src/ffi.rs";
-const CPP_FILES: &[&str] = &[
-    "cpp/union.cpp",
-    "cpp/verify.cpp",
-    "cpp/improve.cpp",
-    "cpp/wrap.cpp",
-];
+const CPP_FILES: &[&str] = &["cpp/union.cpp", "cpp/verify.cpp", "cpp/improve.cpp"];
+/// CGAL's alpha wrap, a baseline: its bridge and C++ are built only with the `baselines` feature.
+const WRAP_BRIDGE: &str = "src/wrap/ffi.rs";
+const WRAP_CPP: &str = "cpp/wrap.cpp";
 const HEADERS: &[&str] = &["cpp/bridge.h", "cpp/cgal.h", "cpp/model.h"];
 /// What every C++ file includes first (CGAL configured alike in all of them; see the file).
 const FIRST_INCLUDE: &str = "#include \"obbcage/cpp/cgal.h\"";
@@ -47,7 +45,15 @@ fn main() {
         );
     }
 
-    for file in CPP_FILES {
+    let baselines = std::env::var_os("CARGO_FEATURE_BASELINES").is_some();
+    let mut bridges = vec![BRIDGE];
+    let mut cpp_files = CPP_FILES.to_vec();
+    if baselines {
+        bridges.push(WRAP_BRIDGE);
+        cpp_files.push(WRAP_CPP);
+    }
+
+    for file in &cpp_files {
         let text = std::fs::read_to_string(file).unwrap_or_else(|e| panic!("{file}: {e}"));
         let first = text.lines().find(|line| line.starts_with("#include"));
         if !first.is_some_and(|line| line.starts_with(FIRST_INCLUDE)) {
@@ -55,8 +61,8 @@ fn main() {
         }
     }
 
-    cxx_build::bridge(BRIDGE)
-        .files(CPP_FILES)
+    cxx_build::bridges(&bridges)
+        .files(&cpp_files)
         .std("c++17")
         .opt_level(3)
         .debug(false)
@@ -75,8 +81,11 @@ fn main() {
         println!("cargo:rustc-link-lib={lib}");
     }
     println!("cargo:rerun-if-changed=build.rs");
-    println!("cargo:rerun-if-changed={BRIDGE}");
-    for file in CPP_FILES.iter().chain(HEADERS) {
+    for file in [BRIDGE, WRAP_BRIDGE, WRAP_CPP]
+        .iter()
+        .chain(CPP_FILES)
+        .chain(HEADERS)
+    {
         println!("cargo:rerun-if-changed={file}");
     }
 }

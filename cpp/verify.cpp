@@ -131,4 +131,16 @@ CageCheck check_cage(rust::Slice<const double> cage_positions, rust::Slice<const
   return out;
 }
 
+// Point-to-surface distances for the sampled Hausdorff distance (src/distance.rs).
+rust::Vec<double> distances_to_surface(rust::Slice<const double> surface_positions,
+                                       rust::Slice<const uint32_t> surface_triangles,
+                                       rust::Slice<const double> points) {
+  const ModelSurface surface(surface_positions, surface_triangles);
+  rust::Vec<double> out;
+  out.reserve(points.size() / 3);
+  for (std::size_t i = 0; i + 2 < points.size(); i += 3)
+    out.push_back(surface.distance(Point(points[i], points[i + 1], points[i + 2])));
+  return out;
+}
+
 }  // namespace obbcage

@@ -1,13 +1,12 @@
 // Alpha wrapping (CGAL's 3D Alpha Wrapping, Portaneri et al. 2022) as a baseline to compare our
-// cages with, and point-to-surface distances for the sampled Hausdorff distance.
-//
-// Both live in this one translation unit: a CGAL file costs about a minute and 2 GB to compile.
+// cages with, behind its own bridge (src/wrap/ffi.rs): compiled only with the `baselines`
+// feature (build.rs).
 // Rust validates alpha and offset before calling (NDEBUG is defined, CGAL checks nothing).
 
 #include "obbcage/cpp/cgal.h"  // first: see there
 #include "obbcage/cpp/bridge.h"
 #include "obbcage/cpp/model.h"
-#include "obbcage/src/ffi.rs.h"
+#include "obbcage/src/wrap/ffi.rs.h"
 
 #include <CGAL/Surface_mesh.h>
 #include <CGAL/alpha_wrap_3.h>
@@ -51,17 +50,6 @@ WrapMesh alpha_wrap(rust::Slice<const double> positions, rust::Slice<const uint3
     }
     if (corners != 3) throw std::runtime_error("alpha wrap: output face is not a triangle");
   }
-  return out;
-}
-
-rust::Vec<double> distances_to_surface(rust::Slice<const double> surface_positions,
-                                       rust::Slice<const uint32_t> surface_triangles,
-                                       rust::Slice<const double> points) {
-  const ModelSurface surface(surface_positions, surface_triangles);
-  rust::Vec<double> out;
-  out.reserve(points.size() / 3);
-  for (std::size_t i = 0; i + 2 < points.size(); i += 3)
-    out.push_back(surface.distance(Point(points[i], points[i + 1], points[i + 2])));
   return out;
 }
 

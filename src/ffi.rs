@@ -198,14 +198,6 @@ pub(crate) mod bridge {
         after: MeshQuality,
     }
 
-    /// The alpha wrap of a model, as flat arrays.
-    struct WrapMesh {
-        /// `3 * n_vertices` coordinates.
-        positions: Vec<f64>,
-        /// `3 * n_triangles` vertex indices, oriented outward.
-        triangles: Vec<u32>,
-    }
-
     unsafe extern "C++" {
         include!("obbcage/cpp/bridge.h");
 
@@ -253,15 +245,6 @@ pub(crate) mod bridge {
             model_positions: &[f64],
             probe_vertices: &[u32],
         ) -> Result<CageCheck>;
-
-        /// CGAL's `alpha_wrap_3` of the triangle soup; `alpha` and `offset` are absolute lengths,
-        /// finite and positive (checked in Rust: CGAL's own checks are compiled out).
-        fn alpha_wrap(
-            positions: &[f64],
-            triangles: &[u32],
-            alpha: f64,
-            offset: f64,
-        ) -> Result<WrapMesh>;
 
         /// For the tests of the guard's model contact: for each triangle (9 numbers each), 1 if
         /// the guard's test (the tree walk with its float pre-filters) finds it meets `model` or

@@ -30,11 +30,17 @@
 //! OBJ, OFF, PLY and STL.
 //!
 //! Beside the pipeline: [`check::check`] verifies and measures any cage, made here or
-//! elsewhere, exactly as the pipeline does its own; [`preview`] draws a cage, its solids and the model into one PNG, on the
-//! CPU; [`distance`] is the sampled two-sided Hausdorff distance between two surfaces; [`wrap`]
-//! is CGAL's alpha wrap of the model, a baseline to compare cages with (`examples/compare.rs`);
-//! [`voxel_cage`] is the voxel-surface cage of the paper's Fig. 13, another baseline
-//! (`examples/fig13.rs`).
+//! elsewhere, exactly as the pipeline does its own; [`preview`] draws a cage, its solids and the
+//! model into one PNG, on the CPU; [`distance`] is the sampled two-sided Hausdorff distance
+//! between two surfaces; [`wrap`] is CGAL's alpha wrap of the model, a baseline to compare cages
+//! with (`examples/compare.rs`); [`voxel_cage`] is the voxel-surface cage of the paper's Fig. 13,
+//! another baseline (`examples/fig13.rs`).
+//!
+//! Cargo features, all on by default: `cli` (the `obbcage` binary, with `preview` and
+//! `baselines`), `preview` ([`preview`] and the `png` dependency) and `baselines` ([`wrap`] and
+//! [`voxel_cage`]; without it CGAL's alpha wrap is not compiled).
+//! `--no-default-features` leaves the library: the pipeline, the checks, the deformation and
+//! the file formats.
 //!
 //! With the cage ([`deform`], the paper's section 4): [`Weights`] binds a model to its rest cage
 //! once, by Green or mean value [`Coordinates`], and applies to each pose of the cage.
@@ -81,10 +87,13 @@ pub mod io;
 pub mod mesh;
 pub mod obb;
 pub mod pipeline;
+#[cfg(feature = "preview")]
 pub mod preview;
 pub mod sample;
 pub mod stages;
+#[cfg(feature = "baselines")]
 pub mod voxel_cage;
+#[cfg(feature = "baselines")]
 pub mod wrap;
 
 mod error;

@@ -32,12 +32,19 @@ use thiserror::Error;
 
 /// Where a view looks from. All views are orthographic, and share one scale.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum View {
     /// From +z, looking along -z: x to the right, y up.
+    #[cfg_attr(feature = "cli", value(help = "From +z: x to the right, y up"))]
     Front,
     /// From +x, looking along -x: -z to the right, y up.
+    #[cfg_attr(feature = "cli", value(help = "From +x: -z to the right, y up"))]
     Side,
     /// From +y, looking down along -y: x to the right, -z up.
+    #[cfg_attr(
+        feature = "cli",
+        value(help = "From +y, looking down: x to the right, -z up")
+    )]
     Top,
 }
 

@@ -8,8 +8,10 @@
 //! exact predicates on the rounded output, and it has no parts structure: [`crate::stages::verify`]
 //! tells how it fares.
 
-use crate::ffi::bridge;
-use crate::mesh::Mesh;
+mod ffi;
+
+use crate::mesh::{aabb_diagonal, Mesh};
+use ffi::bridge;
 use thiserror::Error;
 
 /// Smallest alpha accepted, as a fraction of the model's bounding-box diagonal: below it the
@@ -57,19 +59,6 @@ impl WrapError {
             WrapError::BadParam { .. } | WrapError::TooFine { .. } | WrapError::PointCloud
         )
     }
-}
-
-/// Length of the diagonal of the axis-aligned bounding box of the mesh's vertices, in model units.
-pub(crate) fn aabb_diagonal(mesh: &Mesh) -> f64 {
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for p in mesh.positions() {
-        for k in 0..3 {
-            lo[k] = lo[k].min(p[k]);
-            hi[k] = hi[k].max(p[k]);
-        }
-    }
-    (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt()
 }
 
 /// The alpha wrap of `model`'s triangles (as a soup: orientation and closedness do not matter).

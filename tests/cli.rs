@@ -1212,3 +1212,50 @@ fn bad_refinements_are_refused() {
         );
     }
 }
+
+#[test]
+fn generate_short_help_shows_the_everyday_flags_in_groups_and_long_help_every_flag() {
+    let help = |flag: &str| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_obbcage"))
+            .args(["generate", flag])
+            .output()
+            .expect("obbcage runs");
+        assert_eq!(out.status.code(), Some(0));
+        String::from_utf8(out.stdout).expect("UTF-8")
+    };
+    let (short, long) = (help("-h"), help("--help"));
+    assert!(short.lines().count() <= 50, "{short}");
+    let headings = [
+        "Output:",
+        "Size and budget:",
+        "Quality:",
+        "Paper:",
+        "Advanced:",
+    ];
+    let at = |text: &str, heading: &str| text.lines().position(|l| l == heading);
+    let places: Vec<Option<usize>> = headings.iter().map(|h| at(&short, h)).collect();
+    assert!(places.iter().all(Option::is_some), "{short}");
+    assert!(places.windows(2).all(|w| w[0] < w[1]), "{short}");
+    assert_eq!(
+        short.lines().last(),
+        Some("--help lists all flags, with what each does and why.")
+    );
+    // The long help has every flag of the short one, and those the short one leaves out.
+    let flags = |text: &str| -> Vec<String> {
+        text.split_whitespace()
+            .filter(|w| w.starts_with("--") && w.len() > 2)
+            .map(|w| w.trim_end_matches([',', '.']).to_string())
+            .collect()
+    };
+    for flag in flags(&short) {
+        assert!(long.contains(&flag), "{flag} is in -h but not in --help");
+    }
+    for hidden in [
+        "--repair-growth",
+        "--needle-test",
+        "--keep-failed",
+        "--preview-views",
+    ] {
+        assert!(!short.contains(hidden) && long.contains(hidden), "{hidden}");
+    }
+}

@@ -316,7 +316,7 @@ impl Weights {
     /// coordinates, model vertices on or outside the cage ([`DeformError::NotInside`]).
     pub fn bind(model: &Mesh, cage: &Mesh, params: &DeformParams) -> Result<Weights, DeformError> {
         check_cage(cage)?;
-        let size = crate::wrap::aabb_diagonal(cage);
+        let size = crate::mesh::aabb_diagonal(cage);
         let points = model.positions();
         let (locations, data) = match params.coordinates {
             Coordinates::Green => {

@@ -121,10 +121,15 @@ pub struct ImproveParams {
 /// the triangle across AB (2.5, Fig. 6).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum CapRemoval {
     /// Ours: flip AB where that removes the cap; else split AB at its midpoint O and collapse O
     /// into C; else, as last resorts, collapse C into A, B or any neighbour, or split AB at the
     /// foot of C. A split alone is not kept: with C off the middle of AB, a half is a cap again.
+    #[cfg_attr(
+        feature = "cli",
+        value(help = "Flip, else split and collapse, else last resorts [ours]")
+    )]
     Ours,
     /// The paper's: "we split the triangles ABC and ABD by linking two edges DO and CO, where O
     /// is the middle point of the edge AB. The new triangles ACO and BCO are taken as two
@@ -134,6 +139,10 @@ pub enum CapRemoval {
     /// unchanged; the guard still checks each split. The halves go to the needle step only if
     /// they are needles by `needle_ratio`: with the apex C off the middle of AB they are not
     /// (ACO is a cap again), and they stay.
+    #[cfg_attr(
+        feature = "cli",
+        value(help = "Split the opposite edge at its midpoint, nothing else [paper 2.5]")
+    )]
     PaperSplit,
     /// The same split, with "taken as two needle triangles" read as it says: the next needle
     /// step takes the two halves ACO and BCO beside each new edge CO as needles, whatever their
@@ -141,6 +150,10 @@ pub enum CapRemoval {
     /// as `needle_test` decides). On Homer in the paper profile this leaves 80 cage vertices
     /// where [`CapRemoval::PaperSplit`] leaves 86, with [`NeedleTest::PaperPurpose`] (README,
     /// "The paper profile").
+    #[cfg_attr(
+        feature = "cli",
+        value(help = "That split; the needle step takes both halves as needles [paper 2.5]")
+    )]
     PaperSplitNeedles,
 }
 
@@ -149,9 +162,14 @@ pub enum CapRemoval {
 /// never joining two corners of one solid.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum NeedleTest {
     /// Ours: the guard alone, with two rules of ours: the collapse makes no cap and leaves no
     /// vertex above the valence limit that was not there.
+    #[cfg_attr(
+        feature = "cli",
+        value(help = "The guard, no new cap, no new high valence [ours]")
+    )]
     Guard,
     /// The paper's: "if the fixed point lies outside all the newly generated triangles, then
     /// the new cage does not intersect the mesh, the vertex merging is valid"; Fig. 7: valid
@@ -163,16 +181,30 @@ pub enum NeedleTest {
     /// every collapse along their crossing edge shaves a sliver off one box, so this refuses
     /// nearly all collapses between crossing vertices (on Homer in the paper profile, 110 to
     /// 113 cage vertices are left, against 80 with [`NeedleTest::PaperPurpose`]).
+    #[cfg_attr(
+        feature = "cli",
+        value(help = "Only collapses whose new faces lie outside the cage [paper 2.5]")
+    )]
     PaperOutside,
     /// The paper's sentence read on the surface: "the fixed point lies outside all the newly
     /// generated triangles" as B covered by none of the faces that C's move makes, i.e. no face
     /// around C turns over (its normal after the move is within 90 degrees of its normal
     /// before); Fig. 7(c)'s invalid merge folds the new faces inward. Then the guard.
+    #[cfg_attr(
+        feature = "cli",
+        value(help = "Only collapses that turn no face over [paper 2.5]")
+    )]
     PaperNoFold,
     /// The paper's purpose, checked exactly: "to guarantee the cage after vertex merging does
     /// not intersect the model, we need to perform further testing". The guard alone (no model
     /// contact, no self-intersection, probes inside), without a geometric rule before it and
     /// without our two rules.
+    #[cfg_attr(
+        feature = "cli",
+        value(
+            help = "The guard alone: no contact with the model or the cage itself [paper 2.5: what its test is for]"
+        )
+    )]
     PaperPurpose,
 }
 
@@ -181,11 +213,23 @@ pub enum NeedleTest {
 /// one passed over collapsible, or a new needle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum NeedleSweeps {
     /// Ours: `passes` sweeps, fewer when one collapses nothing, as every operation.
+    #[cfg_attr(
+        feature = "cli",
+        value(help = "As many sweeps as --improve-passes [ours]")
+    )]
     Passes,
     /// The paper's "clean them up" read as: sweep until a sweep collapses nothing (each sweep
     /// that collapses removes a vertex, so this ends). The other operations keep `passes`.
+    #[cfg_attr(
+        feature = "cli",
+        value(
+            name = "until-none",
+            help = "Sweep until a sweep collapses nothing [paper 2.5: \"clean them up\"]"
+        )
+    )]
     UntilNoneCollapses,
 }
 

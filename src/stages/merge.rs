@@ -50,9 +50,14 @@ pub struct MergeParams {
 /// twisted or cross the mid-plane is discarded first: it is no solid, and CGAL cannot take it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum MergeTest {
     /// Ours: the merged solid covers every voxel cube the two boxes owned, and overlaps no solid
     /// that neither box overlapped (see the module documentation).
+    #[cfg_attr(
+        feature = "cli",
+        value(help = "Star-shaped halves, voxel cover, no new overlap [ours]")
+    )]
     Ours,
     /// The paper's: "an intersection test is performed to check whether the merged object
     /// intersects the model it contains, or with the other OBBs. If so, the current OBB merging
@@ -62,6 +67,10 @@ pub enum MergeTest {
     /// meets the model is always caught, one that passes within a voxel of it too; the merge
     /// stage is given the voxels, not the model mesh). Enlarged boxes overlap their neighbours
     /// and their faces cut the model where the tree split it, so this keeps few merges.
+    #[cfg_attr(
+        feature = "cli",
+        value(help = "Discard a merged solid that meets the model or another box [paper 2.4]")
+    )]
     Paper,
 }
 

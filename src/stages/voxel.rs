@@ -47,13 +47,16 @@ pub const DEFAULT_RESOLUTION: u32 = 48;
 /// What to do when the voxel size asked for makes a grid over [`VoxelParams::max_cells`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum OverCap {
     /// Fail with [`VoxelError::TooManyCells`] (ours: a size a user chose is never changed
     /// behind their back).
+    #[cfg_attr(feature = "cli", value(help = "Fail with an error"))]
     Refuse,
     /// Take the finest grid under the cap instead, and say so in [`Voxels::coarsened_from`]
     /// (the paper profile: the paper's voxel size makes grids of billions of cells on dense
     /// meshes).
+    #[cfg_attr(feature = "cli", value(help = "Take the finest grid under the cap"))]
     Coarsen,
 }
 

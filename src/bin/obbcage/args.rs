@@ -19,6 +19,14 @@ use obbcage::{
 };
 use std::path::PathBuf;
 
+// The headings of `generate --help` (and `batch`'s, for the flags it passes on). `-h` shows the
+// everyday flags of each; `--help` every flag.
+const OUTPUT: &str = "Output";
+const SIZE: &str = "Size and budget";
+const QUALITY: &str = "Quality";
+const PAPER: &str = "Paper";
+const ADVANCED: &str = "Advanced";
+
 #[derive(Parser)]
 #[command(
     name = "obbcage",
@@ -45,7 +53,8 @@ pub(crate) enum Command {
     /// Flags marked [paper] default to the paper's values (Xian, Lin, Gao 2012, section given);
     /// flags marked [ours] are this project's additions or choices.
     #[command(
-        after_help = "Example:\n  obbcage generate models/homer.off -o homer.cage.obj --report homer.json --obbs homer.obbs.obj"
+        after_help = "Example:\n  obbcage generate models/homer.off -o homer.cage.obj --report homer.json --obbs homer.obbs.obj\n\n--help lists all flags, with what each does and why.",
+        after_long_help = "Example:\n  obbcage generate models/homer.off -o homer.cage.obj --report homer.json --obbs homer.obbs.obj"
     )]
     Generate(GenerateArgs),
     /// Check any cage against its model: the exact verification and the figures that
@@ -64,9 +73,21 @@ pub(crate) enum Command {
     /// Takes generate's flags, passed on to every model. Exit code 0 when every input is ok,
     /// else 1; 2 for bad flags.
     #[command(
-        after_help = "Examples:\n  obbcage batch models --out-dir cages --jobs 2\n  obbcage batch models --out-dir cages --resume\n  obbcage batch @list.txt --out-dir out/shard-$SLURM_ARRAY_TASK_ID --shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT\n  obbcage batch --summary out/shard-*"
+        after_help = "Examples:\n  obbcage batch models --out-dir cages --jobs 2\n  obbcage batch models --out-dir cages --resume\n  obbcage batch @list.txt --out-dir out/shard-$SLURM_ARRAY_TASK_ID --shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT\n  obbcage batch --summary out/shard-*\n\n--help lists all flags, with what each does and why.",
+        after_long_help = "Examples:\n  obbcage batch models --out-dir cages --jobs 2\n  obbcage batch models --out-dir cages --resume\n  obbcage batch @list.txt --out-dir out/shard-$SLURM_ARRAY_TASK_ID --shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT\n  obbcage batch --summary out/shard-*"
     )]
     Batch(crate::batch::BatchArgs),
+    /// Compare two batch runs model by model: status, verification, vertex count, volume
+    /// ratio, smallest angle and time, as a table and a JSON summary.
+    ///
+    /// A and B are each a results.jsonl of `obbcage batch` or the folder holding it; a model is
+    /// matched by its input path, and its last line counts. Exit code 1 when B lost a verified
+    /// cage that A had (a model both ran), else 0; 2 for bad input (a file that cannot be read,
+    /// a line that is not a record).
+    #[command(
+        after_help = "Examples:\n  obbcage compare cages-before cages-after\n  obbcage compare base/results.jsonl variant/results.jsonl --json compare.json"
+    )]
+    Compare(crate::compare::CompareArgs),
     /// Bind a model to its rest cage: compute the deformation weights once (paper section 4).
     #[command(
         after_help = "Example:\n  obbcage bind models/homer.off --cage homer.cage.obj -o homer.weights"
@@ -80,6 +101,8 @@ pub(crate) enum Command {
     Deform(crate::deform::DeformArgs),
 }
 
+/// Not a library enum: the library makes the two cages by two functions
+/// ([`obbcage::generate_cage`] and `obbcage::voxel_cage::voxel_cage`).
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub(crate) enum MethodArg {
     /// The OBB method (Xian, Lin, Gao 2012), in the chosen profile
@@ -89,6 +112,8 @@ pub(crate) enum MethodArg {
     Voxel,
 }
 
+/// Kept until the library's [`Profile`] derives `ValueEnum` (src/pipeline.rs is being reworked
+/// apart from this change): the same two values, mapped onto `CageParams::ours` and `paper`.
 #[derive(Clone, Copy, ValueEnum)]
 pub(crate) enum ProfileArg {
     /// This project's best pipeline: the paper's stages plus ours (the default).
@@ -97,61 +122,8 @@ pub(crate) enum ProfileArg {
     Paper,
 }
 
-#[derive(Clone, Copy, ValueEnum)]
-pub(crate) enum MergeTestArg {
-    /// Star-shaped halves, voxel cover, no new overlap [ours]
-    Ours,
-    /// Discard a merged solid that meets the model or another box [paper 2.4]
-    Paper,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-pub(crate) enum CapRemovalArg {
-    /// Flip, else split and collapse, else last resorts [ours]
-    Ours,
-    /// Split the opposite edge at its midpoint, nothing else [paper 2.5]
-    PaperSplit,
-    /// That split; the needle step takes both halves as needles [paper 2.5]
-    PaperSplitNeedles,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-pub(crate) enum NeedleTestArg {
-    /// The guard, no new cap, no new high valence [ours]
-    Guard,
-    /// Only collapses whose new faces lie outside the cage [paper 2.5]
-    PaperOutside,
-    /// Only collapses that turn no face over [paper 2.5]
-    PaperNoFold,
-    /// The guard alone: no contact with the model or the cage itself [paper 2.5: what its test
-    /// is for]
-    PaperPurpose,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-pub(crate) enum NeedleSweepsArg {
-    /// As many sweeps as --improve-passes [ours]
-    Passes,
-    /// Sweep until a sweep collapses nothing [paper 2.5: "clean them up"]
-    UntilNone,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-pub(crate) enum SectionArg {
-    /// The smallest connected part of the plane's voxels
-    SmallestPart,
-    /// Every voxel the plane crosses
-    Whole,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-pub(crate) enum OverCapArg {
-    /// Fail with an error
-    Refuse,
-    /// Take the finest grid under the cap
-    Coarsen,
-}
-
+/// Not a mirror of [`Parts`]: its clusters carry the gap and the budget, which --parts-gap and
+/// --parts-budget give; this is the choice alone.
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub(crate) enum PartsArg {
     /// One grid per cluster of parts, each caged on its own, the cages joined
@@ -160,64 +132,13 @@ pub(crate) enum PartsArg {
     OneGrid,
 }
 
-#[derive(Clone, Copy, ValueEnum)]
-pub(crate) enum JumpArg {
-    /// Against the lower of the two highest maxima on either side [ours]
-    Basin,
-    /// Against the nearest local maximum [paper 2.2]
-    Nearest,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-pub(crate) enum T1Arg {
-    /// The deepest interior minimum over max f, on all three axes [ours]
-    InteriorMinima,
-    /// min f / max f over every sample of the longest axis [paper 2.3, literally]
-    AllSamples,
-    /// The deepest interior minimum over max f, on the longest axis alone [paper 2.3, ends
-    /// excluded]
-    InteriorMinimaLongest,
-    /// min f / max f over the samples of the longest axis where a cut leaves enough voxels on
-    /// both sides [paper 2.3, ends excluded]
-    Cuttable,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-pub(crate) enum SplitRuleArg {
-    /// Split where the minimum cross-section jumps most (paper 2.2).
-    Improved,
-    /// Split the longest axis at the barycentre (Gottschalk et al. 1996).
-    Original,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-pub(crate) enum ViewArg {
-    /// From +z: x to the right, y up.
-    Front,
-    /// From +x: -z to the right, y up.
-    Side,
-    /// From +y, looking down: x to the right, -z up.
-    Top,
-}
-
-impl ViewArg {
-    /// The library's view.
-    pub(crate) fn view(self) -> View {
-        match self {
-            ViewArg::Front => View::Front,
-            ViewArg::Side => View::Side,
-            ViewArg::Top => View::Top,
-        }
-    }
-}
-
 /// The preview's parameters from the --preview-width, --preview-height and --preview-views
 /// flags (of `generate` and of `deform`), the rest at their defaults.
-pub(crate) fn preview_params(width: u32, height: u32, views: &[ViewArg]) -> PreviewParams {
+pub(crate) fn preview_params(width: u32, height: u32, views: &[View]) -> PreviewParams {
     PreviewParams {
         width,
         height,
-        views: views.iter().map(|v| v.view()).collect(),
+        views: views.to_vec(),
         ..Default::default()
     }
 }
@@ -230,7 +151,7 @@ pub(crate) struct GenerateArgs {
 
     /// Where to write the cage; the format follows the extension (.obj, .off, .ply, .stl).
     /// Default: MODEL's file stem + ".cage.obj" in the current directory.
-    #[arg(short, long)]
+    #[arg(short, long, help_heading = OUTPUT)]
     pub(crate) output: Option<PathBuf>,
 
     /// Every flag that shapes the cage.
@@ -247,313 +168,271 @@ pub(crate) struct GenerateArgs {
     /// horse.level0.obj, horse.level1.obj). --obbs and --keep-failed files get the same
     /// ".levelK"; --report and --json hold one entry per level. A level that fails
     /// verification gets no file (the verified levels are still written) and the exit code is 1.
-    #[arg(long, value_name = "ETA,VS:ETA,VS:...", conflicts_with_all = ["eta", "varsigma"])]
+    #[arg(long, help_heading = PAPER, hide_short_help = true, value_name = "ETA,VS:ETA,VS:...", conflicts_with_all = ["eta", "varsigma"])]
     pub(crate) levels: Option<String>,
 
     /// Local modification [paper 3.4/Fig. 18]: slice this leaf box further by the slicing
     /// rule, whatever the termination condition says (the guards against endless splitting may
     /// still refuse: the refine line and the report say so). ID is the `id` of an entry of
     /// `boxes` in the --obbs FILE.json of a run with the same flags. May be given several times.
-    #[arg(long = "refine-obb", value_name = "ID")]
+    #[arg(long = "refine-obb", help_heading = PAPER, hide_short_help = true, value_name = "ID")]
     pub(crate) refine_obb: Vec<String>,
 
     /// Local modification [paper 3.4/Fig. 18]: refine every leaf box whose centre lies in this
     /// axis-aligned box, in model coordinates (with --refine-obb, both sets).
-    #[arg(long, value_name = "X0,Y0,Z0,X1,Y1,Z1", allow_hyphen_values = true)]
+    #[arg(long, help_heading = PAPER, hide_short_help = true, value_name = "X0,Y0,Z0,X1,Y1,Z1", allow_hyphen_values = true)]
     pub(crate) refine_region: Option<String>,
 
     /// Local modification [paper 3.4/Fig. 18]: levels of slicing below each refined leaf (1
     /// cuts it in two, 2 in up to four, ...; at most 16)
-    #[arg(long, value_name = "K", default_value_t = RefineParams::default().depth.to_string())]
+    #[arg(long, help_heading = PAPER, hide_short_help = true, value_name = "K", default_value_t = RefineParams::default().depth.to_string())]
     pub(crate) refine_depth: String,
 
     /// Write the JSON report to this file.
-    #[arg(long, value_name = "FILE.json")]
+    #[arg(long, help_heading = OUTPUT, value_name = "FILE.json")]
     pub(crate) report: Option<PathBuf>,
 
     /// Write the boxes: FILE.json (centre, axes, half-extents, tree ids) or a mesh to look at
     /// (.obj, .off, .ply, .stl). May be given twice.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, help_heading = OUTPUT, value_name = "FILE")]
     pub(crate) obbs: Vec<PathBuf>,
 
     /// Print the JSON report on standard output instead of the stage lines.
-    #[arg(long)]
+    #[arg(long, help_heading = OUTPUT)]
     pub(crate) json: bool,
 
     /// If the cage fails verification, still write it, as OUTPUT with ".FAILED" before the extension.
-    #[arg(long)]
+    #[arg(long, help_heading = OUTPUT, hide_short_help = true)]
     pub(crate) keep_failed: bool,
 
     /// Print nothing but errors.
-    #[arg(short, long)]
+    #[arg(short, long, help_heading = OUTPUT)]
     pub(crate) quiet: bool,
 
     /// Draw the model, the solids (one colour each) and the cage, seen from the front, the side
     /// and the top, into this PNG (with --levels, ".levelK" goes before the extension).
-    #[arg(long, value_name = "FILE.png")]
+    #[arg(long, help_heading = OUTPUT, value_name = "FILE.png")]
     pub(crate) preview: Option<PathBuf>,
 
     /// Width of the preview in pixels (split between the views).
-    #[arg(long, default_value_t = PreviewParams::default().width)]
+    #[arg(long, help_heading = OUTPUT, hide_short_help = true, default_value_t = PreviewParams::default().width)]
     pub(crate) preview_width: u32,
 
     /// Height of the preview in pixels.
-    #[arg(long, default_value_t = PreviewParams::default().height)]
+    #[arg(long, help_heading = OUTPUT, hide_short_help = true, default_value_t = PreviewParams::default().height)]
     pub(crate) preview_height: u32,
 
     /// The preview's views, left to right, comma-separated (one to four).
     #[arg(
         long,
+        help_heading = OUTPUT,
+        hide_short_help = true,
         value_enum,
         value_delimiter = ',',
         default_value = "front,side,top"
     )]
-    pub(crate) preview_views: Vec<ViewArg>,
+    pub(crate) preview_views: Vec<View>,
 }
 
 /// The flags that shape the cage: the method, the profile and every parameter of the stages
 /// (`generate` takes them, and `batch` passes them on to each `generate` it runs).
 #[derive(Args)]
 pub(crate) struct PipelineArgs {
-    /// Which method makes the cage: the OBB method, or the voxel cage of the paper's Fig. 13 as
-    /// a baseline (only the voxel flags apply; the output and report flags as usual, without
-    /// --obbs, --levels and --preview)
-    #[arg(long, value_enum, default_value = "obb")]
-    pub(crate) method: MethodArg,
-
-    /// Where the defaults come from: ours, or the paper's method (voxel size by the minimum
-    /// vertex distance, the paper's readings, none of our additions but the guards and our T1).
-    /// Every other flag given overrides the
-    /// profile's value; the [default: ...] shown for each flag is the ours profile's.
-    #[arg(long, value_enum, default_value = "ours")]
-    pub(crate) profile: ProfileArg,
-
     /// Voxel grid resolution: cells along the longest edge of the initial box [ours; the
     /// paper sizes voxels by --voxel-size min-vertex-distance, 2.1]
-    #[arg(long, default_value_t = obbcage::stages::voxel::DEFAULT_RESOLUTION, conflicts_with = "voxel_size")]
+    #[arg(long, help_heading = SIZE, default_value_t = obbcage::stages::voxel::DEFAULT_RESOLUTION, conflicts_with = "voxel_size")]
     pub(crate) resolution: u32,
 
     /// Voxel edge length in model units, or "min-vertex-distance" for the paper's rule [paper
     /// 2.1]
-    #[arg(long, value_name = "X|min-vertex-distance")]
+    #[arg(long, help_heading = SIZE, hide_short_help = true, value_name = "X|min-vertex-distance")]
     pub(crate) voxel_size: Option<String>,
-
-    /// Largest number of voxel grid cells before giving up with an error [ours]
-    #[arg(long, default_value_t = VoxelParams::default().max_cells)]
-    pub(crate) max_cells: u64,
-
-    /// A grid over --max-cells: refuse it with an error [ours], or coarsen it to the finest grid
-    /// under the cap and say so (the paper profile's default)
-    #[arg(long, value_enum, default_value = "refuse")]
-    pub(crate) over_cap: OverCapArg,
-
-    /// Point clouds: the radius, in voxels, of the closing that seals the shell of point voxels
-    /// before the inside is found (bridges gaps up to twice as wide); 0 turns it off, at most 8
-    /// [ours: the paper does not say how it finds a cloud's inside]
-    #[arg(long, value_name = "R", default_value_t = VoxelParams::default().cloud_closing)]
-    pub(crate) cloud_closing: u32,
-
-    /// Voxelize an open model as given, without filling its boundary loops first: the inside
-    /// then leaks out through the holes and the boxes follow the surface only (by default the
-    /// loops are filled for the flood fill, as the paper closes open models, 2.1, 3.7; the
-    /// least-area fill of each loop is ours)
-    #[arg(long)]
-    pub(crate) no_fill_holes: bool,
-
-    /// How a mesh of several connected parts is voxelized: one grid per cluster of parts, each
-    /// run through the whole pipeline and the cages joined into one [ours; the default], or one
-    /// grid over the whole model [paper 2.1; the paper profile's default]. Parts far apart then
-    /// get a cage each instead of one box around all
-    #[arg(long, value_enum, default_value = "clusters")]
-    pub(crate) parts: PartsArg,
-
-    /// Parts whose bounding spheres are within this many times the larger one's diameter of
-    /// each other are one cluster [ours]
-    #[arg(long, value_name = "G", default_value_t = obbcage::stages::voxel::parts::DEFAULT_GAP)]
-    pub(crate) parts_gap: f64,
-
-    /// The clusters' grids together hold at most about B * resolution^3 cells; over it, the
-    /// small clusters get coarser voxels (never coarser than one grid over the model) [ours]
-    #[arg(long, value_name = "B", default_value_t = obbcage::stages::voxel::parts::DEFAULT_BUDGET)]
-    pub(crate) parts_budget: f64,
-
-    /// Box splitting rule [paper 2.2, 3.2]
-    #[arg(long, value_enum, default_value = "improved")]
-    pub(crate) split_rule: SplitRuleArg,
-
-    /// Stop splitting when T1 > eta (and T2 > varsigma). Larger: more boxes, a finer cage
-    /// [paper 2.3, 3.5; T1 read our way, see README]
-    #[arg(long, default_value_t = TreeParams::default().eta)]
-    pub(crate) eta: f64,
-
-    /// Stop splitting when T2 = l_min / l_max > varsigma (and T1 > eta). Larger: more boxes, a
-    /// finer cage [paper 2.3, 3.5]
-    #[arg(long, default_value_t = TreeParams::default().varsigma)]
-    pub(crate) varsigma: f64,
-
-    /// What f counts at a plane: the smallest connected part of the voxels it crosses
-    /// [paper 2.2, the definition; ours], or all of them [paper 2.2, the implementation
-    /// paragraph]
-    #[arg(long, value_enum, default_value = "smallest-part")]
-    pub(crate) section: SectionArg,
-
-    /// How f is smoothed: "filter" (the (1, 4, 1)/6 filter) [ours], or "fit:K", a least-squares
-    /// cubic uniform B-spline with one control point per K samples [paper 2.2]
-    #[arg(long, value_name = "filter|fit:K", default_value = "filter")]
-    pub(crate) smoothing: String,
-
-    /// Which maximum the jump at a minimum of f is measured against
-    #[arg(long, value_enum, default_value = "basin")]
-    pub(crate) jump: JumpArg,
-
-    /// How T1 of the termination condition is read
-    #[arg(long, value_enum, default_value = "interior-minima")]
-    pub(crate) t1: T1Arg,
-
-    /// Growth factor of every box about its centre [paper 2]
-    #[arg(long, default_value_t = TreeParams::default().enlarge)]
-    pub(crate) enlarge: f64,
-
-    /// Smallest jump of the area function (fraction of its maximum) that counts as a shape
-    /// change [ours: the paper gives no threshold]
-    #[arg(long, default_value_t = TreeParams::default().min_jump)]
-    pub(crate) min_jump: f64,
-
-    /// PCA variances closer than this fraction count as equal: the parent's axes are kept
-    /// [paper 3.1; the value is ours]
-    #[arg(long, default_value_t = TreeParams::default().equal_variance)]
-    pub(crate) equal_variance: f64,
-
-    /// Guard: nodes with fewer voxels are not split [ours]
-    #[arg(long, default_value_t = TreeParams::default().min_voxels)]
-    pub(crate) min_voxels: usize,
-
-    /// Guard: nodes holding less than this fraction of the model's voxels are not split [ours]
-    #[arg(long, default_value_t = TreeParams::default().min_share)]
-    pub(crate) min_share: f64,
-
-    /// Guard: nodes under --min-share are still split while their voxels fill less than this
-    /// fraction of their box [ours]
-    #[arg(long, default_value_t = TreeParams::default().min_fill)]
-    pub(crate) min_fill: f64,
-
-    /// Termination: a box whose voxels fill less than this fraction of it is split even when
-    /// T1 and T2 pass [ours]
-    #[arg(long, default_value_t = TreeParams::default().min_stop_fill)]
-    pub(crate) min_stop_fill: f64,
-
-    /// Guard: nodes whose longest edge is below this fraction of the root box's are not split
-    /// [ours]
-    #[arg(long, default_value_t = TreeParams::default().min_length_of_root)]
-    pub(crate) min_length: f64,
-
-    /// Guard: nodes at this depth are not split [ours]
-    #[arg(long, default_value_t = TreeParams::default().max_depth)]
-    pub(crate) max_depth: usize,
-
-    /// Guard: at most this many boxes [ours]
-    #[arg(long, default_value_t = TreeParams::default().max_leaves)]
-    pub(crate) max_leaves: usize,
-
-    /// Do not register and merge adjacent boxes [paper 2.4]
-    #[arg(long)]
-    pub(crate) no_merge: bool,
-
-    /// Which test decides whether a merged solid is kept
-    #[arg(long, value_enum, default_value = "ours")]
-    pub(crate) merge_test: MergeTestArg,
-
-    /// Merge rule: smallest ratio of the facing faces' areas [paper 2.4]
-    #[arg(long, default_value_t = MergeParams::default().area_ratio)]
-    pub(crate) merge_area_ratio: f64,
-
-    /// Merge rule: smallest angle between the facing faces' normals, in degrees [paper 2.4]
-    #[arg(long, default_value_t = MergeParams::default().min_angle_deg)]
-    pub(crate) merge_min_angle: f64,
-
-    /// Keep the tunnels the union of boxes has beyond the model's genus, instead of filling
-    /// them with filler boxes [ours; the paper profile keeps them]
-    #[arg(long)]
-    pub(crate) keep_handles: bool,
-
-    /// How far a filler box reaches beyond the points it must hold, in voxels [ours]
-    #[arg(long, default_value_t = HandleParams::default().pad_voxels)]
-    pub(crate) filler_pad: f64,
-
-    /// Do not improve the mesh (cap splits, needle collapses, edge flips [paper 2.5], and our
-    /// short edges, budget, tightening, refinement and rebalancing)
-    #[arg(long)]
-    pub(crate) no_improve: bool,
-
-    /// Improvement: how a cap is removed
-    #[arg(long, value_enum, default_value = "ours")]
-    pub(crate) cap_removal: CapRemovalArg,
-
-    /// Improvement: what decides a needle collapse, before the exact guard
-    #[arg(long, value_enum, default_value = "guard")]
-    pub(crate) needle_test: NeedleTestArg,
-
-    /// Improvement: how many sweeps the needle step makes
-    #[arg(long, value_enum, default_value = "passes")]
-    pub(crate) needle_sweeps: NeedleSweepsArg,
-
-    /// Improvement: no second cap sweep after the high-valence flips (the paper runs each
-    /// operation once) [ours: the sweep removes the caps the collapses and flips made]
-    #[arg(long)]
-    pub(crate) no_final_cap_sweep: bool,
-
-    /// Improvement: a triangle with an angle above this (degrees) is a cap [paper 2.5]
-    #[arg(long, default_value_t = ImproveParams::default().cap_angle_deg)]
-    pub(crate) cap_angle: f64,
-
-    /// Improvement: a triangle with shortest/longest edge below this is a needle [paper 2.5]
-    #[arg(long, default_value_t = ImproveParams::default().needle_ratio)]
-    pub(crate) needle_ratio: f64,
-
-    /// Improvement: vertices of higher valence get edge flips [paper 2.5]
-    #[arg(long, default_value_t = ImproveParams::default().max_valence)]
-    pub(crate) max_valence: u32,
-
-    /// Improvement: angles below this (degrees) at high-valence vertices are flipped [paper
-    /// 2.5]
-    #[arg(long, default_value_t = ImproveParams::default().flip_angle_deg)]
-    pub(crate) flip_angle: f64,
-
-    /// Improvement: collapse edges shorter than this fraction of the model's initial box
-    /// diagonal, shortest first, each guarded like the needle collapses; 0 turns it off
-    /// [ours: fewer cage vertices at the same distances]
-    #[arg(long, default_value_t = ImproveParams::default().short_edge_of_diagonal)]
-    pub(crate) short_edge: f64,
 
     /// Improvement: a vertex budget; after the short edges, collapse the shortest edges left,
     /// each guarded, until the cage has at most N vertices (fewer collapses where the guards
     /// refuse; the report says how many were reached) [ours]
-    #[arg(long, value_name = "N")]
+    #[arg(long, help_heading = SIZE, value_name = "N")]
     pub(crate) max_vertices: Option<u32>,
 
     /// Improvement: refine to a size; while the cage has fewer than N vertices, split an edge
     /// at the vertex farthest from the model and move both toward it, each move guarded (fewer
     /// where no split helps; needs the tightening) [ours]
-    #[arg(long, value_name = "N")]
+    #[arg(long, help_heading = SIZE, value_name = "N")]
     pub(crate) min_vertices: Option<u32>,
 
-    /// Improvement: do not move vertices to where the cage is loosest (by default, while
-    /// splitting an edge at the vertex farthest from the model lets it move nearer, that is
-    /// done and the shortest edge elsewhere collapsed: same count, tighter cage) [ours]
-    #[arg(long)]
-    pub(crate) no_rebalance: bool,
+    /// Largest number of voxel grid cells before giving up with an error [ours]
+    #[arg(long, help_heading = SIZE, hide_short_help = true, default_value_t = VoxelParams::default().max_cells)]
+    pub(crate) max_cells: u64,
 
-    /// Improvement: no shrink flow (the vertices moved down the cage volume's gradient, each move
-    /// checked exactly, until the cage stops shrinking) [ours]
-    #[arg(long)]
-    pub(crate) no_shrink: bool,
+    /// A grid over --max-cells: refuse it with an error [ours], or coarsen it to the finest grid
+    /// under the cap and say so (the paper profile's default)
+    #[arg(long, help_heading = SIZE, hide_short_help = true, value_enum, default_value = "refuse")]
+    pub(crate) over_cap: OverCap,
+
+    /// How a mesh of several connected parts is voxelized: one grid per cluster of parts, each
+    /// run through the whole pipeline and the cages joined into one [ours; the default], or one
+    /// grid over the whole model [paper 2.1; the paper profile's default]. Parts far apart then
+    /// get a cage each instead of one box around all
+    #[arg(long, help_heading = SIZE, hide_short_help = true, value_enum, default_value = "clusters")]
+    pub(crate) parts: PartsArg,
+
+    /// Parts whose bounding spheres are within this many times the larger one's diameter of
+    /// each other are one cluster [ours]
+    #[arg(long, help_heading = SIZE, hide_short_help = true, value_name = "G", default_value_t = obbcage::stages::voxel::parts::DEFAULT_GAP)]
+    pub(crate) parts_gap: f64,
+
+    /// The clusters' grids together hold at most about B * resolution^3 cells; over it, the
+    /// small clusters get coarser voxels (never coarser than one grid over the model) [ours]
+    #[arg(long, help_heading = SIZE, hide_short_help = true, value_name = "B", default_value_t = obbcage::stages::voxel::parts::DEFAULT_BUDGET)]
+    pub(crate) parts_budget: f64,
+
+    /// Improvement: no move of the shrink flow makes a triangle angle under this, degrees [ours]
+    #[arg(long, help_heading = QUALITY, value_name = "DEG", default_value_t = ImproveParams::default().quality_angle_deg)]
+    pub(crate) quality_angle: f64,
 
     /// Improvement: rounds of the shrink flow after the first (each refines the cage again,
     /// shrinks it, simplifies it back, and is kept only if the cage lost volume, or brought an
     /// angle under --quality-angle up to it for at most a tenth more volume); 0 is faster and
     /// looser [ours]
-    #[arg(long, value_name = "N", default_value_t = ImproveParams::default().shrink_rounds)]
+    #[arg(long, help_heading = QUALITY, value_name = "N", default_value_t = ImproveParams::default().shrink_rounds)]
     pub(crate) shrink_rounds: u32,
+
+    /// Improvement: no shrink flow (the vertices moved down the cage volume's gradient, each move
+    /// checked exactly, until the cage stops shrinking) [ours]
+    #[arg(long, help_heading = QUALITY, hide_short_help = true)]
+    pub(crate) no_shrink: bool,
+
+    /// Improvement: do not move cage vertices toward the model [ours]
+    #[arg(long, help_heading = QUALITY, hide_short_help = true)]
+    pub(crate) no_tighten: bool,
+
+    /// Improvement: vertices moved toward the model stay at least this fraction of the initial
+    /// box diagonal away from it [ours]
+    #[arg(long, help_heading = QUALITY, hide_short_help = true, default_value_t = ImproveParams::default().tighten_gap_of_diagonal)]
+    pub(crate) tighten_gap: f64,
+
+    /// Improvement: do not move vertices to where the cage is loosest (by default, while
+    /// splitting an edge at the vertex farthest from the model lets it move nearer, that is
+    /// done and the shortest edge elsewhere collapsed: same count, tighter cage) [ours]
+    #[arg(long, help_heading = QUALITY, hide_short_help = true)]
+    pub(crate) no_rebalance: bool,
+
+    /// Improvement: collapse edges shorter than this fraction of the model's initial box
+    /// diagonal, shortest first, each guarded like the needle collapses; 0 turns it off
+    /// [ours: fewer cage vertices at the same distances]
+    #[arg(long, help_heading = QUALITY, hide_short_help = true, default_value_t = ImproveParams::default().short_edge_of_diagonal)]
+    pub(crate) short_edge: f64,
+
+    /// Verification: every cage vertex must be at least this far from the model, in model
+    /// units (a cage closer than this fails, after the repairs) [ours]
+    #[arg(long, help_heading = QUALITY, hide_short_help = true, default_value_t = VerifyParams::default().min_clearance_model_units)]
+    pub(crate) min_clearance: f64,
+
+    /// Report the sampled two-sided Hausdorff distance too (cage surface to model and model to
+    /// cage, over the initial box diagonal, within 0.006 of it); adds about 0.2-0.5 s on dense
+    /// models
+    #[arg(long, help_heading = QUALITY)]
+    pub(crate) hausdorff: bool,
+
+    /// Where the defaults come from: ours, or the paper's method (voxel size by the minimum
+    /// vertex distance, the paper's readings, none of our additions but the guards and our T1).
+    /// Every other flag given overrides the
+    /// profile's value; the [default: ...] shown for each flag is the ours profile's.
+    #[arg(long, help_heading = PAPER, value_enum, default_value = "ours")]
+    pub(crate) profile: ProfileArg,
+
+    /// Which method makes the cage: the OBB method, or the voxel cage of the paper's Fig. 13 as
+    /// a baseline (only the voxel flags apply; the output and report flags as usual, without
+    /// --obbs, --levels and --preview)
+    #[arg(long, help_heading = PAPER, value_enum, default_value = "obb")]
+    pub(crate) method: MethodArg,
+
+    /// Stop splitting when T1 > eta (and T2 > varsigma). Larger: more boxes, a finer cage
+    /// [paper 2.3, 3.5; T1 read our way, see README]
+    #[arg(long, help_heading = PAPER, default_value_t = TreeParams::default().eta)]
+    pub(crate) eta: f64,
+
+    /// Stop splitting when T2 = l_min / l_max > varsigma (and T1 > eta). Larger: more boxes, a
+    /// finer cage [paper 2.3, 3.5]
+    #[arg(long, help_heading = PAPER, default_value_t = TreeParams::default().varsigma)]
+    pub(crate) varsigma: f64,
+
+    /// Box splitting rule [paper 2.2, 3.2]
+    #[arg(long, help_heading = PAPER, hide_short_help = true, value_enum, default_value = "improved")]
+    pub(crate) split_rule: SplitRule,
+
+    /// What f counts at a plane: the smallest connected part of the voxels it crosses
+    /// [paper 2.2, the definition; ours], or all of them [paper 2.2, the implementation
+    /// paragraph]
+    #[arg(long, help_heading = PAPER, hide_short_help = true, value_enum, default_value = "smallest-part")]
+    pub(crate) section: SectionReading,
+
+    /// How f is smoothed: "filter" (the (1, 4, 1)/6 filter) [ours], or "fit:K", a least-squares
+    /// cubic uniform B-spline with one control point per K samples [paper 2.2]
+    #[arg(long, help_heading = PAPER, hide_short_help = true, value_name = "filter|fit:K", default_value = "filter")]
+    pub(crate) smoothing: String,
+
+    /// Which maximum the jump at a minimum of f is measured against
+    #[arg(long, help_heading = PAPER, hide_short_help = true, value_enum, default_value = "basin")]
+    pub(crate) jump: JumpReading,
+
+    /// How T1 of the termination condition is read
+    #[arg(long, help_heading = PAPER, hide_short_help = true, value_enum, default_value = "interior-minima")]
+    pub(crate) t1: T1Reading,
+
+    /// Growth factor of every box about its centre [paper 2]
+    #[arg(long, help_heading = PAPER, hide_short_help = true, default_value_t = TreeParams::default().enlarge)]
+    pub(crate) enlarge: f64,
+
+    /// Do not register and merge adjacent boxes [paper 2.4]
+    #[arg(long, help_heading = PAPER, hide_short_help = true)]
+    pub(crate) no_merge: bool,
+
+    /// Which test decides whether a merged solid is kept
+    #[arg(long, help_heading = PAPER, hide_short_help = true, value_enum, default_value = "ours")]
+    pub(crate) merge_test: MergeTest,
+
+    /// Merge rule: smallest ratio of the facing faces' areas [paper 2.4]
+    #[arg(long, help_heading = PAPER, hide_short_help = true, default_value_t = MergeParams::default().area_ratio)]
+    pub(crate) merge_area_ratio: f64,
+
+    /// Merge rule: smallest angle between the facing faces' normals, in degrees [paper 2.4]
+    #[arg(long, help_heading = PAPER, hide_short_help = true, default_value_t = MergeParams::default().min_angle_deg)]
+    pub(crate) merge_min_angle: f64,
+
+    /// Do not improve the mesh (cap splits, needle collapses, edge flips [paper 2.5], and our
+    /// short edges, budget, tightening, refinement and rebalancing)
+    #[arg(long, help_heading = PAPER, hide_short_help = true)]
+    pub(crate) no_improve: bool,
+
+    /// Improvement: how a cap is removed
+    #[arg(long, help_heading = PAPER, hide_short_help = true, value_enum, default_value = "ours")]
+    pub(crate) cap_removal: CapRemoval,
+
+    /// Improvement: what decides a needle collapse, before the exact guard
+    #[arg(long, help_heading = PAPER, hide_short_help = true, value_enum, default_value = "guard")]
+    pub(crate) needle_test: NeedleTest,
+
+    /// Improvement: how many sweeps the needle step makes
+    #[arg(long, help_heading = PAPER, hide_short_help = true, value_enum, default_value = "passes")]
+    pub(crate) needle_sweeps: NeedleSweeps,
+
+    /// Improvement: a triangle with an angle above this (degrees) is a cap [paper 2.5]
+    #[arg(long, help_heading = PAPER, hide_short_help = true, default_value_t = ImproveParams::default().cap_angle_deg)]
+    pub(crate) cap_angle: f64,
+
+    /// Improvement: a triangle with shortest/longest edge below this is a needle [paper 2.5]
+    #[arg(long, help_heading = PAPER, hide_short_help = true, default_value_t = ImproveParams::default().needle_ratio)]
+    pub(crate) needle_ratio: f64,
+
+    /// Improvement: vertices of higher valence get edge flips [paper 2.5]
+    #[arg(long, help_heading = PAPER, hide_short_help = true, default_value_t = ImproveParams::default().max_valence)]
+    pub(crate) max_valence: u32,
+
+    /// Improvement: angles below this (degrees) at high-valence vertices are flipped [paper
+    /// 2.5]
+    #[arg(long, help_heading = PAPER, hide_short_help = true, default_value_t = ImproveParams::default().flip_angle_deg)]
+    pub(crate) flip_angle: f64,
 
     /// Threads for the union and the shrink flow: 2 unites two halves of the boxes at once
     /// while the model's search tree is built, and plans the moves of four vertices at once
@@ -561,44 +440,88 @@ pub(crate) struct PipelineArgs {
     /// cage is the same, byte for byte, with any count (at most 2 are used). Default 2
     /// where the machine has two cores or more; `batch` gives each model 1 when it runs
     /// several at once [ours]
-    #[arg(long, value_name = "N", default_value_t = default_threads())]
+    #[arg(long, help_heading = ADVANCED, value_name = "N", default_value_t = default_threads())]
     pub(crate) threads: u32,
 
-    /// Improvement: no move of the shrink flow makes a triangle angle under this, degrees [ours]
-    #[arg(long, value_name = "DEG", default_value_t = ImproveParams::default().quality_angle_deg)]
-    pub(crate) quality_angle: f64,
+    /// Point clouds: the radius, in voxels, of the closing that seals the shell of point voxels
+    /// before the inside is found (bridges gaps up to twice as wide); 0 turns it off, at most 8
+    /// [ours: the paper does not say how it finds a cloud's inside]
+    #[arg(long, help_heading = ADVANCED, hide_short_help = true, value_name = "R", default_value_t = VoxelParams::default().cloud_closing)]
+    pub(crate) cloud_closing: u32,
 
-    /// Improvement: do not move cage vertices toward the model [ours]
-    #[arg(long)]
-    pub(crate) no_tighten: bool,
+    /// Voxelize an open model as given, without filling its boundary loops first: the inside
+    /// then leaks out through the holes and the boxes follow the surface only (by default the
+    /// loops are filled for the flood fill, as the paper closes open models, 2.1, 3.7; the
+    /// least-area fill of each loop is ours)
+    #[arg(long, help_heading = ADVANCED, hide_short_help = true)]
+    pub(crate) no_fill_holes: bool,
 
-    /// Improvement: vertices moved toward the model stay at least this fraction of the initial
-    /// box diagonal away from it [ours]
-    #[arg(long, default_value_t = ImproveParams::default().tighten_gap_of_diagonal)]
-    pub(crate) tighten_gap: f64,
+    /// Smallest jump of the area function (fraction of its maximum) that counts as a shape
+    /// change [ours: the paper gives no threshold]
+    #[arg(long, help_heading = ADVANCED, hide_short_help = true, default_value_t = TreeParams::default().min_jump)]
+    pub(crate) min_jump: f64,
 
-    /// Verification: every cage vertex must be at least this far from the model, in model
-    /// units (a cage closer than this fails, after the repairs) [ours]
-    #[arg(long, default_value_t = VerifyParams::default().min_clearance_model_units)]
-    pub(crate) min_clearance: f64,
+    /// PCA variances closer than this fraction count as equal: the parent's axes are kept
+    /// [paper 3.1; the value is ours]
+    #[arg(long, help_heading = ADVANCED, hide_short_help = true, default_value_t = TreeParams::default().equal_variance)]
+    pub(crate) equal_variance: f64,
 
-    /// Report the sampled two-sided Hausdorff distance too (cage surface to model and model to
-    /// cage, over the initial box diagonal, within 0.006 of it); adds about 0.2-0.5 s on dense
-    /// models
-    #[arg(long)]
-    pub(crate) hausdorff: bool,
+    /// Guard: nodes with fewer voxels are not split [ours]
+    #[arg(long, help_heading = ADVANCED, hide_short_help = true, default_value_t = TreeParams::default().min_voxels)]
+    pub(crate) min_voxels: usize,
+
+    /// Guard: nodes holding less than this fraction of the model's voxels are not split [ours]
+    #[arg(long, help_heading = ADVANCED, hide_short_help = true, default_value_t = TreeParams::default().min_share)]
+    pub(crate) min_share: f64,
+
+    /// Guard: nodes under --min-share are still split while their voxels fill less than this
+    /// fraction of their box [ours]
+    #[arg(long, help_heading = ADVANCED, hide_short_help = true, default_value_t = TreeParams::default().min_fill)]
+    pub(crate) min_fill: f64,
+
+    /// Termination: a box whose voxels fill less than this fraction of it is split even when
+    /// T1 and T2 pass [ours]
+    #[arg(long, help_heading = ADVANCED, hide_short_help = true, default_value_t = TreeParams::default().min_stop_fill)]
+    pub(crate) min_stop_fill: f64,
+
+    /// Guard: nodes whose longest edge is below this fraction of the root box's are not split
+    /// [ours]
+    #[arg(long, help_heading = ADVANCED, hide_short_help = true, default_value_t = TreeParams::default().min_length_of_root)]
+    pub(crate) min_length: f64,
+
+    /// Guard: nodes at this depth are not split [ours]
+    #[arg(long, help_heading = ADVANCED, hide_short_help = true, default_value_t = TreeParams::default().max_depth)]
+    pub(crate) max_depth: usize,
+
+    /// Guard: at most this many boxes [ours]
+    #[arg(long, help_heading = ADVANCED, hide_short_help = true, default_value_t = TreeParams::default().max_leaves)]
+    pub(crate) max_leaves: usize,
+
+    /// Keep the tunnels the union of boxes has beyond the model's genus, instead of filling
+    /// them with filler boxes [ours; the paper profile keeps them]
+    #[arg(long, help_heading = ADVANCED, hide_short_help = true)]
+    pub(crate) keep_handles: bool,
+
+    /// How far a filler box reaches beyond the points it must hold, in voxels [ours]
+    #[arg(long, help_heading = ADVANCED, hide_short_help = true, default_value_t = HandleParams::default().pad_voxels)]
+    pub(crate) filler_pad: f64,
+
+    /// Improvement: no second cap sweep after the high-valence flips (the paper runs each
+    /// operation once) [ours: the sweep removes the caps the collapses and flips made]
+    #[arg(long, help_heading = ADVANCED, hide_short_help = true)]
+    pub(crate) no_final_cap_sweep: bool,
 
     /// Improvement: sweeps over the mesh per operation [ours: the paper does not say]
-    #[arg(long, default_value_t = ImproveParams::default().passes)]
+    #[arg(long, help_heading = ADVANCED, hide_short_help = true, default_value_t = ImproveParams::default().passes)]
     pub(crate) improve_passes: u32,
 
     /// How many times a failed cage is repaired (merges undone, then boxes grown, union redone)
     /// before giving up [ours]
-    #[arg(long, default_value_t = RepairParams::default().attempts)]
+    #[arg(long, help_heading = ADVANCED, hide_short_help = true, default_value_t = RepairParams::default().attempts)]
     pub(crate) repair_attempts: usize,
 
     /// Relative growth of the boxes per repair attempt [ours]
-    #[arg(long, default_value_t = RepairParams::default().growth)]
+    #[arg(long, help_heading = ADVANCED, hide_short_help = true, default_value_t = RepairParams::default().growth)]
     pub(crate) repair_growth: f64,
 }
 
@@ -684,28 +607,11 @@ pub(crate) fn params(args: &PipelineArgs, matches: &ArgMatches) -> Result<CagePa
         "max_cells" => v.max_cells, args.max_cells;
         "cloud_closing" => v.cloud_closing, args.cloud_closing;
         "no_fill_holes" => v.fill_holes, false;
-        "over_cap" => v.over_cap, match args.over_cap {
-            OverCapArg::Refuse => OverCap::Refuse,
-            OverCapArg::Coarsen => OverCap::Coarsen,
-        };
-        "split_rule" => t.split_rule, match args.split_rule {
-            SplitRuleArg::Improved => SplitRule::Improved,
-            SplitRuleArg::Original => SplitRule::Original,
-        };
-        "section" => t.section, match args.section {
-            SectionArg::SmallestPart => SectionReading::SmallestPart,
-            SectionArg::Whole => SectionReading::Whole,
-        };
-        "jump" => t.jump, match args.jump {
-            JumpArg::Basin => JumpReading::Basin,
-            JumpArg::Nearest => JumpReading::NearestMaximum,
-        };
-        "t1" => t.t1, match args.t1 {
-            T1Arg::InteriorMinima => T1Reading::InteriorMinima,
-            T1Arg::AllSamples => T1Reading::AllSamples,
-            T1Arg::InteriorMinimaLongest => T1Reading::InteriorMinimaLongest,
-            T1Arg::Cuttable => T1Reading::CuttableSamples,
-        };
+        "over_cap" => v.over_cap, args.over_cap;
+        "split_rule" => t.split_rule, args.split_rule;
+        "section" => t.section, args.section;
+        "jump" => t.jump, args.jump;
+        "t1" => t.t1, args.t1;
         "eta" => t.eta, args.eta;
         "varsigma" => t.varsigma, args.varsigma;
         "enlarge" => t.enlarge, args.enlarge;
@@ -719,25 +625,10 @@ pub(crate) fn params(args: &PipelineArgs, matches: &ArgMatches) -> Result<CagePa
         "max_depth" => t.max_depth, args.max_depth;
         "max_leaves" => t.max_leaves, args.max_leaves;
         "no_merge" => m.enabled, false;
-        "merge_test" => m.test, match args.merge_test {
-            MergeTestArg::Ours => MergeTest::Ours,
-            MergeTestArg::Paper => MergeTest::Paper,
-        };
-        "cap_removal" => i.cap_removal, match args.cap_removal {
-            CapRemovalArg::Ours => CapRemoval::Ours,
-            CapRemovalArg::PaperSplit => CapRemoval::PaperSplit,
-            CapRemovalArg::PaperSplitNeedles => CapRemoval::PaperSplitNeedles,
-        };
-        "needle_test" => i.needle_test, match args.needle_test {
-            NeedleTestArg::Guard => NeedleTest::Guard,
-            NeedleTestArg::PaperOutside => NeedleTest::PaperOutside,
-            NeedleTestArg::PaperNoFold => NeedleTest::PaperNoFold,
-            NeedleTestArg::PaperPurpose => NeedleTest::PaperPurpose,
-        };
-        "needle_sweeps" => i.needle_sweeps, match args.needle_sweeps {
-            NeedleSweepsArg::Passes => NeedleSweeps::Passes,
-            NeedleSweepsArg::UntilNone => NeedleSweeps::UntilNoneCollapses,
-        };
+        "merge_test" => m.test, args.merge_test;
+        "cap_removal" => i.cap_removal, args.cap_removal;
+        "needle_test" => i.needle_test, args.needle_test;
+        "needle_sweeps" => i.needle_sweeps, args.needle_sweeps;
         "no_final_cap_sweep" => i.final_cap_sweep, false;
         "merge_area_ratio" => m.area_ratio, args.merge_area_ratio;
         "merge_min_angle" => m.min_angle_deg, args.merge_min_angle;

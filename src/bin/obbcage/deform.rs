@@ -1,12 +1,11 @@
 //! `obbcage bind` and `obbcage deform`: deformation with the cage (the paper's section 4), the
 //! weights computed once and applied to each pose.
 
-use crate::args::ViewArg;
 use crate::outputs::{check_output, check_output_path, write_failure};
 use crate::{Failure, EXIT_FAILED};
 use clap::{Args, ValueEnum};
 use obbcage::io;
-use obbcage::preview::{self, PreviewParams};
+use obbcage::preview::{self, PreviewParams, View};
 use obbcage::{Coordinates, DeformError, DeformParams, Mesh, Precision, Weights};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -100,7 +99,7 @@ pub(crate) struct DeformArgs {
 
     /// Each pose's views, left to right, comma-separated (one to four).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "front,side")]
-    pub(crate) preview_views: Vec<ViewArg>,
+    pub(crate) preview_views: Vec<View>,
 
     /// Print nothing but errors and warnings.
     #[arg(short, long)]

@@ -7,12 +7,14 @@
 //! - [`report`]: the JSON report (`--report`, `--json`) and the boxes file (`--obbs`);
 //! - [`check`]: `obbcage check`, any cage judged as `generate` judges its own;
 //! - [`batch`], [`child`], [`results`]: `obbcage batch`, many models, one process each;
+//! - [`compare`]: `obbcage compare`, two batch runs model by model;
 //! - [`deform`]: the `bind` and `deform` commands.
 
 mod args;
 mod batch;
 mod check;
 mod child;
+mod compare;
 mod deform;
 mod lines;
 mod outputs;
@@ -67,6 +69,7 @@ fn main() -> ExitCode {
         (Command::Generate(args), Some((_, sub))) => generate(args, sub),
         (Command::Check(args), _) => check::check(args),
         (Command::Batch(args), Some((_, sub))) => batch::batch(args, sub),
+        (Command::Compare(args), _) => compare::compare(args),
         (Command::Bind(args), _) => deform::bind(args),
         (Command::Deform(args), _) => deform::deform(args),
         (_, None) => Err(Failure::input("no subcommand; see obbcage --help")),

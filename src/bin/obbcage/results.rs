@@ -195,7 +195,7 @@ pub(crate) fn summary<'a>(lines: impl IntoIterator<Item = &'a Line>) -> String {
 }
 
 /// The end of `s`, at most `width` characters, with "..." in front when cut.
-fn shorten(s: &str, width: usize) -> String {
+pub(crate) fn shorten(s: &str, width: usize) -> String {
     let n = s.chars().count();
     if n <= width {
         s.to_string()

@@ -22,12 +22,21 @@ use thiserror::Error;
 /// Which rule splits a box (paper 2.2 and 3.2, Fig. 9).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum SplitRule {
     /// The paper's improved rule (2.2): split where the minimum cross-section function f jumps
     /// the most, longest axis first, else at the barycentre; read as [`slicing`] says.
+    #[cfg_attr(
+        feature = "cli",
+        value(help = "Split where the minimum cross-section jumps most (paper 2.2)")
+    )]
     Improved,
     /// Gottschalk et al. 1996, the paper's baseline (3.2, Fig. 9): split the longest axis at the
     /// barycentre of the points.
+    #[cfg_attr(
+        feature = "cli",
+        value(help = "Split the longest axis at the barycentre (Gottschalk et al. 1996)")
+    )]
     Original,
 }
 
@@ -36,12 +45,18 @@ pub enum SplitRule {
 /// plane": two readings.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum SectionReading {
     /// The voxel count of the smallest face-connected part of the plane's voxels (the
     /// definition; ours).
+    #[cfg_attr(
+        feature = "cli",
+        value(help = "The smallest connected part of the plane's voxels")
+    )]
     SmallestPart,
     /// Every voxel the plane crosses (the implementation paragraph, read alone; the paper
     /// profile's).
+    #[cfg_attr(feature = "cli", value(help = "Every voxel the plane crosses"))]
     Whole,
 }
 
@@ -66,29 +81,63 @@ pub enum Smoothing {
 /// maximum point near to it").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum JumpReading {
     /// Ours: the lower of the two highest maxima on either side (a basin's depth).
+    #[cfg_attr(
+        feature = "cli",
+        value(help = "Against the lower of the two highest maxima on either side [ours]")
+    )]
     Basin,
     /// The paper's reading: the nearest local maximum, on either side (the higher of the two
     /// when they are as near).
+    #[cfg_attr(
+        feature = "cli",
+        value(
+            name = "nearest",
+            help = "Against the nearest local maximum [paper 2.2]"
+        )
+    )]
     NearestMaximum,
 }
 
 /// How T1 of the termination condition is read (2.3: `T1 = min f(x) / max f(x)`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum T1Reading {
     /// Ours: the smallest, over the three axes, of the deepest interior minimum (a
     /// narrowing) over max f; 1 without one.
+    #[cfg_attr(
+        feature = "cli",
+        value(help = "The deepest interior minimum over max f, on all three axes [ours]")
+    )]
     InteriorMinima,
     /// The paper's text, literally: min f / max f over every sample of the longest axis.
+    #[cfg_attr(
+        feature = "cli",
+        value(help = "min f / max f over every sample of the longest axis [paper 2.3, literally]")
+    )]
     AllSamples,
     /// The paper's text with "min f" read as f's deepest interior local minimum (its ends, where
     /// a part tapers, are no narrowing), on the longest axis alone; 1 without one.
+    #[cfg_attr(
+        feature = "cli",
+        value(
+            help = "The deepest interior minimum over max f, on the longest axis alone [paper 2.3, ends excluded]"
+        )
+    )]
     InteriorMinimaLongest,
     /// The paper's text over the samples of the longest axis where a cut would leave enough
     /// voxels on both sides (`min_share`): the ends of a part, where f tapers to a few
     /// voxels, do not count.
+    #[cfg_attr(
+        feature = "cli",
+        value(
+            name = "cuttable",
+            help = "min f / max f over the samples of the longest axis where a cut leaves enough voxels on both sides [paper 2.3, ends excluded]"
+        )
+    )]
     CuttableSamples,
 }
 
