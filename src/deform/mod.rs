@@ -42,13 +42,27 @@ use thiserror::Error;
 
 /// Which generalized barycentric coordinates bind the model to the cage.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum Coordinates {
-    /// Mean value coordinates (Ju, Schaefer, Warren 2005): affine-invariant, defined
-    /// everywhere.
-    MeanValue,
     /// Green coordinates (Lipman, Levin, Cohen-Or 2008): conformal in 3D up to the stretch
     /// factors, defined inside the cage; the paper's choice (section 4).
+    #[cfg_attr(
+        feature = "cli",
+        value(
+            help = "Green coordinates (Lipman et al. 2008): shape-preserving; the model must be strictly inside the cage [paper 4]"
+        )
+    )]
     Green,
+    /// Mean value coordinates (Ju, Schaefer, Warren 2005): affine-invariant, defined
+    /// everywhere.
+    #[cfg_attr(
+        feature = "cli",
+        value(
+            name = "mvc",
+            help = "Mean value coordinates (Ju et al. 2005): reproduce any affine map; defined outside the cage too"
+        )
+    )]
+    MeanValue,
 }
 
 impl Coordinates {
@@ -63,11 +77,19 @@ impl Coordinates {
 
 /// How each weight is stored.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum Precision {
     /// 8 bytes a weight: exact to rounding.
+    #[cfg_attr(feature = "cli", value(help = "8 bytes a weight"))]
     F64,
     /// 4 bytes a weight: half the memory and file size, at an accuracy cost the README
     /// measures (weights are computed in `f64`, then rounded).
+    #[cfg_attr(
+        feature = "cli",
+        value(
+            help = "4 bytes a weight: half the memory and file, about 3e-8 of the model's size less accurate"
+        )
+    )]
     F32,
 }
 

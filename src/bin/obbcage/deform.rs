@@ -3,30 +3,12 @@
 
 use crate::outputs::{check_output, check_output_path, write_failure};
 use crate::{Failure, EXIT_FAILED};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use obbcage::io;
 use obbcage::preview::{self, PreviewParams, View};
 use obbcage::{Coordinates, DeformError, DeformParams, Mesh, Precision, Weights};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-#[derive(Clone, Copy, ValueEnum)]
-pub(crate) enum CoordsArg {
-    /// Green coordinates (Lipman et al. 2008): shape-preserving; the model must be strictly
-    /// inside the cage [paper 4]
-    Green,
-    /// Mean value coordinates (Ju et al. 2005): reproduce any affine map; defined outside the
-    /// cage too
-    Mvc,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-pub(crate) enum PrecisionArg {
-    /// 8 bytes a weight
-    F64,
-    /// 4 bytes a weight: half the memory and file, about 3e-8 of the model's size less accurate
-    F32,
-}
 
 #[derive(Args)]
 pub(crate) struct BindArgs {
@@ -39,11 +21,11 @@ pub(crate) struct BindArgs {
 
     /// Which coordinates bind the model to the cage.
     #[arg(long, value_enum, default_value = "green")]
-    pub(crate) coords: CoordsArg,
+    pub(crate) coords: Coordinates,
 
     /// How the weights are stored.
     #[arg(long, value_enum, default_value = "f64")]
-    pub(crate) precision: PrecisionArg,
+    pub(crate) precision: Precision,
 
     /// Where to write the weights (a binary file of obbcage's; any name, e.g. model.weights).
     #[arg(short, long, value_name = "WEIGHTS")]
@@ -77,7 +59,7 @@ pub(crate) struct DeformArgs {
     /// Which coordinates, when computing the weights [default: green]; weights files say their
     /// own.
     #[arg(long, value_enum, conflicts_with = "weights")]
-    pub(crate) coords: Option<CoordsArg>,
+    pub(crate) coords: Option<Coordinates>,
 
     /// Where to write the posed model; the format follows the extension. With several --to,
     /// the K-th pose goes to OUT with ".K" before the extension (out.1.obj, out.2.obj, ...).
@@ -104,13 +86,6 @@ pub(crate) struct DeformArgs {
     /// Print nothing but errors and warnings.
     #[arg(short, long)]
     pub(crate) quiet: bool,
-}
-
-fn coordinates(c: CoordsArg) -> Coordinates {
-    match c {
-        CoordsArg::Green => Coordinates::Green,
-        CoordsArg::Mvc => Coordinates::MeanValue,
-    }
 }
 
 /// A library error about `path`, with the exit code its kind calls for.
@@ -168,11 +143,8 @@ pub(crate) fn bind(args: &BindArgs) -> Result<(), Failure> {
     let model = load(&args.model, "model", &say)?;
     let cage = load(&args.cage, "cage", &say)?;
     let params = DeformParams {
-        coordinates: coordinates(args.coords),
-        precision: match args.precision {
-            PrecisionArg::F64 => Precision::F64,
-            PrecisionArg::F32 => Precision::F32,
-        },
+        coordinates: args.coords,
+        precision: args.precision,
     };
     let weights = bind_weights((&args.model, &model), (&args.cage, &cage), &params, &say)?;
     weights
@@ -274,7 +246,7 @@ pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
                 return Err(Failure::input(NEEDS_INPUTS));
             };
             let params = DeformParams {
-                coordinates: coordinates(args.coords.unwrap_or(CoordsArg::Green)),
+                coordinates: args.coords.unwrap_or(Coordinates::Green),
                 precision: Precision::F64,
             };
             bind_weights((model_path, m), (cage_path, c), &params, &say)?
