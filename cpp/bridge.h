@@ -12,8 +12,12 @@ namespace obbcage {
 class ModelSurface;
 struct ShellMesh;
 struct CageCheck;
-struct ImproveParams;
-struct ImprovedCage;
+struct EditorParams;
+struct RoundParams;
+struct EditCounts;
+struct CageMesh;
+struct MeshQuality;
+enum class ImproveStep : uint8_t;
 struct WrapMesh;
 
 // Exact union of boxes (15 doubles each: axes a0, a1, a2, then lo[3], then hi[3]; corner i is
@@ -52,13 +56,50 @@ CageCheck check_cage(rust::Slice<const double> cage_positions,
                      rust::Slice<const double> model_positions,
                      rust::Slice<const uint32_t> probe_vertices);
 
-// Mesh improvement: the operations of params.schedule in order (the paper's cap splits, needle
-// collapses and high-valence flips of 2.5, and this project's additions), each kept only if the
-// cage still passes the checks of check_cage (probes as there).
-ImprovedCage improve_cage(rust::Slice<const double> cage_positions, rust::Slice<const uint32_t> cage_triangles,
-                          rust::Slice<const int32_t> vertex_corner_of, const Model& model,
-                          rust::Slice<const double> model_positions, rust::Slice<const uint32_t> probe_vertices,
-                          const ImproveParams& params);
+// A cage being improved (cpp/editor.cpp): each call is one guarded operation of the paper's 2.5
+// or ours, one round of the shrink flow, or a measure, as src/ffi.rs says. Rust runs the
+// schedule and decides what is kept; the editor only edits, each operation kept only if the cage
+// still passes the checks of check_cage (probes as there).
+class CageSnapshot;
+class CageEditor {
+ public:
+  struct State;
+  explicit CageEditor(std::unique_ptr<State> state);
+  ~CageEditor();
+
+  void run(ImproveStep step);
+  void shrink_round(const RoundParams& round);
+  void shrink_round_beside(const RoundParams& round, CageEditor& other, rust::Slice<const ImproveStep> steps);
+  std::unique_ptr<CageEditor> fresh_copy() const;
+  std::unique_ptr<CageSnapshot> snapshot() const;
+  void restore(const CageSnapshot& snapshot);
+  double volume() const;
+  MeshQuality quality() const;
+  uint32_t vertex_count() const;
+  EditCounts counts() const;
+  CageMesh export_mesh() const;
+
+ private:
+  std::unique_ptr<State> state_;
+};
+
+// A copy of an editor's cage and counts.
+class CageSnapshot {
+ public:
+  struct State;
+  explicit CageSnapshot(std::unique_ptr<State> state);
+  ~CageSnapshot();
+  const State& state() const { return *state_; }
+
+ private:
+  std::unique_ptr<State> state_;
+};
+
+std::unique_ptr<CageEditor> cage_editor(rust::Slice<const double> cage_positions,
+                                        rust::Slice<const uint32_t> cage_triangles,
+                                        rust::Slice<const int32_t> vertex_corner_of, const Model& model,
+                                        rust::Slice<const double> model_positions,
+                                        rust::Slice<const uint32_t> probe_vertices, const EditorParams& params);
 
 // CGAL's alpha wrap of the triangle soup (alpha and offset are absolute lengths, checked by Rust):
 // a closed, 2-manifold, self-intersection-free surface around the input, oriented outward.

@@ -125,10 +125,10 @@ int compare_smallest_angle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, c
 // quality Rust reports (`measure`) counts it.
 
 // The cap angle of `params` in radians: the one conversion from Rust's degrees.
-double cap_angle(const ImproveParams& params) { return params.cap_angle_deg * M_PI / 180.0; }
+double cap_angle(const EditorParams& params) { return params.cap_angle_deg * M_PI / 180.0; }
 
 // The shrink flow's angle rule in radians: the one conversion from Rust's degrees.
-double quality_angle(const ImproveParams& params) { return params.quality_angle_deg * M_PI / 180.0; }
+double quality_angle(const EditorParams& params) { return params.quality_angle_deg * M_PI / 180.0; }
 
 // A triangle whose largest angle (radians) is above the cap angle is a cap.
 bool is_cap(double largest_angle, double cap_angle) { return largest_angle > cap_angle; }
@@ -145,7 +145,7 @@ bool is_cap_triangle(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b, const O
 bool is_needle(double shortest, double longest, double ratio) { return shortest < ratio * longest; }
 
 // Triangle quality of `m` by the thresholds of `params`.
-MeshQuality measure(const TriMesh& m, const ImproveParams& params) {
+MeshQuality measure(const TriMesh& m, const EditorParams& params) {
   MeshQuality q{};
   const double cap = cap_angle(params);
   double smallest = M_PI;
@@ -982,7 +982,7 @@ class Guard {
 class Improver {
  public:
   Improver(TriMesh& mesh, OpenMesh::VPropHandleT<int> corner_of, Guard& guard, Helper& helper,
-           const ImproveParams& params, ImprovedCage& counts)
+           const EditorParams& params, EditCounts& counts)
       : m_(mesh),
         corner_of_(corner_of),
         guard_(guard),
@@ -992,6 +992,9 @@ class Improver {
         cap_(cap_angle(params)) {}
 
   // Runs one operation of the schedule.
+  // The editor's calls reach the round, the volume and the count below.
+  friend class obbcage::CageEditor;
+
   void run(ImproveStep step, const ModelSurface& model) {
     switch (step) {
       case ImproveStep::RemoveCaps:
@@ -1008,7 +1011,7 @@ class Improver {
       case ImproveStep::Tighten: return tighten(model);
       case ImproveStep::Refine: return refine_to_minimum(model);
       case ImproveStep::Rebalance: return spend_budget_where_loosest(model);
-      case ImproveStep::Shrink: return shrink(model);
+      case ImproveStep::Shrink: throw std::invalid_argument("improve: the shrink flow runs in rounds, from Rust");
     }
     throw std::invalid_argument("improve: unknown step");
   }
@@ -1343,7 +1346,7 @@ class Improver {
       const VH c = m_.to_vertex_handle(m_.next_halfedge_handle(h));
       const VH d = m_.to_vertex_handle(m_.next_halfedge_handle(m_.opposite_halfedge_handle(h)));
       const TriMesh backup = m_;
-      const ImprovedCage counted = counts_;
+      const EditCounts counted = counts_;
       const OpenMesh::Vec3d ends[2] = {m_.point(m_.from_vertex_handle(h)), m_.point(m_.to_vertex_handle(h))};
       const VH w = m_.add_vertex(0.5 * (ends[0] + ends[1]));
       m_.property(corner_of_, w) = -1;
@@ -1454,7 +1457,7 @@ class Improver {
       if (far.empty()) return;
       const VH v = far.front().second;
       const TriMesh backup = m_;
-      const ImprovedCage counted = counts_;
+      const EditCounts counted = counts_;
       const VH w = split_and_tighten(v, model, true);
       if (!w.is_valid()) return;
       std::vector<std::pair<double, TriMesh::HalfedgeHandle>> edges;
@@ -1574,121 +1577,20 @@ class Improver {
     return true;
   }
 
-  // The shrink flow at a vertex count, in rounds (`shrink_round`: refine, shrink, simplify back,
-  // shrink again, repair the angles), the first refining to `shrink_refine` times the count, up
-  // to `shrink_rounds` more to `shrink_round_refine` times it, each of those kept only if the
-  // cage lost volume, kept the count and lost no angle under the rule, or kept the count and
-  // mended the rule for at most `kCleanVolumeCost` more volume (one that gained at the count
-  // but lost an angle is run once more with angle-keeping splits first). Throughout, new faces
-  // keep `shrink_face_clearance` floors from the model's vertices (or a cloud's points). The
-  // result is measured against the baseline (`shrink_baseline`, run from the same start): the
-  // count first, then the angle rule within that volume cost, then the volume (see the end).
-  // The count is the budget, or the count reached when there is none, and at least the
-  // minimum count.
-  void shrink(const ModelSurface& model) {
-    const std::size_t target = std::max<std::size_t>(
-        params_.max_vertices ? params_.max_vertices : live_vertices(), params_.min_vertices);
-    // The baseline, from the same start, on a copy of the cage with a guard of its own, made
-    // beside the first round's collapses (on the helper thread where there is one: those
-    // collapses are the first long stretch the flow's helper has nothing to do).
-    TriMesh baseline = m_;
-    ImprovedCage baseline_counts = counts_;
-    double baseline_volume = 0.0;
-    std::size_t baseline_vertices = 0;
-    const auto make_baseline = [&] {
-      const std::unique_ptr<Guard> guard = guard_.fresh();
-      Helper none(false);
-      Improver other(baseline, corner_of_, *guard, none, params_, baseline_counts);
-      for (ImproveStep step : params_.shrink_baseline) other.run(step, model);
-      baseline_volume = other.volume();
-      baseline_vertices = other.live_vertices();
-    };
-    // The flow's faces may come as near the model as they like but for this margin from its
-    // vertices (or a cloud's points), a small part of the floor: a face that grazes a model
-    // vertex passes the exact test, but a deformer's own inside test (Green coordinates) would
-    // take it as on the cage.
-    const Guard::Clearance clear(guard_, params_.shrink_face_clearance * params_.tighten_gap_length);
-    shrink_round(target, params_.shrink_refine, model, false, make_baseline);
-    // Later rounds, each kept only if the cage lost volume, kept the count and lost no angle
-    // under the rule, or kept the count and mended the rule where the cage broke it, at a cost
-    // of at most `kCleanVolumeCost` in volume (clean triangles before volume, as for the
-    // baseline below); a round not kept, or gaining under `shrink_round_gain`, is the last.
-    for (std::uint32_t r = 0; r < params_.shrink_rounds; ++r) {
-      const TriMesh before = m_;
-      const ImprovedCage before_counts = counts_;
-      const double v0 = volume();
-      const double a0 = measure(m_, params_).min_angle_deg;
-      // The round's gain at the count, and the angle rule it must keep.
-      const auto gained = [&] { return volume() < v0 && live_vertices() <= target; };
-      const double rule = std::min(a0, params_.quality_angle_deg);
-      shrink_round(target, params_.shrink_round_refine, model);
-      double a1 = measure(m_, params_).min_angle_deg;
-      // A round that gained at the count but left an angle under the rule (its midpoint splits
-      // thin the triangles beside them, and the collapses back and the repairs do not always
-      // mend that) is run again from where it began, with only the splits that keep the angles
-      // (`split_longest_edges`): a narrower refinement, and a cage the repairs end at the rule
-      // more often.
-      const bool rerun = gained() && a1 < rule;
-      if (rerun) {
-        m_ = before;
-        counts_ = before_counts;
-        shrink_round(target, params_.shrink_round_refine, model, true);
-        a1 = measure(m_, params_).min_angle_deg;
-      }
-      const bool mended = !keeps_rule(a0) && keeps_rule(a1) && live_vertices() <= target &&
-                          volume() <= (1.0 + kCleanVolumeCost) * v0;
-      if (!(gained() && a1 >= rule) && !mended) {
-        m_ = before;
-        counts_ = before_counts;
-        break;
-      }
-      ++counts_.later_rounds_kept;
-      counts_.later_rounds_rerun += rerun;
-      if (volume() > (1.0 - params_.shrink_round_gain) * v0) break;
-    }
-    // The flow's cage is kept over the baseline's where it has the count (at most the count,
-    // and at least the minimum count wherever the other reached it) and the other has not;
-    // else, where both have it or neither has, where only the flow's cage keeps the angle rule
-    // and it has at most `kCleanVolumeCost` more volume (clean triangles before volume: an
-    // angle under the rule is what the flow is there to mend); else where it has less volume,
-    // unless only the baseline keeps the rule and has at most that much more.
-    const std::size_t n = live_vertices();
-    const auto counted = [&](std::size_t k, std::size_t other) {
-      return k <= target && (k >= params_.min_vertices || other < params_.min_vertices);
-    };
-    const double v = volume(), cost = 1.0 + kCleanVolumeCost;
-    const bool clean = keeps_rule(measure(m_, params_).min_angle_deg);
-    const bool baseline_clean = keeps_rule(measure(baseline, params_).min_angle_deg);
-    const bool by_angles = clean != baseline_clean && (clean ? v <= cost * baseline_volume : baseline_volume <= cost * v);
-    const bool has_count = counted(n, baseline_vertices), baseline_has_count = counted(baseline_vertices, n);
-    const bool better = std::isfinite(v) &&
-                        (has_count != baseline_has_count ? has_count : by_angles ? clean : v < baseline_volume);
-    if (!better) {
-      m_ = baseline;
-      counts_ = baseline_counts;
-    }
-  }
-
-  // How much more volume (a fraction) a cage whose triangles all keep the angle rule may have
-  // and still be kept over one that breaks it (ours, a judgement, not fitted to a model: a
-  // tenth more volume for clean triangles; where the rule can be kept only by growing many
-  // times, as around two spheres far apart in one box of 8 vertices, the smaller cage stays).
-  static constexpr double kCleanVolumeCost = 0.1;
-
-  // Whether a smallest angle of `degrees` (as `measure` gives it) keeps the angle rule, to
-  // within the rounding of its measure.
-  bool keeps_rule(double degrees) const { return degrees >= params_.quality_angle_deg - 1e-9; }
-
-  // One round of the shrink flow: the cage refined to `refine` times `count`, shrunk, the
-  // least-volume edges collapsed back to `count`, shrunk again, then up to three rounds of
-  // flips, relaxation and trades for the angles, each followed by the flow. `keep_angles`: as
-  // `split_longest_edges`. `beside`, if given, is run beside the collapses (on the helper
-  // thread where there is one, and on this one after them otherwise); it must not touch this
-  // cage or its guard.
-  void shrink_round(std::size_t count, double refine, const ModelSurface& model, bool keep_angles = false,
-                    const std::function<void()>& beside = {}) {
+  // One round of the shrink flow: the cage refined to `round.refine` times `round.count`,
+  // shrunk, the least-volume edges collapsed back to the count, shrunk again, then up to
+  // `round.angle_repair_rounds` rounds of flips, relaxation and trades for the angles, each
+  // followed by the flow. `round.keep_angles`: as `split_longest_edges`. The flow's faces keep
+  // `round.face_clearance` from the model's vertices (or a cloud's points): a face that grazes
+  // a model vertex passes the exact test, but a deformer's own inside test (Green coordinates)
+  // would take it as on the cage. `beside`, if given, is run beside the collapses (on the
+  // helper thread where there is one, and on this one after them otherwise); it must not touch
+  // this cage or its guard.
+  void shrink_round(const RoundParams& round, const ModelSurface& model, const std::function<void()>& beside = {}) {
+    const Guard::Clearance clear(guard_, round.face_clearance);
+    const std::size_t count = round.count;
     const double quality = quality_angle(params_);
-    split_longest_edges(static_cast<std::size_t>(refine * count), model, keep_angles);
+    split_longest_edges(static_cast<std::size_t>(round.refine * count), model, round.keep_angles);
     flow(model);
     if (beside) {
       helper_.share(2, [&](std::size_t k, int) {
@@ -1702,7 +1604,7 @@ class Improver {
       collapse_least_volume(count, quality, model);
     }
     flow(model);
-    for (int round = 0; round < 3; ++round) {
+    for (std::uint32_t repair = 0; repair < round.angle_repair_rounds; ++repair) {
       const bool any = flip_for_angles(quality) | relax(model, quality) | trade_for_angles(quality, model);
       if (!any) break;
       flow(model);
@@ -1826,30 +1728,34 @@ class Improver {
   }
 
   // Where collapsing the from-vertex of `h` into its to-vertex puts the merged vertex: 0 at the
-  // to-vertex, 1 at the midpoint, 2 and 3 a quarter and a half of the edge's length above the
+  // to-vertex, 1 at the midpoint, 2 and on at `collapse_lifts` of the edge's length above the
   // midpoint, along the ends' outward normal (a collapse that clears the model by adding
   // volume, for the flow to take back).
   OpenMesh::Vec3d collapse_point(TriMesh::HalfedgeHandle h, int where) const {
+    if (where > 1 && static_cast<std::size_t>(where - 2) >= params_.collapse_lifts.size())
+      throw std::invalid_argument("improve: a collapse placement past collapse_lifts");
     const VH a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
     if (where == 0) return m_.point(b);
     const OpenMesh::Vec3d mid = 0.5 * (m_.point(a) + m_.point(b));
     if (where == 1) return mid;
     const OpenMesh::Vec3d n = volume_gradient(a) + volume_gradient(b);
     if (!(n.norm() > 0.0)) return mid;
-    return mid + (where == 2 ? 0.25 : 0.5) * (m_.point(b) - m_.point(a)).norm() * n / n.norm();
+    return mid + params_.collapse_lifts[where - 2] * (m_.point(b) - m_.point(a)).norm() * n / n.norm();
   }
 
-  // Collapses edges, the one that adds the least volume first (the merged vertex at either end
-  // or the midpoint), until the cage has `count` vertices or the guard refuses every collapse
-  // left: first under the angle rule of `collapse_keeps_shape`, then, if that leaves the cage above
-  // the count, under the same rule with the merged vertex also above the midpoint, and last
-  // with no angle rule (the cage's count is the user's to choose). A refused collapse is tried
-  // again only after the fans of its ends have changed.
+  // Collapses edges, the one that adds the least volume first, until the cage has `count`
+  // vertices or the guard refuses every collapse left, in the passes of `collapse_passes` while
+  // the cage is above the count (by default: at the ends and the midpoint under the angle rule
+  // of `collapse_keeps_shape`; then with the merged vertex also above the midpoint; last with
+  // no angle rule: the cage's count is the user's to choose). A refused collapse is tried again
+  // only after the fans of its ends have changed.
   void collapse_least_volume(std::size_t count, double quality, const ModelSurface& model) {
-    // (angle rule, placements per edge): the end and the midpoint first; then the points above
-    // the midpoint too, still under the angle rule; then with no angle rule.
-    const std::array<std::pair<double, int>, 3> passes = {{{quality, 2}, {quality, 4}, {0.0, 4}}};
-    for (const auto& [rule, most_places] : passes) {
+    const int placements = most_placements();
+    for (const CollapsePass& pass : params_.collapse_passes) {
+      const double rule = pass.angle_rule ? quality : 0.0;
+      const int most_places = static_cast<int>(pass.placements);
+      if (most_places < 1 || most_places > placements)
+        throw std::invalid_argument("improve: a collapse pass with placements past collapse_lifts");
       std::vector<std::uint32_t> stamp(m_.n_vertices(), 0);
       // What is known of each collapse, by halfedge and placement: found for the halfedge's
       // ends as they were then (`a`, `b`, with their stamps), so found again when those change.
@@ -1865,8 +1771,8 @@ class Improver {
         bool allowed, refused;
         int shape, clear;
       };
-      std::vector<Known> known(4 * m_.n_halfedges());
-      const auto at = [&](TriMesh::HalfedgeHandle h, int where) -> Known& { return known[4 * h.idx() + where]; };
+      std::vector<Known> known(placements * m_.n_halfedges());
+      const auto at = [&](TriMesh::HalfedgeHandle h, int where) -> Known& { return known[placements * h.idx() + where]; };
       const auto stale = [&](const Known& k, TriMesh::HalfedgeHandle h) {
         const VH a = m_.from_vertex_handle(h), b = m_.to_vertex_handle(h);
         return k.a != a.idx() || k.b != b.idx() || k.stamp_a != stamp[a.idx()] || k.stamp_b != stamp[b.idx()];
@@ -1952,6 +1858,9 @@ class Improver {
       if (live_vertices() <= count) return;
     }
   }
+
+  // The placements `collapse_point` knows: the end, the midpoint and the lifts above it.
+  int most_placements() const { return 2 + static_cast<int>(params_.collapse_lifts.size()); }
 
   // Sweeps of `shrink_plan`'s moves over the vertices, farthest from the model first, until a
   // sweep gains less than `shrink_min_gain` of the volume or `shrink_sweeps` are done. A vertex
@@ -2120,9 +2029,10 @@ class Improver {
     const std::vector<OpenMesh::Vec3d> along = slides(g, normals);
     ways.insert(ways.end(), along.begin(), along.end());
     for (const OpenMesh::Vec3d& u : ways) {
-      if (!(OpenMesh::dot(g, u) < 0.0) || !accepted(p + room / 8 * u)) continue;
-      double step = room / 8;
-      for (const double longer : {room, room / 2, room / 4}) {
+      if (!(OpenMesh::dot(g, u) < 0.0) || !accepted(p + room * params_.flow_first_step * u)) continue;
+      double step = room * params_.flow_first_step;
+      for (const double fraction : params_.flow_longer_steps) {
+        const double longer = room * fraction;
         if (accepted(p + longer * u)) {
           step = longer;
           break;
@@ -2211,10 +2121,10 @@ class Improver {
       for (int k = 0; k < 3; ++k, h = m_.next_halfedge_handle(h))
         if (m_.calc_edge_length(h) < m_.calc_edge_length(shortest)) shortest = h;
       const TriMesh backup = m_;
-      const ImprovedCage counted = counts_;
+      const EditCounts counted = counts_;
       bool collapsed = false;
       for (auto g : {shortest, m_.opposite_halfedge_handle(shortest)}) {
-        for (int where = 0; where < 4 && !collapsed; ++where) {
+        for (int where = 0; where < most_placements() && !collapsed; ++where) {
           if (!m_.is_collapse_ok(g)) continue;
           const OpenMesh::Vec3d x = collapse_point(g, where);
           const auto [change, ok] = collapse_effect(g, x, 0.0, false);
@@ -2305,11 +2215,9 @@ class Improver {
       d -= OpenMesh::dot(d, n) * n;
       const std::vector<OpenMesh::Vec3d> normals = fan_normals(v);
       // (step toward the centre, lift outward along the gradient), both in units of the whole
-      // way: a vertex whose faces would cut the model on the way may still go part of it, or go
-      // a little outward.
-      static constexpr std::array<std::pair<double, double>, 7> tries = {
-          {{1.0, 0.0}, {0.5, 0.0}, {0.25, 0.0}, {1.0, 0.5}, {0.5, 0.5}, {0.25, 0.5}, {0.125, 0.5}}};
-      for (const auto& [step, lift] : tries) {
+      // way, from `relax_tries`: a vertex whose faces would cut the model on the way may still
+      // go part of it, or go a little outward.
+      for (const auto& [step, lift] : params_.relax_tries) {
         const OpenMesh::Vec3d x = p + step * d + lift * d.norm() * n;
         if (model.nearer_than(to_cgal(x), floor)) continue;
         m_.set_point(v, x);
@@ -2526,8 +2434,8 @@ class Improver {
   Guard& guard_;
   Helper& helper_;
   Guard::Scratch spare_;  // the guard's scratch for the flow's plans on the helper thread
-  const ImproveParams& params_;
-  ImprovedCage& counts_;
+  const EditorParams& params_;
+  EditCounts& counts_;
   // The cap angle in radians.
   const double cap_;
   // `CapRemoval::PaperSplitNeedles`: each midpoint O a cap split made, with the cap's apex C;
@@ -2539,23 +2447,110 @@ class Improver {
 
 }  // namespace
 
-ImprovedCage improve_cage(rust::Slice<const double> cage_positions, rust::Slice<const uint32_t> cage_triangles,
-                          rust::Slice<const int32_t> vertex_corner_of, const Model& surface,
-                          rust::Slice<const double> model_positions, rust::Slice<const uint32_t> probe_vertices,
-                          const ImproveParams& params) {
+// ---- The editor over the bridge ----------------------------------------------------------
+
+// An editor's cage with what belongs to it: the guard, the helper thread, the counts, and the
+// operations working on them.
+struct CageEditor::State {
+  State(TriMesh cage, OpenMesh::VPropHandleT<int> corner_of_, const ModelSurface& model_,
+        std::unique_ptr<Guard> guard_, const EditorParams& params_, EditCounts counts_)
+      : mesh(std::move(cage)),
+        corner_of(corner_of_),
+        model(model_),
+        guard(std::move(guard_)),
+        params(params_),
+        counts(counts_),
+        helper(params.threads > 1),
+        improver(mesh, corner_of, *guard, helper, params, counts) {}
+
+  TriMesh mesh;
+  OpenMesh::VPropHandleT<int> corner_of;
+  const ModelSurface& model;
+  std::unique_ptr<Guard> guard;
+  const EditorParams params;
+  EditCounts counts;
+  Helper helper;
+  Improver improver;
+};
+
+struct CageSnapshot::State {
+  TriMesh mesh;
+  EditCounts counts;
+};
+
+CageEditor::CageEditor(std::unique_ptr<State> state) : state_(std::move(state)) {}
+CageEditor::~CageEditor() = default;
+CageSnapshot::CageSnapshot(std::unique_ptr<State> state) : state_(std::move(state)) {}
+CageSnapshot::~CageSnapshot() = default;
+
+void CageEditor::run(ImproveStep step) {
+  if (step == ImproveStep::CollapseToBudget && state_->params.max_vertices == 0)
+    throw std::invalid_argument("improve: a budget step without a budget");
+  if (step == ImproveStep::Refine && state_->params.min_vertices == 0)
+    throw std::invalid_argument("improve: a refinement step without a vertex count");
+  state_->improver.run(step, state_->model);
+}
+
+void CageEditor::shrink_round(const RoundParams& round) { state_->improver.shrink_round(round, state_->model); }
+
+void CageEditor::shrink_round_beside(const RoundParams& round, CageEditor& other, rust::Slice<const ImproveStep> steps) {
+  if (&other == this) throw std::invalid_argument("improve: a cage beside itself");
+  for (ImproveStep step : steps) {
+    if (step == ImproveStep::Shrink) throw std::invalid_argument("improve: the shrink flow beside itself");
+    if (step == ImproveStep::Refine && other.state_->params.min_vertices == 0)
+      throw std::invalid_argument("improve: a refinement step without a vertex count");
+  }
+  State& o = *other.state_;
+  state_->improver.shrink_round(round, state_->model, [&] {
+    for (ImproveStep step : steps) o.improver.run(step, o.model);
+  });
+}
+
+std::unique_ptr<CageEditor> CageEditor::fresh_copy() const {
+  const State& s = *state_;
+  EditorParams params = s.params;
+  params.threads = 1;
+  return std::make_unique<CageEditor>(
+      std::make_unique<State>(s.mesh, s.corner_of, s.model, s.guard->fresh(), params, s.counts));
+}
+
+std::unique_ptr<CageSnapshot> CageEditor::snapshot() const {
+  return std::make_unique<CageSnapshot>(std::make_unique<CageSnapshot::State>(CageSnapshot::State{state_->mesh, state_->counts}));
+}
+
+void CageEditor::restore(const CageSnapshot& snapshot) {
+  state_->mesh = snapshot.state().mesh;
+  state_->counts = snapshot.state().counts;
+}
+
+double CageEditor::volume() const { return state_->improver.volume(); }
+
+MeshQuality CageEditor::quality() const { return measure(state_->mesh, state_->params); }
+
+uint32_t CageEditor::vertex_count() const { return static_cast<uint32_t>(state_->improver.live_vertices()); }
+
+EditCounts CageEditor::counts() const { return state_->counts; }
+
+CageMesh CageEditor::export_mesh() const {
+  TriMesh mesh = state_->mesh;
+  mesh.garbage_collection();
+  CageMesh out;
+  for (auto v : mesh.vertices()) {
+    const auto& p = mesh.point(v);
+    for (int k = 0; k < 3; ++k) out.positions.push_back(p[k]);
+  }
+  for (auto f : mesh.faces())
+    for (VH v : corners(mesh, f)) out.triangles.push_back(static_cast<std::uint32_t>(v.idx()));
+  return out;
+}
+
+std::unique_ptr<CageEditor> cage_editor(rust::Slice<const double> cage_positions,
+                                        rust::Slice<const uint32_t> cage_triangles,
+                                        rust::Slice<const int32_t> vertex_corner_of, const Model& surface,
+                                        rust::Slice<const double> model_positions,
+                                        rust::Slice<const uint32_t> probe_vertices, const EditorParams& params) {
   if (vertex_corner_of.size() != cage_positions.size() / 3)
     throw std::invalid_argument("improve: one corner id per cage vertex expected");
-  for (ImproveStep step : params.schedule) {
-    if (step == ImproveStep::CollapseToBudget && params.max_vertices == 0)
-      throw std::invalid_argument("improve: a budget step without a budget");
-    if (step == ImproveStep::Refine && params.min_vertices == 0)
-      throw std::invalid_argument("improve: a refinement step without a vertex count");
-  }
-  for (ImproveStep step : params.shrink_baseline) {
-    if (step == ImproveStep::Shrink) throw std::invalid_argument("improve: the shrink flow as its own baseline");
-    if (step == ImproveStep::Refine && params.min_vertices == 0)
-      throw std::invalid_argument("improve: a refinement step without a vertex count");
-  }
   TriMesh mesh;
   OpenMesh::VPropHandleT<int> corner_of;
   mesh.add_property(corner_of);
@@ -2574,29 +2569,9 @@ ImprovedCage improve_cage(rust::Slice<const double> cage_positions, rust::Slice<
     if (v >= model_positions.size() / 3) throw std::invalid_argument("improve: probe index out of range");
     probes.push_back(point_at(model_positions, v));
   }
-  Guard guard(model, probes);
-
-  ImprovedCage out;
-  out.splits = out.collapses = out.flips = out.moves = 0;
-  out.refused_splits = out.refused_collapses = out.refused_flips = out.refused_moves = 0;
-  out.later_rounds_kept = out.later_rounds_rerun = 0;
-  out.before = measure(mesh, params);
-  // The helper thread only serves the shrink flow.
-  const bool flows = std::find(params.schedule.begin(), params.schedule.end(), ImproveStep::Shrink) != params.schedule.end();
-  Helper helper(params.threads > 1 && flows);
-  Improver improver(mesh, corner_of, guard, helper, params, out);
-  for (ImproveStep step : params.schedule) improver.run(step, model);
-
-  mesh.garbage_collection();
-  for (auto v : mesh.vertices()) {
-    const auto& p = mesh.point(v);
-    for (int k = 0; k < 3; ++k) out.positions.push_back(p[k]);
-    out.vertex_corner_of.push_back(mesh.property(corner_of, v));
-  }
-  for (auto f : mesh.faces())
-    for (VH v : corners(mesh, f)) out.triangles.push_back(static_cast<std::uint32_t>(v.idx()));
-  out.after = measure(mesh, params);
-  return out;
+  auto guard = std::make_unique<Guard>(model, std::move(probes));
+  return std::make_unique<CageEditor>(
+      std::make_unique<CageEditor::State>(std::move(mesh), corner_of, model, std::move(guard), params, EditCounts{}));
 }
 
 }  // namespace obbcage

@@ -36,8 +36,9 @@ pub(crate) mod bridge {
         vertex_distances: Vec<f64>,
     }
 
-    /// One operation of the mesh improvement; Rust decides which run, in which order
-    /// (`stages::improve::schedule`). The first three are the paper's (2.5), the rest ours.
+    /// One guarded operation of the mesh improvement; Rust decides which run, in which order
+    /// (`stages::improve::schedule`), and runs the shrink flow's rounds itself
+    /// (`CageEditor::shrink_round`). The first three are the paper's (2.5), the rest ours.
     #[derive(Debug, Clone, Copy, PartialEq, Eq)]
     enum ImproveStep {
         /// Paper 2.5: remove caps (as `ImproveParams::cap_removal` says).
@@ -56,8 +57,8 @@ pub(crate) mod bridge {
         Refine,
         /// Ours: split where the cage is loosest, collapse elsewhere, at the same count.
         Rebalance,
-        /// Ours: the shrink flow: every vertex in turn moved down the cage volume's gradient (or
-        /// toward the model) by the largest step the guard accepts, sweep after sweep.
+        /// Ours: the shrink flow, which Rust runs in rounds (`CageEditor::shrink_round`), each
+        /// kept or not by its rules; `CageEditor::run` refuses it.
         Shrink,
     }
 
@@ -85,11 +86,29 @@ pub(crate) mod bridge {
         PaperPurpose,
     }
 
-    /// Everything the improvement needs to know, all from Rust: C++ holds no threshold, no
-    /// step size and no schedule of its own.
-    struct ImproveParams {
-        /// The operations to run, in order.
-        schedule: Vec<ImproveStep>,
+    /// How a collapse pass of the shrink flow's simplification places the merged vertex and
+    /// which angle rule it keeps (`stages::improve::ShrinkParams::collapse_passes`).
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    struct CollapsePass {
+        /// Whether the pass keeps the angle rule (`quality_angle_deg`), else none.
+        angle_rule: bool,
+        /// Placements tried per edge: 2 (the end, the midpoint) or more, the others above the
+        /// midpoint at `collapse_lifts`.
+        placements: u32,
+    }
+
+    /// One try of the relaxation toward the centre of a vertex's neighbours.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    struct RelaxTry {
+        /// The fraction of the way to the centre.
+        step: f64,
+        /// The lift outward along the volume gradient, in units of that way.
+        lift: f64,
+    }
+
+    /// The mechanism settings of a cage editor, all from Rust: C++ holds no threshold, no step
+    /// size and no schedule of its own (`stages::improve` says what each is for and why).
+    struct EditorParams {
         /// A triangle with an angle above this (degrees) is a cap.
         cap_angle_deg: f64,
         /// A triangle whose shortest edge is below this fraction of its longest is a needle.
@@ -113,7 +132,7 @@ pub(crate) mod bridge {
         short_edge_length: f64,
         /// The vertex budget of `CollapseToBudget` and `Rebalance`; 0: the count reached.
         max_vertices: u32,
-        /// The vertex count `Refine` refines to.
+        /// The vertex count `Refine` refines to; 0: none.
         min_vertices: u32,
         /// No vertex is moved nearer to the model than this (model units).
         tighten_gap_length: f64,
@@ -121,41 +140,50 @@ pub(crate) mod bridge {
         far_gaps: f64,
         /// A move toward a target keeps these fractions of the distance to it, tried in turn.
         move_keeps: Vec<f64>,
-        /// The shrink flow refines the cage to this many times the vertex count it is to have
-        /// before it shrinks and simplifies it back.
-        shrink_refine: f64,
-        /// The steps the shrink flow is measured against: run on the cage as it came, and kept
-        /// instead of the flow's cage where only theirs has the count, or only theirs keeps the
-        /// angle rule at up to a tenth more volume, or theirs has less volume (unless only the
-        /// flow's keeps the rule at up to a tenth more). Never `Shrink` itself.
-        shrink_baseline: Vec<ImproveStep>,
         /// Most sweeps of the shrink flow.
         shrink_sweeps: u32,
         /// The shrink flow stops when a sweep gains less than this fraction of the volume; a
         /// vertex that could gain less than this fraction of the volume per vertex is not moved.
         shrink_min_gain: f64,
-        /// Rounds of the shrink flow after the first (refine, shrink, simplify, clean), each
-        /// kept only if the cage lost volume, kept its count and lost no angle under the rule,
-        /// or kept its count and mended the rule at up to a tenth more volume; a round not
-        /// kept, or gaining under `shrink_round_gain`, is the last.
-        shrink_rounds: u32,
-        /// The later rounds refine the cage to this many times its count.
-        shrink_round_refine: f64,
-        /// A round that gains less than this fraction of the volume is the last.
-        shrink_round_gain: f64,
-        /// The shrink flow's faces keep this fraction of `tighten_gap_length` from the
-        /// model's vertices (or a point cloud's points).
-        shrink_face_clearance: f64,
-        /// 2: the shrink flow plans a few moves at once on two threads, and the shrink makes
-        /// its baseline beside the first collapses; 1: all on the caller's. The cage is the
-        /// same either way.
-        threads: u32,
         /// A slide (a move down the gradient within the plane of a face of the vertex's fan)
         /// is tried only if it removes volume at this fraction of the gradient's rate or more.
         shrink_slide_min_rate: f64,
+        /// The flow's first step, a fraction of a vertex's room above the floor; where the
+        /// guard accepts it, the `flow_longer_steps` are tried in turn for a longer one.
+        flow_first_step: f64,
+        /// The flow's longer steps, fractions of the room, longest first.
+        flow_longer_steps: Vec<f64>,
+        /// The relaxation's tries for a vertex, in turn until the guard accepts one.
+        relax_tries: Vec<RelaxTry>,
+        /// The placements of a merged vertex above the midpoint of its edge, fractions of the
+        /// edge's length along the ends' outward normal (placements 2, 3, ...).
+        collapse_lifts: Vec<f64>,
+        /// The passes of the least-volume collapses, in turn while the cage is above its count.
+        collapse_passes: Vec<CollapsePass>,
         /// No move of the shrink flow leaves a triangle of the vertex's fan with an angle under
         /// this (degrees), unless the fan already had a smaller one (then not smaller than that).
         quality_angle_deg: f64,
+        /// 2: the shrink flow plans a few moves at once on a helper thread, and
+        /// `shrink_round_beside` runs the other cage's steps there; 1: all on the caller's. The
+        /// cage is the same either way.
+        threads: u32,
+    }
+
+    /// One round of the shrink flow (`CageEditor::shrink_round`): refine, shrink, simplify
+    /// back, clean.
+    struct RoundParams {
+        /// The vertex count the round simplifies back to.
+        count: u32,
+        /// The cage is refined to this many times `count` first.
+        refine: f64,
+        /// Only refinement splits that keep the angle rule (`split_longest_edges`).
+        keep_angles: bool,
+        /// Most rounds of flips, relaxation and trades for the angles at the end, each followed
+        /// by the flow.
+        angle_repair_rounds: u32,
+        /// The flow's faces keep this distance (model units) from the model's vertices (or a
+        /// point cloud's points).
+        face_clearance: f64,
     }
 
     /// Triangle quality as the paper counts it (2.5), measured by the same classification
@@ -173,29 +201,27 @@ pub(crate) mod bridge {
         min_angle_deg: f64,
     }
 
-    /// The improved cage and what was done to it.
-    struct ImprovedCage {
-        positions: Vec<f64>,
-        triangles: Vec<u32>,
-        /// Per vertex, as `ShellMesh::vertex_corner_of` (-1 for vertices the improvement made).
-        vertex_corner_of: Vec<i32>,
+    /// What a cage editor has done so far.
+    #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+    struct EditCounts {
         splits: usize,
         collapses: usize,
         flips: usize,
-        /// Vertices moved toward the model (tightening).
+        /// Vertices moved toward the model (tightening, the flow, relaxation).
         moves: usize,
-        /// Operations the guard undid.
+        /// Operations the guard (or a rule before it) undid.
         refused_splits: usize,
         refused_collapses: usize,
         refused_flips: usize,
         refused_moves: usize,
-        /// Later rounds of the shrink flow in the cage, and how many of those were run again
-        /// with angle-keeping splits.
-        later_rounds_kept: usize,
-        later_rounds_rerun: usize,
-        /// The cage as it came in, and as it goes out.
-        before: MeshQuality,
-        after: MeshQuality,
+    }
+
+    /// A cage as flat arrays.
+    struct CageMesh {
+        /// `3 * n_vertices` coordinates.
+        positions: Vec<f64>,
+        /// `3 * n_triangles` vertex indices, oriented outward.
+        triangles: Vec<u32>,
     }
 
     /// The alpha wrap of a model, as flat arrays.
@@ -233,17 +259,69 @@ pub(crate) mod bridge {
         /// The model of `positions` (3 numbers per vertex) and `triangles` (3 indices each).
         fn model_surface(positions: &[f64], triangles: &[u32]) -> Result<UniquePtr<Model>>;
 
-        /// `model_positions`: the vertices of `model`, which `probe_vertices` index.
-        #[allow(clippy::too_many_arguments)]
-        fn improve_cage(
+        /// A cage being improved: the cage in OpenMesh, its exact guard over the model, and
+        /// what was done to it. Each call is one guarded operation or a measure; Rust runs the
+        /// schedule, the shrink rounds and the keep rules (`stages::improve`).
+        type CageEditor;
+
+        /// A copy of an editor's cage and counts, to go back to (`CageEditor::restore`).
+        type CageSnapshot;
+
+        /// An editor of the cage of `cage_positions` and `cage_triangles` (as `union_solids`
+        /// gives them), guarded against `model` with the probes `probe_vertices` (indices into
+        /// `model_positions`). `vertex_corner_of`: per cage vertex, the solid it is a corner of
+        /// (-1: none); two corners of one solid are never merged.
+        fn cage_editor(
             cage_positions: &[f64],
             cage_triangles: &[u32],
             vertex_corner_of: &[i32],
             model: &Model,
             model_positions: &[f64],
             probe_vertices: &[u32],
-            params: &ImproveParams,
-        ) -> Result<ImprovedCage>;
+            params: &EditorParams,
+        ) -> Result<UniquePtr<CageEditor>>;
+
+        /// Runs one operation (never `Shrink`: its rounds are `shrink_round`).
+        fn run(self: Pin<&mut CageEditor>, step: ImproveStep) -> Result<()>;
+
+        /// One round of the shrink flow: refine, flow, collapse back to the count, flow, then
+        /// the angle repairs.
+        fn shrink_round(self: Pin<&mut CageEditor>, round: &RoundParams) -> Result<()>;
+
+        /// As `shrink_round`, with `steps` run on `other` beside the round's collapses (on the
+        /// helper thread where there is one, else after them). `other` must be another
+        /// editor, made with `fresh_copy`.
+        fn shrink_round_beside(
+            self: Pin<&mut CageEditor>,
+            round: &RoundParams,
+            other: Pin<&mut CageEditor>,
+            steps: &[ImproveStep],
+        ) -> Result<()>;
+
+        /// An editor of a copy of this cage and its counts, with a guard of its own (same
+        /// model and probes, none of this one's state) and no helper thread.
+        fn fresh_copy(self: &CageEditor) -> Result<UniquePtr<CageEditor>>;
+
+        /// The cage and counts as they are now.
+        fn snapshot(self: &CageEditor) -> Result<UniquePtr<CageSnapshot>>;
+
+        /// Back to `snapshot` (of this editor or of its `fresh_copy`).
+        fn restore(self: Pin<&mut CageEditor>, snapshot: &CageSnapshot) -> Result<()>;
+
+        /// The volume the cage encloses.
+        fn volume(self: &CageEditor) -> Result<f64>;
+
+        /// The cage's triangle quality, by the editor's thresholds.
+        fn quality(self: &CageEditor) -> Result<MeshQuality>;
+
+        /// The cage's vertex count.
+        fn vertex_count(self: &CageEditor) -> Result<u32>;
+
+        /// What was done so far.
+        fn counts(self: &CageEditor) -> Result<EditCounts>;
+
+        /// The cage as flat arrays, its vertices renumbered in order.
+        fn export_mesh(self: &CageEditor) -> Result<CageMesh>;
 
         /// `model_positions`: the vertices of `model`, which `probe_vertices` index.
         fn check_cage(

@@ -900,6 +900,10 @@ fn joined_info(
                 later_rounds_kept: count(|r| r.later_rounds_kept),
                 later_rounds_rerun: count(|r| r.later_rounds_rerun),
                 shrink: reports.iter().any(|r| r.shrink),
+                kept: reports
+                    .iter()
+                    .flat_map(|r| r.kept.iter().copied())
+                    .collect(),
             }
         });
     RunInfo {

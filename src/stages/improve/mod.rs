@@ -4,10 +4,15 @@
 //! operations run in C++ with OpenMesh, in the order of `schedule`, each guarded by the exact
 //! checks of [`crate::stages::verify`] and undone when they fail.
 
+mod editor;
+pub mod shrink;
+
 use crate::ffi::bridge;
 use crate::mesh::Mesh;
 use crate::stages::verify::ModelSurface;
+use editor::Editor;
 use serde::Serialize;
+pub use shrink::{Choice, CollapsePass, Kept, ShrinkParams, Why};
 use thiserror::Error;
 
 /// Parameters of the mesh improvement. The first group is the paper's (2.5), with its values;
@@ -392,44 +397,6 @@ const MOVE_KEEPS: [f64; 3] = [0.5, 0.75, 0.9];
 /// floors (`tighten_gap_of_diagonal`): nearer ones have little to gain (ours).
 const FAR_GAPS: f64 = 2.0;
 
-/// The shrink flow works on a cage refined to this many times the vertex count (ours).
-const SHRINK_REFINE: f64 = 2.0;
-
-/// Most sweeps of the shrink flow (ours: a bound; the gain rule stops it first on the catalogue).
-const SHRINK_SWEEPS: u32 = 40;
-
-/// The shrink flow stops when a sweep removes less than this fraction of the cage's volume (ours:
-/// measured on 15 runs, ten catalogue models at the defaults and five at budgets, against 0.003
-/// the volume ratios' geometric mean 0.3% larger and the improvement 20% faster; 0.012: 0.9%
-/// larger, 28% faster). The same fraction of the volume per vertex is the least a vertex must be
-/// able to gain (its room times the gradient's length) to be tried at all: were every vertex
-/// under it, the sweep would stop anyway (ours: on the octopus, 27% of the tries had less, gained
-/// nothing and cost 9% of the trial moves; on 30 runs, the 18 models of `models/` at the
-/// defaults and 12 at budgets, the improvement took 0.83 of the time, with the volume ratios'
-/// geometric mean 0.998 of before, each run within -7% and +5%, and the farthest vertices 0.96 as
-/// far).
-const SHRINK_MIN_GAIN: f64 = 6e-3;
-
-/// The shrink flow's later rounds refine the cage to this many times its count (ours: 1.5 and 2
-/// gave the same cages within the flow's spread; 1.5 is cheaper).
-const SHRINK_ROUND_REFINE: f64 = 1.5;
-
-/// A round of the shrink flow that gains less than this fraction of the volume is the last
-/// (ours).
-const SHRINK_ROUND_GAIN: f64 = 0.02;
-
-/// The shrink flow's faces keep this fraction of the floor (`tighten_gap_of_diagonal`) from the
-/// model's vertices, or a point cloud's points (ours: a face that grazes a model vertex passes
-/// the exact inside test, but Green coordinates' inside test, at 1e-10 of the diagonal, takes
-/// the vertex as on the cage; 0.01 of the floor, tested against whole model triangles, made the
-/// flow slower and its cages 2% larger on 15 runs).
-const SHRINK_FACE_CLEARANCE: f64 = 0.001;
-
-/// A slide of the shrink flow (a vertex moved down the gradient within the plane of one face of
-/// its fan) is tried only if it removes volume at this fraction of the gradient's rate or more
-/// (ours: a slide nearly across the gradient is not worth a guard call).
-const SHRINK_SLIDE_MIN_RATE: f64 = 0.1;
-
 /// A cap's last resort splits the opposite edge at the foot of the apex only where the foot is
 /// farther than this fraction of the edge from both ends: nearer, the split leaves a needle
 /// (ours).
@@ -523,16 +490,16 @@ pub struct ImproveReport {
     /// Whether the shrink flow ran (it is off with `shrink` or `tighten` off); its cage may
     /// still have been given up for its baseline's.
     pub shrink: bool,
+    /// Where the shrink flow ran, which cage it kept, its own or its baseline's, and why (one
+    /// per cage joined, each part's; empty where the flow did not run).
+    pub kept: Vec<Choice>,
 }
 
-/// The improved cage, with the corner provenance carried along (`None` where the union or the
-/// improvement made the vertex).
+/// The improved cage.
 #[derive(Debug, Clone)]
 pub struct Improved {
     /// The improved cage.
     pub mesh: Mesh,
-    /// Per vertex, the solid it is a corner of.
-    pub vertex_corner_of: Vec<Option<usize>>,
     /// What was done.
     pub report: ImproveReport,
 }
@@ -568,18 +535,94 @@ pub(crate) fn improve_on(
             range: "(0, inf)",
         });
     }
-    let (cp, ct) = (cage.flat_positions(), cage.flat_triangles());
+    let shrink = ShrinkParams {
+        rounds: params.shrink_rounds,
+        ..ShrinkParams::default()
+    };
+    if let Some((name, value, range)) = shrink.out_of_range() {
+        return Err(ImproveError::BadParam { name, value, range });
+    }
     let mp = model.flat_positions();
     let mut built = None;
     let (surface, probes) =
         ModelSurface::given_or_built(surface, model, &mut built).map_err(ImproveError::Internal)?;
-    let corner: Vec<i32> = vertex_corner_of
-        .iter()
-        .map(|c| c.map_or(-1, |c| c as i32))
-        .collect();
     let probe_ids: Vec<u32> = probes.iter().map(|p| p.0).collect();
-    let bp = bridge::ImproveParams {
-        schedule: schedule(params),
+    let steps = schedule(params);
+    let flows = steps.contains(&bridge::ImproveStep::Shrink);
+    let editor_params = editor_params(params, &shrink, diagonal, flows);
+    let internal = ImproveError::Internal;
+    let mut editor = Editor::new(
+        cage,
+        vertex_corner_of,
+        surface,
+        &mp,
+        &probe_ids,
+        &editor_params,
+    )
+    .map_err(internal)?;
+    let before = editor.quality().map_err(internal)?;
+    let mut kept = Vec::new();
+    let (mut later_rounds_kept, mut later_rounds_rerun) = (0, 0);
+    for step in steps {
+        if step != bridge::ImproveStep::Shrink {
+            editor.run(step).map_err(internal)?;
+            continue;
+        }
+        let count = editor.vertex_count().map_err(internal)?;
+        let rule = shrink::KeepRule {
+            target: params
+                .max_vertices
+                .unwrap_or(count)
+                .max(editor_params.min_vertices),
+            min_vertices: editor_params.min_vertices,
+            quality_angle_deg: params.quality_angle_deg,
+            clean_volume_cost: shrink.clean_volume_cost,
+        };
+        let face_clearance = shrink.face_clearance * editor_params.tighten_gap_length;
+        let shrunk = shrink::shrink(
+            &mut editor,
+            &tightening(params),
+            &shrink,
+            &rule,
+            face_clearance,
+        )
+        .map_err(internal)?;
+        later_rounds_kept += shrunk.later_rounds_kept;
+        later_rounds_rerun += shrunk.later_rounds_rerun;
+        kept.push(shrunk.choice);
+    }
+    let counts = editor.counts().map_err(internal)?;
+    Ok(Improved {
+        mesh: editor.mesh().map_err(internal)?,
+        report: ImproveReport {
+            before,
+            after: editor.quality().map_err(internal)?,
+            splits: counts.splits,
+            collapses: counts.collapses,
+            flips: counts.flips,
+            moves: counts.moves,
+            refused_splits: counts.refused_splits,
+            refused_collapses: counts.refused_collapses,
+            refused_flips: counts.refused_flips,
+            refused_moves: counts.refused_moves,
+            later_rounds_kept,
+            later_rounds_rerun,
+            shrink: flows,
+            kept,
+        },
+    })
+}
+
+/// What the editor is told: the thresholds of `params` (lengths in model units, fractions of
+/// `diagonal`), the flow's settings of `shrink`, and two threads only where the flow runs
+/// (`flows`): nothing else uses the helper thread.
+fn editor_params(
+    params: &ImproveParams,
+    shrink: &ShrinkParams,
+    diagonal: f64,
+    flows: bool,
+) -> bridge::EditorParams {
+    bridge::EditorParams {
         cap_angle_deg: params.cap_angle_deg,
         needle_ratio: params.needle_ratio,
         max_valence: params.max_valence,
@@ -607,49 +650,28 @@ pub(crate) fn improve_on(
         tighten_gap_length: params.tighten_gap_of_diagonal * diagonal,
         far_gaps: FAR_GAPS,
         move_keeps: MOVE_KEEPS.to_vec(),
-        shrink_refine: SHRINK_REFINE,
-        shrink_baseline: if params.shrink {
-            tightening(params)
-        } else {
-            Vec::new()
-        },
-        shrink_sweeps: SHRINK_SWEEPS,
-        shrink_min_gain: SHRINK_MIN_GAIN,
-        shrink_rounds: params.shrink_rounds,
-        shrink_round_refine: SHRINK_ROUND_REFINE,
-        shrink_round_gain: SHRINK_ROUND_GAIN,
-        shrink_face_clearance: SHRINK_FACE_CLEARANCE,
-        shrink_slide_min_rate: SHRINK_SLIDE_MIN_RATE,
-        threads: params.threads.clamp(1, 2),
-        quality_angle_deg: params.quality_angle_deg,
-    };
-    let out = bridge::improve_cage(&cp, &ct, &corner, surface, &mp, &probe_ids, &bp)
-        .map_err(|e| ImproveError::Internal(e.what().to_string()))?;
-    let mesh = Mesh::from_flat(&out.positions, &out.triangles)
-        .map_err(|e| ImproveError::Internal(e.to_string()))?;
-    Ok(Improved {
-        vertex_corner_of: out
-            .vertex_corner_of
+        shrink_sweeps: shrink.sweeps,
+        shrink_min_gain: shrink.min_gain,
+        shrink_slide_min_rate: shrink.slide_min_rate,
+        flow_first_step: shrink.first_step,
+        flow_longer_steps: shrink.longer_steps.clone(),
+        relax_tries: shrink
+            .relax_tries
             .iter()
-            .map(|&c| usize::try_from(c).ok())
+            .map(|&(step, lift)| bridge::RelaxTry { step, lift })
             .collect(),
-        report: ImproveReport {
-            before: Quality::from(&out.before),
-            after: Quality::from(&out.after),
-            splits: out.splits,
-            collapses: out.collapses,
-            flips: out.flips,
-            moves: out.moves,
-            refused_splits: out.refused_splits,
-            refused_collapses: out.refused_collapses,
-            refused_flips: out.refused_flips,
-            refused_moves: out.refused_moves,
-            later_rounds_kept: out.later_rounds_kept,
-            later_rounds_rerun: out.later_rounds_rerun,
-            shrink: params.shrink && params.tighten,
-        },
-        mesh,
-    })
+        collapse_lifts: shrink.collapse_lifts.clone(),
+        collapse_passes: shrink
+            .collapse_passes
+            .iter()
+            .map(|p| bridge::CollapsePass {
+                angle_rule: p.angle_rule,
+                placements: p.placements,
+            })
+            .collect(),
+        quality_angle_deg: params.quality_angle_deg,
+        threads: if flows { params.threads.clamp(1, 2) } else { 1 },
+    }
 }
 
 #[cfg(test)]
