@@ -11,10 +11,21 @@ const BRIDGE: &str = "src/ffi.rs";
 const CPP_FILES: &[&str] = &[
     "cpp/union.cpp",
     "cpp/verify.cpp",
-    "cpp/improve.cpp",
+    "cpp/guard.cpp",
+    "cpp/editor.cpp",
+    "cpp/operations.cpp",
+    "cpp/shrink.cpp",
     "cpp/wrap.cpp",
 ];
-const HEADERS: &[&str] = &["cpp/bridge.h", "cpp/cgal.h", "cpp/model.h"];
+const HEADERS: &[&str] = &[
+    "cpp/bridge.h",
+    "cpp/cgal.h",
+    "cpp/model.h",
+    "cpp/trimesh.h",
+    "cpp/helper.h",
+    "cpp/guard.h",
+    "cpp/editor.h",
+];
 /// What every C++ file includes first (CGAL configured alike in all of them; see the file).
 const FIRST_INCLUDE: &str = "#include \"obbcage/cpp/cgal.h\"";
 
