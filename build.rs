@@ -8,11 +8,26 @@
 use std::path::Path;
 
 const BRIDGE: &str = "src/ffi.rs";
-const CPP_FILES: &[&str] = &["cpp/union.cpp", "cpp/verify.cpp", "cpp/improve.cpp"];
+const CPP_FILES: &[&str] = &[
+    "cpp/union.cpp",
+    "cpp/verify.cpp",
+    "cpp/guard.cpp",
+    "cpp/editor.cpp",
+    "cpp/operations.cpp",
+    "cpp/shrink.cpp",
+];
 /// CGAL's alpha wrap, a baseline: its bridge and C++ are built only with the `baselines` feature.
 const WRAP_BRIDGE: &str = "src/wrap/ffi.rs";
 const WRAP_CPP: &str = "cpp/wrap.cpp";
-const HEADERS: &[&str] = &["cpp/bridge.h", "cpp/cgal.h", "cpp/model.h"];
+const HEADERS: &[&str] = &[
+    "cpp/bridge.h",
+    "cpp/cgal.h",
+    "cpp/model.h",
+    "cpp/trimesh.h",
+    "cpp/helper.h",
+    "cpp/guard.h",
+    "cpp/editor.h",
+];
 /// What every C++ file includes first (CGAL configured alike in all of them; see the file).
 const FIRST_INCLUDE: &str = "#include \"obbcage/cpp/cgal.h\"";
 
