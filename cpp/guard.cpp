@@ -100,18 +100,28 @@ auto Guard::collapsed_at(const TriMesh& m, const std::vector<int>& around) -> vo
 }
 
 auto Guard::judge(const Proposal& change, Scratch& s) const -> bool {
-  const TriMesh& m = change.m;
-  const auto tri = [&](const std::array<VH, 3>& c) {
-    Tri t{c, {change.point(c[0]), change.point(c[1]), change.point(c[2])}, {}};
-    t.box = box_of(t.p);
-    return t;
-  };
   CGAL::Bbox_3 region;
-  for (const auto& p : change.gone) region += to_cgal(p).bbox();
   std::vector<Tri> fresh;
+  if (!new_faces(change, s, fresh, region)) return false;
+  if (crosses_last_refusal(change, fresh, s)) return false;
+  if (meets_model(fresh, s)) return false;
+  if (meets_cage(change, fresh, region, s)) return false;
+  // A change that knows the faces it replaces judges the probes by them; else by the region.
+  if (!change.before.empty()) return keeps_probes(change, fresh, s);
+  return keeps_swept_probes(change, fresh, region, s);
+}
+
+auto Guard::tri_of(const Proposal& change, const std::array<VH, 3>& c) -> Tri {
+  Tri t{c, {change.point(c[0]), change.point(c[1]), change.point(c[2])}, {}};
+  t.box = box_of(t.p);
+  return t;
+}
+
+auto Guard::new_faces(const Proposal& change, Scratch& s, std::vector<Tri>& fresh, CGAL::Bbox_3& region) const -> bool {
+  for (const auto& p : change.gone) region += to_cgal(p).bbox();
   fresh.reserve(change.added.size());
   for (const auto& c : change.added) {
-    fresh.push_back(tri(c));
+    fresh.push_back(tri_of(change, c));
     if (CGAL::collinear(fresh.back().p[0], fresh.back().p[1], fresh.back().p[2])) {
       s.reach += region;
       return false;
@@ -119,21 +129,35 @@ auto Guard::judge(const Proposal& change, Scratch& s) const -> bool {
     region += fresh.back().box;
   }
   s.reach += region;
-  // The cage face and the model triangle that refused the last change are tried first
-  // against each new face (the flow's next candidates are often refused by the same ones).
-  if (still_there(change, s.last_crossed)) {
-    const Tri g = tri(s.last_crossed);
-    for (const Tri& f : fresh)
-      if (CGAL::do_overlap(f.box, g.box) && faces_meet(f.c, f.p, g.c, g.p)) return false;
-  }
+  return true;
+}
+
+auto Guard::crosses_last_refusal(const Proposal& change, const std::vector<Tri>& fresh, Scratch& s) const -> bool {
+  // The cage face that refused the last change is tried first against each new face (the
+  // flow's next candidates are often refused by the same one).
+  if (!still_there(change, s.last_crossed)) return false;
+  const Tri g = tri_of(change, s.last_crossed);
+  for (const Tri& f : fresh)
+    if (CGAL::do_overlap(f.box, g.box) && faces_meet(f.c, f.p, g.c, g.p)) return true;
+  return false;
+}
+
+auto Guard::meets_model(const std::vector<Tri>& fresh, Scratch& s) const -> bool {
   std::vector<Triangle> faces;
   faces.reserve(fresh.size());
   for (const Tri& f : fresh) faces.emplace_back(f.p[0], f.p[1], f.p[2]);
+  // The model triangle that refused the last change first, as above.
   if (s.last_contact)
     for (const Triangle& t : faces)
-      if (model_.meets_triangle(t, *s.last_contact, clearance_)) return false;
+      if (model_.meets_triangle(t, *s.last_contact, clearance_)) return true;
   for (const Triangle& t : faces)
-    if (model_.meets(t, clearance_, &s.last_contact)) return false;
+    if (model_.meets(t, clearance_, &s.last_contact)) return true;
+  return false;
+}
+
+auto Guard::meets_cage(const Proposal& change, const std::vector<Tri>& fresh, const CGAL::Bbox_3& region, Scratch& s) const
+    -> bool {
+  const TriMesh& m = change.m;
   // Self-intersection: pairs of a new face and a face near the region (a face beyond the
   // region cannot meet a new face; two old faces were apart before and are unchanged), by
   // exact predicates. OpenMesh's own checks before each operation keep the cage an oriented
@@ -152,7 +176,7 @@ auto Guard::judge(const Proposal& change, Scratch& s) const -> bool {
   nearby.clear();
   const auto scan = [&](int f, const std::array<VH, 3>& c) {
     if ((beyond[c[0].idx()] & beyond[c[1].idx()] & beyond[c[2].idx()]) || change.replaced.count(f)) return;
-    Tri t = tri(c);
+    Tri t = tri_of(change, c);
     if (CGAL::do_overlap(t.box, region)) nearby.push_back(std::move(t));
   };
   if (fixed_) {
@@ -172,16 +196,21 @@ auto Guard::judge(const Proposal& change, Scratch& s) const -> bool {
     const Tri& f = fresh[i];
     for (std::size_t j = i + 1; j < fresh.size(); ++j)
       if (CGAL::do_overlap(f.box, fresh[j].box) && faces_meet(f.c, f.p, fresh[j].c, fresh[j].p, &flats[i], &flats[j]))
-        return false;
+        return true;
     for (std::size_t j = 0; j < nearby.size(); ++j) {
       const Tri& g = nearby[j];
       if (CGAL::do_overlap(f.box, g.box) && faces_meet(f.c, f.p, g.c, g.p, &flats[i], &nearby_flats[j])) {
         s.last_crossed = g.c;
-        return false;
+        return true;
       }
     }
   }
-  if (!change.before.empty()) return keeps_probes(change, fresh, s);
+  return false;
+}
+
+auto Guard::keeps_swept_probes(const Proposal& change, const std::vector<Tri>& fresh, const CGAL::Bbox_3& region,
+                               Scratch& s) const -> bool {
+  const TriMesh& m = change.m;
   // The surface moved only within the region; the model meets no face, so a model part can
   // have left the inside only if the region swept all of it, its probe included. Collect the
   // probes in the region, and the probe nearest to the region outside it among the grid cells
@@ -222,7 +251,7 @@ auto Guard::judge(const Proposal& change, Scratch& s) const -> bool {
     };
     for (const Tri& t : fresh) near(t);
     for (auto f : m.faces())
-      if (!change.replaced.count(f.idx())) near(tri(corners(m, f)));
+      if (!change.replaced.count(f.idx())) near(tri_of(change, corners(m, f)));
     for (const Point& q : swept) {
       const auto anchor_side = [](const Face& f) { return f.anchor_side; };
       switch (crossings(Segment(q, *anchor), faces, anchor_side, [](const Face&) { return false; })) {

@@ -180,6 +180,32 @@ class Guard {
   // Whether the cage has face `c` (by corners, in order) and `change` keeps it.
   static bool still_there(const Proposal& change, const std::array<VH, 3>& c);
 
+  // The checks of `judge`, in its order; each adds to `s.reach` the region it looked at.
+  // The triangle of corners `c` as `change` leaves it.
+  static Tri tri_of(const Proposal& change, const std::array<VH, 3>& c);
+
+  // The faces `change` adds (`fresh`) and the region it sweeps (their boxes and the points it
+  // moves or removes); false where a new face is degenerate, which is refused.
+  bool new_faces(const Proposal& change, Scratch& s, std::vector<Tri>& fresh, CGAL::Bbox_3& region) const;
+
+  // Whether a new face meets the cage face that refused the last change (a quick first try).
+  bool crosses_last_refusal(const Proposal& change, const std::vector<Tri>& fresh, Scratch& s) const;
+
+  // Whether a new face meets the model or comes nearer than the clearance to it.
+  bool meets_model(const std::vector<Tri>& fresh, Scratch& s) const;
+
+  // Whether a new face meets another new face or an old face near the region (two old faces
+  // were apart before and are unchanged), by exact predicates. OpenMesh's own checks before
+  // each operation keep the cage an oriented 2-manifold, and the final verification checks
+  // that again.
+  bool meets_cage(const Proposal& change, const std::vector<Tri>& fresh, const CGAL::Bbox_3& region, Scratch& s) const;
+
+  // Whether every probe is still strictly inside after `change` when its faces before it are
+  // not known: a model part can have left the inside only if the region swept all of it, its
+  // probe included, so only the probes in the region are tested, against an anchor outside it.
+  bool keeps_swept_probes(const Proposal& change, const std::vector<Tri>& fresh, const CGAL::Bbox_3& region,
+                          Scratch& s) const;
+
   // Whether every probe is still strictly inside after `change`, its new faces `fresh`, when its
   // faces before it are known. As the change is made, each old face goes to its new place
   // within the tetrahedron it spans with `to` (the one new position its corners go to), so a
