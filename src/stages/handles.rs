@@ -530,6 +530,16 @@ fn highest(row: &[u64]) -> Option<usize> {
         .map(|(i, w)| 64 * i + 63 - w.leading_zeros() as usize)
 }
 
+impl std::ops::AddAssign<&HandleReport> for HandleReport {
+    /// Adds the report of another cluster's boxes: every figure summed.
+    fn add_assign(&mut self, other: &HandleReport) {
+        self.boxes_genus += other.boxes_genus;
+        self.allowed_genus += other.allowed_genus;
+        self.fillers += other.fillers;
+        self.boxes_genus_after += other.boxes_genus_after;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

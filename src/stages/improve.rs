@@ -652,6 +652,39 @@ pub(crate) fn improve_on(
     })
 }
 
+impl std::ops::AddAssign<&Quality> for Quality {
+    /// Adds the quality of another cluster's cage: the counts summed, the worst valence and
+    /// angle of both.
+    fn add_assign(&mut self, other: &Quality) {
+        self.vertices += other.vertices;
+        self.caps += other.caps;
+        self.needles += other.needles;
+        self.high_valence += other.high_valence;
+        self.max_valence = self.max_valence.max(other.max_valence);
+        self.min_angle_deg = self.min_angle_deg.min(other.min_angle_deg);
+    }
+}
+
+impl std::ops::AddAssign<&ImproveReport> for ImproveReport {
+    /// Adds the report of another cluster's improvement: the qualities and counts summed, a
+    /// shrink when either shrank.
+    fn add_assign(&mut self, other: &ImproveReport) {
+        self.before += &other.before;
+        self.after += &other.after;
+        self.splits += other.splits;
+        self.collapses += other.collapses;
+        self.flips += other.flips;
+        self.moves += other.moves;
+        self.refused_splits += other.refused_splits;
+        self.refused_collapses += other.refused_collapses;
+        self.refused_flips += other.refused_flips;
+        self.refused_moves += other.refused_moves;
+        self.later_rounds_kept += other.later_rounds_kept;
+        self.later_rounds_rerun += other.later_rounds_rerun;
+        self.shrink |= other.shrink;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -790,6 +790,33 @@ pub(crate) fn hulls_disjoint(a: &Shape, b: &Shape) -> bool {
     ea.iter().any(|x| eb.iter().any(|y| separates(x.cross(*y))))
 }
 
+impl std::ops::AddAssign<&MergeReport> for MergeReport {
+    /// Adds the report of another cluster's merge: every count summed.
+    fn add_assign(&mut self, other: &MergeReport) {
+        self.adjacent_pairs += other.adjacent_pairs;
+        self.tried += other.tried;
+        self.kept += other.kept;
+        self.rejected_twisted += other.rejected_twisted;
+        self.rejected_uncovered += other.rejected_uncovered;
+        self.rejected_overlap += other.rejected_overlap;
+        self.rejected_model += other.rejected_model;
+        self.rejected_other_obbs += other.rejected_other_obbs;
+        self.skipped_taken += other.skipped_taken;
+    }
+}
+
+impl Solid {
+    /// This solid with the tree ids of its leaves shifted to a forest's (see
+    /// [`crate::stages::tree::NodeShift`]).
+    pub(crate) fn shifted(&self, by: &crate::stages::tree::NodeShift) -> Solid {
+        Solid {
+            shape: self.shape.clone(),
+            leaves: self.leaves.iter().map(|&l| by.id(l)).collect(),
+            fills: self.fills.iter().map(|&l| by.id(l)).collect(),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -3,6 +3,7 @@
 
 use crate::distance::{error_bound, hausdorff};
 use crate::mesh::Mesh;
+use crate::stages::model::ModelContext;
 use crate::stages::verify::edge_topology;
 use serde::Serialize;
 
@@ -82,7 +83,7 @@ pub fn measure(
     with_hausdorff: bool,
 ) -> Metrics {
     let genus = model.genus();
-    measure_with_genus(
+    figures(
         cage,
         model,
         genus,
@@ -94,11 +95,30 @@ pub fn measure(
     )
 }
 
-/// [`measure`], given the model's genus ([`Mesh::genus`]), which the pipeline has computed
-/// once for all the cages of a voxelization, and its volume ([`model_volume`]), which the
-/// pipeline finds beside the union.
+/// [`measure`] against the model of a run, whose genus is computed once for all the cages of a
+/// voxelization and whose volume the pipeline finds beside the union.
+pub(crate) fn measure_in(
+    cage: &Mesh,
+    model: &ModelContext,
+    obbs: usize,
+    distances: &[f64],
+    with_hausdorff: bool,
+) -> Metrics {
+    figures(
+        cage,
+        model.mesh,
+        model.genus,
+        model.volume,
+        obbs,
+        distances,
+        model.diagonal,
+        with_hausdorff,
+    )
+}
+
+/// [`measure`], given the model's genus ([`Mesh::genus`]) and volume ([`model_volume`]).
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn measure_with_genus(
+fn figures(
     cage: &Mesh,
     model: &Mesh,
     model_genus: Option<usize>,

@@ -20,6 +20,7 @@ pub mod handles;
 pub mod improve;
 pub mod merge;
 pub mod metrics;
+pub(crate) mod model;
 pub mod provenance;
 pub mod tree;
 pub mod union;

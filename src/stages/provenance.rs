@@ -124,6 +124,36 @@ pub fn provenance(cage: &Mesh, solids: &[Solid], tolerance: f64) -> Provenance {
     }
 }
 
+impl Provenance {
+    /// This provenance with its solid indices shifted by `solids`, for a cage whose solids come
+    /// after that many others'.
+    pub(crate) fn shifted(&self, solids: u32) -> Provenance {
+        Provenance {
+            vertex_solids: self
+                .vertex_solids
+                .iter()
+                .map(|s| s.iter().map(|&i| i + solids).collect())
+                .collect(),
+            nearest_solid: self.nearest_solid.iter().map(|&i| i + solids).collect(),
+            face_solid: self
+                .face_solid
+                .iter()
+                .map(|f| f.map(|i| i + solids))
+                .collect(),
+        }
+    }
+}
+
+impl std::ops::AddAssign<Provenance> for Provenance {
+    /// Adds the provenance of another cage (shifted to the joined solids), whose vertices and
+    /// triangles come after this one's.
+    fn add_assign(&mut self, other: Provenance) {
+        self.vertex_solids.extend(other.vertex_solids);
+        self.nearest_solid.extend(other.nearest_solid);
+        self.face_solid.extend(other.face_solid);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -3,6 +3,7 @@
 
 use crate::ffi::bridge;
 use crate::mesh::Mesh;
+use crate::stages::model::ModelContext;
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
 use thiserror::Error;
@@ -372,12 +373,17 @@ impl ModelSurface {
             Some(s) => s,
             None => slot.insert(ModelSurface::new(model).map_err(|e| e.what().to_string())?),
         };
+        surface.parts()
+    }
+
+    /// The C++ side of this surface, with its probes.
+    fn parts(&self) -> Result<(&bridge::Model, &[Probe]), String> {
         // Never null: the bridge makes the model with `make_unique`.
-        let cpp = surface
+        let cpp = self
             .cpp
             .as_ref()
             .ok_or_else(|| "no model surface".to_string())?;
-        Ok((cpp, &surface.probes))
+        Ok((cpp, &self.probes))
     }
 }
 
@@ -387,52 +393,75 @@ pub fn verify_with(
     model: &Mesh,
     params: &VerifyParams,
 ) -> Result<Verification, VerifyError> {
-    verify_on(cage, model, None, params)
+    params.validate()?;
+    if let Some(failed) = topology_failure(cage, params) {
+        return Ok(failed);
+    }
+    let surface = ModelSurface::new(model).map_err(cgal)?;
+    exact_checks(cage, model, &surface, params)
 }
 
-/// As [`verify_with`], on the surface of `model` that `surface` holds (built here if `None`).
-pub(crate) fn verify_on(
+/// As [`verify_with`], against the model of a run, whose surface is built once for the run.
+pub(crate) fn verify_in(
     cage: &Mesh,
-    model: &Mesh,
-    surface: Option<&ModelSurface>,
+    model: &ModelContext,
     params: &VerifyParams,
 ) -> Result<Verification, VerifyError> {
     params.validate()?;
+    if let Some(failed) = topology_failure(cage, params) {
+        return Ok(failed);
+    }
+    exact_checks(cage, model.mesh, &model.surface, params)
+}
+
+/// The verification of a cage that is not a closed, oriented, manifold surface, with how it
+/// fails; `None` for one that is. The geometric checks need a valid surface; the topology
+/// failure already condemns it.
+fn topology_failure(cage: &Mesh, params: &VerifyParams) -> Option<Verification> {
     let Topology {
         closed,
         oriented,
         manifold,
     } = topology(cage);
-    let cage_volume = cage.signed_volume();
-    if !(closed && oriented && manifold) {
-        // The geometric checks need a valid surface; the topology failure already condemns it.
-        let (open_edges, misoriented_edges, nonmanifold_vertices) = topology_defects(cage);
-        return Ok(Verification {
-            closed,
-            oriented,
-            manifold,
-            self_intersecting_pairs: 0,
-            cage_model_pairs: 0,
-            inside_fraction: 0.0,
-            cage_volume,
-            vertex_distances: Vec::new(),
-            min_clearance: params.min_clearance_model_units,
-            diagnosis: Some(Diagnosis {
-                open_edges,
-                misoriented_edges,
-                nonmanifold_vertices,
-                worst_self_intersection: None,
-                outside_vertices: 0,
-                farthest_outside: None,
-                nearest_cage_vertex: None,
-            }),
-        });
+    if closed && oriented && manifold {
+        return None;
     }
+    let (open_edges, misoriented_edges, nonmanifold_vertices) = topology_defects(cage);
+    Some(Verification {
+        closed,
+        oriented,
+        manifold,
+        self_intersecting_pairs: 0,
+        cage_model_pairs: 0,
+        inside_fraction: 0.0,
+        cage_volume: cage.signed_volume(),
+        vertex_distances: Vec::new(),
+        min_clearance: params.min_clearance_model_units,
+        diagnosis: Some(Diagnosis {
+            open_edges,
+            misoriented_edges,
+            nonmanifold_vertices,
+            worst_self_intersection: None,
+            outside_vertices: 0,
+            farthest_outside: None,
+            nearest_cage_vertex: None,
+        }),
+    })
+}
+
+/// The exact checks of a closed, oriented, manifold `cage` against `model`, whose surface
+/// `surface` holds.
+fn exact_checks(
+    cage: &Mesh,
+    model: &Mesh,
+    surface: &ModelSurface,
+    params: &VerifyParams,
+) -> Result<Verification, VerifyError> {
+    let (closed, oriented, manifold) = (true, true, true);
+    let cage_volume = cage.signed_volume();
     let (cp, ct) = (cage.flat_positions(), cage.flat_triangles());
     let mp = model.flat_positions();
-    let mut built = None;
-    let (surface, probes) =
-        ModelSurface::given_or_built(surface, model, &mut built).map_err(VerifyError::Cgal)?;
+    let (surface, probes) = surface.parts().map_err(VerifyError::Cgal)?;
     let probe_ids: Vec<u32> = probes.iter().map(|p| p.0).collect();
     let check = bridge::check_cage(&cp, &ct, surface, &mp, &probe_ids).map_err(cgal)?;
     let outside_weight: usize = check

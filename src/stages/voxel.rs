@@ -687,6 +687,18 @@ fn flood_outer(voxels: &mut Voxels) {
     }
 }
 
+impl std::ops::AddAssign<&Holes> for Holes {
+    /// Adds the holes of another part of the model (another cluster's grid): the counts summed,
+    /// filled when either was.
+    fn add_assign(&mut self, other: &Holes) {
+        self.boundary_edges += other.boundary_edges;
+        self.boundary_loops += other.boundary_loops;
+        self.filled |= other.filled;
+        self.filled_triangles += other.filled_triangles;
+        self.filled_cells += other.filled_cells;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -6,9 +6,11 @@
 //! owns, so the union of the leaves covers every feature voxel and hence the whole surface.
 
 mod cells;
+mod forest;
 mod refine;
 pub mod slicing;
 
+pub(crate) use forest::NodeShift;
 pub use refine::{refine_tree, RefineParams, RefinedLeaf, Refinement, RefusedLeaf};
 
 use crate::obb::Obb;

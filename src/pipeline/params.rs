@@ -1,0 +1,126 @@
+//! The parameters of the cage generator: one struct per stage, and the profiles they start from.
+
+use crate::error::Error;
+use crate::stages::handles::HandleParams;
+use crate::stages::improve::ImproveParams;
+use crate::stages::merge::MergeParams;
+use crate::stages::tree::{RefineParams, TreeParams};
+use crate::stages::verify::VerifyParams;
+use crate::stages::voxel::VoxelParams;
+use serde::Serialize;
+
+/// Which pipeline a set of parameters starts from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Profile {
+    /// This project's best pipeline: the paper's stages and thresholds plus our additions
+    /// ([`CageParams::ours`], the default).
+    #[default]
+    Ours,
+    /// The paper's method ([`CageParams::paper`]): its voxel size and readings, none of our
+    /// additions but the guards and our reading of T1.
+    Paper,
+}
+
+/// Parameters of the cage generator, one struct per stage. `Default` is [`CageParams::ours`],
+/// this project's best pipeline: the paper's stages and thresholds, plus the additions each
+/// field marks as ours. [`CageParams::paper`] is the paper's method.
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+pub struct CageParams {
+    /// The profile these parameters started from; single fields may have been changed since.
+    pub profile: Profile,
+    /// Voxelization (2.1).
+    pub voxel: VoxelParams,
+    /// The OBB tree: slicing rule, termination and guards (2.2, 2.3, 3.1).
+    pub tree: TreeParams,
+    /// Registration and merging (2.4, Alg. 2).
+    pub merge: MergeParams,
+    /// Filling the tunnels the union of boxes has beyond the model's genus (ours).
+    pub handles: HandleParams,
+    /// Mesh improvement (2.5) and our additions to it.
+    pub improve: ImproveParams,
+    /// What to do when a cage fails verification (ours).
+    pub repair: RepairParams,
+    /// What the verification requires beyond the fixed checks (ours).
+    pub verify: VerifyParams,
+    /// Leaves of the tree to slice further, local modification (3.4, Fig. 18). Default none.
+    pub refine: RefineParams,
+}
+
+/// What to do when a cage fails verification (ours: the paper has no verification step).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RepairParams {
+    /// How many times to redo the union after a failed verification, first without the
+    /// merges, then with every solid grown by `growth`, before giving up. Default 3.
+    pub attempts: usize,
+    /// Relative growth of every solid per attempt (a factor of its enlarged size, no unit).
+    /// Default 0.01.
+    pub growth: f64,
+}
+
+impl Default for RepairParams {
+    fn default() -> Self {
+        RepairParams {
+            attempts: 3,
+            growth: 0.01,
+        }
+    }
+}
+
+impl CageParams {
+    /// This project's best pipeline (the default): every stage's `Default`.
+    pub fn ours() -> CageParams {
+        CageParams::default()
+    }
+
+    /// The paper's method: the voxel size of 2.1 (the minimum distance between two mesh
+    /// vertices; the finest grid under the cell cap where that one is over it), the paper's
+    /// thresholds everywhere, and none of this project's additions (no
+    /// fill rule, no short-edge collapses, no tightening, no rebalancing). The guards against
+    /// endless splitting, the verification and the repair stay, as in every profile.
+    ///
+    /// Every stage reads the paper's text as literally as it allows, each reading written down
+    /// beside its field: the tree ([`TreeParams::paper`]: f counts the whole cross-section, a
+    /// least-squares B-spline fit of f, the jump against the nearest maximum), the merge test
+    /// ([`MergeParams::paper`]: a merged solid that meets the model or another box is
+    /// discarded) and the improvement ([`ImproveParams::paper`]: caps split at the midpoint of
+    /// the opposite edge and the halves taken as needles, needles merged where the exact guard
+    /// finds no contact with the model, swept until none collapses, then one sweep of flips).
+    /// Two things of ours remain: T1 is read over f's interior
+    /// minima, as in ours, because min f over every sample never lets a box end (the readings
+    /// the text allows were measured, README "The paper profile"), and the guards against
+    /// endless splitting, `min_share` above all, also decide where a box may be cut; the box
+    /// count depends on them.
+    pub fn paper() -> CageParams {
+        CageParams {
+            profile: Profile::Paper,
+            voxel: VoxelParams::paper(),
+            tree: TreeParams::paper(),
+            merge: MergeParams::paper(),
+            handles: HandleParams::paper(),
+            improve: ImproveParams::paper(),
+            repair: RepairParams::default(),
+            verify: VerifyParams::default(),
+            refine: RefineParams::default(),
+        }
+    }
+
+    /// Checks every stage's parameters, before any work is done.
+    pub fn validate(&self) -> Result<(), Error> {
+        self.tree.validate()?;
+        self.refine.validate()?;
+        self.improve.validate()?;
+        self.merge.validate()?;
+        self.handles.validate()?;
+        self.verify.validate()?;
+        Ok(())
+    }
+
+    /// These parameters with the termination thresholds of one level of a hierarchy (3.5).
+    pub fn with_level(&self, (eta, varsigma): (f64, f64)) -> CageParams {
+        let mut params = self.clone();
+        params.tree.eta = eta;
+        params.tree.varsigma = varsigma;
+        params
+    }
+}

@@ -1,0 +1,43 @@
+//! The model as the stages after the union see it ([`ModelContext`]), built once per run and
+//! passed to each of them.
+
+use crate::mesh::Mesh;
+use crate::stages::metrics;
+use crate::stages::verify::{ModelSurface, VerifyError};
+
+/// The model with what the improvement, the verification and the metrics need of it: its
+/// surface in CGAL's AABB tree with the inside test's probes, its volume, its genus and the
+/// diagonal of its initial box. Built once for a run (on a second thread beside the union, in
+/// the pipeline), so that no attempt of the repair loop builds them again.
+pub(crate) struct ModelContext<'m> {
+    /// The model (the whole model, or a cluster of its parts).
+    pub(crate) mesh: &'m Mesh,
+    /// Its surface as the exact checks see it, with the inside test's probes.
+    pub(crate) surface: ModelSurface,
+    /// Its volume ([`metrics::model_volume`]), `None` when it has none.
+    pub(crate) volume: Option<f64>,
+    /// Its genus ([`Mesh::genus`]), computed once for every cage of a voxelization.
+    pub(crate) genus: Option<usize>,
+    /// Diagonal of its initial box, in model units: the scale of the scaled distances and of
+    /// every parameter given as a fraction of the diagonal.
+    pub(crate) diagonal: f64,
+}
+
+impl<'m> ModelContext<'m> {
+    /// The context of `mesh`, given its genus and diagonal; an error says what CGAL threw.
+    pub(crate) fn new(
+        mesh: &'m Mesh,
+        genus: Option<usize>,
+        diagonal: f64,
+    ) -> Result<ModelContext<'m>, VerifyError> {
+        let surface =
+            ModelSurface::new(mesh).map_err(|e| VerifyError::Cgal(e.what().to_string()))?;
+        Ok(ModelContext {
+            mesh,
+            surface,
+            volume: metrics::model_volume(mesh),
+            genus,
+            diagonal,
+        })
+    }
+}
