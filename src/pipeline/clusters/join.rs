@@ -131,8 +131,6 @@ pub(super) struct Done {
 }
 
 /// The clusters' cages joined into one cage of the whole model, verified and measured as one.
-/// The tree ids are every cluster's nodes before refinement in turn, then the refinements'
-/// nodes; the vertices, triangles and solids are every cluster's in turn.
 pub(super) fn join(
     model: &Mesh,
     done: Vec<Done>,
@@ -140,76 +138,22 @@ pub(super) fn join(
     parts: usize,
     clock: Clock,
 ) -> Result<Cage, Error> {
-    let base_total: usize = done.iter().map(|d| d.base_nodes).sum();
-    let mut tree = ObbTree {
-        nodes: Vec::new(),
-        leaves: Vec::new(),
-        boxes: Vec::new(),
-        leaf_cells: Vec::new(),
-        leaf_vertices: Vec::new(),
-    };
-    let (mut positions, mut triangles) = (Vec::new(), Vec::new());
-    let mut solids: Vec<Solid> = Vec::new();
-    let mut provenance = Provenance::default();
-    let mut timings = Timings::default();
-    let mut clusters = Vec::with_capacity(done.len());
-    let mut refinement: Option<Refinement> = None;
-    let (mut leaves_before, mut leaves_after) = (0, 0);
-    let mut shift = NodeShift {
-        base: 0,
-        first: 0,
-        first_added: base_total,
-    };
+    let mut joined = Joined::new(done.iter().map(|d| d.base_nodes).sum());
     for d in &done {
-        let cage = &d.cage;
-        shift.base = d.base_nodes;
-        let at = Offsets {
-            node: shift.first,
-            base_nodes: d.base_nodes,
-            cage_vertex: positions.len(),
-            cage_triangle: triangles.len(),
-        };
-        tree += cage.tree.shifted(&shift, &d.grid.cluster.vertices);
-        let vertex_base = positions.len() as u32;
-        positions.extend_from_slice(cage.mesh.positions());
-        triangles.extend(
-            cage.mesh
-                .triangles()
-                .iter()
-                .map(|t| t.map(|v| v + vertex_base)),
-        );
-        provenance += cage.provenance.shifted(solids.len() as u32);
-        solids.extend(cage.solids.iter().map(|s| s.shifted(&shift)));
-        timings += &cage.timings;
-        let refined = cage.info.refinement.as_ref();
-        leaves_before += refined.map_or(cage.tree.leaves.len(), |r| r.leaves_before);
-        leaves_after += cage.tree.leaves.len();
-        if let Some(r) = refined.map(|r| r.shifted(&shift)) {
-            match &mut refinement {
-                Some(joined) => *joined += r,
-                None => refinement = Some(r),
-            }
-        }
-        clusters.push(cluster_info(
-            cage,
-            &d.grid.mesh,
-            d.grid.cluster.parts.len(),
-            &at,
-            d.grid.merged.clone(),
-            d.share.max_vertices,
-            d.share.min_vertices,
-        ));
-        shift.first += d.base_nodes;
-        shift.first_added += cage.tree.nodes.len() - d.base_nodes;
+        joined.add(d);
     }
-    // Clusters without a refinement count their leaves too.
-    if let Some(r) = &mut refinement {
-        r.leaves_before = leaves_before;
-        r.leaves_after = leaves_after;
-        r.refined.sort_by_key(|l| l.id);
-        r.refused.sort_by_key(|l| l.id);
-    }
-    debug_assert!(tree.nodes.iter().enumerate().all(|(i, n)| n.id == i));
+    let refinement = joined.refinement();
+    debug_assert!(joined.tree.nodes.iter().enumerate().all(|(i, n)| n.id == i));
+    let Joined {
+        tree,
+        positions,
+        triangles,
+        solids,
+        provenance,
+        mut timings,
+        clusters,
+        ..
+    } = joined;
     let mesh = Mesh::new(positions, triangles).expect("the clusters' cages are valid meshes");
     // The joined cage, checked as one against the whole model, and measured on its scale.
     let diagonal = voxel::initial_box(model).map_or_else(
@@ -254,6 +198,117 @@ pub(super) fn join(
         info,
     }
     .checked()
+}
+
+/// The clusters' cages joined so far: the tree ids are every cluster's nodes before refinement
+/// in turn, then the refinements' nodes; the vertices, triangles and solids every cluster's in
+/// turn.
+struct Joined {
+    tree: ObbTree,
+    positions: Vec<[f64; 3]>,
+    triangles: Vec<[u32; 3]>,
+    solids: Vec<Solid>,
+    provenance: Provenance,
+    timings: Timings,
+    /// The clusters' refinements, when any cluster has one.
+    refinement: Option<Refinement>,
+    /// Leaves of every cluster's tree before and after its refinement (if it has one).
+    leaves_before: usize,
+    /// See `leaves_before`.
+    leaves_after: usize,
+    clusters: Vec<ClusterInfo>,
+    /// Where the next cluster's nodes go.
+    shift: NodeShift,
+}
+
+impl Joined {
+    /// Nothing joined yet, of clusters whose trees have `base_total` nodes before refinement.
+    fn new(base_total: usize) -> Joined {
+        Joined {
+            tree: ObbTree {
+                nodes: Vec::new(),
+                leaves: Vec::new(),
+                boxes: Vec::new(),
+                leaf_cells: Vec::new(),
+                leaf_vertices: Vec::new(),
+            },
+            positions: Vec::new(),
+            triangles: Vec::new(),
+            solids: Vec::new(),
+            provenance: Provenance::default(),
+            timings: Timings::default(),
+            refinement: None,
+            leaves_before: 0,
+            leaves_after: 0,
+            clusters: Vec::new(),
+            shift: NodeShift {
+                base: 0,
+                first: 0,
+                first_added: base_total,
+            },
+        }
+    }
+
+    /// Adds cluster `d`'s cage after the others, each part shifted to its place.
+    fn add(&mut self, d: &Done) {
+        let cage = &d.cage;
+        let shift = NodeShift {
+            base: d.base_nodes,
+            ..self.shift
+        };
+        let at = Offsets {
+            node: shift.first,
+            base_nodes: d.base_nodes,
+            cage_vertex: self.positions.len(),
+            cage_triangle: self.triangles.len(),
+        };
+        self.tree += cage.tree.shifted(&shift, &d.grid.cluster.vertices);
+        let vertex_base = self.positions.len() as u32;
+        self.positions.extend_from_slice(cage.mesh.positions());
+        let triangles = cage.mesh.triangles().iter();
+        self.triangles
+            .extend(triangles.map(|t| t.map(|v| v + vertex_base)));
+        self.provenance += cage.provenance.shifted(self.solids.len() as u32);
+        self.solids
+            .extend(cage.solids.iter().map(|s| s.shifted(&shift)));
+        self.timings += &cage.timings;
+        self.add_refinement(cage, &shift);
+        self.clusters.push(cluster_info(
+            cage,
+            &d.grid.mesh,
+            d.grid.cluster.parts.len(),
+            &at,
+            d.grid.merged.clone(),
+            d.share.max_vertices,
+            d.share.min_vertices,
+        ));
+        self.shift.first += d.base_nodes;
+        self.shift.first_added += cage.tree.nodes.len() - d.base_nodes;
+    }
+
+    /// Adds the refinement of `cage`, shifted, and counts its leaves.
+    fn add_refinement(&mut self, cage: &Cage, shift: &NodeShift) {
+        let (own, leaves) = (cage.info.refinement.as_ref(), cage.tree.leaves.len());
+        self.leaves_before += own.map_or(leaves, |r| r.leaves_before);
+        self.leaves_after += leaves;
+        if let Some(r) = own.map(|r| r.shifted(shift)) {
+            match &mut self.refinement {
+                Some(joined) => *joined += r,
+                None => self.refinement = Some(r),
+            }
+        }
+    }
+
+    /// The joined refinement, when any cluster has one: its leaves counted over every cluster
+    /// (those without a refinement too), its leaves in id order.
+    fn refinement(&mut self) -> Option<Refinement> {
+        let mut r = self.refinement.take()?;
+        r.leaves_before = self.leaves_before;
+        r.leaves_after = self.leaves_after;
+        r.refined.sort_by_key(|l| l.id);
+        r.refused.sort_by_key(|l| l.id);
+        Some(r)
+    }
 }
 
 /// The run facts of the clusters' cages added up: counts summed, the finest cluster's grid.
