@@ -43,18 +43,18 @@ class Model {
   std::unique_ptr<ModelSurface> surface_;
 };
 
-// The model of `positions` (3 doubles per vertex) and `triangles` (3 indices each).
-std::unique_ptr<Model> model_surface(rust::Slice<const double> positions, rust::Slice<const uint32_t> triangles);
+// The model of `positions` (3 doubles per vertex) and `triangles` (3 indices each), with the
+// probes `probe_vertices` (indices into `positions`).
+std::unique_ptr<Model> model_surface(rust::Slice<const double> positions, rust::Slice<const uint32_t> triangles,
+                                     rust::Slice<const uint32_t> probe_vertices);
 
 rust::Vec<uint8_t> model_meets_both_ways(const Model& model, rust::Slice<const double> triangles, double clearance);
 rust::Vec<uint8_t> model_nearer_both_ways(const Model& model, rust::Slice<const double> points, double radius);
 
-// Exact-predicate checks of a cage against a model (`model_positions` are its vertices, for the
-// probes); see CageCheck in src/ffi.rs.
-CageCheck check_cage(rust::Slice<const double> cage_positions,
-                     rust::Slice<const uint32_t> cage_triangles, const Model& model,
-                     rust::Slice<const double> model_positions,
-                     rust::Slice<const uint32_t> probe_vertices);
+// Exact-predicate checks of a cage against a model, its probes or (`every_vertex`) every vertex
+// inside; see CageCheck in src/ffi.rs.
+CageCheck check_cage(rust::Slice<const double> cage_positions, rust::Slice<const uint32_t> cage_triangles,
+                     const Model& model, bool every_vertex);
 
 // A cage being improved (cpp/editor.cpp): each call is one guarded operation of the paper's 2.5
 // or ours, one round of the shrink flow, or a measure, as src/ffi.rs says. Rust runs the
@@ -98,8 +98,7 @@ class CageSnapshot {
 std::unique_ptr<CageEditor> cage_editor(rust::Slice<const double> cage_positions,
                                         rust::Slice<const uint32_t> cage_triangles,
                                         rust::Slice<const int32_t> vertex_corner_of, const Model& model,
-                                        rust::Slice<const double> model_positions,
-                                        rust::Slice<const uint32_t> probe_vertices, const EditorParams& params);
+                                        const EditorParams& params);
 
 // CGAL's alpha wrap of the triangle soup (alpha and offset are absolute lengths, checked by Rust):
 // a closed, 2-manifold, self-intersection-free surface around the input, oriented outward.

@@ -283,8 +283,7 @@ CageMesh CageEditor::export_mesh() const {
 std::unique_ptr<CageEditor> cage_editor(rust::Slice<const double> cage_positions,
                                         rust::Slice<const uint32_t> cage_triangles,
                                         rust::Slice<const int32_t> vertex_corner_of, const Model& surface,
-                                        rust::Slice<const double> model_positions,
-                                        rust::Slice<const uint32_t> probe_vertices, const EditorParams& params) {
+                                        const EditorParams& params) {
   if (vertex_corner_of.size() != cage_positions.size() / 3)
     throw std::invalid_argument("improve: one corner id per cage vertex expected");
   TriMesh mesh;
@@ -300,12 +299,7 @@ std::unique_ptr<CageEditor> cage_editor(rust::Slice<const double> cage_positions
       [&](std::uint32_t a, std::uint32_t b, std::uint32_t c) { return mesh.add_face(vh[a], vh[b], vh[c]).is_valid(); });
 
   const ModelSurface& model = surface.surface();
-  std::vector<Point> probes;
-  for (std::uint32_t v : probe_vertices) {
-    if (v >= model_positions.size() / 3) throw std::invalid_argument("improve: probe index out of range");
-    probes.push_back(point_at(model_positions, v));
-  }
-  auto guard = std::make_unique<Guard>(model, std::move(probes));
+  auto guard = std::make_unique<Guard>(model, model.probes());
   return std::make_unique<CageEditor>(
       std::make_unique<CageEditor::State>(std::move(mesh), corner_of, model, std::move(guard), params, EditCounts{}));
 }

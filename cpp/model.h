@@ -244,11 +244,10 @@ class PointHierarchy : public BoxHierarchy<Point> {
 class ModelSurface {
  public:
   ModelSurface(rust::Slice<const double> positions, rust::Slice<const uint32_t> triangles) {
-    std::vector<Point> points;
     read_flat_mesh(
-        positions, triangles, "model", [&](const Point& p) { points.push_back(p); },
+        positions, triangles, "model", [&](const Point& p) { points_.push_back(p); },
         [&](std::uint32_t i, std::uint32_t j, std::uint32_t k) {
-          const Point &a = points[i], &b = points[j], &c = points[k];
+          const Point &a = points_[i], &b = points_[j], &c = points_[k];
           if (CGAL::collinear(a, b, c)) {
             slivers_.push_back(farthest_pair(a, b, c));
           } else {
@@ -266,12 +265,26 @@ class ModelSurface {
     // distances and a box hierarchy for the clearance (`near_cloud`). Nothing can meet a point
     // but a triangle through it, and that the inside test of every point (each is its own
     // probe) already refuses.
-    if (triangles_.empty() && slivers_.empty() && !points.empty()) {
-      cloud_ = std::make_unique<PointTree>(points.begin(), points.end());
+    if (triangles_.empty() && slivers_.empty() && !points_.empty()) {
+      cloud_ = std::make_unique<PointTree>(points_.begin(), points_.end());
       cloud_->build();  // now, not at the first search, which may run on two threads at once
-      cloud_hierarchy_ = std::make_unique<PointHierarchy>(points);
+      cloud_hierarchy_ = std::make_unique<PointHierarchy>(points_);
     }
   }
+
+  // The model's vertices, as given (the probes of the whole-model inside test).
+  const std::vector<Point>& points() const { return points_; }
+
+  // The inside test's probes, one vertex per connected part (src/stages/verify.rs), by index.
+  void set_probes(rust::Slice<const uint32_t> vertices) {
+    probes_.clear();
+    probes_.reserve(vertices.size());
+    for (std::uint32_t v : vertices) {
+      if (v >= points_.size()) throw std::invalid_argument("model: probe index out of range");
+      probes_.push_back(points_[v]);
+    }
+  }
+  const std::vector<Point>& probes() const { return probes_; }
 
   // Whether model triangle `u` meets `t` or comes nearer to it than `clearance`, as `meets`
   // decides for each model triangle.
@@ -385,6 +398,8 @@ class ModelSurface {
   }
 
  private:
+  std::vector<Point> points_, probes_;
+
   // The squared distance from `p` to box `b` (0 inside it), in doubles.
   static double squared_gap(const Point& p, const CGAL::Bbox_3& b) {
     const double x[3] = {p.x(), p.y(), p.z()};

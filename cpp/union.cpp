@@ -240,7 +240,6 @@ void triangulate(const ShellFacet& facet, const std::vector<Point>& points, Shel
     const Vector n = CGAL::cross_product(points[t[1]] - points[t[0]], points[t[2]] - points[t[0]]);
     if (CGAL::is_negative(n * facet.normal)) std::swap(t[1], t[2]);
     for (auto i : t) out.triangles.push_back(i);
-    out.triangle_volume.push_back(facet.volume);
   }
 }
 

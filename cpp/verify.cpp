@@ -51,8 +51,11 @@ double intersection_extent(const Triangle& a, const Triangle& b) {
 Model::Model(std::unique_ptr<ModelSurface> surface) : surface_(std::move(surface)) {}
 Model::~Model() = default;
 
-std::unique_ptr<Model> model_surface(rust::Slice<const double> positions, rust::Slice<const uint32_t> triangles) {
-  return std::make_unique<Model>(std::make_unique<ModelSurface>(positions, triangles));
+std::unique_ptr<Model> model_surface(rust::Slice<const double> positions, rust::Slice<const uint32_t> triangles,
+                                     rust::Slice<const uint32_t> probe_vertices) {
+  auto surface = std::make_unique<ModelSurface>(positions, triangles);
+  surface->set_probes(probe_vertices);
+  return std::make_unique<Model>(std::move(surface));
 }
 
 rust::Vec<uint8_t> model_meets_both_ways(const Model& model, rust::Slice<const double> triangles, double clearance) {
@@ -80,9 +83,8 @@ rust::Vec<uint8_t> model_nearer_both_ways(const Model& model, rust::Slice<const 
 }
 
 CageCheck check_cage(rust::Slice<const double> cage_positions, rust::Slice<const uint32_t> cage_triangles,
-                     const Model& surface, rust::Slice<const double> model_positions,
-                     rust::Slice<const uint32_t> probe_vertices) {
-  const std::size_t n_cage = cage_positions.size() / 3, n_model = model_positions.size() / 3;
+                     const Model& surface, bool every_vertex) {
+  const std::size_t n_cage = cage_positions.size() / 3;
   SurfaceMesh cage;
   read_flat_mesh(
       cage_positions, cage_triangles, "check: cage", [&](const Point& p) { cage.add_vertex(p); },
@@ -119,11 +121,9 @@ CageCheck check_cage(rust::Slice<const double> cage_positions, rust::Slice<const
   for (auto f : cage.faces()) out.cage_model_pairs += model.count_meeting(triangle(f));
 
   CGAL::Side_of_triangle_mesh<SurfaceMesh, Kernel> inside(cage);
-  for (std::size_t i = 0; i < probe_vertices.size(); ++i) {
-    const std::uint32_t v = probe_vertices[i];
-    if (v >= n_model) throw std::invalid_argument("check: probe index out of range");
-    if (inside(point_at(model_positions, v)) != CGAL::ON_BOUNDED_SIDE)
-      out.outside_probes.push_back(static_cast<std::uint32_t>(i));
+  const std::vector<Point>& probes = every_vertex ? model.points() : model.probes();
+  for (std::size_t i = 0; i < probes.size(); ++i) {
+    if (inside(probes[i]) != CGAL::ON_BOUNDED_SIDE) out.outside_probes.push_back(static_cast<std::uint32_t>(i));
   }
 
   out.vertex_distances.reserve(n_cage);

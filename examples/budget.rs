@@ -9,7 +9,7 @@
 //! 400 (all [ours]: the paper has no vertex budget):
 //! - `ours`: `CageParams::default()` with `improve.min_vertices = improve.max_vertices = N`
 //!   (the default method, with the shrink flow);
-//! - `before`: the same with `improve.shrink = false`, the method of the release before the
+//! - `before`: the same with `improve.tightening` without the shrink flow (`Tightening::without_shrink`), the method of the release before the
 //!   shrink flow (what `obbcage generate --no-shrink` gives);
 //! - `wrap`: CGAL's 3D alpha wrap (`wrap::wrap_to_vertex_count`, offset = alpha / 30) with alpha
 //!   searched until its vertex count is within 5% of N (16 wraps at most; a `*` after the count
@@ -97,7 +97,9 @@ fn ours(model: &Mesh, n: u32, shrink: bool, runs: usize) -> Option<Point> {
     let mut params = CageParams::default();
     params.improve.min_vertices = Some(n);
     params.improve.max_vertices = Some(n);
-    params.improve.shrink = shrink;
+    if !shrink {
+        params.improve.tightening = params.improve.tightening.clone().without_shrink();
+    }
     let mut times = Vec::new();
     let mut kept: Option<obbcage::Cage> = None;
     for _ in 0..runs {

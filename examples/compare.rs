@@ -17,7 +17,7 @@
 //! wrap at the matched alpha, without the search. Both results go through `verify::verify`.
 //! `genus` is the surface's genus (`-` when it has several parts): a large alpha closes holes.
 //! `before` is our previous release's method on the same model (the defaults with
-//! `improve.shrink = false`, which `--no-shrink` gives byte for byte), at its own vertex count
+//! `improve.tightening` without the shrink flow, which `--no-shrink` gives byte for byte), at its own vertex count
 //! (the same as ours where the flow kept the count it started from). `angle` is the smallest
 //! triangle angle in degrees.
 
@@ -102,7 +102,7 @@ fn main() {
     let runs = options.runs;
     let params = CageParams::default();
     let mut before_params = CageParams::default();
-    before_params.improve.shrink = false;
+    before_params.improve.tightening = before_params.improve.tightening.clone().without_shrink();
     let search = MatchParams::default();
     println!(
         "ours = obbcage defaults, wrap = CGAL alpha wrap at the matched vertex count (offset = alpha/30); \

@@ -126,7 +126,7 @@ fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
 /// Largest distance from the samples of `from` to the triangles of `to`.
 fn one_sided(from: &Mesh, to: &Mesh, spacing: f64) -> Result<f64, DistanceError> {
     let samples = surface_samples(from, spacing)?;
-    let d = bridge::distances_to_surface(&to.flat_positions(), &to.flat_triangles(), &samples)
+    let d = bridge::distances_to_surface(to.flat_positions(), to.flat_triangles(), &samples)
         .map_err(|e| DistanceError::Cgal(e.what().to_string()))?;
     Ok(d.iter().cloned().fold(0.0, f64::max))
 }

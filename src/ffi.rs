@@ -8,8 +8,6 @@ pub(crate) mod bridge {
         positions: Vec<f64>,
         /// `3 * n_triangles` vertex indices, oriented outward.
         triangles: Vec<u32>,
-        /// For each triangle, the index of the solid volume (connected solid part) it bounds.
-        triangle_volume: Vec<u32>,
         /// For each vertex, the input solid (boxes first, then polyhedra) of which it is a corner,
         /// or -1 for a vertex made by the union where faces of different solids cross.
         vertex_corner_of: Vec<i32>,
@@ -30,7 +28,8 @@ pub(crate) mod bridge {
         worst_self_extent: f64,
         /// Pairs (cage triangle, model triangle or degenerate-triangle segment) that meet.
         cage_model_pairs: usize,
-        /// Positions in `probe_vertices` of the probes that are not strictly inside the cage.
+        /// Positions in the model's probes (or its vertices) of those not strictly inside the
+        /// cage.
         outside_probes: Vec<u32>,
         /// For each cage vertex, its distance to the model surface.
         vertex_distances: Vec<f64>,
@@ -248,8 +247,14 @@ pub(crate) mod bridge {
         /// `improve_cage` and `check_cage`.
         type Model;
 
-        /// The model of `positions` (3 numbers per vertex) and `triangles` (3 indices each).
-        fn model_surface(positions: &[f64], triangles: &[u32]) -> Result<UniquePtr<Model>>;
+        /// The model of `positions` (3 numbers per vertex) and `triangles` (3 indices each),
+        /// with the inside test's probes `probe_vertices` (indices into `positions`): it keeps
+        /// its points and probes, so no later call sends them again.
+        fn model_surface(
+            positions: &[f64],
+            triangles: &[u32],
+            probe_vertices: &[u32],
+        ) -> Result<UniquePtr<Model>>;
 
         /// A cage being improved: the cage in OpenMesh, its exact guard over the model, and
         /// what was done to it. Each call is one guarded operation or a measure; Rust runs the
@@ -260,16 +265,14 @@ pub(crate) mod bridge {
         type CageSnapshot;
 
         /// An editor of the cage of `cage_positions` and `cage_triangles` (as `union_solids`
-        /// gives them), guarded against `model` with the probes `probe_vertices` (indices into
-        /// `model_positions`). `vertex_corner_of`: per cage vertex, the solid it is a corner of
-        /// (-1: none); two corners of one solid are never merged.
+        /// gives them), guarded against `model` and its probes. `vertex_corner_of`: per cage
+        /// vertex, the solid it is a corner of (-1: none); two corners of one solid are never
+        /// merged.
         fn cage_editor(
             cage_positions: &[f64],
             cage_triangles: &[u32],
             vertex_corner_of: &[i32],
             model: &Model,
-            model_positions: &[f64],
-            probe_vertices: &[u32],
             params: &EditorParams,
         ) -> Result<UniquePtr<CageEditor>>;
 
@@ -315,13 +318,14 @@ pub(crate) mod bridge {
         /// The cage as flat arrays, its vertices renumbered in order.
         fn export_mesh(self: &CageEditor) -> Result<CageMesh>;
 
-        /// `model_positions`: the vertices of `model`, which `probe_vertices` index.
+        /// The exact checks of a cage against `model`; the inside test of `model`'s probes, or
+        /// with `every_vertex` of every model vertex (`CageCheck::outside_probes` indexes
+        /// those).
         fn check_cage(
             cage_positions: &[f64],
             cage_triangles: &[u32],
             model: &Model,
-            model_positions: &[f64],
-            probe_vertices: &[u32],
+            every_vertex: bool,
         ) -> Result<CageCheck>;
 
         /// For the tests of the guard's model contact: for each triangle (9 numbers each), 1 if

@@ -105,10 +105,10 @@ pub use deform::{Coordinates, DeformError, DeformParams, Precision, Weights};
 pub use error::Error;
 pub use mesh::{Mesh, MeshError};
 pub use pipeline::{
-    generate_cage, generate_levels, Cage, CageParams, ClusterInfo, Levels, PartsInfo, Profile,
-    RepairParams, RunInfo, Timings, Voxelized,
+    generate_cage, generate_levels, Cage, CageParams, ClusterInfo, Execution, Levels, PartsInfo,
+    Profile, RepairParams, RunInfo, Timings, Voxelized,
 };
-pub use stages::improve::ImproveParams;
+pub use stages::improve::{ImproveParams, ShrinkParams, Tightening};
 pub use stages::merge::MergeParams;
 pub use stages::tree::{RefineParams, SplitRule, TreeParams};
 pub use stages::verify::{verify, Verification, VerifyParams};

@@ -92,13 +92,13 @@ impl Mesh {
     }
 
     /// The positions as one flat array, `[x0, y0, z0, x1, ...]`, as the C++ bridge takes them.
-    pub fn flat_positions(&self) -> Vec<f64> {
-        self.positions.iter().flatten().copied().collect()
+    pub fn flat_positions(&self) -> &[f64] {
+        self.positions.as_flattened()
     }
 
     /// The triangles as one flat array, 3 indices per triangle, as the C++ bridge takes them.
-    pub fn flat_triangles(&self) -> Vec<u32> {
-        self.triangles.iter().flatten().copied().collect()
+    pub fn flat_triangles(&self) -> &[u32] {
+        self.triangles.as_flattened()
     }
 
     /// Vertex positions, one `[x, y, z]` each.

@@ -80,8 +80,8 @@ pub fn alpha_wrap(model: &Mesh, alpha: f64, offset: f64) -> Result<Mesh, WrapErr
         return Err(WrapError::TooFine { alpha, min });
     }
     let wrap = bridge::alpha_wrap(
-        &model.flat_positions(),
-        &model.flat_triangles(),
+        model.flat_positions(),
+        model.flat_triangles(),
         alpha,
         offset,
     )

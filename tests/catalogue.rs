@@ -10,10 +10,16 @@
 
 use obbcage::io::read_mesh;
 use obbcage::stages::verify::verify;
-use obbcage::{generate_cage, generate_levels, CageParams};
+use obbcage::{generate_cage, generate_levels, CageParams, ShrinkParams, Tightening};
 use obbcage_support::catalogue::{self, Model};
 use obbcage_support::models;
 use std::path::PathBuf;
+
+/// How much more volume the shrink flow's keep rules allow a cage that keeps the angle rule,
+/// as a factor ([`ShrinkParams::clean_volume_cost`]).
+fn clean_cost() -> f64 {
+    1.0 + ShrinkParams::default().clean_volume_cost
+}
 
 /// A coarse cage: more than this many vertices is a regression.
 const VERTEX_BUDGET: usize = 2000;
@@ -28,9 +34,9 @@ fn variants() -> Vec<(&'static str, CageParams)> {
     let mut no_improve = CageParams::default();
     no_improve.improve.enabled = false;
     let mut no_tighten = CageParams::default();
-    no_tighten.improve.tighten = false;
+    no_tighten.improve.tightening = Tightening::Off;
     let mut no_shrink = CageParams::default();
-    no_shrink.improve.shrink = false;
+    no_shrink.improve.tightening = no_shrink.improve.tightening.clone().without_shrink();
     vec![
         ("default", CageParams::default()),
         ("no-merge", no_merge),
@@ -75,7 +81,7 @@ fn check(file: &str) {
     let clean = |name: &str| variant(name).2.is_some_and(keeps_rule);
     assert!(
         volume("default") <= volume("no-shrink")
-            || (!clean("no-shrink") && volume("default") <= 1.1 * volume("no-shrink")),
+            || (!clean("no-shrink") && volume("default") <= clean_cost() * volume("no-shrink")),
         "{file}: the shrink flow grew the cage: {volumes:?}"
     );
 }
@@ -176,7 +182,7 @@ fn check_with(
             p.face_solid.iter().all(|s| s.is_some()),
             "{file}: a face on no solid"
         );
-    } else if !params.improve.tighten && !params.improve.shrink {
+    } else if params.improve.tightening == Tightening::Off {
         assert!(
             10 * on_solid >= 9 * p.vertex_solids.len(),
             "{file}: {on_solid} of {} vertices on a solid",
@@ -446,7 +452,9 @@ fn a_later_round_that_loses_an_angle_is_run_again_and_kept() {
     // triangle under 15 degrees, so they used to be thrown away, and the rounds stopped at the
     // first. Run again with angle-keeping splits, they are kept.
     let (model, mut params, rounds) = at_budget("dancer2_decimated.off", 250);
-    params.improve.shrink_rounds = 0;
+    if let Some(shrink) = params.improve.tightening.shrink_mut() {
+        shrink.rounds = 0;
+    }
     let first_only = generate_cage(&model, &params).unwrap();
     assert_verified(&first_only);
     for cage in [&rounds, &first_only] {
@@ -481,7 +489,7 @@ fn the_flow_cage_that_meets_the_budget_wins_over_one_that_misses_it() {
     assert_eq!(cage.metrics.cage_vertices, 40);
     assert_clean_angles(&cage, "octopus at 40 vertices");
     assert_genus_bound(&cage, "octopus at 40 vertices");
-    params.improve.shrink = false;
+    params.improve.tightening = params.improve.tightening.clone().without_shrink();
     let before = generate_cage(&model, &params).unwrap();
     assert!(
         before.metrics.cage_vertices > 40,
@@ -498,14 +506,14 @@ fn a_clean_flow_cage_wins_over_a_slightly_smaller_one_that_breaks_the_angle_rule
     let (model, mut params, cage) = at_budget("eight.off", 16);
     assert_eq!(cage.metrics.cage_vertices, 16);
     assert_clean_angles(&cage, "eight at 16 vertices");
-    params.improve.shrink = false;
+    params.improve.tightening = params.improve.tightening.clone().without_shrink();
     let before = generate_cage(&model, &params).unwrap();
     assert_eq!(before.metrics.cage_vertices, 16);
     let angle = smallest_angle(&before).expect("improved");
     assert!(angle < 15.0, "the previous method reached {angle} degrees");
     let (flow, previous) = (cage.mesh.signed_volume(), before.mesh.signed_volume());
     assert!(
-        previous < flow && flow <= 1.1 * previous,
+        previous < flow && flow <= clean_cost() * previous,
         "{flow} against {previous}"
     );
 }

@@ -946,7 +946,11 @@ fn the_paper_profile_drops_our_additions_and_flags_still_override_it() {
     let ours = report(&[]);
     assert_eq!(ours["params"]["profile"], "ours");
     assert_eq!(ours["params"]["voxel"]["size"]["resolution"], 48);
-    assert_eq!(ours["params"]["improve"]["tighten"], true);
+    let tightening = &ours["params"]["improve"]["tightening"];
+    assert_eq!(
+        tightening["shrink"]["baseline_rebalance"], true,
+        "{tightening}"
+    );
 
     let paper = report(&["--profile", "paper"]);
     let p = &paper["params"];
@@ -954,9 +958,7 @@ fn the_paper_profile_drops_our_additions_and_flags_still_override_it() {
     assert_eq!(p["voxel"]["size"], "min_vertex_distance");
     assert_eq!(p["tree"]["min_stop_fill"], 0.0);
     assert_eq!(p["improve"]["short_edge_of_diagonal"], 0.0);
-    assert_eq!(p["improve"]["tighten"], false);
-    assert_eq!(p["improve"]["rebalance"], false);
-    assert_eq!(p["improve"]["shrink"], false);
+    assert_eq!(p["improve"]["tightening"], "off");
     // The paper's thresholds are the same in both profiles.
     for (stage, key) in [
         ("tree", "eta"),
@@ -977,7 +979,19 @@ fn the_paper_profile_drops_our_additions_and_flags_still_override_it() {
     assert_eq!(mixed["params"]["profile"], "paper");
     assert_eq!(mixed["params"]["voxel"]["size"]["resolution"], 40);
     assert_eq!(mixed["params"]["tree"]["eta"], 0.8);
-    assert_eq!(mixed["params"]["improve"]["tighten"], false);
+    assert_eq!(mixed["params"]["improve"]["tightening"], "off");
+    // The tightening flags turn parts of the profile's moves off, in any order.
+    let moves = report(&["--no-rebalance", "--no-shrink"]);
+    assert_eq!(
+        moves["params"]["improve"]["tightening"]["moves"]["rebalance"],
+        false
+    );
+    let rounds = report(&["--shrink-rounds", "1", "--quality-angle", "10"]);
+    let shrink = &rounds["params"]["improve"]["tightening"]["shrink"];
+    assert_eq!(
+        (&shrink["rounds"], &shrink["quality_angle_deg"]),
+        (&1.into(), &10.0.into())
+    );
 }
 
 #[test]

@@ -101,7 +101,7 @@ fn the_open_shark_gets_an_inside() {
         filled.info.inner_voxels
     );
     let mut then = off.clone();
-    then.improve.shrink = false;
+    then.improve.tightening = then.improve.tightening.clone().without_shrink();
     let then = verified(&shark, &then, "shark, as on the issue's day");
     let (now, before) = (filled.mesh.signed_volume(), then.mesh.signed_volume());
     assert!(

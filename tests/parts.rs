@@ -10,7 +10,9 @@ mod common;
 use common::{error_lines, run, scratch};
 use obbcage::io::{encode_mesh, Format};
 use obbcage::stages::voxel::parts::Parts;
-use obbcage::{generate_cage, generate_levels, Cage, CageParams, Error, Mesh, Voxelized};
+use obbcage::{
+    generate_cage, generate_levels, Cage, CageParams, Error, Mesh, ShrinkParams, Voxelized,
+};
 use obbcage_support::spheres::{icosphere, joined, spheres};
 
 fn verified(result: Result<Cage, Error>, what: &str) -> Cage {
@@ -71,7 +73,7 @@ fn two_unit_spheres_600_apart_get_a_tight_cage_each() {
     // There the flow could keep the angle rule at 8 vertices only by growing a hundredfold:
     // its cage is not kept over the previous method's thin box, which breaks the rule. Clean
     // triangles may cost at most a tenth more volume.
-    one.improve.shrink = false;
+    one.improve.tightening = one.improve.tightening.clone().without_shrink();
     let thin = verified(generate_cage(&model, &one), "one grid, no flow");
     let angle = thin
         .info
@@ -82,7 +84,10 @@ fn two_unit_spheres_600_apart_get_a_tight_cage_each() {
         .min_angle_deg;
     assert!(angle < 15.0, "the thin box's smallest angle {angle}");
     let (flow, before) = (loose.mesh.signed_volume(), thin.mesh.signed_volume());
-    assert!(flow <= 1.1 * before, "{flow} against {before}");
+    assert!(
+        flow <= (1.0 + ShrinkParams::default().clean_volume_cost) * before,
+        "{flow} against {before}"
+    );
     // The same input gives the same bytes.
     let again = generate_cage(&model, &CageParams::default()).unwrap();
     assert_eq!(

@@ -60,7 +60,7 @@ fn levels_made_two_at_a_time_are_those_made_in_turn() {
     let levels = [(0.75, 0.3), (0.8, 0.6), (0.9, 0.7)];
     let run = |threads: u32| {
         let mut params = CageParams::default();
-        params.improve.threads = threads;
+        params.execution.threads = threads;
         generate_levels(&spot, &params, &levels)
             .unwrap()
             .cages

@@ -34,7 +34,7 @@ pub fn generate_levels<'m>(
         p.validate()?;
     }
     let voxelized = Voxelized::new(model, &params.voxel)?;
-    let cages = if per_level.len() > 1 && params.improve.threads >= 2 {
+    let cages = if per_level.len() > 1 && params.execution.threads >= 2 {
         side_by_side(&voxelized, &per_level)
     } else {
         per_level.iter().map(|p| voxelized.cage(p)).collect()
@@ -56,7 +56,7 @@ fn side_by_side(voxelized: &Voxelized, per_level: &[CageParams]) -> Vec<Result<C
                 return made;
             };
             let mut one = params.clone();
-            one.improve.threads = 1;
+            one.execution.threads = 1;
             made.push((k, voxelized.cage(&one)));
         }
     };

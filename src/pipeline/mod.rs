@@ -28,7 +28,7 @@ mod report;
 mod voxelized;
 
 pub use levels::{generate_levels, Levels};
-pub use params::{CageParams, Profile, RepairParams};
+pub use params::{CageParams, Execution, Profile, RepairParams};
 pub use report::{Cage, ClusterInfo, PartsInfo, RunInfo, Timings};
 pub use voxelized::Voxelized;
 

@@ -45,6 +45,48 @@ pub struct CageParams {
     pub verify: VerifyParams,
     /// Leaves of the tree to slice further, local modification (3.4, Fig. 18). Default none.
     pub refine: RefineParams,
+    /// How the run is executed: not part of the method (the cage is the same byte for byte
+    /// with any setting), so not in the report.
+    #[serde(skip)]
+    pub execution: Execution,
+}
+
+/// How a run is executed, apart from the method's parameters: the same cage with any setting.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Execution {
+    /// Threads, 1 or 2 (more are not used). With 2: the shrink flow plans the moves of the next
+    /// four vertices of a sweep at once, shared by the two threads, and makes them in order
+    /// while each plan holds (no move made since it was planned can have changed it); it makes
+    /// its baseline beside its first collapses; the union makes two halves of the boxes at
+    /// once and the model's search tree beside them; [`crate::generate_levels`] makes two
+    /// levels at once, each flow on one thread. Default 1 (ours): once a process has had a
+    /// second thread, glibc's allocator and CGAL's reference counts take their locks for good,
+    /// and every later exact union in it is slower (the catalogue example's octopus union
+    /// 0.329 s against 0.289 s), so a program that makes many cages in one process gains
+    /// nothing. The command line, one model per process, passes 2 where the machine has two
+    /// cores (`--threads`).
+    pub threads: u32,
+}
+
+impl Default for Execution {
+    fn default() -> Self {
+        Execution { threads: 1 }
+    }
+}
+
+impl Execution {
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), Error> {
+        if self.threads == 0 {
+            return Err(crate::stages::improve::ImproveError::BadParam {
+                name: "thread count",
+                value: 0.0,
+                range: "[1, inf)",
+            }
+            .into());
+        }
+        Ok(())
+    }
 }
 
 /// What to do when a cage fails verification (ours: the paper has no verification step).
@@ -102,6 +144,7 @@ impl CageParams {
             repair: RepairParams::default(),
             verify: VerifyParams::default(),
             refine: RefineParams::default(),
+            execution: Execution::default(),
         }
     }
 
@@ -113,6 +156,7 @@ impl CageParams {
         self.merge.validate()?;
         self.handles.validate()?;
         self.verify.validate()?;
+        self.execution.validate()?;
         Ok(())
     }
 

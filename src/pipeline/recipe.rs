@@ -147,7 +147,7 @@ impl<'a> Stages<'a> {
     ) -> (Result<ModelContext<'a>, Error>, T) {
         let (model, genus, diagonal) = (self.model, self.grid.model_genus, self.diagonal);
         let build = move || ModelContext::new(model, genus, diagonal);
-        let threads = self.params.improve.threads;
+        let threads = self.params.execution.threads;
         std::thread::scope(|scope| {
             let building = (threads >= 2)
                 .then(|| std::thread::Builder::new().spawn_scoped(scope, build).ok())
@@ -193,7 +193,7 @@ impl<'a> Stages<'a> {
 
     /// The exact union of `solids`, with the outer shell of each solid part (2.4).
     pub(super) fn union(&mut self, solids: &[Solid]) -> Result<Shell, Error> {
-        let threads = self.params.improve.threads;
+        let threads = self.params.execution.threads;
         let shell = timed(&mut self.timings.union, || {
             union::union_solids(&merge::shapes(solids), threads)
         })?;
@@ -215,13 +215,12 @@ impl<'a> Stages<'a> {
             .improve
             .kept_clear(params.verify.min_clearance_model_units, model.diagonal);
         let improved = timed(&mut self.timings.improve, || {
-            improve::improve_on(
+            improve::improve_in(
                 &shell.mesh,
                 &shell.vertex_corner_of,
-                model.mesh,
-                Some(&model.surface),
+                model,
                 &improve_params,
-                model.diagonal,
+                params.execution.threads,
             )
         })?;
         Ok((improved.mesh, Some(improved.report)))

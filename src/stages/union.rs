@@ -36,8 +36,6 @@ pub enum UnionError {
 pub struct Shell {
     /// The outer shells, triangulated, in a canonical vertex and triangle order.
     pub mesh: Mesh,
-    /// For each triangle, which solid volume (connected part of the union) it bounds.
-    pub triangle_volume: Vec<u32>,
     /// For each vertex, the index (in the input slice) of a solid of which it is a corner, or
     /// `None` for a vertex where faces of different solids cross (provenance, 2.5).
     pub vertex_corner_of: Vec<Option<usize>>,
@@ -251,11 +249,9 @@ pub fn union_solids(solids: &[Shape], threads: u32) -> Result<Shell, UnionError>
         .iter()
         .map(|&c| usize::try_from(c).ok().map(|c| cgal_ids[c]))
         .collect();
-    let (mesh, vertex_corner_of, triangle_volume) =
-        canonical_order(&raw, corner_of, out.triangle_volume);
+    let (mesh, vertex_corner_of) = canonical_order(&raw, corner_of);
     Ok(Shell {
         mesh,
-        triangle_volume,
         vertex_corner_of,
         solid_volumes: out.solid_volumes,
         voids_dropped: out.voids_dropped,
@@ -265,12 +261,8 @@ pub fn union_solids(solids: &[Shape], threads: u32) -> Result<Shell, UnionError>
 /// Renumbers vertices in lexicographic order of their coordinates and sorts the triangles (each
 /// rotated to start at its smallest index, orientation kept), so that the output does not
 /// depend on the order in which CGAL walks its structures: same input, same bytes.
-/// `vertex_data` and `volume` (per vertex, per triangle) are permuted along.
-fn canonical_order<V: Copy>(
-    mesh: &Mesh,
-    vertex_data: Vec<V>,
-    volume: Vec<u32>,
-) -> (Mesh, Vec<V>, Vec<u32>) {
+/// `vertex_data` (per vertex) is permuted along.
+fn canonical_order<V: Copy>(mesh: &Mesh, vertex_data: Vec<V>) -> (Mesh, Vec<V>) {
     let (positions, triangles) = (mesh.positions(), mesh.triangles());
     let mut order: Vec<u32> = (0..positions.len() as u32).collect();
     order.sort_by(|&a, &b| {
@@ -283,21 +275,19 @@ fn canonical_order<V: Copy>(
     for (new, &old) in order.iter().enumerate() {
         rank[old as usize] = new as u32;
     }
-    let mut faces: Vec<([u32; 3], u32)> = triangles
+    let mut faces: Vec<[u32; 3]> = triangles
         .iter()
-        .zip(&volume)
-        .map(|(t, &v)| {
+        .map(|t| {
             let t = t.map(|i| rank[i as usize]);
             let k = (0..3).min_by_key(|&k| t[k]).expect("three corners");
-            ([t[k], t[(k + 1) % 3], t[(k + 2) % 3]], v)
+            [t[k], t[(k + 1) % 3], t[(k + 2) % 3]]
         })
         .collect();
     faces.sort();
     let positions = order.iter().map(|&i| positions[i as usize]).collect();
     let vertex_data = order.iter().map(|&i| vertex_data[i as usize]).collect();
-    let (triangles, volume) = faces.into_iter().unzip();
-    let mesh = Mesh::new(positions, triangles).expect("a permutation of a valid mesh is valid");
-    (mesh, vertex_data, volume)
+    let mesh = Mesh::new(positions, faces).expect("a permutation of a valid mesh is valid");
+    (mesh, vertex_data)
 }
 
 #[cfg(test)]

@@ -354,30 +354,14 @@ pub(crate) struct ModelSurface {
 
 impl ModelSurface {
     pub(crate) fn new(model: &Mesh) -> Result<Self, cxx::Exception> {
-        let (mp, mt) = (model.flat_positions(), model.flat_triangles());
-        let cpp = bridge::model_surface(&mp, &mt)?;
-        Ok(Self {
-            cpp,
-            probes: probes(model),
-        })
-    }
-
-    /// The C++ side of `given`, or else of a surface of `model` built into `slot`, with its
-    /// probes; an error says what CGAL threw.
-    pub(crate) fn given_or_built<'a>(
-        given: Option<&'a ModelSurface>,
-        model: &Mesh,
-        slot: &'a mut Option<ModelSurface>,
-    ) -> Result<(&'a bridge::Model, &'a [Probe]), String> {
-        let surface = match given {
-            Some(s) => s,
-            None => slot.insert(ModelSurface::new(model).map_err(|e| e.what().to_string())?),
-        };
-        surface.parts()
+        let probes = probes(model);
+        let ids: Vec<u32> = probes.iter().map(|p| p.0).collect();
+        let cpp = bridge::model_surface(model.flat_positions(), model.flat_triangles(), &ids)?;
+        Ok(Self { cpp, probes })
     }
 
     /// The C++ side of this surface, with its probes.
-    fn parts(&self) -> Result<(&bridge::Model, &[Probe]), String> {
+    pub(crate) fn parts(&self) -> Result<(&bridge::Model, &[Probe]), String> {
         // Never null: the bridge makes the model with `make_unique`.
         let cpp = self
             .cpp
@@ -460,10 +444,8 @@ fn exact_checks(
     let (closed, oriented, manifold) = (true, true, true);
     let cage_volume = cage.signed_volume();
     let (cp, ct) = (cage.flat_positions(), cage.flat_triangles());
-    let mp = model.flat_positions();
     let (surface, probes) = surface.parts().map_err(VerifyError::Cgal)?;
-    let probe_ids: Vec<u32> = probes.iter().map(|p| p.0).collect();
-    let check = bridge::check_cage(&cp, &ct, surface, &mp, &probe_ids).map_err(cgal)?;
+    let check = bridge::check_cage(cp, ct, surface, false).map_err(cgal)?;
     let outside_weight: usize = check
         .outside_probes
         .iter()
@@ -504,8 +486,7 @@ fn exact_checks(
                 .collect()
         } else {
             // One probe no longer decides a part that the cage cuts: test every vertex.
-            let all: Vec<u32> = (0..total as u32).collect();
-            bridge::check_cage(&cp, &ct, surface, &mp, &all)
+            bridge::check_cage(cp, ct, surface, true)
                 .map_err(cgal)?
                 .outside_probes
         };
@@ -513,7 +494,7 @@ fn exact_checks(
             .iter()
             .flat_map(|&v| model.positions()[v as usize])
             .collect();
-        let depths = bridge::distances_to_surface(&cp, &ct, &outside_points).map_err(cgal)?;
+        let depths = bridge::distances_to_surface(cp, ct, &outside_points).map_err(cgal)?;
         let farthest_outside = extreme(outside.iter().copied().zip(depths), |a, b| a > b);
         let nearest_cage_vertex = extreme(
             (0..).zip(verification.vertex_distances.iter().copied()),
@@ -813,9 +794,7 @@ mod tests {
                 );
             }
         }
-        let mut slot = None;
-        let (model_surface, _) =
-            ModelSurface::given_or_built(Some(&surface), &model, &mut slot).unwrap();
+        let (model_surface, _) = surface.parts().unwrap();
         for clearance in [0.0, 0.004 * diagonal] {
             let answers =
                 bridge::model_meets_both_ways(model_surface, &triangles, clearance).unwrap();

@@ -14,8 +14,8 @@ use obbcage::stages::voxel::OverCap;
 #[cfg(doc)]
 use obbcage::Profile;
 use obbcage::{
-    CageParams, ImproveParams, MergeParams, RefineParams, RepairParams, SplitRule, TreeParams,
-    VerifyParams, VoxelParams, VoxelSize,
+    CageParams, ImproveParams, MergeParams, RefineParams, RepairParams, ShrinkParams, SplitRule,
+    Tightening, TreeParams, VerifyParams, VoxelParams, VoxelSize,
 };
 use std::path::PathBuf;
 
@@ -287,14 +287,14 @@ pub(crate) struct PipelineArgs {
     pub(crate) parts_budget: f64,
 
     /// Improvement: no move of the shrink flow makes a triangle angle under this, degrees [ours]
-    #[arg(long, help_heading = QUALITY, value_name = "DEG", default_value_t = ImproveParams::default().quality_angle_deg)]
+    #[arg(long, help_heading = QUALITY, value_name = "DEG", default_value_t = ShrinkParams::default().quality_angle_deg)]
     pub(crate) quality_angle: f64,
 
     /// Improvement: rounds of the shrink flow after the first (each refines the cage again,
     /// shrinks it, simplifies it back, and is kept only if the cage lost volume, or brought an
     /// angle under --quality-angle up to it for at most a tenth more volume); 0 is faster and
     /// looser [ours]
-    #[arg(long, help_heading = QUALITY, value_name = "N", default_value_t = ImproveParams::default().shrink_rounds)]
+    #[arg(long, help_heading = QUALITY, value_name = "N", default_value_t = ShrinkParams::default().rounds)]
     pub(crate) shrink_rounds: u32,
 
     /// Improvement: no shrink flow (the vertices moved down the cage volume's gradient, each move
@@ -643,19 +643,34 @@ pub(crate) fn params(args: &PipelineArgs, matches: &ArgMatches) -> Result<CagePa
         "short_edge" => i.short_edge_of_diagonal, args.short_edge;
         "max_vertices" => i.max_vertices, args.max_vertices;
         "min_vertices" => i.min_vertices, args.min_vertices;
-        "no_rebalance" => i.rebalance, false;
-        "no_tighten" => i.tighten, false;
-        "no_shrink" => i.shrink, false;
-        "quality_angle" => i.quality_angle_deg, args.quality_angle;
-        "shrink_rounds" => i.shrink_rounds, args.shrink_rounds;
         "tighten_gap" => i.tighten_gap_of_diagonal, args.tighten_gap;
         "repair_attempts" => p.repair.attempts, args.repair_attempts;
         "repair_growth" => p.repair.growth, args.repair_growth;
         "min_clearance" => p.verify.min_clearance_model_units, args.min_clearance;
         "hausdorff" => p.verify.hausdorff, true;
     }
+    // The moves toward the model: the shrink flow's settings where it runs, then the flags that
+    // turn parts of it off, each on what the profile and the flags before it left.
+    let tightening = &mut p.improve.tightening;
+    if let Some(shrink) = tightening.shrink_mut() {
+        if given("quality_angle") {
+            shrink.quality_angle_deg = args.quality_angle;
+        }
+        if given("shrink_rounds") {
+            shrink.rounds = args.shrink_rounds;
+        }
+    }
+    if given("no_rebalance") {
+        *tightening = tightening.clone().without_rebalance();
+    }
+    if given("no_shrink") {
+        *tightening = tightening.clone().without_shrink();
+    }
+    if given("no_tighten") {
+        *tightening = Tightening::Off;
+    }
     // Not a method parameter: the default is the machine's, not the profile's.
-    p.improve.threads = args.threads;
+    p.execution.threads = args.threads;
     Ok(p)
 }
 

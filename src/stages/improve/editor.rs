@@ -22,15 +22,12 @@ fn thrown(e: cxx::Exception) -> String {
 }
 
 impl<'m> Editor<'m> {
-    /// An editor of `cage`, guarded against `model` with the inside test's probes `probes`
-    /// (indices into `model_positions`). `corner_of`: per cage vertex, the solid it is a corner
-    /// of; two corners of one solid are never merged.
+    /// An editor of `cage`, guarded against `model` and its probes. `corner_of`: per cage
+    /// vertex, the solid it is a corner of; two corners of one solid are never merged.
     pub(crate) fn new(
         cage: &Mesh,
         corner_of: &[Option<usize>],
         model: &'m bridge::Model,
-        model_positions: &[f64],
-        probes: &[u32],
         params: &bridge::EditorParams,
     ) -> Result<Editor<'m>, String> {
         let corner: Vec<i32> = corner_of
@@ -38,12 +35,10 @@ impl<'m> Editor<'m> {
             .map(|c| c.map_or(-1, |c| c as i32))
             .collect();
         let cpp = bridge::cage_editor(
-            &cage.flat_positions(),
-            &cage.flat_triangles(),
+            cage.flat_positions(),
+            cage.flat_triangles(),
             &corner,
             model,
-            model_positions,
-            probes,
             params,
         )
         .map_err(thrown)?;

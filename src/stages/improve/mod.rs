@@ -9,7 +9,7 @@ pub mod shrink;
 
 use crate::ffi::bridge;
 use crate::mesh::Mesh;
-use crate::stages::verify::ModelSurface;
+use crate::stages::model::ModelContext;
 use editor::Editor;
 use serde::Serialize;
 pub use shrink::{Choice, CollapsePass, Kept, ShrinkParams, Why};
@@ -71,55 +71,97 @@ pub struct ImproveParams {
     /// splits that let neither move are undone (then the cage keeps fewer). Needs the
     /// tightening. At least 4 and at most `max_vertices`. Default none (ours).
     pub min_vertices: Option<u32>,
-    /// At the vertex count reached (or the budget): while splitting an edge at the vertex
-    /// farthest from the model lets it move nearer, do so and collapse the shortest edge
-    /// elsewhere; the count stays, the vertices go where the cage is loosest. Needs the
-    /// tightening. Default true; `--no-rebalance` turns it off (ours: the dino's max scaled
-    /// distance goes from 0.124 to 0.050 at the same 91 vertices).
-    pub rebalance: bool,
-    /// Move cage vertices toward the model, farthest first. Default true; `--no-tighten` turns
-    /// it off (ours: Homer's volume ratio goes from 3.45 to 2.19 and its max scaled distance
-    /// from 0.158 to 0.130 at the same 55 vertices).
-    pub tighten: bool,
     /// No vertex is moved nearer to the model than this fraction of the initial box diagonal,
     /// nor nearer than `VerifyParams::min_clearance_model_units`. Range [0, 1). Default 0.01
     /// (ours: room between cage and model for deformation methods; 0.02 gives Homer a volume
     /// ratio of 2.27 instead of 2.19).
     pub tighten_gap_of_diagonal: f64,
-    /// The shrink flow, in place of `tighten`'s moves, the refinement and the rebalancing (which
-    /// run when it is off): the cage is refined to a few times its vertex count, every vertex in
-    /// turn moves down the gradient of the cage's volume (or toward its nearest model point) by
-    /// the largest step the guard accepts, never nearer to the model than the tightening's
+    /// How the cage is moved toward the model after the collapses: not at all, by our moves of
+    /// the release before the shrink flow, or by the shrink flow. Default
+    /// [`Tightening::Shrink`] with [`ShrinkParams::default`]; [`ImproveParams::paper`] takes
+    /// [`Tightening::Off`].
+    pub tightening: Tightening,
+}
+
+/// How the improvement moves the cage toward the model (ours, all of it: the paper stops at
+/// the clean-up of 2.5).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Tightening {
+    /// No moves: the cage stays where the union and the clean-up left it (`--no-tighten`;
+    /// Homer's volume ratio 3.45 against 2.19 with [`Tightening::Moves`], at the same 55
+    /// vertices). A minimum vertex count is refused, as it refines by moving.
+    Off,
+    /// The moves of our release before the shrink flow (`--no-shrink`): vertices moved toward
+    /// the model, farthest first; then, with a minimum count, splits at the vertex farthest
+    /// from the model, both ends moved toward it; then, with `rebalance`, at the count reached
+    /// (or the budget) a split where the cage is loosest paid for by a collapse of the
+    /// shortest edge elsewhere, while that lets the split vertex move nearer (the dino's max
+    /// scaled distance 0.124 against 0.050 at the same 91 vertices; `--no-rebalance` turns it
+    /// off).
+    Moves {
+        /// Spend the count where the cage is loosest.
+        rebalance: bool,
+    },
+    /// The shrink flow (the default): the cage is refined to a few times its vertex count,
+    /// every vertex in turn moves down the gradient of the cage's volume (or toward its nearest
+    /// model point) by the largest step the guard accepts, never nearer to the model than the
     /// floor, the edges whose collapse adds the least volume are collapsed back to the count,
-    /// and the flow runs again, with flips and tangential relaxation for the angles. Needs
-    /// `tighten`. Default true; `--no-shrink` turns it off (ours).
-    pub shrink: bool,
-    /// No move of the shrink flow gives a triangle an angle under this, in degrees, unless the
-    /// triangles around the vertex already had a smaller one. Range [0, 60). Default 15 (ours:
-    /// triangles clean enough to edit, tetrahedralize and deform).
-    pub quality_angle_deg: f64,
-    /// Rounds of the shrink flow after the first: the cage is refined again (to 1.5 times its
-    /// count), shrunk, simplified back and cleaned as in the first, and the round is kept only
-    /// if the cage lost volume, kept its count and lost no angle under `quality_angle_deg`, or
-    /// kept its count and brought an angle under it up to it at up to a tenth more volume; the
-    /// rounds stop at a round that is not kept or that gains less than 2% of the volume. Each
-    /// round finds room the one before was stuck without (the greedy flow stops where every
-    /// single move is refused). Default 3 (ours; 0 is faster and looser).
-    pub shrink_rounds: u32,
-    /// Threads the shrink flow runs on: with 2, the moves of the next four vertices of a sweep
-    /// are planned at once, shared by the two threads, and made in order while each plan holds
-    /// (no move made since it was planned can have changed it), so the cage is the same byte
-    /// for byte with 1 or 2 (more are not used). The pipeline's union takes the same count
-    /// (two halves of the boxes at once, the model's search tree built beside them). Not part
-    /// of the method, so not in the report. Default 1 (ours): once a process has had a second
-    /// thread, glibc's allocator and CGAL's reference counts take their locks for good, and
-    /// every later exact union in it is slower (the catalogue example's octopus union 0.329 s
-    /// against 0.289 s), so a program that makes many cages in one process gains nothing. The
-    /// command line, one model per process, passes 2 where the machine has two cores
-    /// (`--threads`). With 2, [`crate::generate_levels`] makes two levels at once instead,
-    /// each flow on one thread.
-    #[serde(skip)]
-    pub threads: u32,
+    /// and the flow runs again, with flips and tangential relaxation for the angles; then the
+    /// later rounds. Its cage is measured against [`Tightening::Moves`] made from the same
+    /// start (its baseline, with [`ShrinkParams::baseline_rebalance`]), and the better kept
+    /// ([`Choice`]).
+    Shrink(ShrinkParams),
+}
+
+impl Tightening {
+    /// These moves without the rebalancing (`--no-rebalance`): of the moves, or of the shrink
+    /// flow's baseline.
+    pub fn without_rebalance(self) -> Tightening {
+        match self {
+            Tightening::Moves { .. } => Tightening::Moves { rebalance: false },
+            Tightening::Shrink(s) => Tightening::Shrink(ShrinkParams {
+                baseline_rebalance: false,
+                ..s
+            }),
+            Tightening::Off => Tightening::Off,
+        }
+    }
+
+    /// These moves without the shrink flow (`--no-shrink`): its baseline's moves in its place.
+    pub fn without_shrink(self) -> Tightening {
+        match self {
+            Tightening::Shrink(s) => Tightening::Moves {
+                rebalance: s.baseline_rebalance,
+            },
+            other => other,
+        }
+    }
+
+    /// The shrink flow's settings, where it runs.
+    pub fn shrink(&self) -> Option<&ShrinkParams> {
+        match self {
+            Tightening::Shrink(s) => Some(s),
+            _ => None,
+        }
+    }
+
+    /// The shrink flow's settings to change, where it runs.
+    pub fn shrink_mut(&mut self) -> Option<&mut ShrinkParams> {
+        match self {
+            Tightening::Shrink(s) => Some(s),
+            _ => None,
+        }
+    }
+
+    /// Whether the moves (or the shrink flow's baseline) rebalance.
+    fn rebalances(&self) -> bool {
+        match self {
+            Tightening::Off => false,
+            Tightening::Moves { rebalance } => *rebalance,
+            Tightening::Shrink(s) => s.baseline_rebalance,
+        }
+    }
 }
 
 /// How the cap step removes a cap triangle ABC, its largest angle at C over the edge AB, ABD
@@ -254,13 +296,8 @@ impl Default for ImproveParams {
             short_edge_of_diagonal: 0.06,
             max_vertices: None,
             min_vertices: None,
-            rebalance: true,
-            tighten: true,
             tighten_gap_of_diagonal: 0.01,
-            shrink: true,
-            quality_angle_deg: 15.0,
-            shrink_rounds: 3,
-            threads: 1,
+            tightening: Tightening::Shrink(ShrinkParams::default()),
         }
     }
 }
@@ -284,9 +321,7 @@ impl ImproveParams {
             short_edge_of_diagonal: 0.0,
             max_vertices: None,
             min_vertices: None,
-            rebalance: false,
-            tighten: false,
-            shrink: false,
+            tightening: Tightening::Off,
             ..ImproveParams::default()
         }
     }
@@ -366,7 +401,7 @@ impl ImproveParams {
         }
         if let Some(n) = self.min_vertices {
             check("minimum vertex count", n as f64, n >= 4, "[4, inf)")?;
-            if !self.tighten {
+            if self.tightening == Tightening::Off {
                 return Err(ImproveError::Conflict(
                     "a minimum vertex count refines by tightening: drop --no-tighten",
                 ));
@@ -386,18 +421,10 @@ impl ImproveParams {
             self.tighten_gap_of_diagonal >= 0.0 && self.tighten_gap_of_diagonal < 1.0,
             "[0, 1)",
         )?;
-        check(
-            "quality angle",
-            self.quality_angle_deg,
-            self.quality_angle_deg >= 0.0 && self.quality_angle_deg < 60.0,
-            "[0, 60)",
-        )?;
-        check(
-            "thread count",
-            self.threads as f64,
-            self.threads >= 1,
-            "[1, inf)",
-        )?;
+        if let Some((name, value, range)) = self.tightening.shrink().and_then(|s| s.out_of_range())
+        {
+            return Err(ImproveError::BadParam { name, value, range });
+        }
         Ok(())
     }
 }
@@ -467,12 +494,10 @@ pub(crate) fn schedule(params: &ImproveParams) -> Vec<bridge::ImproveStep> {
     if budget {
         steps.push(Step::CollapseToBudget);
     }
-    if params.tighten {
-        if params.shrink {
-            steps.push(Step::Shrink);
-        } else {
-            steps.extend(tightening(params));
-        }
+    match params.tightening {
+        Tightening::Off => {}
+        Tightening::Moves { .. } => steps.extend(moves(params)),
+        Tightening::Shrink(_) => steps.push(Step::Shrink),
     }
     steps.push(Step::FlipHighValence);
     if params.final_cap_sweep {
@@ -489,13 +514,13 @@ pub(crate) fn schedule(params: &ImproveParams) -> Vec<bridge::ImproveStep> {
 /// (the flow's cage is kept where only it has the count, or only it keeps the angle rule at up
 /// to a tenth more volume, or it has less volume unless only the baseline keeps the rule at up
 /// to a tenth more).
-fn tightening(params: &ImproveParams) -> Vec<bridge::ImproveStep> {
+fn moves(params: &ImproveParams) -> Vec<bridge::ImproveStep> {
     use bridge::ImproveStep as Step;
     let mut steps = vec![Step::Tighten];
     if params.min_vertices.is_some() {
         steps.push(Step::Refine);
     }
-    if params.rebalance {
+    if params.tightening.rebalances() {
         steps.push(Step::Rebalance);
     }
     steps
@@ -559,19 +584,6 @@ pub fn improve(
     params: &ImproveParams,
     diagonal: f64,
 ) -> Result<Improved, ImproveError> {
-    improve_on(cage, vertex_corner_of, model, None, params, diagonal)
-}
-
-/// As [`improve`], on the surface of `model` that `surface` holds (built here if `None`).
-pub(crate) fn improve_on(
-    cage: &Mesh,
-    vertex_corner_of: &[Option<usize>],
-    model: &Mesh,
-    surface: Option<&ModelSurface>,
-    params: &ImproveParams,
-    diagonal: f64,
-) -> Result<Improved, ImproveError> {
-    params.validate()?;
     if !(diagonal.is_finite() && diagonal > 0.0) {
         return Err(ImproveError::BadParam {
             name: "diagonal",
@@ -579,31 +591,32 @@ pub(crate) fn improve_on(
             range: "(0, inf)",
         });
     }
-    let shrink = ShrinkParams {
-        rounds: params.shrink_rounds,
-        ..ShrinkParams::default()
-    };
-    if let Some((name, value, range)) = shrink.out_of_range() {
-        return Err(ImproveError::BadParam { name, value, range });
-    }
-    let mp = model.flat_positions();
-    let mut built = None;
-    let (surface, probes) =
-        ModelSurface::given_or_built(surface, model, &mut built).map_err(ImproveError::Internal)?;
-    let probe_ids: Vec<u32> = probes.iter().map(|p| p.0).collect();
+    let context = ModelContext::new(model, None, diagonal)
+        .map_err(|e| ImproveError::Internal(e.to_string()))?;
+    improve_in(cage, vertex_corner_of, &context, params, 1)
+}
+
+/// As [`improve`], against the model's context, the flow on `threads` threads (1 or 2; the
+/// cage is the same with either: [`crate::Execution::threads`]).
+pub(crate) fn improve_in(
+    cage: &Mesh,
+    vertex_corner_of: &[Option<usize>],
+    model: &ModelContext,
+    params: &ImproveParams,
+    threads: u32,
+) -> Result<Improved, ImproveError> {
+    params.validate()?;
+    let diagonal = model.diagonal;
+    let default_shrink = ShrinkParams::default();
+    let shrink = params.tightening.shrink().unwrap_or(&default_shrink);
+    let (surface, _) = model.surface.parts().map_err(ImproveError::Internal)?;
     let steps = schedule(params);
     let flows = steps.contains(&bridge::ImproveStep::Shrink);
-    let editor_params = editor_params(params, &shrink, diagonal, flows);
+    let threads = if flows { threads.clamp(1, 2) } else { 1 };
+    let editor_params = editor_params(params, shrink, diagonal, threads);
     let internal = ImproveError::Internal;
-    let mut editor = Editor::new(
-        cage,
-        vertex_corner_of,
-        surface,
-        &mp,
-        &probe_ids,
-        &editor_params,
-    )
-    .map_err(internal)?;
+    let mut editor =
+        Editor::new(cage, vertex_corner_of, surface, &editor_params).map_err(internal)?;
     let before = editor.quality().map_err(internal)?;
     let mut kept = Vec::new();
     let (mut later_rounds_kept, mut later_rounds_rerun) = (0, 0);
@@ -619,18 +632,12 @@ pub(crate) fn improve_on(
                 .unwrap_or(count)
                 .max(editor_params.min_vertices),
             min_vertices: editor_params.min_vertices,
-            quality_angle_deg: params.quality_angle_deg,
+            quality_angle_deg: shrink.quality_angle_deg,
             clean_volume_cost: shrink.clean_volume_cost,
         };
         let face_clearance = shrink.face_clearance * editor_params.tighten_gap_length;
-        let shrunk = shrink::shrink(
-            &mut editor,
-            &tightening(params),
-            &shrink,
-            &rule,
-            face_clearance,
-        )
-        .map_err(internal)?;
+        let shrunk = shrink::shrink(&mut editor, &moves(params), shrink, &rule, face_clearance)
+            .map_err(internal)?;
         later_rounds_kept += shrunk.later_rounds_kept;
         later_rounds_rerun += shrunk.later_rounds_rerun;
         kept.push(shrunk.choice);
@@ -658,13 +665,13 @@ pub(crate) fn improve_on(
 }
 
 /// What the editor is told: the thresholds of `params` (lengths in model units, fractions of
-/// `diagonal`), the flow's settings of `shrink`, and two threads only where the flow runs
-/// (`flows`): nothing else uses the helper thread.
+/// `diagonal`), the flow's settings of `shrink`, and `threads` (2 only where the flow runs:
+/// nothing else uses the helper thread).
 fn editor_params(
     params: &ImproveParams,
     shrink: &ShrinkParams,
     diagonal: f64,
-    flows: bool,
+    threads: u32,
 ) -> bridge::EditorParams {
     bridge::EditorParams {
         cap_angle_deg: params.cap_angle_deg,
@@ -713,8 +720,8 @@ fn editor_params(
                 placements: p.placements,
             })
             .collect(),
-        quality_angle_deg: params.quality_angle_deg,
-        threads: if flows { params.threads.clamp(1, 2) } else { 1 },
+        quality_angle_deg: shrink.quality_angle_deg,
+        threads,
     }
 }
 
@@ -763,7 +770,7 @@ mod tests {
     /// each of these tests looks at.
     fn without_shrink() -> ImproveParams {
         ImproveParams {
-            shrink: false,
+            tightening: Tightening::Moves { rebalance: true },
             ..ImproveParams::default()
         }
     }
@@ -792,7 +799,7 @@ mod tests {
         use bridge::ImproveStep as S;
         let paper_only = ImproveParams {
             short_edge_of_diagonal: 0.0,
-            tighten: false,
+            tightening: Tightening::Off,
             ..without_shrink()
         };
         assert_eq!(
@@ -830,7 +837,7 @@ mod tests {
         let sized = ImproveParams {
             max_vertices: Some(40),
             min_vertices: Some(40),
-            rebalance: false,
+            tightening: Tightening::Moves { rebalance: false },
             ..without_shrink()
         };
         let steps = schedule(&sized);
@@ -840,6 +847,51 @@ mod tests {
         );
         assert_eq!(steps.last(), Some(&S::CollapseToBudget), "{steps:?}");
         assert!(steps.contains(&S::Refine) && !steps.contains(&S::Rebalance));
+    }
+
+    #[test]
+    fn turning_the_flow_off_keeps_its_baselines_moves() {
+        let flow = Tightening::Shrink(ShrinkParams::default());
+        let moves = Tightening::Moves { rebalance: true };
+        assert_eq!(flow.clone().without_shrink(), moves);
+        assert_eq!(
+            flow.clone().without_rebalance().without_shrink(),
+            Tightening::Moves { rebalance: false }
+        );
+        assert_eq!(moves.clone().without_shrink(), moves);
+        assert_eq!(Tightening::Off.without_rebalance(), Tightening::Off);
+        let no_rebalance = ImproveParams {
+            tightening: flow.without_rebalance(),
+            ..ImproveParams::default()
+        };
+        // The flow's baseline is the moves without the rebalancing.
+        assert_eq!(moves_of(&no_rebalance), [bridge::ImproveStep::Tighten]);
+    }
+
+    fn moves_of(params: &ImproveParams) -> Vec<bridge::ImproveStep> {
+        moves(params)
+    }
+
+    #[test]
+    fn the_shrink_flow_says_which_cage_it_kept() {
+        // A 2-cube around a 1-cube: the flow and its baseline both pull the corners in.
+        let cage = cuboid([-1.0; 3], [1.0; 3]);
+        let model = cuboid([-0.5; 3], [0.5; 3]);
+        let out = improve(&cage, &[Some(0); 8], &model, &ImproveParams::default(), 1.0).unwrap();
+        assert!(out.report.shrink);
+        assert_eq!(out.report.kept.len(), 1, "{:?}", out.report);
+        let report = serde_json::to_value(&out.report).unwrap();
+        let why = &report["kept"][0]["why"];
+        assert!(
+            ["not_finite", "count", "angle_rule", "volume"].contains(&why.as_str().unwrap()),
+            "{report}"
+        );
+        let moves = ImproveParams {
+            tightening: Tightening::Moves { rebalance: true },
+            ..ImproveParams::default()
+        };
+        let out = improve(&cage, &[Some(0); 8], &model, &moves, 1.0).unwrap();
+        assert!(!out.report.shrink && out.report.kept.is_empty());
     }
 
     #[test]
@@ -1083,8 +1135,7 @@ mod tests {
     fn paper_only() -> ImproveParams {
         ImproveParams {
             short_edge_of_diagonal: 0.0,
-            tighten: false,
-            shrink: false,
+            tightening: Tightening::Off,
             ..Default::default()
         }
     }
@@ -1178,7 +1229,7 @@ mod tests {
         assert_eq!(paper.mesh.positions().len(), 8 + 9, "{:?}", paper.report);
         let params = ImproveParams {
             short_edge_of_diagonal: 0.6,
-            tighten: false,
+            tightening: Tightening::Off,
             ..Default::default()
         };
         let out = improved_with(&cage, &corner_of, &model, &params);
@@ -1200,7 +1251,7 @@ mod tests {
         let params = ImproveParams {
             short_edge_of_diagonal: 0.01,
             max_vertices: Some(12),
-            tighten: false,
+            tightening: Tightening::Off,
             ..Default::default()
         };
         let out = improved_with(&cage, &corner_of, &model, &params);
@@ -1220,7 +1271,7 @@ mod tests {
         let params = ImproveParams {
             short_edge_of_diagonal: 0.0,
             max_vertices: Some(4),
-            tighten: false,
+            tightening: Tightening::Off,
             ..Default::default()
         };
         let out = improved_with(&cage, &corner_of, &model, &params);
@@ -1266,7 +1317,7 @@ mod tests {
     fn a_minimum_count_without_tightening_is_refused() {
         let params = ImproveParams {
             min_vertices: Some(10),
-            tighten: false,
+            tightening: Tightening::Off,
             ..Default::default()
         };
         assert!(matches!(params.validate(), Err(ImproveError::Conflict(_))));
@@ -1298,7 +1349,7 @@ mod tests {
         ]);
         let params = ImproveParams {
             short_edge_of_diagonal: 0.6,
-            tighten: false,
+            tightening: Tightening::Off,
             ..Default::default()
         };
         let out = improved_with(&cage, &corner_of, &model, &params);
@@ -1316,7 +1367,7 @@ mod tests {
         let cage = cuboid([-1.0; 3], [1.0; 3]);
         let model = cuboid([-0.5; 3], [0.5; 3]);
         let params = ImproveParams {
-            tighten: true,
+            tightening: Tightening::Moves { rebalance: true },
             tighten_gap_of_diagonal: 0.2,
             ..paper_only()
         };
@@ -1352,7 +1403,7 @@ mod tests {
         ]);
         let params = ImproveParams {
             short_edge_of_diagonal: 0.5,
-            tighten: false,
+            tightening: Tightening::Off,
             ..Default::default()
         };
         // `improved_with` asserts that the result still passes verification, the floating

@@ -10,6 +10,14 @@ use serde::Serialize;
 /// catalogue (docs/tuning.md), not a value fitted to one mesh.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ShrinkParams {
+    /// No move of the flow gives a triangle an angle under this, in degrees, unless the
+    /// triangles around the vertex already had a smaller one; the keep rules hold the cages to
+    /// it. Range [0, 60). Default 15 (triangles clean enough to edit, tetrahedralize and
+    /// deform).
+    pub quality_angle_deg: f64,
+    /// The flow's cage is measured against the moves of [`super::Tightening::Moves`] made from
+    /// the same start; whether those rebalance. Default true (`--no-rebalance` turns it off).
+    pub baseline_rebalance: bool,
     /// The first round refines the cage to this many times its vertex count before it shrinks
     /// and simplifies it back. Range [1, inf). Default 2.
     pub refine: f64,
@@ -87,6 +95,8 @@ pub struct CollapsePass {
 impl Default for ShrinkParams {
     fn default() -> Self {
         ShrinkParams {
+            quality_angle_deg: 15.0,
+            baseline_rebalance: true,
             refine: 2.0,
             sweeps: 40,
             min_gain: 6e-3,
@@ -132,7 +142,13 @@ impl ShrinkParams {
     pub(crate) fn out_of_range(&self) -> Option<(&'static str, f64, &'static str)> {
         let fraction = |x: f64| x > 0.0 && x <= 1.0;
         let lifts = self.collapse_lifts.len() as u32;
-        let checks: [(&'static str, f64, bool, &'static str); 10] = [
+        let checks: [(&'static str, f64, bool, &'static str); 11] = [
+            (
+                "quality angle",
+                self.quality_angle_deg,
+                self.quality_angle_deg >= 0.0 && self.quality_angle_deg < 60.0,
+                "[0, 60)",
+            ),
             ("shrink refine", self.refine, self.refine >= 1.0, "[1, inf)"),
             (
                 "shrink min gain",
