@@ -3,7 +3,7 @@
 //! CGAL translation units are slow to compile (about a minute and 2 GB each), so every bridge and
 //! C++ file is listed in `rerun-if-changed`: a Rust-only edit never recompiles them. The C++ is
 //! optimized (`-O3`) in every profile, because unoptimized Nef unions are far too slow to test;
-//! `-O3` makes the same cages as `-O2`, a few percent sooner (README, "What it costs").
+//! `-O3` makes the same cages as `-O2`, a few percent sooner (docs/performance.md).
 
 use std::path::Path;
 

@@ -253,7 +253,7 @@ using CornerMap = std::map<Point, std::int32_t, LessXyz>;
 // The union of `operands`, always of the two with the fewest vertices (a Huffman merge): the
 // cost of a Boolean operation grows with the sizes of its operands, and this order keeps the
 // large ones out of the early operations. It was faster than CGAL's Nef_nary_union_3, which
-// unites in the order given (a binary counter), on the groups below (README, "What it costs").
+// unites in the order given (a binary counter), on the groups below (docs/performance.md).
 Nef smallest_first_union(std::vector<Nef> operands) {
   if (operands.empty()) return Nef();
   using Sized = std::pair<std::size_t, Nef>;

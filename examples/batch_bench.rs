@@ -7,8 +7,8 @@
 //! ```
 //!
 //! The folder is searched as `batch` searches it (every .obj, .off, .ply and .stl file, bad
-//! ones included). Its default is the repository's `models/`; the README's figure is for the
-//! shared catalogue of 36 mesh files.
+//! ones included). Its default is the repository's `models/`; the figure in
+//! docs/batch-and-check.md is for the shared catalogue of 36 mesh files.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};

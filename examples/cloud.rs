@@ -1,5 +1,5 @@
 //! Makes a point cloud from a mesh: `n` points on its surface, uniform by area, the same for
-//! the same seed (`obbcage::sample::surface_points`). The README's clouds come from it:
+//! the same seed (`obbcage::sample::surface_points`). The clouds of docs/inputs.md come from it:
 //!
 //! ```text
 //! cargo run --release --example cloud -- models/octopus.off 149671 octopus.xyz [--seed 1]

@@ -1,10 +1,10 @@
-//! Cuts holes into a closed model, as the open-model test (`tests/open.rs`) does, for the
-//! README's "Open models": the horse with the 11 holes of `obbcage_support::holes::HORSE_HOLES`,
-//! a quarter of its triangles gone.
+//! Cuts holes into a closed model, as the open-model test (`tests/open.rs`) does, for
+//! docs/inputs.md, "Open models": the horse with the 11 holes of
+//! `obbcage_support::holes::HORSE_HOLES`, a quarter of its triangles gone.
 //!
 //!     cargo run --release --example cut -- models/horse.off horse.cut.off
 //!
-//! With `--measure` it writes nothing and prints the README's figures instead (about a minute):
+//! With `--measure` it writes nothing and prints docs/inputs.md's figures (about a minute):
 //! the cages of the closed and the cut horse and of the open shark, with the fill and without;
 //! the horse cut at each group of holes alone; and the cut horse against the closed one over a
 //! range of resolutions, which shows how far the pipeline's own spread moves the comparison.
@@ -75,7 +75,7 @@ fn closed_by_fill(mesh: &Mesh) -> Result<Mesh, Error> {
     Ok(Mesh::new(mesh.positions().to_vec(), triangles)?)
 }
 
-/// Prints the README's figures (see the module documentation).
+/// Prints docs/inputs.md's figures (see the module documentation).
 fn measure() -> Result<(), Error> {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models");
     let horse = io::read_mesh(&root.join("horse.off"))?;

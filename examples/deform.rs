@@ -1,7 +1,7 @@
 //! The paper's Figs. 19-21: Homer raises an arm, the horse lifts a leg, the octopus curls its
 //! tentacles, each moved by its own cage (ours, `CageParams::default()`) with Green coordinates;
 //! one picture each, the rest pose on the left, the pose on the right. Also the exactness of
-//! both kinds of coordinates on these cages (the README's table).
+//! both kinds of coordinates on these cages (docs/deformation.md, "Exactness").
 //!
 //! ```text
 //! cargo run --release --example deform [-- --out DIR --models DIR --only NAME]

@@ -245,7 +245,7 @@ pub(crate) mod bridge {
         ) -> Result<ShellMesh>;
 
         /// A model's surface in CGAL's AABB tree, as the checks see it: built once per run for
-        /// `improve_cage` and `check_cage`.
+        /// `cage_editor` and `check_cage`.
         type Model;
 
         /// The model of `positions` (3 numbers per vertex) and `triangles` (3 indices each).

@@ -72,7 +72,7 @@
 //! open shark gets fewer boxes and a looser cage than when its inside leaked
 //! (`VoxelParams::fill_holes` off gives that one); a model nested inside a cavity of another
 //! part of itself gets a cage for each; a point cloud is voxelized on one grid, however far
-//! apart its points lie; cages have more boxes than the paper's (README).
+//! apart its points lie; cages have more boxes than the paper's (docs/paper.md, Table 1).
 
 #![warn(missing_docs)]
 #![allow(

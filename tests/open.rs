@@ -47,8 +47,8 @@ fn a_horse_cut_open_gets_nearly_the_closed_horses_cage() {
     // The volume of each cage against the closed horse's: measured +2.3% filled, -35.9% not.
     // The target is 4%. The figure scatters with the tree and the shrink flow, not
     // only with the fill: the same comparison at resolutions 40 to 56 ranges over -17% to +2%
-    // (README, "Open models", `cargo run --release --example cut -- --measure`), so a change
-    // to either can move it.
+    // (docs/inputs.md, "Open models", `cargo run --release --example cut -- --measure`), so a
+    // change to either can move it.
     let v = whole.mesh.signed_volume();
     let off = |c: &Cage| c.mesh.signed_volume() / v - 1.0;
     let (f, l) = (off(&filled), off(&leaky));

@@ -24,7 +24,7 @@
 //! Known limitations: a Green pose of a cage whose faces fold over gives what the formulas
 //! give (the paper's 3D coordinates are not made for it); mean value coordinates lose digits
 //! for a point near the plane of a distant cage triangle (the trigonometric form's
-//! cancellation): their largest error on the README's models is 8e-10 of the diagonal; Green
+//! cancellation): their largest error in docs/deformation.md is 8e-10 of the diagonal; Green
 //! coordinates lose digits next to a cage edge (about 5e-17 over the distance, in model units,
 //! on a box 4 across); the weights are dense (rows of every cage vertex, and face for Green),
 //! and reading a file holds its bytes and the weights in memory at once.
@@ -82,7 +82,7 @@ pub enum Precision {
     /// 8 bytes a weight: exact to rounding.
     #[cfg_attr(feature = "cli", value(help = "8 bytes a weight"))]
     F64,
-    /// 4 bytes a weight: half the memory and file size, at an accuracy cost the README
+    /// 4 bytes a weight: half the memory and file size, at an accuracy cost docs/deformation.md
     /// measures (weights are computed in `f64`, then rounded).
     #[cfg_attr(
         feature = "cli",

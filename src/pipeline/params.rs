@@ -88,7 +88,7 @@ impl CageParams {
     /// finds no contact with the model, swept until none collapses, then one sweep of flips).
     /// Two things of ours remain: T1 is read over f's interior
     /// minima, as in ours, because min f over every sample never lets a box end (the readings
-    /// the text allows were measured, README "The paper profile"), and the guards against
+    /// the text allows were measured, docs/paper-profile.md), and the guards against
     /// endless splitting, `min_share` above all, also decide where a box may be cut; the box
     /// count depends on them.
     pub fn paper() -> CageParams {

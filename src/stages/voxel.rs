@@ -41,7 +41,7 @@ pub enum VoxelSize {
 /// [`VoxelParams::default`]). Ours, not the paper's: the paper's rule
 /// ([`VoxelSize::MinVertexDistance`]) makes grids of hundreds of millions to billions of cells on
 /// dense meshes. Measured over the test catalogue, 48 separates limbs as well as 64 and 96 with
-/// fewer boxes, and stays well under a second (README, "Why the default resolution is 48").
+/// fewer boxes, and stays well under a second (docs/tuning.md, "Why the default resolution is 48").
 pub const DEFAULT_RESOLUTION: u32 = 48;
 
 /// What to do when the voxel size asked for makes a grid over [`VoxelParams::max_cells`].

@@ -112,13 +112,13 @@ pub(crate) enum MethodArg {
     Voxel,
 }
 
-/// Kept until the library's [`Profile`] derives `ValueEnum` (src/pipeline.rs is being reworked
+/// Kept until the library's [`Profile`] derives `ValueEnum` (src/pipeline/ is being reworked
 /// apart from this change): the same two values, mapped onto `CageParams::ours` and `paper`.
 #[derive(Clone, Copy, ValueEnum)]
 pub(crate) enum ProfileArg {
     /// This project's best pipeline: the paper's stages plus ours (the default).
     Ours,
-    /// The paper's steps only, as far as they are implemented (see the README).
+    /// The paper's steps only, as far as they are implemented (see docs/paper-profile.md).
     Paper,
 }
 
@@ -348,7 +348,7 @@ pub(crate) struct PipelineArgs {
     pub(crate) method: MethodArg,
 
     /// Stop splitting when T1 > eta (and T2 > varsigma). Larger: more boxes, a finer cage
-    /// [paper 2.3, 3.5; T1 read our way, see README]
+    /// [paper 2.3, 3.5; T1 read our way, see docs/method.md]
     #[arg(long, help_heading = PAPER, default_value_t = TreeParams::default().eta)]
     pub(crate) eta: f64,
 

@@ -17,7 +17,7 @@ use thiserror::Error;
 
 /// Parameters of the mesh improvement. The first group is the paper's (2.5), with its values;
 /// the second is this project's, each with why it was added (figures measured on Homer and the
-/// dino, README).
+/// dino, docs/tuning.md and docs/method.md).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ImproveParams {
     /// Improve at all. Default true; `--no-improve` turns it off.
@@ -153,8 +153,8 @@ pub enum CapRemoval {
     /// step takes the two halves ACO and BCO beside each new edge CO as needles, whatever their
     /// edge ratio, before its sweep over the other needles (each half's shortest edge collapsed
     /// as `needle_test` decides). On Homer in the paper profile this leaves 80 cage vertices
-    /// where [`CapRemoval::PaperSplit`] leaves 86, with [`NeedleTest::PaperPurpose`] (README,
-    /// "The paper profile").
+    /// where [`CapRemoval::PaperSplit`] leaves 86, with [`NeedleTest::PaperPurpose`] (see
+    /// docs/paper-profile.md).
     #[cfg_attr(
         feature = "cli",
         value(help = "That split; the needle step takes both halves as needles [paper 2.5]")
@@ -267,7 +267,7 @@ impl Default for ImproveParams {
 
 impl ImproveParams {
     /// The paper's operations only (2.5), in the readings that came nearest to Table 1 on
-    /// Homer (README, "The paper profile"): caps split at the midpoint, the halves taken as
+    /// Homer (docs/paper-profile.md): caps split at the midpoint, the halves taken as
     /// needles ([`CapRemoval::PaperSplitNeedles`]); needles collapsed where the exact guard
     /// finds no contact with the model or the cage itself, what the paper's test is for
     /// ([`NeedleTest::PaperPurpose`]), swept until none collapses

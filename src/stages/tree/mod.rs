@@ -258,14 +258,14 @@ impl TreeParams {
 /// The smoothing of the paper profile: a least-squares fit with one control point per 8
 /// samples. With the other readings of the profile, Homer gets 13 OBBs (Table 1: 12), against
 /// 20 with 4 samples per control point and 13 with the filter, at a max scaled distance of
-/// 0.129 (README, "The paper profile").
+/// 0.129 (docs/paper-profile.md).
 pub const PAPER_SMOOTHING: Smoothing = Smoothing::LeastSquares {
     samples_per_control: 8,
 };
 
 /// The T1 reading of the paper profile: min f / max f with min f the deepest interior minimum,
 /// on all three axes: our reading, kept in the paper profile because of the four readings
-/// measured on Homer (README, "The paper profile") it is the one that comes within Table 1's
+/// measured on Homer (docs/paper-profile.md) it is the one that comes within Table 1's
 /// count: 13 OBBs against 12; over every sample of the longest axis 70, over its cuttable
 /// samples 43, its interior minima alone 8.
 pub const PAPER_T1: T1Reading = T1Reading::InteriorMinima;

@@ -8,7 +8,7 @@
 //! f samples planes at voxel spacing. Where the text allows more than one reading, each is a
 //! field of [`TreeParams`] ([`super::SectionReading`], [`super::Smoothing`],
 //! [`super::JumpReading`], [`super::T1Reading`]); ours are the defaults, and
-//! [`TreeParams::paper`] takes the paper profile's (README, "The paper profile"):
+//! [`TreeParams::paper`] takes the paper profile's (docs/paper-profile.md):
 //!
 //! - **f.** The count of the smallest face-connected part of the node's voxels that the plane
 //!   crosses (the paper's definition; ours), or of all of them (its implementation paragraph;

@@ -46,7 +46,7 @@ pub enum Parts {
 
 /// The default `budget` of [`Parts::Clusters`], 8 (ours): up to seven compact clusters each
 /// keep the resolution they would have alone, and a model of 100 equal small parts, 17 cells
-/// across each instead of 48, is caged in under a second (README, "Parts far apart"); each
+/// across each instead of 48, is caged in under a second (docs/inputs.md, "Parts far apart"); each
 /// cluster's tree costs time in proportion to its cells.
 pub const DEFAULT_BUDGET: f64 = 8.0;
 
@@ -122,7 +122,7 @@ pub(crate) fn voxel_floor(clusters: &[Mesh], params: &VoxelParams, whole: f64) -
 /// cluster (ours). Two equal parts that far apart still get a third of the resolution each
 /// that they would get alone, and one grid still gives them a cage each: two unit spheres
 /// 1 diameter apart get a volume ratio of 2.06 on one grid, against 1.94 on a grid each
-/// (README, "Parts far apart"). Beyond it each gets a grid of its own; the boxes of the
+/// (docs/inputs.md, "Parts far apart"). Beyond it each gets a grid of its own; the boxes of the
 /// catalogue's multi-part models (octopus, teapot) all overlap, so they stay one cluster.
 pub const DEFAULT_GAP: f64 = 1.0;
 
