@@ -11,14 +11,25 @@ use serde::Serialize;
 
 /// Which pipeline a set of parameters starts from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum Profile {
     /// This project's best pipeline: the paper's stages and thresholds plus our additions
     /// ([`CageParams::ours`], the default).
     #[default]
+    #[cfg_attr(
+        feature = "cli",
+        value(help = "This project's best pipeline: the paper's stages plus ours (the default)")
+    )]
     Ours,
     /// The paper's method ([`CageParams::paper`]): its voxel size and readings, none of our
     /// additions but the guards and our reading of T1.
+    #[cfg_attr(
+        feature = "cli",
+        value(
+            help = "The paper's steps only, as far as they are implemented (see docs/paper-profile.md)"
+        )
+    )]
     Paper,
 }
 

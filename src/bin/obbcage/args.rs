@@ -11,11 +11,9 @@ use obbcage::stages::merge::MergeTest;
 use obbcage::stages::tree::{JumpReading, SectionReading, Smoothing, T1Reading};
 use obbcage::stages::voxel::parts::{self, Parts};
 use obbcage::stages::voxel::OverCap;
-#[cfg(doc)]
-use obbcage::Profile;
 use obbcage::{
-    CageParams, ImproveParams, MergeParams, RefineParams, RepairParams, ShrinkParams, SplitRule,
-    Tightening, TreeParams, VerifyParams, VoxelParams, VoxelSize,
+    CageParams, ImproveParams, MergeParams, Profile, RefineParams, RepairParams, ShrinkParams,
+    SplitRule, Tightening, TreeParams, VerifyParams, VoxelParams, VoxelSize,
 };
 use std::path::PathBuf;
 
@@ -110,16 +108,6 @@ pub(crate) enum MethodArg {
     /// The baseline of the paper's Fig. 13 (Ref. [12]): the outer surface of the voxels, at the
     /// voxel size of --resolution or --voxel-size; no tree, merge or improvement
     Voxel,
-}
-
-/// Kept until the library's [`Profile`] derives `ValueEnum` (src/pipeline/ is being reworked
-/// apart from this change): the same two values, mapped onto `CageParams::ours` and `paper`.
-#[derive(Clone, Copy, ValueEnum)]
-pub(crate) enum ProfileArg {
-    /// This project's best pipeline: the paper's stages plus ours (the default).
-    Ours,
-    /// The paper's steps only, as far as they are implemented (see docs/paper-profile.md).
-    Paper,
 }
 
 /// Not a mirror of [`Parts`]: its clusters carry the gap and the budget, which --parts-gap and
@@ -339,7 +327,7 @@ pub(crate) struct PipelineArgs {
     /// Every other flag given overrides the
     /// profile's value; the [default: ...] shown for each flag is the ours profile's.
     #[arg(long, help_heading = PAPER, value_enum, default_value = "ours")]
-    pub(crate) profile: ProfileArg,
+    pub(crate) profile: Profile,
 
     /// Which method makes the cage: the OBB method, or the voxel cage of the paper's Fig. 13 as
     /// a baseline (only the voxel flags apply; the output and report flags as usual, without
@@ -530,8 +518,8 @@ pub(crate) struct PipelineArgs {
 pub(crate) fn params(args: &PipelineArgs, matches: &ArgMatches) -> Result<CageParams, Failure> {
     let given = |id: &str| matches.value_source(id) == Some(ValueSource::CommandLine);
     let mut p = match args.profile {
-        ProfileArg::Ours => CageParams::ours(),
-        ProfileArg::Paper => CageParams::paper(),
+        Profile::Ours => CageParams::ours(),
+        Profile::Paper => CageParams::paper(),
     };
     if given("resolution") {
         p.voxel.size = VoxelSize::Resolution(args.resolution);
