@@ -19,6 +19,10 @@ const CPP_FILES: &[&str] = &[
 /// CGAL's alpha wrap, a baseline: its bridge and C++ are built only with the `baselines` feature.
 const WRAP_BRIDGE: &str = "src/wrap/ffi.rs";
 const WRAP_CPP: &str = "cpp/wrap.cpp";
+/// CGAL's corefinement union, a second union to compare ours with: likewise only with
+/// `baselines`.
+const COREFINE_BRIDGE: &str = "src/corefine/ffi.rs";
+const COREFINE_CPP: &str = "cpp/corefine.cpp";
 const HEADERS: &[&str] = &[
     "cpp/bridge.h",
     "cpp/cgal.h",
@@ -27,6 +31,7 @@ const HEADERS: &[&str] = &[
     "cpp/helper.h",
     "cpp/guard.h",
     "cpp/editor.h",
+    "cpp/corefine.h",
 ];
 /// What every C++ file includes first (CGAL configured alike in all of them; see the file).
 const FIRST_INCLUDE: &str = "#include \"obbcage/cpp/cgal.h\"";
@@ -64,8 +69,8 @@ fn main() {
     let mut bridges = vec![BRIDGE];
     let mut cpp_files = CPP_FILES.to_vec();
     if baselines {
-        bridges.push(WRAP_BRIDGE);
-        cpp_files.push(WRAP_CPP);
+        bridges.extend([WRAP_BRIDGE, COREFINE_BRIDGE]);
+        cpp_files.extend([WRAP_CPP, COREFINE_CPP]);
     }
 
     for file in &cpp_files {
@@ -96,7 +101,7 @@ fn main() {
         println!("cargo:rustc-link-lib={lib}");
     }
     println!("cargo:rerun-if-changed=build.rs");
-    for file in [BRIDGE, WRAP_BRIDGE, WRAP_CPP]
+    for file in [BRIDGE, WRAP_BRIDGE, WRAP_CPP, COREFINE_BRIDGE, COREFINE_CPP]
         .iter()
         .chain(CPP_FILES)
         .chain(HEADERS)

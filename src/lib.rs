@@ -81,6 +81,8 @@
 )]
 
 pub mod check;
+#[cfg(feature = "baselines")]
+pub mod corefine;
 pub mod deform;
 pub mod distance;
 pub mod io;
@@ -105,8 +107,8 @@ pub use deform::{Coordinates, DeformError, DeformParams, Precision, Weights};
 pub use error::Error;
 pub use mesh::{Mesh, MeshError};
 pub use pipeline::{
-    generate_cage, generate_levels, Cage, CageParams, ClusterInfo, Levels, PartsInfo, Profile,
-    RepairParams, RunInfo, Timings, Voxelized,
+    generate_cage, generate_cage_with, generate_levels, Backends, Cage, CageParams, ClusterInfo,
+    Levels, PartsInfo, Profile, RepairParams, RunInfo, Timings, Voxelized,
 };
 pub use stages::improve::ImproveParams;
 pub use stages::merge::MergeParams;

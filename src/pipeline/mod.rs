@@ -10,6 +10,7 @@
 //! | `params.rs` | [`CageParams`], one struct per stage, and the [`Profile`]s |
 //! | `voxelized.rs` | [`Voxelized`]: the model voxelized once, on one grid or one per cluster |
 //! | `recipe.rs` | the recipe, from the voxels to a verified cage, and its timed stage calls |
+//! | `backend.rs` | the union and the improvement as traits, CGAL's the defaults: [`Backends`] |
 //! | `repair.rs` | improve and verify until verified: undo the merges, then grow the solids |
 //! | `report.rs` | [`Cage`], [`RunInfo`], [`Timings`] and how they add up over clusters |
 //! | `levels.rs` | [`generate_levels`]: hierarchical cages (3.5) from one voxelization |
@@ -19,6 +20,7 @@ use crate::error::Error;
 use crate::mesh::Mesh;
 use std::time::Instant;
 
+mod backend;
 mod clusters;
 mod levels;
 mod params;
@@ -27,6 +29,9 @@ mod repair;
 mod report;
 mod voxelized;
 
+pub use backend::{
+    generate_cage_with, Backends, CgalImprovement, CgalUnion, Improvement, ModelView, Union,
+};
 pub use levels::{generate_levels, Levels};
 pub use params::{CageParams, Profile, RepairParams};
 pub use report::{Cage, ClusterInfo, PartsInfo, RunInfo, Timings};

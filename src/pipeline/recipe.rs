@@ -1,19 +1,20 @@
 //! The recipe: Alg. 1 from the voxels to a verified cage, one stage call per line ([`cage`]),
 //! and the timed calls of the stages it reads ([`Stages`]).
 
+use super::backend::{Backends, ModelView};
 use super::repair::{self, Repaired};
 use super::voxelized::Grid;
 use super::{timed, Cage, CageParams, RunInfo, Timings};
 use crate::error::Error;
 use crate::mesh::Mesh;
 use crate::stages::handles::{self, Filler, HandleReport};
-use crate::stages::improve::{self, ImproveParams, ImproveReport};
+use crate::stages::improve::{ImproveParams, ImproveReport};
 use crate::stages::merge::{self, MergeReport, Solid};
 use crate::stages::metrics::{self, Metrics};
 use crate::stages::model::ModelContext;
 use crate::stages::provenance::{self, Provenance};
 use crate::stages::tree::{ObbTree, Refinement};
-use crate::stages::union::{self, Shell};
+use crate::stages::union::Shell;
 use crate::stages::verify::{self, Verification};
 use std::borrow::Cow;
 use std::time::Instant;
@@ -72,11 +73,12 @@ pub(super) struct Clock {
 }
 
 /// One cage's stages, each timed into `timings`: the grid and the mesh it was made from (the
-/// whole model, or a cluster of its parts), and the parameters.
+/// whole model, or a cluster of its parts), the parameters, and the union and improvement.
 pub(super) struct Stages<'a> {
     pub(super) grid: &'a Grid,
     pub(super) model: &'a Mesh,
     pub(super) params: &'a CageParams,
+    pub(super) backends: &'a Backends,
     pub(super) clock: Clock,
     pub(super) timings: Timings,
     /// Diagonal of the grid's initial box, in model units.
@@ -89,12 +91,14 @@ impl<'a> Stages<'a> {
         grid: &'a Grid,
         model: &'a Mesh,
         params: &'a CageParams,
+        backends: &'a Backends,
         clock: Clock,
     ) -> Stages<'a> {
         Stages {
             grid,
             model,
             params,
+            backends,
             clock,
             timings: Timings {
                 voxelize: clock.voxelized,
@@ -191,11 +195,12 @@ impl<'a> Stages<'a> {
         (solids, report)
     }
 
-    /// The exact union of `solids`, with the outer shell of each solid part (2.4).
+    /// The union of `solids`, with the outer shell of each solid part (2.4): exact, by
+    /// default ([`super::CgalUnion`]).
     pub(super) fn union(&mut self, solids: &[Solid]) -> Result<Shell, Error> {
-        let threads = self.params.improve.threads;
+        let (union, threads) = (&self.backends.union, self.params.improve.threads);
         let shell = timed(&mut self.timings.union, || {
-            union::union_solids(&merge::shapes(solids), threads)
+            union.unite(&merge::shapes(solids), threads)
         })?;
         Ok(shell)
     }
@@ -214,17 +219,10 @@ impl<'a> Stages<'a> {
         let improve_params: ImproveParams = params
             .improve
             .kept_clear(params.verify.min_clearance_model_units, model.diagonal);
-        let improved = timed(&mut self.timings.improve, || {
-            improve::improve_on(
-                &shell.mesh,
-                &shell.vertex_corner_of,
-                model.mesh,
-                Some(&model.surface),
-                &improve_params,
-                model.diagonal,
-            )
-        })?;
-        Ok((improved.mesh, Some(improved.report)))
+        let improvement = &self.backends.improvement;
+        Ok(timed(&mut self.timings.improve, || {
+            improvement.improve(shell, &ModelView::new(model), &improve_params)
+        })?)
     }
 
     /// The exact checks of `cage` (ours).

@@ -1,5 +1,6 @@
 //! A model voxelized once ([`Voxelized`]): on one grid, or on one grid per cluster of its parts.
 
+use super::backend::Backends;
 use super::recipe::{self, Clock, Stages, Start};
 use super::{clusters, Cage, CageParams};
 use crate::error::Error;
@@ -146,6 +147,12 @@ impl<'m> Voxelized<'m> {
     /// (with each other, or with the nearest cluster) and run again as one, down to one grid
     /// for the whole model; the report says so ([`RunInfo::parts`]).
     pub fn cage(&self, params: &CageParams) -> Result<Cage, Error> {
+        self.cage_with(params, &Backends::default())
+    }
+
+    /// As [`Voxelized::cage`], with the union and the improvement of `backends`
+    /// ([`Backends`]): the same stages, repairs, verification and report around them.
+    pub fn cage_with(&self, params: &CageParams, backends: &Backends) -> Result<Cage, Error> {
         let start = Instant::now();
         self.check(params)?;
         let clock = Clock {
@@ -154,12 +161,14 @@ impl<'m> Voxelized<'m> {
         };
         let (grids, voxels) = match &self.grids {
             Grids::One(grid) => {
-                let cage = recipe::cage(Stages::new(grid, self.model, params, clock), Start::Build);
+                let stages = Stages::new(grid, self.model, params, backends, clock);
+                let cage = recipe::cage(stages, Start::Build);
                 return self.one_grid_info(cage);
             }
             Grids::Clusters(grids, voxels) => (grids, voxels),
         };
-        clusters::cage(self.model, grids.clone(), voxels, params, self.parts, clock)
+        let (model, parts) = (self.model, self.parts);
+        clusters::cage(model, grids.clone(), voxels, params, backends, parts, clock)
     }
 
     /// Local modification (3.4, Fig. 18): slices the leaves `params.refine` chooses of `tree`
@@ -181,7 +190,7 @@ impl<'m> Voxelized<'m> {
             start,
         };
         let cage = recipe::cage(
-            Stages::new(grid, self.model, params, clock),
+            Stages::new(grid, self.model, params, &Backends::default(), clock),
             Start::Refine(tree),
         );
         self.one_grid_info(cage)

@@ -115,7 +115,7 @@ pub(crate) fn validate_polyhedron(
 /// voxel layer differ by a few ulps) then coincide exactly, and CGAL merges them, instead of
 /// leaving sliver facets a few ulps wide that self-intersect once rounded to double. Faces that
 /// still differ do so by at least `q`, far above rounding. Rounding outward only grows a box.
-fn snap_outward(boxes: &[Obb], q: f64) -> Vec<Obb> {
+pub(crate) fn snap_outward(boxes: &[Obb], q: f64) -> Vec<Obb> {
     boxes
         .iter()
         .map(|b| Obb {
@@ -128,7 +128,7 @@ fn snap_outward(boxes: &[Obb], q: f64) -> Vec<Obb> {
 
 /// The quantum of [`snap_outward`] for a set of boxes: the power of two about 2^-24 of their
 /// largest interval end.
-fn snap_quantum<'a>(boxes: impl Iterator<Item = &'a Obb>) -> f64 {
+pub(crate) fn snap_quantum<'a>(boxes: impl Iterator<Item = &'a Obb>) -> f64 {
     let largest = boxes
         .flat_map(|b| b.lo.iter().chain(&b.hi))
         .fold(f64::MIN_POSITIVE, |m, x| m.max(x.abs()));
@@ -139,7 +139,7 @@ fn snap_quantum<'a>(boxes: impl Iterator<Item = &'a Obb>) -> f64 {
 /// point's coordinates along them (3), which CGAL evaluates exactly. A coordinate within `tol`
 /// of a face of `own` (or of `other`, when the two share their axes) is set to that face's, so
 /// that the point lies exactly in the face's plane, as the corners of unmerged boxes do.
-fn framed_point(p: DVec3, own: &Obb, other: &Obb, tol: f64) -> [f64; 12] {
+pub(crate) fn framed_point(p: DVec3, own: &Obb, other: &Obb, tol: f64) -> [f64; 12] {
     let same_axes = own.axes == other.axes;
     let mut out = [0.0; 12];
     for k in 0..3 {
@@ -266,7 +266,7 @@ pub fn union_solids(solids: &[Shape], threads: u32) -> Result<Shell, UnionError>
 /// rotated to start at its smallest index, orientation kept), so that the output does not
 /// depend on the order in which CGAL walks its structures: same input, same bytes.
 /// `vertex_data` and `volume` (per vertex, per triangle) are permuted along.
-fn canonical_order<V: Copy>(
+pub(crate) fn canonical_order<V: Copy>(
     mesh: &Mesh,
     vertex_data: Vec<V>,
     volume: Vec<u32>,

@@ -14,6 +14,7 @@ mod plan;
 pub(crate) use join::with_parts_info;
 pub(crate) use plan::{voxelize, ClusterVoxels};
 
+use super::backend::Backends;
 use super::recipe::{self, Clock, Stages, Start};
 use super::voxelized::ClusterGrid;
 use super::{timed, Cage, CageParams};
@@ -26,12 +27,14 @@ use std::sync::Arc;
 use std::time::Instant;
 
 /// The cage of a model on several grids (see [`super::Voxelized::cage`]): `groups` are the
-/// clusters' grids, `parts` the model's part count, `clock` when the run began.
+/// clusters' grids, `parts` the model's part count, `clock` when the run began; every cluster's
+/// cage is made with `backends`.
 pub(super) fn cage(
     model: &Mesh,
     mut groups: Vec<Arc<ClusterGrid>>,
     voxels: &ClusterVoxels,
     params: &CageParams,
+    backends: &Backends,
     parts: usize,
     clock: Clock,
 ) -> Result<Cage, Error> {
@@ -42,7 +45,7 @@ pub(super) fn cage(
         if groups.len() == 1 {
             // Merged down to one grid: the whole model, as on one grid from the start.
             let g = &groups[0];
-            let stages = Stages::new(&g.grid, &g.mesh, params, clock);
+            let stages = Stages::new(&g.grid, &g.mesh, params, backends, clock);
             let cage = recipe::cage(stages, Start::Build);
             return with_parts_info(cage, model, parts, params.voxel.parts, g.merged.clone());
         }
@@ -85,7 +88,7 @@ pub(super) fn cage(
             }
             cages.retain(|(c, _, _)| !Arc::ptr_eq(c, g));
             let (tree, seconds) = tree_of(g);
-            let result = cluster_cage(g, tree, seconds, &shares[k], params);
+            let result = cluster_cage(g, tree, seconds, &shares[k], params, backends);
             cages.push((g.clone(), shares[k].clone(), result));
         }
         let result_of = |g: &Arc<ClusterGrid>| {
@@ -189,6 +192,7 @@ fn cluster_cage(
     tree_seconds: f64,
     share: &Share,
     params: &CageParams,
+    backends: &Backends,
 ) -> Result<Cage, Error> {
     let mut p = params.clone();
     p.refine = share.refine.clone();
@@ -199,7 +203,7 @@ fn cluster_cage(
         start: Instant::now(),
     };
     recipe::cage(
-        Stages::new(&g.grid, &g.mesh, &p, clock),
+        Stages::new(&g.grid, &g.mesh, &p, backends, clock),
         Start::Built(tree, tree_seconds),
     )
 }
