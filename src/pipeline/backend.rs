@@ -22,7 +22,7 @@
 //!     }
 //! }
 //!
-//! let model = obbcage::io::read_mesh("models/bunny.obj".as_ref())?;
+//! let model = obbcage::io::read_mesh("models/bunny.off".as_ref())?;
 //! let backends = Backends::with_union(Arc::new(Counting));
 //! let cage = generate_cage_with(&model, &obbcage::CageParams::default(), &backends)?;
 //! # Ok::<(), Box<dyn std::error::Error>>(())
