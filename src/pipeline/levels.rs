@@ -20,7 +20,7 @@ pub struct Levels<'m> {
 /// that level's thresholds, and its `timings.voxelize` is the shared voxelization's time (in
 /// every level, so count it once when summing over levels).
 ///
-/// With `improve.threads` 2 or more and several levels, two levels are made at once, each on
+/// With `execution.threads` 2 or more and several levels, two levels are made at once, each on
 /// its own thread with a one-thread flow (ours): the cages are the same, byte for byte, since
 /// the flow's moves do not depend on its threads, and the octopus's two levels of Fig. 12 take
 /// about the time of the slower one instead of the sum.
