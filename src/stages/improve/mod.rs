@@ -865,11 +865,7 @@ mod tests {
             ..ImproveParams::default()
         };
         // The flow's baseline is the moves without the rebalancing.
-        assert_eq!(moves_of(&no_rebalance), [bridge::ImproveStep::Tighten]);
-    }
-
-    fn moves_of(params: &ImproveParams) -> Vec<bridge::ImproveStep> {
-        moves(params)
+        assert_eq!(super::moves(&no_rebalance), [bridge::ImproveStep::Tighten]);
     }
 
     #[test]
