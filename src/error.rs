@@ -43,6 +43,13 @@ pub enum Error {
         /// Clusters of parts.
         clusters: usize,
     },
+    /// The run was stopped by its [`crate::Cancel`] token.
+    #[error("cancelled")]
+    Cancelled,
+    /// [`crate::CageParams::with_overrides`] was given fields that are not parameters, or
+    /// values of the wrong kind.
+    #[error("params: {0}")]
+    Params(String),
     /// The cage failed verification after every repair attempt; the cage is kept for
     /// `--keep-failed`, never written as good.
     #[error("the cage failed verification after {attempts} repair attempts: {}", .failures.join(", "))]
@@ -61,7 +68,10 @@ impl Error {
     /// failure of the tool.
     pub fn is_input_error(&self) -> bool {
         match self {
-            Error::Voxel(_) | Error::VoxelParamsMismatch | Error::RefineClusters { .. } => true,
+            Error::Voxel(_)
+            | Error::VoxelParamsMismatch
+            | Error::RefineClusters { .. }
+            | Error::Params(_) => true,
             Error::Tree(e) => !matches!(e, tree::TreeError::NoVoxels),
             Error::Union(e) => matches!(e, union::UnionError::BadSolid { .. }),
             Error::Improve(e) => matches!(
@@ -71,7 +81,7 @@ impl Error {
             Error::Merge(_) | Error::Handles(_) => true,
             Error::Verify(e) => matches!(e, verify::VerifyError::BadClearance(_)),
             Error::Deform(e) => e.is_input_error(),
-            Error::Unverified { .. } => false,
+            Error::Unverified { .. } | Error::Cancelled => false,
         }
     }
 }

@@ -91,6 +91,7 @@ pub mod obb;
 pub mod pipeline;
 #[cfg(feature = "preview")]
 pub mod preview;
+pub mod report;
 pub mod sample;
 pub mod stages;
 #[cfg(feature = "baselines")]
@@ -103,12 +104,13 @@ mod ffi;
 #[cfg(test)]
 mod testshapes;
 
-pub use deform::{Coordinates, DeformError, DeformParams, Precision, Weights};
+pub use deform::{Coordinates, DeformError, DeformParams, Precision, Row, Weights};
 pub use error::Error;
 pub use mesh::{Mesh, MeshError};
 pub use pipeline::{
-    generate_cage, generate_cage_with, generate_levels, Backends, Cage, CageParams, ClusterInfo,
-    Execution, Levels, PartsInfo, Profile, RepairParams, RunInfo, Timings, Voxelized,
+    generate_cage, generate_cage_with, generate_levels, Backends, Cage, CageParams, Cancel,
+    ClusterInfo, Control, Execution, Levels, PartsInfo, Profile, Progress, RepairParams, RunInfo,
+    Timings, Voxelized,
 };
 pub use stages::improve::{ImproveParams, ShrinkParams, Tightening};
 pub use stages::merge::MergeParams;

@@ -10,7 +10,7 @@ use obbcage::pipeline::{generate_cage_with, Backends, CgalUnion, Improvement, Mo
 use obbcage::stages::improve::{ImproveError, ImproveParams, ImproveReport};
 use obbcage::stages::merge::Shape;
 use obbcage::stages::union::{Shell, UnionError};
-use obbcage::{generate_cage, Cage, CageParams, Error};
+use obbcage::{generate_cage, Cage, CageParams, Error, Execution};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
@@ -73,7 +73,7 @@ impl Improvement for Unchanged {
         shell: &Shell,
         model: &ModelView,
         params: &ImproveParams,
-        _threads: u32,
+        _execution: &Execution,
     ) -> Result<(Mesh, Option<ImproveReport>), ImproveError> {
         assert!(model.diagonal() > 0.0 && model.mesh().triangles().len() > 100);
         assert!(params.enabled);

@@ -252,6 +252,25 @@ pub struct Weights {
     data: Data,
 }
 
+/// One model vertex's weights as [`Weights::row`] reads them, in the precision they are stored.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Row<'a> {
+    /// Stored in `f64`.
+    F64(&'a [f64]),
+    /// Stored in `f32`.
+    F32(&'a [f32]),
+}
+
+impl Row<'_> {
+    /// The weights, each as an `f64`.
+    pub fn to_f64(&self) -> Vec<f64> {
+        match self {
+            Row::F64(r) => r.to_vec(),
+            Row::F32(r) => r.iter().map(|&w| f64::from(w)).collect(),
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 enum Data {
     F64(Vec<f64>),
@@ -439,6 +458,20 @@ impl Weights {
     /// refuses them).
     pub fn outside(&self) -> usize {
         self.outside
+    }
+
+    /// The weights of model vertex `vertex` as stored, one per cage vertex (then, for Green
+    /// coordinates, one per cage face); `None` past the last vertex.
+    pub fn row(&self, vertex: usize) -> Option<Row<'_>> {
+        let n = self.row_len();
+        let range = vertex.checked_mul(n)?..(vertex + 1) * n;
+        if vertex >= self.model_vertices {
+            return None;
+        }
+        Some(match &self.data {
+            Data::F64(d) => Row::F64(&d[range]),
+            Data::F32(d) => Row::F32(&d[range]),
+        })
     }
 
     /// Weights per model vertex: cage vertices, plus cage faces for Green coordinates.

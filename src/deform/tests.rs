@@ -227,3 +227,28 @@ fn points_near_a_cage_edge_or_vertex_give_finite_continuous_poses() {
         }
     }
 }
+
+#[test]
+fn a_row_reads_the_stored_weights_that_apply_combines() {
+    let (model, cage) = (points(), cage());
+    for precision in [Precision::F64, Precision::F32] {
+        let params = DeformParams {
+            coordinates: Coordinates::MeanValue,
+            precision,
+        };
+        let w = Weights::bind(&model, &cage, &params).unwrap();
+        assert!(w.row(model.positions().len()).is_none());
+        let posed = mapped(&cage, similarity);
+        let applied = w.apply(&posed).unwrap();
+        for (i, want) in applied.positions().iter().enumerate() {
+            let row = w.row(i).unwrap().to_f64();
+            assert_eq!(row.len(), cage.positions().len());
+            let mut got = DVec3::ZERO;
+            for (weight, p) in row.iter().zip(posed.positions()) {
+                got += *weight * DVec3::from(*p);
+            }
+            let error = (got - DVec3::from(*want)).length();
+            assert!(error < 1e-6, "vertex {i}: {error:e}");
+        }
+    }
+}

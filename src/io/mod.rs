@@ -331,10 +331,25 @@ fn parse_counted(bytes: &[u8], format: Format) -> Result<Parsed, ParseError> {
         Format::Stl => stl::parse(bytes)?,
         Format::Xyz => xyz::parse(bytes)?,
     };
-    weld(raw)
+    weld_counted(raw)
 }
 
-fn weld(raw: Raw) -> Result<Parsed, ParseError> {
+/// Welds bit-identical vertices of `positions` as [`read_mesh`] does for every file (order of
+/// first occurrence kept, -0.0 and +0.0 one), remaps `triangles` and drops those that then
+/// repeat a vertex: the mesh the command line would make of the same data in a file.
+///
+/// # Errors
+/// No vertices, a non-finite coordinate or a triangle naming a missing vertex, with the
+/// messages the readers give (vertices and faces counted from 0).
+pub fn weld(positions: Vec<[f64; 3]>, triangles: Vec<[u32; 3]>) -> Result<Mesh, ParseError> {
+    weld_counted(Raw {
+        positions,
+        triangles,
+    })
+    .map(|parsed| parsed.mesh)
+}
+
+fn weld_counted(raw: Raw) -> Result<Parsed, ParseError> {
     let Raw {
         positions,
         triangles,

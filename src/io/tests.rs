@@ -1350,3 +1350,42 @@ fn lying_counts_fail_fast_without_huge_allocations() {
         );
     }
 }
+
+#[test]
+fn weld_makes_of_arrays_what_a_file_of_them_reads_as() {
+    let positions = vec![
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [-0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0],
+    ];
+    let triangles = vec![[0, 2, 1], [3, 1, 4], [0, 3, 4]];
+    let welded = weld(positions.clone(), triangles.clone()).unwrap();
+    let mut text = String::new();
+    for p in &positions {
+        text += &format!("v {} {} {}\n", p[0], p[1], p[2]);
+    }
+    for t in &triangles {
+        text += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
+    }
+    let read = parse_mesh(text.as_bytes(), Format::Obj).unwrap();
+    assert_eq!(welded, read);
+    assert_eq!(welded.positions().len(), 4, "-0.0 and +0.0 are one vertex");
+    assert_eq!(
+        welded.triangles().len(),
+        2,
+        "the face that repeats a vertex is dropped"
+    );
+    let bad = weld(positions.clone(), vec![[0, 1, 9]]).unwrap_err();
+    assert_eq!(
+        bad.to_string(),
+        "face 0 refers to vertex 9 but the file has 5 vertices"
+    );
+    let mut nan = positions;
+    nan[2][1] = f64::NAN;
+    assert_eq!(
+        weld(nan, triangles).unwrap_err().to_string(),
+        "vertex 2 has a non-finite coordinate (NaN)"
+    );
+}

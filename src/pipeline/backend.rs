@@ -30,7 +30,7 @@
 //!
 //! [`generate_cage`]: super::generate_cage
 
-use super::{CageParams, Voxelized};
+use super::{CageParams, Execution, Voxelized};
 use crate::error::Error;
 use crate::mesh::Mesh;
 use crate::stages::improve::{self, ImproveError, ImproveParams, ImproveReport};
@@ -62,13 +62,15 @@ pub trait Improvement: Send + Sync {
     /// when there is one (the run's `info.improve`; `None` leaves it out, as a run with the
     /// improvement off does). `params` are the run's, with the clearance the verification asks
     /// for already folded in ([`ImproveParams::kept_clear`]); `model.diagonal()` is the length
-    /// their fractions are of. `threads`: as for [`Union::unite`].
+    /// their fractions are of. `execution`: the run's threads (as for [`Union::unite`]) and its
+    /// [`Control`](crate::Control), to check between steps
+    /// ([`ImproveError::Cancelled`]) and to tell of them.
     fn improve(
         &self,
         shell: &Shell,
         model: &ModelView,
         params: &ImproveParams,
-        threads: u32,
+        execution: &Execution,
     ) -> Result<(Mesh, Option<ImproveReport>), ImproveError>;
 
     /// A short name for tables and logs.
@@ -133,14 +135,14 @@ impl Improvement for CgalImprovement {
         shell: &Shell,
         model: &ModelView,
         params: &ImproveParams,
-        threads: u32,
+        execution: &Execution,
     ) -> Result<(Mesh, Option<ImproveReport>), ImproveError> {
         let improved = improve::improve_in(
             &shell.mesh,
             &shell.vertex_corner_of,
             model.context,
             params,
-            threads,
+            execution,
         )?;
         Ok((improved.mesh, Some(improved.report)))
     }

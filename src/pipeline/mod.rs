@@ -8,6 +8,7 @@
 //! | file | what |
 //! |---|---|
 //! | `params.rs` | [`CageParams`], one struct per stage, and the [`Profile`]s |
+//! | `control.rs` | [`Cancel`] and [`Progress`]: stopping and watching a run from outside |
 //! | `voxelized.rs` | [`Voxelized`]: the model voxelized once, on one grid or one per cluster |
 //! | `recipe.rs` | the recipe, from the voxels to a verified cage, and its timed stage calls |
 //! | `backend.rs` | the union and the improvement as traits, CGAL's the defaults: [`Backends`] |
@@ -22,6 +23,7 @@ use std::time::Instant;
 
 mod backend;
 mod clusters;
+mod control;
 mod levels;
 mod params;
 mod recipe;
@@ -32,6 +34,7 @@ mod voxelized;
 pub use backend::{
     generate_cage_with, Backends, CgalImprovement, CgalUnion, Improvement, ModelView, Union,
 };
+pub use control::{Cancel, Control, Progress};
 pub use levels::{generate_levels, Levels};
 pub use params::{CageParams, Execution, Profile, RepairParams};
 pub use report::{Cage, ClusterInfo, PartsInfo, RunInfo, Timings};
@@ -50,7 +53,19 @@ fn timed<T>(slot: &mut f64, stage: impl FnOnce() -> T) -> T {
 pub fn generate_cage(model: &Mesh, params: &CageParams) -> Result<Cage, Error> {
     params.validate()?;
     // 2.1: voxelize in the initial frame and form the point set P; then the rest of Alg. 1.
-    Voxelized::new(model, &params.voxel)?.cage(params)
+    voxelize(model, params)?.cage(params)
+}
+
+/// The voxelization of `model` for a run of `params`, watched by its control (the time is the
+/// [`Voxelized`]'s own).
+fn voxelize<'m>(model: &'m Mesh, params: &CageParams) -> Result<Voxelized<'m>, Error> {
+    let mut seconds = 0.0;
+    params
+        .execution
+        .control
+        .stage("voxelize", &mut seconds, || {
+            Voxelized::new(model, &params.voxel)
+        })?
 }
 
 #[cfg(test)]
@@ -296,5 +311,49 @@ mod tests {
             voxelized.cage(&params(24)),
             Err(Error::VoxelParamsMismatch)
         ));
+    }
+
+    #[test]
+    fn a_cancelled_run_stops_and_the_progress_hears_every_stage() {
+        use std::sync::{Arc, Mutex};
+        let model = cuboid([0.0; 3], [1.0, 2.0, 3.0]);
+        let heard = Arc::new(Mutex::new(Vec::<(String, f64)>::new()));
+        let mut p = params(16);
+        let sink = heard.clone();
+        p.execution.control.progress = Some(Arc::new(move |stage: &str, fraction: f64| {
+            sink.lock().unwrap().push((stage.to_string(), fraction));
+        }));
+        let watched = generate_cage(&model, &p).unwrap();
+        let heard = heard.lock().unwrap().clone();
+        let begun: Vec<&str> = heard
+            .iter()
+            .filter(|(_, f)| *f == 0.0)
+            .map(|(s, _)| s.as_str())
+            .collect();
+        assert_eq!(
+            begun,
+            ["voxelize", "tree", "merge", "handles", "union", "improve", "verify"]
+        );
+        assert!(heard.iter().all(|(_, f)| (0.0..=1.0).contains(f)));
+        assert_eq!(heard.last().unwrap(), &("verify".to_string(), 1.0));
+        // The same cage as a run nobody watches.
+        assert_eq!(
+            watched.mesh,
+            generate_cage(&model, &params(16)).unwrap().mesh
+        );
+
+        // Cancelled in the middle: by the sink itself, when the union begins.
+        let cancel = Cancel::new();
+        let mut p = params(16);
+        let token = cancel.clone();
+        p.execution.control.cancel = Some(cancel.clone());
+        p.execution.control.progress = Some(Arc::new(move |stage: &str, _| {
+            if stage == "union" {
+                token.cancel();
+            }
+        }));
+        assert!(matches!(generate_cage(&model, &p), Err(Error::Cancelled)));
+        assert!(cancel.is_cancelled());
+        assert!(!Error::Cancelled.is_input_error());
     }
 }

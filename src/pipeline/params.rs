@@ -1,5 +1,6 @@
 //! The parameters of the cage generator: one struct per stage, and the profiles they start from.
 
+use super::control::Control;
 use crate::error::Error;
 use crate::stages::handles::HandleParams;
 use crate::stages::improve::ImproveParams;
@@ -7,10 +8,10 @@ use crate::stages::merge::MergeParams;
 use crate::stages::tree::{RefineParams, TreeParams};
 use crate::stages::verify::VerifyParams;
 use crate::stages::voxel::VoxelParams;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Which pipeline a set of parameters starts from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum Profile {
@@ -36,7 +37,8 @@ pub enum Profile {
 /// Parameters of the cage generator, one struct per stage. `Default` is [`CageParams::ours`],
 /// this project's best pipeline: the paper's stages and thresholds, plus the additions each
 /// field marks as ours. [`CageParams::paper`] is the paper's method.
-#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct CageParams {
     /// The profile these parameters started from; single fields may have been changed since.
     pub profile: Profile,
@@ -63,7 +65,8 @@ pub struct CageParams {
 }
 
 /// How a run is executed, apart from the method's parameters: the same cage with any setting.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Two executions are equal when their thread counts are: the control is not compared.
+#[derive(Debug, Clone)]
 pub struct Execution {
     /// Threads, 1 or 2 (more are not used). With 2: the shrink flow plans the moves of the next
     /// four vertices of a sweep at once, shared by the two threads, and makes them in order
@@ -77,11 +80,22 @@ pub struct Execution {
     /// nothing. The command line, one model per process, passes 2 where the machine has two
     /// cores (`--threads`).
     pub threads: u32,
+    /// The run's cancel token and progress sink ([`Control`]). Default neither.
+    pub control: Control,
 }
 
 impl Default for Execution {
     fn default() -> Self {
-        Execution { threads: 1 }
+        Execution {
+            threads: 1,
+            control: Control::default(),
+        }
+    }
+}
+
+impl PartialEq for Execution {
+    fn eq(&self, other: &Execution) -> bool {
+        self.threads == other.threads
     }
 }
 
@@ -101,7 +115,8 @@ impl Execution {
 }
 
 /// What to do when a cage fails verification (ours: the paper has no verification step).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RepairParams {
     /// How many times to redo the union after a failed verification, first without the
     /// merges, then with every solid grown by `growth`, before giving up. Default 3.
@@ -171,11 +186,115 @@ impl CageParams {
         Ok(())
     }
 
+    /// These parameters with the fields `overrides` names replaced. `overrides` is a JSON object
+    /// shaped like the report's `params` (`{"tree": {"eta": 0.8}, "improve": {"max_vertices":
+    /// 60}}`): each key it gives replaces that field, objects within objects field by field,
+    /// and every other field keeps its value here. A variant of an enum replaces the variant
+    /// (`{"improve": {"tightening": "off"}}`). The execution is kept as it is.
+    ///
+    /// # Errors
+    /// [`Error::Params`] naming a key that is no parameter, or a value of the wrong kind; the
+    /// values are not checked against their ranges here ([`CageParams::validate`] does that).
+    pub fn with_overrides(&self, overrides: &serde_json::Value) -> Result<CageParams, Error> {
+        if !overrides.is_object() {
+            return Err(Error::Params(format!(
+                "expected an object of parameters by stage, got {overrides}"
+            )));
+        }
+        let mut merged = serde_json::to_value(self).expect("plain data serializes");
+        overlay(&mut merged, overrides);
+        let mut params: CageParams =
+            serde_json::from_value(merged).map_err(|e| Error::Params(e.to_string()))?;
+        params.execution = self.execution.clone();
+        Ok(params)
+    }
+
     /// These parameters with the termination thresholds of one level of a hierarchy (3.5).
     pub fn with_level(&self, (eta, varsigma): (f64, f64)) -> CageParams {
         let mut params = self.clone();
         params.tree.eta = eta;
         params.tree.varsigma = varsigma;
         params
+    }
+}
+
+/// Writes `over` onto `base`: objects key by key, anything else replaced. An object of one key
+/// over an object of one other key is an enum's other variant, and replaces it whole.
+fn overlay(base: &mut serde_json::Value, over: &serde_json::Value) {
+    use serde_json::Value;
+    match (base, over) {
+        (Value::Object(b), Value::Object(o))
+            if !(b.len() == 1 && o.len() == 1 && b.keys().ne(o.keys())) =>
+        {
+            for (key, value) in o {
+                match b.get_mut(key) {
+                    Some(slot) => overlay(slot, value),
+                    None => {
+                        b.insert(key.clone(), value.clone());
+                    }
+                }
+            }
+        }
+        (base, over) => *base = over.clone(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::stages::voxel::VoxelSize;
+    use crate::Tightening;
+    use serde_json::json;
+
+    #[test]
+    fn the_report_params_read_back_as_the_same_params() {
+        for params in [CageParams::ours(), CageParams::paper()] {
+            let text = serde_json::to_string(&params).unwrap();
+            let back: CageParams = serde_json::from_str(&text).unwrap();
+            assert_eq!(back, params);
+        }
+    }
+
+    #[test]
+    fn overrides_replace_the_fields_they_name_and_keep_the_rest() {
+        let base = CageParams::paper();
+        let over = json!({
+            "tree": {"eta": 0.8},
+            "voxel": {"size": {"resolution": 40}},
+            "improve": {"max_vertices": 60, "tightening": "off"},
+        });
+        let got = base.with_overrides(&over).unwrap();
+        let mut want = base.clone();
+        want.tree.eta = 0.8;
+        want.voxel.size = VoxelSize::Resolution(40);
+        want.improve.max_vertices = Some(60);
+        want.improve.tightening = Tightening::Off;
+        assert_eq!(got, want);
+        // A variant of one key over another: the shrink flow replaced by the moves.
+        let moves = CageParams::ours()
+            .with_overrides(&json!({"improve": {"tightening": {"moves": {"rebalance": false}}}}))
+            .unwrap();
+        assert_eq!(
+            moves.improve.tightening,
+            Tightening::Moves { rebalance: false }
+        );
+    }
+
+    #[test]
+    fn an_unknown_key_or_a_wrong_kind_is_named() {
+        let base = CageParams::ours();
+        for (over, says) in [
+            (json!({"tree": {"etta": 0.8}}), "unknown field `etta`"),
+            (
+                json!({"tree": {"eta": "high"}}),
+                "invalid type: string \"high\"",
+            ),
+            (json!({"voxels": {}}), "unknown field `voxels`"),
+            (json!([1, 2]), "expected an object"),
+        ] {
+            let e = base.with_overrides(&over).unwrap_err();
+            assert!(matches!(e, Error::Params(_)) && e.is_input_error());
+            assert!(e.to_string().contains(says), "{e} lacks {says:?}");
+        }
     }
 }

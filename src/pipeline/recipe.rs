@@ -4,11 +4,11 @@
 use super::backend::{Backends, ModelView};
 use super::repair::{self, Repaired};
 use super::voxelized::Grid;
-use super::{timed, Cage, CageParams, RunInfo, Timings};
+use super::{timed, Cage, CageParams, Control, RunInfo, Timings};
 use crate::error::Error;
 use crate::mesh::Mesh;
 use crate::stages::handles::{self, Filler, HandleReport};
-use crate::stages::improve::{ImproveParams, ImproveReport};
+use crate::stages::improve::{ImproveError, ImproveParams, ImproveReport};
 use crate::stages::merge::{self, MergeReport, Solid};
 use crate::stages::metrics::{self, Metrics};
 use crate::stages::model::ModelContext;
@@ -29,18 +29,18 @@ pub(super) fn cage(mut s: Stages, from: Start) -> Result<Cage, Error> {
     let (tree, refinement) = s.refine(from, tree)?;
     // The model's surface, probes and volume, for every later stage: built beside the next
     // three on a second thread, when there is one ([`Stages::beside`]).
-    let (model, (solids, merged, filled, shell)) = s.beside(|s| {
+    let (model, united) = s.beside(|s| {
         // 2.4, Alg. 2: register and merge adjacent boxes of similar orientation and size.
-        let (solids, merged) = s.merge(&tree);
+        let (solids, merged) = s.merge(&tree)?;
         // Ours: fill the tunnels the union of the boxes has beyond the model's genus.
-        let (solids, filled) = s.fill_handles(&tree, solids);
+        let (solids, filled) = s.fill_handles(&tree, solids)?;
         // 2.4: unite the solids exactly and keep the outer shell of each solid part.
-        let shell = s.union(&solids);
-        (solids, merged, filled, shell)
+        let shell = s.union(&solids)?;
+        Ok::<_, Error>((solids, merged, filled, shell))
     });
-    let model = model?;
+    let (model, (solids, merged, filled, shell)) = (model?, united?);
     // 2.5, ours: improve and verify; on failure undo the merges, then grow, and again.
-    let cage = repair::until_verified(&mut s, &model, &tree, solids, shell?)?;
+    let cage = repair::until_verified(&mut s, &model, &tree, solids, shell)?;
     // Table 1's figures (4) and ours, on the cage handed out.
     let metrics = s.measure(&model, &cage, &tree);
     // Ours: which solid made each vertex and face.
@@ -112,7 +112,10 @@ impl<'a> Stages<'a> {
     fn tree<'t>(&mut self, from: Start<'t>) -> Result<Cow<'t, ObbTree>, Error> {
         match from {
             Start::Build => {
-                let tree = timed(&mut self.timings.tree, || self.grid.tree(self.params))?;
+                let (grid, params) = (self.grid, self.params);
+                let tree = self
+                    .control()
+                    .stage("tree", &mut self.timings.tree, || grid.tree(params))??;
                 Ok(Cow::Owned(tree))
             }
             Start::Built(tree, seconds) => {
@@ -135,9 +138,11 @@ impl<'a> Stages<'a> {
             return Ok((tree.into_owned(), None));
         }
         let (grid, params) = (self.grid, self.params);
-        let (tree, refinement) = timed(&mut self.timings.refine, || {
-            grid.refine(&tree, refine, params)
-        })?;
+        let (tree, refinement) =
+            self.control()
+                .stage("refine", &mut self.timings.refine, || {
+                    grid.refine(&tree, refine, params)
+                })??;
         Ok((tree, Some(refinement)))
     }
 
@@ -171,10 +176,15 @@ impl<'a> Stages<'a> {
         })
     }
 
+    /// The run's cancel token and progress sink.
+    fn control(&self) -> &'a Control {
+        &self.params.execution.control
+    }
+
     /// Registration and merging of adjacent boxes (2.4, Alg. 2).
-    fn merge(&mut self, tree: &ObbTree) -> (Vec<Solid>, MergeReport) {
+    fn merge(&mut self, tree: &ObbTree) -> Result<(Vec<Solid>, MergeReport), Error> {
         let (voxels, params) = (&self.grid.voxels, &self.params.merge);
-        timed(&mut self.timings.merge, || {
+        self.control().stage("merge", &mut self.timings.merge, || {
             merge::register_and_merge(tree, voxels, params)
         })
     }
@@ -185,23 +195,27 @@ impl<'a> Stages<'a> {
         &mut self,
         tree: &ObbTree,
         mut solids: Vec<Solid>,
-    ) -> (Vec<Solid>, HandleReport) {
+    ) -> Result<(Vec<Solid>, HandleReport), Error> {
         let allowed = self.grid.model_genus.unwrap_or(0);
         let (voxel, params) = (self.grid.voxels.size, &self.params.handles);
-        let (fillers, report) = timed(&mut self.timings.handles, || {
-            handles::fill_handles(&tree.boxes, allowed, voxel, params)
-        });
+        let (fillers, report) =
+            self.control()
+                .stage("handles", &mut self.timings.handles, || {
+                    handles::fill_handles(&tree.boxes, allowed, voxel, params)
+                })?;
         solids.extend(filler_solids(&fillers, tree));
-        (solids, report)
+        Ok((solids, report))
     }
 
     /// The union of `solids`, with the outer shell of each solid part (2.4): exact, by
     /// default ([`super::CgalUnion`]).
     pub(super) fn union(&mut self, solids: &[Solid]) -> Result<Shell, Error> {
         let (union, threads) = (&self.backends.union, self.params.execution.threads);
-        let shell = timed(&mut self.timings.union, || {
-            union.unite(&merge::shapes(solids), threads)
-        })?;
+        let shell = self
+            .control()
+            .stage("union", &mut self.timings.union, || {
+                union.unite(&merge::shapes(solids), threads)
+            })??;
         Ok(shell)
     }
 
@@ -219,11 +233,17 @@ impl<'a> Stages<'a> {
         let improve_params: ImproveParams = params
             .improve
             .kept_clear(params.verify.min_clearance_model_units, model.diagonal);
-        let improvement = &self.backends.improvement;
-        let threads = params.execution.threads;
-        Ok(timed(&mut self.timings.improve, || {
-            improvement.improve(shell, &ModelView::new(model), &improve_params, threads)
-        })?)
+        let (improvement, execution) = (&self.backends.improvement, &params.execution);
+        let control = self.control();
+        control.check()?;
+        let improved = timed(&mut self.timings.improve, || {
+            improvement.improve(shell, &ModelView::new(model), &improve_params, execution)
+        });
+        control.report("improve", 1.0);
+        match improved {
+            Err(ImproveError::Cancelled) => Err(Error::Cancelled),
+            other => Ok(other?),
+        }
     }
 
     /// The exact checks of `cage` (ours).
@@ -233,9 +253,11 @@ impl<'a> Stages<'a> {
         cage: &Mesh,
     ) -> Result<Verification, Error> {
         let params = &self.params.verify;
-        Ok(timed(&mut self.timings.verify, || {
-            verify::verify_in(cage, model, params)
-        })?)
+        Ok(self
+            .control()
+            .stage("verify", &mut self.timings.verify, || {
+                verify::verify_in(cage, model, params)
+            })??)
     }
 
     /// Table 1's figures (4) and ours.

@@ -26,11 +26,12 @@
 
 use crate::obb::{AxisBounds, Obb};
 use glam::DVec3;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 
 /// Parameters of the handle filling (ours; the paper does not look at the cage's genus).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct HandleParams {
     /// Fill the tunnels the union of boxes has beyond the model's genus. Default true;
     /// `--keep-handles` and the paper profile turn it off.

@@ -26,12 +26,13 @@ use crate::stages::tree::ObbTree;
 use crate::stages::voxel::triangle_meets_cube;
 use crate::stages::voxel::{VoxelKind, Voxels};
 use glam::{DVec2, DVec3};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Parameters of registration and merging (paper 2.4). Both thresholds are the paper's; the
 /// tests that decide whether a merge is kept are ours by default, the paper's in
 /// [`MergeParams::paper`] (see [`MergeTest`]).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct MergeParams {
     /// Merge at all. Default true; `--no-merge` turns it off.
     pub enabled: bool,
@@ -48,7 +49,7 @@ pub struct MergeParams {
 
 /// The test a merged solid must pass to be kept (2.4). In both, a solid whose hexahedra are
 /// twisted or cross the mid-plane is discarded first: it is no solid, and CGAL cannot take it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum MergeTest {

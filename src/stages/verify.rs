@@ -4,7 +4,7 @@
 use crate::ffi::bridge;
 use crate::mesh::Mesh;
 use crate::stages::model::ModelContext;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 use thiserror::Error;
 
@@ -22,7 +22,8 @@ pub enum VerifyError {
 /// What a cage must meet beyond the fixed checks (ours: the paper has no verification step;
 /// the fixed checks, closed, oriented 2-manifold, no self-intersection, no contact, model
 /// strictly inside, are what every cage this tool writes has passed).
-#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct VerifyParams {
     /// Every cage vertex must be at least this far from the model surface, in model units
     /// (for deformation methods that need room between cage and model). Default 0: strictly

@@ -19,12 +19,12 @@ pub mod parts;
 use crate::mesh::Mesh;
 use crate::obb::{principal_axes, AxisBounds, Obb};
 use glam::DVec3;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use thiserror::Error;
 
 /// How the voxel edge length is chosen (paper 2.1).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum VoxelSize {
     /// `n` cells along the longest edge of the initial box, so the edge length is that edge over
@@ -45,7 +45,7 @@ pub enum VoxelSize {
 pub const DEFAULT_RESOLUTION: u32 = 48;
 
 /// What to do when the voxel size asked for makes a grid over [`VoxelParams::max_cells`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum OverCap {
@@ -62,7 +62,8 @@ pub enum OverCap {
 
 /// Parameters of the voxelization stage (paper 2.1). `Default` is ours; the paper's voxel size
 /// is `VoxelSize::MinVertexDistance`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct VoxelParams {
     /// Voxel edge length rule (2.1). Default `Resolution(`[`DEFAULT_RESOLUTION`]`)`, 48 cells
     /// along the longest edge of the initial box: ours, see [`DEFAULT_RESOLUTION`] for why. The

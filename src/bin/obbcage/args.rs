@@ -659,6 +659,7 @@ pub(crate) fn params(args: &PipelineArgs, matches: &ArgMatches) -> Result<CagePa
     }
     // Not a method parameter: the default is the machine's, not the profile's.
     p.execution.threads = args.threads;
+    p.execution.control.cancel = Some(crate::interrupt());
     Ok(p)
 }
 

@@ -2,10 +2,10 @@
 
 use crate::lines::{figures, print_verify};
 use crate::outputs::{check_output, write_failure};
-use crate::report::CheckReport;
 use crate::{library_failure, load, Failure, EXIT_FAILED};
 use clap::Args;
 use obbcage::check::check as check_cage;
+use obbcage::report::{self, CheckReport};
 use obbcage::{io, VerifyParams};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -84,12 +84,12 @@ pub(crate) fn check(args: &CheckArgs) -> Result<(), Failure> {
     let report = CheckReport::new(
         &checked,
         &params,
-        &input,
-        &output,
+        Some(&input),
+        Some(&output),
         verify_seconds,
         start.elapsed().as_secs_f64(),
     );
-    let text = serde_json::to_string_pretty(&report).expect("plain data serializes");
+    let text = report::to_json(&report);
     if let Some(r) = &args.report {
         io::write_atomic(r, text.as_bytes()).map_err(write_failure)?;
     }

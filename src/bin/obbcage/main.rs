@@ -4,7 +4,6 @@
 //! - [`args`]: the flags, and how they map onto [`CageParams`];
 //! - [`outputs`]: where each file goes, checked before any work, and writing them;
 //! - [`lines`]: the one line per stage printed for people;
-//! - [`report`]: the JSON report (`--report`, `--json`) and the boxes file (`--obbs`);
 //! - [`check`]: `obbcage check`, any cage judged as `generate` judges its own;
 //! - [`batch`], [`child`], [`results`]: `obbcage batch`, many models, one process each;
 //! - [`compare`]: `obbcage compare`, two batch runs model by model;
@@ -18,7 +17,6 @@ mod compare;
 mod deform;
 mod lines;
 mod outputs;
-mod report;
 mod results;
 
 use args::{params, parse_levels, refine_params, Cli, Command, GenerateArgs, MethodArg};
@@ -26,22 +24,43 @@ use clap::{CommandFactory, FromArgMatches};
 use lines::{coarsened, holes, print_parts, print_stages, print_voxelize, print_wrote};
 use obbcage::io;
 use obbcage::preview;
+use obbcage::report::{self, LevelEntry, LevelsReport, Report, VoxelReport};
 use obbcage::stages::verify::Verification;
 use obbcage::voxel_cage::voxel_cage;
-use obbcage::{generate_cage, generate_levels, CageParams, Error};
+use obbcage::{generate_cage, generate_levels, CageParams, Cancel, Error};
 use outputs::{
     check_output, check_output_path, default_output, failed_name, keep_failed, level_path,
     write_cage, write_failure, Sources, Targets,
 };
-use report::{LevelEntry, LevelsReport, Report, VoxelReport};
 use std::path::Path;
 use std::process::ExitCode;
+use std::sync::OnceLock;
 use std::time::Instant;
 
 /// Exit code for bad input or parameters.
 pub(crate) const EXIT_INPUT: u8 = 2;
 /// Exit code for a cage that failed verification, or an internal failure.
 pub(crate) const EXIT_FAILED: u8 = 1;
+/// Exit code for a run stopped by Ctrl-C (SIGINT), as shells give a process it ends: 128 + 2.
+pub(crate) const EXIT_INTERRUPTED: u8 = 130;
+
+/// The token the first Ctrl-C (SIGINT) cancels: the run stops at its next check and writes
+/// nothing. A second Ctrl-C ends the process at once, as without the handler.
+static INTERRUPT: OnceLock<Cancel> = OnceLock::new();
+
+extern "C" fn on_interrupt(_: libc::c_int) {
+    // Only an atomic store and a signal call: both safe in a signal handler.
+    if let Some(cancel) = INTERRUPT.get() {
+        cancel.cancel();
+    }
+    // SAFETY: restoring the default disposition, allowed in a handler.
+    unsafe { libc::signal(libc::SIGINT, libc::SIG_DFL) };
+}
+
+/// The run's cancel token, cancelled by Ctrl-C.
+pub(crate) fn interrupt() -> Cancel {
+    INTERRUPT.get_or_init(Cancel::new).clone()
+}
 
 /// A message and the exit code it goes with.
 pub(crate) struct Failure {
@@ -63,6 +82,14 @@ fn main() -> ExitCode {
     // (`obbcage batch --summary DIR | head`), instead of panicking on the broken pipe.
     // SAFETY: setting a signal's disposition to the default, before any thread starts.
     unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
+    interrupt();
+    // SAFETY: installing a handler that only stores to an atomic, before any thread starts.
+    unsafe {
+        libc::signal(
+            libc::SIGINT,
+            on_interrupt as extern "C" fn(libc::c_int) as libc::sighandler_t,
+        )
+    };
     let matches = Cli::command().get_matches();
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     let result = match (&cli.command, matches.subcommand()) {
@@ -108,6 +135,12 @@ pub(crate) fn load_as(
 }
 
 pub(crate) fn library_failure(model: &Path, e: Error) -> Failure {
+    if let Error::Cancelled = e {
+        return Failure {
+            code: EXIT_INTERRUPTED,
+            message: format!("{}: interrupted; nothing was written", model.display()),
+        };
+    }
     Failure {
         code: if e.is_input_error() {
             EXIT_INPUT
@@ -311,7 +344,7 @@ fn generate_one(
                 message = format!("{message} except the failed cage, kept as {kept}");
             }
             // The report says why, for scripts: `passed` false, the failures, no output.
-            emit_report(args, &Report::new(&cage, params, &input, None))?;
+            emit_report(args, &Report::new(&cage, params, Some(&input), None))?;
             if args.report.is_some() {
                 message = format!("{message}; the report says why");
             }
@@ -326,14 +359,17 @@ fn generate_one(
     print_stages(&cage, params, say);
     write_cage(&cage, targets, sources, say)?;
     let out_name = targets.cage.display().to_string();
-    emit_report(args, &Report::new(&cage, params, &input, Some(&out_name)))?;
+    emit_report(
+        args,
+        &Report::new(&cage, params, Some(&input), Some(&out_name)),
+    )?;
     print_wrote(&cage.metrics, &targets.cage, say);
     Ok(())
 }
 
 /// Writes `report` to `--report FILE.json` and prints it with `--json`.
 fn emit_report(args: &GenerateArgs, report: &impl serde::Serialize) -> Result<(), Failure> {
-    let text = serde_json::to_string_pretty(report).expect("plain data serializes");
+    let text = report::to_json(report);
     if let Some(r) = &args.report {
         io::write_atomic(r, text.as_bytes()).map_err(write_failure)?;
     }
@@ -368,6 +404,9 @@ fn generate_hierarchy(
     let start = Instant::now();
     let run = generate_levels(sources.model, params, levels)
         .map_err(|e| library_failure(&args.model, e))?;
+    if run.cages.iter().any(|c| matches!(c, Err(Error::Cancelled))) {
+        return Err(library_failure(&args.model, Error::Cancelled));
+    }
     let grids = run.voxelized.grids();
     let v = grids[0];
     if grids.len() > 1 {
@@ -420,7 +459,12 @@ fn generate_hierarchy(
                 print_stages(cage, &level_params[k], say);
                 write_cage(cage, &targets[k], sources, say)?;
                 print_wrote(&cage.metrics, &targets[k].cage, say);
-                entry.report = Some(Report::new(cage, &level_params[k], &input, Some(&names[k])));
+                entry.report = Some(Report::new(
+                    cage,
+                    &level_params[k],
+                    Some(&input),
+                    Some(&names[k]),
+                ));
             }
             Err(Error::Unverified {
                 attempts,
@@ -439,7 +483,7 @@ fn generate_hierarchy(
                     message = format!("{message} but kept as {kept}");
                 }
                 entry.error = Some(message.clone());
-                entry.report = Some(Report::new(cage, &level_params[k], &input, None));
+                entry.report = Some(Report::new(cage, &level_params[k], Some(&input), None));
                 failed.push(message);
             }
             Err(e) => {
@@ -453,7 +497,7 @@ fn generate_hierarchy(
     emit_report(
         args,
         &LevelsReport {
-            input: &input,
+            input: Some(&input),
             voxelize_seconds: run.voxelized.seconds(),
             total_seconds: start.elapsed().as_secs_f64(),
             levels: entries,

@@ -1,10 +1,10 @@
 //! The files of a run: each checked before any work (a known format, never the input), and
 //! written atomically, the preview drawn before anything is written.
 
-use crate::report::{obbs_json, solids_mesh};
 use crate::{Failure, EXIT_FAILED};
 use obbcage::io::{self, Format};
 use obbcage::preview::{self, PreviewParams};
+use obbcage::report::{obbs_json, solids_mesh};
 use obbcage::{Cage, Mesh};
 use std::path::{Path, PathBuf};
 use std::time::Instant;

@@ -17,7 +17,7 @@ pub(crate) use plan::{voxelize, ClusterVoxels};
 use super::backend::Backends;
 use super::recipe::{self, Clock, Stages, Start};
 use super::voxelized::ClusterGrid;
-use super::{timed, Cage, CageParams};
+use super::{Cage, CageParams};
 use crate::error::Error;
 use crate::mesh::Mesh;
 use crate::stages::tree::ObbTree;
@@ -56,7 +56,11 @@ pub(super) fn cage(
                 continue;
             }
             let mut seconds = 0.0;
-            match timed(&mut seconds, || g.grid.tree(params)) {
+            match params
+                .execution
+                .control
+                .stage("tree", &mut seconds, || g.grid.tree(params))?
+            {
                 Ok(tree) => trees.push((g.clone(), tree, seconds)),
                 Err(e) if e.is_input_error() => return Err(e),
                 Err(e) => {
@@ -89,6 +93,9 @@ pub(super) fn cage(
             cages.retain(|(c, _, _)| !Arc::ptr_eq(c, g));
             let (tree, seconds) = tree_of(g);
             let result = cluster_cage(g, tree, seconds, &shares[k], params, backends);
+            if let Err(Error::Cancelled) = result {
+                return Err(Error::Cancelled);
+            }
             cages.push((g.clone(), shares[k].clone(), result));
         }
         let result_of = |g: &Arc<ClusterGrid>| {

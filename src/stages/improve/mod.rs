@@ -11,14 +11,15 @@ use crate::ffi::bridge;
 use crate::mesh::Mesh;
 use crate::stages::model::ModelContext;
 use editor::Editor;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 pub use shrink::{Choice, CollapsePass, Kept, ShrinkParams, Why};
 use thiserror::Error;
 
 /// Parameters of the mesh improvement. The first group is the paper's (2.5), with its values;
 /// the second is this project's, each with why it was added (figures measured on Homer and the
 /// dino, docs/tuning.md and docs/method.md).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ImproveParams {
     /// Improve at all. Default true; `--no-improve` turns it off.
     pub enabled: bool,
@@ -85,7 +86,8 @@ pub struct ImproveParams {
 
 /// How the improvement moves the cage toward the model (ours, all of it: the paper stops at
 /// the clean-up of 2.5).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 #[serde(rename_all = "snake_case")]
 pub enum Tightening {
     /// No moves: the cage stays where the union and the clean-up left it (`--no-tighten`;
@@ -166,7 +168,7 @@ impl Tightening {
 
 /// How the cap step removes a cap triangle ABC, its largest angle at C over the edge AB, ABD
 /// the triangle across AB (2.5, Fig. 6).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum CapRemoval {
@@ -207,7 +209,7 @@ pub enum CapRemoval {
 /// What decides a needle collapse, before the exact guard, which runs in both (2.5, Fig. 7).
 /// The needle ABC has its smallest angle at A; BC is collapsed, B into C or else C into B,
 /// never joining two corners of one solid.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum NeedleTest {
@@ -258,7 +260,7 @@ pub enum NeedleTest {
 /// How many sweeps over the needles the needle step makes (2.5: "we search the needle
 /// triangles in the new cage and clean them up"). A collapse can make a needle that an earlier
 /// one passed over collapsible, or a new needle.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum NeedleSweeps {
@@ -360,6 +362,16 @@ pub enum ImproveError {
     /// A failure in C++ (a bug, not the input's fault).
     #[error("mesh improvement failed: {0}")]
     Internal(String),
+    /// The run's [`crate::Cancel`] token was cancelled between two steps.
+    #[error("cancelled")]
+    Cancelled,
+}
+
+/// The editor's errors are failures in C++.
+impl From<String> for ImproveError {
+    fn from(message: String) -> ImproveError {
+        ImproveError::Internal(message)
+    }
 }
 
 impl ImproveParams {
@@ -593,17 +605,24 @@ pub fn improve(
     }
     let context = ModelContext::new(model, None, diagonal)
         .map_err(|e| ImproveError::Internal(e.to_string()))?;
-    improve_in(cage, vertex_corner_of, &context, params, 1)
+    improve_in(
+        cage,
+        vertex_corner_of,
+        &context,
+        params,
+        &crate::Execution::default(),
+    )
 }
 
-/// As [`improve`], against the model's context, the flow on `threads` threads (1 or 2; the
-/// cage is the same with either: [`crate::Execution::threads`]).
+/// As [`improve`], against the model's context, the flow on `execution.threads` threads (1 or
+/// 2; the cage is the same with either: [`crate::Execution::threads`]), its control checked
+/// and told before each step.
 pub(crate) fn improve_in(
     cage: &Mesh,
     vertex_corner_of: &[Option<usize>],
     model: &ModelContext,
     params: &ImproveParams,
-    threads: u32,
+    execution: &crate::Execution,
 ) -> Result<Improved, ImproveError> {
     params.validate()?;
     let diagonal = model.diagonal;
@@ -612,7 +631,13 @@ pub(crate) fn improve_in(
     let (surface, _) = model.surface.parts().map_err(ImproveError::Internal)?;
     let steps = schedule(params);
     let flows = steps.contains(&bridge::ImproveStep::Shrink);
-    let threads = if flows { threads.clamp(1, 2) } else { 1 };
+    let threads = if flows {
+        execution.threads.clamp(1, 2)
+    } else {
+        1
+    };
+    let control = &execution.control;
+    let step_count = steps.len() as f64;
     let editor_params = editor_params(params, shrink, diagonal, threads);
     let internal = ImproveError::Internal;
     let mut editor =
@@ -620,7 +645,9 @@ pub(crate) fn improve_in(
     let before = editor.quality().map_err(internal)?;
     let mut kept = Vec::new();
     let (mut later_rounds_kept, mut later_rounds_rerun) = (0, 0);
-    for step in steps {
+    for (k, step) in steps.into_iter().enumerate() {
+        control.check().map_err(|_| ImproveError::Cancelled)?;
+        control.report("improve", k as f64 / step_count);
         if step != bridge::ImproveStep::Shrink {
             editor.run(step).map_err(internal)?;
             continue;
@@ -636,8 +663,14 @@ pub(crate) fn improve_in(
             clean_volume_cost: shrink.clean_volume_cost,
         };
         let face_clearance = shrink.face_clearance * editor_params.tighten_gap_length;
-        let shrunk = shrink::shrink(&mut editor, &moves(params), shrink, &rule, face_clearance)
-            .map_err(internal)?;
+        let shrunk = shrink::shrink(
+            &mut editor,
+            &moves(params),
+            shrink,
+            &rule,
+            face_clearance,
+            control,
+        )?;
         later_rounds_kept += shrunk.later_rounds_kept;
         later_rounds_rerun += shrunk.later_rounds_rerun;
         kept.push(shrunk.choice);

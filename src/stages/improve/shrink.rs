@@ -3,12 +3,14 @@
 //! decides which cage stays.
 
 use super::editor::Editor;
+use super::ImproveError;
 use crate::ffi::bridge;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// The shrink flow's settings, all ours; each default is a judgement or a measurement on the
 /// catalogue (docs/tuning.md), not a value fitted to one mesh.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ShrinkParams {
     /// No move of the flow gives a triangle an angle under this, in degrees, unless the
     /// triangles around the vertex already had a smaller one; the keep rules hold the cages to
@@ -83,7 +85,8 @@ pub struct ShrinkParams {
 }
 
 /// One pass of the least-volume collapses ([`ShrinkParams::collapse_passes`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct CollapsePass {
     /// Whether the collapses keep the angle rule (`quality_angle_deg`).
     pub angle_rule: bool,
@@ -405,7 +408,9 @@ pub(crate) fn shrink(
     params: &ShrinkParams,
     rule: &KeepRule,
     face_clearance: f64,
-) -> Result<Shrunk, String> {
+    control: &crate::Control,
+) -> Result<Shrunk, ImproveError> {
+    let check = || control.check().map_err(|_| ImproveError::Cancelled);
     let round = |refine: f64, keep_angles: bool| bridge::RoundParams {
         count: rule.target,
         refine,
@@ -413,6 +418,7 @@ pub(crate) fn shrink(
         angle_repair_rounds: params.angle_repair_rounds,
         face_clearance,
     };
+    check()?;
     let mut baseline = editor.fresh_copy()?;
     editor.shrink_round_beside(&round(params.refine, false), &mut baseline, baseline_steps)?;
     let mut shrunk = Shrunk {
@@ -424,12 +430,14 @@ pub(crate) fn shrink(
         },
     };
     for _ in 0..params.rounds {
+        check()?;
         let start = editor.snapshot()?;
         let before = Candidate::of(editor)?;
         editor.shrink_round(&round(params.round_refine, false))?;
         let mut after = Candidate::of(editor)?;
         let rerun = rule.reruns_round(&before, &after);
         if rerun {
+            check()?;
             editor.restore(&start)?;
             editor.shrink_round(&round(params.round_refine, true))?;
             after = Candidate::of(editor)?;

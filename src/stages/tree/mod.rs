@@ -17,12 +17,12 @@ use crate::obb::Obb;
 use crate::stages::voxel::Voxels;
 use cells::{Context, Scratch};
 use glam::DVec3;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use slicing::{choose_split, narrowing_ratio, smooth, t1_min_over_max};
 use thiserror::Error;
 
 /// Which rule splits a box (paper 2.2 and 3.2, Fig. 9).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum SplitRule {
@@ -45,7 +45,7 @@ pub enum SplitRule {
 /// What f counts at a plane (2.2). The paper defines f as "the minimum area of these parts" and
 /// implements it as "count the number of the inner and feature voxels that intersect the
 /// plane": two readings.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum SectionReading {
@@ -64,7 +64,8 @@ pub enum SectionReading {
 
 /// How f is smoothed before its extrema are taken (2.2: the samples "are fitted by a piece of
 /// cubic uniform B-spline curve").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 #[serde(rename_all = "snake_case")]
 pub enum Smoothing {
     /// Ours: the uniform cubic B-spline with the samples as control points, evaluated at the
@@ -81,7 +82,7 @@ pub enum Smoothing {
 
 /// Which maximum the jump at a local minimum of f is measured against (2.2: "the local
 /// maximum point near to it").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum JumpReading {
@@ -104,7 +105,7 @@ pub enum JumpReading {
 }
 
 /// How T1 of the termination condition is read (2.3: `T1 = min f(x) / max f(x)`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum T1Reading {
@@ -149,7 +150,8 @@ pub enum T1Reading {
 ///
 /// All fractions and ratios are dimensionless. T1 and T2 are the termination measures of 2.3,
 /// with T1 read our way (see [`slicing`]).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TreeParams {
     /// Splitting rule (2.2; `Original` for the comparison of 3.2, Fig. 9). Default
     /// [`SplitRule::Improved`], the paper's.

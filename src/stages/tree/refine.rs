@@ -10,10 +10,11 @@
 use super::{Builder, Guard, ObbTree, Outcome, Rule, TreeError, TreeParams};
 use crate::stages::voxel::Voxels;
 use glam::DVec3;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Which leaves to slice further, and how deep (paper 3.4, Fig. 18). `Default` refines nothing.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RefineParams {
     /// Tree ids of the leaves to refine (the `id` of the entries of `boxes` in the `--obbs`
     /// JSON). Default none.

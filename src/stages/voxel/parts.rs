@@ -20,10 +20,11 @@
 use super::{VoxelError, VoxelParams, VoxelSize};
 use crate::mesh::Mesh;
 use glam::DVec3;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// How the model's parts are voxelized (ours; the paper lays one grid over the whole model).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 #[serde(rename_all = "snake_case")]
 pub enum Parts {
     /// One grid over the whole model, whatever its parts (the paper, 2.1).

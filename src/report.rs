@@ -1,33 +1,51 @@
-//! Machine-readable outputs: the JSON report and the boxes (JSON and OBJ).
+//! The machine-readable outputs, the same bytes from every front end (the command line's
+//! `--report` and `--json`, the Python module's `Cage.report`): the run report ([`Report`]),
+//! the check's ([`CheckReport`]), the hierarchy's ([`LevelsReport`]), the voxel baseline's
+//! ([`VoxelReport`]), and the boxes ([`obbs_json`], [`solids_mesh`]). [`to_json`] writes any of
+//! them as the files have them: pretty JSON, keys in this order.
 
-use obbcage::check::CheckedCage;
-use obbcage::obb::Obb;
-use obbcage::stages::merge::Solid;
-use obbcage::stages::metrics::Metrics;
-use obbcage::stages::tree::{Outcome, TreeNode};
-use obbcage::{Cage, CageParams, Mesh, RunInfo, Timings, Verification, VerifyParams};
+use crate::check::CheckedCage;
+use crate::obb::Obb;
+use crate::stages::merge::Solid;
+use crate::stages::metrics::Metrics;
+use crate::stages::tree::{Outcome, TreeNode};
+use crate::{Cage, CageParams, Mesh, RunInfo, Timings, Verification, VerifyParams};
 use serde::Serialize;
 
-/// The run report (`--report FILE.json`, `--json`).
+/// A report as its file holds it: pretty JSON, two-space indents, keys in field order.
+pub fn to_json(report: &impl Serialize) -> String {
+    serde_json::to_string_pretty(report).expect("plain data serializes")
+}
+
+/// The report of one cage (`generate --report FILE.json`, `--json`).
 #[derive(Debug, Serialize)]
 pub struct Report<'a> {
-    pub input: &'a str,
+    /// The model's file, or `None` for a model handed over in memory.
+    pub input: Option<&'a str>,
+    /// The cage's file, or `None` when none was written (a cage that failed).
     pub output: Option<&'a str>,
+    /// Whether the cage passed every check.
     pub passed: bool,
+    /// One phrase per failed check.
     pub failures: Vec<String>,
     /// Every parameter in force, as the library holds them: one object per stage.
     pub params: &'a CageParams,
+    /// The figures of the cage (Table 1's and ours).
     pub metrics: &'a Metrics,
+    /// The exact checks and what they found.
     pub verification: &'a Verification,
+    /// Each stage's wall-clock time.
     pub timings: &'a Timings,
+    /// The facts of the run.
     pub info: &'a RunInfo,
 }
 
 impl<'a> Report<'a> {
+    /// The report of `cage`, made with `params` from the model in `input`, written to `output`.
     pub fn new(
         cage: &'a Cage,
         params: &'a CageParams,
-        input: &'a str,
+        input: Option<&'a str>,
         output: Option<&'a str>,
     ) -> Report<'a> {
         Report {
@@ -48,41 +66,59 @@ impl<'a> Report<'a> {
 /// script reads both (`output` is the cage checked).
 #[derive(Debug, Serialize)]
 pub struct CheckReport<'a> {
-    pub input: &'a str,
-    pub output: &'a str,
+    /// The model's file, or `None` for a model in memory.
+    pub input: Option<&'a str>,
+    /// The cage's file, or `None` for a cage in memory.
+    pub output: Option<&'a str>,
+    /// Always `"check"`.
     pub method: &'static str,
+    /// Whether the cage passed every check.
     pub passed: bool,
+    /// One phrase per failed check.
     pub failures: Vec<String>,
+    /// The parameters of the checks.
     pub params: CheckParams<'a>,
+    /// The figures of the cage.
     pub metrics: &'a Metrics,
+    /// The exact checks and what they found.
     pub verification: &'a Verification,
+    /// The check's wall-clock times.
     pub timings: CheckTimings,
+    /// The facts of the check.
     pub info: CheckInfo,
 }
 
 /// The parameters of a check: those of the verification stage, under the key `generate` uses.
 #[derive(Debug, Serialize)]
 pub struct CheckParams<'a> {
+    /// What the verification requires.
     pub verify: &'a VerifyParams,
 }
 
+/// The wall-clock times of a check, in seconds.
 #[derive(Debug, Serialize)]
 pub struct CheckTimings {
+    /// The exact checks and the figures.
     pub verify: f64,
+    /// Everything, reading the files included.
     pub total: f64,
 }
 
+/// The facts of a check.
 #[derive(Debug, Serialize)]
 pub struct CheckInfo {
+    /// Diagonal of the model's initial box, the length the scaled figures are of.
     pub initial_box_diagonal: f64,
 }
 
 impl<'a> CheckReport<'a> {
+    /// The report of `checked`, judged with `params`; the model from `input`, the cage from
+    /// `output`.
     pub fn new(
         checked: &'a CheckedCage,
         params: &'a VerifyParams,
-        input: &'a str,
-        output: &'a str,
+        input: Option<&'a str>,
+        output: Option<&'a str>,
         verify_seconds: f64,
         total_seconds: f64,
     ) -> CheckReport<'a> {
@@ -159,10 +195,12 @@ struct ObbFile<'a> {
     nodes: Vec<NodeEntry<'a>>,
     /// For each cage vertex the solids (indices into `solids`) it lies on, and for each cage
     /// triangle the solid whose face carries it.
-    cage: &'a obbcage::stages::provenance::Provenance,
+    cage: &'a crate::stages::provenance::Provenance,
 }
 
-/// The boxes and the tree as pretty JSON.
+/// The boxes and the tree as pretty JSON (`generate --obbs FILE.json`): the leaf boxes, the
+/// solids of the union, every node of the tree, and which solid made each cage vertex and
+/// triangle.
 pub fn obbs_json(cage: &Cage) -> String {
     let node = |id: usize| -> &TreeNode { &cage.tree.nodes[id] };
     let boxes = cage
@@ -229,17 +267,29 @@ pub fn solids_mesh(solids: &[Solid]) -> Mesh {
 /// scripts read (`passed`, `failures`, `metrics`, `verification`) are those of [`Report`].
 #[derive(Debug, Serialize)]
 pub struct VoxelReport<'a> {
+    /// The model's file.
     pub input: &'a str,
+    /// The cage's file, or `None` when none was written.
     pub output: Option<&'a str>,
+    /// Always `"voxel"`.
     pub method: &'static str,
+    /// Whether the cage passed every check.
     pub passed: bool,
+    /// One phrase per failed check.
     pub failures: Vec<String>,
-    pub voxel: &'a obbcage::VoxelParams,
+    /// The voxelization's parameters.
+    pub voxel: &'a crate::VoxelParams,
+    /// Edge of a voxel, in model units.
     pub voxel_size: f64,
+    /// Voxels of the solid.
     pub solid_voxels: usize,
+    /// Runs of voxels the union was made of.
     pub runs: usize,
+    /// The figures of the cage.
     pub metrics: &'a Metrics,
+    /// The exact checks and what they found.
     pub verification: &'a Verification,
+    /// Wall-clock time of the whole cage, in seconds.
     pub seconds: f64,
 }
 
@@ -247,10 +297,15 @@ pub struct VoxelReport<'a> {
 /// made (verified or not), or the error that stopped it.
 #[derive(Debug, Serialize)]
 pub struct LevelEntry<'a> {
+    /// The level's index, from 0.
     pub level: usize,
+    /// Its termination threshold eta (3.1).
     pub eta: f64,
+    /// Its termination threshold varsigma (3.1).
     pub varsigma: f64,
+    /// Why it has no verified cage, if it has none.
     pub error: Option<String>,
+    /// Its report, when a cage was made (verified or not), flattened into the entry.
     #[serde(flatten)]
     pub report: Option<Report<'a>>,
 }
@@ -260,8 +315,12 @@ pub struct LevelEntry<'a> {
 /// `total_seconds` counts it once.
 #[derive(Debug, Serialize)]
 pub struct LevelsReport<'a> {
-    pub input: &'a str,
+    /// The model's file, or `None` for a model in memory.
+    pub input: Option<&'a str>,
+    /// The one voxelization's wall-clock time, in seconds.
     pub voxelize_seconds: f64,
+    /// Everything, the voxelization once.
     pub total_seconds: f64,
+    /// One entry per level.
     pub levels: Vec<LevelEntry<'a>>,
 }
