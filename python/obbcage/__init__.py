@@ -231,7 +231,7 @@ def _options(profile: str, max_vertices: Optional[int], min_vertices: Optional[i
     })
 
 
-def _cage(parts: tuple, keep_failed: bool, what: str = "the cage") -> Cage:
+def _cage(parts: tuple[Any, ...], keep_failed: bool, what: str = "the cage") -> Cage:
     vertices, faces, report_json, obbs_json, passed, failures = parts
     cage = Cage(vertices, faces, report_json, obbs_json)
     if not passed:

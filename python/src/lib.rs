@@ -286,6 +286,9 @@ fn cage_params(py: Python<'_>, options: &str) -> PyResult<CageParams> {
     Ok(p)
 }
 
+/// A mesh as the module hands it out: (n, 3) float64 vertices and (m, 3) int64 faces.
+type MeshArrays<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>);
+
 /// One cage as `obbcage.Cage` is made of it: vertices, faces, the report's JSON, the boxes'
 /// JSON, and whether it passed.
 type CageParts<'py> = (
@@ -415,10 +418,7 @@ fn check_cage<'py>(
 
 /// read_mesh(path) -> (V, F), read and welded as the command line reads it.
 #[pyfunction]
-fn read_mesh<'py>(
-    py: Python<'py>,
-    path: PathBuf,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>)> {
+fn read_mesh<'py>(py: Python<'py>, path: PathBuf) -> PyResult<MeshArrays<'py>> {
     let mesh = py
         .detach(|| io::read_mesh(&path))
         .map_err(|e| input_error(py, e.to_string()))?;
