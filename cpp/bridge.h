@@ -6,6 +6,7 @@
 #include "rust/cxx.h"
 
 #include <memory>
+#include <stdexcept>
 
 namespace obbcage {
 
@@ -19,6 +20,14 @@ struct CageMesh;
 struct MeshQuality;
 enum class ImproveStep : uint8_t;
 struct WrapMesh;
+struct Interrupt;  // src/ffi.rs: a run's cancel token, read through `requested()`
+
+// What a long call throws once the run behind `interrupt` is cancelled: it is checked between
+// the steps of a loop (two solids united, a sweep of the flow, a collapse), never inside one.
+struct Interrupted : std::runtime_error {
+  Interrupted() : std::runtime_error("cancelled") {}
+};
+void stop_if_requested(const Interrupt& interrupt);
 
 // Exact union of boxes (15 doubles each: axes a0, a1, a2, then lo[3], then hi[3]; corner i is
 // sum_k t_k a_k with t_k = hi[k] where bit k of i is set, else lo[k], computed exactly; each
@@ -29,7 +38,7 @@ struct WrapMesh;
 // once and the Nef polyhedra freed beside the triangulation; the same union with any count.
 ShellMesh union_solids(rust::Slice<const double> boxes, rust::Slice<const uint32_t> hex_triangles,
                        rust::Slice<const double> points, rust::Slice<const uint32_t> triangles,
-                       rust::Slice<const uint32_t> sizes, uint32_t threads);
+                       rust::Slice<const uint32_t> sizes, uint32_t threads, const Interrupt& interrupt);
 
 // A model's surface as the checks see it (`ModelSurface`, cpp/model.h: its triangles in an
 // AABB tree), built once for the improvement and the verification of a run.
@@ -67,9 +76,10 @@ class CageEditor {
   explicit CageEditor(std::unique_ptr<State> state);
   ~CageEditor();
 
-  void run(ImproveStep step);
-  void shrink_round(const RoundParams& round);
-  void shrink_round_beside(const RoundParams& round, CageEditor& other, rust::Slice<const ImproveStep> steps);
+  void run(ImproveStep step, const Interrupt& interrupt);
+  void shrink_round(const RoundParams& round, const Interrupt& interrupt);
+  void shrink_round_beside(const RoundParams& round, CageEditor& other, rust::Slice<const ImproveStep> steps,
+                           const Interrupt& interrupt);
   std::unique_ptr<CageEditor> fresh_copy() const;
   std::unique_ptr<CageSnapshot> snapshot() const;
   void restore(const CageSnapshot& snapshot);

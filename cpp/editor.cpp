@@ -219,7 +219,26 @@ CageEditor::~CageEditor() = default;
 CageSnapshot::CageSnapshot(std::unique_ptr<State> state) : state_(std::move(state)) {}
 CageSnapshot::~CageSnapshot() = default;
 
-void CageEditor::run(ImproveStep step) {
+void stop_if_requested(const Interrupt& interrupt) {
+  if (interrupt.requested()) throw Interrupted();
+}
+
+namespace {
+// Lets `improver` check `interrupt` for the length of one call.
+class Checking {
+ public:
+  Checking(Improver& improver, const Interrupt& interrupt) : improver_(improver) { improver_.interrupt_ = &interrupt; }
+  ~Checking() { improver_.interrupt_ = nullptr; }
+  Checking(const Checking&) = delete;
+  Checking& operator=(const Checking&) = delete;
+
+ private:
+  Improver& improver_;
+};
+}  // namespace
+
+void CageEditor::run(ImproveStep step, const Interrupt& interrupt) {
+  const Checking checking(state_->improver, interrupt);
   if (step == ImproveStep::CollapseToBudget && state_->params.max_vertices == 0)
     throw std::invalid_argument("improve: a budget step without a budget");
   if (step == ImproveStep::Refine && state_->params.min_vertices == 0)
@@ -227,9 +246,13 @@ void CageEditor::run(ImproveStep step) {
   state_->improver.run(step, state_->model);
 }
 
-void CageEditor::shrink_round(const RoundParams& round) { state_->improver.shrink_round(round, state_->model); }
+void CageEditor::shrink_round(const RoundParams& round, const Interrupt& interrupt) {
+  const Checking checking(state_->improver, interrupt);
+  state_->improver.shrink_round(round, state_->model);
+}
 
-void CageEditor::shrink_round_beside(const RoundParams& round, CageEditor& other, rust::Slice<const ImproveStep> steps) {
+void CageEditor::shrink_round_beside(const RoundParams& round, CageEditor& other, rust::Slice<const ImproveStep> steps,
+                                     const Interrupt& interrupt) {
   if (&other == this) throw std::invalid_argument("improve: a cage beside itself");
   for (ImproveStep step : steps) {
     if (step == ImproveStep::Shrink) throw std::invalid_argument("improve: the shrink flow beside itself");
@@ -237,6 +260,7 @@ void CageEditor::shrink_round_beside(const RoundParams& round, CageEditor& other
       throw std::invalid_argument("improve: a refinement step without a vertex count");
   }
   State& o = *other.state_;
+  const Checking checking(state_->improver, interrupt), other_checking(o.improver, interrupt);
   state_->improver.shrink_round(round, state_->model, [&] {
     for (ImproveStep step : steps) o.improver.run(step, o.model);
   });

@@ -33,6 +33,13 @@ class Improver {
 
   void run(ImproveStep step, const ModelSurface& model);
 
+  // The run's cancel token for the length of an editor's call (`Checking` in editor.cpp), or
+  // none; `check_interrupt` throws `Interrupted` once it is cancelled.
+  const Interrupt* interrupt_ = nullptr;
+  void check_interrupt() const {
+    if (interrupt_ != nullptr) stop_if_requested(*interrupt_);
+  }
+
  private:
   // ---- The paper's three operations (2.5) ------------------------------------------------
 

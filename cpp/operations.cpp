@@ -13,6 +13,7 @@
 namespace obbcage {
 
 auto Improver::run(ImproveStep step, const ModelSurface& model) -> void {
+  check_interrupt();
   switch (step) {
     case ImproveStep::RemoveCaps:
       switch (params_.cap_removal) {

@@ -108,6 +108,7 @@ auto Improver::shrink_round(const RoundParams& round, const ModelSurface& model,
 
 auto Improver::split_longest_edges(std::size_t count, const ModelSurface& model, bool keep_angles) -> void {
   while (live_vertices() < count) {
+    check_interrupt();
     std::vector<std::pair<double, TriMesh::EdgeHandle>> edges;
     for (auto e : m_.edges()) edges.emplace_back(m_.calc_edge_length(e), e);
     std::stable_sort(edges.begin(), edges.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
@@ -251,6 +252,7 @@ auto Improver::collapse_least_volume(std::size_t count, double quality, const Mo
     std::vector<std::uint32_t> offered(m_.n_halfedges(), 0);
     std::uint32_t round = 0;
     while (live_vertices() > count) {
+      check_interrupt();
       VH merged;
       for (const Option& o : options) {
         if (!m_.is_collapse_ok(o.h)) continue;
@@ -307,6 +309,7 @@ auto Improver::flow(const ModelSurface& model) -> void {
   const double vertices = static_cast<double>(live_vertices());  // the flow keeps the count
   double cage_volume = volume();
   for (std::uint32_t sweep = 0; sweep < params_.shrink_sweeps; ++sweep) {
+    check_interrupt();
     // The least gain worth a try this sweep (`shrink_plan`): under it at every vertex, the
     // sweep would gain under `shrink_min_gain` of the volume.
     const double least_gain = params_.shrink_min_gain * cage_volume / vertices;

@@ -253,7 +253,7 @@ using CornerMap = std::map<Point, std::int32_t, LessXyz>;
 // cost of a Boolean operation grows with the sizes of its operands, and this order keeps the
 // large ones out of the early operations. It was faster than CGAL's Nef_nary_union_3, which
 // unites in the order given (a binary counter), on the groups below (docs/performance.md).
-Nef smallest_first_union(std::vector<Nef> operands) {
+Nef smallest_first_union(std::vector<Nef> operands, const Interrupt& interrupt) {
   if (operands.empty()) return Nef();
   using Sized = std::pair<std::size_t, Nef>;
   // A heap with the smallest on top. Ties go in the heap's own (deterministic) order; any order
@@ -269,6 +269,7 @@ Nef smallest_first_union(std::vector<Nef> operands) {
     return n;
   };
   while (heap.size() > 1) {
+    stop_if_requested(interrupt);
     const Nef a = pop(), b = pop();
     Nef u = a + b;
     heap.emplace_back(u.number_of_vertices(), std::move(u));
@@ -286,7 +287,7 @@ Nef smallest_first_union(std::vector<Nef> operands) {
 // kernel, read as for a program without threads (cgal.h), needs. The same union is made with
 // one thread, in the same order; `spent` receives the two halves, for the caller to free.
 Nef unite_groups(const std::vector<Solid>& solids, const std::vector<std::vector<std::size_t>>& groups,
-                 unsigned threads, std::vector<Nef>& spent) {
+                 unsigned threads, std::vector<Nef>& spent, const Interrupt& interrupt) {
   std::vector<std::size_t> order(groups.size()), vertices(groups.size(), 0);
   for (std::size_t g = 0; g < groups.size(); ++g) {
     order[g] = g;
@@ -303,7 +304,7 @@ Nef unite_groups(const std::vector<Solid>& solids, const std::vector<std::vector
   const auto half = [&](int h) {
     std::vector<Nef> operands;
     for (std::size_t g : halves[h]) operands.push_back(side_by_side(solids, groups[g]));
-    return smallest_first_union(std::move(operands));
+    return smallest_first_union(std::move(operands), interrupt);
   };
   if (halves[1].empty()) return half(0);
   // Half 1 on a thread of its own, or here after half 0 (with one thread, or where no thread
@@ -326,7 +327,7 @@ Nef unite_groups(const std::vector<Solid>& solids, const std::vector<std::vector
 // Solids are numbered boxes first, then polyhedra; `corners` learns every solid's corners.
 Nef unite(rust::Slice<const double> boxes, rust::Slice<const uint32_t> hex_triangles, rust::Slice<const double> points,
           rust::Slice<const uint32_t> triangles, rust::Slice<const uint32_t> sizes, unsigned threads,
-          CornerMap& corners, std::vector<Nef>& spent) {
+          CornerMap& corners, std::vector<Nef>& spent, const Interrupt& interrupt) {
   if (hex_triangles.size() != 36 ||
       std::any_of(hex_triangles.begin(), hex_triangles.end(), [](std::uint32_t i) { return i >= 8; }))
     throw std::invalid_argument("union: expected 12 box triangles of corner indices below 8");
@@ -360,7 +361,7 @@ Nef unite(rust::Slice<const double> boxes, rust::Slice<const uint32_t> hex_trian
     point += sizes[k];
     triangle += sizes[k + 1];
   }
-  return unite_groups(solids, groups_apart(solids), threads, spent);
+  return unite_groups(solids, groups_apart(solids), threads, spent, interrupt);
 }
 
 // The first (outer) shell of every marked volume: its facets and points, with no handle into
@@ -413,12 +414,12 @@ ShellMesh triangulated(const Shells& shells, const CornerMap& corners) {
 
 ShellMesh union_solids(rust::Slice<const double> boxes, rust::Slice<const uint32_t> hex_triangles,
                        rust::Slice<const double> points, rust::Slice<const uint32_t> triangles,
-                       rust::Slice<const uint32_t> sizes, uint32_t threads) {
+                       rust::Slice<const uint32_t> sizes, uint32_t threads, const Interrupt& interrupt) {
   CornerMap corners;
   std::vector<Nef> spent;
   Shells shells;
   {
-    const Nef solid = unite(boxes, hex_triangles, points, triangles, sizes, threads, corners, spent);
+    const Nef solid = unite(boxes, hex_triangles, points, triangles, sizes, threads, corners, spent, interrupt);
     shells = outer_shells(solid);
     // A Nef polyhedron is a shared handle with no move: `spent` holds the last one once
     // `solid` goes.

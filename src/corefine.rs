@@ -22,7 +22,7 @@
 mod ffi;
 
 use crate::mesh::Mesh;
-use crate::pipeline::Union;
+use crate::pipeline::{Execution, Union};
 use crate::stages::merge::Shape;
 use crate::stages::union::{self, Shell, UnionError};
 use ffi::bridge;
@@ -34,7 +34,7 @@ use std::collections::HashMap;
 pub struct CorefineUnion;
 
 impl Union for CorefineUnion {
-    fn unite(&self, solids: &[Shape], _threads: u32) -> Result<Shell, UnionError> {
+    fn unite(&self, solids: &[Shape], _execution: &Execution) -> Result<Shell, UnionError> {
         corefine_solids(solids)
     }
 

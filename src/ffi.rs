@@ -223,6 +223,13 @@ pub(crate) mod bridge {
         triangles: Vec<u32>,
     }
 
+    extern "Rust" {
+        /// A run's cancel token as the C++ loops read it ([`Interrupt`]).
+        type Interrupt;
+        /// True once the run was cancelled: the C++ then throws at its next check.
+        fn requested(self: &Interrupt) -> bool;
+    }
+
     unsafe extern "C++" {
         include!("obbcage/cpp/bridge.h");
 
@@ -233,7 +240,8 @@ pub(crate) mod bridge {
         /// each: 3 axes a0, a1, a2 and coordinates t0, t1, t2, the point being sum t_i a_i,
         /// evaluated exactly) and `sizes[2k + 1]` outward triangles (3 local indices each, in
         /// `triangles`). With `threads` 2 or more, two halves of the solids are united at
-        /// once; the union is the same with any count.
+        /// once; the union is the same with any count. `interrupt` is checked between unions
+        /// of two solids.
         fn union_solids(
             boxes: &[f64],
             hex_triangles: &[u32],
@@ -241,6 +249,7 @@ pub(crate) mod bridge {
             triangles: &[u32],
             sizes: &[u32],
             threads: u32,
+            interrupt: &Interrupt,
         ) -> Result<ShellMesh>;
 
         /// A model's surface in CGAL's AABB tree, as the checks see it: built once per run for
@@ -276,12 +285,17 @@ pub(crate) mod bridge {
             params: &EditorParams,
         ) -> Result<UniquePtr<CageEditor>>;
 
-        /// Runs one operation (never `Shrink`: its rounds are `shrink_round`).
-        fn run(self: Pin<&mut CageEditor>, step: ImproveStep) -> Result<()>;
+        /// Runs one operation (never `Shrink`: its rounds are `shrink_round`). This call and the
+        /// two below check `interrupt` between sweeps and between collapses.
+        fn run(self: Pin<&mut CageEditor>, step: ImproveStep, interrupt: &Interrupt) -> Result<()>;
 
         /// One round of the shrink flow: refine, flow, collapse back to the count, flow, then
         /// the angle repairs.
-        fn shrink_round(self: Pin<&mut CageEditor>, round: &RoundParams) -> Result<()>;
+        fn shrink_round(
+            self: Pin<&mut CageEditor>,
+            round: &RoundParams,
+            interrupt: &Interrupt,
+        ) -> Result<()>;
 
         /// As `shrink_round`, with `steps` run on `other` beside the round's collapses (on the
         /// helper thread where there is one, else after them). `other` must be another
@@ -291,6 +305,7 @@ pub(crate) mod bridge {
             round: &RoundParams,
             other: Pin<&mut CageEditor>,
             steps: &[ImproveStep],
+            interrupt: &Interrupt,
         ) -> Result<()>;
 
         /// An editor of a copy of this cage and its counts, with a guard of its own (same
@@ -359,3 +374,14 @@ pub(crate) mod bridge {
 // hierarchy, made at the first contact test under a `std::call_once`; so it may be built on one
 // thread and used on another, and the shrink flow already reads it from two at once.
 unsafe impl Send for bridge::Model {}
+
+/// A run's [`Cancel`](crate::Cancel) token, for the C++ loops to check between their steps
+/// (`requested`); none: never cancelled. An interrupted C++ call throws, and the caller, seeing
+/// the token cancelled, reports [`Error::Cancelled`](crate::Error::Cancelled).
+pub(crate) struct Interrupt(pub(crate) Option<crate::Cancel>);
+
+impl Interrupt {
+    pub(crate) fn requested(&self) -> bool {
+        self.0.as_ref().is_some_and(crate::Cancel::is_cancelled)
+    }
+}

@@ -27,10 +27,10 @@ struct Counting {
 }
 
 impl Union for Counting {
-    fn unite(&self, solids: &[Shape], threads: u32) -> Result<Shell, UnionError> {
+    fn unite(&self, solids: &[Shape], execution: &Execution) -> Result<Shell, UnionError> {
         self.calls.fetch_add(1, Ordering::Relaxed);
         self.solids.fetch_add(solids.len(), Ordering::Relaxed);
-        CgalUnion.unite(solids, threads)
+        CgalUnion.unite(solids, execution)
     }
 
     fn name(&self) -> &str {
@@ -43,8 +43,8 @@ impl Union for Counting {
 struct Shrunk(f64);
 
 impl Union for Shrunk {
-    fn unite(&self, solids: &[Shape], threads: u32) -> Result<Shell, UnionError> {
-        let mut shell = CgalUnion.unite(solids, threads)?;
+    fn unite(&self, solids: &[Shape], execution: &Execution) -> Result<Shell, UnionError> {
+        let mut shell = CgalUnion.unite(solids, execution)?;
         let p = shell.mesh.positions();
         let n = p.len() as f64;
         let c = [0, 1, 2].map(|k| p.iter().map(|q| q[k]).sum::<f64>() / n);

@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{files_in, repo_model, run, scratch};
+use common::{error_lines, files_in, repo_model, run, scratch, BIN};
 use obbcage::io::read_mesh;
 use obbcage::stages::verify::verify;
 use std::fs;
@@ -1274,4 +1274,51 @@ fn generate_short_help_shows_the_everyday_flags_in_groups_and_long_help_every_fl
     ] {
         assert!(!short.contains(hidden) && long.contains(hidden), "{hidden}");
     }
+}
+
+#[test]
+fn the_first_ctrl_c_stops_the_run_and_writes_nothing() {
+    let s = scratch("interrupt");
+    let model = repo_model("armadillo.obj");
+    let start = std::time::Instant::now();
+    let child = std::process::Command::new(BIN)
+        .current_dir(&*s)
+        .args([
+            "generate",
+            model.to_str().unwrap(),
+            "-o",
+            "cage.obj",
+            "--report",
+            "r.json",
+            "--resolution",
+            "128",
+        ])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(400));
+    let sent = std::time::Instant::now();
+    let killed = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let out = child.wait_with_output().unwrap();
+    let stopped = sent.elapsed().as_secs_f64();
+    let lines = error_lines(&out);
+    assert_eq!(out.status.code(), Some(130), "{lines:?}");
+    assert!(
+        lines
+            .last()
+            .unwrap()
+            .ends_with("interrupted; nothing was written"),
+        "{lines:?}"
+    );
+    assert!(files_in(&s).is_empty(), "{:?}", files_in(&s));
+    // The wait is the longest step left; the whole run at this resolution takes seconds.
+    assert!(
+        stopped < 2.0,
+        "stopped {stopped:.2} s after the signal ({:.2} s in all)",
+        start.elapsed().as_secs_f64()
+    );
 }

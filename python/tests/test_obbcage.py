@@ -212,21 +212,19 @@ def test_progress_hears_each_stage_and_an_exception_in_it_stops_the_run() -> Non
 
 
 def test_ctrl_c_stops_a_long_run_within_a_second() -> None:
-    V, F = obbcage.read_mesh(MODELS / "homer.off")
-    levels = [(0.75 + 0.01 * k, 0.3 + 0.02 * k) for k in range(12)]
-    start = time.perf_counter()
-    obbcage.generate_levels(V, F, levels[:2], threads=1)
-    two = time.perf_counter() - start
+    # Six cages of the armadillo, about a second each here: the signal comes in the second.
+    V, F = obbcage.read_mesh(MODELS / "armadillo.obj")
+    levels = [(0.75 + 0.01 * k, 0.3 + 0.02 * k) for k in range(6)]
     sent = [0.0]
 
     def interrupt() -> None:
         sent[0] = time.perf_counter()
         os.kill(os.getpid(), signal.SIGINT)
 
-    timer = threading.Timer(max(0.3, two), interrupt)
+    timer = threading.Timer(1.5, interrupt)
     timer.start()
     with pytest.raises(KeyboardInterrupt):
-        obbcage.generate_levels(V, F, levels, threads=1)
+        obbcage.generate_levels(V, F, levels, threads=1, resolution=64)
     stopped = time.perf_counter()
     timer.join()
     assert sent[0] > 0.0, "the run ended before the signal"

@@ -6,6 +6,7 @@
 //!
 //! ```no_run
 //! use obbcage::pipeline::{generate_cage_with, Backends, Union};
+//! use obbcage::Execution;
 //! use obbcage::stages::merge::Shape;
 //! use obbcage::stages::union::{Shell, UnionError};
 //! use std::sync::Arc;
@@ -13,9 +14,9 @@
 //! /// A union that prints how many solids it was given, then unites them as CGAL does.
 //! struct Counting;
 //! impl Union for Counting {
-//!     fn unite(&self, solids: &[Shape], threads: u32) -> Result<Shell, UnionError> {
+//!     fn unite(&self, solids: &[Shape], execution: &Execution) -> Result<Shell, UnionError> {
 //!         eprintln!("{} solids", solids.len());
-//!         obbcage::pipeline::CgalUnion.unite(solids, threads)
+//!         obbcage::pipeline::CgalUnion.unite(solids, execution)
 //!     }
 //!     fn name(&self) -> &str {
 //!         "counting"
@@ -47,9 +48,10 @@ use std::sync::Arc;
 pub trait Union: Send + Sync {
     /// The outer shells of the union of `solids`, triangulated, with each vertex's solid
     /// ([`Shell::vertex_corner_of`]: the improvement never merges two corners of one solid).
-    /// `threads` is the run's thread count ([`crate::Execution::threads`]), which a union may
-    /// use or not (the cage must not depend on it).
-    fn unite(&self, solids: &[Shape], threads: u32) -> Result<Shell, UnionError>;
+    /// `execution` is the run's: its thread count ([`crate::Execution::threads`]), which a
+    /// union may use or not (the cage must not depend on it), and its
+    /// [`Control`](crate::Control), whose cancel token a union may check.
+    fn unite(&self, solids: &[Shape], execution: &Execution) -> Result<Shell, UnionError>;
 
     /// A short name for tables and logs.
     fn name(&self) -> &str;
@@ -116,8 +118,9 @@ impl<'a> ModelView<'a> {
 pub struct CgalUnion;
 
 impl Union for CgalUnion {
-    fn unite(&self, solids: &[Shape], threads: u32) -> Result<Shell, UnionError> {
-        union::union_solids(solids, threads)
+    fn unite(&self, solids: &[Shape], execution: &Execution) -> Result<Shell, UnionError> {
+        let interrupt = crate::ffi::Interrupt(execution.control.cancel.clone());
+        union::union_checked(solids, execution.threads, &interrupt)
     }
 
     fn name(&self) -> &str {

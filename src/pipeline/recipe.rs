@@ -210,13 +210,16 @@ impl<'a> Stages<'a> {
     /// The union of `solids`, with the outer shell of each solid part (2.4): exact, by
     /// default ([`super::CgalUnion`]).
     pub(super) fn union(&mut self, solids: &[Solid]) -> Result<Shell, Error> {
-        let (union, threads) = (&self.backends.union, self.params.execution.threads);
-        let shell = self
-            .control()
-            .stage("union", &mut self.timings.union, || {
-                union.unite(&merge::shapes(solids), threads)
-            })??;
-        Ok(shell)
+        let (union, execution) = (&self.backends.union, &self.params.execution);
+        let control = self.control();
+        let shell = control.stage("union", &mut self.timings.union, || {
+            union.unite(&merge::shapes(solids), execution)
+        })?;
+        // A union that failed once the run was cancelled failed for that (it checks the token).
+        match shell {
+            Err(_) if control.check().is_err() => Err(Error::Cancelled),
+            shell => Ok(shell?),
+        }
     }
 
     /// The improvement of the union's shell (2.5), or the shell as it is when it is off. The

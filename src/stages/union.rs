@@ -1,6 +1,6 @@
 //! Exact union of the boxes and extraction of the outer shells (paper 2.4), through CGAL.
 
-use crate::ffi::bridge;
+use crate::ffi::{bridge, Interrupt};
 use crate::mesh::Mesh;
 use crate::obb::Obb;
 use crate::stages::merge::{Shape, HEX_TRIANGLES};
@@ -183,6 +183,16 @@ pub(crate) fn union_boxes(boxes: &[Obb]) -> Result<Shell, UnionError> {
 /// With `threads` 2 or more, two halves of the solids are united at once, then the halves: the
 /// same union in the same order as with 1, so the same shell, byte for byte.
 pub fn union_solids(solids: &[Shape], threads: u32) -> Result<Shell, UnionError> {
+    union_checked(solids, threads, &Interrupt(None))
+}
+
+/// [`union_solids`], checking `interrupt` between the unions of two solids: once it is
+/// cancelled the union ends with an error.
+pub(crate) fn union_checked(
+    solids: &[Shape],
+    threads: u32,
+    interrupt: &Interrupt,
+) -> Result<Shell, UnionError> {
     if solids.is_empty() {
         return Err(UnionError::Empty);
     }
@@ -239,6 +249,7 @@ pub fn union_solids(solids: &[Shape], threads: u32) -> Result<Shell, UnionError>
         &triangles,
         &sizes,
         threads,
+        interrupt,
     )
     .map_err(|e| UnionError::Cgal(e.what().to_string()))?;
     let raw = Mesh::from_flat(&out.positions, &out.triangles)

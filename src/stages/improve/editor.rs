@@ -3,7 +3,7 @@
 //! [`super::shrink`] the rounds and the keep rules.
 
 use super::Quality;
-use crate::ffi::bridge;
+use crate::ffi::{bridge, Interrupt};
 use crate::mesh::Mesh;
 use std::marker::PhantomData;
 
@@ -52,14 +52,23 @@ impl<'m> Editor<'m> {
         self.cpp.pin_mut()
     }
 
-    /// Runs one operation (not `Shrink`: see [`Editor::shrink_round`]).
-    pub(crate) fn run(&mut self, step: bridge::ImproveStep) -> Result<(), String> {
-        self.pinned().run(step).map_err(thrown)
+    /// Runs one operation (not `Shrink`: see [`Editor::shrink_round`]). This call and the
+    /// rounds below stop at the C++'s next check once `interrupt` is cancelled (an error).
+    pub(crate) fn run(
+        &mut self,
+        step: bridge::ImproveStep,
+        interrupt: &Interrupt,
+    ) -> Result<(), String> {
+        self.pinned().run(step, interrupt).map_err(thrown)
     }
 
     /// One round of the shrink flow.
-    pub(crate) fn shrink_round(&mut self, round: &bridge::RoundParams) -> Result<(), String> {
-        self.pinned().shrink_round(round).map_err(thrown)
+    pub(crate) fn shrink_round(
+        &mut self,
+        round: &bridge::RoundParams,
+        interrupt: &Interrupt,
+    ) -> Result<(), String> {
+        self.pinned().shrink_round(round, interrupt).map_err(thrown)
     }
 
     /// One round of the shrink flow, with `steps` run on `other` beside its collapses (on the
@@ -69,9 +78,10 @@ impl<'m> Editor<'m> {
         round: &bridge::RoundParams,
         other: &mut Editor<'m>,
         steps: &[bridge::ImproveStep],
+        interrupt: &Interrupt,
     ) -> Result<(), String> {
         self.pinned()
-            .shrink_round_beside(round, other.pinned(), steps)
+            .shrink_round_beside(round, other.pinned(), steps, interrupt)
             .map_err(thrown)
     }
 

@@ -7,7 +7,7 @@
 mod editor;
 pub mod shrink;
 
-use crate::ffi::bridge;
+use crate::ffi::{bridge, Interrupt};
 use crate::mesh::Mesh;
 use crate::stages::model::ModelContext;
 use editor::Editor;
@@ -637,9 +637,14 @@ pub(crate) fn improve_in(
         1
     };
     let control = &execution.control;
+    let interrupt = Interrupt(control.cancel.clone());
+    // Whatever failed once the run was cancelled failed for that: the C++ throws at its check.
+    let internal = |e: String| match interrupt.requested() {
+        true => ImproveError::Cancelled,
+        false => ImproveError::Internal(e),
+    };
     let step_count = steps.len() as f64;
     let editor_params = editor_params(params, shrink, diagonal, threads);
-    let internal = ImproveError::Internal;
     let mut editor =
         Editor::new(cage, vertex_corner_of, surface, &editor_params).map_err(internal)?;
     let before = editor.quality().map_err(internal)?;
@@ -649,7 +654,7 @@ pub(crate) fn improve_in(
         control.check().map_err(|_| ImproveError::Cancelled)?;
         control.report("improve", k as f64 / step_count);
         if step != bridge::ImproveStep::Shrink {
-            editor.run(step).map_err(internal)?;
+            editor.run(step, &interrupt).map_err(internal)?;
             continue;
         }
         let count = editor.vertex_count().map_err(internal)?;
@@ -669,8 +674,12 @@ pub(crate) fn improve_in(
             shrink,
             &rule,
             face_clearance,
-            control,
-        )?;
+            &interrupt,
+        )
+        .map_err(|e| match e {
+            ImproveError::Internal(e) => internal(e),
+            e => e,
+        })?;
         later_rounds_kept += shrunk.later_rounds_kept;
         later_rounds_rerun += shrunk.later_rounds_rerun;
         kept.push(shrunk.choice);

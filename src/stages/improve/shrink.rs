@@ -4,7 +4,7 @@
 
 use super::editor::Editor;
 use super::ImproveError;
-use crate::ffi::bridge;
+use crate::ffi::{bridge, Interrupt};
 use serde::{Deserialize, Serialize};
 
 /// The shrink flow's settings, all ours; each default is a judgement or a measurement on the
@@ -401,16 +401,20 @@ pub(crate) struct Shrunk {
 /// `params.refine` times the count) with the baseline (`baseline_steps` on a copy of the cage,
 /// beside the round's collapses), up to `params.rounds` later rounds each kept by
 /// [`KeepRule::keeps_round`], then the flow's cage or the baseline's as [`keep`] says.
-/// `face_clearance` is the clearance of the flow's faces in model units.
+/// `face_clearance` is the clearance of the flow's faces in model units; `interrupt` is
+/// checked before each round and in the C++ loops.
 pub(crate) fn shrink(
     editor: &mut Editor,
     baseline_steps: &[bridge::ImproveStep],
     params: &ShrinkParams,
     rule: &KeepRule,
     face_clearance: f64,
-    control: &crate::Control,
+    interrupt: &Interrupt,
 ) -> Result<Shrunk, ImproveError> {
-    let check = || control.check().map_err(|_| ImproveError::Cancelled);
+    let check = || match interrupt.requested() {
+        true => Err(ImproveError::Cancelled),
+        false => Ok(()),
+    };
     let round = |refine: f64, keep_angles: bool| bridge::RoundParams {
         count: rule.target,
         refine,
@@ -420,7 +424,12 @@ pub(crate) fn shrink(
     };
     check()?;
     let mut baseline = editor.fresh_copy()?;
-    editor.shrink_round_beside(&round(params.refine, false), &mut baseline, baseline_steps)?;
+    editor.shrink_round_beside(
+        &round(params.refine, false),
+        &mut baseline,
+        baseline_steps,
+        interrupt,
+    )?;
     let mut shrunk = Shrunk {
         later_rounds_kept: 0,
         later_rounds_rerun: 0,
@@ -433,13 +442,13 @@ pub(crate) fn shrink(
         check()?;
         let start = editor.snapshot()?;
         let before = Candidate::of(editor)?;
-        editor.shrink_round(&round(params.round_refine, false))?;
+        editor.shrink_round(&round(params.round_refine, false), interrupt)?;
         let mut after = Candidate::of(editor)?;
         let rerun = rule.reruns_round(&before, &after);
         if rerun {
             check()?;
             editor.restore(&start)?;
-            editor.shrink_round(&round(params.round_refine, true))?;
+            editor.shrink_round(&round(params.round_refine, true), interrupt)?;
             after = Candidate::of(editor)?;
         }
         if !rule.keeps_round(&before, &after) {
