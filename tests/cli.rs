@@ -1296,7 +1296,8 @@ fn the_first_ctrl_c_stops_the_run_and_writes_nothing() {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(400));
+    // In the union or the improvement, whose C++ loops check the token.
+    std::thread::sleep(std::time::Duration::from_millis(1000));
     let sent = std::time::Instant::now();
     let killed = std::process::Command::new("kill")
         .args(["-INT", &child.id().to_string()])

@@ -13,9 +13,10 @@ no self-intersection, the model strictly inside.
 
 Arrays may be numpy arrays of any float or integer type and order, lists, or anything with
 ``__array__`` (a trimesh mesh's ``.vertices``, a torch tensor on the CPU). They are never
-modified. Every call that computes releases the GIL, reports to ``progress(stage, fraction)``,
-and stops within one step on Ctrl-C (``KeyboardInterrupt``) or when ``cancel.is_set()``
-(a ``threading.Event``, say) becomes true (``Cancelled``).
+modified. Every call that computes releases the GIL and reports to
+``progress(stage, fraction)``; ``generate`` and ``generate_levels`` stop within one step on
+Ctrl-C (``KeyboardInterrupt``) or once ``cancel.is_set()`` (a ``threading.Event``, say) is true
+(``Cancelled``); ``bind`` and ``check`` raise either when they end.
 """
 
 from __future__ import annotations
@@ -194,7 +195,7 @@ def _faces(name: str, value: ArrayLike) -> np.ndarray:
         array = np.asarray(value)
     except Exception as e:  # noqa: BLE001
         raise InputError(f"{name}: not an array of indices ({e})") from None
-    if array.size == 0 and array.ndim <= 2:
+    if array.shape in ((0,), (0, 3)):
         return np.zeros((0, 3), dtype=np.int64)
     if array.dtype.kind not in "iu":
         raise InputError(f"{name}: expected an (m, 3) array of integer indices, "
@@ -217,27 +218,40 @@ def _options(profile: str, max_vertices: Optional[int], min_vertices: Optional[i
             raise InputError(f"{name} {v!r}: expected a whole number")
         return int(v)
 
+    def number(name: str, v: Optional[float]) -> Optional[float]:
+        if v is None:
+            return None
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise InputError(f"{name} {v!r}: expected a number")
+        return float(v)
+
     if params is not None and not isinstance(params, dict):
         raise InputError(f"params: expected a dict of CageParams fields, got {type(params).__name__}")
-    return json.dumps({
+    if voxel_size is not None and not isinstance(voxel_size, str):
+        voxel_size = number("voxel_size", voxel_size)
+    options = {
         "profile": profile,
         "max_vertices": whole("max_vertices", max_vertices),
         "min_vertices": whole("min_vertices", min_vertices),
         "resolution": whole("resolution", resolution),
         "voxel_size": voxel_size,
-        "min_clearance": None if min_clearance is None else float(min_clearance),
+        "min_clearance": number("min_clearance", min_clearance),
         "threads": whole("threads", threads),
         "params": params,
-    })
+    }
+    try:
+        # No NaN or infinity: JSON has none, and no parameter takes one.
+        return json.dumps(options, allow_nan=False)
+    except (TypeError, ValueError) as e:
+        raise InputError(f"params or keywords: {e}") from None
 
 
-def _cage(parts: tuple[Any, ...], keep_failed: bool, what: str = "the cage") -> Cage:
-    vertices, faces, report_json, obbs_json, passed, failures = parts
+def _cage(parts: tuple[Any, ...], keep_failed: bool, what: str = "") -> Cage:
+    vertices, faces, report_json, obbs_json, failed = parts
     cage = Cage(vertices, faces, report_json, obbs_json)
-    if not passed:
-        raise UnverifiedError(
-            f"{what} failed verification ({', '.join(failures)})",
-            failures, cage if keep_failed else None)
+    if failed is not None:
+        message, failures = failed
+        raise UnverifiedError(what + message, failures, cage if keep_failed else None)
     return cage
 
 
@@ -295,7 +309,8 @@ def generate_levels(vertices: ArrayLike, faces: Optional[ArrayLike] = None,
     options = _options(profile, max_vertices, min_vertices, resolution, voxel_size,
                        min_clearance, threads, params)
     made = _obbcage.generate_levels(v, f, options, pairs, progress, cancel)
-    return [_cage(parts, keep_failed, f"level {k}") for k, parts in enumerate(made)]
+    return [_cage(parts, keep_failed, f"level {k} (eta {eta}, varsigma {varsigma}): ")
+            for k, (parts, (eta, varsigma)) in enumerate(zip(made, pairs))]
 
 
 def check(vertices: ArrayLike, faces: ArrayLike, cage_vertices: ArrayLike,

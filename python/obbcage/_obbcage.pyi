@@ -13,7 +13,7 @@ __version__: str
 _F64 = npt.NDArray[np.float64]
 _I64 = npt.NDArray[np.int64]
 _Progress = Optional[Callable[[str, float], Any]]
-_CageParts = tuple[_F64, _I64, str, str, bool, list[str]]
+_CageParts = tuple[_F64, _I64, str, str, Optional[tuple[str, list[str]]]]
 
 def generate(vertices: _F64, faces: Optional[_I64], options: str, progress: _Progress = None,
              cancel: Any = None) -> _CageParts: ...

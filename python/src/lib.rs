@@ -10,7 +10,7 @@ use obbcage::report::{self, CheckReport, Report};
 use obbcage::stages::voxel::VoxelSize;
 use obbcage::{
     check, generate_cage, generate_levels, Cage as LibCage, CageParams, Cancel, Control,
-    Coordinates, DeformParams, Error, Mesh, Precision, VerifyParams, Weights,
+    Coordinates, DeformParams, Error, Execution, Mesh, Precision, VerifyParams, Weights,
 };
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
@@ -189,6 +189,8 @@ fn detached<T: Send>(
                         }
                     }
                 }
+                // The job has ended once it has finished and its messages are read.
+                Err(mpsc::RecvTimeoutError::Timeout) if worker.is_finished() => break,
                 Err(mpsc::RecvTimeoutError::Timeout) => {}
                 Err(mpsc::RecvTimeoutError::Disconnected) => break,
             }
@@ -208,13 +210,21 @@ fn detached<T: Send>(
                 token.cancel();
             }
         }
-        worker
-            .join()
-            .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+        worker.join()
     });
-    match raised {
-        Some(e) => Err(e),
-        None => Ok(out),
+    match (raised, out) {
+        (Some(e), _) => Err(e),
+        (None, Ok(out)) => Ok(out),
+        // A bug, not the input's fault: an `Error` with the panic's message, not a traceback
+        // through Rust.
+        (None, Err(panic)) => {
+            let message = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "a panic".into());
+            Err(error(py, "Error", format!("internal error: {message}")))
+        }
     }
 }
 
@@ -224,12 +234,13 @@ fn cage_params(py: Python<'_>, options: &str) -> PyResult<CageParams> {
     let bad = |m: String| input_error(py, m);
     let options: Value = serde_json::from_str(options).map_err(|e| bad(format!("options: {e}")))?;
     let get = |key: &str| options.get(key).filter(|v| !v.is_null());
-    let mut p = match get("profile").and_then(Value::as_str) {
-        None | Some("ours") => CageParams::ours(),
-        Some("paper") => CageParams::paper(),
+    let mut p = match get("profile") {
+        None => CageParams::ours(),
+        Some(Value::String(name)) if name == "ours" => CageParams::ours(),
+        Some(Value::String(name)) if name == "paper" => CageParams::paper(),
         Some(other) => {
             return Err(bad(format!(
-                "profile {other:?}: expected \"ours\" or \"paper\""
+                "profile {other}: expected \"ours\" or \"paper\""
             )))
         }
     };
@@ -281,7 +292,7 @@ fn cage_params(py: Python<'_>, options: &str) -> PyResult<CageParams> {
     p.execution.threads = match count("threads")? {
         Some(n) => n,
         // As the command line: two where the machine has two cores or more.
-        None => std::thread::available_parallelism().map_or(1, |n| n.get().min(2) as u32),
+        None => Execution::default_threads(),
     };
     Ok(p)
 }
@@ -290,24 +301,27 @@ fn cage_params(py: Python<'_>, options: &str) -> PyResult<CageParams> {
 type MeshArrays<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>);
 
 /// One cage as `obbcage.Cage` is made of it: vertices, faces, the report's JSON, the boxes'
-/// JSON, and whether it passed.
+/// JSON, and for a cage that failed, the command line's message and the failed checks.
 type CageParts<'py> = (
     Bound<'py, PyArray2<f64>>,
     Bound<'py, PyArray2<i64>>,
     String,
     String,
-    bool,
-    Vec<String>,
+    Option<(String, Vec<String>)>,
 );
 
-fn cage_parts<'py>(py: Python<'py>, cage: &LibCage, params: &CageParams) -> CageParts<'py> {
+fn cage_parts<'py>(
+    py: Python<'py>,
+    cage: &LibCage,
+    params: &CageParams,
+    failed: Option<String>,
+) -> CageParts<'py> {
     (
         vertices_array(py, &cage.mesh),
         faces_array(py, &cage.mesh),
         report::to_json(&Report::new(cage, params, None, None)),
         report::obbs_json(cage),
-        cage.verification.passed(),
-        cage.verification.failures(),
+        failed.map(|message| (message, cage.verification.failures())),
     )
 }
 
@@ -318,8 +332,14 @@ fn outcome<'py>(
     params: &CageParams,
 ) -> PyResult<CageParts<'py>> {
     match result {
-        Ok(cage) => Ok(cage_parts(py, &cage, params)),
-        Err(Error::Unverified { cage, .. }) => Ok(cage_parts(py, &cage, params)),
+        Ok(cage) => Ok(cage_parts(py, &cage, params, None)),
+        Err(e @ Error::Unverified { .. }) => {
+            let message = e.to_string();
+            let Error::Unverified { cage, .. } = e else {
+                unreachable!("matched above")
+            };
+            Ok(cage_parts(py, &cage, params, Some(message)))
+        }
         Err(e) => Err(library_error(py, &e)),
     }
 }
@@ -435,7 +455,10 @@ fn write_mesh<'py>(
 ) -> PyResult<()> {
     let m = mesh(py, MODEL, &vertices, Some(&faces), false)?;
     py.detach(|| io::write_mesh(&path, &m))
-        .map_err(|e| error(py, "Error", e.to_string()))
+        .map_err(|e| match e {
+            io::WriteError::UnknownExtension { .. } => input_error(py, e.to_string()),
+            e => error(py, "Error", e.to_string()),
+        })
 }
 
 /// Deformation weights: one model bound to one rest cage (`obbcage.bind`).
@@ -523,15 +546,6 @@ impl PyWeights {
         Weights::decode(data)
             .map(PyWeights)
             .map_err(|e| deform_error(py, e))
-    }
-
-    /// Pickles as the weights file's bytes.
-    fn __reduce__<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
-        let load = py.get_type::<PyWeights>().getattr("from_bytes")?;
-        Ok((load, (self.to_bytes(py),)))
     }
 
     /// `"green"` or `"mvc"`.

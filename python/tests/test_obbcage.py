@@ -145,6 +145,27 @@ def test_bad_input_raises_input_error_with_the_command_lines_message(tmp_path: P
     ]:
         with pytest.raises(obbcage.InputError, match=says):
             obbcage.generate(v, f)
+    inf = V.copy()
+    inf[0, 0] = np.inf
+    for call, says in [
+        (lambda: obbcage.generate(inf, F), "vertices: vertex 0 has a non-finite coordinate"),
+        (lambda: obbcage.generate(np.zeros((0, 3)), None), "vertices: the file holds no vertices"),
+        (lambda: obbcage.generate(V, np.zeros((5, 0), dtype=np.int64)), "faces: expected an"),
+        (lambda: obbcage.check(V, F, V, out_of_range), "cage_faces: face 3 refers to vertex 200"),
+        (lambda: obbcage.check(nan, F, V, F), "vertices: vertex 7 has a non-finite"),
+        (lambda: obbcage.check(V, F, V, np.zeros((0, 3), dtype=np.int64)), "the cage has no faces"),
+        (lambda: obbcage.bind(V, nan, F), "cage_vertices: vertex 7 has a non-finite"),
+        (lambda: obbcage.bind(V, V, out_of_range), "cage_faces: face 3 refers to vertex 200"),
+        (lambda: obbcage.write_mesh(tmp_path / "x.abc", V, F), "expected .obj, .off, .ply or .stl"),
+        (lambda: obbcage.write_mesh(tmp_path / "x.obj", V, out_of_range), "faces: face 3"),
+        (lambda: obbcage.generate(V, F, profile=3), "profile 3: expected"),  # type: ignore[arg-type]
+        (lambda: obbcage.generate(V, F, min_clearance=float("nan")), "Out of range float"),
+        (lambda: obbcage.generate(V, F, min_clearance="a"), "min_clearance 'a': expected a number"),  # type: ignore[arg-type]
+        (lambda: obbcage.generate(V, F, params={"profile": "paper"}), "profile: the profile is"),
+    ]:
+        with pytest.raises(obbcage.InputError, match=says):
+            call()
+    assert not (tmp_path / "x.abc").exists() and not (tmp_path / "x.obj").exists()
     with pytest.raises(obbcage.InputError, match="unknown field `etta`"):
         obbcage.generate(V, F, params={"tree": {"etta": 0.8}})
     with pytest.raises(obbcage.InputError, match="profile \"best\""):
@@ -211,6 +232,27 @@ def test_progress_hears_each_stage_and_an_exception_in_it_stops_the_run() -> Non
         obbcage.generate(V, F, cancel=event)
 
 
+def test_a_cancel_event_stops_a_run_on_another_thread() -> None:
+    V, F = obbcage.read_mesh(MODELS / "armadillo.obj")
+    event = threading.Event()
+    outcome: list[BaseException] = []
+
+    def run() -> None:
+        try:
+            obbcage.generate(V, F, resolution=96, threads=1, cancel=event)
+        except BaseException as e:  # noqa: BLE001 - the test looks at which
+            outcome.append(e)
+
+    worker = threading.Thread(target=run)
+    worker.start()
+    time.sleep(0.8)
+    set_at = time.perf_counter()
+    event.set()
+    worker.join()
+    assert len(outcome) == 1 and isinstance(outcome[0], obbcage.Cancelled), outcome
+    assert time.perf_counter() - set_at < 1.0
+
+
 def test_ctrl_c_stops_a_long_run_within_a_second() -> None:
     # Six cages of the armadillo, about a second each here: the signal comes in the second.
     V, F = obbcage.read_mesh(MODELS / "armadillo.obj")
@@ -223,9 +265,13 @@ def test_ctrl_c_stops_a_long_run_within_a_second() -> None:
 
     timer = threading.Timer(1.5, interrupt)
     timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        obbcage.generate_levels(V, F, levels, threads=1, resolution=64)
-    stopped = time.perf_counter()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            obbcage.generate_levels(V, F, levels, threads=1, resolution=64)
+        stopped = time.perf_counter()
+    finally:
+        # A run that ended first must not leave the signal to hit the rest of the session.
+        timer.cancel()
     timer.join()
     assert sent[0] > 0.0, "the run ended before the signal"
     assert stopped - sent[0] < 1.0, f"stopped {stopped - sent[0]:.2f} s after Ctrl-C"
@@ -325,5 +371,19 @@ def test_the_example_runs(tmp_path: Path) -> None:
     out = subprocess.run([sys.executable, str(example), "--out",
                           str(tmp_path)], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
-    for name in ["cage.obj", "posed.cage.obj", "posed.obj"]:
-        assert (tmp_path / name).stat().st_size > 0
+    V, F = obbcage.read_mesh(MODELS / "armadillo.obj")
+    cage_v, cage_f = obbcage.read_mesh(tmp_path / "cage.obj")
+    posed_cage, posed_cage_f = obbcage.read_mesh(tmp_path / "posed.cage.obj")
+    assert len(cage_v) <= 100 and np.array_equal(posed_cage_f, cage_f)
+    assert obbcage.check(V, F, cage_v, cage_f)["passed"]
+    # The model as trimesh wrote it: its vertices in the input's order.
+    import trimesh
+    posed = np.asarray(trimesh.load(tmp_path / "posed.obj", process=False).vertices)
+    model = np.asarray(trimesh.load(MODELS / "armadillo.obj", process=False).vertices)
+    assert posed.shape == model.shape
+    moved = np.linalg.norm(posed - model, axis=1)
+    y = model[:, 1]
+    top, bottom = y > y.min() + 0.8 * np.ptp(y), y < y.min() + 0.2 * np.ptp(y)
+    diagonal = float(np.linalg.norm(np.ptp(model, axis=0)))
+    assert moved[top].mean() > 0.05 * diagonal, "the part above the plane turned"
+    assert moved[bottom].max() < 0.1 * moved[top].mean(), "the part far below it stayed"

@@ -463,11 +463,11 @@ impl Weights {
     /// The weights of model vertex `vertex` as stored, one per cage vertex (then, for Green
     /// coordinates, one per cage face); `None` past the last vertex.
     pub fn row(&self, vertex: usize) -> Option<Row<'_>> {
-        let n = self.row_len();
-        let range = vertex.checked_mul(n)?..(vertex + 1) * n;
         if vertex >= self.model_vertices {
             return None;
         }
+        let n = self.row_len();
+        let range = vertex * n..(vertex + 1) * n;
         Some(match &self.data {
             Data::F64(d) => Row::F64(&d[range]),
             Data::F32(d) => Row::F32(&d[range]),

@@ -100,6 +100,12 @@ impl PartialEq for Execution {
 }
 
 impl Execution {
+    /// What the command line and the Python module run with unless told: two threads where the
+    /// machine has two cores or more, else one.
+    pub fn default_threads() -> u32 {
+        std::thread::available_parallelism().map_or(1, |n| n.get().min(2) as u32)
+    }
+
     /// Checks the settings.
     pub fn validate(&self) -> Result<(), Error> {
         if self.threads == 0 {
@@ -201,6 +207,11 @@ impl CageParams {
                 "expected an object of parameters by stage, got {overrides}"
             )));
         }
+        if overrides.get("profile").is_some() {
+            return Err(Error::Params(
+                "profile: the profile is where the parameters start, not a field to change: start from CageParams::paper() (profile=\"paper\" in Python)".into(),
+            ));
+        }
         let mut merged = serde_json::to_value(self).expect("plain data serializes");
         overlay(&mut merged, overrides);
         let mut params: CageParams =
@@ -291,6 +302,7 @@ mod tests {
             ),
             (json!({"voxels": {}}), "unknown field `voxels`"),
             (json!([1, 2]), "expected an object"),
+            (json!({"profile": "paper"}), "profile: the profile is where"),
         ] {
             let e = base.with_overrides(&over).unwrap_err();
             assert!(matches!(e, Error::Params(_)) && e.is_input_error());

@@ -665,7 +665,7 @@ pub(crate) fn params(args: &PipelineArgs, matches: &ArgMatches) -> Result<CagePa
 
 /// Two threads for the shrink flow where the machine has two cores or more, else one.
 fn default_threads() -> u32 {
-    std::thread::available_parallelism().map_or(1, |n| n.get().min(2) as u32)
+    obbcage::Execution::default_threads()
 }
 
 /// Parses `--levels` (ETA,VARSIGMA pairs separated by ':') and checks each level's thresholds

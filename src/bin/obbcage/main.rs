@@ -57,9 +57,31 @@ extern "C" fn on_interrupt(_: libc::c_int) {
     unsafe { libc::signal(libc::SIGINT, libc::SIG_DFL) };
 }
 
-/// The run's cancel token, cancelled by Ctrl-C.
+/// The run's cancel token, cancelled by Ctrl-C once [`catch_interrupt`] has been called.
 pub(crate) fn interrupt() -> Cancel {
     INTERRUPT.get_or_init(Cancel::new).clone()
+}
+
+/// Makes the first Ctrl-C cancel the run instead of ending the process: `generate` only, whose
+/// pipeline checks the token. Every other command ends at once on Ctrl-C, as before; its writes
+/// are atomic, so nothing half-written is left.
+fn catch_interrupt() {
+    interrupt();
+    // SAFETY: installing a handler that only stores to an atomic, before any thread starts.
+    unsafe {
+        libc::signal(
+            libc::SIGINT,
+            on_interrupt as extern "C" fn(libc::c_int) as libc::sighandler_t,
+        )
+    };
+}
+
+/// Exit 130 when Ctrl-C came after the pipeline's last check: nothing is written then either.
+fn stop_if_interrupted(model: &Path) -> Result<(), Failure> {
+    if interrupt().is_cancelled() {
+        return Err(library_failure(model, Error::Cancelled));
+    }
+    Ok(())
 }
 
 /// A message and the exit code it goes with.
@@ -82,18 +104,13 @@ fn main() -> ExitCode {
     // (`obbcage batch --summary DIR | head`), instead of panicking on the broken pipe.
     // SAFETY: setting a signal's disposition to the default, before any thread starts.
     unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
-    interrupt();
-    // SAFETY: installing a handler that only stores to an atomic, before any thread starts.
-    unsafe {
-        libc::signal(
-            libc::SIGINT,
-            on_interrupt as extern "C" fn(libc::c_int) as libc::sighandler_t,
-        )
-    };
     let matches = Cli::command().get_matches();
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     let result = match (&cli.command, matches.subcommand()) {
-        (Command::Generate(args), Some((_, sub))) => generate(args, sub),
+        (Command::Generate(args), Some((_, sub))) => {
+            catch_interrupt();
+            generate(args, sub)
+        }
         (Command::Check(args), _) => check::check(args),
         (Command::Batch(args), Some((_, sub))) => batch::batch(args, sub),
         (Command::Compare(args), _) => compare::compare(args),
@@ -256,6 +273,7 @@ fn voxel_method(
 ) -> Result<(), Failure> {
     let t = Instant::now();
     let cage = voxel_cage(model, &params.voxel).map_err(|e| library_failure(&args.model, e))?;
+    stop_if_interrupted(&args.model)?;
     let seconds = t.elapsed().as_secs_f64();
     let v = &cage.verification;
     let metrics = obbcage::stages::metrics::measure(
@@ -357,6 +375,7 @@ fn generate_one(
     };
     print_voxelize(&cage, say);
     print_stages(&cage, params, say);
+    stop_if_interrupted(&args.model)?;
     write_cage(&cage, targets, sources, say)?;
     let out_name = targets.cage.display().to_string();
     emit_report(
@@ -407,6 +426,7 @@ fn generate_hierarchy(
     if run.cages.iter().any(|c| matches!(c, Err(Error::Cancelled))) {
         return Err(library_failure(&args.model, Error::Cancelled));
     }
+    stop_if_interrupted(&args.model)?;
     let grids = run.voxelized.grids();
     let v = grids[0];
     if grids.len() > 1 {
