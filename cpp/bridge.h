@@ -44,9 +44,9 @@ class Model {
 };
 
 // The model of `positions` (3 doubles per vertex) and `triangles` (3 indices each), with the
-// probes `probe_vertices` (indices into `positions`).
+// probes `probe_vertices` (indices into `positions`); `in_parallel`: on two threads.
 std::unique_ptr<Model> model_surface(rust::Slice<const double> positions, rust::Slice<const uint32_t> triangles,
-                                     rust::Slice<const uint32_t> probe_vertices);
+                                     rust::Slice<const uint32_t> probe_vertices, bool in_parallel);
 
 rust::Vec<uint8_t> model_meets_both_ways(const Model& model, rust::Slice<const double> triangles, double clearance);
 rust::Vec<uint8_t> model_nearer_both_ways(const Model& model, rust::Slice<const double> points, double radius);

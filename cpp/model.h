@@ -14,6 +14,7 @@
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Orthogonal_k_neighbor_search.h>
 #include <CGAL/Search_traits_3.h>
+#include <boost/iterator/indirect_iterator.hpp>
 
 #include <algorithm>
 #include <array>
@@ -22,7 +23,9 @@
 #include <mutex>
 
 #include <cmath>
+#include <exception>
 #include <stdexcept>
+#include <thread>
 #include <string>
 #include <utility>
 #include <vector>
@@ -146,7 +149,9 @@ class BoxHierarchy {
   enum class Step { Skip, Descend, Stop };
 
   // `leaf`: the most items a leaf holds (at least 1).
-  BoxHierarchy(const std::vector<Item>& items, std::size_t leaf) : leaf_(std::max<std::size_t>(leaf, 1)) {
+  // `place`, if given: where each item went (its index in `items()`), by its index in `items`.
+  BoxHierarchy(const std::vector<Item>& items, std::size_t leaf, std::vector<std::uint32_t>* place = nullptr)
+      : leaf_(std::max<std::size_t>(leaf, 1)) {
     if (items.empty()) return;
     // The hierarchy is made over the items' centres, side by side with their numbers.
     std::vector<Key> keys;
@@ -159,8 +164,15 @@ class BoxHierarchy {
     nodes_.push_back({});
     fill(0, 0, keys.size(), keys, items);
     items_.reserve(items.size());
-    for (const Key& k : keys) items_.push_back(items[k.item]);
+    if (place) place->assign(items.size(), 0);
+    for (const Key& k : keys) {
+      if (place) (*place)[k.item] = static_cast<std::uint32_t>(items_.size());
+      items_.push_back(items[k.item]);
+    }
   }
+
+  // The items, in the hierarchy's order.
+  const std::vector<Item>& items() const { return items_; }
 
   // Visits the nodes depth first from the root: `at(box, first, last, leaf)` for a node with its
   // items' box and its items [first, last), whose answer says what to do next (a leaf's
@@ -241,9 +253,37 @@ class PointHierarchy : public BoxHierarchy<Point> {
   explicit PointHierarchy(const std::vector<Point>& points) : BoxHierarchy<Point>(points, 8) {}
 };
 
+// Runs a task on a thread of its own while it lives (if asked to; else not at all), and joins
+// it when it ends, also on an exception.
+class Beside {
+ public:
+  template <class Task>
+  Beside(bool run, Task&& task) {
+    if (run) thread_ = std::thread(std::forward<Task>(task));
+  }
+  ~Beside() { join(); }
+  Beside(const Beside&) = delete;
+  Beside& operator=(const Beside&) = delete;
+  void join() {
+    if (thread_.joinable()) thread_.join();
+  }
+
+ private:
+  std::thread thread_;
+};
+
 class ModelSurface {
  public:
-  ModelSurface(rust::Slice<const double> positions, rust::Slice<const uint32_t> triangles) {
+  // The triangles are held once, in the hierarchy of `meets` (`faces_`); CGAL's tree reaches
+  // them through `by_input_`, in the order of the input as before, so it is the same tree.
+  // `in_parallel`: the hierarchy is built on a second thread beside CGAL's tree, which reaches
+  // the input's triangles until both are built (the same values; then their copies in the
+  // hierarchy); else the hierarchy first, and the input freed before CGAL's tree is built.
+  ModelSurface(rust::Slice<const double> positions, rust::Slice<const uint32_t> triangles, bool in_parallel = false) {
+    // Reserved, so that no growth of the vectors holds two copies of them at once.
+    points_.reserve(positions.size() / 3);
+    TriangleList input;
+    input.reserve(triangles.size() / 3);
     read_flat_mesh(
         positions, triangles, "model", [&](const Point& p) { points_.push_back(p); },
         [&](std::uint32_t i, std::uint32_t j, std::uint32_t k) {
@@ -251,13 +291,45 @@ class ModelSurface {
           if (CGAL::collinear(a, b, c)) {
             slivers_.push_back(farthest_pair(a, b, c));
           } else {
-            triangles_.emplace_back(a, b, c);
+            input.emplace_back(a, b, c);
           }
           return true;
         });
-    tree_.insert(triangles_.begin(), triangles_.end());
-    tree_.build();
-    if (!triangles_.empty()) {
+    by_input_.reserve(input.size());
+    for (const Triangle& t : input) by_input_.push_back(&t);
+    // Where each input triangle went in the hierarchy; `by_input_` then points there.
+    std::vector<std::uint32_t> place;
+    const auto point_into_hierarchy = [&] {
+      for (std::size_t i = 0; i < by_input_.size(); ++i) by_input_[i] = &faces_.items()[place[i]];
+    };
+    const bool both = in_parallel && !input.empty();
+    if (!both) {
+      faces_ = TriangleHierarchy(input, kFacesLeaf, &place);
+      point_into_hierarchy();
+      TriangleList().swap(input);
+    }
+    {
+      // Joined before the scope ends, also when the tree's build throws; an exception of the
+      // hierarchy's build is carried over and thrown here.
+      std::exception_ptr failed;
+      Beside beside(both, [&] {
+        try {
+          faces_ = TriangleHierarchy(input, kFacesLeaf, &place);
+        } catch (...) {
+          failed = std::current_exception();
+        }
+      });
+      tree_.insert(Indirect(by_input_.cbegin()), Indirect(by_input_.cend()));
+      tree_.build();
+      beside.join();
+      if (failed) std::rethrow_exception(failed);
+      if (both) {
+        point_into_hierarchy();
+        TriangleList().swap(input);
+      }
+    }
+    // The distances' search tree after the input is freed, so that the two are not held at once.
+    if (!by_input_.empty()) {
       tree_.accelerate_distance_queries();
       extent_ = Plane::largest(tree_.bbox());
     }
@@ -265,7 +337,7 @@ class ModelSurface {
     // distances and a box hierarchy for the clearance (`near_cloud`). Nothing can meet a point
     // but a triangle through it, and that the inside test of every point (each is its own
     // probe) already refuses.
-    if (triangles_.empty() && slivers_.empty() && !points_.empty()) {
+    if (by_input_.empty() && slivers_.empty() && !points_.empty()) {
       cloud_ = std::make_unique<PointTree>(points_.begin(), points_.end());
       cloud_->build();  // now, not at the first search, which may run on two threads at once
       cloud_hierarchy_ = std::make_unique<PointHierarchy>(points_);
@@ -294,7 +366,7 @@ class ModelSurface {
 
   // Number of model triangles (and degenerate-triangle segments) that `t` meets, touching included.
   std::size_t count_meeting(const Triangle& t) const {
-    std::size_t n = triangles_.empty() ? 0 : tree_.number_of_intersected_primitives(t);
+    std::size_t n = by_input_.empty() ? 0 : tree_.number_of_intersected_primitives(t);
     for (const Segment& s : slivers_)
       if (CGAL::do_overlap(t.bbox(), s.bbox()) && CGAL::do_intersect(t, s)) ++n;
     return n;
@@ -309,7 +381,7 @@ class ModelSurface {
   // next time, by `meets_triangle`).
   bool meets(const Triangle& t, double clearance = 0.0, const Triangle** contact = nullptr) const {
     if (cloud_hierarchy_ && clearance > 0.0 && near_cloud(t, clearance)) return true;
-    if (!triangles_.empty()) {
+    if (!by_input_.empty()) {
       const Meeting meeting(t, clearance, extent_);
       const Triangle* found = nullptr;
       faces().walk([&](const CGAL::Bbox_3& b, const Triangle* first, const Triangle* last, bool leaf) {
@@ -340,7 +412,8 @@ class ModelSurface {
   // vertex's offset from the plane in doubles, then measured.
   bool meets_exhaustively(const Triangle& t, double clearance) const {
     const Plane plane(t);
-    for (const Triangle& u : triangles_) {
+    for (const Triangle* triangle : by_input_) {
+      const Triangle& u = *triangle;
       if (CGAL::do_intersect(t, u)) return true;
       for (int k = 0; k < 3; ++k)
         if (near_vertex(t, plane, plane.offset(u.vertex(k)), u.vertex(k), clearance)) return true;
@@ -353,7 +426,7 @@ class ModelSurface {
   // `p` itself if there are neither.
   Point closest(const Point& p) const {
     if (cloud_) return nearest(p).first;
-    return triangles_.empty() ? p : tree_.closest_point(p);
+    return by_input_.empty() ? p : tree_.closest_point(p);
   }
 
   double distance(const Point& p) const { return closest_and_distance(p).second; }
@@ -366,7 +439,7 @@ class ModelSurface {
     if (cloud_ || !(r > 0.0)) return distance(p) < r;
     const double r2 = r * r;
     bool found = false;
-    if (!triangles_.empty()) {
+    if (!by_input_.empty()) {
       const double far = r2 * (1.0 + 1e-9);
       faces().walk([&](const CGAL::Bbox_3& b, const Triangle* first, const Triangle* last, bool leaf) {
         using Step = TriangleHierarchy::Step;
@@ -392,7 +465,7 @@ class ModelSurface {
       return {q, std::sqrt(d2)};
     }
     const Point q = closest(p);
-    double d2 = triangles_.empty() ? INFINITY : CGAL::squared_distance(p, q);
+    double d2 = by_input_.empty() ? INFINITY : CGAL::squared_distance(p, q);
     for (const Segment& s : slivers_) d2 = std::min(d2, CGAL::squared_distance(p, s));
     return {q, std::sqrt(d2)};
   }
@@ -428,7 +501,9 @@ class ModelSurface {
   }
 
   using TriangleList = std::vector<Triangle>;
-  using Primitive = CGAL::AABB_triangle_primitive<Kernel, TriangleList::const_iterator>;
+  // CGAL's tree reaches each triangle through a pointer, in the input's order.
+  using Indirect = boost::indirect_iterator<std::vector<const Triangle*>::const_iterator>;
+  using Primitive = CGAL::AABB_triangle_primitive<Kernel, Indirect>;
   using Tree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
 
   // The walk of `meets` over the hierarchy of the model's triangles: the same answer as the
@@ -596,25 +671,13 @@ class ModelSurface {
   using TriangleHierarchy = BoxHierarchy<Triangle>;
   static constexpr std::size_t kFacesLeaf = 4;
 
-  // `faces_`, made at the first call (a surface asked only for distances never makes it). Once
-  // made, a load of `faces_ready_` is all a call costs (`std::call_once` is a library call and
-  // two thread-local writes each time, and the contact tests ask for it at every face).
-  const TriangleHierarchy& faces() const {
-    if (!faces_ready_.load(std::memory_order_acquire))
-      std::call_once(faces_made_, [this] {
-        faces_ = TriangleHierarchy(triangles_, kFacesLeaf);
-        faces_ready_.store(true, std::memory_order_release);
-      });
-    return faces_;
-  }
+  // The hierarchy of `meets` and `nearer_than`, which holds the triangles.
+  const TriangleHierarchy& faces() const { return faces_; }
 
-  TriangleList triangles_;
-  double extent_ = 0.0;  // the largest coordinate of `triangles_` in size
-  // The same triangles in a hierarchy of their own, for `meets` (the tree's walks build the
-  // triangle's plane again at every node, and reach the triangles out of order).
-  mutable std::once_flag faces_made_;
-  mutable std::atomic<bool> faces_ready_{false};
-  mutable TriangleHierarchy faces_{{}, kFacesLeaf};
+  TriangleHierarchy faces_{{}, kFacesLeaf};
+  // The triangles in the input's order (into `faces_`), for CGAL's tree (for distances).
+  std::vector<const Triangle*> by_input_;
+  double extent_ = 0.0;  // the largest coordinate of the triangles in size
   std::vector<Segment> slivers_;
   Tree tree_;
   std::unique_ptr<PointTree> cloud_;

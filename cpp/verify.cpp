@@ -52,8 +52,8 @@ Model::Model(std::unique_ptr<ModelSurface> surface) : surface_(std::move(surface
 Model::~Model() = default;
 
 std::unique_ptr<Model> model_surface(rust::Slice<const double> positions, rust::Slice<const uint32_t> triangles,
-                                     rust::Slice<const uint32_t> probe_vertices) {
-  auto surface = std::make_unique<ModelSurface>(positions, triangles);
+                                     rust::Slice<const uint32_t> probe_vertices, bool in_parallel) {
+  auto surface = std::make_unique<ModelSurface>(positions, triangles, in_parallel);
   surface->set_probes(probe_vertices);
   return std::make_unique<Model>(std::move(surface));
 }

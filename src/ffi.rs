@@ -249,11 +249,13 @@ pub(crate) mod bridge {
 
         /// The model of `positions` (3 numbers per vertex) and `triangles` (3 indices each),
         /// with the inside test's probes `probe_vertices` (indices into `positions`): it keeps
-        /// its points and probes, so no later call sends them again.
+        /// its points and probes, so no later call sends them again. `in_parallel`: its two
+        /// search structures built at once, on two threads (the same structures).
         fn model_surface(
             positions: &[f64],
             triangles: &[u32],
             probe_vertices: &[u32],
+            in_parallel: bool,
         ) -> Result<UniquePtr<Model>>;
 
         /// A cage being improved: the cage in OpenMesh, its exact guard over the model, and

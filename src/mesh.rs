@@ -135,25 +135,52 @@ impl Mesh {
     /// and how many from `b` to `a`, in edge order. A triangle that repeats a vertex gives an
     /// edge `(a, a)`, counted as run from `a` to `a`.
     pub(crate) fn edge_uses(&self) -> Vec<((u32, u32), [usize; 2])> {
-        // The uses sorted, so that each edge's are a run (several times faster than a map on
-        // a dense model).
-        let mut runs: Vec<(u32, u32, bool)> = self
-            .triangles
-            .iter()
-            .flat_map(|t| {
-                (0..3).map(move |k| {
-                    let (a, b) = (t[k], t[(k + 1) % 3]);
-                    (a.min(b), a.max(b), a > b)
-                })
-            })
-            .collect();
-        runs.sort_unstable();
-        runs.chunk_by(|x, y| (x.0, x.1) == (y.0, y.1))
-            .map(|run| {
-                let backward = run.iter().filter(|u| u.2).count();
-                ((run[0].0, run[0].1), [run.len() - backward, backward])
-            })
-            .collect()
+        // The uses of each direction as keys of their ends (smaller first), each list sorted
+        // so that an edge's uses are a run, and the two merged in key order (two sorts of
+        // plain integers are several times faster than a map, and faster than one sort of
+        // tuples, on a dense model). A loop a -> a counts as forward.
+        let key = |a: u32, b: u32| (u64::from(a) << 32) | u64::from(b);
+        let (mut forward, mut backward) = (Vec::new(), Vec::new());
+        for t in &self.triangles {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                if a > b {
+                    backward.push(key(b, a));
+                } else {
+                    forward.push(key(a, b));
+                }
+            }
+        }
+        forward.sort_unstable();
+        backward.sort_unstable();
+        let ends = |k: u64| ((k >> 32) as u32, k as u32);
+        let run = |v: &[u64], i: usize| v[i..].iter().take_while(|&&x| x == v[i]).count();
+        let (mut i, mut j) = (0, 0);
+        let mut uses = Vec::new();
+        while i < forward.len() || j < backward.len() {
+            let next = match (forward.get(i), backward.get(j)) {
+                (Some(&f), Some(&b)) => f.min(b),
+                (Some(&f), None) => f,
+                (None, Some(&b)) => b,
+                (None, None) => unreachable!("the loop ends when both lists are done"),
+            };
+            let n = [
+                if forward.get(i) == Some(&next) {
+                    run(&forward, i)
+                } else {
+                    0
+                },
+                if backward.get(j) == Some(&next) {
+                    run(&backward, j)
+                } else {
+                    0
+                },
+            ];
+            i += n[0];
+            j += n[1];
+            uses.push((ends(next), n));
+        }
+        uses
     }
 
     /// For each vertex, the smallest vertex index of its connected component (vertices joined

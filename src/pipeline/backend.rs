@@ -204,5 +204,5 @@ pub fn generate_cage_with(
     backends: &Backends,
 ) -> Result<super::Cage, Error> {
     params.validate()?;
-    Voxelized::new(model, &params.voxel)?.cage_with(params, backends)
+    Voxelized::new_on(model, &params.voxel, params.execution.threads)?.cage_with(params, backends)
 }

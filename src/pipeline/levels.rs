@@ -33,7 +33,7 @@ pub fn generate_levels<'m>(
     for p in &per_level {
         p.validate()?;
     }
-    let voxelized = Voxelized::new(model, &params.voxel)?;
+    let voxelized = Voxelized::new_on(model, &params.voxel, params.execution.threads)?;
     let cages = if per_level.len() > 1 && params.execution.threads >= 2 {
         side_by_side(&voxelized, &per_level)
     } else {

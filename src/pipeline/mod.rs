@@ -50,7 +50,7 @@ fn timed<T>(slot: &mut f64, stage: impl FnOnce() -> T) -> T {
 pub fn generate_cage(model: &Mesh, params: &CageParams) -> Result<Cage, Error> {
     params.validate()?;
     // 2.1: voxelize in the initial frame and form the point set P; then the rest of Alg. 1.
-    Voxelized::new(model, &params.voxel)?.cage(params)
+    Voxelized::new_on(model, &params.voxel, params.execution.threads)?.cage(params)
 }
 
 #[cfg(test)]

@@ -150,8 +150,8 @@ impl<'a> Stages<'a> {
         stages: impl FnOnce(&mut Self) -> T,
     ) -> (Result<ModelContext<'a>, Error>, T) {
         let (model, genus, diagonal) = (self.model, self.grid.model_genus, self.diagonal);
-        let build = move || ModelContext::new(model, genus, diagonal);
         let threads = self.params.execution.threads;
+        let build = move || ModelContext::new(model, genus, diagonal, threads);
         std::thread::scope(|scope| {
             let building = (threads >= 2)
                 .then(|| std::thread::Builder::new().spawn_scoped(scope, build).ok())

@@ -73,6 +73,17 @@ impl<'m> Voxelized<'m> {
     /// or on one grid per cluster of its parts ([`VoxelParams::parts`]). A cluster that
     /// cannot be voxelized on its own (a flat part, say) is merged with the nearest cluster.
     pub fn new(model: &'m Mesh, params: &VoxelParams) -> Result<Voxelized<'m>, Error> {
+        Voxelized::new_on(model, params, 1)
+    }
+
+    /// As [`Voxelized::new`], with `threads` ([`crate::Execution::threads`]): with 2 or more,
+    /// a single grid's voxelization marks the cells on the cores and the model's genus is
+    /// found beside it (the same grid with any count).
+    pub(crate) fn new_on(
+        model: &'m Mesh,
+        params: &VoxelParams,
+        threads: u32,
+    ) -> Result<Voxelized<'m>, Error> {
         let t = Instant::now();
         params.parts.validate()?;
         let clusters = match params.parts {
@@ -99,7 +110,7 @@ impl<'m> Voxelized<'m> {
                 Grids::Clusters(grids, voxels)
             }
         } else {
-            Grids::One(Grid::new(model, params)?)
+            Grids::One(Grid::new(model, params, threads)?)
         };
         Ok(Voxelized {
             model,
@@ -215,9 +226,25 @@ impl<'m> Voxelized<'m> {
 impl Grid {
     /// Voxelizes `model` (the whole model, or a cluster of its parts) in its initial frame and
     /// forms the point set P (2.1).
-    pub(crate) fn new(model: &Mesh, params: &VoxelParams) -> Result<Grid, Error> {
+    /// With `threads` 2 or more, on the cores and the genus beside (the same grid).
+    pub(crate) fn new(model: &Mesh, params: &VoxelParams, threads: u32) -> Result<Grid, Error> {
         let t = Instant::now();
-        let voxels = voxel::voxelize(model, params)?;
+        let (voxels, model_genus) = if threads >= 2 {
+            std::thread::scope(|scope| {
+                let genus = std::thread::Builder::new()
+                    .spawn_scoped(scope, || model.genus())
+                    .ok();
+                let voxels = voxel::voxelize_on(model, params, threads);
+                let genus = match genus {
+                    Some(g) => g.join().unwrap_or_else(|p| std::panic::resume_unwind(p)),
+                    None => model.genus(),
+                };
+                (voxels, genus)
+            })
+        } else {
+            (voxel::voxelize(model, params), model.genus())
+        };
+        let voxels = voxels?;
         let vertices = model
             .positions()
             .iter()
@@ -226,7 +253,7 @@ impl Grid {
         Ok(Grid {
             voxels,
             vertices,
-            model_genus: model.genus(),
+            model_genus,
             seconds: t.elapsed().as_secs_f64(),
         })
     }

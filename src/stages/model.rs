@@ -25,17 +25,36 @@ pub(crate) struct ModelContext<'m> {
 
 impl<'m> ModelContext<'m> {
     /// The context of `mesh`, given its genus and diagonal; an error says what CGAL threw.
+    /// With `threads` 2 or more, the surface's two search structures and the volume are made
+    /// at once, on up to three threads (the same context with any count).
     pub(crate) fn new(
         mesh: &'m Mesh,
         genus: Option<usize>,
         diagonal: f64,
+        threads: u32,
     ) -> Result<ModelContext<'m>, VerifyError> {
-        let surface =
-            ModelSurface::new(mesh).map_err(|e| VerifyError::Cgal(e.what().to_string()))?;
+        let surface = || {
+            ModelSurface::new(mesh, threads).map_err(|e| VerifyError::Cgal(e.what().to_string()))
+        };
+        let (surface, volume) = if threads >= 2 {
+            std::thread::scope(|scope| {
+                let volume = std::thread::Builder::new()
+                    .spawn_scoped(scope, || metrics::model_volume(mesh))
+                    .ok();
+                let surface = surface();
+                let volume = match volume {
+                    Some(v) => v.join().unwrap_or_else(|p| std::panic::resume_unwind(p)),
+                    None => metrics::model_volume(mesh),
+                };
+                (surface, volume)
+            })
+        } else {
+            (surface(), metrics::model_volume(mesh))
+        };
         Ok(ModelContext {
             mesh,
-            surface,
-            volume: metrics::model_volume(mesh),
+            surface: surface?,
+            volume,
             genus,
             diagonal,
         })

@@ -238,20 +238,32 @@ pub(crate) fn edge_topology(mesh: &Mesh) -> EdgeTopology {
     let degenerate = tris
         .iter()
         .any(|t| t[0] == t[1] || t[1] == t[2] || t[2] == t[0]);
-    // The directed edges, sorted: equal edges are neighbours, and each edge's count is the
-    // length of its run (a sorted list is several times faster than a map on dense models).
-    let mut directed: Vec<(u32, u32)> = tris
-        .iter()
-        .flat_map(|t| (0..3).map(move |k| (t[k], t[(k + 1) % 3])))
-        .collect();
-    directed.sort_unstable();
-    let count = |e: (u32, u32)| {
-        directed.partition_point(|&x| x <= e) - directed.partition_point(|&x| x < e)
-    };
-    let oriented = directed.windows(2).all(|w| w[0] != w[1]);
-    let closed = directed
-        .chunk_by(|a, b| a == b)
-        .all(|run| count((run[0].1, run[0].0)) == run.len());
+    // Each directed edge a -> b as the key of its ends (smaller first), in the list of its
+    // direction (a < b, a > b, or a loop a -> a): a closed mesh has every edge as often in both
+    // lists, so the two sorted lists are equal, and an oriented one repeats no key within a
+    // list. Two sorts and a linear pass, no search per edge (a binary search for each edge's
+    // reverse cost more than the sort on a dense model).
+    let key = |a: u32, b: u32| (u64::from(a) << 32) | u64::from(b);
+    let mut forward = Vec::with_capacity(tris.len() * 3 / 2 + 1);
+    let mut backward = Vec::with_capacity(tris.len() * 3 / 2 + 1);
+    let mut loops = Vec::new();
+    for t in tris {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            match a.cmp(&b) {
+                std::cmp::Ordering::Less => forward.push(key(a, b)),
+                std::cmp::Ordering::Greater => backward.push(key(b, a)),
+                std::cmp::Ordering::Equal => loops.push(a),
+            }
+        }
+    }
+    forward.sort_unstable();
+    backward.sort_unstable();
+    loops.sort_unstable();
+    let repeats = |v: &[u64]| v.windows(2).any(|w| w[0] == w[1]);
+    let oriented =
+        !repeats(&forward) && !repeats(&backward) && !loops.windows(2).any(|w| w[0] == w[1]);
+    let closed = forward == backward;
     EdgeTopology {
         closed,
         oriented,
@@ -353,10 +365,17 @@ pub(crate) struct ModelSurface {
 }
 
 impl ModelSurface {
-    pub(crate) fn new(model: &Mesh) -> Result<Self, cxx::Exception> {
+    /// The surface of `model`, its search structures built on two threads with `threads` 2
+    /// or more (the same structures with any count).
+    pub(crate) fn new(model: &Mesh, threads: u32) -> Result<Self, cxx::Exception> {
         let probes = probes(model);
         let ids: Vec<u32> = probes.iter().map(|p| p.0).collect();
-        let cpp = bridge::model_surface(model.flat_positions(), model.flat_triangles(), &ids)?;
+        let cpp = bridge::model_surface(
+            model.flat_positions(),
+            model.flat_triangles(),
+            &ids,
+            threads >= 2,
+        )?;
         Ok(Self { cpp, probes })
     }
 
@@ -381,7 +400,7 @@ pub fn verify_with(
     if let Some(failed) = topology_failure(cage, params) {
         return Ok(failed);
     }
-    let surface = ModelSurface::new(model).map_err(cgal)?;
+    let surface = ModelSurface::new(model, 1).map_err(cgal)?;
     exact_checks(cage, model, &surface, params)
 }
 
@@ -537,6 +556,54 @@ mod tests {
     use super::*;
     use crate::testshapes::cuboid;
 
+    /// The edge topology by its definition: each directed edge counted against its reverse.
+    fn edge_topology_by_counting(mesh: &Mesh) -> EdgeTopology {
+        let mut count: BTreeMap<(u32, u32), usize> = BTreeMap::new();
+        for t in mesh.triangles() {
+            for k in 0..3 {
+                *count.entry((t[k], t[(k + 1) % 3])).or_insert(0) += 1;
+            }
+        }
+        EdgeTopology {
+            closed: count
+                .iter()
+                .all(|(&(a, b), &n)| count.get(&(b, a)) == Some(&n)),
+            oriented: count.values().all(|&n| n == 1),
+            repeats_vertex: mesh
+                .triangles()
+                .iter()
+                .any(|t| t[0] == t[1] || t[1] == t[2] || t[2] == t[0]),
+        }
+    }
+
+    #[test]
+    fn edge_topology_agrees_with_counting_each_edge_against_its_reverse() {
+        let cube = cuboid([0.0; 3], [1.0; 3]);
+        let with = |extra: &[[u32; 3]], drop: usize| {
+            let mut tris = cube.triangles()[drop..].to_vec();
+            tris.extend_from_slice(extra);
+            Mesh::new(cube.positions().to_vec(), tris).unwrap()
+        };
+        let [a, b, c] = cube.triangles()[0];
+        let cases = [
+            ("closed cube", with(&[], 0)),
+            ("a face missing", with(&[], 1)),
+            ("a face turned over", with(&[[a, c, b]], 1)),
+            ("a face twice", with(&[[a, b, c]], 0)),
+            ("a face and its reverse", with(&[[a, b, c], [a, c, b]], 0)),
+            ("a triangle repeating a vertex", with(&[[a, a, b]], 0)),
+            ("two loops at one vertex", with(&[[a, a, b], [b, a, a]], 0)),
+        ];
+        let mut seen = std::collections::BTreeSet::new();
+        for (what, mesh) in cases {
+            let fast = edge_topology(&mesh);
+            assert_eq!(fast, edge_topology_by_counting(&mesh), "{what}");
+            seen.insert((fast.closed, fast.oriented, fast.repeats_vertex));
+        }
+        // The cases reach more than one answer of each check.
+        assert!(seen.len() >= 4, "{seen:?}");
+    }
+
     #[test]
     fn a_cage_too_close_to_the_model_fails_a_clearance() {
         let model = cuboid([0.0; 3], [1.0; 3]);
@@ -668,7 +735,7 @@ mod tests {
         let path =
             std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models/tsttorusmodel.off");
         let model = crate::io::read_mesh(&path).unwrap();
-        let surface = ModelSurface::new(&model).unwrap();
+        let surface = ModelSurface::new(&model, 1).unwrap();
         (model, surface)
     }
 

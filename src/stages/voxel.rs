@@ -19,8 +19,10 @@ pub mod parts;
 use crate::mesh::Mesh;
 use crate::obb::{principal_axes, AxisBounds, Obb};
 use glam::DVec3;
+use rayon::prelude::*;
 use serde::Serialize;
 use std::collections::VecDeque;
+use std::sync::atomic::{AtomicBool, Ordering};
 use thiserror::Error;
 
 /// How the voxel edge length is chosen (paper 2.1).
@@ -318,6 +320,13 @@ fn grid_dims(
 /// Voxelizes `mesh` in its initial box (paper 2.1, Alg. 1 line 1). The mesh must have at least
 /// one triangle; every error is caused by the input or `params`.
 pub fn voxelize(mesh: &Mesh, params: &VoxelParams) -> Result<Voxels, VoxelError> {
+    voxelize_on(mesh, params, 1)
+}
+
+/// As [`voxelize`], the triangles' cells marked on `threads` threads of rayon's pool (1: here
+/// alone, with no thread started). The same voxels with any count: a cell is marked when a
+/// triangle meets it, whichever thread tests it.
+pub fn voxelize_on(mesh: &Mesh, params: &VoxelParams, threads: u32) -> Result<Voxels, VoxelError> {
     let cloud = mesh.is_point_cloud();
     if cloud && mesh.positions().len() < 4 {
         return Err(VoxelError::TooFewPoints(mesh.positions().len()));
@@ -385,7 +394,7 @@ pub fn voxelize(mesh: &Mesh, params: &VoxelParams) -> Result<Voxels, VoxelError>
     let feature = if cloud {
         point_cells(mesh, &voxels)
     } else {
-        triangle_cells(mesh, &voxels)
+        triangle_cells(mesh, &voxels, threads)
     };
     // The walls of the flood fill: the feature cells, sealed first for a point cloud, and with
     // the fill of an open mesh's holes.
@@ -564,8 +573,14 @@ fn filled_walls(mesh: &Mesh, voxels: &Voxels, feature: &[bool], fill: bool) -> (
     let mut walls = feature.to_vec();
     if fill && !loops.is_empty() {
         let triangles = holes::fill(mesh, &loops);
-        let grid = triangles.iter().map(|t| t.map(|p| voxels.to_grid(p)));
-        mark_cells(&mut walls, grid, voxels);
+        let marked = cells_meeting(
+            &walls,
+            triangles.len(),
+            |i| triangles[i].map(|p| voxels.to_grid(p)),
+            voxels,
+            1,
+        );
+        walls = marked;
         found.filled = true;
         found.filled_triangles = triangles.len();
         found.filled_cells = walls
@@ -577,41 +592,63 @@ fn filled_walls(mesh: &Mesh, voxels: &Voxels, feature: &[bool], fill: bool) -> (
     (walls, found)
 }
 
-/// For a mesh (2.1), the cells whose closed cube meets a triangle.
-fn triangle_cells(mesh: &Mesh, voxels: &Voxels) -> Vec<bool> {
+/// For a mesh (2.1), the cells whose closed cube meets a triangle, on `threads` threads.
+fn triangle_cells(mesh: &Mesh, voxels: &Voxels, threads: u32) -> Vec<bool> {
     let to_grid = |p: [f64; 3]| voxels.to_grid(DVec3::from_array(p));
     let grid: Vec<DVec3> = mesh.positions().iter().map(|&p| to_grid(p)).collect();
-    let mut is_feature = vec![false; voxels.kinds.len()];
-    let triangles = mesh.triangles().iter().map(|t| t.map(|v| grid[v as usize]));
-    mark_cells(&mut is_feature, triangles, voxels);
-    is_feature
+    let none = vec![false; voxels.kinds.len()];
+    let triangles = mesh.triangles();
+    let triangle = |i: usize| triangles[i].map(|v| grid[v as usize]);
+    cells_meeting(&none, triangles.len(), triangle, voxels, threads)
 }
 
-/// Sets every cell whose closed cube meets one of `triangles` (in grid units, see
-/// [`Voxels::to_grid`]).
-fn mark_cells(
-    is_feature: &mut [bool],
-    triangles: impl Iterator<Item = [DVec3; 3]>,
+/// `cells` with every cell set whose closed cube meets one of the `count` triangles
+/// `triangle(i)` (in grid units, see [`Voxels::to_grid`]): each triangle is visited once, with
+/// the cells of its box; with `threads` 2 or more, the triangles are shared among rayon's
+/// threads in chunks, and a cell is set by whichever finds it first (the same cells).
+fn cells_meeting(
+    cells: &[bool],
+    count: usize,
+    triangle: impl Fn(usize) -> [DVec3; 3] + Sync,
     voxels: &Voxels,
-) {
+    threads: u32,
+) -> Vec<bool> {
+    // Triangles a task takes at once: enough to outweigh the task's cost.
+    const CHUNK: usize = 4096;
+    let marked: Vec<AtomicBool> = cells.iter().map(|&c| AtomicBool::new(c)).collect();
+    let mark = |range: std::ops::Range<usize>| {
+        for i in range {
+            mark_cells(&marked, &triangle(i), voxels);
+        }
+    };
+    if threads >= 2 && count > CHUNK {
+        (0..count.div_ceil(CHUNK))
+            .into_par_iter()
+            .for_each(|c| mark(c * CHUNK..((c + 1) * CHUNK).min(count)));
+    } else {
+        mark(0..count);
+    }
+    marked.into_iter().map(AtomicBool::into_inner).collect()
+}
+
+/// Sets every cell whose closed cube meets `tri` (in grid units).
+fn mark_cells(is_feature: &[AtomicBool], tri: &[DVec3; 3], voxels: &Voxels) {
     // In grid units a cell is the unit cube; grow it slightly so rounding in the frame change
     // can only add cells, never drop one.
     let half = 0.5 + 1e-9;
-    for tri in triangles {
-        let lo = tri[0].min(tri[1]).min(tri[2]);
-        let hi = tri[0].max(tri[1]).max(tri[2]);
-        let [xs, ys, zs] = voxels.cells_near(lo, hi, half - 0.5);
-        for z in zs {
-            for y in ys.clone() {
-                for x in xs.clone() {
-                    let i = voxels.index([x, y, z]);
-                    if is_feature[i] {
-                        continue;
-                    }
-                    let c = DVec3::new(x as f64 + 0.5, y as f64 + 0.5, z as f64 + 0.5);
-                    if triangle_meets_cube(&tri, c, half) {
-                        is_feature[i] = true;
-                    }
+    let lo = tri[0].min(tri[1]).min(tri[2]);
+    let hi = tri[0].max(tri[1]).max(tri[2]);
+    let [xs, ys, zs] = voxels.cells_near(lo, hi, half - 0.5);
+    for z in zs {
+        for y in ys.clone() {
+            for x in xs.clone() {
+                let cell = &is_feature[voxels.index([x, y, z])];
+                if cell.load(Ordering::Relaxed) {
+                    continue;
+                }
+                let c = DVec3::new(x as f64 + 0.5, y as f64 + 0.5, z as f64 + 0.5);
+                if triangle_meets_cube(tri, c, half) {
+                    cell.store(true, Ordering::Relaxed);
                 }
             }
         }

@@ -166,7 +166,7 @@ pub(super) fn join(
     );
     let t = &mut timings;
     let whole = timed(&mut t.verify, || {
-        ModelContext::new(model, model.genus(), diagonal)
+        ModelContext::new(model, model.genus(), diagonal, params.execution.threads)
     })?;
     let verification = timed(&mut t.verify, || {
         verify::verify_in(&mesh, &whole, &params.verify)

@@ -73,7 +73,7 @@ pub(crate) fn voxelize(
     let mut todo: VecDeque<(Cluster, Vec<String>)> = todo.into();
     while let Some((cluster, merged)) = todo.pop_front() {
         let mesh = cluster.mesh(model);
-        let e = match Grid::new(&mesh, &params.of(&mesh)) {
+        let e = match Grid::new(&mesh, &params.of(&mesh), 1) {
             Ok(grid) => {
                 done.push(Arc::new(ClusterGrid {
                     cluster,

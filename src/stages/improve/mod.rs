@@ -591,7 +591,7 @@ pub fn improve(
             range: "(0, inf)",
         });
     }
-    let context = ModelContext::new(model, None, diagonal)
+    let context = ModelContext::new(model, None, diagonal, 1)
         .map_err(|e| ImproveError::Internal(e.to_string()))?;
     improve_in(cage, vertex_corner_of, &context, params, 1)
 }
