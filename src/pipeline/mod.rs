@@ -64,7 +64,7 @@ fn voxelize<'m>(model: &'m Mesh, params: &CageParams) -> Result<Voxelized<'m>, E
         .execution
         .control
         .stage("voxelize", &mut seconds, || {
-            Voxelized::new(model, &params.voxel)
+            Voxelized::new_on(model, &params.voxel, params.execution.threads)
         })?
 }
 
