@@ -9,6 +9,8 @@
 #include "obbcage/cpp/model.h"
 #include "obbcage/src/ffi.rs.h"
 
+#include <CGAL/Cartesian_converter.h>
+#include <CGAL/Exact_predicates_exact_constructions_kernel.h>
 #include <CGAL/Polygon_mesh_processing/self_intersections.h>
 #include <CGAL/Side_of_triangle_mesh.h>
 #include <CGAL/Surface_mesh.h>
@@ -22,25 +24,31 @@ using SurfaceMesh = CGAL::Surface_mesh<Point>;
 
 namespace {
 
+using Exact = CGAL::Exact_predicates_exact_constructions_kernel;
+
 // The largest distance between two of `points`: how far an intersection reaches.
-double extent(const std::vector<Point>& points) {
+double extent(const std::vector<Exact::Point_3>& points) {
   double d2 = 0;
   for (std::size_t i = 0; i < points.size(); ++i)
-    for (std::size_t j = i + 1; j < points.size(); ++j) d2 = std::max(d2, CGAL::squared_distance(points[i], points[j]));
+    for (std::size_t j = i + 1; j < points.size(); ++j)
+      d2 = std::max(d2, CGAL::to_double(CGAL::squared_distance(points[i], points[j])));
   return std::sqrt(d2);
 }
 
-// How far the intersection of two triangles reaches (0 for a single point); the construction
-// is rounded, which is enough for a figure that only ranks the pairs.
+// How far the intersection of two triangles reaches (0 for a single point). Constructed in the
+// exact kernel: in doubles, the intersection of two coplanar triangles of a folded cage could
+// hold NaN points, which the exact fallback of the next predicate cannot convert (GMP raised
+// SIGFPE); rounded at the end, which is enough for a figure that only ranks the pairs.
 double intersection_extent(const Triangle& a, const Triangle& b) {
-  const auto meet = CGAL::intersection(a, b);
+  const CGAL::Cartesian_converter<Kernel, Exact> exact;
+  const auto meet = CGAL::intersection(exact(a), exact(b));
   if (!meet) return 0;
-  std::vector<Point> points;
-  if (const Segment* s = boost::get<Segment>(&*meet)) {
+  std::vector<Exact::Point_3> points;
+  if (const auto* s = boost::get<Exact::Segment_3>(&*meet)) {
     points = {s->source(), s->target()};
-  } else if (const Triangle* t = boost::get<Triangle>(&*meet)) {
+  } else if (const auto* t = boost::get<Exact::Triangle_3>(&*meet)) {
     points = {t->vertex(0), t->vertex(1), t->vertex(2)};
-  } else if (const auto* polygon = boost::get<std::vector<Point>>(&*meet)) {
+  } else if (const auto* polygon = boost::get<std::vector<Exact::Point_3>>(&*meet)) {
     points = *polygon;
   }
   return extent(points);

@@ -13,6 +13,14 @@ pub enum MeshError {
         /// The offending coordinate.
         value: f64,
     },
+    /// A coordinate is beyond [`MAX_COORDINATE`] in magnitude.
+    #[error("vertex {index} has coordinate {value:e}, beyond the +-1e50 the exact checks compute safely in; scale the mesh down")]
+    TooLarge {
+        /// The vertex (index into `positions`).
+        index: usize,
+        /// The offending coordinate.
+        value: f64,
+    },
     /// A triangle names a vertex that does not exist.
     #[error("triangle {triangle} refers to vertex {vertex}, but there are only {count} vertices")]
     IndexOutOfRange {
@@ -28,6 +36,25 @@ pub enum MeshError {
     Empty,
 }
 
+/// The largest coordinate magnitude of any mesh (ours), in model units. The exact kernel's
+/// filters and our own figures (volumes, distances, the weights) compute products of up to six
+/// coordinates in `f64`; with every coordinate within 1e50 none of them passes 1e300, so none
+/// overflows to infinity, which the exact kernel cannot take (it raised SIGFPE on a cage
+/// vertex at 1.8e307). Models from 1e-40 to 1e40 across work alike.
+pub const MAX_COORDINATE: f64 = 1e50;
+
+/// The smallest size (longest edge of the initial box) of a model the pipeline or the checks
+/// take (ours), in model units: below it, the squared lengths and volumes the stages compute
+/// fall under `f64`'s normal range (1e-308) and lose their digits. The mirror of
+/// [`MAX_COORDINATE`].
+pub const MIN_SIZE: f64 = 1e-50;
+
+/// True when `value` is finite and within [`MAX_COORDINATE`]: a coordinate every stage can
+/// compute with.
+pub fn in_range(value: f64) -> bool {
+    value.abs() <= MAX_COORDINATE
+}
+
 /// A triangle mesh (or, with no triangles, a point cloud).
 ///
 /// `positions` has one `[x, y, z]` per vertex, in model units (whatever unit the file used);
@@ -41,7 +68,8 @@ pub struct Mesh {
 }
 
 impl Mesh {
-    /// Checks the arrays and wraps them: coordinates finite, indices in range, at least one vertex.
+    /// Checks the arrays and wraps them: coordinates finite and within [`MAX_COORDINATE`],
+    /// indices in range, at least one vertex.
     pub fn new(positions: Vec<[f64; 3]>, triangles: Vec<[u32; 3]>) -> Result<Mesh, MeshError> {
         if positions.is_empty() {
             return Err(MeshError::Empty);
@@ -49,6 +77,9 @@ impl Mesh {
         for (index, p) in positions.iter().enumerate() {
             if let Some(&value) = p.iter().find(|c| !c.is_finite()) {
                 return Err(MeshError::NonFinite { index, value });
+            }
+            if let Some(&value) = p.iter().find(|&&c| !in_range(c)) {
+                return Err(MeshError::TooLarge { index, value });
             }
         }
         let count = positions.len();

@@ -543,6 +543,7 @@ impl Weights {
     /// # Errors
     /// [`DeformError::NotWeights`], [`DeformError::Version`] or [`DeformError::Corrupt`].
     pub fn decode(bytes: &[u8]) -> Result<Weights, DeformError> {
+        const MAX_WEIGHT: f64 = 1e200;
         if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
             return Err(DeformError::NotWeights);
         }
@@ -634,6 +635,18 @@ impl Weights {
                     .collect(),
             )
         };
+        // A weight the binding cannot have made (a damaged file): refused here, not found as a
+        // non-finite pose later. Bound weights are far below 1e200, and times coordinates
+        // within MAX_COORDINATE they stay finite.
+        let bad = match &data {
+            Data::F64(w) => w.iter().position(|x| !(x.abs() <= MAX_WEIGHT)),
+            Data::F32(w) => w.iter().position(|x| !x.is_finite()),
+        };
+        if let Some(at) = bad {
+            return Err(DeformError::Corrupt(format!(
+                "weight {at} is not a finite number within 1e200"
+            )));
+        }
         Ok(Weights {
             coordinates,
             rest,

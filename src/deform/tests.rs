@@ -153,6 +153,20 @@ fn the_file_round_trips_and_checks_what_it_is_used_with() {
             Weights::decode(&bytes[..bytes.len() - 1]),
             Err(DeformError::Corrupt(_))
         ));
+        // A last weight made NaN (the fuzz harness's bit flips, issue 36): refused as a damaged
+        // file (exit 2), not found later as a non-finite pose (exit 1, "please report it").
+        let mut nan = bytes.clone();
+        let last = match params.precision {
+            Precision::F32 => f32::NAN.to_le_bytes().to_vec(),
+            Precision::F64 => f64::NAN.to_le_bytes().to_vec(),
+        };
+        let at = nan.len() - last.len();
+        nan[at..].copy_from_slice(&last);
+        let e = Weights::decode(&nan).unwrap_err();
+        assert!(
+            matches!(e, DeformError::Corrupt(_)) && e.is_input_error(),
+            "{e}"
+        );
         w.check_model(&model).unwrap();
         w.check_cage(&cage).unwrap();
         let moved = mapped(&model, |p| p * 0.5);

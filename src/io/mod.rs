@@ -18,7 +18,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use thiserror::Error;
 
-use crate::mesh::{Mesh, MeshError};
+use crate::mesh::{in_range, Mesh, MeshError};
 
 /// Mesh file formats, chosen by file extension (case-insensitive).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -96,6 +96,16 @@ pub enum ParseError {
     /// A coordinate is NaN or infinite.
     #[error("{}vertex {vertex} has a non-finite coordinate ({value})", At(.line))]
     NonFinite {
+        /// The line, in a text format.
+        line: Option<usize>,
+        /// The vertex, counted from 0 in file order.
+        vertex: usize,
+        /// The offending coordinate.
+        value: f64,
+    },
+    /// A coordinate is beyond [`crate::mesh::MAX_COORDINATE`] in magnitude.
+    #[error("{}vertex {vertex} has coordinate {value:e}, beyond the +-1e50 the exact checks compute safely in; scale the mesh down", At(.line))]
+    TooLarge {
         /// The line, in a text format.
         line: Option<usize>,
         /// The vertex, counted from 0 in file order.
@@ -196,6 +206,11 @@ impl From<MeshError> for ParseError {
     fn from(error: MeshError) -> Self {
         match error {
             MeshError::NonFinite { index, value } => ParseError::NonFinite {
+                line: None,
+                vertex: index,
+                value,
+            },
+            MeshError::TooLarge { index, value } => ParseError::TooLarge {
                 line: None,
                 vertex: index,
                 value,
@@ -343,13 +358,7 @@ fn weld(raw: Raw) -> Result<Parsed, ParseError> {
         return Err(ParseError::Empty);
     }
     for (vertex, p) in positions.iter().enumerate() {
-        if let Some(&value) = p.iter().find(|c| !c.is_finite()) {
-            return Err(ParseError::NonFinite {
-                line: None,
-                vertex,
-                value,
-            });
-        }
+        finite(*p, None, vertex)?;
     }
     let mut ids: HashMap<[u64; 3], u32> = HashMap::with_capacity(positions.len());
     let mut remap = Vec::with_capacity(positions.len());
@@ -573,8 +582,15 @@ fn coordinates<'a>(
 }
 
 fn finite(p: [f64; 3], line: Option<usize>, vertex: usize) -> Result<[f64; 3], ParseError> {
-    match p.iter().find(|c| !c.is_finite()) {
-        Some(&value) => Err(ParseError::NonFinite {
+    if let Some(&value) = p.iter().find(|c| !c.is_finite()) {
+        return Err(ParseError::NonFinite {
+            line,
+            vertex,
+            value,
+        });
+    }
+    match p.iter().find(|&&c| !in_range(c)) {
+        Some(&value) => Err(ParseError::TooLarge {
             line,
             vertex,
             value,

@@ -1,4 +1,5 @@
-//! Wavefront OBJ: positions and faces (negative indices relative), other records ignored.
+//! Wavefront OBJ: positions and faces (negative indices relative), other records ignored. A
+//! line ending in `\` continues on the next one, as the OBJ specification allows.
 
 use super::*;
 
@@ -10,8 +11,8 @@ pub(super) fn parse(bytes: &[u8]) -> Result<Raw, ParseError> {
     // OBJ lets a face name a vertex defined further down, so positive indices can only be
     // checked at the end; remember the largest one and where it was.
     let mut furthest: Option<(usize, usize, usize)> = None;
-    for (line_no, line) in lines(strip_bom(bytes)) {
-        let mut words = tokens(strip_comment(line));
+    for (line_no, line) in joined_lines(bytes) {
+        let mut words = tokens(&line);
         match words.next() {
             Some(b"v") => {
                 let p = coordinates(&mut words, line_no, positions.len())?;
@@ -59,6 +60,35 @@ pub(super) fn parse(bytes: &[u8]) -> Result<Raw, ParseError> {
     Ok(Raw {
         positions,
         triangles,
+    })
+}
+
+/// The lines of the file without their comments, each line ending in `\` joined with the
+/// next (the backslash dropped), with the number of the line each starts on.
+fn joined_lines(bytes: &[u8]) -> impl Iterator<Item = (usize, std::borrow::Cow<'_, [u8]>)> {
+    let mut lines = lines(strip_bom(bytes)).map(|(n, line)| (n, strip_comment(line)));
+    std::iter::from_fn(move || {
+        let (first, mut line) = lines.next()?;
+        let mut joined: Option<Vec<u8>> = None;
+        while let Some(head) = line.trim_ascii_end().strip_suffix(b"\\") {
+            let buffer = joined.get_or_insert_with(Vec::new);
+            buffer.extend_from_slice(head);
+            buffer.push(b' ');
+            match lines.next() {
+                Some((_, next)) => line = next,
+                None => {
+                    line = b"";
+                    break;
+                }
+            }
+        }
+        Some(match joined {
+            Some(mut buffer) => {
+                buffer.extend_from_slice(line);
+                (first, buffer.into())
+            }
+            None => (first, line.into()),
+        })
     })
 }
 

@@ -58,8 +58,8 @@ fn awkward_mesh() -> Mesh {
     mesh(
         vec![
             [0.1, 1.0 / 3.0, -0.0],
-            [std::f64::consts::PI, -2.5e-7, 1e300],
-            [5e-324, f64::MAX, -f64::MIN_POSITIVE],
+            [std::f64::consts::PI, -2.5e-7, 1e50],
+            [5e-324, -1e50, -f64::MIN_POSITIVE],
             [123456789.12345679, -1e16, 1e-5],
             [7.0, 8.0, 9.0],
         ],
@@ -230,7 +230,7 @@ fn stl_round_trip_keeps_f32_exact_meshes() {
 #[test]
 fn stl_saturates_coordinates_beyond_f32() {
     let m = mesh(
-        vec![[1e300, 0.0, 0.0], [0.0, -1e300, 0.0], [0.0, 0.0, 1.0]],
+        vec![[1e45, 0.0, 0.0], [0.0, -1e45, 0.0], [0.0, 0.0, 1.0]],
         vec![[0, 1, 2]],
     );
     let back = parse_mesh(&encode_mesh(&m, Format::Stl), Format::Stl).expect("readable");
@@ -642,7 +642,7 @@ fn off_errors() {
         ),
         (
             "OFF\n3\n".into(),
-            "bad.off: line 2: expected the vertex and face counts",
+            "bad.off: the file ends before the vertex and face counts",
         ),
         (
             "OFF\n-3 1 0\n".into(),
@@ -655,7 +655,8 @@ fn off_errors() {
         ),
         (
             "# a\n# b\nOFF\n# c\n4 1 0\n0 0 0\n0 1\n".into(),
-            "bad.off: line 7: expected 3 coordinates, found 2",
+            "bad.off: the header promises 4 vertices but the file ends after 1 and 2 \
+             coordinate(s) of the next",
         ),
         (
             "OFF\n3 1 0\n0 0 0\n1 0 0\n".into(),
@@ -671,7 +672,7 @@ fn off_errors() {
         ),
         (
             format!("{head}1 0 0\n4 0 1 2\n"),
-            "bad.off: line 7: face 0 should list 4 vertex indices, found 3",
+            "bad.off: the file ends in face 0, which should list 4 vertex indices but has 3",
         ),
         ("OFF\n0 0 0\n".into(), "bad.off: the file holds no vertices"),
     ];
@@ -1349,4 +1350,108 @@ fn lying_counts_fail_fast_without_huge_allocations() {
             String::from_utf8_lossy(bytes)
         );
     }
+}
+
+// --- the files of tests/files/readers (issue 36) -------------------------------------------
+
+/// The triangles of `mesh` by their corners' coordinates, each turned to start at its
+/// smallest corner (its orientation kept), sorted: the same for the same surface whatever
+/// the vertex order.
+fn corner_triangles(mesh: &Mesh) -> Vec<[[f64; 3]; 3]> {
+    let mut out: Vec<[[f64; 3]; 3]> = mesh
+        .triangles()
+        .iter()
+        .map(|t| {
+            let c = t.map(|v| mesh.positions()[v as usize]);
+            let first = (0..3)
+                .min_by(|&a, &b| c[a].partial_cmp(&c[b]).unwrap())
+                .unwrap();
+            [c[first], c[(first + 1) % 3], c[(first + 2) % 3]]
+        })
+        .collect();
+    out.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    out
+}
+
+#[test]
+fn every_reader_file_is_the_tetrahedron_it_was_written_as() {
+    // Each file (written for these tests) holds the same outward tetrahedron in a form its
+    // format allows and a stricter reader refused: OBJ line continuation, OFF records over
+    // several lines or a header glued to its counts, PLY records sharing lines, STL in
+    // several solids of mixed case.
+    let tetrahedron = mesh(
+        vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+    );
+    let expected = corner_triangles(&tetrahedron);
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/files/readers");
+    let mut names: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    names.sort();
+    let formats: Vec<String> = names
+        .iter()
+        .map(|p| p.extension().unwrap().to_string_lossy().into_owned())
+        .collect();
+    for format in ["obj", "off", "ply", "stl"] {
+        assert!(formats.iter().any(|f| f == format), "no .{format} file");
+    }
+    for path in &names {
+        let m = read_mesh(path).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(m.positions().len(), 4, "{}", path.display());
+        assert_eq!(corner_triangles(&m), expected, "{}", path.display());
+    }
+}
+
+#[test]
+fn obj_line_continuation_joins_lines_and_a_comment_does_not_continue() {
+    let m = parse(
+        "v 0 0 0\nv 1 \\\n 0 0\nv 0 1 0 # \\\nf 1 2 \\\r\n3\n",
+        Format::Obj,
+    )
+    .expect("joined");
+    assert_eq!(m.positions().len(), 3);
+    assert_eq!(m.triangles(), [[0, 1, 2]]);
+    // A backslash ending the file continues onto nothing.
+    let m = parse("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3 \\", Format::Obj).expect("ends");
+    assert_eq!(m.triangles().len(), 1);
+    // The line of an error is the line the joined record starts on.
+    assert_eq!(
+        message(parse("v 0 0 0\nf 1 \\\n2 x\n", Format::Obj), "x.obj"),
+        "x.obj: line 2: invalid integer \"x\""
+    );
+}
+
+#[test]
+fn off_records_run_over_lines_and_a_header_may_be_glued_to_its_counts() {
+    for text in [
+        "OFF4 1 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n",
+        "OFF\n4\n1\n0 0\n0\n1 0 0\n1 1 0 0 0 0\n0 1 0\n4 0 1\n2 3 9 9 9\n",
+        "COFF4 1\n0 0 0 1 1 1\n1 0 0 1 1 1\n1 1 0 1 1 1\n0 1 0 1 1 1\n4 # c\n0 1 2\n3 # d\n",
+    ] {
+        let m = parse(text, Format::Off).unwrap_or_else(|e| panic!("{text:?}: {e}"));
+        assert_eq!(m.positions().len(), 4, "{text:?}");
+        assert_eq!(m.triangles(), [[0, 1, 2], [0, 2, 3]], "{text:?}");
+    }
+    assert_eq!(
+        message(parse("OFFx 4 1\n", Format::Off), "x.off"),
+        "x.off: line 1: expected the OFF header, found \"OFFx\""
+    );
+    assert_eq!(
+        message(parse("OFF4x 1\n", Format::Off), "x.off"),
+        "x.off: line 1: invalid vertex count \"4x\""
+    );
+}
+
+#[test]
+fn a_coordinate_beyond_the_safe_range_is_refused_with_its_line() {
+    assert_eq!(
+        message(parse("v 0 0 0\nv 1e51 0 0\n", Format::Obj), "x.obj"),
+        "x.obj: line 2: vertex 1 has coordinate 1e51, beyond the +-1e50 the exact checks \
+         compute safely in; scale the mesh down"
+    );
+    // 1e50 itself, and anything smaller, is taken.
+    let m = parse("v 1e50 -1e50 1e-300\n", Format::Obj).expect("in range");
+    assert_eq!(m.positions()[0], [1e50, -1e50, 1e-300]);
 }

@@ -99,10 +99,11 @@ impl Verification {
         if !self.closed {
             f.push(format!(
                 "not closed{}",
-                detail(d.map(|d| format!(
-                    "{} edges not shared by exactly two triangles",
-                    d.open_edges
-                )))
+                detail(d.map(|d| if d.open_edges == 0 {
+                    "no triangles".to_string()
+                } else {
+                    format!("{} edges not shared by exactly two triangles", d.open_edges)
+                }))
             ));
         }
         if !self.oriented {
@@ -217,7 +218,8 @@ pub(crate) struct EdgeTopology {
 /// The topology of a triangle mesh, as the verification checks it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Topology {
-    /// Every edge has exactly two incident triangles.
+    /// Every edge has exactly two incident triangles, and there is at least one triangle (a
+    /// mesh without any bounds nothing; the exact checks need a surface).
     pub closed: bool,
     /// Every edge is used once in each direction.
     pub oriented: bool,
@@ -266,6 +268,7 @@ pub fn topology(mesh: &Mesh) -> Topology {
         oriented,
         repeats_vertex,
     } = edge_topology(mesh);
+    let closed = closed && !mesh.triangles().is_empty();
     let manifold =
         oriented && closed && !repeats_vertex && nonmanifold_vertices(mesh.triangles()) == 0;
     Topology {

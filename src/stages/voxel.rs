@@ -137,6 +137,12 @@ pub enum VoxelError {
         /// Longest edge of the initial box, in model units.
         size: f64,
     },
+    /// The model is smaller than [`crate::mesh::MIN_SIZE`] across.
+    #[error("the model is {size:.3e} across, below the 1e-50 the stages compute safely at; scale the model up")]
+    TooSmall {
+        /// Longest edge of the initial box, in model units.
+        size: f64,
+    },
     /// The grid would exceed [`VoxelParams::max_cells`].
     #[error("the voxel grid would have {cells} cells, over the cap of {cap}; use a coarser --resolution or a larger --voxel-size")]
     TooManyCells {
@@ -460,6 +466,9 @@ pub(crate) fn initial_box(mesh: &Mesh) -> Result<Obb, VoxelError> {
         .iter()
         .cloned()
         .fold(f64::INFINITY, f64::min);
+    if size > 0.0 && 2.0 * size < crate::mesh::MIN_SIZE {
+        return Err(VoxelError::TooSmall { size: 2.0 * size });
+    }
     if !(size > 0.0) || thickness <= 1e-9 * size {
         return Err(VoxelError::Flat {
             thickness: 2.0 * thickness,
