@@ -415,3 +415,64 @@ fn several_runs_at_once_get_one_thread_each() {
         }
     }
 }
+
+#[test]
+fn resume_runs_again_a_model_recorded_with_other_flags_and_says_so() {
+    let dir = scratch("reflagged");
+    let models = dir.join("models");
+    fs::create_dir_all(&models).unwrap();
+    fs::write(models.join("cube.obj"), CUBE).unwrap();
+    fs::copy(repo_model("eight.off"), models.join("eight.off")).unwrap();
+    let vertices = |dir: &Path, stem: &str| {
+        read_mesh(&dir.join(format!("out/{stem}.cage.obj")))
+            .unwrap()
+            .positions()
+            .len()
+    };
+    let out = batch(&dir, None, &["models", "--out-dir", "out"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let free = vertices(&dir, "eight");
+    let hash = results(&dir.join("out"))["eight.off"]["params_hash"].clone();
+    assert!(
+        hash.as_str().is_some_and(|h| h.starts_with("fnv1a64:")),
+        "{hash}"
+    );
+
+    // Other flags: both models run again, with them, and the resume line says why.
+    let flags = [
+        "models",
+        "--out-dir",
+        "out",
+        "--resume",
+        "--max-vertices",
+        "20",
+    ];
+    let out = batch(&dir, None, &flags);
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(stdout.contains("2 run, 0 skipped"), "{stdout}");
+    assert!(
+        stderr.contains("2 recorded with other flags, run again with these"),
+        "{stderr}"
+    );
+    let budget = vertices(&dir, "eight");
+    assert!(
+        budget <= 20 && budget < free,
+        "{budget} vertices, {free} without a budget"
+    );
+    assert_ne!(results(&dir.join("out"))["eight.off"]["params_hash"], hash);
+
+    // The same flags again: nothing runs; a flag at its default value changes nothing.
+    let out = batch(&dir, None, &flags);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("0 run, 2 skipped"));
+    let mut with_default = flags.to_vec();
+    with_default.extend(["--resolution", "48"]);
+    let out = batch(&dir, None, &with_default);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("0 run, 2 skipped"));
+}

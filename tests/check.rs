@@ -200,3 +200,48 @@ fn bad_input_gets_exit_2_and_one_line() {
     }
     assert!(!dir.join("r.txt").exists());
 }
+
+#[test]
+fn a_model_and_cage_given_the_other_way_round_are_named_swapped() {
+    let dir = scratch("swapped");
+    let model = repo_model("tsttorusmodel.off");
+    fs::write(dir.join("box.obj"), common::box_around(&model)).unwrap();
+    let m = model.to_str().unwrap();
+    let out = run(&dir, &["check", m, "box.obj", "-q"]);
+    assert_eq!(out.status.code(), Some(0), "{:?}", error_lines(&out));
+    let out = run(&dir, &["check", "box.obj", m, "-q"]);
+    assert_eq!(out.status.code(), Some(2));
+    let lines = error_lines(&out);
+    assert_eq!(lines.len(), 1, "{lines:?}");
+    assert!(
+        lines[0].contains("the two look swapped (obbcage check MODEL CAGE)"),
+        "{}",
+        lines[0]
+    );
+}
+
+#[test]
+fn a_folded_cage_is_judged_not_a_signal() {
+    // Found by the fuzz harness (issue 36): one vertex of a box cage pulled out along y folds
+    // two of its coplanar bottom triangles over each other; measuring their overlap in doubles
+    // made NaN points and GMP raised SIGFPE (exit 136).
+    let dir = scratch("folded");
+    let model = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nv 0 0 1\nv 1 0 1\nv 0 1 1\nv 1 1 1\n\
+                 f 1 3 4\nf 1 4 2\nf 5 6 8\nf 5 8 7\nf 1 2 6\nf 1 6 5\nf 3 7 8\nf 3 8 4\n\
+                 f 1 5 7\nf 1 7 3\nf 2 4 8\nf 2 8 6\n";
+    fs::write(dir.join("model.obj"), model).unwrap();
+    let cage = model
+        .replace("v 0 0 0\n", "v -0.5 -0.5 -0.5\n")
+        .replace("v 1 0 0\n", "v 1.5 100 -0.5\n")
+        .replace("v 0 1 0\n", "v -0.5 1.5 -0.5\n")
+        .replace("v 1 1 0\n", "v 1.5 1.5 -0.5\n")
+        .replace("v 0 0 1\n", "v -0.5 -0.5 1.5\n")
+        .replace("v 1 0 1\n", "v 1.5 -0.5 1.5\n")
+        .replace("v 0 1 1\n", "v -0.5 1.5 1.5\n")
+        .replace("v 1 1 1\n", "v 1.5 1.5 1.5\n");
+    fs::write(dir.join("cage.obj"), cage).unwrap();
+    let out = run(&dir, &["check", "model.obj", "cage.obj", "-q"]);
+    assert_eq!(out.status.code(), Some(1), "{:?}", out.status);
+    let lines = error_lines(&out);
+    assert!(lines[0].contains("self-intersect"), "{lines:?}");
+}

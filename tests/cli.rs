@@ -1275,3 +1275,130 @@ fn generate_short_help_shows_the_everyday_flags_in_groups_and_long_help_every_fl
         assert!(!short.contains(hidden) && long.contains(hidden), "{hidden}");
     }
 }
+
+#[test]
+fn a_budget_that_cannot_be_met_is_said_and_strict_budget_makes_it_a_failure() {
+    let dir = scratch("budget-missed");
+    let model = repo_model("tsttorusmodel.off");
+    let m = model.to_str().unwrap();
+    // A torus needs more than 4 vertices: the budget is missed, the cage still written.
+    let args = ["generate", m, "--max-vertices", "4", "--report", "r.json"];
+    let out = run(&dir, &[&args[..], &["-o", "c.obj"]].concat());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let got = read_mesh(&dir.join("c.obj")).unwrap().positions().len();
+    assert!(got > 4);
+    assert!(
+        stderr.contains(&format!(
+            "obbcage: warning: the cage has {got} vertices, over --max-vertices 4"
+        )),
+        "{stderr}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&fs::read(dir.join("r.json")).unwrap()).unwrap();
+    let budget = &report["info"]["budget"];
+    assert_eq!(budget["max_vertices"], 4, "{budget}");
+    assert_eq!(budget["missed"]["requested"], 4, "{budget}");
+    assert_eq!(budget["missed"]["got"], got, "{budget}");
+
+    // --strict-budget: exit 1, no cage, the report without an output.
+    let out = run(
+        &dir,
+        &[&args[..], &["-o", "s.obj", "--strict-budget"]].concat(),
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("no cage was written"), "{stderr}");
+    assert!(!dir.join("s.obj").exists());
+    let report: serde_json::Value =
+        serde_json::from_slice(&fs::read(dir.join("r.json")).unwrap()).unwrap();
+    assert_eq!(report["output"], serde_json::Value::Null);
+
+    // A budget met: no warning, `missed` null.
+    let out = run(
+        &dir,
+        &[
+            "generate",
+            m,
+            "--max-vertices",
+            "200",
+            "--report",
+            "r.json",
+            "-o",
+            "b.obj",
+        ],
+    );
+    assert!(out.status.success());
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("warning"));
+    let report: serde_json::Value =
+        serde_json::from_slice(&fs::read(dir.join("r.json")).unwrap()).unwrap();
+    assert_eq!(report["info"]["budget"]["missed"], serde_json::Value::Null);
+    // Without a budget, no `budget` key at all (the report as before).
+    let out = run(&dir, &["generate", m, "--report", "r.json", "-o", "n.obj"]);
+    assert!(out.status.success());
+    let report: serde_json::Value =
+        serde_json::from_slice(&fs::read(dir.join("r.json")).unwrap()).unwrap();
+    assert!(report["info"].get("budget").is_none());
+}
+
+#[test]
+fn an_output_that_cannot_be_written_is_refused_before_any_work() {
+    let dir = scratch("unwritable");
+    fs::copy(repo_model("tsttorusmodel.off"), dir.join("torus.off")).unwrap();
+    fs::create_dir(dir.join("folder.obj")).unwrap();
+    for (flag, path, why) in [
+        ("-o", "missing/c.obj", "the folder missing does not exist"),
+        (
+            "--report",
+            "missing/r.json",
+            "the folder missing does not exist",
+        ),
+        (
+            "--obbs",
+            "missing/b.json",
+            "the folder missing does not exist",
+        ),
+        (
+            "--preview",
+            "missing/p.png",
+            "the folder missing does not exist",
+        ),
+        ("-o", "folder.obj", "it is a folder"),
+    ] {
+        let before = files_in(&dir);
+        let mut args = vec!["generate", "torus.off", flag, path];
+        if flag != "-o" {
+            args.extend(["-o", "c.obj"]);
+        }
+        let out = run(&dir, &args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{flag} {path}: {stderr}");
+        assert!(stderr.contains(path) && stderr.contains(why), "{stderr}");
+        // Nothing computed: not even the model was read.
+        assert!(!stderr.contains("load"), "{stderr}");
+        assert_eq!(files_in(&dir), before, "{flag} {path}");
+    }
+}
+
+#[test]
+fn off_and_obj_files_other_readers_take_give_cages() {
+    // The reader files of issue 36 (tests/files/readers): read as the formats allow.
+    let files = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/files/readers");
+    let dir = scratch("lenient");
+    for name in ["continuation.obj", "multiline.off", "glued.off"] {
+        let input = files.join(name);
+        let out = run(
+            &dir,
+            &["generate", input.to_str().unwrap(), "-o", "c.obj", "-q"],
+        );
+        assert!(
+            out.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let model = read_mesh(&input).unwrap();
+        assert!(verify(&read_mesh(&dir.join("c.obj")).unwrap(), &model)
+            .unwrap()
+            .passed());
+    }
+}

@@ -329,3 +329,62 @@ fn weights_of_another_model_or_cage_are_refused_with_exit_2() {
         assert_refused(&dir, &format!("{deform} {rest}"), &[phrase]);
     }
 }
+
+#[test]
+fn misplaced_arguments_of_deform_and_bind_are_named() {
+    let dir = scratch("misplaced");
+    let model = repo_model("tsttorusmodel.off");
+    let m = model.to_str().unwrap();
+    fs::write(dir.join("rest.obj"), common::box_around(&model)).unwrap();
+    // The rest box with its first (lowest) corner pulled out along x: a pose.
+    let rest = common::box_around(&model);
+    let mut lines: Vec<String> = rest.lines().map(String::from).collect();
+    let p: Vec<f64> = lines[0][2..]
+        .split_whitespace()
+        .map(|w| w.parse().unwrap())
+        .collect();
+    lines[0] = format!("v {} {} {}", p[0] - 1.0, p[1], p[2]);
+    let pose = lines.join("\n") + "\n";
+    fs::write(dir.join("pose.obj"), pose).unwrap();
+    let error = |args: &[&str]| {
+        let out = run(&dir, args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let lines = common::error_lines(&out);
+        assert_eq!(lines.len(), 1, "{lines:?}");
+        assert!(!dir.join("out.obj").exists() && !dir.join("w.bin").exists());
+        lines[0].clone()
+    };
+    // MODEL after --to: taken as a pose.
+    let e = error(&[
+        "deform", "--cage", "rest.obj", "--to", "pose.obj", m, "-o", "out.obj",
+    ]);
+    assert!(
+        e.contains("--to takes every file after it as a pose"),
+        "{e}"
+    );
+    // A pose, or the cage, given as MODEL.
+    let e = error(&[
+        "deform", "pose.obj", "--cage", "rest.obj", "--to", "pose.obj", "-o", "out.obj",
+    ]);
+    assert!(
+        e.contains("it is the cage or a pose of it, not the model"),
+        "{e}"
+    );
+    let e = error(&["bind", "rest.obj", "--cage", "rest.obj", "-o", "w.bin"]);
+    assert!(e.contains("it is the cage or a pose of it"), "{e}");
+    // The model and the cage swapped.
+    let e = error(&["bind", "rest.obj", "--cage", m, "-o", "w.bin"]);
+    assert!(e.contains("the two look swapped"), "{e}");
+    // In order, it works.
+    let out = run(
+        &dir,
+        &[
+            "deform", m, "--cage", "rest.obj", "--to", "pose.obj", "-o", "out.obj",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

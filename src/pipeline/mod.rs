@@ -34,7 +34,7 @@ pub use backend::{
 };
 pub use levels::{generate_levels, Levels};
 pub use params::{CageParams, Execution, Profile, RepairParams};
-pub use report::{Cage, ClusterInfo, PartsInfo, RunInfo, Timings};
+pub use report::{Budget, BudgetMissed, Cage, ClusterInfo, PartsInfo, RunInfo, Timings};
 pub use voxelized::Voxelized;
 
 /// Runs `stage` and adds its wall-clock time to `slot`.

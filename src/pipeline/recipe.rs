@@ -3,6 +3,7 @@
 
 use super::backend::{Backends, ModelView};
 use super::repair::{self, Repaired};
+use super::report::Budget;
 use super::voxelized::Grid;
 use super::{timed, Cage, CageParams, RunInfo, Timings};
 use crate::error::Error;
@@ -282,6 +283,10 @@ impl<'a> Stages<'a> {
             merged_solids: cage.solids.iter().filter(|s| s.leaves.len() > 1).count(),
             initial_box_diagonal: self.diagonal,
             parts: None,
+            budget: Budget::of(
+                self.params.improve.max_vertices,
+                cage.mesh.positions().len(),
+            ),
         }
     }
 

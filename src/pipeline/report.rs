@@ -93,6 +93,45 @@ pub struct RunInfo {
     /// (and not in the report) for a model of one part.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub parts: Option<PartsInfo>,
+    /// The vertex budget asked for and whether the cage met it ([`Budget`]). Absent (and not
+    /// in the report) without `--max-vertices`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub budget: Option<Budget>,
+}
+
+/// A vertex budget ([`ImproveParams::max_vertices`](crate::stages::improve::ImproveParams))
+/// and how the cage came out against it (ours). The improvement collapses edges down to the
+/// budget only while each collapse keeps the cage verified, so a budget below what the model's
+/// parts need is missed, and said so here rather than silently.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Budget {
+    /// The budget asked for, in cage vertices.
+    pub max_vertices: u32,
+    /// `None` when the cage has at most `max_vertices` vertices; else what was asked and what
+    /// the cage has.
+    pub missed: Option<BudgetMissed>,
+}
+
+/// A missed vertex budget: the vertices asked for and the cage's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct BudgetMissed {
+    /// `--max-vertices`.
+    pub requested: u32,
+    /// The cage's vertices.
+    pub got: usize,
+}
+
+impl Budget {
+    /// The budget of `params` against a cage of `vertices` vertices; `None` without one.
+    pub fn of(max_vertices: Option<u32>, vertices: usize) -> Option<Budget> {
+        max_vertices.map(|max| Budget {
+            max_vertices: max,
+            missed: (vertices > max as usize).then_some(BudgetMissed {
+                requested: max,
+                got: vertices,
+            }),
+        })
+    }
 }
 
 /// How a model of several connected parts was voxelized and caged (ours; see
@@ -213,7 +252,8 @@ impl AddAssign<&Timings> for Timings {
 impl AddAssign<&RunInfo> for RunInfo {
     /// Adds the facts of `other`, another cluster's run: the counts and the reports summed, the
     /// finer grid kept (this one's of two equal). What needs the joined tree or the whole
-    /// model (`refinement`, `initial_box_diagonal`, `parts`) is left for the join to set.
+    /// model (`refinement`, `initial_box_diagonal`, `parts`, `budget`) is left for the join to
+    /// set.
     fn add_assign(&mut self, other: &RunInfo) {
         if other.voxel_size < self.voxel_size {
             self.voxel_size = other.voxel_size;

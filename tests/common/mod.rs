@@ -77,3 +77,29 @@ pub fn error_lines(out: &Output) -> Vec<String> {
         .map(str::to_string)
         .collect()
 }
+
+/// The OBJ text of the bounding box of the mesh at `path`, grown by a tenth of its size on
+/// every side, oriented outward: a cage of 8 vertices that holds the mesh.
+pub fn box_around(path: &Path) -> String {
+    let mesh = obbcage::io::read_mesh(path).unwrap();
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for p in mesh.positions() {
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    let pad: Vec<f64> = (0..3).map(|k| 0.1 * (hi[k] - lo[k])).collect();
+    let mut text = String::new();
+    for i in 0..8 {
+        let c = |k: usize| {
+            if i >> k & 1 == 0 {
+                lo[k] - pad[k]
+            } else {
+                hi[k] + pad[k]
+            }
+        };
+        text += &format!("v {} {} {}\n", c(0), c(1), c(2));
+    }
+    text + "f 1 3 4 2\nf 5 6 8 7\nf 1 2 6 5\nf 3 7 8 4\nf 1 5 7 3\nf 2 4 8 6\n"
+}

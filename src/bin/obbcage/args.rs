@@ -193,6 +193,11 @@ pub(crate) struct GenerateArgs {
     #[arg(long, help_heading = OUTPUT, hide_short_help = true)]
     pub(crate) keep_failed: bool,
 
+    /// A cage over --max-vertices (a budget the guarded collapses cannot reach) is a failure:
+    /// exit 1 and no cage written, instead of the warning line and the cage.
+    #[arg(long, help_heading = OUTPUT, hide_short_help = true, requires = "max_vertices")]
+    pub(crate) strict_budget: bool,
+
     /// Print nothing but errors.
     #[arg(short, long, help_heading = OUTPUT)]
     pub(crate) quiet: bool,

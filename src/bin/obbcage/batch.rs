@@ -65,6 +65,10 @@ pub(crate) struct BatchArgs {
     #[arg(long)]
     pub(crate) keep_failed: bool,
 
+    /// A cage over --max-vertices is a failure (each model as `generate --strict-budget`)
+    #[arg(long, requires = "max_vertices")]
+    pub(crate) strict_budget: bool,
+
     /// Print the summary of the results.jsonl files in these folders (the shards of one
     /// batch, say) and exit: 0 when every input is ok, else 1
     #[arg(long, value_name = "DIR", num_args = 1.., conflicts_with_all = ["inputs", "out_dir", "resume", "shard"])]
@@ -88,7 +92,8 @@ pub(crate) fn batch(args: &BatchArgs, matches: &ArgMatches) -> Result<(), Failur
     }
     let out_dir = args.out_dir.clone().expect("clap requires --out-dir");
     // The flags are checked once here, not once per model.
-    params(&args.pipeline, matches)?
+    let pipeline = params(&args.pipeline, matches)?;
+    pipeline
         .validate()
         .map_err(|e| Failure::input(e.to_string()))?;
     if !(args.timeout.is_finite() && args.timeout > 0.0) {
@@ -140,8 +145,13 @@ pub(crate) fn batch(args: &BatchArgs, matches: &ArgMatches) -> Result<(), Failur
 
     // What is done already, and what is left, the largest files first: the longest runs start
     // early, so no job is left alone with one at the end.
+    // A record stands for a run of the same file with the same flags; a model recorded with
+    // other flags is run again, and the line says so.
+    let mut forwarded = forwarded(matches);
+    let params_hash = params_hash(&pipeline, &forwarded);
     let mut done: Vec<Line> = Vec::new();
     let mut todo: Vec<(Input, Option<(u64, String)>)> = Vec::new();
+    let mut reflagged = 0;
     for input in inputs {
         let content = fingerprint(Path::new(&input.path));
         match (earlier.get(&input.path), &content) {
@@ -150,7 +160,12 @@ pub(crate) fn batch(args: &BatchArgs, matches: &ArgMatches) -> Result<(), Failur
                     && line.bytes == Some(*bytes)
                     && line.hash.as_deref() == Some(hash.as_str()) =>
             {
-                done.push(line.clone())
+                if line.params_hash.as_deref() == Some(params_hash.as_str()) {
+                    done.push(line.clone())
+                } else {
+                    reflagged += 1;
+                    todo.push((input, content))
+                }
             }
             _ => todo.push((input, content)),
         }
@@ -160,12 +175,12 @@ pub(crate) fn batch(args: &BatchArgs, matches: &ArgMatches) -> Result<(), Failur
         size(b).cmp(&size(a)).then(a.0.path.cmp(&b.0.path))
     });
 
-    let mut forwarded = forwarded(matches);
     // Several models at once keep the cores busy already: each gets one thread, unless asked.
     if jobs > 1 && matches.value_source("threads") != Some(ValueSource::CommandLine) {
         forwarded.extend(["--threads".into(), "1".into()]);
     }
     let runner = Runner {
+        params_hash,
         exe: std::env::var_os(CHILD_VARIABLE).map_or_else(
             || std::env::current_exe().expect("the running program has a path"),
             PathBuf::from,
@@ -183,13 +198,24 @@ pub(crate) fn batch(args: &BatchArgs, matches: &ArgMatches) -> Result<(), Failur
         ProgressStyle::with_template("{bar:40} {pos}/{len}  {elapsed} elapsed, ETA {eta}  {msg}")
             .expect("a valid template"),
     );
-    if !done.is_empty() {
-        bar.println(format!(
-            "resume    {} of {} inputs already recorded in {}",
+    if !done.is_empty() || reflagged > 0 {
+        let line = format!(
+            "resume    {} of {} inputs already recorded in {}{}",
             done.len(),
             done.len() + todo.len(),
-            record_path.display()
-        ));
+            record_path.display(),
+            if reflagged > 0 {
+                format!("; {reflagged} recorded with other flags, run again with these")
+            } else {
+                String::new()
+            }
+        );
+        // A hidden bar (no terminal) prints nothing: the line goes to standard error then.
+        if bar.is_hidden() {
+            eprintln!("{line}");
+        } else {
+            bar.println(line);
+        }
     }
     let next = AtomicUsize::new(0);
     let finished = AtomicUsize::new(0);
@@ -367,6 +393,27 @@ fn fingerprint(path: &Path) -> Option<(u64, String)> {
     Some((bytes.len() as u64, format!("fnv1a64:{hash:016x}")))
 }
 
+/// The hash of what a model's run depends on besides its file: every parameter in force (the
+/// JSON of `params`, so that a flag given at its default value changes nothing; the thread
+/// count left out, as it changes no cage) and the flags handed to `generate` that are not
+/// parameters (`--keep-failed`, `--strict-budget`).
+fn params_hash(params: &obbcage::CageParams, forwarded: &[OsString]) -> String {
+    let mut params = params.clone();
+    params.execution.threads = 1;
+    let mut hash = obbcage::io::Fnv1a::default();
+    hash.update(
+        serde_json::to_string(&params)
+            .expect("plain data serializes")
+            .as_bytes(),
+    );
+    for flag in ["--keep-failed", "--strict-budget"] {
+        if forwarded.iter().any(|f| f == flag) {
+            hash.update(flag.as_bytes());
+        }
+    }
+    format!("fnv1a64:{:016x}", hash.finish())
+}
+
 /// The flags of `generate` given on the batch's command line (the pipeline's and
 /// --keep-failed), as `generate` takes them.
 fn forwarded(matches: &ArgMatches) -> Vec<OsString> {
@@ -398,6 +445,8 @@ fn forwarded(matches: &ArgMatches) -> Vec<OsString> {
 
 /// What every model's run shares.
 struct Runner {
+    /// The [`params_hash`] of the batch's flags, recorded with each line.
+    params_hash: String,
     exe: PathBuf,
     out_dir: PathBuf,
     forwarded: Vec<OsString>,
@@ -413,6 +462,7 @@ impl Runner {
             input: input.path.clone(),
             bytes: content.as_ref().map(|c| c.0),
             hash: content.as_ref().map(|c| c.1.clone()),
+            params_hash: Some(self.params_hash.clone()),
             status: Status::BadInput,
             exit_code: None,
             signal: None,

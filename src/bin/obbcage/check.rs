@@ -6,8 +6,8 @@ use crate::report::CheckReport;
 use crate::{library_failure, load, Failure, EXIT_FAILED};
 use clap::Args;
 use obbcage::check::check as check_cage;
-use obbcage::{io, VerifyParams};
-use std::path::PathBuf;
+use obbcage::{io, Mesh, VerifyParams};
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 #[derive(Args)]
@@ -66,6 +66,7 @@ pub(crate) fn check(args: &CheckArgs) -> Result<(), Failure> {
             args.cage.display()
         )));
     }
+    refuse_swapped(&args.model, &model, &args.cage, &cage, "check MODEL CAGE")?;
     let t = Instant::now();
     let checked =
         check_cage(&cage, &model, &params).map_err(|e| library_failure(&args.model, e))?;
@@ -108,4 +109,45 @@ pub(crate) fn check(args: &CheckArgs) -> Result<(), Failure> {
             ),
         })
     }
+}
+
+/// Refuses a "cage" within the bounding box of its "model" that has more vertices than the
+/// model: a dense model and a coarse cage given the other way round (`usage` says the right
+/// order). A cage that holds a model has the model's bounding box strictly inside its own; a
+/// bad cage with fewer vertices is left to the check, which says how it fails.
+pub(crate) fn refuse_swapped(
+    model_path: &Path,
+    model: &Mesh,
+    cage_path: &Path,
+    cage: &Mesh,
+    usage: &str,
+) -> Result<(), Failure> {
+    if !within(model, cage) || cage.positions().len() <= model.positions().len() {
+        return Ok(());
+    }
+    Err(Failure::input(format!(
+        "{}: the cage lies within the bounding box of the model {} and has more vertices than \
+         it, so it cannot hold it; the two look swapped (obbcage {usage})",
+        cage_path.display(),
+        model_path.display()
+    )))
+}
+
+/// Whether the bounding box of `inner` lies within that of `outer` (touching included).
+pub(crate) fn within(outer: &Mesh, inner: &Mesh) -> bool {
+    let (o, i) = (bounds(outer), bounds(inner));
+    (0..3).all(|k| o.0[k] <= i.0[k] && i.1[k] <= o.1[k])
+}
+
+/// The smallest and largest coordinates of a mesh, per axis.
+fn bounds(mesh: &Mesh) -> ([f64; 3], [f64; 3]) {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in mesh.positions() {
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    (lo, hi)
 }

@@ -1,6 +1,7 @@
 //! `obbcage bind` and `obbcage deform`: deformation with the cage (the paper's section 4), the
 //! weights computed once and applied to each pose.
 
+use crate::check::refuse_swapped;
 use crate::outputs::{check_output, check_output_path, write_failure};
 use crate::{Failure, EXIT_FAILED};
 use clap::Args;
@@ -146,6 +147,7 @@ pub(crate) fn bind(args: &BindArgs) -> Result<(), Failure> {
         coordinates: args.coords,
         precision: args.precision,
     };
+    refuse_misplaced(&args.model, &model, &args.cage, &cage, BIND_USAGE)?;
     let weights = bind_weights((&args.model, &model), (&args.cage, &cage), &params, &say)?;
     weights
         .write(&args.output)
@@ -162,6 +164,32 @@ fn numbered(path: &Path, k: usize) -> PathBuf {
         None => format!("{stem}.{k}"),
     };
     path.with_file_name(name)
+}
+
+const BIND_USAGE: &str = "bind MODEL --cage REST -o WEIGHTS";
+const DEFORM_USAGE: &str = "deform MODEL --cage REST --to DEFORMED... -o OUT";
+
+/// Refuses a MODEL that is the rest cage or a pose of it (the cage's vertex count and
+/// triangles, and not within the cage's bounding box), and a model and cage given the other way round ([`refuse_swapped`]).
+fn refuse_misplaced(
+    model_path: &Path,
+    model: &Mesh,
+    cage_path: &Path,
+    cage: &Mesh,
+    usage: &str,
+) -> Result<(), Failure> {
+    let same_mesh =
+        model.positions().len() == cage.positions().len() && model.triangles() == cage.triangles();
+    // A model may have the cage's triangles only if the cage holds it (a cube in a cube).
+    if same_mesh && (model.positions() == cage.positions() || !crate::check::within(cage, model)) {
+        return Err(Failure::input(format!(
+            "{}: MODEL has the vertices and triangles of the cage {}: it is the cage or a pose \
+             of it, not the model (obbcage {usage})",
+            model_path.display(),
+            cage_path.display()
+        )));
+    }
+    refuse_swapped(model_path, model, cage_path, cage, usage)
 }
 
 const NEEDS_INPUTS: &str =
@@ -205,7 +233,20 @@ pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
         })?;
     }
     if args.weights.is_none() && (args.model.is_none() || args.cage.is_none()) {
+        if args.model.is_none() && args.to.len() > 1 {
+            // `--to` takes every file after it: a MODEL given last is read as one more pose.
+            return Err(Failure::input(format!(
+                "{NEEDS_INPUTS}; --to takes every file after it as a pose, so if {} is MODEL, \
+                 put it before --to ({DEFORM_USAGE})",
+                args.to[args.to.len() - 1].display()
+            )));
+        }
         return Err(Failure::input(NEEDS_INPUTS));
+    }
+    if let Some(p) = &args.preview {
+        for k in 0..args.to.len() {
+            check_output_path(&name(p, k), args.model.as_deref().unwrap_or(p), "preview")?;
+        }
     }
     let say = |line: String| {
         if !args.quiet {
@@ -245,6 +286,7 @@ pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
             let (Some((model_path, m)), Some((cage_path, c))) = (&model, &cage) else {
                 return Err(Failure::input(NEEDS_INPUTS));
             };
+            refuse_misplaced(model_path, m, cage_path, c, DEFORM_USAGE)?;
             let params = DeformParams {
                 coordinates: args.coords.unwrap_or(Coordinates::Green),
                 precision: Precision::F64,

@@ -324,11 +324,34 @@ fn generate_one(
     };
     print_voxelize(&cage, say);
     print_stages(&cage, params, say);
+    if let Some(missed) = budget_missed(&cage, args.strict_budget) {
+        if args.strict_budget {
+            emit_report(args, &Report::new(&cage, params, &input, None))?;
+            return Err(Failure {
+                code: EXIT_FAILED,
+                message: format!("{}: {missed}; no cage was written", args.model.display()),
+            });
+        }
+    }
     write_cage(&cage, targets, sources, say)?;
     let out_name = targets.cage.display().to_string();
     emit_report(args, &Report::new(&cage, params, &input, Some(&out_name)))?;
     print_wrote(&cage.metrics, &targets.cage, say);
     Ok(())
+}
+
+/// The phrase for a cage over its vertex budget (`info.budget.missed`), printed as a warning
+/// line unless `strict` makes it the error; `None` when the budget was met or there is none.
+fn budget_missed(cage: &obbcage::Cage, strict: bool) -> Option<String> {
+    let missed = cage.info.budget?.missed?;
+    let phrase = format!(
+        "the cage has {} vertices, over --max-vertices {}: the guarded collapses could go no further",
+        missed.got, missed.requested
+    );
+    if !strict {
+        eprintln!("obbcage: warning: {phrase} (the report's info.budget.missed; --strict-budget makes this an error)");
+    }
+    Some(phrase)
 }
 
 /// Writes `report` to `--report FILE.json` and prints it with `--json`.
@@ -418,6 +441,18 @@ fn generate_hierarchy(
             Ok(cage) => {
                 print_parts(cage, say);
                 print_stages(cage, &level_params[k], say);
+                if let Some(missed) = budget_missed(cage, args.strict_budget) {
+                    if args.strict_budget {
+                        let message = format!(
+                            "level {k} (eta {eta}, varsigma {varsigma}): {missed}, not written"
+                        );
+                        entry.error = Some(message.clone());
+                        entry.report = Some(Report::new(cage, &level_params[k], &input, None));
+                        failed.push(message);
+                        entries.push(entry);
+                        continue;
+                    }
+                }
                 write_cage(cage, &targets[k], sources, say)?;
                 print_wrote(&cage.metrics, &targets[k].cage, say);
                 entry.report = Some(Report::new(cage, &level_params[k], &input, Some(&names[k])));

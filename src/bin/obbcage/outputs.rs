@@ -49,7 +49,8 @@ pub(crate) fn check_json_name(path: &Path) -> Result<(), Failure> {
     }
 }
 
-/// Refuses an output path that names the input model.
+/// Refuses an output path that names the input model, or that cannot be written (a folder, a
+/// folder that does not exist, one without write permission), before any work.
 pub(crate) fn check_output_path(path: &Path, model: &Path, what: &str) -> Result<(), Failure> {
     let same = match (path.canonicalize(), model.canonicalize()) {
         (Ok(a), Ok(b)) => a == b,
@@ -61,7 +62,63 @@ pub(crate) fn check_output_path(path: &Path, model: &Path, what: &str) -> Result
             path.display()
         )));
     }
-    Ok(())
+    check_writable(path, what)
+}
+
+/// Refuses a path the output cannot be written to, by creating (and removing) a file beside
+/// it: outputs are written to a temporary name in the same folder and renamed into place, so
+/// that is the test that counts.
+pub(crate) fn check_writable(path: &Path, what: &str) -> Result<(), Failure> {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    static PROBES: AtomicUsize = AtomicUsize::new(0);
+    let refuse = |why: String| {
+        Failure::input(format!(
+            "{}: cannot write the {what}: {why}",
+            path.display()
+        ))
+    };
+    if path.is_dir() {
+        return Err(refuse("it is a folder".into()));
+    }
+    let folder = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if !folder.is_dir() {
+        return Err(refuse(format!(
+            "the folder {} does not exist",
+            folder.display()
+        )));
+    }
+    let probe = folder.join(format!(
+        ".obbcage-probe-{}-{}",
+        std::process::id(),
+        PROBES.fetch_add(1, Ordering::Relaxed)
+    ));
+    match std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+    {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+            Ok(())
+        }
+        Err(e) => Err(refuse(format!(
+            "the folder {} is not writable ({})",
+            folder.display(),
+            io_reason(&e)
+        ))),
+    }
+}
+
+/// An I/O error's reason without the "(os error N)" tail.
+fn io_reason(e: &std::io::Error) -> String {
+    let text = e.to_string();
+    match text.find(" (os error") {
+        Some(at) => text[..at].to_string(),
+        None => text,
+    }
 }
 
 pub(crate) fn default_output(model: &Path) -> PathBuf {

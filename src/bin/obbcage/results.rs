@@ -62,6 +62,11 @@ pub(crate) struct Line {
     pub(crate) bytes: Option<u64>,
     /// Its content hash, "fnv1a64:" and 16 hex digits (`null` when it could not be read).
     pub(crate) hash: Option<String>,
+    /// The hash of the flags it was run with, "fnv1a64:" and 16 hex digits: every parameter
+    /// in force (the pipeline's `CageParams`) and the other flags handed to `generate`. A
+    /// record without one (an older batch) counts as made with other flags.
+    #[serde(default)]
+    pub(crate) params_hash: Option<String>,
     pub(crate) status: Status,
     /// The child's exit code (`null` for a signal or a timeout).
     pub(crate) exit_code: Option<i32>,

@@ -6,6 +6,7 @@ use super::plan::Share;
 use crate::error::Error;
 use crate::mesh::Mesh;
 use crate::pipeline::recipe::Clock;
+use crate::pipeline::report::Budget;
 use crate::pipeline::voxelized::ClusterGrid;
 use crate::pipeline::{timed, Cage, CageParams, ClusterInfo, PartsInfo, RunInfo, Timings};
 use crate::stages::merge::Solid;
@@ -182,6 +183,7 @@ pub(super) fn join(
     info.tree_nodes = tree.nodes.len();
     info.refinement = refinement;
     info.initial_box_diagonal = diagonal;
+    info.budget = Budget::of(params.improve.max_vertices, mesh.positions().len());
     info.parts = Some(PartsInfo {
         parts,
         rule: params.voxel.parts,
