@@ -13,9 +13,10 @@ pub enum MeshError {
         /// The offending coordinate.
         value: f64,
     },
-    /// A coordinate is beyond [`MAX_COORDINATE`] in magnitude.
-    #[error("vertex {index} has coordinate {value:e}, beyond the +-1e50 the exact checks compute safely in; scale the mesh down")]
-    TooLarge {
+    /// A coordinate is beyond [`MAX_COORDINATE`], or other than 0 and under
+    /// [`MIN_COORDINATE`], in magnitude.
+    #[error("vertex {index} has coordinate {value:e}, {}", range_hint(*.value))]
+    OutOfRange {
         /// The vertex (index into `positions`).
         index: usize,
         /// The offending coordinate.
@@ -49,10 +50,27 @@ pub const MAX_COORDINATE: f64 = 1e50;
 /// [`MAX_COORDINATE`].
 pub const MIN_SIZE: f64 = 1e-50;
 
-/// True when `value` is finite and within [`MAX_COORDINATE`]: a coordinate every stage can
-/// compute with.
+/// The smallest magnitude of a coordinate other than zero (ours). A vertex at 1e-320 beside
+/// one at 0 (found by the fuzz harness) made an edge whose squared length underflows to zero,
+/// and the shrink flow's NaN from it reached the exact kernel (SIGFPE). Two distinct
+/// coordinates of at least 1e-100 differ by at least 1e-116, whose square (1e-232) is still a
+/// normal `f64`; models 1e-48 across keep their small coordinates, and rounding noise, such as
+/// the 1.2e-16 of `sin(pi)`, is far above it.
+pub const MIN_COORDINATE: f64 = 1e-100;
+
+/// True when `value` is 0, or finite with a magnitude from [`MIN_COORDINATE`] to
+/// [`MAX_COORDINATE`]: a coordinate every stage can compute with.
 pub fn in_range(value: f64) -> bool {
-    value.abs() <= MAX_COORDINATE
+    value == 0.0 || (MIN_COORDINATE..=MAX_COORDINATE).contains(&value.abs())
+}
+
+/// What a coordinate out of [`in_range`] should be instead, for the error messages.
+pub fn range_hint(value: f64) -> &'static str {
+    if value.abs() > MAX_COORDINATE {
+        "beyond the +-1e50 the exact checks compute safely in; scale the mesh down"
+    } else {
+        "other than 0 but under the 1e-100 the exact checks compute safely at; write it as 0"
+    }
 }
 
 /// A triangle mesh (or, with no triangles, a point cloud).
@@ -68,8 +86,8 @@ pub struct Mesh {
 }
 
 impl Mesh {
-    /// Checks the arrays and wraps them: coordinates finite and within [`MAX_COORDINATE`],
-    /// indices in range, at least one vertex.
+    /// Checks the arrays and wraps them: coordinates finite and [`in_range`], indices in range,
+    /// at least one vertex.
     pub fn new(positions: Vec<[f64; 3]>, triangles: Vec<[u32; 3]>) -> Result<Mesh, MeshError> {
         if positions.is_empty() {
             return Err(MeshError::Empty);
@@ -79,7 +97,7 @@ impl Mesh {
                 return Err(MeshError::NonFinite { index, value });
             }
             if let Some(&value) = p.iter().find(|&&c| !in_range(c)) {
-                return Err(MeshError::TooLarge { index, value });
+                return Err(MeshError::OutOfRange { index, value });
             }
         }
         let count = positions.len();

@@ -91,3 +91,27 @@ fn a_cage_vertex_near_the_largest_double_is_refused_not_a_signal() {
         "{last}"
     );
 }
+
+/// The long run's finding (issue 36; seed 36, obj case 527 and three more like it in PLY and
+/// STL): a vertex at 1e-320 beside the cube's corner at 0 made an edge whose squared length is
+/// 0, and the shrink flow's NaN from it raised SIGFPE in the exact kernel. It is refused at
+/// reading, with the line.
+#[test]
+fn a_vertex_at_1e_320_beside_one_at_0_is_refused_not_a_signal() {
+    let dir = common::scratch("subnormal");
+    std::fs::write(
+        dir.join("model.obj"),
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nv 1 1 1\nf 1 3 4\nv 1 0 1\nf 1 4 2\n\
+         v 0  1e-320 0 1\nv 0 1 1\nf 5 6 8\nf 5 8 7\nf 1 2 6\nf 1 6 5\nf 3 7 8\nf 3 8 4\n\
+         f 1 5 7\nf 1 7 3\nf 2 4 8\nf 2 8 6\n",
+    )
+    .unwrap();
+    let out = common::run(&dir, &["generate", "model.obj", "-o", "c.obj"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("model.obj: line 9: vertex 6 has coordinate 1e-320, other than 0"),
+        "{stderr}"
+    );
+    assert!(!dir.join("c.obj").exists());
+}

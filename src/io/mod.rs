@@ -18,7 +18,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use thiserror::Error;
 
-use crate::mesh::{in_range, Mesh, MeshError};
+use crate::mesh::{in_range, range_hint, Mesh, MeshError};
 
 /// Mesh file formats, chosen by file extension (case-insensitive).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -103,9 +103,10 @@ pub enum ParseError {
         /// The offending coordinate.
         value: f64,
     },
-    /// A coordinate is beyond [`crate::mesh::MAX_COORDINATE`] in magnitude.
-    #[error("{}vertex {vertex} has coordinate {value:e}, beyond the +-1e50 the exact checks compute safely in; scale the mesh down", At(.line))]
-    TooLarge {
+    /// A coordinate out of [`crate::mesh::in_range`]: beyond 1e50, or other than 0 and under
+    /// 1e-50, in magnitude.
+    #[error("{}vertex {vertex} has coordinate {value:e}, {}", At(.line), range_hint(*.value))]
+    OutOfRange {
         /// The line, in a text format.
         line: Option<usize>,
         /// The vertex, counted from 0 in file order.
@@ -210,7 +211,7 @@ impl From<MeshError> for ParseError {
                 vertex: index,
                 value,
             },
-            MeshError::TooLarge { index, value } => ParseError::TooLarge {
+            MeshError::OutOfRange { index, value } => ParseError::OutOfRange {
                 line: None,
                 vertex: index,
                 value,
@@ -590,7 +591,7 @@ fn finite(p: [f64; 3], line: Option<usize>, vertex: usize) -> Result<[f64; 3], P
         });
     }
     match p.iter().find(|&&c| !in_range(c)) {
-        Some(&value) => Err(ParseError::TooLarge {
+        Some(&value) => Err(ParseError::OutOfRange {
             line,
             vertex,
             value,

@@ -59,7 +59,7 @@ fn awkward_mesh() -> Mesh {
         vec![
             [0.1, 1.0 / 3.0, -0.0],
             [std::f64::consts::PI, -2.5e-7, 1e50],
-            [5e-324, -1e50, -f64::MIN_POSITIVE],
+            [1e-100, -1e50, -2.5e-99],
             [123456789.12345679, -1e16, 1e-5],
             [7.0, 8.0, 9.0],
         ],
@@ -1451,7 +1451,18 @@ fn a_coordinate_beyond_the_safe_range_is_refused_with_its_line() {
         "x.obj: line 2: vertex 1 has coordinate 1e51, beyond the +-1e50 the exact checks \
          compute safely in; scale the mesh down"
     );
-    // 1e50 itself, and anything smaller, is taken.
-    let m = parse("v 1e50 -1e50 1e-300\n", Format::Obj).expect("in range");
-    assert_eq!(m.positions()[0], [1e50, -1e50, 1e-300]);
+    // A vertex at 1e-320 beside one at 0 (the fuzz harness's find): an edge whose squared
+    // length is 0.
+    assert_eq!(
+        message(parse("v 0 0 0\nv 0 1e-320 0\n", Format::Obj), "x.obj"),
+        "x.obj: line 2: vertex 1 has coordinate 1e-320, other than 0 but under the 1e-100 the \
+         exact checks compute safely at; write it as 0"
+    );
+    // 1e50 and 1e-100 themselves, 0, and rounding noise are taken.
+    let m = parse(
+        "v 1e50 -1e50 1e-100\nv 0 -0 -1.2246467991473532e-16\n",
+        Format::Obj,
+    )
+    .expect("in range");
+    assert_eq!(m.positions()[0], [1e50, -1e50, 1e-100]);
 }
