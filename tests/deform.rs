@@ -388,3 +388,45 @@ fn misplaced_arguments_of_deform_and_bind_are_named() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+#[test]
+fn a_damaged_weight_is_bad_input_not_a_failure_of_the_tool() {
+    // The fuzz harness's find (issue 36): a weight made huge by a bit flip posed a vertex
+    // beyond the coordinates' range, and deform said "please report it" with exit 1.
+    let dir = scratch("damaged-weight");
+    let model = repo_model("tsttorusmodel.off");
+    fs::write(dir.join("rest.obj"), common::box_around(&model)).unwrap();
+    let m = model.to_str().unwrap();
+    let out = run(
+        &dir,
+        &["bind", m, "--cage", "rest.obj", "-o", "w.bin", "-q"],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut bytes = fs::read(dir.join("w.bin")).unwrap();
+    let at = bytes.len() - 8;
+    bytes[at..].copy_from_slice(&1e150f64.to_le_bytes());
+    fs::write(dir.join("w.bin"), bytes).unwrap();
+    let out = run(
+        &dir,
+        &[
+            "deform",
+            "--weights",
+            "w.bin",
+            "--to",
+            "rest.obj",
+            "-o",
+            "out.obj",
+        ],
+    );
+    let lines = common::error_lines(&out);
+    assert_eq!(out.status.code(), Some(2), "{lines:?}");
+    assert!(
+        lines[0].contains("the file may be damaged (bind again)"),
+        "{lines:?}"
+    );
+    assert!(!dir.join("out.obj").exists());
+}

@@ -166,6 +166,23 @@ fn numbered(path: &Path, k: usize) -> PathBuf {
     path.with_file_name(name)
 }
 
+/// A failure to pose the model with `weights_file`'s weights (when they were read from one)
+/// and the pose `to`. Weights read from a file that give a vertex out of range come from a
+/// damaged file (the fuzz harness's bit flips) or a pose too large for them: bad input, not
+/// the tool's failure it is when the weights were computed here.
+fn apply_failure(e: DeformError, weights_file: Option<&Path>, to: Option<&Path>) -> Failure {
+    let pose = to.map_or("the rest cage it holds".to_string(), |p| {
+        format!("the pose {}", p.display())
+    });
+    match (&e, weights_file) {
+        (DeformError::NonFinite(why), Some(path)) => Failure::input(format!(
+            "{}: with {pose}, the weights give a vertex out of range ({why}): the file may be damaged (bind again), or the pose too large",
+            path.display()
+        )),
+        _ => failure(to.or(weights_file).unwrap_or(Path::new("weights")), e),
+    }
+}
+
 const BIND_USAGE: &str = "bind MODEL --cage REST -o WEIGHTS";
 const DEFORM_USAGE: &str = "deform MODEL --cage REST --to DEFORMED... -o OUT";
 
@@ -299,7 +316,7 @@ pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
         // The weights hold the model's triangles; its rest positions are the rest cage's pose.
         None => weights
             .apply(weights.rest_cage())
-            .map_err(|e| failure(args.weights.as_deref().unwrap_or(Path::new("weights")), e))?,
+            .map_err(|e| apply_failure(e, args.weights.as_deref(), None))?,
     };
     // Every pose is read and checked before any output is written.
     let mut poses = Vec::new();
@@ -312,7 +329,9 @@ pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
     }
     for (k, (to, posed_cage)) in args.to.iter().zip(&poses).enumerate() {
         let t = Instant::now();
-        let posed = weights.apply(posed_cage).map_err(|e| failure(to, e))?;
+        let posed = weights
+            .apply(posed_cage)
+            .map_err(|e| apply_failure(e, args.weights.as_deref(), Some(to)))?;
         let seconds = t.elapsed().as_secs_f64();
         let out = name(&args.output, k);
         if let Some(p) = &args.preview {
