@@ -13,6 +13,15 @@ pub enum MeshError {
         /// The offending coordinate.
         value: f64,
     },
+    /// A coordinate is beyond [`MAX_COORDINATE`], or other than 0 and under
+    /// [`MIN_COORDINATE`], in magnitude.
+    #[error("vertex {index} has coordinate {value:e}, {}", range_hint(*.value))]
+    OutOfRange {
+        /// The vertex (index into `positions`).
+        index: usize,
+        /// The offending coordinate.
+        value: f64,
+    },
     /// A triangle names a vertex that does not exist.
     #[error("triangle {triangle} refers to vertex {vertex}, but there are only {count} vertices")]
     IndexOutOfRange {
@@ -28,6 +37,42 @@ pub enum MeshError {
     Empty,
 }
 
+/// The largest coordinate magnitude of any mesh (ours), in model units. The exact kernel's
+/// filters and our own figures (volumes, distances, the weights) compute products of up to six
+/// coordinates in `f64`; with every coordinate within 1e50 none of them passes 1e300, so none
+/// overflows to infinity, which the exact kernel cannot take (it raised SIGFPE on a cage
+/// vertex at 1.8e307). Models from 1e-40 to 1e40 across work alike.
+pub const MAX_COORDINATE: f64 = 1e50;
+
+/// The smallest size (longest edge of the initial box) of a model the pipeline or the checks
+/// take (ours), in model units: below it, the squared lengths and volumes the stages compute
+/// fall under `f64`'s normal range (1e-308) and lose their digits. The mirror of
+/// [`MAX_COORDINATE`].
+pub const MIN_SIZE: f64 = 1e-50;
+
+/// The smallest magnitude of a coordinate other than zero (ours). A vertex at 1e-320 beside
+/// one at 0 (found by the fuzz harness) made an edge whose squared length underflows to zero,
+/// and the shrink flow's NaN from it reached the exact kernel (SIGFPE). Two distinct
+/// coordinates of at least 1e-100 differ by at least 1e-116, whose square (1e-232) is still a
+/// normal `f64`; models 1e-48 across keep their small coordinates, and rounding noise, such as
+/// the 1.2e-16 of `sin(pi)`, is far above it.
+pub const MIN_COORDINATE: f64 = 1e-100;
+
+/// True when `value` is 0, or finite with a magnitude from [`MIN_COORDINATE`] to
+/// [`MAX_COORDINATE`]: a coordinate every stage can compute with.
+pub fn in_range(value: f64) -> bool {
+    value == 0.0 || (MIN_COORDINATE..=MAX_COORDINATE).contains(&value.abs())
+}
+
+/// What a coordinate out of [`in_range`] should be instead, for the error messages.
+pub fn range_hint(value: f64) -> &'static str {
+    if value.abs() > MAX_COORDINATE {
+        "beyond the +-1e50 the exact checks compute safely in; scale the mesh down"
+    } else {
+        "other than 0 but under the 1e-100 the exact checks compute safely at; write it as 0"
+    }
+}
+
 /// A triangle mesh (or, with no triangles, a point cloud).
 ///
 /// `positions` has one `[x, y, z]` per vertex, in model units (whatever unit the file used);
@@ -41,7 +86,8 @@ pub struct Mesh {
 }
 
 impl Mesh {
-    /// Checks the arrays and wraps them: coordinates finite, indices in range, at least one vertex.
+    /// Checks the arrays and wraps them: coordinates finite and [`in_range`], indices in range,
+    /// at least one vertex.
     pub fn new(positions: Vec<[f64; 3]>, triangles: Vec<[u32; 3]>) -> Result<Mesh, MeshError> {
         if positions.is_empty() {
             return Err(MeshError::Empty);
@@ -49,6 +95,9 @@ impl Mesh {
         for (index, p) in positions.iter().enumerate() {
             if let Some(&value) = p.iter().find(|c| !c.is_finite()) {
                 return Err(MeshError::NonFinite { index, value });
+            }
+            if let Some(&value) = p.iter().find(|&&c| !in_range(c)) {
+                return Err(MeshError::OutOfRange { index, value });
             }
         }
         let count = positions.len();

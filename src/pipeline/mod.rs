@@ -37,7 +37,7 @@ pub use backend::{
 pub use control::{Cancel, Control, Progress};
 pub use levels::{generate_levels, Levels};
 pub use params::{CageParams, Execution, Profile, RepairParams};
-pub use report::{Cage, ClusterInfo, PartsInfo, RunInfo, Timings};
+pub use report::{Budget, BudgetMissed, Cage, ClusterInfo, PartsInfo, RunInfo, Timings};
 pub use voxelized::Voxelized;
 
 /// Runs `stage` and adds its wall-clock time to `slot`.
