@@ -160,6 +160,19 @@ impl Mesh {
         &self.triangles
     }
 
+    /// The axis-aligned bounding box of the vertices: `[lo, hi]`, per axis the smallest and
+    /// the largest coordinate.
+    pub fn bounds(&self) -> [[f64; 3]; 2] {
+        let mut b = [[f64::INFINITY; 3], [f64::NEG_INFINITY; 3]];
+        for p in &self.positions {
+            for k in 0..3 {
+                b[0][k] = b[0][k].min(p[k]);
+                b[1][k] = b[1][k].max(p[k]);
+            }
+        }
+        b
+    }
+
     /// True when the file had no faces: the input is a point cloud.
     pub fn is_point_cloud(&self) -> bool {
         self.triangles.is_empty()
@@ -389,14 +402,7 @@ impl Forest {
 
 /// Length of the diagonal of the axis-aligned bounding box of the mesh's vertices, in model units.
 pub(crate) fn aabb_diagonal(mesh: &Mesh) -> f64 {
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for p in mesh.positions() {
-        for k in 0..3 {
-            lo[k] = lo[k].min(p[k]);
-            hi[k] = hi[k].max(p[k]);
-        }
-    }
+    let [lo, hi] = mesh.bounds();
     (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt()
 }
 

@@ -92,22 +92,7 @@ fn triangles(array: &PyReadonlyArray2<'_, i64>, count: usize) -> Result<Vec<[u32
 /// The checks of [`io::weld`] without the welding: for arrays whose rows must stay as they are
 /// (a model to bind, a cage to pose).
 fn unwelded(positions: Vec<[f64; 3]>, triangles: Vec<[u32; 3]>) -> Result<Mesh, ParseError> {
-    if positions.is_empty() {
-        return Err(ParseError::Empty);
-    }
-    for (vertex, p) in positions.iter().enumerate() {
-        if let Some(&value) = p.iter().find(|c| !c.is_finite()) {
-            return Err(ParseError::NonFinite {
-                line: None,
-                vertex,
-                value,
-            });
-        }
-    }
-    Mesh::new(positions, triangles).map_err(|e| ParseError::Syntax {
-        line: None,
-        message: e.to_string(),
-    })
+    Mesh::new(positions, triangles).map_err(ParseError::from)
 }
 
 /// A mesh from the arrays, welded as a file of them would be (`weld`) or as given.

@@ -135,19 +135,6 @@ pub(crate) fn refuse_swapped(
 
 /// Whether the bounding box of `inner` lies within that of `outer` (touching included).
 pub(crate) fn within(outer: &Mesh, inner: &Mesh) -> bool {
-    let (o, i) = (bounds(outer), bounds(inner));
-    (0..3).all(|k| o.0[k] <= i.0[k] && i.1[k] <= o.1[k])
-}
-
-/// The smallest and largest coordinates of a mesh, per axis.
-fn bounds(mesh: &Mesh) -> ([f64; 3], [f64; 3]) {
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for p in mesh.positions() {
-        for k in 0..3 {
-            lo[k] = lo[k].min(p[k]);
-            hi[k] = hi[k].max(p[k]);
-        }
-    }
-    (lo, hi)
+    let ([olo, ohi], [ilo, ihi]) = (outer.bounds(), inner.bounds());
+    (0..3).all(|k| olo[k] <= ilo[k] && ihi[k] <= ohi[k])
 }
