@@ -234,18 +234,23 @@ def test_progress_hears_each_stage_and_an_exception_in_it_stops_the_run() -> Non
 
 def test_a_cancel_event_stops_a_run_on_another_thread() -> None:
     V, F = obbcage.read_mesh(MODELS / "armadillo.obj")
-    event = threading.Event()
+    event, in_union = threading.Event(), threading.Event()
     outcome: list[BaseException] = []
+
+    def heard(stage: str, fraction: float) -> None:
+        if stage == "union":
+            in_union.set()
 
     def run() -> None:
         try:
-            obbcage.generate(V, F, resolution=96, threads=1, cancel=event)
+            obbcage.generate(V, F, resolution=96, threads=1, cancel=event, progress=heard)
         except BaseException as e:  # noqa: BLE001 - the test looks at which
             outcome.append(e)
 
     worker = threading.Thread(target=run)
     worker.start()
-    time.sleep(0.8)
+    # Set while the run is in its union, whatever the machine's speed.
+    assert in_union.wait(timeout=60)
     set_at = time.perf_counter()
     event.set()
     worker.join()
@@ -254,25 +259,25 @@ def test_a_cancel_event_stops_a_run_on_another_thread() -> None:
 
 
 def test_ctrl_c_stops_a_long_run_within_a_second() -> None:
-    # Six cages of the armadillo, about a second each here: the signal comes in the second.
     V, F = obbcage.read_mesh(MODELS / "armadillo.obj")
-    levels = [(0.75 + 0.01 * k, 0.3 + 0.02 * k) for k in range(6)]
     sent = [0.0]
+    sender: list[threading.Thread] = []
 
     def interrupt() -> None:
         sent[0] = time.perf_counter()
         os.kill(os.getpid(), signal.SIGINT)
 
-    timer = threading.Timer(1.5, interrupt)
-    timer.start()
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            obbcage.generate_levels(V, F, levels, threads=1, resolution=64)
-        stopped = time.perf_counter()
-    finally:
-        # A run that ended first must not leave the signal to hit the rest of the session.
-        timer.cancel()
-    timer.join()
+    def heard(stage: str, fraction: float) -> None:
+        # One Ctrl-C, from another thread, once the union has begun, whatever the machine's
+        # speed.
+        if stage == "union" and not sender:
+            sender.append(threading.Thread(target=interrupt))
+            sender[0].start()
+
+    with pytest.raises(KeyboardInterrupt):
+        obbcage.generate(V, F, threads=1, resolution=96, progress=heard)
+    stopped = time.perf_counter()
+    sender[0].join()
     assert sent[0] > 0.0, "the run ended before the signal"
     assert stopped - sent[0] < 1.0, f"stopped {stopped - sent[0]:.2f} s after Ctrl-C"
 
