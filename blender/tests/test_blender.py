@@ -1,0 +1,334 @@
+"""The extension in real Blender (4.2, headless): installed from its built zip, then each
+operator as a user runs it. OBBCAGE_BLENDER_ZIP names the zip (`python3 blender/build.py`
+prints it; .ci/test builds it and sets this). With OBBCAGE_BLENDER_FIGURES=FOLDER the
+similarity test also writes its figures there as JSON (docs/blender.md's table)."""
+
+from __future__ import annotations
+
+import importlib
+import json
+import math
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import bpy
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+MODELS = ROOT / "models"
+ZIP = os.environ.get("OBBCAGE_BLENDER_ZIP", "")
+MODULE = "bl_ext.user_default.obbcage"
+
+
+@pytest.fixture(scope="session")
+def extension() -> Any:
+    """The extension, installed from its zip into the session's own user folder and enabled."""
+    if not ZIP or not Path(ZIP).is_file():
+        pytest.fail("OBBCAGE_BLENDER_ZIP must name the extension's zip (python3 blender/build.py)")
+    result = bpy.ops.extensions.package_install_files(
+        filepath=ZIP, repo="user_default", enable_on_install=True)
+    assert result == {"FINISHED"}
+    assert MODULE in bpy.context.preferences.addons
+    return importlib.import_module(MODULE)
+
+
+@pytest.fixture()
+def scene(extension: Any) -> bpy.types.Scene:
+    """An empty scene, with an undo step to go back to."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.ed.undo_push(message="empty scene")
+    return bpy.context.scene
+
+
+def add_model(name: str, path: Path) -> bpy.types.Object:
+    """A shipped model as a mesh object, placed away from the origin and turned, so that the
+    extension's world-space handling is tested too; selected and active."""
+    import obbcage
+    v, f = obbcage.read_mesh(str(path))
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata(v.tolist(), [], f.tolist())
+    mesh.update()
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    obj.location = (0.5, -0.25, 0.125)
+    obj.rotation_euler = (0.3, 0.0, 0.2)
+    bpy.context.view_layer.update()
+    select_only(obj)
+    return obj
+
+
+def select_only(*objects: bpy.types.Object) -> None:
+    for o in bpy.context.view_layer.objects:
+        o.select_set(False)
+    for o in objects:
+        o.select_set(True)
+    bpy.context.view_layer.objects.active = objects[0]
+
+
+def world_rest(obj: bpy.types.Object) -> np.ndarray:
+    co = np.array([v.co[:] for v in obj.data.vertices])
+    m = np.array(obj.matrix_world)
+    return co @ m[:3, :3].T + m[:3, 3]
+
+
+def world_evaluated(obj: bpy.types.Object, extension: Any) -> np.ndarray:
+    co = extension.meshes.evaluated_vertices(obj, bpy.context.evaluated_depsgraph_get())
+    m = np.array(obj.matrix_world)
+    return co @ m[:3, :3].T + m[:3, 3]
+
+
+def similarity(points: np.ndarray, centre: np.ndarray, diagonal: float) -> np.ndarray:
+    """The test's cage motion: 0.7 rad about z, scale 1.3, and a shift."""
+    a = 0.7
+    r = np.array([[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0],
+                  [0.0, 0.0, 1.0]])
+    shift = np.array([0.3, -0.2, 0.1]) * diagonal
+    return (points - centre) @ r.T * 1.3 + centre + shift
+
+
+def test_installs_from_its_zip_with_its_menu_and_panel(extension: Any) -> None:
+    for op in ("obbcage_generate", "obbcage_generate_bind", "obbcage_check", "obbcage_rebind"):
+        assert hasattr(bpy.types, f"OBJECT_OT_{op}"), op
+    assert hasattr(bpy.types, "VIEW3D_MT_obbcage")
+    assert bpy.types.VIEW3D_PT_obbcage.bl_region_type == "UI"
+    import obbcage
+    # The module comes from the wheel in the zip, not from anywhere else on the machine.
+    assert "extensions" in obbcage.__file__, obbcage.__file__
+
+
+@pytest.mark.parametrize("model", ["homer.off", "horse.off"])
+def test_generate_and_bind_follows_a_similarity_of_the_cage(scene: Any, extension: Any,
+                                                            model: str) -> None:
+    obj = add_model(model.split(".")[0], MODELS / model)
+    rest = world_rest(obj)
+    start = time.perf_counter()
+    assert bpy.ops.object.obbcage_generate_bind() == {"FINISHED"}
+    seconds = time.perf_counter() - start
+    cage = bpy.data.objects[f"{obj.name}_cage"]
+    assert cage.display_type == "WIRE"
+    assert list(cage.users_collection) == list(obj.users_collection)
+    modifier = obj.modifiers[-1]
+    assert modifier.type == "MESH_DEFORM" and modifier.is_bound and modifier.object == cage
+    longest = float((rest.max(axis=0) - rest.min(axis=0)).max())
+    faces = np.array([p.vertices[:] for p in obj.data.polygons])
+    assert modifier.precision == extension.precision.choose(
+        extension.operators.volume(rest, faces), longest)
+
+    # At rest the modifier gives the model back.
+    lo, hi = rest.min(axis=0), rest.max(axis=0)
+    diagonal = float(np.linalg.norm(hi - lo))
+    assert np.abs(world_evaluated(obj, extension) - rest).max() < 1e-4 * diagonal
+
+    centre = (lo + hi) / 2
+    cage_rest = np.array([v.co[:] for v in cage.data.vertices])
+    for v, p in zip(cage.data.vertices, similarity(cage_rest, centre, diagonal)):
+        v.co = p
+    cage.data.update()
+    posed = world_evaluated(obj, extension)
+    error = np.linalg.norm(posed - similarity(rest, centre, diagonal), axis=1) / diagonal
+    within = float(np.mean(error < 1e-3))
+    unmoved = int(np.sum(np.linalg.norm(posed - rest, axis=1) < 1e-6 * diagonal))
+    figures = {"model": model, "vertices": len(rest), "cage_vertices": len(cage_rest),
+               "precision": modifier.precision, "generate_and_bind_seconds": round(seconds, 2),
+               "within_1e-3": round(within, 4), "max_error": float(error.max())}
+    print(json.dumps(figures))
+    if os.environ.get("OBBCAGE_BLENDER_FIGURES"):
+        out = Path(os.environ["OBBCAGE_BLENDER_FIGURES"])
+        out.mkdir(parents=True, exist_ok=True)
+        (out / f"{model}.json").write_text(json.dumps(figures, indent=1) + "\n")
+    assert unmoved == 0
+    assert within >= 0.99, figures
+
+
+def test_check_cage_passes_a_good_cage_and_names_a_flipped_or_open_one(
+        scene: Any, extension: Any) -> None:
+    obj = add_model("spot", MODELS / "spot.obj")
+    assert bpy.ops.object.obbcage_generate() == {"FINISHED"}
+    cage = bpy.data.objects["spot_cage"]
+    select_only(obj, cage)
+    assert bpy.ops.object.obbcage_check() == {"FINISHED"}
+
+    vertices = np.array([v.co[:] for v in cage.data.vertices])
+    faces = np.array([p.vertices[:] for p in cage.data.polygons])
+    flipped = extension.meshes.new_cage_object(obj, vertices, faces[:, ::-1])
+    select_only(obj, flipped)
+    with pytest.raises(RuntimeError, match="faces point inward"):
+        bpy.ops.object.obbcage_check()
+    assert all(p.select for p in flipped.data.polygons)
+
+    opened = extension.meshes.new_cage_object(obj, vertices, faces[1:])
+    select_only(obj, opened)
+    with pytest.raises(RuntimeError, match="open cage"):
+        bpy.ops.object.obbcage_check()
+    selected = [p.index for p in opened.data.polygons if p.select]
+    assert 0 < len(selected) <= 3  # the faces around the hole
+
+
+def test_rebind_binds_again_after_the_cage_is_edited(scene: Any, extension: Any) -> None:
+    obj = add_model("homer", MODELS / "homer.off")
+    assert bpy.ops.object.obbcage_generate_bind(precision=4) == {"FINISHED"}
+    cage = bpy.data.objects["homer_cage"]
+    rest = world_rest(obj)
+    for v in cage.data.vertices:  # an edit: the cage grown by 10% about its centre
+        v.co = v.co * 1.1
+    cage.data.update()
+    moved = world_evaluated(obj, extension)
+    assert np.abs(moved - rest).max() > 1e-3
+    select_only(cage)
+    assert bpy.ops.object.obbcage_rebind() == {"FINISHED"}
+    assert np.abs(world_evaluated(obj, extension) - rest).max() < 1e-4
+
+
+def test_bad_input_is_a_report_and_changes_nothing(scene: Any, extension: Any) -> None:
+    mesh = bpy.data.meshes.new("points")
+    mesh.from_pydata([(0, 0, 0), (1, 0, 0), (0, 1, 0)], [], [])
+    obj = bpy.data.objects.new("points", mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    select_only(obj)
+    before = sorted(o.name for o in bpy.data.objects)
+    with pytest.raises(RuntimeError, match="points has no faces to cage"):
+        bpy.ops.object.obbcage_generate()
+    assert sorted(o.name for o in bpy.data.objects) == before
+
+
+def test_undo_removes_the_cage_and_the_modifier_in_one_step(scene: Any,
+                                                            extension: Any) -> None:
+    obj = add_model("homer", MODELS / "homer.off")
+    bpy.ops.ed.undo_push(message="homer added")
+    # As the UI calls it: EXEC_DEFAULT with undo (a call from Python pushes no undo step
+    # unless asked), so that the operator's own undo step is the one taken back.
+    assert bpy.ops.object.obbcage_generate_bind("EXEC_DEFAULT", True, precision=4) == {"FINISHED"}
+    assert "homer_cage" in bpy.data.objects and len(bpy.data.objects["homer"].modifiers) == 1
+    bpy.ops.ed.undo()
+    assert "homer_cage" not in bpy.data.objects
+    assert len(bpy.data.objects["homer"].modifiers) == 0
+    assert sorted(o.name for o in bpy.data.objects) == ["homer"]
+
+
+def test_a_run_on_its_worker_thread_cancels_within_a_second(extension: Any) -> None:
+    import obbcage
+    v, f = obbcage.read_mesh(str(MODELS / "armadillo.obj"))
+    job = extension.jobs.Job(obbcage.generate, v, f, resolution=160)
+    deadline = time.monotonic() + 60
+    while job.stage == "starting" and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert not job.done, "the run ended before it could be cancelled"
+    asked = time.monotonic()
+    job.cancel()
+    assert job.wait(5.0)
+    assert time.monotonic() - asked < 1.0
+    assert isinstance(job.error, obbcage.Cancelled), job.error
+
+
+def test_precision_rule_keeps_one_grid_cell_between_cage_and_model(extension: Any) -> None:
+    p = extension.precision
+    # Blender's grid at precision 5 has 34 cells over the padded box: about 1/30 of the side.
+    assert p.cell_size(1.0, 5) == pytest.approx(34.2 / (30 * 34))
+    for grid in (4, 5, 6, 7):
+        c = p.clearance_for(1.0, grid)
+        assert c == pytest.approx(p.cell_size(1.0 + 2 * c, grid))
+        assert p.cell_size(1.0, grid + 1) < p.cell_size(1.0, grid) / 1.9
+
+
+def render(path: Path, objects: list[bpy.types.Object], size: tuple[int, int]) -> None:
+    """A Workbench picture (it renders headless) of the objects, from the front and a little
+    above, each in its object colour."""
+    scene = bpy.context.scene
+    for o in scene.objects:
+        o.hide_render = o not in objects
+    scene.render.engine = "BLENDER_WORKBENCH"
+    scene.display.shading.color_type = "OBJECT"
+    scene.display.shading.light = "STUDIO"
+    scene.render.resolution_x, scene.render.resolution_y = size
+    scene.render.film_transparent = False
+    points = np.concatenate([world_rest(o) for o in objects])
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    centre, radius = (lo + hi) / 2, float(np.linalg.norm(hi - lo)) / 2
+    camera = bpy.data.objects.get("picture camera")
+    if camera is None:
+        camera = bpy.data.objects.new("picture camera", bpy.data.cameras.new("picture camera"))
+        scene.collection.objects.link(camera)
+    camera.data.type = "ORTHO"
+    camera.data.ortho_scale = 2.2 * radius
+    # From the side: along the horizontal axis on which the objects are thinnest, a little
+    # from the front and above.
+    extent = hi - lo
+    side = np.zeros(3)
+    thin = 0 if extent[0] < extent[1] else 1
+    side[thin], side[1 - thin], side[2] = -4.0, -1.2, 1.0
+    camera.location = (centre + radius * side).tolist()
+    direction = centre - np.array(camera.location)
+    camera.rotation_euler = mathutils_track(direction)
+    scene.camera = camera
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+
+
+def mathutils_track(direction: np.ndarray) -> Any:
+    import mathutils
+    return mathutils.Vector(direction.tolist()).to_track_quat("-Z", "Y").to_euler()
+
+
+def wire_copy(cage: bpy.types.Object, diagonal: float) -> bpy.types.Object:
+    """The cage as a renderable wireframe (Workbench draws no wire display)."""
+    copy = bpy.data.objects.new(f"{cage.name} wire", cage.data)
+    bpy.context.scene.collection.objects.link(copy)
+    wire = copy.modifiers.new("wire", "WIREFRAME")
+    wire.thickness = 0.004 * diagonal
+    copy.color = (0.85, 0.25, 0.1, 1.0)
+    return copy
+
+
+def test_pictures_of_the_workflow(scene: Any, extension: Any, tmp_path: Path) -> None:
+    """The docs' pictures (docs/blender.md), rendered headless: the model, the cage over it,
+    and the model posed by its cage (the cage's front half turned). With
+    OBBCAGE_BLENDER_FIGURES=FOLDER they go there at the docs' size."""
+    out = Path(os.environ.get("OBBCAGE_BLENDER_FIGURES") or tmp_path)
+    size = (720, 540) if os.environ.get("OBBCAGE_BLENDER_FIGURES") else (240, 180)
+    obj = add_model("horse", MODELS / "horse.off")
+    obj.rotation_euler = (math.pi / 2, 0.0, 0.0)  # the file's y up is Blender's z up
+    obj.location = (0.0, 0.0, 0.0)
+    obj.color = (0.75, 0.75, 0.72, 1.0)
+    assert bpy.ops.object.obbcage_generate_bind() == {"FINISHED"}
+    cage = bpy.data.objects["horse_cage"]
+    rest = world_rest(obj)
+    diagonal = float(np.linalg.norm(rest.max(axis=0) - rest.min(axis=0)))
+    wire = wire_copy(cage, diagonal)
+    render(out / "blender.model.png", [obj], size)
+    render(out / "blender.cage.png", [obj, wire], size)
+    # A pose: the head raised. The cage's vertices above mid-height and in the third of its
+    # length nearest its highest point are turned up by 0.6 rad about that third's start.
+    co = np.array([v.co[:] for v in cage.data.vertices])
+    axis = int(np.argmax((co.max(axis=0) - co.min(axis=0))[:2]))
+    top = co[np.argmax(co[:, 2])]
+    sign = 1.0 if top[axis] > co[:, axis].mean() else -1.0
+    along = sign * co[:, axis]
+    start = float(np.percentile(along, 67))
+    height = float(np.median(co[:, 2]))
+    for v, p, x in zip(cage.data.vertices, co, along):
+        if x > start and p[2] > height:
+            a, b = x - start, p[2] - height
+            turn = 0.6
+            q = p.copy()
+            q[axis] = sign * (start + math.cos(turn) * a - math.sin(turn) * b)
+            q[2] = height + math.sin(turn) * a + math.cos(turn) * b
+            v.co = q
+    cage.data.update()
+    render(out / "blender.posed.png", [obj, wire], size)
+    for name in ("blender.model.png", "blender.cage.png", "blender.posed.png"):
+        image = bpy.data.images.load(str(out / name))
+        pixels = np.array(image.pixels[:]).reshape(-1, 4)
+        assert pixels[:, :3].std() > 0.05, f"{name} is blank"
+    posed = world_evaluated(obj, extension)
+    assert np.abs(posed - rest).max() > 0.01 * diagonal  # the pose moved the model
+
+
+def test_auto_precision_drops_one_step_where_the_bind_would_be_slow(extension: Any) -> None:
+    p = extension.precision
+    # A thin rod, 1 x 0.1 x 0.1: few cells inside; a unit cube: about 2 x 62^3 at 6.
+    assert p.choose(0.01, 1.0) == p.PREFERRED_PRECISION
+    assert p.choose(1.0, 1.0) == p.PREFERRED_PRECISION - 1
+    assert p.estimated_cells(1.0, 1.0, 6) > p.MAX_BIND_CELLS
