@@ -54,8 +54,8 @@ class Threaded:
     def _prepare(self, context: bpy.types.Context) -> bool:
         try:
             self._tasks = self.tasks(context)
-        except (obbcage.Error, ValueError) as error:
-            self.report({"ERROR"}, str(error))
+        except Exception as error:  # a report, never a traceback
+            self.report({"ERROR"}, describe(error))
             return False
         self._done = []
         return bool(self._tasks)
@@ -66,8 +66,8 @@ class Threaded:
         for task, result in self._done:
             try:
                 lines.append(task.finish(context, result))
-            except (obbcage.Error, RuntimeError, ValueError) as error:
-                self.report({"ERROR"}, f"{task.label}: {error}")
+            except Exception as error:  # a report, never a traceback
+                self.report({"ERROR"}, f"{task.label}: {describe(error)}")
                 failed = True
         for line in lines:
             self.report({"INFO"}, line)
@@ -79,8 +79,8 @@ class Threaded:
         for task in self._tasks:
             try:
                 result = task.function(*task.args, **task.kwargs)
-            except obbcage.Error as error:
-                self.report({"ERROR"}, f"{task.label}: {error}")
+            except Exception as error:  # a report, never a traceback
+                self.report({"ERROR"}, f"{task.label}: {describe(error)}")
                 return {"CANCELLED"}
             self._done.append((task, result))
         return self._finish_all(context)
@@ -100,18 +100,17 @@ class Threaded:
         self._job = jobs.Job(task.function, *task.args, **task.kwargs)
         self._status(context)
 
-    def _status(self, context: bpy.types.Context, text: Optional[str] = None) -> None:
-        if text is None and self._job is not None:
-            task = self._tasks[len(self._done)]
-            count = f" ({len(self._done) + 1}/{len(self._tasks)})" if len(self._tasks) > 1 else ""
-            text = (f"obbcage: {task.label}{count}: {self._job.stage} "
-                    f"{self._job.fraction:.0%}. Esc cancels")
-        if context.workspace is not None:
-            context.workspace.status_text_set(text)
+    def _status(self, context: bpy.types.Context) -> None:
+        job = self._job
+        assert job is not None
+        task = self._tasks[len(self._done)]
+        count = f" ({len(self._done) + 1}/{len(self._tasks)})" if len(self._tasks) > 1 else ""
+        status_text(context, f"obbcage: {task.label}{count}: {job.stage} {job.fraction:.0%}. "
+                             "Esc cancels")
 
     def _end(self, context: bpy.types.Context) -> None:
         context.window_manager.event_timer_remove(self._timer)
-        self._status(context, None)
+        status_text(context, None)
         self._job = None
 
     def modal(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
@@ -131,11 +130,7 @@ class Threaded:
         task = self._tasks[len(self._done)]
         if job.error is not None:
             self._end(context)
-            if isinstance(job.error, obbcage.Error):
-                self.report({"ERROR"}, f"{task.label}: {job.error}")
-            else:
-                self.report({"ERROR"}, f"{task.label}: unexpected {type(job.error).__name__}: "
-                                       f"{job.error}")
+            self.report({"ERROR"}, f"{task.label}: {describe(job.error)}")
             return {"CANCELLED"}
         self._done.append((task, job.result))
         if len(self._done) < len(self._tasks):
@@ -143,6 +138,20 @@ class Threaded:
             return {"PASS_THROUGH"}
         self._end(context)
         return self._finish_all(context)
+
+
+def describe(error: BaseException) -> str:
+    """The line a report gives for an error: obbcage's own messages as they are (they say what
+    to do), anything else with its kind, as a bug to report."""
+    if isinstance(error, (obbcage.Error, ValueError, RuntimeError)):
+        return str(error)
+    return f"unexpected {type(error).__name__}: {error} (please report this as a bug)"
+
+
+def status_text(context: bpy.types.Context, text: Optional[str]) -> None:
+    """Shows the text in the status bar (None clears it)."""
+    if context.workspace is not None:
+        context.workspace.status_text_set(text)
 
 
 def selected_meshes(context: bpy.types.Context) -> list[bpy.types.Object]:

@@ -332,3 +332,60 @@ def test_auto_precision_drops_one_step_where_the_bind_would_be_slow(extension: A
     assert p.choose(0.01, 1.0) == p.PREFERRED_PRECISION
     assert p.choose(1.0, 1.0) == p.PREFERRED_PRECISION - 1
     assert p.estimated_cells(1.0, 1.0, 6) > p.MAX_BIND_CELLS
+
+
+class Event:
+    """What the modal handler reads of a Blender event."""
+
+    def __init__(self, kind: str) -> None:
+        self.type = kind
+
+
+def modal_run(extension: Any, escape_after_progress: bool = False) -> tuple[set[str], Any]:
+    """Drives Generate Cage's modal path as Blender's event loop would (a headless session has
+    none): invoke's set-up, then timer events every 0.05 s, or Esc once the run has begun."""
+    class Modal(extension.operators.Generating):
+        target_vertices, profile, clearance, resolution, apply_modifiers = 0, "ours", 0.0, 48, True
+        reports: list[tuple[set[str], str]] = []
+
+        def report(self, kinds: set[str], message: str) -> None:
+            self.reports.append((kinds, message))
+
+    op = Modal()
+    context = bpy.context
+    assert op._prepare(context)
+    op._job = None
+    op._start_next(context)
+    op._timer = context.window_manager.event_timer_add(0.05, window=context.window)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        time.sleep(0.05)
+        if escape_after_progress and op._job.stage not in ("starting", "load"):
+            asked = time.monotonic()
+            status = op.modal(context, Event("ESC"))
+            assert time.monotonic() - asked < 1.0 + 0.1
+            return status, op
+        status = op.modal(context, Event("TIMER"))
+        if status != {"PASS_THROUGH"}:
+            return status, op
+    pytest.fail("the modal run did not end within 120 s")
+
+
+def test_modal_run_cages_each_selected_mesh_one_by_one(scene: Any, extension: Any) -> None:
+    homer = add_model("homer", MODELS / "homer.off")
+    spot = add_model("spot", MODELS / "spot.obj")
+    select_only(spot, homer)
+    status, op = modal_run(extension)
+    assert status == {"FINISHED"}
+    assert {"homer_cage", "spot_cage"} <= set(bpy.data.objects.keys())
+    assert [m for k, m in op.reports if k == {"INFO"}][0].startswith("spot_cage:")
+
+
+def test_esc_cancels_a_modal_run_within_a_second_and_changes_nothing(scene: Any,
+                                                                    extension: Any) -> None:
+    add_model("armadillo", MODELS / "armadillo.obj")
+    before = sorted(bpy.data.objects.keys())
+    status, op = modal_run(extension, escape_after_progress=True)
+    assert status == {"CANCELLED"}
+    assert sorted(bpy.data.objects.keys()) == before
+    assert op.reports[-1][1] == "obbcage: cancelled; nothing was changed"
