@@ -282,12 +282,44 @@ def wire_copy(cage: bpy.types.Object, diagonal: float) -> bpy.types.Object:
     return copy
 
 
+def install_diagram(path: Path, zip_name: str, scale: float) -> None:
+    """The README's picture of the install: the menu path as steps, rendered like the others
+    (Blender's own preferences window cannot be drawn headless)."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    steps = ["Edit > Preferences", "Get Extensions", "v  (the menu, top right)",
+             "Install from Disk...", zip_name]
+    for i, text in enumerate(steps):
+        y = -1.3 * i
+        curve = bpy.data.curves.new(f"step {i}", "FONT")
+        curve.body, curve.size, curve.align_x, curve.align_y = text, 0.45, "CENTER", "CENTER"
+        label = bpy.data.objects.new(f"step {i}", curve)
+        scene.collection.objects.link(label)
+        label.location, label.color = (0.0, y, 0.01), (0.05, 0.05, 0.05, 1.0)
+        bpy.ops.mesh.primitive_plane_add(size=1.0, location=(0.0, y, 0.0))
+        box = bpy.context.active_object
+        box.scale = (6.6, 1.0, 1.0)
+        box.color = (0.95, 0.62, 0.35, 1.0) if i == 3 else (0.86, 0.88, 0.91, 1.0)
+    camera = bpy.data.objects.new("picture camera", bpy.data.cameras.new("picture camera"))
+    scene.collection.objects.link(camera)
+    camera.data.type, camera.data.ortho_scale = "ORTHO", 7.4
+    camera.location = (0.0, -2.6, 10.0)
+    scene.camera = camera
+    scene.render.engine = "BLENDER_WORKBENCH"
+    scene.display.shading.color_type = "OBJECT"
+    scene.display.shading.light = "FLAT"
+    scene.view_settings.view_transform = "Standard"
+    scene.render.resolution_x, scene.render.resolution_y = int(480 * scale), int(520 * scale)
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+
+
 def test_pictures_of_the_workflow(scene: Any, extension: Any, tmp_path: Path) -> None:
     """The docs' pictures (docs/blender.md), rendered headless: the model, the cage over it,
     and the model posed by its cage (the cage's front half turned). With
     OBBCAGE_BLENDER_FIGURES=FOLDER they go there at the docs' size."""
     out = Path(os.environ.get("OBBCAGE_BLENDER_FIGURES") or tmp_path)
-    size = (720, 540) if os.environ.get("OBBCAGE_BLENDER_FIGURES") else (240, 180)
+    size = (560, 420) if os.environ.get("OBBCAGE_BLENDER_FIGURES") else (240, 180)
     obj = add_model("horse", MODELS / "horse.off")
     obj.rotation_euler = (math.pi / 2, 0.0, 0.0)  # the file's y up is Blender's z up
     obj.location = (0.0, 0.0, 0.0)
@@ -318,12 +350,14 @@ def test_pictures_of_the_workflow(scene: Any, extension: Any, tmp_path: Path) ->
             v.co = q
     cage.data.update()
     render(out / "blender.posed.png", [obj, wire], size)
-    for name in ("blender.model.png", "blender.cage.png", "blender.posed.png"):
+    posed = world_evaluated(obj, extension)
+    assert np.abs(posed - rest).max() > 0.01 * diagonal  # the pose moved the model
+    install_diagram(out / "blender.install.png", Path(ZIP).name, size[0] / 560)
+    for name in ("blender.model.png", "blender.cage.png", "blender.posed.png",
+                 "blender.install.png"):
         image = bpy.data.images.load(str(out / name))
         pixels = np.array(image.pixels[:]).reshape(-1, 4)
         assert pixels[:, :3].std() > 0.05, f"{name} is blank"
-    posed = world_evaluated(obj, extension)
-    assert np.abs(posed - rest).max() > 0.01 * diagonal  # the pose moved the model
 
 
 def test_auto_precision_drops_one_step_where_the_bind_would_be_slow(extension: Any) -> None:
@@ -341,7 +375,7 @@ class Event:
         self.type = kind
 
 
-def modal_run(extension: Any, escape_after_progress: bool = False) -> tuple[set[str], Any]:
+def modal_run(extension: Any, escape_after_progress: bool = False) -> tuple[set[str], Any, Any]:
     """Drives Generate Cage's modal path as Blender's event loop would (a headless session has
     none): invoke's set-up, then timer events every 0.05 s, or Esc once the run has begun."""
     class Modal(extension.operators.Generating):
@@ -360,14 +394,15 @@ def modal_run(extension: Any, escape_after_progress: bool = False) -> tuple[set[
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
         time.sleep(0.05)
-        if escape_after_progress and op._job.stage not in ("starting", "load"):
+        job = op._job
+        if escape_after_progress and job.stage not in ("starting", "load"):
             asked = time.monotonic()
             status = op.modal(context, Event("ESC"))
             assert time.monotonic() - asked < 1.0 + 0.1
-            return status, op
+            return status, op, job
         status = op.modal(context, Event("TIMER"))
         if status != {"PASS_THROUGH"}:
-            return status, op
+            return status, op, job
     pytest.fail("the modal run did not end within 120 s")
 
 
@@ -375,7 +410,7 @@ def test_modal_run_cages_each_selected_mesh_one_by_one(scene: Any, extension: An
     homer = add_model("homer", MODELS / "homer.off")
     spot = add_model("spot", MODELS / "spot.obj")
     select_only(spot, homer)
-    status, op = modal_run(extension)
+    status, op, _ = modal_run(extension)
     assert status == {"FINISHED"}
     assert {"homer_cage", "spot_cage"} <= set(bpy.data.objects.keys())
     assert [m for k, m in op.reports if k == {"INFO"}][0].startswith("spot_cage:")
@@ -385,7 +420,9 @@ def test_esc_cancels_a_modal_run_within_a_second_and_changes_nothing(scene: Any,
                                                                     extension: Any) -> None:
     add_model("armadillo", MODELS / "armadillo.obj")
     before = sorted(bpy.data.objects.keys())
-    status, op = modal_run(extension, escape_after_progress=True)
+    status, op, job = modal_run(extension, escape_after_progress=True)
     assert status == {"CANCELLED"}
+    import obbcage
+    assert job.done and isinstance(job.error, obbcage.Cancelled), job.error
     assert sorted(bpy.data.objects.keys()) == before
     assert op.reports[-1][1] == "obbcage: cancelled; nothing was changed"
