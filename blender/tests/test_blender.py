@@ -43,9 +43,9 @@ def scene(extension: Any) -> bpy.types.Scene:
     return bpy.context.scene
 
 
-def add_model(name: str, path: Path) -> bpy.types.Object:
-    """A shipped model as a mesh object, placed away from the origin and turned, so that the
-    extension's world-space handling is tested too; selected and active."""
+def add_model(name: str, path: Path, turned: bool = True) -> bpy.types.Object:
+    """A shipped model as a mesh object, selected and active; `turned`: placed away from the
+    origin and turned, so that the extension's world-space handling is tested too."""
     import obbcage
     v, f = obbcage.read_mesh(str(path))
     mesh = bpy.data.meshes.new(name)
@@ -53,8 +53,9 @@ def add_model(name: str, path: Path) -> bpy.types.Object:
     mesh.update()
     obj = bpy.data.objects.new(name, mesh)
     bpy.context.scene.collection.objects.link(obj)
-    obj.location = (0.5, -0.25, 0.125)
-    obj.rotation_euler = (0.3, 0.0, 0.2)
+    if turned:
+        obj.location = (0.5, -0.25, 0.125)
+        obj.rotation_euler = (0.3, 0.0, 0.2)
     bpy.context.view_layer.update()
     select_only(obj)
     return obj
@@ -99,10 +100,10 @@ def test_installs_from_its_zip_with_its_menu_and_panel(extension: Any) -> None:
     assert "extensions" in obbcage.__file__, obbcage.__file__
 
 
-@pytest.mark.parametrize("model", ["homer.off", "horse.off"])
+@pytest.mark.parametrize("model,turned", [("homer.off", False), ("horse.off", True)])
 def test_generate_and_bind_follows_a_similarity_of_the_cage(scene: Any, extension: Any,
-                                                            model: str) -> None:
-    obj = add_model(model.split(".")[0], MODELS / model)
+                                                            model: str, turned: bool) -> None:
+    obj = add_model(model.split(".")[0], MODELS / model, turned)
     rest = world_rest(obj)
     start = time.perf_counter()
     assert bpy.ops.object.obbcage_generate_bind() == {"FINISHED"}
@@ -165,6 +166,52 @@ def test_check_cage_passes_a_good_cage_and_names_a_flipped_or_open_one(
         bpy.ops.object.obbcage_check()
     selected = [p.index for p in opened.data.polygons if p.select]
     assert 0 < len(selected) <= 3  # the faces around the hole
+    # Edit Mode shows those faces, no more (its selection comes from the vertices).
+    select_only(opened)
+    bpy.ops.object.mode_set(mode="EDIT")
+    shown = opened.data.total_face_sel
+    bpy.ops.object.mode_set(mode="OBJECT")
+    assert 0 < shown <= len(selected) + 3, shown
+
+
+def test_check_judges_the_model_at_rest_not_as_its_own_cage_deforms_it(
+        scene: Any, extension: Any) -> None:
+    obj = add_model("homer", MODELS / "homer.off")
+    assert bpy.ops.object.obbcage_generate_bind(precision=4) == {"FINISHED"}
+    cage = bpy.data.objects["homer_cage"]
+    centre = np.array([v.co[:] for v in cage.data.vertices]).mean(axis=0)
+    for v in cage.data.vertices:  # shrunk into the model, which the modifier shrinks along
+        v.co = centre + 0.8 * (np.array(v.co[:]) - centre)
+    cage.data.update()
+    select_only(obj, cage)
+    with pytest.raises(RuntimeError, match="inside"):
+        bpy.ops.object.obbcage_check()
+
+
+def test_a_second_run_replaces_the_modifier_and_never_cages_a_cage(scene: Any,
+                                                                    extension: Any) -> None:
+    obj = add_model("homer", MODELS / "homer.off")
+    assert bpy.ops.object.obbcage_generate_bind(precision=4) == {"FINISHED"}
+    first = bpy.data.objects["homer_cage"]
+    select_only(obj, first)  # the cage selected too: it is left out
+    assert bpy.ops.object.obbcage_generate_bind(precision=4) == {"FINISHED"}
+    assert "homer_cage_cage" not in bpy.data.objects
+    deforms = [m for m in obj.modifiers if m.type == "MESH_DEFORM"]
+    assert len(deforms) == 1 and deforms[0].object.name == "homer_cage.001"
+    # The second cage was made of the model at rest, not as the first cage deformed it.
+    rest = world_rest(obj)
+    assert np.abs(world_evaluated(obj, extension) - rest).max() < 1e-4
+
+
+def test_without_applied_modifiers_the_mesh_deform_comes_first(scene: Any,
+                                                               extension: Any) -> None:
+    obj = add_model("homer", MODELS / "homer.off")
+    array = obj.modifiers.new("array", "ARRAY")
+    array.count = 2
+    assert bpy.ops.object.obbcage_generate_bind(precision=4, apply_modifiers=False) == \
+        {"FINISHED"}
+    assert [m.type for m in obj.modifiers] == ["MESH_DEFORM", "ARRAY"]
+    assert len(bpy.data.objects["homer_cage"].data.vertices) < 200
 
 
 def test_rebind_binds_again_after_the_cage_is_edited(scene: Any, extension: Any) -> None:
@@ -189,7 +236,7 @@ def test_bad_input_is_a_report_and_changes_nothing(scene: Any, extension: Any) -
     bpy.context.scene.collection.objects.link(obj)
     select_only(obj)
     before = sorted(o.name for o in bpy.data.objects)
-    with pytest.raises(RuntimeError, match="points has no faces to cage"):
+    with pytest.raises(RuntimeError, match="no selected mesh has faces to cage"):
         bpy.ops.object.obbcage_generate()
     assert sorted(o.name for o in bpy.data.objects) == before
 
@@ -387,19 +434,21 @@ def modal_run(extension: Any, escape_after_progress: bool = False) -> tuple[set[
 
     op = Modal()
     context = bpy.context
-    assert op._prepare(context)
-    op._job = None
-    op._start_next(context)
-    op._timer = context.window_manager.event_timer_add(0.05, window=context.window)
+    assert op._begin(context)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
         time.sleep(0.05)
         job = op._job
         if escape_after_progress and job.stage not in ("starting", "load"):
             asked = time.monotonic()
-            status = op.modal(context, Event("ESC"))
-            assert time.monotonic() - asked < 1.0 + 0.1
-            return status, op, job
+            assert op.modal(context, Event("ESC")) == {"RUNNING_MODAL"}
+            assert time.monotonic() - asked < 0.2  # Esc never holds the UI
+            while True:
+                time.sleep(0.05)
+                status = op.modal(context, Event("TIMER"))
+                if status != {"PASS_THROUGH"}:
+                    assert time.monotonic() - asked < 1.0  # stopped within a second
+                    return status, op, job
         status = op.modal(context, Event("TIMER"))
         if status != {"PASS_THROUGH"}:
             return status, op, job
