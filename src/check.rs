@@ -7,7 +7,7 @@ use crate::error::Error;
 use crate::mesh::Mesh;
 use crate::stages::metrics::{measure, Metrics};
 use crate::stages::verify::{verify_with, Verification, VerifyParams};
-use crate::stages::voxel::initial_box;
+use crate::stages::voxel::initial_box_or_slab;
 
 /// The verdict on a cage and its figures.
 #[derive(Debug, Clone)]
@@ -24,10 +24,11 @@ pub struct CheckedCage {
 }
 
 /// Verifies `cage` around `model` with the requirements of `params` and measures it. A failed
-/// check is a result, not an error: the errors are a model without triangles, a flat model, a
-/// bad clearance, and internal failures.
+/// check is a result, not an error: the errors are a model without triangles, a model on one
+/// line, a bad clearance, and internal failures. A flat model's cage is judged as any other:
+/// the inside test on the model's points, the contact test on its triangles.
 pub fn check(cage: &Mesh, model: &Mesh, params: &VerifyParams) -> Result<CheckedCage, Error> {
-    let diagonal = initial_box(model)?.diagonal();
+    let diagonal = initial_box_or_slab(model)?.diagonal();
     let verification = verify_with(cage, model, params)?;
     let metrics = measure(
         cage,
@@ -62,14 +63,35 @@ mod tests {
     }
 
     #[test]
-    fn a_flat_model_is_an_input_error() {
+    fn a_flat_model_is_judged_as_any_other() {
         let flat = Mesh::new(
             vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
             vec![[0, 1, 2]],
         )
         .unwrap();
-        let cage = cuboid([-0.1; 3], [1.1; 3]);
-        let e = check(&cage, &flat, &VerifyParams::default()).unwrap_err();
+        let around = cuboid([-0.1; 3], [1.1; 3]);
+        let c = check(&around, &flat, &VerifyParams::default()).unwrap();
+        assert!(c.verification.passed(), "{:?}", c.verification.failures());
+        assert!(c.metrics.volume_ratio.is_none());
+        let reason = c.metrics.volume_ratio_reason.as_deref().unwrap();
+        assert!(reason.contains("flat"), "{reason}");
+        let slab = c.metrics.slab.unwrap();
+        assert_eq!(slab.model_thickness, 0.0);
+        assert!((slab.thickness - 1.2).abs() < 1e-12, "{slab:?}");
+        let mut room = [slab.below, slab.above];
+        room.sort_by(f64::total_cmp);
+        assert!(
+            (room[0] - 0.1).abs() < 1e-12 && (room[1] - 1.1).abs() < 1e-12,
+            "{slab:?}"
+        );
+        assert!((slab.clearance - 0.1).abs() < 1e-12, "{slab:?}");
+        // A cage through the model's plane meets its triangle: the contact test fails it.
+        let through = cuboid([-0.1, -0.1, -0.1], [1.1, 1.1, 0.0]);
+        let c = check(&through, &flat, &VerifyParams::default()).unwrap();
+        assert!(!c.verification.passed());
+        // A model on one line is still an input error.
+        let line = Mesh::new(vec![[0.0; 3], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]], vec![]).unwrap();
+        let e = check(&around, &line, &VerifyParams::default()).unwrap_err();
         assert!(e.is_input_error(), "{e}");
     }
 }

@@ -177,13 +177,13 @@ fn bad_input_gets_exit_2_and_one_line() {
         "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n",
     )
     .unwrap();
-    fs::write(dir.join("flat.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    fs::write(dir.join("line.obj"), "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n").unwrap();
     let spot = repo_model("spot.obj");
     let spot = spot.to_str().unwrap();
     for (args, problem) in [
         (vec![spot, "missing.obj"], "missing.obj"),
         (vec![spot, "points.obj"], "no faces"),
-        (vec!["flat.obj", cage.as_str()], "flat.obj"),
+        (vec!["line.obj", cage.as_str()], "one line"),
         (
             vec![spot, cage.as_str(), "--min-clearance", "nan"],
             "clearance",

@@ -288,29 +288,156 @@ fn an_empty_mesh_is_refused() {
 }
 
 #[test]
-fn a_point_cloud_with_too_few_points_or_flat_is_refused() {
+fn a_point_cloud_with_too_few_points_or_on_a_line_is_refused() {
     let dir = scratch("cloud");
     fs::write(dir.join("three.xyz"), "0 0 0\n1 0 0\n0 1 0\n").unwrap();
     assert_refused(&dir, "three.xyz", "at least 4", &[]);
-    fs::write(
-        dir.join("flat.obj"),
-        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nv 2 3 0\n",
-    )
-    .unwrap();
-    assert_refused(&dir, "flat.obj", "coplanar", &[]);
     fs::write(dir.join("line.xyz"), "0 0 0\n1 1 1\n2 2 2\n3 3 3\n4 4 4\n").unwrap();
-    assert_refused(&dir, "line.xyz", "coplanar", &[]);
+    assert_refused(&dir, "line.xyz", "one line", &[]);
+    fs::write(dir.join("line.obj"), "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n").unwrap();
+    assert_refused(&dir, "line.obj", "one line", &[]);
+}
+
+/// The flat and thin models of `tests/files/flat/`, with whether each is flat (all its points on
+/// one plane) and whether it bounds a volume.
+const FLAT_FILES: [(&str, bool, bool); 5] = [
+    ("square.obj", true, false),
+    ("disk.obj", true, false),
+    ("triangle.obj", true, false),
+    ("cloth.obj", false, false),
+    ("sheet.obj", false, true),
+];
+
+fn flat_file(name: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/files/flat")
+        .join(name)
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&fs::read(path).unwrap()).unwrap()
 }
 
 #[test]
-fn a_flat_model_is_refused() {
+fn flat_and_thin_models_get_a_verified_slab_cage_with_room_on_both_sides() {
     let dir = scratch("flat");
-    fs::write(
-        dir.join("flat.obj"),
-        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n",
-    )
-    .unwrap();
-    assert_refused(&dir, "flat.obj", "coplanar", &[]);
+    for (name, flat, bounds_volume) in FLAT_FILES {
+        let model = flat_file(name);
+        let m = model.to_str().unwrap();
+        let out = run(
+            &dir,
+            &["generate", m, "-o", "cage.obj", "--report", "r.json", "-q"],
+        );
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{name}: {:?}",
+            error_lines(&out)
+        );
+        // The cage as written: closed, manifold, no self-intersection, the model strictly
+        // inside and not touched, checked again here.
+        let (cage, mesh) = (
+            read_mesh(&dir.join("cage.obj")).unwrap(),
+            read_mesh(&model).unwrap(),
+        );
+        let v = verify(&cage, &mesh).unwrap();
+        assert!(v.passed(), "{name}: {:?}", v.failures());
+        let report = json(&dir.join("r.json"));
+        let metrics = &report["metrics"];
+        let slab = &metrics["slab"];
+        assert_eq!(slab["flat"].as_bool(), Some(flat), "{name}: {slab}");
+        // At least the tightening's floor (0.01 of the diagonal) from the model, on both sides
+        // and around it: faces included.
+        let floor = 0.01 * report["info"]["initial_box_diagonal"].as_f64().unwrap();
+        for key in ["below", "above", "clearance"] {
+            let room = slab[key].as_f64().unwrap();
+            assert!(
+                room >= floor,
+                "{name}: {key} {room} under the floor {floor}"
+            );
+        }
+        let thickness = slab["thickness"].as_f64().unwrap();
+        assert!(
+            thickness >= 2.0 * floor + slab["model_thickness"].as_f64().unwrap(),
+            "{name}"
+        );
+        // A slab, not a block: under a tenth of the model's length.
+        assert!(
+            thickness < 0.1 * report["info"]["initial_box_diagonal"].as_f64().unwrap(),
+            "{name}: {thickness}"
+        );
+        assert!(
+            metrics["cage_vertices"].as_u64().unwrap() <= 16,
+            "{name}: {metrics}"
+        );
+        let reason = metrics["volume_ratio_reason"].as_str();
+        if bounds_volume {
+            assert!(metrics["volume_ratio"].as_f64().unwrap() > 1.0, "{name}");
+            assert_eq!(reason, None, "{name}");
+        } else {
+            assert!(metrics["volume_ratio"].is_null(), "{name}");
+            let reason = reason.unwrap_or_else(|| panic!("{name}: no reason"));
+            let why = if flat { "flat" } else { "thin sheet" };
+            assert!(reason.contains(why), "{name}: {reason}");
+        }
+        // `check` judges the cage as generate did: the same figures.
+        let out = run(&dir, &["check", m, "cage.obj", "--report", "c.json", "-q"]);
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{name}: {:?}",
+            error_lines(&out)
+        );
+        let checked = json(&dir.join("c.json"));
+        assert_eq!(checked["metrics"]["slab"], *slab, "{name}");
+        assert_eq!(
+            checked["metrics"]["volume_ratio_reason"],
+            metrics["volume_ratio_reason"]
+        );
+    }
+}
+
+#[test]
+fn a_flat_model_with_a_narrow_waist_is_cut_at_the_waist() {
+    // Two squares joined by a strip a tenth as wide, all on one plane: the slicing rule cuts
+    // the strip, as it cuts a dumbbell's neck (the two boxes may then be merged, as a
+    // dumbbell's may).
+    let dir = scratch("flat-waist");
+    let mut obj = String::new();
+    let quads: [[f64; 4]; 3] = [
+        [0.0, 0.0, 1.0, 1.0],
+        [1.0, 0.45, 2.0, 0.55],
+        [2.0, 0.0, 3.0, 1.0],
+    ];
+    for (q, [x0, y0, x1, y1]) in quads.iter().enumerate() {
+        obj += &format!("v {x0} {y0} 0\nv {x1} {y0} 0\nv {x1} {y1} 0\nv {x0} {y1} 0\n");
+        let b = 4 * q + 1;
+        obj += &format!("f {} {} {}\nf {} {} {}\n", b, b + 1, b + 2, b, b + 2, b + 3);
+    }
+    fs::write(dir.join("waist.obj"), obj).unwrap();
+    let out = run(
+        &dir,
+        &[
+            "generate",
+            "waist.obj",
+            "-o",
+            "cage.obj",
+            "--report",
+            "r.json",
+            "-q",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(0), "{:?}", error_lines(&out));
+    let report = json(&dir.join("r.json"));
+    assert!(report["passed"].as_bool().unwrap());
+    assert!(
+        report["metrics"]["obbs"].as_u64().unwrap() >= 2,
+        "{}",
+        report["metrics"]
+    );
+    let cage = read_mesh(&dir.join("cage.obj")).unwrap();
+    let v = verify(&cage, &read_mesh(&dir.join("waist.obj")).unwrap()).unwrap();
+    assert!(v.passed(), "{:?}", v.failures());
 }
 
 #[test]

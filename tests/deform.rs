@@ -430,3 +430,49 @@ fn a_damaged_weight_is_bad_input_not_a_failure_of_the_tool() {
     );
     assert!(!dir.join("out.obj").exists());
 }
+
+#[test]
+fn green_coordinates_deform_a_cloth_inside_its_slab() {
+    // A cloth thinner than a voxel (`tests/files/flat/cloth.obj`) gets a slab cage; its
+    // coordinates keep their promises, and lifting one end of the slab bends the cloth with it.
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/files/flat/cloth.obj");
+    let cloth = read_mesh(&path).unwrap();
+    let made = generate_cage(&cloth, &CageParams::default()).unwrap();
+    assert!(made.metrics.slab.is_some(), "{:?}", made.metrics);
+    let cage = made.mesh;
+    check_exactness("cloth in its slab", &cloth, &cage);
+    let green = Weights::green(&cloth, &cage).unwrap();
+    // Lift the cage's far end (x at its largest) by a third of the cloth's length.
+    let far = cage
+        .positions()
+        .iter()
+        .map(|p| p[0])
+        .fold(f64::MIN, f64::max);
+    let lift = 1.0 / 3.0;
+    let posed = cage
+        .map_positions(|p| match p[0] > far - 0.05 {
+            true => [p[0], p[1], p[2] + lift],
+            false => p,
+        })
+        .unwrap();
+    let bent = green.apply(&posed).unwrap();
+    let rise = |x: std::ops::RangeInclusive<f64>| {
+        let moved: Vec<f64> = (cloth.positions().iter().zip(bent.positions()))
+            .filter(|(p, _)| x.contains(&p[0]))
+            .map(|(p, q)| q[2] - p[2])
+            .collect();
+        assert!(moved.iter().all(|d| d.is_finite()));
+        moved.iter().sum::<f64>() / moved.len() as f64
+    };
+    let (near, middle, end) = (rise(0.0..=0.1), rise(0.45..=0.55), rise(0.9..=1.0));
+    assert!(near < 0.25 * lift, "near end rose {near}");
+    assert!(end > 0.75 * lift, "far end rose {end}");
+    assert!(near < middle && middle < end, "{near} {middle} {end}");
+    // The cloth stays a smooth sheet: no vertex leaves the bent slab's span across it.
+    for (p, q) in cloth.positions().iter().zip(bent.positions()) {
+        assert!(
+            (q[1] - p[1]).abs() < 0.05,
+            "vertex at {p:?} moved across to {q:?}"
+        );
+    }
+}

@@ -64,6 +64,25 @@ fn every_kind_of_mutated_input_ends_with_0_1_or_2_and_no_output_after_a_failure(
     assert!(findings.is_empty(), "{}", lines.join("\n"));
 }
 
+/// Flat models get a slab cage (issue 36): the flat square and most of its mutations end with
+/// exit 0, a verified cage.
+#[test]
+fn a_flat_model_and_its_mutations_get_cages() {
+    let dir = common::scratch("fuzz-flat");
+    let runner = Runner::new(Path::new(common::BIN), &dir, Duration::from_secs(60));
+    let mut tally = Tally::default();
+    let findings: Vec<String> = (0..THROUGH_THE_BINARY)
+        .filter_map(|case| runner.run(Kind::Flat, SEED + 1, case, &mut tally))
+        .map(|f| format!("case {}: {}; {}", f.case, f.problem, f.stderr))
+        .collect();
+    assert!(findings.is_empty(), "{}", findings.join("\n"));
+    assert!(
+        tally.exits[0] > 0,
+        "no flat case got a cage: {:?}",
+        tally.exits
+    );
+}
+
 /// The case the issue found by mutation (issue 36): a cage vertex of 0.1834111351e308 made
 /// `check` die of SIGFPE. It is refused at reading, with the line.
 #[test]

@@ -224,7 +224,8 @@ impl<'a> Stages<'a> {
     }
 
     /// The improvement of the union's shell (2.5), or the shell as it is when it is off. The
-    /// tightening never takes a vertex nearer than the clearance the verification asks for.
+    /// tightening never takes a vertex nearer than the clearance the verification asks for; a
+    /// slab is not tightened.
     pub(super) fn improve(
         &mut self,
         model: &ModelContext,
@@ -237,6 +238,12 @@ impl<'a> Stages<'a> {
         let improve_params: ImproveParams = params
             .improve
             .kept_clear(params.verify.min_clearance_model_units, model.diagonal);
+        // A slab keeps the room its grid gave it on both sides (`ImproveParams::for_slab`).
+        let improve_params = if self.grid.voxels.slab {
+            improve_params.for_slab()
+        } else {
+            improve_params
+        };
         let (improvement, execution) = (&self.backends.improvement, &params.execution);
         let control = self.control();
         control.check()?;

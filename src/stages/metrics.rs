@@ -44,11 +44,94 @@ pub struct Metrics {
     pub hausdorff_error: f64,
     /// `vol(cage) / vol(model)`, or `None` when the model is not a closed oriented surface.
     pub volume_ratio: Option<f64>,
+    /// Why `volume_ratio` is `None` (a flat model, a point cloud, an open or unoriented
+    /// surface); `None` when it is given.
+    pub volume_ratio_reason: Option<String>,
+    /// A thin model's slab (ours): its thickness and its room on both sides, measured where
+    /// the model is thinner than one cell of the default grid ([`Slab`]); `None` otherwise.
+    pub slab: Option<Slab>,
     /// Genus of the cage, summed over its components ([`Mesh::genus`], ours).
     pub cage_genus: usize,
     /// Genus of the model, summed over its pieces ([`Mesh::genus`]: open and non-manifold
     /// models are cut into manifold pieces and their holes capped); `None` for a point cloud.
     pub model_genus: Option<usize>,
+}
+
+/// The cage of a thin model measured as a slab (ours): the model is thinner than one cell of the
+/// default grid in one direction only, or flat (its initial box's shortest edge under the
+/// longest over [`crate::stages::voxel::DEFAULT_RESOLUTION`], its middle edge not, as
+/// [`crate::stages::voxel::is_slab`] says; a plane, a disk, a sheet, a cloth), so its cage
+/// is a slab around its footprint and its volume ratio is not a measure of tightness. Lengths in
+/// model units, along the normal of the model's initial box (its shortest axis).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Slab {
+    /// All the model's points lie on one plane: its thickness is at most 1e-9 of its length
+    /// (a plane, a disk, a single triangle), against a thin sheet.
+    pub flat: bool,
+    /// The model's extent along the normal: 0 for a flat model (to within rounding).
+    pub model_thickness: f64,
+    /// The cage's extent along the normal.
+    pub thickness: f64,
+    /// How far the cage reaches beyond the model on the side the normal points away from, and
+    /// on the side it points to: the room below and above it.
+    pub below: f64,
+    /// See `below`.
+    pub above: f64,
+    /// The smallest distance from a model vertex to the cage surface, faces included: how near
+    /// the slab's sides come to the model.
+    pub clearance: f64,
+}
+
+/// [`Slab`] of `cage` around `model`, or `None` when the model is not thinner than one cell of
+/// the default grid (or has no initial box).
+pub(crate) fn slab(cage: &Mesh, model: &Mesh) -> Option<Slab> {
+    let frame = crate::stages::voxel::initial_box_or_slab(model).ok()?;
+    let extents = [0, 1, 2].map(|k| frame.hi[k] - frame.lo[k]);
+    let [length, _, model_thickness] = extents;
+    let cell = length / crate::stages::voxel::DEFAULT_RESOLUTION as f64;
+    if !crate::stages::voxel::is_slab(extents, cell) {
+        return None;
+    }
+    let normal = frame.axes[2];
+    let along = cage
+        .positions()
+        .iter()
+        .map(|&p| glam::DVec3::from_array(p).dot(normal));
+    let (lo, hi) = along.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), d| {
+        (lo.min(d), hi.max(d))
+    });
+    let clearance = crate::ffi::bridge::distances_to_surface(
+        cage.flat_positions(),
+        cage.flat_triangles(),
+        model.flat_positions(),
+    )
+    .ok()?
+    .into_iter()
+    .fold(f64::INFINITY, f64::min);
+    Some(Slab {
+        flat: model_thickness <= 1e-9 * length,
+        model_thickness,
+        thickness: hi - lo,
+        below: frame.lo[2] - lo,
+        above: hi - frame.hi[2],
+        clearance,
+    })
+}
+
+/// Why a model has no volume ratio: flat, a point cloud, or not a closed oriented surface.
+fn no_volume_ratio(model: &Mesh, slab: Option<&Slab>) -> String {
+    match slab {
+        _ if model.is_point_cloud() => "a point cloud bounds no volume".to_string(),
+        Some(s) if s.flat => {
+            "the model is flat (all its points on one plane): it bounds no volume; see slab"
+                .to_string()
+        }
+        Some(s) => format!(
+            "the model is a thin sheet (thickness {:.3e}) that is not a closed oriented surface: it bounds no volume; see slab",
+            s.model_thickness
+        ),
+        None => "the model is not a closed oriented surface: it bounds no volume".to_string(),
+    }
 }
 
 /// `vol(cage) / vol(model)` (ours, not in Table 1), or `None` when the model is not a closed
@@ -129,6 +212,7 @@ fn figures(
     with_hausdorff: bool,
 ) -> Metrics {
     let scaled: Vec<f64> = distances.iter().map(|d| d / diagonal).collect();
+    let slab = slab(cage, model);
     let sampled = if with_hausdorff {
         hausdorff(cage, model, HAUSDORFF_SPACING * diagonal).ok()
     } else {
@@ -148,6 +232,10 @@ fn figures(
         hausdorff: sampled.map(|h| h.distance() / diagonal),
         hausdorff_error: error_bound(HAUSDORFF_SPACING),
         volume_ratio: model_volume.map(|v| cage.signed_volume() / v),
+        volume_ratio_reason: model_volume
+            .is_none()
+            .then(|| no_volume_ratio(model, slab.as_ref())),
+        slab,
         cage_genus: cage.genus().unwrap_or(0),
         model_genus,
     }

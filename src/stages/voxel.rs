@@ -132,13 +132,24 @@ impl Default for VoxelParams {
 /// Why the voxelization could not be done; all of these are caused by the input or parameters.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum VoxelError {
-    /// The initial box is flat: its shortest edge is at most 1e-9 of its longest.
+    /// The initial box is flat: its shortest edge is at most 1e-9 of its longest. Only the
+    /// planner of a model's clusters meets it ([`initial_box`]): a flat part is voxelized with
+    /// the nearest other part; a flat model alone gets a slab ([`initial_box_or_slab`]).
     #[error("all points are coplanar (the model is flat: thickness {thickness:.3e} against size {size:.3e}); a cage needs a solid")]
     Flat {
         /// Shortest edge of the initial box, in model units.
         thickness: f64,
         /// Longest edge of the initial box, in model units.
         size: f64,
+    },
+    /// All points lie on one line, or on one point: the initial box's middle edge is at most
+    /// 1e-9 of its longest. A flat model gets a slab cage; a line has no footprint to cage.
+    #[error("all points lie on one line (width {width:.3e} against length {length:.3e}); a cage needs a model that spans a plane at least")]
+    Collinear {
+        /// Middle edge of the initial box, in model units.
+        width: f64,
+        /// Longest edge of the initial box, in model units.
+        length: f64,
     },
     /// The model is smaller than [`crate::mesh::MIN_SIZE`] across.
     #[error("the model is {size:.3e} across, below the 1e-50 the stages compute safely at; scale the model up")]
@@ -162,9 +173,7 @@ pub enum VoxelError {
     #[error("invalid resolution {0}: it must be at least 2 cells")]
     BadResolution(u32),
     /// A point cloud with fewer than four distinct points.
-    #[error(
-        "the point cloud has {0} distinct point(s); a cage needs at least 4, not all on one plane"
-    )]
+    #[error("the point cloud has {0} distinct point(s); a cage needs at least 4")]
     TooFewPoints(usize),
     /// [`VoxelParams::cloud_closing`] over 8 cells.
     #[error("invalid cloud closing {0}: it must be 0 to 8 cells")]
@@ -234,6 +243,12 @@ pub struct Voxels {
     pub coarsened_from: Option<f64>,
     /// The model's boundary loops and their fill ([`VoxelParams::fill_holes`]).
     pub holes: Holes,
+    /// The model is thinner than one cell along the grid's third axis (the initial box's
+    /// shortest edge), and only along it, or flat ([`is_slab`]): a plane, a disk, a sheet, a
+    /// cloth. Its grid then has three cells across
+    /// that axis, the model's layer and one inner layer on each side, so that the boxes make a
+    /// slab around the model's footprint with room on both sides (ours; see [`slab_extents`]).
+    pub slab: bool,
 }
 
 impl Voxels {
@@ -341,7 +356,7 @@ pub fn voxelize_on(mesh: &Mesh, params: &VoxelParams, threads: u32) -> Result<Vo
     if params.cloud_closing > 8 {
         return Err(VoxelError::BadClosing(params.cloud_closing));
     }
-    let initial_box = initial_box(mesh)?;
+    let initial_box = initial_box_or_slab(mesh)?;
     let longest = 2.0
         * initial_box
             .half_extents()
@@ -362,7 +377,7 @@ pub fn voxelize_on(mesh: &Mesh, params: &VoxelParams, threads: u32) -> Result<Vo
     let extents = [0, 1, 2].map(|k| initial_box.hi[k] - initial_box.lo[k]);
     let (mut size, mut coarsened_from) = (size, None);
     let (dims, cells) = loop {
-        match grid_dims(extents, size, params.max_cells) {
+        match grid_dims(slab_extents(extents, size), size, params.max_cells) {
             Ok(grid) => break grid,
             // The coarsest grid, one cell and its padding along each axis, has 27 cells: under a
             // cap below that no grid fits, and coarsening could not end.
@@ -397,6 +412,7 @@ pub fn voxelize_on(mesh: &Mesh, params: &VoxelParams, threads: u32) -> Result<Vo
         inner_count: 0,
         coarsened_from,
         holes: Holes::default(),
+        slab: is_slab(extents, size),
     };
     let feature = if cloud {
         point_cells(mesh, &voxels)
@@ -412,6 +428,12 @@ pub fn voxelize_on(mesh: &Mesh, params: &VoxelParams, threads: u32) -> Result<Vo
     } else {
         let (walls, found) = filled_walls(mesh, &voxels, &feature, params.fill_holes);
         voxels.holes = found;
+        walls
+    };
+    // A slab's footprint, thickened by a cell on each side: inner cells, as a fill's are.
+    let walls = if voxels.slab {
+        sweep(&walls, dims, 2, 1, true)
+    } else {
         walls
     };
     for (kind, &wall) in voxels.kinds.iter_mut().zip(&walls) {
@@ -451,25 +473,47 @@ pub fn point_set(mesh: &Mesh, voxels: &Voxels) -> Vec<DVec3> {
     vertices.chain(inner).collect()
 }
 
-/// The smaller (by volume) of the PCA box of the vertices and the axis-aligned box.
-pub(crate) fn initial_box(mesh: &Mesh) -> Result<Obb, VoxelError> {
-    let points = mesh.positions().iter().map(|&p| DVec3::from_array(p));
-    let mut aabb = AxisBounds::new([DVec3::X, DVec3::Y, DVec3::Z]);
-    points.clone().for_each(|p| aabb.add_point(p));
-    let aabb = aabb.to_obb().expect("a mesh has at least one vertex");
-    let best = match principal_axes(points.clone()) {
-        Some(pca) => {
-            let mut bounds = AxisBounds::new(pca.axes);
-            points.for_each(|p| bounds.add_point(p));
-            let pca_box = bounds.to_obb().expect("non-empty");
-            if pca_box.volume() < aabb.volume() {
-                pca_box
-            } else {
-                aabb
+/// Whether a model of initial box `extents` (longest first) is a slab at cells of `size`
+/// ([`Voxels::slab`]): thinner than a cell in one direction only (a plane, a sheet), or flat.
+/// A model thinner than a cell in two directions (a rod, spheres in a row far apart) has its
+/// one-cell grid as before.
+pub(crate) fn is_slab(extents: [f64; 3], size: f64) -> bool {
+    extents[2] < size && (extents[1] >= size || extents[2] <= 1e-9 * extents[0])
+}
+
+/// The extents the grid is laid over: the initial box's, with a slab's thickness (under one
+/// `size` cell, [`Voxels::slab`]) raised to 2.5 cells, so that its grid has three cells across
+/// and the model's layer in the middle one (2.5 rather than 3: its cells, ceil(2.5) = 3, do not
+/// depend on the rounding of the division).
+fn slab_extents(extents: [f64; 3], size: f64) -> [f64; 3] {
+    if is_slab(extents, size) {
+        [extents[0], extents[1], 2.5 * size]
+    } else {
+        extents
+    }
+}
+
+/// The initial box of a model that may be flat: [`initial_box`], or, for a model whose points
+/// all lie on one plane, the smaller box of zero thickness (the PCA box of a tilted plane),
+/// axes sorted longest first. A model on one line is refused ([`VoxelError::Collinear`]).
+pub(crate) fn initial_box_or_slab(mesh: &Mesh) -> Result<Obb, VoxelError> {
+    match initial_box(mesh) {
+        Err(VoxelError::Flat { .. }) => {
+            let flat = smaller_box(mesh, true).sorted_longest_first();
+            let [length, width] = [0, 1].map(|k| flat.hi[k] - flat.lo[k]);
+            if !(length > 0.0) || width <= 1e-9 * length {
+                return Err(VoxelError::Collinear { width, length });
             }
+            Ok(flat)
         }
-        None => aabb,
-    };
+        other => other,
+    }
+}
+
+/// The smaller (by volume) of the PCA box of the vertices and the axis-aligned box, refused
+/// when it is flat ([`VoxelError::Flat`]; [`initial_box_or_slab`] takes flat models).
+pub(crate) fn initial_box(mesh: &Mesh) -> Result<Obb, VoxelError> {
+    let best = smaller_box(mesh, false);
     let size = best.half_extents().iter().cloned().fold(0.0, f64::max);
     let thickness = best
         .half_extents()
@@ -486,6 +530,38 @@ pub(crate) fn initial_box(mesh: &Mesh) -> Result<Obb, VoxelError> {
         });
     }
     Ok(best.sorted_longest_first())
+}
+
+/// The area of a box's largest face: how two flat boxes are compared (their volumes are 0, and
+/// a line's PCA box has no area where its axis-aligned box may have one).
+fn footprint(b: &Obb) -> f64 {
+    let mut e = [0, 1, 2].map(|k| b.hi[k] - b.lo[k]);
+    e.sort_by(|x, y| y.total_cmp(x));
+    e[0] * e[1]
+}
+
+/// The smaller, by volume, of the PCA box of the vertices and the axis-aligned box; of two
+/// equal, the axis-aligned one, or, when `flat` (a flat model: both may have volume 0), the one
+/// of the smaller [`footprint`].
+fn smaller_box(mesh: &Mesh, flat: bool) -> Obb {
+    let points = mesh.positions().iter().map(|&p| DVec3::from_array(p));
+    let mut aabb = AxisBounds::new([DVec3::X, DVec3::Y, DVec3::Z]);
+    points.clone().for_each(|p| aabb.add_point(p));
+    let aabb = aabb.to_obb().expect("a mesh has at least one vertex");
+    match principal_axes(points.clone()) {
+        Some(pca) => {
+            let mut bounds = AxisBounds::new(pca.axes);
+            points.for_each(|p| bounds.add_point(p));
+            let pca_box = bounds.to_obb().expect("non-empty");
+            let (v, w) = (pca_box.volume(), aabb.volume());
+            if v < w || (flat && v == w && footprint(&pca_box) < footprint(&aabb)) {
+                pca_box
+            } else {
+                aabb
+            }
+        }
+        None => aabb,
+    }
 }
 
 /// Smallest distance between two distinct vertices, by a sweep along x.
@@ -824,14 +900,53 @@ mod tests {
     }
 
     #[test]
-    fn a_flat_mesh_is_refused() {
+    fn a_flat_mesh_gets_a_slab_of_three_layers() {
+        // A triangle on a tilted plane: its grid lies in the plane, whatever the world axes.
+        let n = DVec3::new(1.0, 2.0, 2.0) / 3.0;
+        let (u, v) = (
+            DVec3::new(2.0, -1.0, 0.0).normalize(),
+            n.cross(DVec3::new(2.0, -1.0, 0.0).normalize()),
+        );
+        let at = |a: f64, b: f64| (u * a + v * b + n * 0.25).to_array();
         let mesh = Mesh::new(
-            vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            vec![at(0.0, 0.0), at(1.0, 0.0), at(0.0, 1.0)],
             vec![[0, 1, 2]],
         )
         .unwrap();
-        let err = voxelize(&mesh, &VoxelParams::default()).unwrap_err();
-        assert!(matches!(err, VoxelError::Flat { .. }), "{err}");
+        let v = voxelize(&mesh, &VoxelParams::default()).unwrap();
+        assert!(v.slab);
+        assert!(v.axes[2].dot(n).abs() > 1.0 - 1e-9, "{:?}", v.axes);
+        // Three layers and their padding: the model's in the middle, inner cells beside it.
+        assert_eq!(v.dims[2], 5);
+        for i in 0..v.kinds.len() {
+            let [x, y, z] = v.cell(i);
+            let kind = v.kinds[i];
+            match z {
+                2 => assert_ne!(kind, VoxelKind::Inner, "cell {x} {y} {z}"),
+                1 | 3 => {
+                    let middle = v.kinds[v.index([x, y, 2])];
+                    assert_eq!(
+                        kind == VoxelKind::Inner,
+                        middle == VoxelKind::Feature,
+                        "cell {x} {y} {z}"
+                    );
+                }
+                _ => assert_eq!(kind, VoxelKind::Outer, "cell {x} {y} {z}"),
+            }
+        }
+        assert!(v.feature_count > 0 && v.inner_count == 2 * v.feature_count);
+        // A solid model is no slab, and its grid is as it was.
+        let cube = voxelize(&cuboid([0.0; 3], [1.0; 3]), &VoxelParams::default()).unwrap();
+        assert!(!cube.slab);
+        // A line is refused.
+        let line = Mesh::new(
+            vec![[0.0; 3], [1.0, 1.0, 0.0], [2.0, 2.0, 0.0], [0.5, 0.5, 0.0]],
+            vec![[0, 1, 2], [0, 3, 1]],
+        );
+        if let Ok(line) = line {
+            let err = voxelize(&line, &VoxelParams::default()).unwrap_err();
+            assert!(matches!(err, VoxelError::Collinear { .. }), "{err}");
+        }
     }
 
     #[test]
@@ -986,7 +1101,7 @@ mod tests {
     }
 
     #[test]
-    fn clouds_of_fewer_than_four_points_or_flat_are_refused() {
+    fn clouds_of_fewer_than_four_points_or_on_a_line_are_refused() {
         let three = Mesh::new(vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], vec![]).unwrap();
         assert_eq!(
             voxelize(&three, &VoxelParams::default()).unwrap_err(),
@@ -996,9 +1111,12 @@ mod tests {
             .map(|i| [i as f64, (i * i % 7) as f64, 0.0])
             .collect();
         let flat = Mesh::new(flat, vec![]).unwrap();
+        assert!(voxelize(&flat, &VoxelParams::default()).unwrap().slab);
+        let line: Vec<[f64; 3]> = (0..20).map(|i| [i as f64, 2.0 * i as f64, 0.0]).collect();
+        let line = Mesh::new(line, vec![]).unwrap();
         assert!(matches!(
-            voxelize(&flat, &VoxelParams::default()),
-            Err(VoxelError::Flat { .. })
+            voxelize(&line, &VoxelParams::default()),
+            Err(VoxelError::Collinear { .. })
         ));
         let bad = VoxelParams {
             cloud_closing: 9,

@@ -16,15 +16,24 @@ pub(crate) fn print_wrote(m: &Metrics, path: &Path, say: &impl Fn(String)) {
 /// A cage's counts and Table 1's figures, as the last line of a run gives them.
 pub(crate) fn figures(m: &Metrics) -> String {
     format!(
-        "{} vertices, {} triangles; scaled distance max {:.4} mean {:.4}; volume ratio {}",
+        "{} vertices, {} triangles; scaled distance max {:.4} mean {:.4}; volume ratio {}{}",
         m.cage_vertices,
         m.cage_triangles,
         m.scaled_distance_max,
         m.scaled_distance_mean,
-        m.volume_ratio
-            .map_or("n/a (the model bounds no volume)".to_string(), |r| format!(
-                "{r:.3}"
-            ))
+        m.volume_ratio.map_or_else(
+            || format!(
+                "n/a ({})",
+                m.volume_ratio_reason
+                    .as_deref()
+                    .unwrap_or("the model bounds no volume")
+            ),
+            |r| format!("{r:.3}")
+        ),
+        m.slab.map_or(String::new(), |s| format!(
+            "; slab {:.3e} thick (the model {:.3e}), {:.3e} below and {:.3e} above it, clearance {:.3e}",
+            s.thickness, s.model_thickness, s.below, s.above, s.clearance
+        ))
     )
 }
 

@@ -60,8 +60,9 @@ impl ClusterVoxels {
 }
 
 /// Voxelizes the clusters of `todo` (each with why it was merged from others) beside the grids
-/// of `done`; a cluster that cannot be voxelized on its own (flat, too few points) is merged
-/// with the nearest other cluster and voxelized again. Returns every grid, ordered by the
+/// of `done`; a cluster that cannot be voxelized on its own (on one line, too few points), or
+/// is flat while another cluster is left, is merged with the nearest other cluster and
+/// voxelized again (a flat model alone gets a slab, [`voxel::initial_box_or_slab`]). Returns every grid, ordered by the
 /// smallest vertex of its cluster. Other voxelization errors, and one of the last cluster
 /// left, are returned as they are.
 pub(crate) fn voxelize(
@@ -73,7 +74,13 @@ pub(crate) fn voxelize(
     let mut todo: VecDeque<(Cluster, Vec<String>)> = todo.into();
     while let Some((cluster, merged)) = todo.pop_front() {
         let mesh = cluster.mesh(model);
-        let e = match Grid::new(&mesh, &params.of(&mesh), 1) {
+        // A flat cluster joins the nearest other; a flat model alone gets a slab.
+        let flat = match voxel::initial_box(&mesh) {
+            Err(e @ VoxelError::Flat { .. }) if !(done.is_empty() && todo.is_empty()) => Some(e),
+            _ => None,
+        };
+        let e = match flat.map_or_else(|| Grid::new(&mesh, &params.of(&mesh), 1), |e| Err(e.into()))
+        {
             Ok(grid) => {
                 done.push(Arc::new(ClusterGrid {
                     cluster,
@@ -89,6 +96,7 @@ pub(crate) fn voxelize(
             e,
             Error::Voxel(
                 VoxelError::Flat { .. }
+                    | VoxelError::Collinear { .. }
                     | VoxelError::TooFewPoints(_)
                     | VoxelError::NoVertexDistance
             )

@@ -328,6 +328,20 @@ impl ImproveParams {
         }
     }
 
+    /// These parameters for a slab's cage ([`crate::stages::voxel::Voxels::slab`]): no
+    /// tightening, and so no minimum count (it refines by moving). The union of a slab's boxes
+    /// lies a cell and a half from the model on both sides, over the floor at the default grid;
+    /// the tightening moves vertices to the floor but lets the faces between them come nearer:
+    /// the shrink flow brought a face of a single triangle's slab 0.0009 from a corner of the
+    /// triangle, against a floor of 0.0128 (ours).
+    pub(crate) fn for_slab(&self) -> ImproveParams {
+        ImproveParams {
+            tightening: Tightening::Off,
+            min_vertices: None,
+            ..self.clone()
+        }
+    }
+
     /// These parameters with the tightening's floor raised to `min_clearance` (model units)
     /// where that is farther than `tighten_gap_of_diagonal`: the tightening then never takes a vertex nearer
     /// than the verification allows. A hair farther (a relative 1e-9), so that rounding in the

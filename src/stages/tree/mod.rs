@@ -683,7 +683,10 @@ impl<'a> Builder<'a> {
             }
             T1Reading::CuttableSamples => t1_min_over_max(&smooth[0], Some(&cuttable[0])),
         };
-        let t2 = (obb.hi[2] - obb.lo[2]) / (obb.hi[0] - obb.lo[0]);
+        // A slab's boxes are as thin as its grid ([`Voxels::slab`]): their shape is that of
+        // their footprint, the middle over the longest edge.
+        let short = if ctx.voxels.slab { 1 } else { 2 };
+        let t2 = (obb.hi[short] - obb.lo[short]) / (obb.hi[0] - obb.lo[0]);
         Examined {
             sections,
             smooth,

@@ -68,11 +68,13 @@ pub enum Kind {
     Pose,
     /// The weights file of `deform --weights W --to POSE`.
     Weights,
+    /// A flat model (a square on one plane, OBJ), for `generate`: it gets a slab cage.
+    Flat,
 }
 
 impl Kind {
     /// Every kind.
-    pub const ALL: [Kind; 10] = [
+    pub const ALL: [Kind; 11] = [
         Kind::Obj,
         Kind::Off,
         Kind::PlyAscii,
@@ -83,6 +85,7 @@ impl Kind {
         Kind::CheckCage,
         Kind::Pose,
         Kind::Weights,
+        Kind::Flat,
     ];
 
     /// Its name in the harness's lines.
@@ -98,6 +101,7 @@ impl Kind {
             Kind::CheckCage => "check-cage",
             Kind::Pose => "pose",
             Kind::Weights => "weights",
+            Kind::Flat => "flat",
         }
     }
 
@@ -112,6 +116,7 @@ impl Kind {
             Kind::CheckCage => "cage.obj",
             Kind::Pose => "pose.obj",
             Kind::Weights => "in.weights",
+            Kind::Flat => "flat.obj",
         }
     }
 
@@ -148,6 +153,20 @@ fn cube(lo: f64, hi: f64) -> Mesh {
 /// The model every kind shares: the unit cube.
 pub fn model() -> Mesh {
     cube(0.0, 1.0)
+}
+
+/// A flat model: the unit square on the plane z = 0.5, as a 3 x 3 grid of vertices.
+pub fn flat() -> Mesh {
+    let positions = (0..9)
+        .map(|i| [(i % 3) as f64 / 2.0, (i / 3) as f64 / 2.0, 0.5])
+        .collect();
+    let triangles = (0..4)
+        .flat_map(|q| {
+            let v = (q % 2 + 3 * (q / 2)) as u32;
+            [[v, v + 1, v + 4], [v, v + 4, v + 3]]
+        })
+        .collect();
+    Mesh::new(positions, triangles).expect("a square")
 }
 
 /// The rest cage: a cube around the model.
@@ -222,6 +241,7 @@ pub fn seed(kind: Kind) -> Vec<u8> {
         Kind::Weights => Weights::bind(&model, &cage(), &DeformParams::default())
             .expect("the cube binds to its cage")
             .encode(),
+        Kind::Flat => encode_mesh(&flat(), Format::Obj),
     }
 }
 
@@ -381,7 +401,7 @@ pub fn in_process(kind: Kind, seed: u64, case: usize) -> Result<bool, String> {
     let (input, _) = case_input(kind, seed, case);
     let run = || -> Result<(), String> {
         let format = match kind {
-            Kind::Obj | Kind::CheckCage | Kind::Pose => Format::Obj,
+            Kind::Obj | Kind::CheckCage | Kind::Pose | Kind::Flat => Format::Obj,
             Kind::Off => Format::Off,
             Kind::PlyAscii | Kind::PlyBinary => Format::Ply,
             Kind::StlAscii | Kind::StlBinary => Format::Stl,
