@@ -71,8 +71,8 @@ def run(extension: object, model: str, how: str, repeat: int) -> dict[str, objec
     if how == "plain":
         bpy.ops.object.obbcage_generate()
         cage = bpy.data.objects[f"{obj.name}_cage"]
-        extension.operators.bind_mesh_deform(  # type: ignore[attr-defined]
-            bpy.context, obj, cage, 5)
+        extension.operators.bind_new(  # type: ignore[attr-defined]
+            bpy.context, obj, cage, 5, True)
     else:
         bpy.ops.object.obbcage_generate_bind(precision=int(how.split()[1]))
         cage = bpy.data.objects[f"{obj.name}_cage"]
