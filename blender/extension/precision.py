@@ -6,22 +6,27 @@ side over the cage's bounding box: the box made cubic on its longest side L, pad
 cells each way. A cell is then L (2^P + 2.2) / ((2^P - 2) (2^P + 2)): 3.4% of L at precision
 5, 1.6% at 6. Model vertices nearer the cage than about a cell get the boundary cells'
 interpolation, and a similarity of the cage moves them off its exact image (docs/blender.md).
-The extension therefore keeps the cage one cell away from the model at the chosen precision.
+The extension therefore keeps the cage one cell away from the model at the precision it binds
+at (operators.cage_with_clearance: obbcage's cage of the model grown along its normals).
 """
 
 from __future__ import annotations
 
-# The precision "Generate Cage and Bind" prefers. Ours, from the table in docs/blender.md: at 5
-# thin parts (a horse's legs) are one or two cells across and 84-97% of the vertices follow a
-# similarity within 1e-3; at 6, 97.5-100%; 7 took Blender 170 s to bind the horse.
+# The precision "Generate Cage and Bind" prefers where its bind is quick. Ours, from the table
+# in docs/blender.md: with the cage one cell away, 5 and 6 both put 100% of the shipped models'
+# vertices within 1e-3 of a similarity's image; 6's cell is half 5's, so its cages are
+# tighter (volume ratios 1.86-2.62 against 2.27-3.51, the octopus 6.9 against 12.5), and its
+# binds take ten to a hundred times as long (3-43 s against 0.2-1.6 s on two busy cores). 7
+# took 172 s to bind the horse.
 PREFERRED_PRECISION = 6
-# Blender's bind solves one sparse system over the grid cells inside the cage, once per cage
-# vertex; its time grows faster than the cell count. Above this many cells (estimated, at the
-# preferred precision) the bind falls back to one precision less. Ours, from the table: the
-# models estimated under it bound at 6 in 2-12 s on two busy cores, those over it in 9-45 s.
-MAX_BIND_CELLS = 30_000
-# The estimate takes the cage's volume as this many times the model's (the rule's cages had
-# volume ratios of 1.8-2.5, the octopus' 5.3).
+# Blender's bind solves a sparse system over the grid cells inside the cage; its time grows
+# faster than their count. Above this many cells (estimated, at the preferred precision) the
+# bind takes one precision less. Ours, from the table: homer (estimated 15,400 cells) bound at
+# 6 in 3.0 s; the models estimated over it took 7-43 s at 6, and 0.2-1.6 s at 5 (the estimate
+# misses the octopus: 5,400 cells, 7.3 s).
+MAX_BIND_CELLS = 16_000
+# The estimate takes the cage's volume as this many times the model's (the rule's cages at 6
+# had volume ratios of 1.86-2.62, the octopus' 6.9).
 CAGE_VOLUME_RATIO = 2.0
 
 
