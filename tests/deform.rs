@@ -430,3 +430,61 @@ fn a_damaged_weight_is_bad_input_not_a_failure_of_the_tool() {
     );
     assert!(!dir.join("out.obj").exists());
 }
+
+/// The box around `mesh` grown by `pad` of its size on each side (negative: shrunk).
+fn padded_box(mesh: &Mesh, pad: f64) -> Mesh {
+    let [lo, hi] = mesh.bounds();
+    let (lo, hi) = (DVec3::from(lo), DVec3::from(hi));
+    cuboid(lo - pad * (hi - lo), hi + pad * (hi - lo))
+}
+
+#[test]
+fn our_cage_posed_by_another_cage_then_poses_the_model() {
+    let dir = scratch("cage-by-cage");
+    let (homer, cage) = homer_files(&dir);
+    // Another cage (an artist's, a rig's): a box a little inside ours in places, so that some
+    // of our cage's vertices lie outside it.
+    let other = padded_box(&homer, 0.01);
+    write_mesh(&dir.join("other.obj"), &other).unwrap();
+    write_mesh(&dir.join("other_posed.obj"), &mapped(&other, affine)).unwrap();
+    let out = run(
+        &dir,
+        &"deform cage.obj --cage other.obj --to other_posed.obj -o cage_posed.obj"
+            .split(' ')
+            .collect::<Vec<_>>(),
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("so mean value coordinates are used"),
+        "{}",
+        stderr(&out)
+    );
+    // Mean value coordinates follow affine maps, outside the cage too.
+    let cage_posed = read_mesh(&dir.join("cage_posed.obj")).unwrap();
+    assert_close("our cage posed", &cage_posed, &mapped(&cage, affine), 1e-9);
+    // The posed cage is our cage's file with only its positions moved.
+    let (was, now) = (
+        fs::read_to_string(dir.join("cage.obj")).unwrap(),
+        fs::read_to_string(dir.join("cage_posed.obj")).unwrap(),
+    );
+    let faces = |text: &str| -> Vec<String> {
+        text.lines()
+            .filter(|l| !l.starts_with("v "))
+            .map(str::to_string)
+            .collect()
+    };
+    assert_eq!(faces(&was), faces(&now));
+    // Then our cage poses the model.
+    run_ok(
+        &dir,
+        "deform homer.off --cage cage.obj --coords mvc --to cage_posed.obj -o homer_posed.obj",
+    );
+    let posed = read_mesh(&dir.join("homer_posed.obj")).unwrap();
+    assert_close("the model posed", &posed, &mapped(&homer, affine), 1e-9);
+    // Asked for, Green coordinates refuse a model outside the cage.
+    assert_refused(
+        &dir,
+        "deform cage.obj --cage other.obj --coords green --to other_posed.obj -o out.obj",
+        &["not strictly inside"],
+    );
+}

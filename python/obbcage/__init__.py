@@ -85,7 +85,7 @@ class Cage:
         return bool(self.report["passed"])
 
     def write(self, path: PathLike, *, report: Optional[PathLike] = None) -> None:
-        """Writes the cage to ``path`` (.obj, .off, .ply or .stl, atomically), and the report
+        """Writes the cage to ``path`` (.obj, .off, .ply, .stl, .glb or .gltf, atomically), and the report
         to ``report`` (a .json file) when given."""
         write_mesh(path, self.vertices, self.faces)
         if report is not None:

@@ -156,7 +156,7 @@ def test_bad_input_raises_input_error_with_the_command_lines_message(tmp_path: P
         (lambda: obbcage.check(V, F, V, np.zeros((0, 3), dtype=np.int64)), "the cage has no faces"),
         (lambda: obbcage.bind(V, nan, F), "cage_vertices: vertex 7 has a non-finite"),
         (lambda: obbcage.bind(V, V, out_of_range), "cage_faces: face 3 refers to vertex 200"),
-        (lambda: obbcage.write_mesh(tmp_path / "x.abc", V, F), "expected .obj, .off, .ply or .stl"),
+        (lambda: obbcage.write_mesh(tmp_path / "x.abc", V, F), "expected .obj, .off, .ply, .stl, .glb or .gltf"),
         (lambda: obbcage.write_mesh(tmp_path / "x.obj", V, out_of_range), "faces: face 3"),
         (lambda: obbcage.generate(V, F, profile=3), "profile 3: expected"),  # type: ignore[arg-type]
         (lambda: obbcage.generate(V, F, min_clearance=float("nan")), "Out of range float"),

@@ -31,6 +31,12 @@ pub enum Format {
     Ply,
     /// Stereolithography: ASCII or binary; written as binary (single precision).
     Stl,
+    /// glTF 2.0 binary (`.glb`): the default scene's triangles, node transforms applied; written
+    /// with single-precision positions, the only kind glTF has.
+    Glb,
+    /// glTF 2.0 JSON (`.gltf`), its buffers embedded (`data:` URIs) or in files beside it; read
+    /// as [`Format::Glb`], written with the buffer embedded.
+    Gltf,
     /// Points as text (`.xyz` or `.pts`): `x y z` per line, further columns ignored, `#`
     /// comments; a point cloud, so written without the triangles.
     Xyz,
@@ -44,17 +50,31 @@ impl Format {
 }
 
 impl Format {
-    /// Picks the format from the extension of `path` (`.obj`, `.off`, `.ply`, `.stl`, `.xyz`,
-    /// `.pts`, any case).
+    /// Picks the format from the extension of `path` (`.obj`, `.off`, `.ply`, `.stl`, `.glb`,
+    /// `.gltf`, `.xyz`, `.pts`, any case).
     ///
     /// # Errors
     /// [`ReadError::UnknownExtension`] for any other extension or none.
     pub fn from_path(path: &Path) -> Result<Format, ReadError> {
-        format_of(path).map_err(|extension| ReadError::UnknownExtension {
-            path: path.to_path_buf(),
-            extension,
+        format_of(path).map_err(|extension| match extension {
+            Some(extension) if is_not_read(&extension) => ReadError::NotRead {
+                path: path.to_path_buf(),
+                extension,
+            },
+            extension => ReadError::UnknownExtension {
+                path: path.to_path_buf(),
+                extension,
+            },
         })
     }
+}
+
+/// The extensions of the formats modellers save in that we do not read (FBX, Blender's own,
+/// USD, 3DS, COLLADA): they get [`ReadError::NotRead`], which says what to export instead.
+pub const NOT_READ: [&str; 8] = ["fbx", "blend", "usd", "usda", "usdc", "usdz", "3ds", "dae"];
+
+fn is_not_read(extension: &str) -> bool {
+    NOT_READ.iter().any(|e| extension.eq_ignore_ascii_case(e))
 }
 
 /// The format named by the extension, or the unrecognised extension itself (`None` if there is none).
@@ -65,6 +85,8 @@ fn format_of(path: &Path) -> Result<Format, Option<String>> {
         Some("off") => Ok(Format::Off),
         Some("ply") => Ok(Format::Ply),
         Some("stl") => Ok(Format::Stl),
+        Some("glb") => Ok(Format::Glb),
+        Some("gltf") => Ok(Format::Gltf),
         Some("xyz" | "pts") => Ok(Format::Xyz),
         _ => Err(extension),
     }
@@ -147,7 +169,7 @@ pub enum ReadError {
     },
     /// The extension names no supported format.
     #[error(
-        "{}: {} (expected .obj, .off, .ply or .stl, or .xyz or .pts for points)",
+        "{}: {} (expected .obj, .off, .ply, .stl, .glb or .gltf, or .xyz or .pts for points)",
         .path.display(),
         Extension(.extension)
     )]
@@ -156,6 +178,17 @@ pub enum ReadError {
         path: PathBuf,
         /// Its extension, `None` when it has none.
         extension: Option<String>,
+    },
+    /// A modeller's format that is not read ([`NOT_READ`]).
+    #[error(
+        "{}: the .{extension} format is not read; export glTF or OBJ instead (or OFF, PLY, STL)",
+        .path.display()
+    )]
+    NotRead {
+        /// The file.
+        path: PathBuf,
+        /// Its extension, as written.
+        extension: String,
     },
     /// The bytes are not a mesh of the format: the file's [`ParseError`].
     #[error("{}: {error}", .path.display())]
@@ -172,7 +205,7 @@ pub enum ReadError {
 pub enum WriteError {
     /// The extension names no supported format.
     #[error(
-        "{}: {} (expected .obj, .off, .ply or .stl)",
+        "{}: {} (expected .obj, .off, .ply, .stl, .glb or .gltf)",
         .path.display(),
         Extension(.extension)
     )]
@@ -303,20 +336,23 @@ pub fn read_mesh(path: &Path) -> Result<Mesh, ReadError> {
         path: path.to_path_buf(),
         error,
     })?;
-    parse_mesh(&bytes, format).map_err(|error| error.at(path))
+    parse_counted(&bytes, format, path.parent())
+        .map(|parsed| parsed.mesh)
+        .map_err(|error| error.at(path))
 }
 
 /// Parses a whole file's bytes as `format`, then welds bit-identical vertices (order of first
 /// occurrence kept), remaps the faces and drops triangles that repeat a vertex.
 ///
 /// Polygons are fan-triangulated. A file with vertices but no faces gives a point cloud (a mesh
-/// with no triangles). Never panics, whatever the bytes.
+/// with no triangles). A glTF file's external buffers are not found from bytes alone (use
+/// [`read_mesh`]). Never panics, whatever the bytes.
 ///
 /// # Errors
 /// Malformed text or header, a truncated binary body, a non-finite coordinate, a face naming a
 /// missing vertex, a polygon with fewer than 3 vertices, or no vertices at all.
 pub fn parse_mesh(bytes: &[u8], format: Format) -> Result<Mesh, ParseError> {
-    parse_counted(bytes, format).map(|parsed| parsed.mesh)
+    parse_counted(bytes, format, None).map(|parsed| parsed.mesh)
 }
 
 /// A parsed mesh and how many triangles welding made degenerate (kept for the tests; callers
@@ -325,6 +361,8 @@ struct Parsed {
     mesh: Mesh,
     #[cfg_attr(not(test), allow(dead_code))]
     dropped: usize,
+    /// For each vertex of the file, in file order, its vertex in `mesh`.
+    welded: Vec<u32>,
 }
 
 /// What a format parser produces: positions in file order and triangles indexing them, every
@@ -334,7 +372,12 @@ struct Raw {
     triangles: Vec<[u32; 3]>,
 }
 
-fn parse_counted(bytes: &[u8], format: Format) -> Result<Parsed, ParseError> {
+/// `folder`: where a glTF file's external buffers are (none: they are refused).
+fn parse_counted(
+    bytes: &[u8],
+    format: Format,
+    folder: Option<&Path>,
+) -> Result<Parsed, ParseError> {
     // A blank file is "no vertices" in every format, rather than a format-specific complaint
     // about a missing header.
     if bytes.iter().all(u8::is_ascii_whitespace) {
@@ -345,6 +388,7 @@ fn parse_counted(bytes: &[u8], format: Format) -> Result<Parsed, ParseError> {
         Format::Off => off::parse(bytes)?,
         Format::Ply => ply::parse(bytes)?,
         Format::Stl => stl::parse(bytes)?,
+        Format::Glb | Format::Gltf => gltf::parse(bytes, folder)?,
         Format::Xyz => xyz::parse(bytes)?,
     };
     weld_counted(raw)
@@ -416,7 +460,11 @@ fn weld_counted(raw: Raw) -> Result<Parsed, ParseError> {
         }
     }
     let mesh = Mesh::new(welded, kept)?;
-    Ok(Parsed { mesh, dropped })
+    Ok(Parsed {
+        mesh,
+        dropped,
+        welded: remap,
+    })
 }
 
 fn too_many_vertices() -> ParseError {
@@ -428,7 +476,8 @@ fn too_many_vertices() -> ParseError {
 
 /// Writes `mesh` to `path` atomically, in the format its extension names.
 ///
-/// STL keeps only triangles, in single precision (coordinates beyond the `f32` range saturate),
+/// glTF keeps positions in single precision. STL keeps only triangles, in single precision
+/// (coordinates beyond the `f32` range saturate),
 /// so a point cloud written as STL reads back as empty and unreferenced vertices are lost; the
 /// other formats keep everything exactly.
 ///
@@ -444,6 +493,8 @@ pub fn write_mesh(path: &Path, mesh: &Mesh) -> Result<(), WriteError> {
 
 /// Encodes `mesh` as the bytes of a `format` file; the same mesh always gives the same bytes.
 ///
+/// STL and glTF hold positions in single precision.
+///
 /// Text formats print coordinates with the shortest digits that parse back to the same `f64`,
 /// so OBJ, OFF and PLY round-trip bit for bit.
 pub fn encode_mesh(mesh: &Mesh, format: Format) -> Vec<u8> {
@@ -452,6 +503,8 @@ pub fn encode_mesh(mesh: &Mesh, format: Format) -> Vec<u8> {
         Format::Off => off::encode(mesh),
         Format::Ply => ply::encode(mesh),
         Format::Stl => stl::encode(mesh),
+        Format::Glb => gltf::encode(mesh, &[], None, true),
+        Format::Gltf => gltf::encode(mesh, &[], None, false),
         Format::Xyz => xyz::encode(mesh),
     }
 }
@@ -681,9 +734,23 @@ impl Fnv1a {
 
 // ---------------------------------------------------------------------------------------------
 
+mod gltf;
+
 mod obj;
 
 mod off;
+
+mod passthrough;
+pub use passthrough::ModelFile;
+
+/// The bytes of a glTF file (`binary`: `.glb`, else `.gltf` with its buffer embedded) of
+/// `rest` with each of `poses` (meshes with `rest`'s vertices and triangles) as a morph
+/// target, and with `animate` (frames a second) an animation stepping from the rest pose
+/// through the poses, one a frame. Positions in single precision; the same meshes always give
+/// the same bytes.
+pub fn encode_poses(rest: &Mesh, poses: &[&Mesh], animate: Option<f64>, binary: bool) -> Vec<u8> {
+    gltf::encode(rest, poses, animate, binary)
+}
 
 mod ply;
 

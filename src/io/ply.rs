@@ -1,6 +1,8 @@
 //! Stanford PLY: ASCII and binary of either byte order; written as binary little endian.
 
+use super::passthrough::{carried_normals, Corners};
 use super::*;
+use std::ops::Range;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Scalar {
@@ -115,11 +117,37 @@ struct Header {
 struct Layout {
     /// The vertex element and the property indices of x, y and z.
     vertex: Option<(usize, [usize; 3])>,
+    /// The property indices of nx, ny and nz, when the vertex element has all three as numbers.
+    normal: Option<[usize; 3]>,
     /// The face element and the property index of its vertex list.
     face: Option<(usize, usize)>,
 }
 
 pub(super) fn parse(bytes: &[u8]) -> Result<Raw, ParseError> {
+    parse_keeping(bytes, false).map(|(raw, _)| raw)
+}
+
+/// Where one number of a vertex sits in the file: its bytes (absolute) and, in a binary body,
+/// its type.
+#[derive(Debug, Clone)]
+struct Slot {
+    bytes: Range<usize>,
+    scalar: Option<Scalar>,
+    /// `3 * vertex + axis`.
+    number: usize,
+}
+
+/// The slots of the positions (three a vertex) and, if the vertices have them, of the normals.
+#[derive(Debug, Default)]
+struct Slots {
+    positions: Vec<Slot>,
+    normals: Vec<Slot>,
+    normal_values: Vec<[f64; 3]>,
+    big_endian: bool,
+}
+
+/// [`parse`], and with `keep` the slots of the numbers [`encode_posed`] replaces.
+fn parse_keeping(bytes: &[u8], keep: bool) -> Result<(Raw, Slots), ParseError> {
     let header = parse_header(bytes)?;
     let layout = layout(&header.elements)?;
     let vertex_count = layout
@@ -132,6 +160,11 @@ pub(super) fn parse(bytes: &[u8]) -> Result<Raw, ParseError> {
         triangles: Vec::new(),
         polygon: Vec::new(),
         vertex_count,
+        slots: keep.then(|| Slots {
+            big_endian: matches!(header.encoding, Encoding::Binary { big_endian: true }),
+            ..Slots::default()
+        }),
+        body_offset: header.body,
     };
     match header.encoding {
         Encoding::Ascii => read_ascii(body, &header, &layout, &mut sink)?,
@@ -139,10 +172,13 @@ pub(super) fn parse(bytes: &[u8]) -> Result<Raw, ParseError> {
             read_binary(body, &header, &layout, big_endian, &mut sink)?
         }
     }
-    Ok(Raw {
-        positions: sink.positions,
-        triangles: sink.triangles,
-    })
+    Ok((
+        Raw {
+            positions: sink.positions,
+            triangles: sink.triangles,
+        },
+        sink.slots.unwrap_or_default(),
+    ))
 }
 
 fn parse_header(bytes: &[u8]) -> Result<Header, ParseError> {
@@ -252,6 +288,7 @@ fn scalar(word: Option<&[u8]>, line: Option<usize>) -> Result<Scalar, ParseError
 
 fn layout(elements: &[Element]) -> Result<Layout, ParseError> {
     let mut vertex = None;
+    let mut normal = None;
     if let Some(e) = elements.iter().position(|e| e.name == b"vertex") {
         let properties = &elements[e].properties;
         let find = |axis: &str| match properties.iter().position(|p| p.name == axis.as_bytes()) {
@@ -266,6 +303,11 @@ fn layout(elements: &[Element]) -> Result<Layout, ParseError> {
             )),
         };
         vertex = Some((e, [find("x")?, find("y")?, find("z")?]));
+        normal = ["nx", "ny", "nz"]
+            .map(|axis| find(axis).ok())
+            .into_iter()
+            .collect::<Option<Vec<_>>>()
+            .map(|n| [n[0], n[1], n[2]]);
     }
     let mut face = None;
     if let Some(e) = elements.iter().position(|e| e.name == b"face") {
@@ -280,7 +322,11 @@ fn layout(elements: &[Element]) -> Result<Layout, ParseError> {
             None => return Err(syntax(None, "the face element has no vertex_indices list")),
         }
     }
-    Ok(Layout { vertex, face })
+    Ok(Layout {
+        vertex,
+        normal,
+        face,
+    })
 }
 
 /// Collects vertices and faces as the body is decoded, checking them on the way.
@@ -290,9 +336,48 @@ struct Sink {
     polygon: Vec<u32>,
     /// From the header, so faces can be checked even if they precede the vertices.
     vertex_count: usize,
+    /// The slots of the numbers to replace, when kept.
+    slots: Option<Slots>,
+    /// Where the body starts in the file, to make the slots absolute.
+    body_offset: usize,
 }
 
 impl Sink {
+    /// Notes where property `index` of the current vertex sits (at `at` in the body, `len`
+    /// bytes, of type `scalar` in a binary body), if it is a coordinate or a normal's.
+    fn slot(
+        &mut self,
+        layout: &Layout,
+        index: usize,
+        at: usize,
+        len: usize,
+        scalar: Option<Scalar>,
+        value: impl FnOnce() -> f64,
+    ) {
+        let (Some(slots), Some((_, axes))) = (&mut self.slots, layout.vertex) else {
+            return;
+        };
+        // The vertex is pushed once all its properties are read.
+        let vertex = self.positions.len();
+        let slot = |axis: usize| Slot {
+            bytes: self.body_offset + at..self.body_offset + at + len,
+            scalar,
+            number: 3 * vertex + axis,
+        };
+        if let Some(axis) = axes.iter().position(|&a| a == index) {
+            slots.positions.push(slot(axis));
+        } else if let Some(axis) = layout
+            .normal
+            .and_then(|n| n.iter().position(|&a| a == index))
+        {
+            if slots.normal_values.len() <= vertex {
+                slots.normal_values.resize(vertex + 1, [0.0; 3]);
+            }
+            slots.normal_values[vertex][axis] = value();
+            slots.normals.push(slot(axis));
+        }
+    }
+
     fn vertex(&mut self, p: [f64; 3], line: Option<usize>) -> Result<(), ParseError> {
         let p = finite(p, line, self.positions.len())?;
         self.positions.push(p);
@@ -397,9 +482,13 @@ fn read_binary(
             for (index, property) in element.properties.iter().enumerate() {
                 match property.kind {
                     Kind::Scalar(s) => {
+                        let at = pos;
                         let bytes = take(body, &mut pos, s.size())
                             .ok_or_else(|| truncated(pos, s.size()))?;
                         if let Role::Vertex(axes) = role {
+                            sink.slot(layout, index, at, s.size(), Some(s), || {
+                                s.decode(bytes, big_endian)
+                            });
                             if let Some(axis) = axes.iter().position(|&a| a == index) {
                                 p[axis] = s.decode(bytes, big_endian);
                             }
@@ -504,6 +593,10 @@ fn read_ascii(
                 match property.kind {
                     Kind::Scalar(_) => {
                         if let Role::Vertex(axes) = role {
+                            let at = word.as_ptr() as usize - body.as_ptr() as usize;
+                            sink.slot(layout, index, at, word.len(), None, || {
+                                number(word, None).unwrap_or(f64::NAN)
+                            });
                             if let Some(axis) = axes.iter().position(|&a| a == index) {
                                 p[axis] = number(word, Some(line))?;
                             }
@@ -559,4 +652,76 @@ pub(super) fn encode(mesh: &Mesh) -> Vec<u8> {
         }
     }
     out
+}
+
+/// The file `bytes` with its vertices at `posed` instead of `rest` (both in file order) and
+/// its normals, if it has them, carried along ([`carried_normals`]); every other byte as it
+/// was, each number in its own type (a binary `float` rounded to it).
+pub(super) fn encode_posed(bytes: &[u8], rest: &[[f64; 3]], posed: &[[f64; 3]]) -> Vec<u8> {
+    let Ok((raw, slots)) = parse_keeping(bytes, true) else {
+        // The file was parsed once already; it parses the same way again.
+        return bytes.to_vec();
+    };
+    let triangles: Vec<Corners> = raw
+        .triangles
+        .iter()
+        .map(|&t| Corners {
+            vertices: t,
+            normals: t.map(Some),
+        })
+        .collect();
+    let normals = if slots.normal_values.len() == rest.len() {
+        carried_normals(rest, posed, &triangles, &slots.normal_values)
+    } else {
+        Vec::new()
+    };
+    let big_endian = slots.big_endian;
+    let flat: Vec<f64> = posed.iter().flatten().copied().collect();
+    let mut replacements: Vec<(&Slot, f64)> = slots
+        .positions
+        .iter()
+        .filter_map(|slot| Some((slot, *flat.get(slot.number)?)))
+        .collect();
+    for slot in &slots.normals {
+        if let Some(Some(n)) = normals.get(slot.number / 3) {
+            replacements.push((slot, n[slot.number % 3]));
+        }
+    }
+    replacements.sort_by_key(|(slot, _)| slot.bytes.start);
+    let mut out = Vec::with_capacity(bytes.len() + bytes.len() / 4);
+    let mut copied = 0;
+    for (slot, value) in replacements {
+        out.extend_from_slice(&bytes[copied..slot.bytes.start]);
+        copied = slot.bytes.end;
+        match slot.scalar {
+            Some(scalar) => out.extend_from_slice(&scalar.encode(value, big_endian)),
+            None => {
+                let mut number = String::new();
+                push_number(&mut number, value);
+                out.extend_from_slice(number.as_bytes());
+            }
+        }
+    }
+    out.extend_from_slice(&bytes[copied..]);
+    out
+}
+
+impl Scalar {
+    /// `value` in this type's bytes; integers rounded and saturated.
+    fn encode(self, value: f64, big_endian: bool) -> Vec<u8> {
+        let mut bytes = match self {
+            Scalar::I8 => (value.round() as i8).to_le_bytes().to_vec(),
+            Scalar::U8 => (value.round() as u8).to_le_bytes().to_vec(),
+            Scalar::I16 => (value.round() as i16).to_le_bytes().to_vec(),
+            Scalar::U16 => (value.round() as u16).to_le_bytes().to_vec(),
+            Scalar::I32 => (value.round() as i32).to_le_bytes().to_vec(),
+            Scalar::U32 => (value.round() as u32).to_le_bytes().to_vec(),
+            Scalar::F32 => (value as f32).to_le_bytes().to_vec(),
+            Scalar::F64 => value.to_le_bytes().to_vec(),
+        };
+        if big_endian {
+            bytes.reverse();
+        }
+        bytes
+    }
 }

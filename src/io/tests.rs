@@ -175,12 +175,12 @@ fn unknown_extension_names_file_and_choices() {
     assert!(matches!(e, ReadError::UnknownExtension { .. }));
     assert_eq!(
         e.to_string(),
-        "homer.vtk: unknown mesh format \".vtk\" (expected .obj, .off, .ply or .stl, or .xyz or .pts for points)"
+        "homer.vtk: unknown mesh format \".vtk\" (expected .obj, .off, .ply, .stl, .glb or .gltf, or .xyz or .pts for points)"
     );
     let e = Format::from_path(Path::new("homer")).expect_err("none");
     assert_eq!(
         e.to_string(),
-        "homer: no file extension to tell the mesh format (expected .obj, .off, .ply or .stl, or .xyz or .pts for points)"
+        "homer: no file extension to tell the mesh format (expected .obj, .off, .ply, .stl, .glb or .gltf, or .xyz or .pts for points)"
     );
     // read_mesh refuses before touching the disk.
     assert!(matches!(
@@ -338,9 +338,9 @@ fn write_and_read_through_files() {
 
     let e = write_mesh(&dir.path("m.vtk"), &original).expect_err("vtk");
     assert!(matches!(e, WriteError::UnknownExtension { .. }));
-    assert!(e
-        .to_string()
-        .ends_with("m.vtk: unknown mesh format \".vtk\" (expected .obj, .off, .ply or .stl)"));
+    assert!(e.to_string().ends_with(
+        "m.vtk: unknown mesh format \".vtk\" (expected .obj, .off, .ply, .stl, .glb or .gltf)"
+    ));
     assert!(!dir.path("m.vtk").exists());
 }
 
@@ -470,7 +470,7 @@ fn cube_of_separate_quads_welds_to_eight_vertices() {
 fn signed_zeros_weld_and_degenerate_triangles_are_dropped_and_counted() {
     let text = "OFF\n5 7 0\n0 0 0\n-0 0 -0\n1 0 0\n0 1 0\n1 0 0\n\
                 3 0 2 3\n3 1 2 3\n3 0 1 3\n3 4 3 1\n3 0 3 1\n3 2 4 3\n3 3 2 4\n";
-    let parsed = parse_counted(text.as_bytes(), Format::Off).expect("parse");
+    let parsed = parse_counted(text.as_bytes(), Format::Off, None).expect("parse");
     // Vertex 1 is vertex 0 with signed zeros, vertex 4 repeats vertex 2.
     assert_eq!(
         parsed.mesh.positions(),
@@ -486,6 +486,7 @@ fn signed_zeros_weld_and_degenerate_triangles_are_dropped_and_counted() {
     let parsed = parse_counted(
         b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 1 2\nf 1 2 3\n",
         Format::Obj,
+        None,
     )
     .expect("parse");
     assert_eq!(parsed.mesh.triangles(), [[0, 1, 2]]);

@@ -133,11 +133,11 @@ pub(crate) fn preview_params(width: u32, height: u32, views: &[View]) -> Preview
 
 #[derive(Args)]
 pub(crate) struct GenerateArgs {
-    /// The model: a closed triangle or polygon mesh (.obj, .off, .ply, .stl), or a point cloud
+    /// The model: a closed triangle or polygon mesh (.obj, .off, .ply, .stl, .glb, .gltf), or a point cloud
     /// (any of those with no faces, or .xyz / .pts text: x y z per line).
     pub(crate) model: PathBuf,
 
-    /// Where to write the cage; the format follows the extension (.obj, .off, .ply, .stl).
+    /// Where to write the cage; the format follows the extension (.obj, .off, .ply, .stl, .glb, .gltf).
     /// Default: MODEL's file stem + ".cage.obj" in the current directory.
     #[arg(short, long, help_heading = OUTPUT)]
     pub(crate) output: Option<PathBuf>,
@@ -181,7 +181,7 @@ pub(crate) struct GenerateArgs {
     pub(crate) report: Option<PathBuf>,
 
     /// Write the boxes: FILE.json (centre, axes, half-extents, tree ids) or a mesh to look at
-    /// (.obj, .off, .ply, .stl). May be given twice.
+    /// (.obj, .off, .ply, .stl, .glb, .gltf). May be given twice.
     #[arg(long, help_heading = OUTPUT, value_name = "FILE")]
     pub(crate) obbs: Vec<PathBuf>,
 

@@ -20,7 +20,7 @@ use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 /// The extensions a folder is searched for.
-const MESH_EXTENSIONS: [&str; 4] = ["obj", "off", "ply", "stl"];
+const MESH_EXTENSIONS: [&str; 6] = ["obj", "off", "ply", "stl", "glb", "gltf"];
 
 /// Names a program to run instead of this one for each model (tests use it to stand in a
 /// child that crashes or hangs; a user may wrap the tool, under `nice` say).
@@ -28,7 +28,7 @@ pub(crate) const CHILD_VARIABLE: &str = "OBBCAGE_BATCH_CHILD";
 
 #[derive(Args)]
 pub(crate) struct BatchArgs {
-    /// Models, folders (searched recursively for .obj, .off, .ply and .stl files), or @LIST
+    /// Models, folders (searched recursively for .obj, .off, .ply, .stl, .glb and .gltf files), or @LIST
     /// (a text file with one path per line; blank lines and lines starting with # are skipped)
     #[arg(value_name = "INPUT", required_unless_present = "summary")]
     pub(crate) inputs: Vec<String>,
@@ -110,7 +110,11 @@ pub(crate) fn batch(args: &BatchArgs, matches: &ArgMatches) -> Result<(), Failur
     let shard = args.shard.as_deref().map(parse_shard).transpose()?;
     // The batch's own outputs are never inputs, even when DIR is inside a folder searched.
     let out_abs = fs::canonicalize(&out_dir).ok();
-    let all: Vec<String> = expand(&args.inputs)?
+    let (all, skipped) = expand(&args.inputs)?;
+    if all.is_empty() {
+        return Err(Failure::input(nothing_readable(&args.inputs, &skipped)));
+    }
+    let all: Vec<String> = all
         .into_iter()
         .filter(|p| {
             !out_abs
@@ -317,9 +321,30 @@ fn parse_shard(spec: &str) -> Result<(usize, usize), Failure> {
     }
 }
 
-/// The input paths, sorted and without repeats: files as given, folders searched, lists read.
-fn expand(inputs: &[String]) -> Result<Vec<String>, Failure> {
+/// Why a batch has nothing to run: the inputs, and the extensions of the files the folders
+/// held that are not models (with how many of each).
+fn nothing_readable(inputs: &[String], skipped: &BTreeMap<String, usize>) -> String {
+    let skipped = if skipped.is_empty() {
+        "no files".to_string()
+    } else {
+        let list: Vec<String> = skipped
+            .iter()
+            .map(|(extension, n)| format!("{extension} ({n})"))
+            .collect();
+        format!("skipped {}", list.join(", "))
+    };
+    format!(
+        "{}: no readable model ({skipped}); batch reads .{} files",
+        inputs.join(" "),
+        MESH_EXTENSIONS.join(", .")
+    )
+}
+
+/// The input paths, sorted and without repeats (files as given, folders searched, lists
+/// read), and the extensions of the files in the folders that were left out, with their counts.
+fn expand(inputs: &[String]) -> Result<(Vec<String>, BTreeMap<String, usize>), Failure> {
     let mut paths = Vec::new();
+    let mut skipped = BTreeMap::new();
     for input in inputs {
         if let Some(list) = input.strip_prefix('@') {
             let text = fs::read_to_string(list)
@@ -331,7 +356,7 @@ fn expand(inputs: &[String]) -> Result<Vec<String>, Failure> {
                     .map(str::to_string),
             );
         } else if Path::new(input).is_dir() {
-            search(Path::new(input), &mut paths)
+            search(Path::new(input), &mut paths, &mut skipped)
                 .map_err(|e| Failure::input(format!("{input}: cannot search the folder: {e}")))?;
         } else if Path::new(input).exists() {
             paths.push(input.clone());
@@ -343,23 +368,33 @@ fn expand(inputs: &[String]) -> Result<Vec<String>, Failure> {
     }
     paths.sort();
     paths.dedup();
-    Ok(paths)
+    Ok((paths, skipped))
 }
 
-/// Every mesh file under `dir`, recursively.
-fn search(dir: &Path, out: &mut Vec<String>) -> std::io::Result<()> {
+/// Every mesh file under `dir`, recursively; the extensions of the other files counted in
+/// `skipped` (`.fbx`, or `(none)`).
+fn search(
+    dir: &Path,
+    out: &mut Vec<String>,
+    skipped: &mut BTreeMap<String, usize>,
+) -> std::io::Result<()> {
     let mut entries: Vec<PathBuf> = fs::read_dir(dir)?
         .map(|e| e.map(|e| e.path()))
         .collect::<Result<_, _>>()?;
     entries.sort();
     for path in entries {
         if path.is_dir() {
-            search(&path, out)?;
+            search(&path, out, skipped)?;
         } else if path
             .extension()
             .is_some_and(|e| MESH_EXTENSIONS.iter().any(|m| e.eq_ignore_ascii_case(m)))
         {
             out.push(path.to_string_lossy().into_owned());
+        } else {
+            let extension = path.extension().map_or("(none)".to_string(), |e| {
+                format!(".{}", e.to_string_lossy().to_ascii_lowercase())
+            });
+            *skipped.entry(extension).or_insert(0) += 1;
         }
     }
     Ok(())

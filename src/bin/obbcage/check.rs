@@ -12,10 +12,10 @@ use std::time::Instant;
 
 #[derive(Args)]
 pub(crate) struct CheckArgs {
-    /// The model the cage must hold: a triangle or polygon mesh (.obj, .off, .ply, .stl).
+    /// The model the cage must hold: a triangle or polygon mesh (.obj, .off, .ply, .stl, .glb, .gltf).
     pub(crate) model: PathBuf,
 
-    /// The cage to check: a closed triangle or polygon mesh (.obj, .off, .ply, .stl).
+    /// The cage to check: a closed triangle or polygon mesh (.obj, .off, .ply, .stl, .glb, .gltf).
     pub(crate) cage: PathBuf,
 
     /// Every cage vertex must be at least this far from the model, in model units [ours]

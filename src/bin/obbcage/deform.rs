@@ -13,7 +13,7 @@ use std::time::Instant;
 
 #[derive(Args)]
 pub(crate) struct BindArgs {
-    /// The model (.obj, .off, .ply, .stl).
+    /// The model (.obj, .off, .ply, .stl, .glb, .gltf).
     pub(crate) model: PathBuf,
 
     /// The rest cage: closed, oriented outward (every cage obbcage writes is).
@@ -39,7 +39,7 @@ pub(crate) struct BindArgs {
 
 #[derive(Args)]
 pub(crate) struct DeformArgs {
-    /// The model (.obj, .off, .ply, .stl). Optional with --weights, which hold its triangles;
+    /// The model (.obj, .off, .ply, .stl, .glb, .gltf). Optional with --weights, which hold its triangles;
     /// checked against them when given.
     pub(crate) model: Option<PathBuf>,
 
@@ -57,15 +57,22 @@ pub(crate) struct DeformArgs {
     #[arg(long = "to", value_name = "DEFORMED", required = true, num_args = 1..)]
     pub(crate) to: Vec<PathBuf>,
 
-    /// Which coordinates, when computing the weights [default: green]; weights files say their
-    /// own.
+    /// Which coordinates, when computing the weights [default: green, or mvc when the model
+    /// is not inside the cage, as a cage posed by another cage may not be]; weights files say
+    /// their own.
     #[arg(long, value_enum, conflicts_with = "weights")]
     pub(crate) coords: Option<Coordinates>,
 
     /// Where to write the posed model; the format follows the extension. With several --to,
-    /// the K-th pose goes to OUT with ".K" before the extension (out.1.obj, out.2.obj, ...).
+    /// the K-th pose goes to OUT with ".K" before the extension (out.1.obj, out.2.obj, ...),
+    /// except in glTF (.glb, .gltf): one file, the rest pose with one morph target per pose.
     #[arg(short, long, value_name = "OUT")]
     pub(crate) output: PathBuf,
+
+    /// With a glTF OUT: add an animation that steps from the rest pose through the poses, FPS
+    /// poses a second.
+    #[arg(long, value_name = "FPS")]
+    pub(crate) animate: Option<f64>,
 
     /// Draw the model and its cage before (left) and after (right) into this PNG (numbered
     /// like OUT with several --to).
@@ -98,16 +105,61 @@ fn load(path: &Path, what: &str, say: &impl Fn(String)) -> Result<Mesh, Failure>
     crate::load_as(path, Some(what), say)
 }
 
+/// The model with its file kept, so that the posed model goes out as it came in.
+fn load_model(path: &Path, say: &impl Fn(String)) -> Result<io::ModelFile, Failure> {
+    let t = Instant::now();
+    let model = io::ModelFile::read(path).map_err(|e| Failure::input(e.to_string()))?;
+    let mesh = model.mesh();
+    let split = if model.file_vertices() == mesh.positions().len() {
+        String::new()
+    } else {
+        format!(" ({} in the file)", model.file_vertices())
+    };
+    say(format!(
+        "load      {}: model of {} vertices{split}, {} triangles  ({:.3} s)",
+        path.display(),
+        mesh.positions().len(),
+        mesh.triangles().len(),
+        t.elapsed().as_secs_f64()
+    ));
+    Ok(model)
+}
+
+/// What to do when Green coordinates find model vertices outside the cage.
+#[derive(Clone, Copy, PartialEq)]
+enum Fallback {
+    /// Refuse (exit 2): the coordinates were asked for.
+    Refuse,
+    /// Bind with mean value coordinates instead, with a note: they extend outside the cage,
+    /// which posing one cage by another needs (ours may lie partly outside theirs).
+    MeanValue,
+}
+
 /// Binds `model` to `cage`, with the line that says so and the warning for mean value
 /// coordinates outside the cage.
 fn bind_weights(
     model: (&Path, &Mesh),
     cage: (&Path, &Mesh),
     params: &DeformParams,
+    fallback: Fallback,
     say: &impl Fn(String),
 ) -> Result<Weights, Failure> {
     let t = Instant::now();
-    let weights = Weights::bind(model.1, cage.1, params).map_err(|e| match e {
+    let mut params = *params;
+    let bound = match Weights::bind(model.1, cage.1, &params) {
+        Err(DeformError::NotInside { count, total, .. }) if fallback == Fallback::MeanValue => {
+            eprintln!(
+                "obbcage: note: {}: {count} of {total} model vertices are not inside the cage {}, so mean value coordinates are used (--coords green refuses)",
+                model.0.display(),
+                cage.0.display()
+            );
+            params.coordinates = Coordinates::MeanValue;
+            Weights::bind(model.1, cage.1, &params)
+        }
+        bound => bound,
+    };
+    let params = &params;
+    let weights = bound.map_err(|e| match e {
         DeformError::NotInside { .. } => failure(model.0, e),
         e => failure(cage.0, e),
     })?;
@@ -148,7 +200,13 @@ pub(crate) fn bind(args: &BindArgs) -> Result<(), Failure> {
         precision: args.precision,
     };
     refuse_misplaced(&args.model, &model, &args.cage, &cage, BIND_USAGE)?;
-    let weights = bind_weights((&args.model, &model), (&args.cage, &cage), &params, &say)?;
+    let weights = bind_weights(
+        (&args.model, &model),
+        (&args.cage, &cage),
+        &params,
+        Fallback::Refuse,
+        &say,
+    )?;
     weights
         .write(&args.output)
         .map_err(|e| failure(&args.output, e))?;
@@ -214,8 +272,25 @@ const NEEDS_INPUTS: &str =
 
 /// `obbcage deform`: the weights (computed, or read), then each pose.
 pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
+    let gltf = matches!(
+        io::Format::from_path(&args.output),
+        Ok(io::Format::Glb | io::Format::Gltf)
+    );
+    if let Some(fps) = args.animate {
+        if !gltf {
+            return Err(Failure::input(format!(
+                "{}: --animate makes a glTF animation: give OUT as .glb or .gltf",
+                args.output.display()
+            )));
+        }
+        if !(fps.is_finite() && fps > 0.0) {
+            return Err(Failure::input(format!(
+                "--animate {fps}: expected a positive number of poses a second"
+            )));
+        }
+    }
     let name = |path: &Path, k: usize| {
-        if args.to.len() == 1 {
+        if args.to.len() == 1 || (gltf && path == args.output) {
             path.to_path_buf()
         } else {
             numbered(path, k + 1)
@@ -271,10 +346,14 @@ pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
         }
     };
 
-    let model = match &args.model {
-        Some(path) => Some((path.as_path(), load(path, "model", &say)?)),
+    let model_file = match &args.model {
+        Some(path) => Some(load_model(path, &say)?),
         None => None,
     };
+    let model = args
+        .model
+        .as_deref()
+        .zip(model_file.as_ref().map(io::ModelFile::mesh));
     let cage = match &args.cage {
         Some(path) => Some((path.as_path(), load(path, "cage", &say)?)),
         None => None,
@@ -308,11 +387,18 @@ pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
                 coordinates: args.coords.unwrap_or(Coordinates::Green),
                 precision: Precision::F64,
             };
-            bind_weights((model_path, m), (cage_path, c), &params, &say)?
+            // Without --coords, a model not inside the cage is bound with mean value
+            // coordinates (`Fallback::MeanValue`).
+            let fallback = if args.coords.is_none() {
+                Fallback::MeanValue
+            } else {
+                Fallback::Refuse
+            };
+            bind_weights((model_path, m), (cage_path, c), &params, fallback, &say)?
         }
     };
     let rest_model = match model {
-        Some((_, m)) => m,
+        Some((_, m)) => m.clone(),
         // The weights hold the model's triangles; its rest positions are the rest cage's pose.
         None => weights
             .apply(weights.rest_cage())
@@ -327,6 +413,7 @@ pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
             .map_err(|e| failure(to, e))?;
         poses.push(posed_cage);
     }
+    let mut posed_models = Vec::new();
     for (k, (to, posed_cage)) in args.to.iter().zip(&poses).enumerate() {
         let t = Instant::now();
         let posed = weights
@@ -348,12 +435,44 @@ pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
             })?;
             say(format!("preview   {}", path.display()));
         }
-        io::write_mesh(&out, &posed).map_err(write_failure)?;
+        if gltf {
+            say(format!(
+                "pose      {}: {} vertices  (applied in {seconds:.3} s)",
+                to.display(),
+                posed.positions().len()
+            ));
+            posed_models.push(posed);
+            continue;
+        }
+        // Given MODEL, its file with the posed positions (OBJ and PLY keep their layout); from
+        // the weights alone, the welded model they hold.
+        match &model_file {
+            Some(file) => file.write_posed(&out, &posed),
+            None => io::write_mesh(&out, &posed),
+        }
+        .map_err(write_failure)?;
         say(format!(
             "wrote     {}: {} vertices, {} triangles  (applied in {seconds:.3} s)",
             out.display(),
             posed.positions().len(),
             posed.triangles().len()
+        ));
+    }
+    if gltf {
+        let binary = io::Format::from_path(&args.output).ok() == Some(io::Format::Glb);
+        let poses: Vec<&Mesh> = posed_models.iter().collect();
+        let bytes = io::encode_poses(&rest_model, &poses, args.animate, binary);
+        io::write_atomic(&args.output, &bytes).map_err(write_failure)?;
+        say(format!(
+            "wrote     {}: {} vertices, {} triangles, {} morph target{}{}",
+            args.output.display(),
+            rest_model.positions().len(),
+            rest_model.triangles().len(),
+            poses.len(),
+            if poses.len() == 1 { "" } else { "s" },
+            args.animate.map_or(String::new(), |fps| format!(
+                ", animated at {fps} poses a second"
+            ))
         ));
     }
     Ok(())

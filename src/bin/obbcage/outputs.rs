@@ -22,9 +22,9 @@ pub(crate) fn check_output(
             .is_some_and(|e| e.eq_ignore_ascii_case("json"));
     if !(json || Format::from_path(path).is_ok_and(Format::has_faces)) {
         let expected = if json_ok {
-            ".json, .obj, .off, .ply or .stl"
+            ".json, .obj, .off, .ply, .stl, .glb or .gltf"
         } else {
-            ".obj, .off, .ply or .stl"
+            ".obj, .off, .ply, .stl, .glb or .gltf"
         };
         return Err(Failure::input(format!(
             "{}: unknown {what} format (expected {expected})",

@@ -60,6 +60,10 @@ pub enum Kind {
     StlAscii,
     /// A model as binary STL, for `generate`.
     StlBinary,
+    /// A model as binary glTF (`.glb`), for `generate`.
+    Glb,
+    /// A model as glTF JSON with its buffer embedded (`.gltf`), for `generate`.
+    Gltf,
     /// A point cloud (`.xyz`), for `generate`.
     Cloud,
     /// The cage of `check MODEL CAGE`.
@@ -72,13 +76,15 @@ pub enum Kind {
 
 impl Kind {
     /// Every kind.
-    pub const ALL: [Kind; 10] = [
+    pub const ALL: [Kind; 12] = [
         Kind::Obj,
         Kind::Off,
         Kind::PlyAscii,
         Kind::PlyBinary,
         Kind::StlAscii,
         Kind::StlBinary,
+        Kind::Glb,
+        Kind::Gltf,
         Kind::Cloud,
         Kind::CheckCage,
         Kind::Pose,
@@ -94,6 +100,8 @@ impl Kind {
             Kind::PlyBinary => "ply-binary",
             Kind::StlAscii => "stl-ascii",
             Kind::StlBinary => "stl-binary",
+            Kind::Glb => "glb",
+            Kind::Gltf => "gltf",
             Kind::Cloud => "cloud",
             Kind::CheckCage => "check-cage",
             Kind::Pose => "pose",
@@ -108,6 +116,8 @@ impl Kind {
             Kind::Off => "in.off",
             Kind::PlyAscii | Kind::PlyBinary => "in.ply",
             Kind::StlAscii | Kind::StlBinary => "in.stl",
+            Kind::Glb => "in.glb",
+            Kind::Gltf => "in.gltf",
             Kind::Cloud => "in.xyz",
             Kind::CheckCage => "cage.obj",
             Kind::Pose => "pose.obj",
@@ -117,7 +127,10 @@ impl Kind {
 
     /// Whether the input is binary (mutated by bytes, not by lines and words).
     fn binary(self) -> bool {
-        matches!(self, Kind::PlyBinary | Kind::StlBinary | Kind::Weights)
+        matches!(
+            self,
+            Kind::PlyBinary | Kind::StlBinary | Kind::Glb | Kind::Weights
+        )
     }
 }
 
@@ -203,6 +216,8 @@ pub fn seed(kind: Kind) -> Vec<u8> {
         Kind::PlyBinary => encode_mesh(&model, Format::Ply),
         Kind::StlAscii => ascii_stl(&model),
         Kind::StlBinary => encode_mesh(&model, Format::Stl),
+        Kind::Glb => encode_mesh(&model, Format::Glb),
+        Kind::Gltf => encode_mesh(&model, Format::Gltf),
         // The cube's corners and its face centres: a cloud with an inside.
         Kind::Cloud => {
             let mut points = model.positions().to_vec();
@@ -385,6 +400,8 @@ pub fn in_process(kind: Kind, seed: u64, case: usize) -> Result<bool, String> {
             Kind::Off => Format::Off,
             Kind::PlyAscii | Kind::PlyBinary => Format::Ply,
             Kind::StlAscii | Kind::StlBinary => Format::Stl,
+            Kind::Glb => Format::Glb,
+            Kind::Gltf => Format::Gltf,
             Kind::Cloud => Format::Xyz,
             Kind::Weights => {
                 let weights = Weights::decode(&input).map_err(|e| e.to_string())?;
