@@ -89,14 +89,19 @@ fn quad_gltf(uri: &str) -> (Vec<u8>, String) {
     for i in [0u16, 1, 2, 0, 2, 3] {
         bin.extend_from_slice(&i.to_le_bytes());
     }
+    for c in [0.0f32, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 1.0] {
+        bin.extend_from_slice(&c.to_le_bytes());
+    }
     let json = format!(
         r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0]}}],
-"nodes":[{{"mesh":0,"translation":[10,0,0],"children":[1]}},{{"mesh":0,"scale":[2,2,2]}}],
-"meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}},"indices":1}}]}}],
+"nodes":[{{"mesh":0,"translation":[10,0,0],"children":[1],"name":"parent"}},{{"mesh":0,"scale":[2,2,2],"name":"child"}}],
+"materials":[{{"name":"red","pbrMetallicRoughness":{{"baseColorFactor":[1,0,0,1]}}}}],
+"meshes":[{{"primitives":[{{"attributes":{{"POSITION":0,"TEXCOORD_0":2}},"indices":1,"material":0}}]}}],
 "accessors":[{{"bufferView":0,"componentType":5126,"count":4,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}},
-{{"bufferView":1,"componentType":5123,"count":6,"type":"SCALAR"}}],
-"bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":48}},{{"buffer":0,"byteOffset":48,"byteLength":12}}],
-"buffers":[{{"byteLength":60,"uri":"{uri}"}}]}}"#
+{{"bufferView":1,"componentType":5123,"count":6,"type":"SCALAR"}},
+{{"bufferView":2,"componentType":5126,"count":4,"type":"VEC2"}}],
+"bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":48}},{{"buffer":0,"byteOffset":48,"byteLength":12}},{{"buffer":0,"byteOffset":60,"byteLength":32}}],
+"buffers":[{{"byteLength":92,"uri":"{uri}"}}]}}"#
     );
     (bin, json)
 }
@@ -155,6 +160,112 @@ fn base64(bytes: &[u8]) -> String {
         }
     }
     out
+}
+
+#[test]
+fn a_gltf_model_keeps_its_nodes_materials_and_attributes_with_the_poses_as_targets() {
+    let dir = scratch("gltf-model");
+    let (bin, json) = quad_gltf("quad.bin");
+    fs::write(dir.join("quad.bin"), &bin).unwrap();
+    fs::write(dir.join("quad.gltf"), json).unwrap();
+    // A box around both instances (x 10 to 12, y 0 to 2, z 0), moved by 1 along x, and
+    // scaled by 2 about the origin.
+    let cage = |f: &dyn Fn([f64; 3]) -> [f64; 3]| {
+        let mut text = String::new();
+        for i in 0..8 {
+            let p = [
+                if i & 1 == 0 { 9.0 } else { 13.0 },
+                if i & 2 == 0 { -1.0 } else { 3.0 },
+                if i & 4 == 0 { -1.0 } else { 1.0 },
+            ];
+            let q = f(p);
+            text += &format!("v {} {} {}\n", q[0], q[1], q[2]);
+        }
+        text + "f 1 3 4 2\nf 5 6 8 7\nf 1 2 6 5\nf 3 7 8 4\nf 1 5 7 3\nf 2 4 8 6\n"
+    };
+    fs::write(dir.join("cage.obj"), cage(&|p| p)).unwrap();
+    fs::write(dir.join("moved.obj"), cage(&|p| [p[0] + 1.0, p[1], p[2]])).unwrap();
+    fs::write(dir.join("scaled.obj"), cage(&|p| p.map(|c| 2.0 * c))).unwrap();
+    let line = [
+        "deform",
+        "quad.gltf",
+        "--cage",
+        "cage.obj",
+        "--to",
+        "moved.obj",
+        "scaled.obj",
+    ];
+    for out in ["out.glb", "again.glb", "out.gltf"] {
+        let mut args = line.to_vec();
+        args.extend(["-o", out, "--animate", "4"]);
+        run_ok(&dir, &args);
+    }
+    let bytes = |name: &str| fs::read(dir.join(name)).unwrap();
+    assert_eq!(bytes("out.glb"), bytes("again.glb"), "rerun");
+    // The .gltf has its buffer embedded: it reads alone.
+    fs::remove_file(dir.join("quad.bin")).unwrap();
+    assert_eq!(
+        read_mesh(&dir.join("out.gltf")).unwrap(),
+        read_mesh(&dir.join("out.glb")).unwrap()
+    );
+
+    let file = gltf::Gltf::from_slice(&bytes("out.glb")).unwrap();
+    let document = &file.document;
+    let names: Vec<_> = document
+        .nodes()
+        .map(|n| n.name().unwrap().to_string())
+        .collect();
+    assert_eq!(names, ["parent", "child"]);
+    assert_eq!(
+        document.nodes().next().unwrap().transform().decomposed().0,
+        [10.0, 0.0, 0.0]
+    );
+    assert_eq!(document.materials().next().unwrap().name(), Some("red"));
+    let blob = file.blob.clone().unwrap();
+    let primitive = document
+        .meshes()
+        .next()
+        .unwrap()
+        .primitives()
+        .next()
+        .unwrap();
+    assert_eq!(primitive.material().name(), Some("red"));
+    let reader = primitive.reader(|_| Some(&blob));
+    let uv: Vec<[f32; 2]> = reader.read_tex_coords(0).unwrap().into_f32().collect();
+    assert_eq!(uv, [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]);
+    let base: Vec<[f32; 3]> = reader.read_positions().unwrap().collect();
+    assert_eq!(
+        base,
+        [
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0]
+        ]
+    );
+    let targets: Vec<Vec<[f32; 3]>> = reader
+        .read_morph_targets()
+        .map(|(p, _, _)| p.unwrap().collect())
+        .collect();
+    assert_eq!(targets.len(), 2);
+    // In the parent node's frame (x + 10): moved by (1, 0, 0); scaled, each corner moved by
+    // itself in the world, its local position plus (10, 0, 0).
+    for (v, (moved, scaled)) in targets[0].iter().zip(&targets[1]).enumerate() {
+        for k in 0..3 {
+            let want = [1.0, 0.0, 0.0][k];
+            assert!(
+                (moved[k] - want).abs() < 1e-5,
+                "vertex {v} moved: {moved:?}"
+            );
+            let want = base[v][k] + [10.0, 0.0, 0.0][k];
+            assert!(
+                (scaled[k] - want).abs() < 1e-5,
+                "vertex {v} scaled: {scaled:?}"
+            );
+        }
+    }
+    let animation = document.animations().next().expect("an animation");
+    assert_eq!(animation.channels().count(), 2, "both nodes");
 }
 
 #[test]

@@ -35,6 +35,29 @@ fn invalid(message: impl fmt::Display) -> ParseError {
 /// Parses glTF bytes; `folder` is where external buffers are looked for (none: they are
 /// refused).
 pub(super) fn parse(bytes: &[u8], folder: Option<&Path>) -> Result<Raw, ParseError> {
+    parse_scene(bytes, folder).map(|scene| scene.raw)
+}
+
+/// One triangle primitive of the scene as read: which node, mesh and primitive, the node's
+/// transform, and where its vertices are among the file's (`first`, `count`).
+struct Instance {
+    node: Option<usize>,
+    mesh: usize,
+    primitive: usize,
+    transform: DMat4,
+    first: usize,
+    count: usize,
+}
+
+/// What [`parse_scene`] read: the positions and triangles, the primitives they came from, the
+/// buffers' bytes.
+struct Scene {
+    raw: Raw,
+    instances: Vec<Instance>,
+    buffers: Vec<Vec<u8>>,
+}
+
+fn parse_scene(bytes: &[u8], folder: Option<&Path>) -> Result<Scene, ParseError> {
     let unchecked = ::gltf::Gltf::from_slice_without_validation(bytes).map_err(invalid)?;
     for (extension, name) in COMPRESSION {
         let named = |mut names: std::slice::Iter<'_, String>| names.any(|e| e == extension);
@@ -57,12 +80,24 @@ pub(super) fn parse(bytes: &[u8], folder: Option<&Path>) -> Result<Raw, ParseErr
         positions: Vec::new(),
         triangles: Vec::new(),
     };
-    let mut instance = |mesh: ::gltf::Mesh<'_>, transform: DMat4| -> Result<(), ParseError> {
-        for primitive in mesh.primitives() {
-            read_primitive(&primitive, transform, &buffers, &mut raw)?;
-        }
-        Ok(())
-    };
+    let mut instances = Vec::new();
+    let mut instance =
+        |node: Option<usize>, mesh: ::gltf::Mesh<'_>, transform: DMat4| -> Result<(), ParseError> {
+            for primitive in mesh.primitives() {
+                let first = raw.positions.len();
+                if read_primitive(&primitive, transform, &buffers, &mut raw)? {
+                    instances.push(Instance {
+                        node,
+                        mesh: mesh.index(),
+                        primitive: primitive.index(),
+                        transform,
+                        first,
+                        count: raw.positions.len() - first,
+                    });
+                }
+            }
+            Ok(())
+        };
     match document
         .default_scene()
         .or_else(|| document.scenes().next())
@@ -81,7 +116,7 @@ pub(super) fn parse(bytes: &[u8], folder: Option<&Path>) -> Result<Raw, ParseErr
                 let local = DMat4::from_cols_array_2d(&local.map(|c| c.map(f64::from)));
                 let transform = parent * local;
                 if let Some(mesh) = node.mesh() {
-                    instance(mesh, transform)?;
+                    instance(Some(node.index()), mesh, transform)?;
                 }
                 let at = stack.len();
                 stack.extend(node.children().map(|c| (c, transform, depth + 1)));
@@ -90,11 +125,15 @@ pub(super) fn parse(bytes: &[u8], folder: Option<&Path>) -> Result<Raw, ParseErr
         }
         None => {
             for mesh in document.meshes() {
-                instance(mesh, DMat4::IDENTITY)?;
+                instance(None, mesh, DMat4::IDENTITY)?;
             }
         }
     }
-    Ok(raw)
+    Ok(Scene {
+        raw,
+        instances,
+        buffers,
+    })
 }
 
 /// Each buffer's bytes: the GLB's binary chunk, a `data:` URI's, or an external file's.
@@ -237,22 +276,23 @@ fn base64_encode(bytes: &[u8]) -> String {
     out
 }
 
-/// Appends a primitive's triangles, their positions moved by `transform`.
+/// Appends a primitive's triangles, their positions moved by `transform`; `false` for a
+/// primitive that holds no triangles (points, lines) or no positions, left out.
 fn read_primitive(
     primitive: &::gltf::Primitive<'_>,
     transform: DMat4,
     buffers: &[Vec<u8>],
     raw: &mut Raw,
-) -> Result<(), ParseError> {
+) -> Result<bool, ParseError> {
     let mode = primitive.mode();
     if !matches!(
         mode,
         Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
     ) {
-        return Ok(());
+        return Ok(false);
     }
     let Some(accessor) = primitive.get(&::gltf::Semantic::Positions) else {
-        return Ok(());
+        return Ok(false);
     };
     if accessor.dimensions() != Dimensions::Vec3 {
         return Err(syntax(
@@ -328,7 +368,7 @@ fn read_primitive(
         *t = t.map(|v| v + offset);
     }
     raw.triangles.extend(triangles);
-    Ok(())
+    Ok(true)
 }
 
 /// An accessor's values, `dimensions` of them per element, as `f64` (normalized integers
@@ -657,6 +697,246 @@ pub(super) fn encode(mesh: &Mesh, poses: &[&Mesh], animate: Option<f64>, binary:
         bin: Some(std::borrow::Cow::Owned(bin)),
     };
     glb.to_vec().expect("a GLB in memory writes")
+}
+
+/// The glTF file `bytes` (its external buffers in `folder`) as it came in, its JSON, nodes,
+/// materials and attributes untouched, with each of `poses` (the file's vertices posed, in
+/// file order, as [`parse`] reads them; `rest` the same at rest) added as a morph target of
+/// positions to every mesh the scene's triangles come from (after the targets it had), and
+/// with `animate` one animation per such mesh stepping through them. Its buffers become one
+/// (the GLB's binary chunk, or a `data:` URI in a `.gltf`). A mesh used by several nodes gets
+/// the targets of its first use. `None` when the file no longer reads as it did.
+pub(super) fn encode_onto(
+    bytes: &[u8],
+    folder: Option<&Path>,
+    rest: &[[f64; 3]],
+    poses: &[Vec<[f64; 3]>],
+    animate: Option<f64>,
+    binary: bool,
+) -> Option<Vec<u8>> {
+    use serde_json::{json, Value};
+    let scene = parse_scene(bytes, folder).ok()?;
+    let text: Vec<u8> = if bytes.starts_with(b"glTF") {
+        ::gltf::binary::Glb::from_slice(bytes)
+            .ok()?
+            .json
+            .into_owned()
+    } else {
+        bytes.to_vec()
+    };
+    let mut root: Value = serde_json::from_slice(&text).ok()?;
+    let root_map = root.as_object_mut()?;
+
+    // One buffer: the old ones one after another, each view moved to where its buffer went.
+    let mut bin: Vec<u8> = Vec::new();
+    let mut starts = Vec::new();
+    for data in &scene.buffers {
+        while bin.len() % 4 != 0 {
+            bin.push(0);
+        }
+        starts.push(bin.len());
+        bin.extend_from_slice(data);
+    }
+    let mut views: Vec<Value> = root_map
+        .get("bufferViews")
+        .and_then(Value::as_array)
+        .cloned()
+        .unwrap_or_default();
+    for view in &mut views {
+        let buffer = view.get("buffer").and_then(Value::as_u64)? as usize;
+        let offset = view.get("byteOffset").and_then(Value::as_u64).unwrap_or(0) as usize;
+        view["buffer"] = json!(0);
+        view["byteOffset"] = json!(starts.get(buffer)? + offset);
+    }
+    let mut accessors: Vec<Value> = root_map
+        .get("accessors")
+        .and_then(Value::as_array)
+        .cloned()
+        .unwrap_or_default();
+    /// Appends `data` to the buffer with a view and `accessor` over it; the accessor's index.
+    fn add(
+        (bin, views, accessors): (&mut Vec<u8>, &mut Vec<Value>, &mut Vec<Value>),
+        data: &[u8],
+        mut accessor: Value,
+    ) -> usize {
+        while bin.len() % 4 != 0 {
+            bin.push(0);
+        }
+        views.push(json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": data.len()}));
+        bin.extend_from_slice(data);
+        accessor["bufferView"] = json!(views.len() - 1);
+        accessors.push(accessor);
+        accessors.len() - 1
+    }
+
+    let mut meshes: Vec<Value> = root_map
+        .get("meshes")
+        .and_then(Value::as_array)
+        .cloned()
+        .unwrap_or_default();
+    // The first instance of each (mesh, primitive).
+    let mut done = std::collections::BTreeSet::new();
+    let mut posed_meshes = std::collections::BTreeMap::<usize, Vec<Option<usize>>>::new();
+    let mut targets: std::collections::BTreeMap<(usize, usize), Vec<usize>> = Default::default();
+    for instance in &scene.instances {
+        posed_meshes
+            .entry(instance.mesh)
+            .or_default()
+            .push(instance.node);
+        if !done.insert((instance.mesh, instance.primitive)) {
+            continue;
+        }
+        let inverse = instance.transform.inverse();
+        let local = |p: &[f64; 3]| inverse.transform_point3(DVec3::from_array(*p));
+        let range = instance.first..instance.first + instance.count;
+        for pose in poses {
+            let mut data = Vec::with_capacity(instance.count * 12);
+            let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+            for (p, q) in pose
+                .get(range.clone())?
+                .iter()
+                .zip(rest.get(range.clone())?)
+            {
+                let d = (local(p) - local(q)).to_array();
+                for k in 0..3 {
+                    let c = d[k] as f32;
+                    lo[k] = lo[k].min(c);
+                    hi[k] = hi[k].max(c);
+                    data.extend_from_slice(&c.to_le_bytes());
+                }
+            }
+            let accessor = json!({"componentType": 5126, "count": instance.count,
+                "type": "VEC3", "min": lo, "max": hi});
+            let at = add((&mut bin, &mut views, &mut accessors), &data, accessor);
+            targets
+                .entry((instance.mesh, instance.primitive))
+                .or_default()
+                .push(at);
+        }
+    }
+    for (&m, _) in posed_meshes.iter() {
+        let mesh = meshes.get_mut(m)?;
+        let primitives = mesh.get_mut("primitives")?.as_array_mut()?;
+        let mut had = 0;
+        for (p, primitive) in primitives.iter_mut().enumerate() {
+            let mut list: Vec<Value> = primitive
+                .get("targets")
+                .and_then(Value::as_array)
+                .cloned()
+                .unwrap_or_default();
+            had = list.len();
+            let ours: Vec<usize> = match targets.get(&(m, p)) {
+                Some(ours) => ours.clone(),
+                // A primitive left out (points, lines) holds still: targets of zeros (an
+                // accessor without a view is zeros).
+                None => {
+                    let count = primitive
+                        .pointer("/attributes/POSITION")
+                        .and_then(Value::as_u64)
+                        .and_then(|a| accessors.get(a as usize))
+                        .and_then(|a| a.get("count"))
+                        .cloned()
+                        .unwrap_or(json!(0));
+                    (0..poses.len())
+                        .map(|_| {
+                            accessors.push(json!({"componentType": 5126, "count": count,
+                                "type": "VEC3", "min": [0.0, 0.0, 0.0], "max": [0.0, 0.0, 0.0]}));
+                            accessors.len() - 1
+                        })
+                        .collect()
+                }
+            };
+            list.extend(ours.into_iter().map(|a| json!({"POSITION": a})));
+            primitive["targets"] = Value::Array(list);
+        }
+        let mut weights: Vec<Value> = mesh
+            .get("weights")
+            .and_then(Value::as_array)
+            .cloned()
+            .unwrap_or_else(|| vec![json!(0.0); had]);
+        weights.extend(std::iter::repeat(json!(0.0)).take(poses.len()));
+        mesh["weights"] = Value::Array(weights);
+    }
+
+    let mut animations: Vec<Value> = root_map
+        .get("animations")
+        .and_then(Value::as_array)
+        .cloned()
+        .unwrap_or_default();
+    if let (Some(fps), false) = (animate, poses.is_empty()) {
+        let frames = poses.len() + 1;
+        let times: Vec<f32> = (0..frames).map(|k| (k as f64 / fps) as f32).collect();
+        let time_bytes: Vec<u8> = times.iter().flat_map(|t| t.to_le_bytes()).collect();
+        let input = add(
+            (&mut bin, &mut views, &mut accessors),
+            &time_bytes,
+            json!({"componentType": 5126, "count": frames, "type": "SCALAR",
+                "min": [times[0]], "max": [times[frames - 1]]}),
+        );
+        for (&m, nodes) in &posed_meshes {
+            let total = meshes.get(m)?.get("weights")?.as_array()?.len();
+            let had = total - poses.len();
+            let mut weights = Vec::new();
+            for k in 0..frames {
+                for target in 0..total {
+                    weights.push(if target >= had && target - had + 1 == k {
+                        1.0f32
+                    } else {
+                        0.0
+                    });
+                }
+            }
+            let weight_bytes: Vec<u8> = weights.iter().flat_map(|w| w.to_le_bytes()).collect();
+            let output = add(
+                (&mut bin, &mut views, &mut accessors),
+                &weight_bytes,
+                json!({"componentType": 5126, "count": weights.len(), "type": "SCALAR"}),
+            );
+            let mut channels = Vec::new();
+            let mut seen = std::collections::BTreeSet::new();
+            for node in nodes.iter().flatten() {
+                if seen.insert(*node) {
+                    channels
+                        .push(json!({"sampler": 0, "target": {"node": node, "path": "weights"}}));
+                }
+            }
+            if !channels.is_empty() {
+                animations.push(json!({"name": "obbcage poses", "channels": channels,
+                    "samplers": [{"input": input, "output": output, "interpolation": "STEP"}]}));
+            }
+        }
+    }
+    while bin.len() % 4 != 0 {
+        bin.push(0);
+    }
+    let mut buffer = json!({"byteLength": bin.len()});
+    if !binary {
+        buffer["uri"] = json!(format!(
+            "data:application/octet-stream;base64,{}",
+            base64_encode(&bin)
+        ));
+    }
+    root_map.insert("buffers".into(), json!([buffer]));
+    root_map.insert("bufferViews".into(), Value::Array(views));
+    root_map.insert("accessors".into(), Value::Array(accessors));
+    root_map.insert("meshes".into(), Value::Array(meshes));
+    if !animations.is_empty() {
+        root_map.insert("animations".into(), Value::Array(animations));
+    }
+    let text = serde_json::to_vec(&root).ok()?;
+    if !binary {
+        return Some(text);
+    }
+    let glb = ::gltf::binary::Glb {
+        header: ::gltf::binary::Header {
+            magic: *b"glTF",
+            version: 2,
+            length: 0,
+        },
+        json: std::borrow::Cow::Owned(text),
+        bin: Some(std::borrow::Cow::Owned(bin)),
+    };
+    glb.to_vec().ok()
 }
 
 #[cfg(test)]

@@ -28,6 +28,8 @@ pub struct ModelFile {
     mesh: Mesh,
     /// For each vertex of the file, in file order, its vertex in `mesh`.
     welded: Vec<u32>,
+    /// Where a glTF file's external buffers are.
+    folder: Option<PathBuf>,
 }
 
 impl ModelFile {
@@ -64,6 +66,7 @@ impl ModelFile {
             bytes,
             mesh: parsed.mesh,
             welded: parsed.welded,
+            folder: folder.map(Path::to_path_buf),
         })
     }
 
@@ -105,18 +108,54 @@ impl ModelFile {
         if !self.keeps_layout(format) {
             return encode_mesh(posed, format);
         }
-        let in_file = |mesh: &Mesh| -> Vec<[f64; 3]> {
-            self.welded
-                .iter()
-                .map(|&w| mesh.positions()[w as usize])
-                .collect()
-        };
-        let (rest, posed) = (in_file(&self.mesh), in_file(posed));
+        let (rest, posed) = (self.in_file(&self.mesh), self.in_file(posed));
         match format {
             Format::Obj => obj::encode_posed(&self.bytes, &rest, &posed),
             Format::Ply => ply::encode_posed(&self.bytes, &rest, &posed),
             _ => unreachable!("keeps_layout holds for OBJ and PLY only"),
         }
+    }
+
+    /// The positions of `mesh` (with the welded mesh's vertices) for each vertex of the file.
+    fn in_file(&self, mesh: &Mesh) -> Vec<[f64; 3]> {
+        self.welded
+            .iter()
+            .map(|&w| mesh.positions()[w as usize])
+            .collect()
+    }
+
+    /// The bytes of a glTF file (`binary`: `.glb`) of this model at rest with each of `poses`
+    /// (meshes with the welded mesh's vertices) as a morph target and, with `animate` (frames
+    /// a second), an animation stepping through them. A glTF model keeps its file: its JSON,
+    /// node tree, materials and attributes as they were, the targets added to its meshes
+    /// (their normals and tangents are the rest pose's); any other model gives the welded
+    /// mesh with the targets ([`encode_poses`]). The same inputs always give the same bytes.
+    ///
+    /// # Panics
+    /// If a pose has not the welded mesh's vertex count (a caller's mistake).
+    pub fn encode_poses(&self, poses: &[&Mesh], animate: Option<f64>, binary: bool) -> Vec<u8> {
+        for posed in poses {
+            assert_eq!(
+                posed.positions().len(),
+                self.mesh.positions().len(),
+                "the posed mesh must have the model's vertices"
+            );
+        }
+        if matches!(self.format, Format::Glb | Format::Gltf) {
+            let rest = self.in_file(&self.mesh);
+            let posed: Vec<Vec<[f64; 3]>> = poses.iter().map(|p| self.in_file(p)).collect();
+            if let Some(bytes) = gltf::encode_onto(
+                &self.bytes,
+                self.folder.as_deref(),
+                &rest,
+                &posed,
+                animate,
+                binary,
+            ) {
+                return bytes;
+            }
+        }
+        encode_poses(&self.mesh, poses, animate, binary)
     }
 
     /// Writes [`ModelFile::encode_posed`] to `path` atomically, in the format its extension

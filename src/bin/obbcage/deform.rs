@@ -461,7 +461,10 @@ pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
     if gltf {
         let binary = io::Format::from_path(&args.output).ok() == Some(io::Format::Glb);
         let poses: Vec<&Mesh> = posed_models.iter().collect();
-        let bytes = io::encode_poses(&rest_model, &poses, args.animate, binary);
+        let bytes = match &model_file {
+            Some(file) => file.encode_poses(&poses, args.animate, binary),
+            None => io::encode_poses(&rest_model, &poses, args.animate, binary),
+        };
         io::write_atomic(&args.output, &bytes).map_err(write_failure)?;
         say(format!(
             "wrote     {}: {} vertices, {} triangles, {} morph target{}{}",
