@@ -72,6 +72,27 @@ fn parse_scene(bytes: &[u8], folder: Option<&Path>) -> Result<Scene, ParseError>
             ));
         }
     }
+    // The crate's validation indexes the accessors with each POSITION unchecked (gltf-json
+    // 1.4.1, mesh.rs): a bad index would panic there, so it is refused here first.
+    let root = unchecked.document.as_json();
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, primitive) in mesh.primitives.iter().enumerate() {
+            let position = json::validation::Checked::Valid(json::mesh::Semantic::Positions);
+            if let Some(index) = primitive.attributes.get(&position) {
+                if index.value() >= root.accessors.len() {
+                    return Err(syntax(
+                        None,
+                        format!(
+                            "primitive {p} of mesh {m} has its POSITION in accessor {}, but the \
+                             file has {} accessors",
+                            index.value(),
+                            root.accessors.len()
+                        ),
+                    ));
+                }
+            }
+        }
+    }
     let file = ::gltf::Gltf::from_slice(bytes).map_err(invalid)?;
     let buffers = buffers(&file, folder)?;
     let document = &file.document;
@@ -449,6 +470,11 @@ fn decode(data_type: DataType, b: &[u8], normalized: bool) -> f64 {
 // ---------------------------------------------------------------------------------------------
 // Writing.
 
+/// `x` in single precision, beyond its range saturated (as STL writes), never infinite.
+pub(super) fn to_f32(x: f64) -> f32 {
+    (x as f32).clamp(-f32::MAX, f32::MAX)
+}
+
 /// The bytes of a glTF file (`binary`: `.glb`, else `.gltf` with its buffer embedded) holding
 /// `mesh` and, as morph targets, each of `poses` (meshes with `mesh`'s vertices and
 /// triangles); with `animate` (frames a second), an animation that shows the poses one after
@@ -512,7 +538,7 @@ pub(super) fn encode(mesh: &Mesh, poses: &[&Mesh], animate: Option<f64>, binary:
         }
         (bytes, lo, hi)
     };
-    let single = |p: &[f64; 3]| p.map(|c| c as f32);
+    let single = |p: &[f64; 3]| p.map(to_f32);
     let (bytes, lo, hi) = vec3(&mut mesh.positions().iter().map(single));
     let view = push_view(&mut bin, &bytes, Some(json::buffer::Target::ArrayBuffer));
     let positions = push_accessor(
@@ -528,7 +554,7 @@ pub(super) fn encode(mesh: &Mesh, poses: &[&Mesh], animate: Option<f64>, binary:
         let (bytes, lo, hi) = vec3(&mut pose.positions().iter().zip(mesh.positions()).map(
             |(p, q)| {
                 let (p, q) = (single(p), single(q));
-                [p[0] - q[0], p[1] - q[1], p[2] - q[2]]
+                [0, 1, 2].map(|k| (p[k] - q[k]).clamp(-f32::MAX, f32::MAX))
             },
         ));
         let view = push_view(&mut bin, &bytes, Some(json::buffer::Target::ArrayBuffer));
@@ -799,7 +825,7 @@ pub(super) fn encode_onto(
             {
                 let d = (local(p) - local(q)).to_array();
                 for k in 0..3 {
-                    let c = d[k] as f32;
+                    let c = to_f32(d[k]);
                     lo[k] = lo[k].min(c);
                     hi[k] = hi[k].max(c);
                     data.extend_from_slice(&c.to_le_bytes());

@@ -707,7 +707,7 @@ pub(super) fn encode_posed(bytes: &[u8], rest: &[[f64; 3]], posed: &[[f64; 3]]) 
 }
 
 impl Scalar {
-    /// `value` in this type's bytes; integers rounded and saturated.
+    /// `value` in this type's bytes; integers rounded and saturated, `float` saturated.
     fn encode(self, value: f64, big_endian: bool) -> Vec<u8> {
         let mut bytes = match self {
             Scalar::I8 => (value.round() as i8).to_le_bytes().to_vec(),
@@ -716,7 +716,7 @@ impl Scalar {
             Scalar::U16 => (value.round() as u16).to_le_bytes().to_vec(),
             Scalar::I32 => (value.round() as i32).to_le_bytes().to_vec(),
             Scalar::U32 => (value.round() as u32).to_le_bytes().to_vec(),
-            Scalar::F32 => (value as f32).to_le_bytes().to_vec(),
+            Scalar::F32 => super::gltf::to_f32(value).to_le_bytes().to_vec(),
             Scalar::F64 => value.to_le_bytes().to_vec(),
         };
         if big_endian {

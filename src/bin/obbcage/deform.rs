@@ -53,7 +53,8 @@ pub(crate) struct DeformArgs {
     pub(crate) weights: Option<PathBuf>,
 
     /// The posed cage: the rest cage with its vertices moved (the same vertices and triangles,
-    /// in the same order). Several poses: one output each, numbered.
+    /// in the same order). Several poses: one output each, numbered (in glTF, one morph target
+    /// each in one file).
     #[arg(long = "to", value_name = "DEFORMED", required = true, num_args = 1..)]
     pub(crate) to: Vec<PathBuf>,
 
@@ -63,7 +64,9 @@ pub(crate) struct DeformArgs {
     #[arg(long, value_enum, conflicts_with = "weights")]
     pub(crate) coords: Option<Coordinates>,
 
-    /// Where to write the posed model; the format follows the extension. With several --to,
+    /// Where to write the posed model; the format follows the extension. An OBJ or PLY MODEL
+    /// written as OBJ or PLY keeps its file (split vertices, polygons, uv, normals carried,
+    /// groups, materials, properties), only its positions changed. With several --to,
     /// the K-th pose goes to OUT with ".K" before the extension (out.1.obj, out.2.obj, ...),
     /// except in glTF (.glb, .gltf): one file, the rest pose with one morph target per pose.
     #[arg(short, long, value_name = "OUT")]
@@ -180,6 +183,15 @@ fn bind_weights(
             weights.model_vertices(),
             cage.0.display()
         );
+        // Outside the cage, mean value coordinates are not defined everywhere: where the
+        // weights cancel out, a vertex has no place, in any pose. The rest pose finds them.
+        if let Err(DeformError::NonFinite(why)) = weights.apply(cage.1) {
+            return Err(Failure::input(format!(
+                "{}: mean value coordinates are not defined at a model vertex outside the cage {} (their weights cancel out there: {why}); use a cage that encloses the model",
+                model.0.display(),
+                cage.0.display()
+            )));
+        }
     }
     Ok(weights)
 }
@@ -283,9 +295,10 @@ pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
                 args.output.display()
             )));
         }
-        if !(fps.is_finite() && fps > 0.0) {
+        // Within these bounds every frame's time is a finite single-precision number.
+        if !(1e-3..=1e6).contains(&fps) {
             return Err(Failure::input(format!(
-                "--animate {fps}: expected a positive number of poses a second"
+                "--animate {fps}: expected a number of poses a second from 0.001 to 1000000"
             )));
         }
     }

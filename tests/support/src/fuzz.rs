@@ -66,6 +66,13 @@ pub enum Kind {
     Gltf,
     /// A point cloud (`.xyz`), for `generate`.
     Cloud,
+    /// A model as an artist's OBJ (split vertices, `vt`, `vn`, groups, a material), written
+    /// back by `deform` with only its positions changed.
+    DeformObj,
+    /// A model as a binary PLY with normals and colours, written back by `deform`.
+    DeformPly,
+    /// A model as `.glb`, written back by `deform` with the pose as a morph target.
+    DeformGlb,
     /// The cage of `check MODEL CAGE`.
     CheckCage,
     /// The posed cage of `deform MODEL --cage REST --to POSE`.
@@ -76,7 +83,7 @@ pub enum Kind {
 
 impl Kind {
     /// Every kind.
-    pub const ALL: [Kind; 12] = [
+    pub const ALL: [Kind; 15] = [
         Kind::Obj,
         Kind::Off,
         Kind::PlyAscii,
@@ -86,6 +93,9 @@ impl Kind {
         Kind::Glb,
         Kind::Gltf,
         Kind::Cloud,
+        Kind::DeformObj,
+        Kind::DeformPly,
+        Kind::DeformGlb,
         Kind::CheckCage,
         Kind::Pose,
         Kind::Weights,
@@ -103,6 +113,9 @@ impl Kind {
             Kind::Glb => "glb",
             Kind::Gltf => "gltf",
             Kind::Cloud => "cloud",
+            Kind::DeformObj => "deform-obj",
+            Kind::DeformPly => "deform-ply",
+            Kind::DeformGlb => "deform-glb",
             Kind::CheckCage => "check-cage",
             Kind::Pose => "pose",
             Kind::Weights => "weights",
@@ -119,6 +132,9 @@ impl Kind {
             Kind::Glb => "in.glb",
             Kind::Gltf => "in.gltf",
             Kind::Cloud => "in.xyz",
+            Kind::DeformObj => "art.obj",
+            Kind::DeformPly => "art.ply",
+            Kind::DeformGlb => "art.glb",
             Kind::CheckCage => "cage.obj",
             Kind::Pose => "pose.obj",
             Kind::Weights => "in.weights",
@@ -129,7 +145,12 @@ impl Kind {
     fn binary(self) -> bool {
         matches!(
             self,
-            Kind::PlyBinary | Kind::StlBinary | Kind::Glb | Kind::Weights
+            Kind::PlyBinary
+                | Kind::StlBinary
+                | Kind::Glb
+                | Kind::DeformPly
+                | Kind::DeformGlb
+                | Kind::Weights
         )
     }
 }
@@ -206,6 +227,60 @@ fn ascii_stl(mesh: &Mesh) -> Vec<u8> {
     s.into_bytes()
 }
 
+/// `model` as an exporter writes it: a vertex per face corner (the positions repeated), a
+/// `vt` per corner of a quad, a `vn` per face, an object, groups, a material, smoothing.
+fn artists_obj(model: &Mesh) -> Vec<u8> {
+    let mut s = String::from("# an artist's cube\nmtllib cube.mtl\no cube\n");
+    for t in model.triangles() {
+        for &v in t {
+            let p = model.positions()[v as usize];
+            s += &format!("v {} {} {} 1.0\n", p[0], p[1], p[2]);
+        }
+    }
+    s += "vt 0 0\nvt 1 0\nvt 1 1\n";
+    for (f, _) in model.triangles().iter().enumerate() {
+        s += &format!("vn 0 0 {}\n", if f % 2 == 0 { 1 } else { -1 });
+    }
+    s += "g sides\nusemtl skin\ns 1\n";
+    for f in 0..model.triangles().len() {
+        let c = |k: usize| format!("{}/{}/{}", 3 * f + k + 1, k + 1, f + 1);
+        s += &format!("f {} {} {}\n", c(0), c(1), c(2));
+        if f == 5 {
+            s += "g top\ns off\n";
+        }
+    }
+    s.into_bytes()
+}
+
+/// `model` as a binary PLY with normals, colours and a face property.
+fn artists_ply(model: &Mesh) -> Vec<u8> {
+    let mut out = format!(
+        "ply\nformat binary_little_endian 1.0\nelement vertex {}\nproperty float x\n\
+         property float y\nproperty float z\nproperty float nx\nproperty float ny\n\
+         property float nz\nproperty uchar red\nproperty uchar green\nproperty uchar blue\n\
+         element face {}\nproperty list uchar int vertex_indices\nproperty uchar flags\n\
+         end_header\n",
+        model.positions().len(),
+        model.triangles().len()
+    )
+    .into_bytes();
+    for (i, p) in model.positions().iter().enumerate() {
+        let n = p.map(|c| c - 0.5);
+        for c in p.iter().chain(&n) {
+            out.extend_from_slice(&(*c as f32).to_le_bytes());
+        }
+        out.extend_from_slice(&[i as u8, 100, 200]);
+    }
+    for (f, t) in model.triangles().iter().enumerate() {
+        out.push(3);
+        for &v in t {
+            out.extend_from_slice(&(v as i32).to_le_bytes());
+        }
+        out.push(f as u8);
+    }
+    out
+}
+
 /// The valid input of `kind` the cases mutate.
 pub fn seed(kind: Kind) -> Vec<u8> {
     let model = model();
@@ -232,6 +307,9 @@ pub fn seed(kind: Kind) -> Vec<u8> {
             let cloud = Mesh::new(points, Vec::new()).expect("a cloud");
             encode_mesh(&cloud, Format::Xyz)
         }
+        Kind::DeformObj => artists_obj(&model),
+        Kind::DeformPly => artists_ply(&model),
+        Kind::DeformGlb => encode_mesh(&model, Format::Glb),
         Kind::CheckCage => encode_mesh(&cage(), Format::Obj),
         Kind::Pose => encode_mesh(&pose(), Format::Obj),
         Kind::Weights => Weights::bind(&model, &cage(), &DeformParams::default())
@@ -403,6 +481,9 @@ pub fn in_process(kind: Kind, seed: u64, case: usize) -> Result<bool, String> {
             Kind::Glb => Format::Glb,
             Kind::Gltf => Format::Gltf,
             Kind::Cloud => Format::Xyz,
+            Kind::DeformObj | Kind::DeformPly | Kind::DeformGlb => {
+                return written_back(kind, &input);
+            }
             Kind::Weights => {
                 let weights = Weights::decode(&input).map_err(|e| e.to_string())?;
                 weights.apply(&pose()).map_err(|e| e.to_string())?;
@@ -429,6 +510,33 @@ pub fn in_process(kind: Kind, seed: u64, case: usize) -> Result<bool, String> {
         Ok(Err(message)) if !message.contains('\n') && !message.is_empty() => Ok(false),
         Ok(Err(message)) => Err(format!("an error that is not one line: {message:?}")),
         Err(_) => Err("a panic".into()),
+    }
+}
+
+/// A model of a deform kind read, then written back posed (its positions scaled by 1.1) as
+/// `deform` writes it, and the bytes written read again.
+fn written_back(kind: Kind, input: &[u8]) -> Result<(), String> {
+    use obbcage::io::{parse_mesh, ModelFile};
+    let format = match kind {
+        Kind::DeformObj => Format::Obj,
+        Kind::DeformPly => Format::Ply,
+        _ => Format::Glb,
+    };
+    let model = ModelFile::parse(input.to_vec(), format).map_err(|e| e.to_string())?;
+    let posed = model
+        .mesh()
+        .map_positions(|p| p.map(|c| c * 1.1))
+        .map_err(|e| e.to_string())?;
+    let written = match format {
+        Format::Glb => model.encode_poses(&[&posed], Some(2.0), true),
+        _ => model.encode_posed(&posed, format),
+    };
+    match parse_mesh(&written, format) {
+        Ok(back) if back.triangles() == model.mesh().triangles() => Ok(()),
+        Ok(_) => Err("the file written back has other triangles\n(a finding)".into()),
+        Err(e) => Err(format!(
+            "the file written back does not read: {e}\n(a finding)"
+        )),
     }
 }
 
@@ -493,6 +601,28 @@ impl Runner {
         let file = kind.file();
         match kind {
             Kind::CheckCage => (vec!["check", "model.obj", file, "-q"], "none"),
+            Kind::DeformObj | Kind::DeformPly | Kind::DeformGlb => (
+                vec![
+                    "deform",
+                    file,
+                    "--cage",
+                    "rest.obj",
+                    "--to",
+                    "posed.obj",
+                    "-o",
+                    match kind {
+                        Kind::DeformObj => "out.obj",
+                        Kind::DeformPly => "out.ply",
+                        _ => "out.glb",
+                    },
+                    "-q",
+                ],
+                match kind {
+                    Kind::DeformObj => "out.obj",
+                    Kind::DeformPly => "out.ply",
+                    _ => "out.glb",
+                },
+            ),
             Kind::Pose => (
                 vec![
                     "deform",
@@ -610,8 +740,7 @@ impl Runner {
                 })
                 .filter(|n| {
                     !self.shared.iter().any(|(s, _)| s == n)
-                        && !["stderr.txt", "out.obj", "report.json", kind.file()]
-                            .contains(&n.as_str())
+                        && !["stderr.txt", out, "report.json", kind.file()].contains(&n.as_str())
                 })
                 .collect();
             names.sort();
@@ -619,7 +748,7 @@ impl Runner {
                 problem = Some(format!("left behind: {}", names.join(", ")));
             }
         }
-        for name in [kind.file(), "out.obj", "report.json", "stderr.txt"] {
+        for name in [kind.file(), out, "report.json", "stderr.txt"] {
             let _ = fs::remove_file(self.dir.join(name));
         }
         problem.map(|p| finding(p, last))
