@@ -431,20 +431,44 @@ fn a_damaged_weight_is_bad_input_not_a_failure_of_the_tool() {
     assert!(!dir.join("out.obj").exists());
 }
 
-/// The box around `mesh` grown by `pad` of its size on each side (negative: shrunk).
+/// The box around `mesh` grown by `pad` of its size on each side, each triangle split into
+/// four twice (98 vertices, 192 triangles): a cage finer than ours, as an artist's may be.
 fn padded_box(mesh: &Mesh, pad: f64) -> Mesh {
     let [lo, hi] = mesh.bounds();
     let (lo, hi) = (DVec3::from(lo), DVec3::from(hi));
-    cuboid(lo - pad * (hi - lo), hi + pad * (hi - lo))
+    let mut cage = cuboid(lo - pad * (hi - lo), hi + pad * (hi - lo));
+    for _ in 0..2 {
+        let mut positions = cage.positions().to_vec();
+        let mut midpoints = std::collections::HashMap::new();
+        let mut triangles = Vec::new();
+        for t in cage.triangles() {
+            let mut mid = |a: u32, b: u32| {
+                *midpoints.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                    let (p, q) = (positions[a as usize], positions[b as usize]);
+                    positions.push(std::array::from_fn(|k| (p[k] + q[k]) / 2.0));
+                    positions.len() as u32 - 1
+                })
+            };
+            let [a, b, c] = *t;
+            let (ab, bc, ca) = (mid(a, b), mid(b, c), mid(c, a));
+            triangles.extend([[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
+        }
+        cage = Mesh::new(positions, triangles).unwrap();
+    }
+    cage
 }
 
 #[test]
 fn our_cage_posed_by_another_cage_then_poses_the_model() {
     let dir = scratch("cage-by-cage");
     let (homer, cage) = homer_files(&dir);
-    // Another cage (an artist's, a rig's): a box a little inside ours in places, so that some
-    // of our cage's vertices lie outside it.
-    let other = padded_box(&homer, 0.01);
+    // Another cage (an artist's, a rig's): the box of the model, inside ours, so that some
+    // of our cage's vertices lie outside it, and with more vertices than ours.
+    let other = padded_box(&homer, 0.0);
+    assert!(other.positions().len() > cage.positions().len());
+    // Within our cage's bounding box too: the two are not taken for a model and cage swapped.
+    let ([olo, ohi], [clo, chi]) = (other.bounds(), cage.bounds());
+    assert!((0..3).all(|k| clo[k] <= olo[k] && ohi[k] <= chi[k]));
     write_mesh(&dir.join("other.obj"), &other).unwrap();
     write_mesh(&dir.join("other_posed.obj"), &mapped(&other, affine)).unwrap();
     let out = run(

@@ -257,7 +257,8 @@ const BIND_USAGE: &str = "bind MODEL --cage REST -o WEIGHTS";
 const DEFORM_USAGE: &str = "deform MODEL --cage REST --to DEFORMED... -o OUT";
 
 /// Refuses a MODEL that is the rest cage or a pose of it (the cage's vertex count and
-/// triangles, and not within the cage's bounding box), and a model and cage given the other way round ([`refuse_swapped`]).
+/// triangles, and not within the cage's bounding box), and a model and cage given the other way
+/// round ([`refuse_swapped`], with more than [`SWAP_RATIO`] times MODEL's vertices).
 fn refuse_misplaced(
     model_path: &Path,
     model: &Mesh,
@@ -276,8 +277,17 @@ fn refuse_misplaced(
             cage_path.display()
         )));
     }
+    // A model has many times its cage's vertices; a cage posed by another cage (an artist's,
+    // finer than ours and within it) may have fewer than that cage, and is no swap.
+    if cage.positions().len() <= SWAP_RATIO * model.positions().len() {
+        return Ok(());
+    }
     refuse_swapped(model_path, model, cage_path, cage, usage)
 }
+
+/// How many times MODEL's vertices a cage within MODEL's bounding box must have for the two
+/// to look swapped (ours: Homer has 93 times its cage's, an artist's cage twice ours).
+const SWAP_RATIO: usize = 4;
 
 const NEEDS_INPUTS: &str =
     "deform needs MODEL and --cage REST, or --weights WEIGHTS from obbcage bind";
