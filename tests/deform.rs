@@ -475,4 +475,84 @@ fn green_coordinates_deform_a_cloth_inside_its_slab() {
             "vertex at {p:?} moved across to {q:?}"
         );
     }
+/// The box around `mesh` grown by `pad` of its size on each side, each triangle split into
+/// four twice (98 vertices, 192 triangles): a cage finer than ours, as an artist's may be.
+fn padded_box(mesh: &Mesh, pad: f64) -> Mesh {
+    let [lo, hi] = mesh.bounds();
+    let (lo, hi) = (DVec3::from(lo), DVec3::from(hi));
+    let mut cage = cuboid(lo - pad * (hi - lo), hi + pad * (hi - lo));
+    for _ in 0..2 {
+        let mut positions = cage.positions().to_vec();
+        let mut midpoints = std::collections::HashMap::new();
+        let mut triangles = Vec::new();
+        for t in cage.triangles() {
+            let mut mid = |a: u32, b: u32| {
+                *midpoints.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                    let (p, q) = (positions[a as usize], positions[b as usize]);
+                    positions.push(std::array::from_fn(|k| (p[k] + q[k]) / 2.0));
+                    positions.len() as u32 - 1
+                })
+            };
+            let [a, b, c] = *t;
+            let (ab, bc, ca) = (mid(a, b), mid(b, c), mid(c, a));
+            triangles.extend([[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
+        }
+        cage = Mesh::new(positions, triangles).unwrap();
+    }
+    cage
+}
+
+#[test]
+fn our_cage_posed_by_another_cage_then_poses_the_model() {
+    let dir = scratch("cage-by-cage");
+    let (homer, cage) = homer_files(&dir);
+    // Another cage (an artist's, a rig's): the box of the model, inside ours, so that some
+    // of our cage's vertices lie outside it, and with more vertices than ours.
+    let other = padded_box(&homer, 0.0);
+    assert!(other.positions().len() > cage.positions().len());
+    // Within our cage's bounding box too: the two are not taken for a model and cage swapped.
+    let ([olo, ohi], [clo, chi]) = (other.bounds(), cage.bounds());
+    assert!((0..3).all(|k| clo[k] <= olo[k] && ohi[k] <= chi[k]));
+    write_mesh(&dir.join("other.obj"), &other).unwrap();
+    write_mesh(&dir.join("other_posed.obj"), &mapped(&other, affine)).unwrap();
+    let out = run(
+        &dir,
+        &"deform cage.obj --cage other.obj --to other_posed.obj -o cage_posed.obj"
+            .split(' ')
+            .collect::<Vec<_>>(),
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("so mean value coordinates are used"),
+        "{}",
+        stderr(&out)
+    );
+    // Mean value coordinates follow affine maps, outside the cage too.
+    let cage_posed = read_mesh(&dir.join("cage_posed.obj")).unwrap();
+    assert_close("our cage posed", &cage_posed, &mapped(&cage, affine), 1e-9);
+    // The posed cage is our cage's file with only its positions moved.
+    let (was, now) = (
+        fs::read_to_string(dir.join("cage.obj")).unwrap(),
+        fs::read_to_string(dir.join("cage_posed.obj")).unwrap(),
+    );
+    let faces = |text: &str| -> Vec<String> {
+        text.lines()
+            .filter(|l| !l.starts_with("v "))
+            .map(str::to_string)
+            .collect()
+    };
+    assert_eq!(faces(&was), faces(&now));
+    // Then our cage poses the model.
+    run_ok(
+        &dir,
+        "deform homer.off --cage cage.obj --coords mvc --to cage_posed.obj -o homer_posed.obj",
+    );
+    let posed = read_mesh(&dir.join("homer_posed.obj")).unwrap();
+    assert_close("the model posed", &posed, &mapped(&homer, affine), 1e-9);
+    // Asked for, Green coordinates refuse a model outside the cage.
+    assert_refused(
+        &dir,
+        "deform cage.obj --cage other.obj --coords green --to other_posed.obj -o out.obj",
+        &["not strictly inside"],
+    );
 }

@@ -13,7 +13,7 @@ use std::time::Instant;
 
 #[derive(Args)]
 pub(crate) struct BindArgs {
-    /// The model (.obj, .off, .ply, .stl).
+    /// The model (.obj, .off, .ply, .stl, .glb, .gltf).
     pub(crate) model: PathBuf,
 
     /// The rest cage: closed, oriented outward (every cage obbcage writes is).
@@ -39,7 +39,7 @@ pub(crate) struct BindArgs {
 
 #[derive(Args)]
 pub(crate) struct DeformArgs {
-    /// The model (.obj, .off, .ply, .stl). Optional with --weights, which hold its triangles;
+    /// The model (.obj, .off, .ply, .stl, .glb, .gltf). Optional with --weights, which hold its triangles;
     /// checked against them when given.
     pub(crate) model: Option<PathBuf>,
 
@@ -53,19 +53,29 @@ pub(crate) struct DeformArgs {
     pub(crate) weights: Option<PathBuf>,
 
     /// The posed cage: the rest cage with its vertices moved (the same vertices and triangles,
-    /// in the same order). Several poses: one output each, numbered.
+    /// in the same order). Several poses: one output each, numbered (in glTF, one morph target
+    /// each in one file).
     #[arg(long = "to", value_name = "DEFORMED", required = true, num_args = 1..)]
     pub(crate) to: Vec<PathBuf>,
 
-    /// Which coordinates, when computing the weights [default: green]; weights files say their
-    /// own.
+    /// Which coordinates, when computing the weights [default: green, or mvc when the model
+    /// is not inside the cage, as a cage posed by another cage may not be]; weights files say
+    /// their own.
     #[arg(long, value_enum, conflicts_with = "weights")]
     pub(crate) coords: Option<Coordinates>,
 
-    /// Where to write the posed model; the format follows the extension. With several --to,
-    /// the K-th pose goes to OUT with ".K" before the extension (out.1.obj, out.2.obj, ...).
+    /// Where to write the posed model; the format follows the extension. An OBJ or PLY MODEL
+    /// written as OBJ or PLY keeps its file (split vertices, polygons, uv, normals carried,
+    /// groups, materials, properties), only its positions changed. With several --to,
+    /// the K-th pose goes to OUT with ".K" before the extension (out.1.obj, out.2.obj, ...),
+    /// except in glTF (.glb, .gltf): one file, the rest pose with one morph target per pose.
     #[arg(short, long, value_name = "OUT")]
     pub(crate) output: PathBuf,
+
+    /// With a glTF OUT: add an animation that steps from the rest pose through the poses, FPS
+    /// poses a second.
+    #[arg(long, value_name = "FPS")]
+    pub(crate) animate: Option<f64>,
 
     /// Draw the model and its cage before (left) and after (right) into this PNG (numbered
     /// like OUT with several --to).
@@ -98,16 +108,61 @@ fn load(path: &Path, what: &str, say: &impl Fn(String)) -> Result<Mesh, Failure>
     crate::load_as(path, Some(what), say)
 }
 
+/// The model with its file kept, so that the posed model goes out as it came in.
+fn load_model(path: &Path, say: &impl Fn(String)) -> Result<io::ModelFile, Failure> {
+    let t = Instant::now();
+    let model = io::ModelFile::read(path).map_err(|e| Failure::input(e.to_string()))?;
+    let mesh = model.mesh();
+    let split = if model.file_vertices() == mesh.positions().len() {
+        String::new()
+    } else {
+        format!(" ({} in the file)", model.file_vertices())
+    };
+    say(format!(
+        "load      {}: model of {} vertices{split}, {} triangles  ({:.3} s)",
+        path.display(),
+        mesh.positions().len(),
+        mesh.triangles().len(),
+        t.elapsed().as_secs_f64()
+    ));
+    Ok(model)
+}
+
+/// What to do when Green coordinates find model vertices outside the cage.
+#[derive(Clone, Copy, PartialEq)]
+enum Fallback {
+    /// Refuse (exit 2): the coordinates were asked for.
+    Refuse,
+    /// Bind with mean value coordinates instead, with a note: they extend outside the cage,
+    /// which posing one cage by another needs (ours may lie partly outside theirs).
+    MeanValue,
+}
+
 /// Binds `model` to `cage`, with the line that says so and the warning for mean value
 /// coordinates outside the cage.
 fn bind_weights(
     model: (&Path, &Mesh),
     cage: (&Path, &Mesh),
     params: &DeformParams,
+    fallback: Fallback,
     say: &impl Fn(String),
 ) -> Result<Weights, Failure> {
     let t = Instant::now();
-    let weights = Weights::bind(model.1, cage.1, params).map_err(|e| match e {
+    let mut params = *params;
+    let bound = match Weights::bind(model.1, cage.1, &params) {
+        Err(DeformError::NotInside { count, total, .. }) if fallback == Fallback::MeanValue => {
+            eprintln!(
+                "obbcage: note: {}: {count} of {total} model vertices are not inside the cage {}, so mean value coordinates are used (--coords green refuses)",
+                model.0.display(),
+                cage.0.display()
+            );
+            params.coordinates = Coordinates::MeanValue;
+            Weights::bind(model.1, cage.1, &params)
+        }
+        bound => bound,
+    };
+    let params = &params;
+    let weights = bound.map_err(|e| match e {
         DeformError::NotInside { .. } => failure(model.0, e),
         e => failure(cage.0, e),
     })?;
@@ -128,6 +183,15 @@ fn bind_weights(
             weights.model_vertices(),
             cage.0.display()
         );
+        // Outside the cage, mean value coordinates are not defined everywhere: where the
+        // weights cancel out, a vertex has no place, in any pose. The rest pose finds them.
+        if let Err(DeformError::NonFinite(why)) = weights.apply(cage.1) {
+            return Err(Failure::input(format!(
+                "{}: mean value coordinates are not defined at a model vertex outside the cage {} (their weights cancel out there: {why}); use a cage that encloses the model",
+                model.0.display(),
+                cage.0.display()
+            )));
+        }
     }
     Ok(weights)
 }
@@ -148,7 +212,13 @@ pub(crate) fn bind(args: &BindArgs) -> Result<(), Failure> {
         precision: args.precision,
     };
     refuse_misplaced(&args.model, &model, &args.cage, &cage, BIND_USAGE)?;
-    let weights = bind_weights((&args.model, &model), (&args.cage, &cage), &params, &say)?;
+    let weights = bind_weights(
+        (&args.model, &model),
+        (&args.cage, &cage),
+        &params,
+        Fallback::Refuse,
+        &say,
+    )?;
     weights
         .write(&args.output)
         .map_err(|e| failure(&args.output, e))?;
@@ -187,7 +257,8 @@ const BIND_USAGE: &str = "bind MODEL --cage REST -o WEIGHTS";
 const DEFORM_USAGE: &str = "deform MODEL --cage REST --to DEFORMED... -o OUT";
 
 /// Refuses a MODEL that is the rest cage or a pose of it (the cage's vertex count and
-/// triangles, and not within the cage's bounding box), and a model and cage given the other way round ([`refuse_swapped`]).
+/// triangles, and not within the cage's bounding box), and a model and cage given the other way
+/// round ([`refuse_swapped`], with more than [`SWAP_RATIO`] times MODEL's vertices).
 fn refuse_misplaced(
     model_path: &Path,
     model: &Mesh,
@@ -206,16 +277,43 @@ fn refuse_misplaced(
             cage_path.display()
         )));
     }
+    // A model has many times its cage's vertices; a cage posed by another cage (an artist's,
+    // finer than ours and within it) may have fewer than that cage, and is no swap.
+    if cage.positions().len() <= SWAP_RATIO * model.positions().len() {
+        return Ok(());
+    }
     refuse_swapped(model_path, model, cage_path, cage, usage)
 }
+
+/// How many times MODEL's vertices a cage within MODEL's bounding box must have for the two
+/// to look swapped (ours: Homer has 93 times its cage's, an artist's cage twice ours).
+const SWAP_RATIO: usize = 4;
 
 const NEEDS_INPUTS: &str =
     "deform needs MODEL and --cage REST, or --weights WEIGHTS from obbcage bind";
 
 /// `obbcage deform`: the weights (computed, or read), then each pose.
 pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
+    let gltf = matches!(
+        io::Format::from_path(&args.output),
+        Ok(io::Format::Glb | io::Format::Gltf)
+    );
+    if let Some(fps) = args.animate {
+        if !gltf {
+            return Err(Failure::input(format!(
+                "{}: --animate makes a glTF animation: give OUT as .glb or .gltf",
+                args.output.display()
+            )));
+        }
+        // Within these bounds every frame's time is a finite single-precision number.
+        if !(1e-3..=1e6).contains(&fps) {
+            return Err(Failure::input(format!(
+                "--animate {fps}: expected a number of poses a second from 0.001 to 1000000"
+            )));
+        }
+    }
     let name = |path: &Path, k: usize| {
-        if args.to.len() == 1 {
+        if args.to.len() == 1 || (gltf && path == args.output) {
             path.to_path_buf()
         } else {
             numbered(path, k + 1)
@@ -271,10 +369,14 @@ pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
         }
     };
 
-    let model = match &args.model {
-        Some(path) => Some((path.as_path(), load(path, "model", &say)?)),
+    let model_file = match &args.model {
+        Some(path) => Some(load_model(path, &say)?),
         None => None,
     };
+    let model = args
+        .model
+        .as_deref()
+        .zip(model_file.as_ref().map(io::ModelFile::mesh));
     let cage = match &args.cage {
         Some(path) => Some((path.as_path(), load(path, "cage", &say)?)),
         None => None,
@@ -308,11 +410,18 @@ pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
                 coordinates: args.coords.unwrap_or(Coordinates::Green),
                 precision: Precision::F64,
             };
-            bind_weights((model_path, m), (cage_path, c), &params, &say)?
+            // Without --coords, a model not inside the cage is bound with mean value
+            // coordinates (`Fallback::MeanValue`).
+            let fallback = if args.coords.is_none() {
+                Fallback::MeanValue
+            } else {
+                Fallback::Refuse
+            };
+            bind_weights((model_path, m), (cage_path, c), &params, fallback, &say)?
         }
     };
     let rest_model = match model {
-        Some((_, m)) => m,
+        Some((_, m)) => m.clone(),
         // The weights hold the model's triangles; its rest positions are the rest cage's pose.
         None => weights
             .apply(weights.rest_cage())
@@ -327,6 +436,7 @@ pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
             .map_err(|e| failure(to, e))?;
         poses.push(posed_cage);
     }
+    let mut posed_models = Vec::new();
     for (k, (to, posed_cage)) in args.to.iter().zip(&poses).enumerate() {
         let t = Instant::now();
         let posed = weights
@@ -348,12 +458,47 @@ pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
             })?;
             say(format!("preview   {}", path.display()));
         }
-        io::write_mesh(&out, &posed).map_err(write_failure)?;
+        if gltf {
+            say(format!(
+                "pose      {}: {} vertices  (applied in {seconds:.3} s)",
+                to.display(),
+                posed.positions().len()
+            ));
+            posed_models.push(posed);
+            continue;
+        }
+        // Given MODEL, its file with the posed positions (OBJ and PLY keep their layout); from
+        // the weights alone, the welded model they hold.
+        match &model_file {
+            Some(file) => file.write_posed(&out, &posed),
+            None => io::write_mesh(&out, &posed),
+        }
+        .map_err(write_failure)?;
         say(format!(
             "wrote     {}: {} vertices, {} triangles  (applied in {seconds:.3} s)",
             out.display(),
             posed.positions().len(),
             posed.triangles().len()
+        ));
+    }
+    if gltf {
+        let binary = io::Format::from_path(&args.output).ok() == Some(io::Format::Glb);
+        let poses: Vec<&Mesh> = posed_models.iter().collect();
+        let bytes = match &model_file {
+            Some(file) => file.encode_poses(&poses, args.animate, binary),
+            None => io::encode_poses(&rest_model, &poses, args.animate, binary),
+        };
+        io::write_atomic(&args.output, &bytes).map_err(write_failure)?;
+        say(format!(
+            "wrote     {}: {} vertices, {} triangles, {} morph target{}{}",
+            args.output.display(),
+            rest_model.positions().len(),
+            rest_model.triangles().len(),
+            poses.len(),
+            if poses.len() == 1 { "" } else { "s" },
+            args.animate.map_or(String::new(), |fps| format!(
+                ", animated at {fps} poses a second"
+            ))
         ));
     }
     Ok(())
