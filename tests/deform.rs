@@ -475,6 +475,8 @@ fn green_coordinates_deform_a_cloth_inside_its_slab() {
             "vertex at {p:?} moved across to {q:?}"
         );
     }
+}
+
 /// The box around `mesh` grown by `pad` of its size on each side, each triangle split into
 /// four twice (98 vertices, 192 triangles): a cage finer than ours, as an artist's may be.
 fn padded_box(mesh: &Mesh, pad: f64) -> Mesh {
