@@ -16,6 +16,8 @@
 //! at most 0.002 below the true value). Times are medians over the runs; the wrap's time is one
 //! wrap at the matched alpha, without the search. Both results go through `verify::verify`.
 //! `genus` is the surface's genus (`-` when it has several parts): a large alpha closes holes.
+//! `bridged` is the fraction of the model's gap points inside each cage (`metrics.bridged_gaps`,
+//! docs/results.md "Bridged gaps").
 //! `before` is our previous release's method on the same model (the defaults with
 //! `improve.tightening` without the shrink flow, which `--no-shrink` gives byte for byte), at its own vertex count
 //! (the same as ours where the flow kept the count it started from). `angle` is the smallest
@@ -24,6 +26,7 @@
 use obbcage::distance::hausdorff;
 use obbcage::mesh::Mesh;
 use obbcage::preview::{self, PreviewParams};
+use obbcage::stages::metrics::gaps::{gap_points, GapParams};
 use obbcage::stages::metrics::volume_ratio;
 use obbcage::stages::verify::{verify, Verification};
 use obbcage::wrap::{alpha_wrap, wrap_to_vertex_count, MatchParams};
@@ -109,7 +112,7 @@ fn main() {
          median of {runs} runs; distances scaled by the initial box diagonal"
     );
     println!(
-        "{:<22} {:>11} {:>5} {:>7} {:>7} {:>13} {:>13} {:>13} {:>13}  {:<5} {:<13} {:>4} {:>5} {:>5} {:>5} {:>6}",
+        "{:<22} {:>11} {:>5} {:>7} {:>7} {:>13} {:>13} {:>13} {:>13}  {:<5} {:<13} {:>4} {:>5} {:>5} {:>5} {:>6} {:>15}",
         "model",
         "#V ours/wr",
         "tries",
@@ -125,7 +128,8 @@ fn main() {
         "before: V",
         "vol",
         "angle",
-        "genus t(s)"
+        "genus t(s)",
+        "bridged ours/wr"
     );
     let (mut tighter, mut with_volume, mut closer, mut compared) = (0, 0, 0, 0);
     for name in catalogue::examples()
@@ -198,6 +202,13 @@ fn main() {
                 .write_png(&dir.join(format!("{stem}.wrap.png")))
                 .expect("picture written");
         }
+        let gaps = gap_points(&model, &GapParams::default(), 2);
+        let fmt_bridged = |b: Option<f64>| b.map_or("-".to_string(), |b| format!("{b:.2}"));
+        let bridged = format!(
+            "{}/{}",
+            fmt_bridged(cage.metrics.bridged_gaps),
+            fmt_bridged(gaps.bridged(wrap))
+        );
         let fmt_genus = |g: Option<i64>| g.map_or("-".to_string(), |g| g.to_string());
         let fmt_vol = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2}"));
         let before_columns = match &before {
@@ -214,7 +225,7 @@ fn main() {
             Err(e) => format!("before: no cage ({e})"),
         };
         println!(
-            "{:<22} {:>5}/{:<5} {:>4}{} {:>7.4} {:>3}/{:<3} {:>6}/{:<6} {:>6.3}/{:<6.3} {:>6.3}/{:<6.3} {:>6.3}/{:<6.3}  {:<5} {:<13} {}",
+            "{:<22} {:>5}/{:<5} {:>4}{} {:>7.4} {:>3}/{:<3} {:>6}/{:<6} {:>6.3}/{:<6.3} {:>6.3}/{:<6.3} {:>6.3}/{:<6.3}  {:<5} {:<13} {} {:>15}",
             name,
             target,
             wrap.positions().len(),
@@ -234,6 +245,7 @@ fn main() {
             verdict(&cage.verification),
             verdict(&wrap_check),
             before_columns,
+            bridged,
         );
     }
     println!(

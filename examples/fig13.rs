@@ -31,7 +31,15 @@ fn row(
     seconds: f64,
     ok: bool,
 ) {
-    let m = measure(cage, model, 0, distances, diagonal, false);
+    let m = measure(
+        cage,
+        model,
+        0,
+        distances,
+        diagonal,
+        false,
+        &Default::default(),
+    );
     println!(
         "{:<22} {:>7} {:>7} {:>8.4} {:>8.4} {:>6} {:>8.2} {:>8}",
         name,

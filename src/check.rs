@@ -36,6 +36,7 @@ pub fn check(cage: &Mesh, model: &Mesh, params: &VerifyParams) -> Result<Checked
         &verification.vertex_distances,
         diagonal,
         params.hausdorff,
+        &params.gaps,
     );
     Ok(CheckedCage {
         verification,

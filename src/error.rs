@@ -79,7 +79,10 @@ impl Error {
                 improve::ImproveError::BadParam { .. } | improve::ImproveError::Conflict(_)
             ),
             Error::Merge(_) | Error::Handles(_) => true,
-            Error::Verify(e) => matches!(e, verify::VerifyError::BadClearance(_)),
+            Error::Verify(e) => matches!(
+                e,
+                verify::VerifyError::BadClearance(_) | verify::VerifyError::BadGaps(_)
+            ),
             Error::Deform(e) => e.is_input_error(),
             Error::Unverified { .. } | Error::Cancelled => false,
         }

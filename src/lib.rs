@@ -114,6 +114,7 @@ pub use pipeline::{
 };
 pub use stages::improve::{ImproveParams, ShrinkParams, Tightening};
 pub use stages::merge::MergeParams;
+pub use stages::metrics::gaps::GapParams;
 pub use stages::tree::{RefineParams, SplitRule, TreeParams};
 pub use stages::verify::{verify, Verification, VerifyParams};
 pub use stages::voxel::parts::Parts;

@@ -58,6 +58,7 @@ fn check(file: &str) {
         if variant == "default" {
             // Measured: 15.0 to 21.1 on the catalogue.
             assert_clean_angles(&cage, file);
+            assert_no_more_bridged(&cage, &entry);
         }
     }
     // Every level of a hierarchy keeps the genus bound too.
@@ -242,6 +243,25 @@ fn assert_clean_angles(cage: &obbcage::Cage, what: &str) {
 
 /// The cage has no handle the model has not: its genus, as reported and as its Euler
 /// characteristic gives it (2 per component minus V - E + F, halved), is at most the model's.
+/// The no-worse rule of issue 34: the default cage bridges no more of the model's gaps than the
+/// release before it (`bridged` in models/catalogue.txt, rounded up), and a model has gap
+/// points where the catalogue says so.
+fn assert_no_more_bridged(cage: &obbcage::Cage, entry: &Model) {
+    let now = cage.metrics.bridged_gaps;
+    match (entry.bridged, now) {
+        (Some(before), Some(now)) => assert!(
+            now <= before,
+            "{}: bridged gaps {now:.4}, more than the {before} before",
+            entry.file
+        ),
+        (None, None) => {}
+        (before, now) => panic!(
+            "{}: bridged gaps {now:?}, the catalogue says {before:?}",
+            entry.file
+        ),
+    }
+}
+
 fn assert_genus_bound(cage: &obbcage::Cage, what: &str) {
     let mesh = &cage.mesh;
     let mut roots = mesh.vertex_components();

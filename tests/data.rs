@@ -39,7 +39,8 @@ fn the_examples_run_the_test_catalogue() {
 
 #[test]
 fn a_catalogue_line_reads_as_its_columns_say() {
-    let text = "# a comment\n\n  cow.obj  1 no 0 catalogue\nbox.off 2 yes 3 examples catalogue\n";
+    let text =
+        "# a comment\n\n  cow.obj  1 no 0 0.5 catalogue\nbox.off 2 yes 3 - examples catalogue\n";
     let models = parse(text).unwrap();
     assert_eq!(models.len(), 2);
     let (cow, two) = (&models[0], &models[1]);
@@ -48,7 +49,9 @@ fn a_catalogue_line_reads_as_its_columns_say() {
         ("cow.obj", 1, false, 0)
     );
     assert!(cow.catalogue && !cow.examples);
+    assert_eq!(cow.bridged, Some(0.5));
     assert_eq!((two.parts, two.watertight, two.genus), (2, true, 3));
+    assert_eq!(two.bridged, None);
     assert!(two.catalogue && two.examples);
 }
 
@@ -56,10 +59,12 @@ fn a_catalogue_line_reads_as_its_columns_say() {
 fn a_catalogue_line_it_cannot_read_is_named() {
     for (text, says) in [
         ("a.off 1 yes\n", "line 1: no genus"),
-        ("# x\na.off one yes 0\n", "line 2: parts one"),
-        ("a.off 1 maybe 0\n", "watertight maybe"),
-        ("a.off 1 yes 0 closed\n", "unknown tag closed"),
-        ("a.off 1 yes 0 examples examples\n", "tag examples twice"),
+        ("# x\na.off one yes 0 -\n", "line 2: parts one"),
+        ("a.off 1 maybe 0 -\n", "watertight maybe"),
+        ("a.off 1 yes 0\n", "no bridged"),
+        ("a.off 1 yes 0 lots\n", "bridged lots"),
+        ("a.off 1 yes 0 - closed\n", "unknown tag closed"),
+        ("a.off 1 yes 0 - examples examples\n", "tag examples twice"),
     ] {
         let e = parse(text).unwrap_err();
         assert!(e.contains(says), "{text:?}: {e}");

@@ -395,6 +395,7 @@ fn check_cage<'py>(
     let start = std::time::Instant::now();
     let params = VerifyParams {
         min_clearance_model_units: min_clearance,
+        gaps: Default::default(),
         hausdorff,
     };
     params

@@ -157,7 +157,9 @@ impl<'a> Stages<'a> {
     ) -> (Result<ModelContext<'a>, Error>, T) {
         let (model, genus, diagonal) = (self.model, self.grid.model_genus, self.diagonal);
         let threads = self.params.execution.threads;
-        let build = move || ModelContext::new(model, genus, diagonal, threads);
+        let gaps = &self.params.verify.gaps;
+        let cancel = self.params.execution.control.cancel.as_ref();
+        let build = move || ModelContext::new(model, genus, diagonal, threads, Some(gaps), cancel);
         std::thread::scope(|scope| {
             let building = (threads >= 2)
                 .then(|| std::thread::Builder::new().spawn_scoped(scope, build).ok())

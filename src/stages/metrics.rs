@@ -1,10 +1,13 @@
 //! Cage metrics (paper 4, Table 1): counts, scaled distances, sampled Hausdorff distances,
 //! volume ratio.
 
+pub mod gaps;
+
 use crate::distance::{error_bound, hausdorff};
 use crate::mesh::Mesh;
 use crate::stages::model::ModelContext;
 use crate::stages::verify::edge_topology;
+use gaps::{gap_points, GapParams, GapPoints};
 use serde::Serialize;
 
 /// Figures measured on a verified cage (paper 4, Table 1, and ours).
@@ -49,6 +52,15 @@ pub struct Metrics {
     /// Genus of the model, summed over its pieces ([`Mesh::genus`]: open and non-manifold
     /// models are cut into manifold pieces and their holes capped); `None` for a point cloud.
     pub model_genus: Option<usize>,
+    /// Bridged gaps (ours, DESIGN "Metrics"): the fraction of the model's gap points (outside
+    /// the model, at least g from it, the model within L on two nearly opposite sides) that
+    /// lie inside the cage; 0 leaves every gap between the parts open, 1 fills them all.
+    /// `None` when the model has no gap point (a convex model) or no triangles. See
+    /// [`gaps`].
+    pub bridged_gaps: Option<f64>,
+    /// How many gap points the estimate of `bridged_gaps` counted (of [`gaps::BOX_POINTS`]
+    /// points in the model's bounding box).
+    pub gap_points: usize,
 }
 
 /// `vol(cage) / vol(model)` (ours, not in Table 1), or `None` when the model is not a closed
@@ -73,7 +85,8 @@ pub(crate) const HAUSDORFF_SPACING: f64 = 0.01;
 
 /// Computes the metrics (4, Table 1) from the cage, the model, the number of leaf OBBs, the
 /// distance of each cage vertex to the model (model units, one per cage vertex), the diagonal
-/// of the initial box (model units), and whether to sample the Hausdorff distances.
+/// of the initial box (model units), whether to sample the Hausdorff distances, and what makes
+/// a gap point (the model's gap points are found here, on two threads).
 pub fn measure(
     cage: &Mesh,
     model: &Mesh,
@@ -81,8 +94,10 @@ pub fn measure(
     distances: &[f64],
     diagonal: f64,
     with_hausdorff: bool,
+    gaps: &GapParams,
 ) -> Metrics {
     let genus = model.genus();
+    let points = gap_points(model, gaps, 2);
     figures(
         cage,
         model,
@@ -92,11 +107,12 @@ pub fn measure(
         distances,
         diagonal,
         with_hausdorff,
+        &points,
     )
 }
 
 /// [`measure`] against the model of a run, whose genus is computed once for all the cages of a
-/// voxelization and whose volume the pipeline finds beside the union.
+/// voxelization and whose volume and gap points the pipeline finds beside the union.
 pub(crate) fn measure_in(
     cage: &Mesh,
     model: &ModelContext,
@@ -113,10 +129,12 @@ pub(crate) fn measure_in(
         distances,
         model.diagonal,
         with_hausdorff,
+        &model.gaps,
     )
 }
 
-/// [`measure`], given the model's genus ([`Mesh::genus`]) and volume ([`model_volume`]).
+/// [`measure`], given the model's genus ([`Mesh::genus`]), volume ([`model_volume`]) and gap
+/// points ([`gap_points`]).
 #[allow(clippy::too_many_arguments)]
 fn figures(
     cage: &Mesh,
@@ -127,6 +145,7 @@ fn figures(
     distances: &[f64],
     diagonal: f64,
     with_hausdorff: bool,
+    gaps: &GapPoints,
 ) -> Metrics {
     let scaled: Vec<f64> = distances.iter().map(|d| d / diagonal).collect();
     let sampled = if with_hausdorff {
@@ -150,5 +169,7 @@ fn figures(
         volume_ratio: model_volume.map(|v| cage.signed_volume() / v),
         cage_genus: cage.genus().unwrap_or(0),
         model_genus,
+        bridged_gaps: gaps.bridged(cage),
+        gap_points: gaps.points.len(),
     }
 }

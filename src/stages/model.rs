@@ -2,7 +2,9 @@
 //! passed to each of them.
 
 use crate::mesh::Mesh;
+use crate::pipeline::Cancel;
 use crate::stages::metrics;
+use crate::stages::metrics::gaps::{gap_points_until, GapParams, GapPoints};
 use crate::stages::verify::{ModelSurface, VerifyError};
 
 /// The model with what the improvement, the verification and the metrics need of it: its
@@ -21,35 +23,48 @@ pub(crate) struct ModelContext<'m> {
     /// Diagonal of its initial box, in model units: the scale of the scaled distances and of
     /// every parameter given as a fraction of the diagonal.
     pub(crate) diagonal: f64,
+    /// Its gap points ([`gap_points`]), for the bridged gaps of each cage; none when not
+    /// asked for.
+    pub(crate) gaps: GapPoints,
 }
 
 impl<'m> ModelContext<'m> {
-    /// The context of `mesh`, given its genus and diagonal; an error says what CGAL threw.
-    /// With `threads` 2 or more, the surface's two search structures and the volume are made
-    /// at once, on up to three threads (the same context with any count).
+    /// The context of `mesh`, given its genus and diagonal, with its gap points when `gaps`
+    /// says what makes one (none once `cancel` is set: the run is stopping); an error says what
+    /// CGAL threw. With `threads` 2 or more, the
+    /// surface's two search structures and the volume with the gap points are made at once,
+    /// on up to three threads (the same context with any count).
     pub(crate) fn new(
         mesh: &'m Mesh,
         genus: Option<usize>,
         diagonal: f64,
         threads: u32,
+        gaps: Option<&GapParams>,
+        cancel: Option<&Cancel>,
     ) -> Result<ModelContext<'m>, VerifyError> {
+        let stop = || cancel.is_some_and(Cancel::is_cancelled);
+        let volume_and_gaps = || {
+            let points =
+                gaps.map_or_else(GapPoints::default, |g| gap_points_until(mesh, g, 1, &stop));
+            (metrics::model_volume(mesh), points)
+        };
         let surface = || {
             ModelSurface::new(mesh, threads).map_err(|e| VerifyError::Cgal(e.what().to_string()))
         };
-        let (surface, volume) = if threads >= 2 {
+        let (surface, (volume, gaps)) = if threads >= 2 {
             std::thread::scope(|scope| {
                 let volume = std::thread::Builder::new()
-                    .spawn_scoped(scope, || metrics::model_volume(mesh))
+                    .spawn_scoped(scope, volume_and_gaps)
                     .ok();
                 let surface = surface();
                 let volume = match volume {
                     Some(v) => v.join().unwrap_or_else(|p| std::panic::resume_unwind(p)),
-                    None => metrics::model_volume(mesh),
+                    None => volume_and_gaps(),
                 };
                 (surface, volume)
             })
         } else {
-            (surface(), metrics::model_volume(mesh))
+            (surface(), volume_and_gaps())
         };
         Ok(ModelContext {
             mesh,
@@ -57,6 +72,7 @@ impl<'m> ModelContext<'m> {
             volume,
             genus,
             diagonal,
+            gaps,
         })
     }
 }

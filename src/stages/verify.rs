@@ -3,6 +3,7 @@
 
 use crate::ffi::bridge;
 use crate::mesh::Mesh;
+use crate::stages::metrics::gaps::{GapParams, GapParamsError};
 use crate::stages::model::ModelContext;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
@@ -17,6 +18,9 @@ pub enum VerifyError {
     /// A clearance that is not a finite length >= 0.
     #[error("invalid minimum clearance {0}: expected a finite length >= 0")]
     BadClearance(f64),
+    /// Gap sizes that cannot be measured.
+    #[error(transparent)]
+    BadGaps(GapParamsError),
 }
 
 /// What a cage must meet beyond the fixed checks (ours: the paper has no verification step;
@@ -32,16 +36,18 @@ pub struct VerifyParams {
     /// Also measure the sampled Hausdorff distances of the cage handed out (`Metrics`): about
     /// 0.2 s on Homer (5k vertices) and 0.5 s on a 43k-vertex model, so off by default.
     pub hausdorff: bool,
+    /// What makes a gap point, for the bridged gaps of `Metrics` (ours, DESIGN "Metrics").
+    #[serde(default)]
+    pub gaps: GapParams,
 }
 
 impl VerifyParams {
-    /// Checks the clearance: a finite length >= 0.
+    /// Checks the clearance (a finite length >= 0) and the gap sizes.
     pub fn validate(&self) -> Result<(), VerifyError> {
-        if self.min_clearance_model_units.is_finite() && self.min_clearance_model_units >= 0.0 {
-            Ok(())
-        } else {
-            Err(VerifyError::BadClearance(self.min_clearance_model_units))
+        if !(self.min_clearance_model_units.is_finite() && self.min_clearance_model_units >= 0.0) {
+            return Err(VerifyError::BadClearance(self.min_clearance_model_units));
         }
+        self.gaps.validate().map_err(VerifyError::BadGaps)
     }
 }
 

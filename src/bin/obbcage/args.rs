@@ -8,6 +8,7 @@ use obbcage::preview::{PreviewParams, View};
 use obbcage::stages::handles::HandleParams;
 use obbcage::stages::improve::{CapRemoval, NeedleSweeps, NeedleTest};
 use obbcage::stages::merge::MergeTest;
+use obbcage::stages::metrics::gaps::GapParams;
 use obbcage::stages::tree::{JumpReading, SectionReading, Smoothing, T1Reading};
 use obbcage::stages::voxel::parts::{self, Parts};
 use obbcage::stages::voxel::OverCap;
@@ -327,6 +328,16 @@ pub(crate) struct PipelineArgs {
     #[arg(long, help_heading = QUALITY)]
     pub(crate) hausdorff: bool,
 
+    /// Bridged gaps: a gap point is at least this fraction of the model's bounding-box
+    /// diagonal from the model (g) [ours]
+    #[arg(long, help_heading = QUALITY, hide_short_help = true, default_value_t = GapParams::default().min_gap_of_diagonal)]
+    pub(crate) gap_size: f64,
+
+    /// Bridged gaps: the model lies within this fraction of the diagonal on two nearly
+    /// opposite sides of a gap point (L) [ours]
+    #[arg(long, help_heading = QUALITY, hide_short_help = true, default_value_t = GapParams::default().reach_of_diagonal)]
+    pub(crate) gap_reach: f64,
+
     /// Where the defaults come from: ours, or the paper's method (voxel size by the minimum
     /// vertex distance, the paper's readings, none of our additions but the guards and our T1).
     /// Every other flag given overrides the
@@ -641,6 +652,8 @@ pub(crate) fn params(args: &PipelineArgs, matches: &ArgMatches) -> Result<CagePa
         "repair_growth" => p.repair.growth, args.repair_growth;
         "min_clearance" => p.verify.min_clearance_model_units, args.min_clearance;
         "hausdorff" => p.verify.hausdorff, true;
+        "gap_size" => p.verify.gaps.min_gap_of_diagonal, args.gap_size;
+        "gap_reach" => p.verify.gaps.reach_of_diagonal, args.gap_reach;
     }
     // The moves toward the model: the shrink flow's settings where it runs, then the flags that
     // turn parts of it off, each on what the profile and the flags before it left.

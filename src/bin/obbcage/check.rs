@@ -6,6 +6,7 @@ use crate::{library_failure, load, Failure, EXIT_FAILED};
 use clap::Args;
 use obbcage::check::check as check_cage;
 use obbcage::report::{self, CheckReport};
+use obbcage::stages::metrics::gaps::GapParams;
 use obbcage::{io, Mesh, VerifyParams};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -26,6 +27,16 @@ pub(crate) struct CheckArgs {
     #[arg(long)]
     pub(crate) hausdorff: bool,
 
+    /// Bridged gaps: a gap point is at least this fraction of the model's bounding-box
+    /// diagonal from the model (g) [ours]
+    #[arg(long, default_value_t = GapParams::default().min_gap_of_diagonal)]
+    pub(crate) gap_size: f64,
+
+    /// Bridged gaps: the model lies within this fraction of the diagonal on two nearly
+    /// opposite sides of a gap point (L) [ours]
+    #[arg(long, default_value_t = GapParams::default().reach_of_diagonal)]
+    pub(crate) gap_reach: f64,
+
     /// Write the JSON report (the keys of generate's report) to this file.
     #[arg(long, value_name = "FILE.json")]
     pub(crate) report: Option<PathBuf>,
@@ -44,10 +55,18 @@ pub(crate) fn check(args: &CheckArgs) -> Result<(), Failure> {
     let params = VerifyParams {
         min_clearance_model_units: args.min_clearance,
         hausdorff: args.hausdorff,
+        gaps: GapParams {
+            min_gap_of_diagonal: args.gap_size,
+            reach_of_diagonal: args.gap_reach,
+        },
     };
-    params
-        .validate()
-        .map_err(|e| Failure::input(format!("--min-clearance: {e}")))?;
+    params.validate().map_err(|e| {
+        let flag = match e {
+            obbcage::stages::verify::VerifyError::BadGaps(_) => "--gap-size/--gap-reach",
+            _ => "--min-clearance",
+        };
+        Failure::input(format!("{flag}: {e}"))
+    })?;
     if let Some(r) = &args.report {
         crate::outputs::check_json_name(r)?;
         check_output(r, &args.model, "report", true)?;

@@ -16,7 +16,7 @@ pub(crate) fn print_wrote(m: &Metrics, path: &Path, say: &impl Fn(String)) {
 /// A cage's counts and Table 1's figures, as the last line of a run gives them.
 pub(crate) fn figures(m: &Metrics) -> String {
     format!(
-        "{} vertices, {} triangles; scaled distance max {:.4} mean {:.4}; volume ratio {}",
+        "{} vertices, {} triangles; scaled distance max {:.4} mean {:.4}; volume ratio {}; bridged gaps {}",
         m.cage_vertices,
         m.cage_triangles,
         m.scaled_distance_max,
@@ -24,6 +24,11 @@ pub(crate) fn figures(m: &Metrics) -> String {
         m.volume_ratio
             .map_or("n/a (the model bounds no volume)".to_string(), |r| format!(
                 "{r:.3}"
+            )),
+        m.bridged_gaps
+            .map_or("n/a (the model has no gap)".to_string(), |b| format!(
+                "{b:.3} of {} gap points",
+                m.gap_points
             ))
     )
 }

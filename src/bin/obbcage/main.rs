@@ -283,6 +283,7 @@ fn voxel_method(
         &v.vertex_distances,
         cage.initial_box_diagonal,
         params.verify.hausdorff,
+        &params.verify.gaps,
     );
     say(format!(
         "voxels    {} solid voxels of {:.4} in {} runs, united: {} vertices, {} triangles  ({seconds:.3} s)",

@@ -167,7 +167,14 @@ pub(super) fn join(
     );
     let t = &mut timings;
     let whole = timed(&mut t.verify, || {
-        ModelContext::new(model, model.genus(), diagonal, params.execution.threads)
+        ModelContext::new(
+            model,
+            model.genus(),
+            diagonal,
+            params.execution.threads,
+            Some(&params.verify.gaps),
+            params.execution.control.cancel.as_ref(),
+        )
     })?;
     let verification = timed(&mut t.verify, || {
         verify::verify_in(&mesh, &whole, &params.verify)

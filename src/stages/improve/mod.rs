@@ -603,7 +603,7 @@ pub fn improve(
             range: "(0, inf)",
         });
     }
-    let context = ModelContext::new(model, None, diagonal, 1)
+    let context = ModelContext::new(model, None, diagonal, 1, None, None)
         .map_err(|e| ImproveError::Internal(e.to_string()))?;
     improve_in(
         cage,

@@ -2,7 +2,7 @@
 //! `models/catalogue.txt` (its header says what each column means).
 
 /// One line of `models/catalogue.txt`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Model {
     /// The file in `models/`.
     pub file: &'static str,
@@ -12,6 +12,10 @@ pub struct Model {
     pub watertight: bool,
     /// Handles, summed over the parts (the cow's pinched vertex is no handle).
     pub genus: usize,
+    /// The bridged gaps of the cage the release before issue 34 made at the defaults
+    /// (`metrics.bridged_gaps`, rounded up to 3 decimals); `None` (`-`) for a model without
+    /// gap points. No cage may bridge more.
+    pub bridged: Option<f64>,
     /// Tagged `catalogue`: checked by `tests/catalogue.rs`, one test each.
     pub catalogue: bool,
     /// Tagged `examples`: in the examples' list.
@@ -47,8 +51,9 @@ pub fn find(file: &str) -> Option<Model> {
 }
 
 /// The models of `text` (the format of `models/catalogue.txt`: `#` starts a comment line; each
-/// other non-blank line is `file parts watertight genus tag...`, watertight `yes` or `no`, the
-/// tags `catalogue` and `examples`), or the first line it cannot read and why.
+/// other non-blank line is `file parts watertight genus bridged tag...`, watertight `yes` or
+/// `no`, bridged a number or `-`, the tags `catalogue` and `examples`), or the first line it
+/// cannot read and why.
 pub fn parse(text: &'static str) -> Result<Vec<Model>, String> {
     let mut models = Vec::new();
     for (k, line) in text.lines().enumerate() {
@@ -75,11 +80,16 @@ fn parse_line(line: &'static str) -> Result<Model, String> {
     };
     let genus = next("genus")?;
     let genus = genus.parse().map_err(|_| format!("genus {genus}"))?;
+    let bridged = match next("bridged")? {
+        "-" => None,
+        b => Some(b.parse().map_err(|_| format!("bridged {b}"))?),
+    };
     let mut model = Model {
         file,
         parts,
         watertight,
         genus,
+        bridged,
         catalogue: false,
         examples: false,
     };
