@@ -37,6 +37,7 @@ pub fn check(cage: &Mesh, model: &Mesh, params: &VerifyParams) -> Result<Checked
         &verification.vertex_distances,
         diagonal,
         params.hausdorff,
+        &params.gaps,
     );
     Ok(CheckedCage {
         verification,

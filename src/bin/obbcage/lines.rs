@@ -16,7 +16,7 @@ pub(crate) fn print_wrote(m: &Metrics, path: &Path, say: &impl Fn(String)) {
 /// A cage's counts and Table 1's figures, as the last line of a run gives them.
 pub(crate) fn figures(m: &Metrics) -> String {
     format!(
-        "{} vertices, {} triangles; scaled distance max {:.4} mean {:.4}; volume ratio {}{}",
+        "{} vertices, {} triangles; scaled distance max {:.4} mean {:.4}; volume ratio {}; bridged gaps {}{}",
         m.cage_vertices,
         m.cage_triangles,
         m.scaled_distance_max,
@@ -30,6 +30,11 @@ pub(crate) fn figures(m: &Metrics) -> String {
             ),
             |r| format!("{r:.3}")
         ),
+        m.bridged_gaps
+            .map_or("n/a (the model has no gap)".to_string(), |b| format!(
+                "{b:.3} of {} gap points",
+                m.gap_points
+            )),
         m.slab.map_or(String::new(), |s| format!(
             "; slab {:.3e} thick (the model {:.3e}), {:.3e} below and {:.3e} above it, clearance {:.3e}",
             s.thickness, s.model_thickness, s.below, s.above, s.clearance
