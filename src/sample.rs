@@ -4,6 +4,20 @@
 
 use crate::mesh::Mesh;
 
+/// Numbers uniform in [0, 1) from `seed`, the same on every machine: SplitMix64, then the top
+/// 53 bits of each number.
+pub(crate) fn uniform_numbers(seed: u64) -> impl FnMut() -> f64 {
+    let mut state = seed;
+    move || {
+        state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 /// `n` points on the triangles of `mesh`, each triangle chosen with probability proportional to
 /// its area and the point uniform on it; `seed` fixes the sequence (SplitMix64). An empty
 /// vector when the mesh has no triangle of positive area.
@@ -21,16 +35,7 @@ pub fn surface_points(mesh: &Mesh, n: usize, seed: u64) -> Vec<[f64; 3]> {
     if !(total > 0.0) {
         return Vec::new();
     }
-    let mut state = seed;
-    let mut uniform = move || {
-        // SplitMix64, then the top 53 bits as a number in [0, 1).
-        state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut uniform = uniform_numbers(seed);
     (0..n)
         .map(|_| {
             let pick = uniform() * total;

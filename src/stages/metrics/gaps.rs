@@ -216,16 +216,7 @@ pub(crate) fn gap_points_until(
 
 /// [`BOX_POINTS`] points uniform in the box `[lo, hi]`, from [`SEED`].
 fn box_points(lo: DVec3, hi: DVec3) -> Vec<DVec3> {
-    let mut state = SEED;
-    let mut uniform = move || {
-        // SplitMix64, then the top 53 bits as a number in [0, 1).
-        state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut uniform = crate::sample::uniform_numbers(SEED);
     (0..BOX_POINTS)
         .map(|_| {
             let (x, y, z) = (uniform(), uniform(), uniform());
