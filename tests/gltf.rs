@@ -298,11 +298,17 @@ fn poses_go_out_as_morph_targets_and_an_animation() {
             "pose2.obj",
         ];
         args.extend(extra);
-        run_ok(&dir, &args);
+        stderr(&run_ok(&dir, &args))
     };
-    deform(&["-o", "out.glb", "--animate", "2"]);
+    let said = deform(&["-o", "out.glb", "--animate", "2"]);
+    // The targets hold positions only, and the run says so.
+    assert!(
+        said.contains("the morph targets move positions only"),
+        "{said}"
+    );
     deform(&["-o", "again.glb", "--animate", "2"]);
-    deform(&["-o", "out.obj"]);
+    let said = deform(&["-o", "out.obj"]);
+    assert!(!said.contains("morph targets"), "{said}");
     let bytes = |name: &str| fs::read(dir.join(name)).unwrap();
     assert_eq!(bytes("out.glb"), bytes("again.glb"), "rerun");
     assert!(!dir.join("out.1.glb").exists());

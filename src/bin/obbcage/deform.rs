@@ -500,6 +500,12 @@ pub(crate) fn deform(args: &DeformArgs) -> Result<(), Failure> {
                 ", animated at {fps} poses a second"
             ))
         ));
+        // The targets carry positions only: a viewer shades the poses with the rest pose's
+        // normals and tangents unless it recomputes them.
+        eprintln!(
+            "obbcage: note: {}: the morph targets move positions only; the poses' normals and tangents are the rest pose's, for a viewer that does not recompute them",
+            args.output.display()
+        );
     }
     Ok(())
 }
