@@ -31,26 +31,15 @@ import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "blender" / "tests"))
-from test_blender import add_model, similarity, world_evaluated, world_rest  # noqa: E402
+from test_blender import add_model, move_cage_by_similarity, world_rest  # noqa: E402
 
 MODELS = ["homer.off", "spot.obj", "bunny.off", "fertility.off", "elephant.obj",
           "octopus.off", "horse.off", "armadillo.obj"]
 
 
 def within(obj: bpy.types.Object, cage: bpy.types.Object, extension: object) -> float:
-    rest = world_rest(obj)
-    lo, hi = rest.min(axis=0), rest.max(axis=0)
-    diagonal = float(np.linalg.norm(hi - lo))
-    centre = (lo + hi) / 2
-    cage_rest = np.array([v.co[:] for v in cage.data.vertices])
-    for v, p in zip(cage.data.vertices, similarity(cage_rest, centre, diagonal)):
-        v.co = p
-    cage.data.update()
-    error = np.linalg.norm(world_evaluated(obj, extension) - similarity(rest, centre, diagonal),
-                           axis=1) / diagonal
-    for v, p in zip(cage.data.vertices, cage_rest):
-        v.co = p
-    cage.data.update()
+    """The fraction of the model's vertices within 1e-3 of the diagonal of their image."""
+    _, error = move_cage_by_similarity(obj, cage, extension)
     return float(np.mean(error < 1e-3))
 
 

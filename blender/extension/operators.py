@@ -272,7 +272,8 @@ class Generating(Threaded, CageOptions):
     def poll(cls, context: bpy.types.Context) -> bool:
         return context.mode == "OBJECT" and bool(selected_meshes(context))
 
-    def clearance_for(self, vertices: np.ndarray, faces: np.ndarray) -> tuple[float, int]:
+    def clearance_and_precision(self, vertices: np.ndarray,
+                                faces: np.ndarray) -> tuple[float, int]:
         """The clearance in model units and the precision to bind at (0: no bind)."""
         _, diagonal = bounds(vertices)
         return self.clearance / 100.0 * diagonal, 0
@@ -286,7 +287,7 @@ class Generating(Threaded, CageOptions):
             if len(faces) == 0:
                 self.report({"WARNING"}, f"{obj.name} has no faces to cage; left out")
                 continue
-            clearance, grid = self.clearance_for(vertices, faces)
+            clearance, grid = self.clearance_and_precision(vertices, faces)
             options: dict[str, Any] = {"profile": self.profile, "resolution": self.resolution}
             if self.target_vertices > 0:
                 options["max_vertices"] = self.target_vertices
@@ -334,7 +335,8 @@ class OBJECT_OT_obbcage_generate_bind(Generating, bpy.types.Operator):
                     "The cage keeps one of its grid cells from the model (each step up halves "
                     "the cell and multiplies the bind time by ten or more)")
 
-    def clearance_for(self, vertices: np.ndarray, faces: np.ndarray) -> tuple[float, int]:
+    def clearance_and_precision(self, vertices: np.ndarray,
+                                faces: np.ndarray) -> tuple[float, int]:
         longest, diagonal = bounds(vertices)
         grid = self.precision or precision.choose(volume(vertices, faces), longest)
         cell = precision.clearance_for(longest, grid)

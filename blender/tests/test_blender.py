@@ -90,6 +90,24 @@ def similarity(points: np.ndarray, centre: np.ndarray, diagonal: float) -> np.nd
     return (points - centre) @ r.T * 1.3 + centre + shift
 
 
+def move_cage_by_similarity(obj: bpy.types.Object, cage: bpy.types.Object,
+                            extension: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Moves the cage by the similarity about the model's box centre and returns the model as
+    Mesh Deform then gives it (world space) and each vertex's distance from the similarity's
+    image of it, over the model's diagonal."""
+    rest = world_rest(obj)
+    lo, hi = rest.min(axis=0), rest.max(axis=0)
+    diagonal = float(np.linalg.norm(hi - lo))
+    centre = (lo + hi) / 2
+    cage_rest = np.array([v.co[:] for v in cage.data.vertices])
+    for v, p in zip(cage.data.vertices, similarity(cage_rest, centre, diagonal)):
+        v.co = p
+    cage.data.update()
+    posed = world_evaluated(obj, extension)
+    error = np.linalg.norm(posed - similarity(rest, centre, diagonal), axis=1) / diagonal
+    return posed, error
+
+
 def test_installs_from_its_zip_with_its_menu_and_panel(extension: Any) -> None:
     for op in ("obbcage_generate", "obbcage_generate_bind", "obbcage_check", "obbcage_rebind"):
         assert hasattr(bpy.types, f"OBJECT_OT_{op}"), op
@@ -123,16 +141,10 @@ def test_generate_and_bind_follows_a_similarity_of_the_cage(scene: Any, extensio
     diagonal = float(np.linalg.norm(hi - lo))
     assert np.abs(world_evaluated(obj, extension) - rest).max() < 1e-4 * diagonal
 
-    centre = (lo + hi) / 2
-    cage_rest = np.array([v.co[:] for v in cage.data.vertices])
-    for v, p in zip(cage.data.vertices, similarity(cage_rest, centre, diagonal)):
-        v.co = p
-    cage.data.update()
-    posed = world_evaluated(obj, extension)
-    error = np.linalg.norm(posed - similarity(rest, centre, diagonal), axis=1) / diagonal
+    posed, error = move_cage_by_similarity(obj, cage, extension)
     within = float(np.mean(error < 1e-3))
     unmoved = int(np.sum(np.linalg.norm(posed - rest, axis=1) < 1e-6 * diagonal))
-    figures = {"model": model, "vertices": len(rest), "cage_vertices": len(cage_rest),
+    figures = {"model": model, "vertices": len(rest), "cage_vertices": len(cage.data.vertices),
                "precision": modifier.precision, "generate_and_bind_seconds": round(seconds, 2),
                "within_1e-3": round(within, 4), "max_error": float(error.max())}
     print(json.dumps(figures))
