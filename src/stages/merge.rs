@@ -737,8 +737,10 @@ fn surface_meets_feature_voxels(solid: &Shape, voxels: &Voxels) -> bool {
     })
 }
 
-/// Generalized winding number of a closed triangle surface about `p` (1 inside, 0 outside).
-fn winding_number(triangles: &[[DVec3; 3]], p: DVec3) -> f64 {
+/// Generalized winding number of a closed triangle surface about `p` (1 inside, 0 outside):
+/// the sum of the triangles' signed solid angles (Van Oosterom and Strackee's formula) over
+/// 4 pi. Also the bridged-gaps figure's inside test (`metrics::gaps`).
+pub(crate) fn winding_number(triangles: &[[DVec3; 3]], p: DVec3) -> f64 {
     let total: f64 = triangles
         .iter()
         .map(|t| {

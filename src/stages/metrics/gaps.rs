@@ -17,6 +17,8 @@
 //! then costs one winding number per gap point.
 
 use crate::mesh::Mesh;
+// The winding number of a closed triangle surface, as the merge judges inside and outside.
+use crate::stages::merge::winding_number;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
@@ -120,20 +122,6 @@ impl GapPoints {
             .map(|&q| winding_number(&triangles, DVec3::from_array(q)).abs() > 0.5)
             .collect()
     }
-}
-
-/// The exact winding number of the closed triangle surface `triangles` about `q`: the sum of
-/// the triangles' signed solid angles (Van Oosterom and Strackee's formula) over 4 pi.
-fn winding_number(triangles: &[[DVec3; 3]], q: DVec3) -> f64 {
-    let mut sum = 0.0;
-    for t in triangles {
-        let (a, b, c) = (t[0] - q, t[1] - q, t[2] - q);
-        let (la, lb, lc) = (a.length(), b.length(), c.length());
-        let numerator = a.dot(b.cross(c));
-        let denominator = la * lb * lc + a.dot(b) * lc + a.dot(c) * lb + b.dot(c) * la;
-        sum += 2.0 * numerator.atan2(denominator);
-    }
-    sum / (4.0 * std::f64::consts::PI)
 }
 
 /// The gap points of `model` (see the module doc), on up to `threads` threads (the same points
